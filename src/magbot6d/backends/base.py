@@ -1,0 +1,130 @@
+"""The Backend protocol: timed mover setpoints in, measured mover states and wrenches out.
+
+One protocol serves the simulator (:mod:`magbot6d.backends.sim`) and a real TwinCAT/XPlanar machine
+(:mod:`magbot6d.backends.ads`), so every motion and experiment runs unchanged on hardware.
+
+The contract is a setpoint queue, as on the real machine where the PLC consumes one setpoint per cycle from a
+buffer that Python keeps filled ahead (Python cannot hit a 1 ms deadline every cycle):
+
+* :meth:`Backend.write_setpoints` appends a block of setpoints, one per cycle of ``cycle_period`` seconds;
+* the plant consumes them in order, one per cycle (a simulator does so when asked for states, a PLC in real time);
+* :meth:`Backend.read_states` returns one :class:`BackendState` per cycle executed since the previous call.
+
+All values are SI (m, rad, s, N, Nm). Mover poses have six axes (x, y, z, alpha, beta, gamma) as the XPlanar
+driver takes them; the MagBot drives only x, y, gamma, so z is the flight height and alpha, beta are 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from magbot6d.errors import BackendError
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SetpointBlock:
+    """Consecutive setpoints for the two movers of one MagBot, one row per cycle.
+
+    Attributes:
+        time: (N,) planned time of each setpoint, s, spaced by the backend's cycle period.
+        position: (N, 2, 6) mover pose setpoints (x, y, z, alpha, beta, gamma), m and rad.
+        velocity: (N, 2, 6) their time derivatives, m/s and rad/s (feed-forward).
+        acceleration: (N, 2, 6) second derivatives, m/s^2 and rad/s^2 (feed-forward).
+        platform: (N, 6) the platform set pose each row came from (for logs), or None.
+    """
+
+    time: FloatArray
+    position: FloatArray
+    velocity: FloatArray
+    acceleration: FloatArray
+    platform: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        n = self.time.shape[0]
+        for name in ("position", "velocity", "acceleration"):
+            shape = getattr(self, name).shape
+            if shape != (n, 2, 6):
+                raise BackendError(f"SetpointBlock.{name} must have shape ({n}, 2, 6), got {shape}")
+        if self.platform is not None and self.platform.shape != (n, 6):
+            raise BackendError(f"SetpointBlock.platform must have shape ({n}, 6), got {self.platform.shape}")
+        if not (np.isfinite(self.position).all() and np.isfinite(self.velocity).all()
+                and np.isfinite(self.acceleration).all()):
+            raise BackendError("SetpointBlock holds NaN or inf; every setpoint must be finite")
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    def slice(self, start: int, stop: int) -> SetpointBlock:
+        """Rows ``start:stop`` as a new block (views, not copies)."""
+        return SetpointBlock(
+            self.time[start:stop],
+            self.position[start:stop],
+            self.velocity[start:stop],
+            self.acceleration[start:stop],
+            None if self.platform is None else self.platform[start:stop],
+        )
+
+
+@dataclass(frozen=True)
+class BackendState:
+    """What the plant reports for one executed cycle.
+
+    Attributes:
+        time: time of the cycle, s (the setpoint's planned time).
+        mover_pose: (2, 6) actual mover poses, m and rad.
+        mover_setpoint: (2, 6) the setpoint the plant executed in this cycle (as the machine reports it).
+        mover_wrench: (2, 6) forces and torques the low-level controllers applied (N, Nm), or None if the
+            plant does not expose them.
+        platform_pose: (6,) measured platform pose (simulation truth or motion capture), or None.
+    """
+
+    time: float
+    mover_pose: FloatArray
+    mover_setpoint: FloatArray
+    mover_wrench: FloatArray | None = None
+    platform_pose: FloatArray | None = None
+
+
+@runtime_checkable
+class Backend(Protocol):
+    """A plant that executes queued mover setpoints (see the module docstring for the contract)."""
+
+    @property
+    def cycle_period(self) -> float:
+        """Seconds per setpoint (1 ms on a typical TwinCAT PLC task)."""
+        ...
+
+    @property
+    def measures_platform(self) -> bool:
+        """Whether :attr:`BackendState.platform_pose` is filled."""
+        ...
+
+    def current_state(self) -> BackendState:
+        """The plant's latest state without executing anything (used to check a motion's start)."""
+        ...
+
+    def write_setpoints(self, block: SetpointBlock) -> None:
+        """Queue ``block`` after the setpoints already queued; raises BackendError if the plant refuses."""
+        ...
+
+    def pending(self) -> int:
+        """Number of queued setpoints not yet executed."""
+        ...
+
+    def read_states(self) -> list[BackendState]:
+        """States of the cycles executed since the last call, oldest first (a simulator executes its queue here)."""
+        ...
+
+    def stop(self) -> None:
+        """Stop safely: drop the queue and hold the movers (on hardware: request the PLC's safe stop)."""
+        ...
+
+    def close(self) -> None:
+        """Release the plant (connections, viewers); idempotent."""
+        ...

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -74,9 +74,7 @@ def _limit_error(name: str, value: float, low: float, high: float, unit: str, hi
 def check_platform_limits(pose: Sequence[float], geometry: PlatformGeometry = DEFAULT_GEOMETRY) -> None:
     """Raise :class:`OutOfWorkspace` if ``pose`` breaks a limit of the mechanism itself; NaN/inf raise too."""
     if len(pose) != 6:
-        raise OutOfWorkspace(
-            "pose", f"a platform pose has 6 values (x, y, z, alpha, beta, gamma), got {len(pose)}"
-        )
+        raise OutOfWorkspace("pose", f"a platform pose has 6 values (x, y, z, alpha, beta, gamma), got {len(pose)}")
     for name, value in zip(AXES, pose, strict=True):
         if not math.isfinite(value):
             raise OutOfWorkspace(f"platform {name}", f"platform {name} is {value}; give a finite number")
@@ -84,19 +82,19 @@ def check_platform_limits(pose: Sequence[float], geometry: PlatformGeometry = DE
     g = geometry
     if not g.z_min - _TOLERANCE <= z <= g.z_max + _TOLERANCE:
         raise _limit_error(
-            "platform z", z, g.z_min, g.z_max, "m",
+            "platform z",
+            z,
+            g.z_min,
+            g.z_max,
+            "m",
             f"keep z within {g.z_min * 1e3:.1f}-{g.z_max * 1e3:.1f} mm",
         )
     if abs(alpha) > g.alpha_max + _TOLERANCE:
-        raise _limit_error(
-            "platform alpha", alpha, -g.alpha_max, g.alpha_max, "rad", "reduce the tilt about x"
-        )
+        raise _limit_error("platform alpha", alpha, -g.alpha_max, g.alpha_max, "rad", "reduce the tilt about x")
     if abs(beta) > g.beta_max + _TOLERANCE:
         raise _limit_error("platform beta", beta, -g.beta_max, g.beta_max, "rad", "reduce the tilt about y")
     if abs(gamma) > g.gamma_max + _TOLERANCE:
-        raise _limit_error(
-            "platform gamma", gamma, -g.gamma_max, g.gamma_max, "rad", "unwind gamma towards 0"
-        )
+        raise _limit_error("platform gamma", gamma, -g.gamma_max, g.gamma_max, "rad", "unwind gamma towards 0")
 
 
 class Kinematics:
@@ -106,8 +104,20 @@ class Kinematics:
     """
 
     __slots__ = (
-        "_alpha_max", "_beta_max", "_c", "_d_max", "_d_min", "_gamma_max", "_k2", "_offset", "_s_a", "_s_b",
-        "_z_max", "_z_min", "geometry",
+        "_alpha_max",
+        "_beta_max",
+        "_c",
+        "_d_max",
+        "_d_min",
+        "_gamma_max",
+        "_k2",
+        "_offset",
+        "_s_a",
+        "_s_b",
+        "_z_m",
+        "_z_max",
+        "_z_min",
+        "geometry",
     )
 
     def __init__(self, geometry: PlatformGeometry = DEFAULT_GEOMETRY) -> None:
@@ -118,6 +128,7 @@ class Kinematics:
         self._s_a = geometry.gear_ratio_alpha
         self._s_b = geometry.gear_ratio_beta
         self._z_min, self._z_max = geometry.z_min, geometry.z_max
+        self._z_m = geometry.flight_height
         self._alpha_max, self._beta_max, self._gamma_max = geometry.alpha_max, geometry.beta_max, geometry.gamma_max
         self._d_min, self._d_max = geometry.mover_distance_min, geometry.mover_distance_max
 
@@ -138,16 +149,31 @@ class Kinematics:
         except (TypeError, ValueError):
             in_limits = False
         if not in_limits:
-            check_platform_limits(_as_floats(pose), self.geometry)
-        z_m = self.geometry.flight_height if flight_height is None else flight_height
+            values = _as_floats(pose)
+            check_platform_limits(values, self.geometry)
+            x, y, z, alpha, beta, gamma = values
+        z_m = self._z_m if flight_height is None else _flight_height(flight_height)
         rise = z - z_m - self._c
         run_sq = self._k2 - rise * rise
-        if run_sq < 0.0:
+        if not run_sq >= 0.0:
             raise OutOfWorkspace(
-                "link rise", f"z = {z * 1e3:.3f} mm at flight height {z_m * 1e3:.3f} mm needs a link rise of "
-                f"{rise * 1e3:.2f} mm, longer than the link", value=rise, hint="lower z or raise the movers",
+                "link rise",
+                f"z = {z * 1e3:.3f} mm at flight height {z_m * 1e3:.3f} mm needs a link rise of "
+                f"{rise * 1e3:.2f} mm, longer than the link",
+                value=rise,
+                hint="lower z or raise the movers",
             )
         half = self._offset + math.sqrt(run_sq)
+        if flight_height is not None and not self._d_min - _TOLERANCE <= 2.0 * half <= self._d_max + _TOLERANCE:
+            raise _limit_error(
+                "mover distance",
+                2.0 * half,
+                self._d_min,
+                self._d_max,
+                "m",
+                f"at flight height {z_m * 1e3:.2f} mm this z needs a mover distance outside the mechanism's "
+                f"{self._d_min * 1e3:.1f}-{self._d_max * 1e3:.1f} mm; change z",
+            )
         c, s = math.cos(gamma), math.sin(gamma)
         return (
             MoverPose(x - half * c, y - half * s, gamma - alpha / self._s_a),
@@ -163,96 +189,214 @@ class Kinematics:
         unwrapped next to mover 1's yaw (the two differ by at most alpha_max / s_a < 180 deg).
         """
         try:
-            x1, y1, g1 = (float(v) for v in mover1)
-            x2, y2, g2 = (float(v) for v in mover2)
-        except (TypeError, ValueError) as exc:
-            raise OutOfWorkspace("mover pose", f"mover poses are (x, y, gamma) triples of numbers: {exc}") from None
-        for name, value in (("mover1 x", x1), ("mover1 y", y1), ("mover1 gamma", g1),
-                            ("mover2 x", x2), ("mover2 y", y2), ("mover2 gamma", g2)):
-            if not math.isfinite(value):
-                raise OutOfWorkspace(name, f"{name} is {value}; give a finite number")
-        z_m = self.geometry.flight_height if flight_height is None else flight_height
-        if not math.isfinite(z_m):
-            raise OutOfWorkspace("flight height", f"flight height is {z_m}; give a finite number")
+            x1, y1, g1 = mover1
+            x2, y2, g2 = mover2
+            # Chained comparisons are False for NaN and inf (and raise TypeError for non-numbers).
+            finite = (
+                -math.inf < x1 < math.inf
+                and -math.inf < y1 < math.inf
+                and -math.inf < g1 < math.inf
+                and -math.inf < x2 < math.inf
+                and -math.inf < y2 < math.inf
+                and -math.inf < g2 < math.inf
+            )
+        except (TypeError, ValueError):
+            finite = False
+        if not finite:
+            x1, y1, g1, x2, y2, g2 = _finite_movers(mover1, mover2)
+        z_m = self._z_m if flight_height is None else _flight_height(flight_height)
         dx, dy = x2 - x1, y2 - y1
-        distance = math.hypot(dx, dy)
+        distance = math.sqrt(dx * dx + dy * dy)  # the batched path's arithmetic, for identical numbers
         if not self._d_min - _TOLERANCE <= distance <= self._d_max + _TOLERANCE:
             raise _limit_error(
-                "mover distance", distance, self._d_min, self._d_max, "m",
+                "mover distance",
+                distance,
+                self._d_min,
+                self._d_max,
+                "m",
                 f"keep the movers {self._d_min * 1e3:.1f}-{self._d_max * 1e3:.1f} mm apart",
             )
         run = 0.5 * distance - self._offset
         z = z_m + self._c + math.sqrt(max(self._k2 - run * run, 0.0))
         heading = math.atan2(dy, dx)
-        gamma = heading + 2.0 * math.pi * round((g1 - heading) / (2.0 * math.pi))
+        gamma = heading + _TWO_PI * round((g1 - heading) / _TWO_PI)
         # Mover 1's offset is bounded by alpha_max / s_a < pi; choose the turn that makes it smallest.
-        alpha = self._s_a * _wrap(gamma - g1)
-        beta = self._s_b * _wrap(gamma - g2)
+        a1 = gamma - g1
+        a2 = gamma - g2
+        alpha = self._s_a * (a1 - _TWO_PI * math.floor((a1 + math.pi) / _TWO_PI))
+        beta = self._s_b * (a2 - _TWO_PI * math.floor((a2 + math.pi) / _TWO_PI))
         pose = PlatformPose(0.5 * (x1 + x2), 0.5 * (y1 + y2), z, alpha, beta, gamma)
-        check_platform_limits(pose, self.geometry)
+        if not (
+            self._z_min - _TOLERANCE <= z <= self._z_max + _TOLERANCE
+            and -self._alpha_max - _TOLERANCE <= alpha <= self._alpha_max + _TOLERANCE
+            and -self._beta_max - _TOLERANCE <= beta <= self._beta_max + _TOLERANCE
+            and -self._gamma_max - _TOLERANCE <= gamma <= self._gamma_max + _TOLERANCE
+        ):
+            check_platform_limits(pose, self.geometry)
         return pose
 
     # ------------------------------------------------------------------ batched path
     def inverse_batch(self, poses: ArrayLike, flight_height: float | None = None) -> FloatArray:
-        """(N, 6) platform poses -> (N, 2, 3) mover poses (x, y, gamma); the input is never modified."""
+        """(N, 6) platform poses -> (N, 2, 3) mover poses (x, y, gamma); the input is never modified.
+
+        Agrees with the scalar path to a few ulp: the sine and cosine of gamma come from one ``tan(gamma / 2)``
+        (half-angle substitution, vectorised by numpy), and the work runs in cache-sized blocks with reused
+        buffers, which is what makes the batch fast.
+        """
         p = _as_pose_array(poses)
-        self._check_batch(p)
-        z_m = self.geometry.flight_height if flight_height is None else flight_height
-        x, y, z, alpha, beta, gamma = p.T
-        rise = z - (z_m + self._c)
-        run_sq = self._k2 - rise * rise
-        if np.any(run_sq < 0.0):
-            index = int(np.argmax(run_sq < 0.0))
-            raise OutOfWorkspace("link rise", f"pose {index}: the link is too short for z at this flight height")
-        half = self._offset + np.sqrt(run_sq)
-        hc, hs = half * np.cos(gamma), half * np.sin(gamma)
-        out = np.empty((p.shape[0], 2, 3))
-        out[:, 0, 0] = x - hc
-        out[:, 0, 1] = y - hs
-        out[:, 0, 2] = gamma - alpha / self._s_a
-        out[:, 1, 0] = x + hc
-        out[:, 1, 1] = y + hs
-        out[:, 1, 2] = gamma - beta / self._s_b
+        n = p.shape[0]
+        z_m = self._z_m if flight_height is None else _flight_height(flight_height)
+        zc = z_m + self._c
+        out = np.empty((n, 2, 3))
+        size = min(n, _BLOCK)
+        buf_t, buf_t2, buf_w, buf_h = (np.empty(size) for _ in range(4))
+        buf_cols = np.empty((6, size))
+        for start in range(0, n, _BLOCK):
+            stop = min(start + _BLOCK, n)
+            k = stop - start
+            cols = buf_cols[:, :k]
+            np.copyto(cols, p[start:stop].T)  # contiguous rows x, y, z, alpha, beta, gamma
+            if not self._rows_in_limits(cols):
+                self._check_batch(p[:stop])
+            x, y, z, alpha, beta, gamma = cols
+            t, t2, w, half = buf_t[:k], buf_t2[:k], buf_w[:k], buf_h[:k]
+            np.subtract(z, zc, out=half)
+            np.multiply(half, half, out=half)
+            np.subtract(self._k2, half, out=half)
+            if not half.min() >= 0.0:
+                index = start + int(np.argmax(~(half >= 0.0)))
+                raise OutOfWorkspace("link rise", f"pose {index}: the link is too short for z at this flight height")
+            np.sqrt(half, out=half)
+            half += self._offset
+            if flight_height is not None:
+                np.multiply(half, 2.0, out=w)
+                self._check_distance_batch(w, start)
+            # cos g = (1 - t^2) / (1 + t^2), sin g = 2 t / (1 + t^2) with t = tan(g / 2).
+            np.multiply(gamma, 0.5, out=t)
+            np.tan(t, out=t)
+            np.multiply(t, t, out=t2)
+            np.add(t2, 1.0, out=w)
+            np.divide(half, w, out=w)
+            np.subtract(1.0, t2, out=t2)
+            t2 *= w  # half * cos(gamma)
+            t *= w
+            t += t  # half * sin(gamma)
+            ob = out[start:stop]
+            np.subtract(x, t2, out=ob[:, 0, 0])
+            np.subtract(y, t, out=ob[:, 0, 1])
+            np.add(x, t2, out=ob[:, 1, 0])
+            np.add(y, t, out=ob[:, 1, 1])
+            np.divide(alpha, self._s_a, out=w)
+            np.subtract(gamma, w, out=ob[:, 0, 2])
+            np.divide(beta, self._s_b, out=w)
+            np.subtract(gamma, w, out=ob[:, 1, 2])
         return out
 
     def forward_batch(self, movers: ArrayLike, flight_height: float | None = None) -> FloatArray:
-        """(N, 2, 3) mover poses -> (N, 6) platform poses; inverse of :meth:`inverse_batch`."""
-        m = np.asarray(movers, dtype=float)
+        """(N, 2, 3) mover poses -> (N, 6) platform poses; inverse of :meth:`inverse_batch`, input unchanged."""
+        try:
+            m = np.asarray(movers, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise OutOfWorkspace("mover poses", f"mover poses must be numbers: {exc}") from None
         if m.ndim != 3 or m.shape[1:] != (2, 3):
             raise OutOfWorkspace("mover poses", f"mover poses must have shape (N, 2, 3), got {m.shape}")
-        if not np.all(np.isfinite(m)):
-            index = int(np.argmax(~np.all(np.isfinite(m), axis=(1, 2))))
-            raise OutOfWorkspace("mover pose", f"mover pose {index} holds NaN or inf; give finite numbers")
-        z_m = self.geometry.flight_height if flight_height is None else flight_height
-        x1, y1, g1 = m[:, 0, 0], m[:, 0, 1], m[:, 0, 2]
-        x2, y2, g2 = m[:, 1, 0], m[:, 1, 1], m[:, 1, 2]
-        dx, dy = x2 - x1, y2 - y1
-        distance = np.hypot(dx, dy)
-        bad = (distance < self._d_min - _TOLERANCE) | (distance > self._d_max + _TOLERANCE)
-        if np.any(bad):
-            index = int(np.argmax(bad))
-            raise _limit_error(
-                f"mover distance (pose {index})", float(distance[index]), self._d_min, self._d_max, "m",
-                f"keep the movers {self._d_min * 1e3:.1f}-{self._d_max * 1e3:.1f} mm apart",
-            )
-        run = 0.5 * distance - self._offset
-        out = np.empty((m.shape[0], 6))
-        out[:, 0] = 0.5 * (x1 + x2)
-        out[:, 1] = 0.5 * (y1 + y2)
-        out[:, 2] = z_m + self._c + np.sqrt(np.maximum(self._k2 - run * run, 0.0))
-        heading = np.arctan2(dy, dx)
-        gamma = heading + 2.0 * np.pi * np.round((g1 - heading) / (2.0 * np.pi))
-        alpha = self._s_a * _wrap_array(gamma - g1)
-        out[:, 3] = alpha
-        out[:, 4] = self._s_b * _wrap_array(gamma - g2)
-        out[:, 5] = gamma
-        self._check_batch(out)
+        n = m.shape[0]
+        z_m = self._z_m if flight_height is None else _flight_height(flight_height)
+        zc = z_m + self._c
+        flat = m.reshape(n, 6)
+        out = np.empty((n, 6))
+        size = min(n, _BLOCK)
+        buf_dx, buf_dy, buf_d = (np.empty(size) for _ in range(3))
+        buf_in, buf_out = np.empty((6, size)), np.empty((6, size))
+        for start in range(0, n, _BLOCK):
+            stop = min(start + _BLOCK, n)
+            k = stop - start
+            cols = buf_in[:, :k]
+            np.copyto(cols, flat[start:stop].T)  # contiguous rows x1, y1, g1, x2, y2, g2
+            if not np.isfinite(cols).all():
+                index = start + int(np.argmax(~np.isfinite(cols).all(axis=0)))
+                raise OutOfWorkspace("mover pose", f"mover pose {index} holds NaN or inf; give finite numbers")
+            x1, y1, g1, x2, y2, g2 = cols
+            res = buf_out[:, :k]
+            dx, dy, d, gamma = buf_dx[:k], buf_dy[:k], buf_d[:k], res[5]
+            np.subtract(x2, x1, out=dx)
+            np.subtract(y2, y1, out=dy)
+            np.multiply(dx, dx, out=d)
+            np.multiply(dy, dy, out=gamma)
+            d += gamma
+            np.sqrt(d, out=d)
+            self._check_distance_batch(d, start)
+            np.add(x1, x2, out=res[0])
+            res[0] *= 0.5
+            np.add(y1, y2, out=res[1])
+            res[1] *= 0.5
+            d *= 0.5
+            d -= self._offset
+            np.multiply(d, d, out=d)
+            np.subtract(self._k2, d, out=d)
+            np.maximum(d, 0.0, out=d)
+            np.sqrt(d, out=d)
+            np.add(d, zc, out=res[2])
+            np.arctan2(dy, dx, out=gamma)
+            np.subtract(g1, gamma, out=dx)
+            dx /= _TWO_PI
+            np.round(dx, out=dx)
+            dx *= _TWO_PI
+            gamma += dx
+            for row, g_mover, ratio in ((3, g1, self._s_a), (4, g2, self._s_b)):
+                np.subtract(gamma, g_mover, out=dx)
+                np.add(dx, math.pi, out=dy)
+                dy /= _TWO_PI
+                np.floor(dy, out=dy)
+                dy *= _TWO_PI
+                dx -= dy
+                np.multiply(dx, ratio, out=res[row])
+            if not self._rows_in_limits(res):
+                self._check_batch(np.concatenate([out[:start], res.T]))
+            np.copyto(out[start:stop], res.T)
         return out
+
+    def _rows_in_limits(self, cols: FloatArray) -> bool:
+        """Whether every pose of a (6, N) column block passes the mechanism's limits (NaN and inf fail)."""
+        if cols.shape[1] == 0:
+            return True
+        x, y, z, alpha, beta, gamma = cols
+        # min/max propagate NaN, so every comparison below is False for NaN; x, y need only be finite.
+        return bool(
+            -math.inf < x.min()
+            and x.max() < math.inf
+            and -math.inf < y.min()
+            and y.max() < math.inf
+            and self._z_min - _TOLERANCE <= z.min()
+            and z.max() <= self._z_max + _TOLERANCE
+            and -self._alpha_max - _TOLERANCE <= alpha.min()
+            and alpha.max() <= self._alpha_max + _TOLERANCE
+            and -self._beta_max - _TOLERANCE <= beta.min()
+            and beta.max() <= self._beta_max + _TOLERANCE
+            and -self._gamma_max - _TOLERANCE <= gamma.min()
+            and gamma.max() <= self._gamma_max + _TOLERANCE
+        )
+
+    def _check_distance_batch(self, distance: FloatArray, offset: int = 0) -> None:
+        if self._d_min - _TOLERANCE <= distance.min() and distance.max() <= self._d_max + _TOLERANCE:
+            return
+        bad = ~((distance >= self._d_min - _TOLERANCE) & (distance <= self._d_max + _TOLERANCE))
+        local = int(np.argmax(bad))
+        index = offset + local
+        raise _limit_error(
+            f"mover distance (pose {index})",
+            float(distance[local]),
+            self._d_min,
+            self._d_max,
+            "m",
+            f"keep the movers {self._d_min * 1e3:.1f}-{self._d_max * 1e3:.1f} mm apart",
+        )
 
     def _check_batch(self, p: FloatArray) -> None:
         ok = (
             np.isfinite(p).all(axis=1)
-            & (p[:, 2] >= self._z_min - _TOLERANCE) & (p[:, 2] <= self._z_max + _TOLERANCE)
+            & (p[:, 2] >= self._z_min - _TOLERANCE)
+            & (p[:, 2] <= self._z_max + _TOLERANCE)
             & (np.abs(p[:, 3]) <= self._alpha_max + _TOLERANCE)
             & (np.abs(p[:, 4]) <= self._beta_max + _TOLERANCE)
             & (np.abs(p[:, 5]) <= self._gamma_max + _TOLERANCE)
@@ -262,7 +406,9 @@ class Kinematics:
             try:
                 check_platform_limits(tuple(float(v) for v in p[index]), self.geometry)
             except OutOfWorkspace as exc:
-                raise OutOfWorkspace(exc.limit, f"pose {index}: {exc}", value=exc.value, bound=exc.bound) from None
+                error = OutOfWorkspace(exc.limit, f"pose {index}: {exc}", value=exc.value, bound=exc.bound)
+                error.hint = exc.hint
+                raise error from None
 
     # ------------------------------------------------------------------ differential kinematics
     def jacobian(self, pose: Sequence[float], flight_height: float | None = None) -> FloatArray:
@@ -314,9 +460,9 @@ class Kinematics:
         acc[:, 1, 2] = ag - a[:, 4] / self._s_b
         return vel, acc
 
-    def _half_distance(self, z: FloatArray | float, flight_height: float | None):  # type: ignore[no-untyped-def]
-        """Half mover distance h(z) and its first two derivatives with respect to z."""
-        z_m = self.geometry.flight_height if flight_height is None else flight_height
+    def _half_distance(self, z: FloatArray | float, flight_height: float | None) -> tuple[Any, Any, Any]:
+        """Half mover distance h(z) and its first two derivatives with respect to z (floats or arrays)."""
+        z_m = self._z_m if flight_height is None else _flight_height(flight_height)
         rise = np.asarray(z, dtype=float) - z_m - self._c
         run = np.sqrt(self._k2 - rise * rise)
         half = self._offset + run
@@ -327,12 +473,45 @@ class Kinematics:
         return half, dhalf, ddhalf
 
 
+_TWO_PI = 2.0 * math.pi
+_BLOCK = 16384
+"""Poses per block in the batched paths: small enough that every temporary stays in cache."""
+
+
 def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+    """``angle`` wrapped into [-pi, pi); exact (no round-off) when it is already inside."""
+    return angle - _TWO_PI * math.floor((angle + math.pi) / _TWO_PI)
 
 
 def _wrap_array(angle: FloatArray) -> FloatArray:
-    return np.asarray((angle + np.pi) % (2.0 * np.pi) - np.pi, dtype=float)
+    """Array version of :func:`_wrap`, the same arithmetic."""
+    a = np.asarray(angle, dtype=float)
+    return np.asarray(a - _TWO_PI * np.floor((a + np.pi) / _TWO_PI), dtype=float)
+
+
+def _flight_height(value: float) -> float:
+    try:
+        z_m = float(value)
+    except (TypeError, ValueError):
+        z_m = math.nan
+    if not math.isfinite(z_m):
+        raise OutOfWorkspace("flight height", f"flight height is {value!r}; give a finite number of metres")
+    return z_m
+
+
+def _finite_movers(mover1: Sequence[float], mover2: Sequence[float]) -> tuple[float, ...]:
+    """The six mover values as floats; raises naming the first that is not a finite number."""
+    try:
+        x1, y1, g1 = (float(v) for v in mover1)
+        x2, y2, g2 = (float(v) for v in mover2)
+    except (TypeError, ValueError) as exc:
+        raise OutOfWorkspace("mover pose", f"mover poses are (x, y, gamma) triples of numbers: {exc}") from None
+    values = (x1, y1, g1, x2, y2, g2)
+    names = ("mover1 x", "mover1 y", "mover1 gamma", "mover2 x", "mover2 y", "mover2 gamma")
+    for name, value in zip(names, values, strict=True):
+        if not math.isfinite(value):
+            raise OutOfWorkspace(name, f"{name} is {value}; give a finite number")
+    return values
 
 
 def _as_floats(pose: Sequence[float]) -> tuple[float, ...]:

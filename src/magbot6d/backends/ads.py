@@ -1,0 +1,788 @@
+"""The Backend protocol over ADS: a TwinCAT PLC that feeds two XPlanar movers with external setpoints.
+
+The PLC side is ``plc/`` (contract: ``plc/CONTRACT.md``). Python keeps a ring buffer of setpoints in the PLC
+filled ahead; the PLC consumes one per cycle, calls the XPlanar driver's external setpoint and logs the executed
+cycle into a state log ring that :meth:`AdsBackend.read_states` drains, so no cycle is lost.
+
+Counters, not indices: Python owns ``nWriteCount`` (setpoints written in total), the PLC owns
+``stStatus.read_count`` (consumed) and ``stStatus.log_count`` (logged); slots are ``count MOD size``; all three
+are UDINT and wrap at 2^32 (Python unwraps them). Each setpoint carries its running number (``seq``), so the PLC
+rejects a slot that was not (completely) written and Python spots a gap in the log.
+
+Safety, in order of the data flow:
+
+* every block is checked before anything is written: finite, within the movers' flight height, tilt and tile
+  area, a mechanically valid mover pair (forward kinematics), velocities and accelerations within the
+  :class:`MoverSpec` limits, and no step between consecutive setpoints - nor from the actual pose to the first
+  setpoint when the queue is empty - beyond what those limits allow in one cycle;
+* a watchdog: no fresh PLC state (the cycle counter, or while setpoints are queued the consumption) within
+  ``watchdog_ms`` -> stop streaming, request the PLC's safe stop, raise :class:`BackendError`;
+* ADS errors (timeouts, lost route) are reported as lost connections; a safe stop of the PLC (underrun, lost
+  heartbeat, bad sequence) is reported with its cause;
+* after any such error the backend is latched: it writes nothing more except the safe-stop request;
+* Ctrl-C inside a call, or any exception leaving a ``with AdsBackend(...)`` block, requests the safe stop;
+* a heartbeat counter is written at most every ``heartbeat_period_ms`` from the caller's own calls (no thread:
+  a hung Python loop must let the PLC's heartbeat watchdog fire).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import time
+from collections import deque
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+import pyads
+from pyads import constants
+from pyads.structs import SAdsSumRequest, SAdsSymbolEntry
+
+from magbot6d.backends.ads_config import (
+    CMD_RESET,
+    CMD_STOP,
+    CMD_STREAM,
+    FEATURE_WRENCH,
+    FLAG_REST,
+    PLC_CONTRACT_VERSION,
+    PLC_TO_SI,
+    SETPOINT_DTYPE,
+    SETPOINT_SIZE,
+    SI_TO_PLC,
+    STATE_DTYPE,
+    STATE_IDLE,
+    STATE_NAMES,
+    STATE_SAFE_STOP,
+    STATE_SIZE,
+    STATUS_DTYPE,
+    STATUS_SIZE,
+    AdsConfig,
+    check_net_id,
+    describe_faults,
+)
+from magbot6d.backends.base import BackendState, FloatArray, SetpointBlock
+from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.kinematics import Kinematics
+
+_U32 = 1 << 32
+_TIMEOUT_CODES = {0x745, 0x746, 0x747, 0x748, 0x749, 6, 7, 0x18, 0x19}
+"""ADS error codes that mean no answer or no route (client timeout, port not open, target not found ...)."""
+
+
+@dataclass(frozen=True)
+class ResolvedSymbol:
+    """A PLC symbol as the PLC reports it."""
+
+    key: str
+    name: str
+    index_group: int
+    index_offset: int
+    size: int
+    type_name: str
+
+
+def ads_error_text(exc: BaseException) -> str:
+    """A short text for a pyads error."""
+    return str(exc).removeprefix("ADSError: ").strip()
+
+
+def is_no_answer(exc: BaseException) -> bool:
+    """Whether a pyads error means the PLC did not answer (timeout, no route, port closed)."""
+    code = getattr(exc, "err_code", None)
+    return code in _TIMEOUT_CODES
+
+
+def resolve_symbol(conn: pyads.Connection, key: str, name: str) -> ResolvedSymbol:
+    """Symbol info of ``name`` (ADSIGRP_SYM_INFOBYNAMEEX); raises pyads.ADSError as pyads does."""
+    entry = conn.read_write(
+        constants.ADSIGRP_SYM_INFOBYNAMEEX, 0, SAdsSymbolEntry, name, constants.PLCTYPE_STRING, return_ctypes=True
+    )
+    return ResolvedSymbol(key, entry.name, int(entry.iGroup), int(entry.iOffs), int(entry.size), entry.symbol_type)
+
+
+def symbol_problem(config: AdsConfig, key: str, symbol: ResolvedSymbol) -> str | None:
+    """What is wrong with a resolved symbol against the contract, in words (None if nothing)."""
+    name, size, type_name = config.expected_symbols()[key]
+    if symbol.size != size:
+        hint = {
+            "setpoints": f" (buffer_size = {config.buffer_size} setpoints of {SETPOINT_SIZE} bytes; set "
+            "[ads] buffer_size to the PLC's GVL_MagBot.cBufferSize)",
+            "state_log": f" (log_size = {config.log_size} entries of {STATE_SIZE} bytes; set [ads] log_size to "
+            "the PLC's GVL_MagBot.cLogSize)",
+        }.get(key, "")
+        return (
+            f"PLC symbol {name} ([ads.symbols] {key}) has {symbol.size} bytes, the contract needs {size}"
+            f"{hint}; PLC type {symbol.type_name!r}, expected {type_name!r}"
+        )
+    expected = type_name.replace(" ", "").lower()
+    actual = symbol.type_name.replace(" ", "").lower()
+    if not (
+        actual == expected
+        or actual.endswith("." + expected)
+        or (actual.endswith(expected.split("of")[-1]) and expected.startswith("array") and actual.startswith("array"))
+    ):
+        return f"PLC symbol {name} ([ads.symbols] {key}) has type {symbol.type_name!r}, expected {type_name!r}"
+    return None
+
+
+class AdsBackend:
+    """A real MagBot: two XPlanar movers fed by a TwinCAT PLC over ADS (see the module docstring).
+
+    Args:
+        plc: AMS net id of the PLC (None: ``config.ams_net_id``).
+        ip: its IP address, optionally ``ip:port`` (None: ``config.ip``, else the net id's first four parts).
+        plant: the plant (mover limits for the step check, geometry for the mechanism check).
+        config: the ``[ads]`` table (:func:`magbot6d.backends.ads_config.load_ads_config`).
+
+    Opening connects, checks the symbol map and the PLC program's contract version, acknowledges a latched safe
+    stop of an earlier session (reset; the PLC drops its buffer) and arms streaming.
+    """
+
+    def __init__(
+        self,
+        plc: str | None = None,
+        ip: str | None = None,
+        *,
+        plant: Plant = LAB_PLANT,
+        config: AdsConfig | None = None,
+    ) -> None:
+        self.config = config or AdsConfig()
+        net_id = plc if plc is not None else self.config.ams_net_id
+        if net_id is None:
+            raise ConfigError("no PLC given: pass --plc AMS_NET_ID or set [ads] ams_net_id in the plant TOML")
+        self.net_id = check_net_id(net_id, "--plc")
+        self.ip = ip if ip is not None else self.config.ip
+        self.plant = plant
+        self._kin = Kinematics(plant.platform)
+        self._dt = self.config.cycle_period
+        self._conn = pyads.Connection(self.net_id, self.config.port, self.ip)
+        self._where = f"PLC {self.net_id} port {self.config.port}" + (f" at {self.ip}" if self.ip else "")
+        self._fault: str | None = None
+        self._closed = False
+        self._queue: deque[np.ndarray] = deque()
+        self._queued = 0
+        self._tail: np.void | None = None  # last setpoint accepted (PLC units)
+        self._write_count = 0
+        self._read_count = 0
+        self._log_count = 0
+        self._log_read = 0
+        self._cycle = 0
+        self._t_progress = time.monotonic()
+        self._heartbeat = 0
+        self._t_heartbeat = 0.0
+        self._status: np.void | None = None
+        self._armed = False
+        self._last_seq: int | None = None
+        self._sym: dict[str, ResolvedSymbol] = {}
+        self.fault_states: list[BackendState] = []
+        """States drained in the call that raised (post-mortem)."""
+        self.underruns = 0
+        """Underruns the PLC counted (stStatus.underruns) at the last poll."""
+        try:
+            self._open()
+        except BaseException:
+            self._close_connection()
+            raise
+
+    # ------------------------------------------------------------------ protocol properties
+    @property
+    def cycle_period(self) -> float:
+        return self._dt
+
+    @property
+    def measures_platform(self) -> bool:
+        return False
+
+    @property
+    def faulted(self) -> str | None:
+        """Why the backend latched (None while healthy)."""
+        return self._fault
+
+    @property
+    def symbols(self) -> dict[str, ResolvedSymbol]:
+        """The resolved symbol map."""
+        return dict(self._sym)
+
+    # ------------------------------------------------------------------ connecting
+    def _open(self) -> None:
+        cfg = self.config
+        try:
+            self._conn.open()
+            self._conn.set_timeout(cfg.timeout_ms)
+            ads_state, _device_state = self._conn.read_state()
+        except pyads.ADSError as exc:
+            raise BackendError(
+                f"no answer from {self._where}: {ads_error_text(exc)}; check that the PLC is on, the net id and "
+                "IP are right and that an AMS route to this computer exists (run `magbot6d doctor --backend ads`)"
+            ) from None
+        if ads_state != constants.ADSSTATE_RUN:
+            raise BackendError(
+                f"{self._where} is in ADS state {ads_state}, not RUN ({constants.ADSSTATE_RUN}); "
+                "activate the configuration and start the PLC program"
+            )
+        for key, (name, _size, _type) in cfg.expected_symbols().items():
+            try:
+                symbol = resolve_symbol(self._conn, key, name)
+            except pyads.ADSError as exc:
+                if getattr(exc, "err_code", None) == 0x710:
+                    raise BackendError(
+                        f"PLC symbol {name!r} not found on {self._where}; fix [ads.symbols] {key} in the plant "
+                        f"TOML (or download the magbot6d PLC project from plc/)"
+                    ) from None
+                raise BackendError(
+                    f"cannot look up PLC symbol {name!r} ([ads.symbols] {key}): {ads_error_text(exc)}"
+                ) from None
+            problem = symbol_problem(cfg, key, symbol)
+            if problem:
+                raise BackendError(problem)
+            self._sym[key] = symbol
+        version = self._read_u32("version")
+        if version != PLC_CONTRACT_VERSION:
+            raise BackendError(
+                f"the PLC program speaks contract version {version}, this magbot6d speaks "
+                f"{PLC_CONTRACT_VERSION}; download the PLC project shipped with this magbot6d (plc/)"
+            )
+        self._arm()
+
+    def _arm(self) -> None:
+        """Reset the PLC (drop its buffer, acknowledge a latched safe stop) and allow streaming."""
+        base = self._read_u32("write_count")
+        self._write_u32("command", CMD_RESET)
+        deadline = time.monotonic() + self.config.ready_timeout_ms * 1e-3
+        while True:
+            st = self._read_status_raw()
+            if int(st["state"]) == STATE_IDLE and int(st["read_count"]) == base and int(st["fault"]) == 0:
+                break
+            if time.monotonic() > deadline:
+                raise BackendError(
+                    f"{self._where} did not acknowledge the reset within {self.config.ready_timeout_ms:.0f} ms "
+                    f"(state {STATE_NAMES.get(int(st['state']), st['state'])}, cycle {int(st['cycle'])}); "
+                    "is the PLC task running and MAIN calling FB_MagBotStream?"
+                )
+            time.sleep(0.002)
+        self._write_count = self._read_count = base
+        self._last_seq = None
+        self._log_count = self._log_read = int(st["log_count"])
+        self._cycle = int(st["cycle"])
+        self._status = st
+        self._t_progress = time.monotonic()
+        self._write_u32("command", CMD_STREAM)
+        self._armed = True
+
+    # ------------------------------------------------------------------ raw ADS access
+    def _ads(self, what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except pyads.ADSError as exc:
+            if is_no_answer(exc):
+                raise self._latch(
+                    f"lost the ADS connection to {self._where} while {what}: {ads_error_text(exc)}; "
+                    "the PLC's heartbeat watchdog stops the movers"
+                ) from None
+            raise self._latch(f"ADS error while {what}: {ads_error_text(exc)}") from None
+        except RuntimeError as exc:
+            raise self._latch(f"bad ADS answer while {what}: {exc}") from None
+
+    def _read_bytes(self, key: str, offset: int, size: int) -> bytes:
+        s = self._sym[key]
+        data = self._ads(
+            f"reading {s.name}",
+            self._conn.read,
+            s.index_group,
+            s.index_offset + offset,
+            ctypes.c_ubyte * size,
+            return_ctypes=True,
+        )
+        return bytes(data)
+
+    def _read_u32(self, key: str) -> int:
+        s = self._sym[key]
+        return int(
+            self._ads(f"reading {s.name}", self._conn.read, s.index_group, s.index_offset, constants.PLCTYPE_UDINT)
+        )
+
+    def _write_u32(self, key: str, value: int) -> None:
+        s = self._sym[key]
+        self._ads(
+            f"writing {s.name}", self._conn.write, s.index_group, s.index_offset, value % _U32, constants.PLCTYPE_UDINT
+        )
+
+    def _sum_read(self, parts: list[tuple[str, int, int]], what: str) -> bytes:
+        """Read (key, byte offset, size) ranges in one request; returns their bytes concatenated."""
+        if len(parts) == 1:
+            key, offset, size = parts[0]
+            return self._read_bytes(key, offset, size)
+        requests = (SAdsSumRequest * len(parts))()
+        for i, (key, offset, size) in enumerate(parts):
+            s = self._sym[key]
+            requests[i].iGroup, requests[i].iOffset, requests[i].size = s.index_group, s.index_offset + offset, size
+        raw = bytes(
+            self._ads(
+                what,
+                self._conn.read_write,
+                constants.ADSIGRP_SUMUP_READ,
+                len(parts),
+                None,
+                requests,
+                None,
+                check_length=False,
+            )
+        )
+        errors = np.frombuffer(raw, "<u4", len(parts))
+        if errors.any():
+            bad = int(np.argmax(errors != 0))
+            raise self._latch(f"ADS error 0x{int(errors[bad]):x} while {what} ({self._sym[parts[bad][0]].name})")
+        return raw[4 * len(parts) :]
+
+    def _sum_write(self, parts: list[tuple[str, int, bytes]], what: str) -> None:
+        """Write (key, byte offset, data) ranges in one request, in order."""
+        header = bytearray()
+        body = bytearray()
+        for key, offset, data in parts:
+            s = self._sym[key]
+            header += np.array([s.index_group, s.index_offset + offset, len(data)], "<u4").tobytes()
+            body += data
+        buffer = header + body
+        raw = bytes(
+            self._ads(
+                what,
+                self._conn.read_write,
+                constants.ADSIGRP_SUMUP_WRITE,
+                len(parts),
+                None,
+                buffer,
+                None,
+                check_length=False,
+            )
+        )
+        errors = np.frombuffer(raw, "<u4", len(parts))
+        if errors.any():
+            bad = int(np.argmax(errors != 0))
+            raise self._latch(f"ADS error 0x{int(errors[bad]):x} while {what} ({self._sym[parts[bad][0]].name})")
+
+    def _read_status_raw(self) -> np.void:
+        return np.frombuffer(self._read_bytes("status", 0, STATUS_SIZE), STATUS_DTYPE, 1)[0]
+
+    # ------------------------------------------------------------------ faults
+    def _latch(self, message: str) -> BackendError:
+        """Latch a fault: drop the queue, request the safe stop (best effort) and return the error to raise."""
+        if self._fault is None:
+            self._fault = message
+            self._queue.clear()
+            self._queued = 0
+            self._request_safe_stop()
+        return BackendError(message)
+
+    def _request_safe_stop(self) -> None:
+        if "command" not in self._sym or self._closed:
+            return
+        s = self._sym["command"]
+        # If the connection is gone, the PLC's own heartbeat watchdog stops the movers.
+        with contextlib.suppress(pyads.ADSError, RuntimeError):
+            self._conn.write(s.index_group, s.index_offset, CMD_STOP, constants.PLCTYPE_UDINT)
+        self._armed = False
+
+    def _check_usable(self) -> None:
+        if self._closed:
+            raise BackendError("the ADS backend is closed; open a new one")
+        if self._fault is not None:
+            raise BackendError(
+                f"the ADS backend stopped after an error and writes nothing more: {self._fault}; "
+                "close it, fix the cause and open a new one"
+            )
+
+    # ------------------------------------------------------------------ polling
+    def _poll(self) -> np.void:
+        """Read the status, run the watchdog, raise on a PLC safe stop; update the counters."""
+        st = self._read_status_raw()
+        now = time.monotonic()
+        cycle = int(st["cycle"])
+        read_delta = (int(st["read_count"]) - self._read_count) % _U32
+        log_delta = (int(st["log_count"]) - self._log_count) % _U32
+        plc_fill = self._write_count - self._read_count
+        if read_delta > plc_fill:
+            raise self._latch(
+                f"the PLC reports {read_delta} more setpoints consumed than were queued "
+                f"({plc_fill}); another client is writing to it?"
+            )
+        fresh = cycle != self._cycle and (plc_fill == 0 or read_delta > 0)
+        self._cycle = cycle
+        self._read_count += read_delta
+        self._log_count += log_delta
+        self._status = st
+        self.underruns = int(st["underruns"])
+        if fresh:
+            self._t_progress = now
+        elif now - self._t_progress > self.config.watchdog_ms * 1e-3:
+            what = "its cycle counter stopped" if plc_fill == 0 else f"it consumed none of {plc_fill} setpoints"
+            raise self._latch(
+                f"watchdog: no fresh state from {self._where} for {(now - self._t_progress) * 1e3:.0f} ms "
+                f"({what}; limit [ads] watchdog_ms = {self.config.watchdog_ms:.0f}); streaming stopped and the "
+                "safe stop requested"
+            )
+        if int(st["state"]) == STATE_SAFE_STOP and self._armed:
+            faults = int(st["fault"])
+            raise self._latch(
+                f"the PLC stopped safely: {describe_faults(faults)} (fault bits 0x{faults:x}, "
+                f"underruns {self.underruns}, at setpoint #{self._read_count})"
+            )
+        return st
+
+    def _heartbeat_part(self, force: bool = False) -> list[tuple[str, int, bytes]]:
+        now = time.monotonic()
+        if not force and now - self._t_heartbeat < self.config.heartbeat_period_ms * 1e-3:
+            return []
+        self._t_heartbeat = now
+        self._heartbeat = (self._heartbeat + 1) % _U32
+        return [("heartbeat", 0, np.uint32(self._heartbeat).tobytes())]
+
+    def _pump(self) -> None:
+        """Move queued setpoints into the PLC ring as far as it has room; write the heartbeat if due."""
+        n = self.config.buffer_size
+        free = n - (self._write_count - self._read_count)
+        beat = self._heartbeat_part()
+        per_request = self.config.setpoints_per_request
+        while free > 0 and self._queued > 0:
+            take = min(free, per_request, self._queued)
+            records = self._take(take)
+            parts: list[tuple[str, int, bytes]] = []
+            slot = self._write_count % n
+            first = min(take, n - slot)
+            parts.append(("setpoints", slot * SETPOINT_SIZE, records[:first].tobytes()))
+            if first < take:
+                parts.append(("setpoints", 0, records[first:].tobytes()))
+            self._write_count += take
+            parts.append(("write_count", 0, np.uint32(self._write_count % _U32).tobytes()))
+            self._sum_write(parts + beat, "writing setpoints")
+            beat = []
+            free -= take
+        if beat:
+            self._sum_write(beat, "writing the heartbeat")
+
+    def _take(self, count: int) -> np.ndarray:
+        out = np.empty(count, SETPOINT_DTYPE)
+        filled = 0
+        while filled < count:
+            head = self._queue[0]
+            k = min(count - filled, len(head))
+            out[filled : filled + k] = head[:k]
+            if k == len(head):
+                self._queue.popleft()
+            else:
+                self._queue[0] = head[k:]
+            filled += k
+        self._queued -= count
+        return out
+
+    def _guarded(self, what: str, fn: Any, *args: Any) -> Any:
+        """Run a public operation; Ctrl-C requests the safe stop before it propagates."""
+        try:
+            return fn(*args)
+        except KeyboardInterrupt:
+            self._interrupt()
+            raise
+
+    def _interrupt(self) -> None:
+        self._queue.clear()
+        self._queued = 0
+        self._request_safe_stop()
+
+    # ------------------------------------------------------------------ the Backend protocol
+    def current_state(self) -> BackendState:
+        return self._guarded("reading the state", self._current_state)
+
+    def _current_state(self) -> BackendState:
+        self._check_usable()
+        st = self._poll()
+        self._pump()
+        return self._state_from(st["time"], st["act"], st["set"], st["wrench"], int(st["features"]))
+
+    def _state_from(self, t: Any, act: Any, sp: Any, wrench: Any, features: int) -> BackendState:
+        return BackendState(
+            time=float(t),
+            mover_pose=np.asarray(act, float) * PLC_TO_SI,
+            mover_setpoint=np.asarray(sp, float) * PLC_TO_SI,
+            mover_wrench=np.array(wrench, float) if features & FEATURE_WRENCH else None,
+        )
+
+    def write_setpoints(self, block: SetpointBlock) -> None:
+        self._guarded("writing setpoints", self._write_setpoints, block)
+
+    def _write_setpoints(self, block: SetpointBlock) -> None:
+        self._check_usable()
+        if len(block) == 0:
+            return
+        records = self.pack(block)
+        st = self._poll()
+        if not self._armed:
+            self._arm()
+            st = self._status if self._status is not None else st
+        empty = self._queued == 0 and self._write_count == self._read_count
+        previous = self._tail if not empty else None
+        actual = None if not empty else np.asarray(st["act"], float)
+        self.check_records(records, previous=previous, actual=actual)
+        seq0 = self._write_count + self._queued
+        records["seq"] = (np.arange(seq0 + 1, seq0 + 1 + len(records)) % _U32).astype("<u4")
+        self._queue.append(records)
+        self._queued += len(records)
+        self._tail = records[-1].copy()
+        self._pump()
+
+    def pending(self) -> int:
+        return int(self._guarded("reading the fill level", self._pending))
+
+    def _pending(self) -> int:
+        self._check_usable()
+        self._poll()
+        self._pump()
+        return self._queued + (self._write_count - self._read_count)
+
+    def read_states(self) -> list[BackendState]:
+        return list(self._guarded("reading states", self._read_states))
+
+    def _read_states(self) -> list[BackendState]:
+        self._check_usable()
+        try:
+            st = self._poll()
+        except BackendError:
+            self.fault_states = self._drain_quietly()
+            raise
+        del st
+        states = self._drain()
+        self._pump()
+        return states
+
+    def _drain_quietly(self) -> list[BackendState]:
+        try:
+            return self._drain()
+        except BackendError:
+            return []
+
+    def _drain(self) -> list[BackendState]:
+        m = self.config.log_size
+        new = self._log_count - self._log_read
+        if new <= 0:
+            return []
+        if new > m:
+            lost = new - m
+            self._log_read = self._log_count
+            raise self._latch(
+                f"the PLC state log overflowed: {lost} cycles lost; call read_states at least every "
+                f"{m * self._dt:.3f} s or enlarge the log ([ads] log_size, GVL_MagBot.cLogSize)"
+            )
+        raw = bytearray()
+        start = self._log_read
+        per_request = self.config.states_per_request
+        while start < self._log_count:
+            take = min(per_request, self._log_count - start)
+            slot = start % m
+            first = min(take, m - slot)
+            parts = [("state_log", slot * STATE_SIZE, first * STATE_SIZE)]
+            if first < take:
+                parts.append(("state_log", 0, (take - first) * STATE_SIZE))
+            raw += self._sum_read(parts, "reading the state log")
+            start += take
+        entries = np.frombuffer(bytes(raw), STATE_DTYPE)
+        first_seq = int(entries["seq"][0]) if self._last_seq is None else (self._last_seq + 1) % _U32
+        expected = (np.arange(len(entries)) + first_seq) % _U32
+        if not np.array_equal(entries["seq"].astype(np.int64), expected):
+            bad = int(np.argmax(entries["seq"].astype(np.int64) != expected))
+            raise self._latch(f"the PLC state log has a gap at entry {bad} (setpoint #{int(entries['seq'][bad])})")
+        self._log_read = self._log_count
+        self._last_seq = int(entries["seq"][-1])
+        features = int(self._status["features"]) if self._status is not None else 0
+        act = entries["act"] * PLC_TO_SI
+        sp = entries["set"] * PLC_TO_SI
+        wrench = entries["wrench"] if features & FEATURE_WRENCH else None
+        return [
+            BackendState(
+                time=float(entries["time"][i]),
+                mover_pose=act[i],
+                mover_setpoint=sp[i],
+                mover_wrench=None if wrench is None else np.array(wrench[i]),
+            )
+            for i in range(len(entries))
+        ]
+
+    def stop(self) -> None:
+        """Drop the queue and request the PLC's safe stop (the driver brakes the movers); never raises."""
+        self._interrupt()
+        self._tail = None
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        if self._fault is None and (self._queued or self._write_count != self._read_count):
+            self._interrupt()
+        self._close_connection()
+
+    def _close_connection(self) -> None:
+        self._closed = True
+        with contextlib.suppress(pyads.ADSError, RuntimeError, OSError):
+            self._conn.close()
+
+    def __enter__(self) -> AdsBackend:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if exc_type is not None:
+            self.stop()
+        self.close()
+
+    # ------------------------------------------------------------------ packing and checks
+    def pack(self, block: SetpointBlock) -> np.ndarray:
+        """Setpoint records in PLC units (mm, deg), seq not yet set."""
+        records = np.zeros(len(block), SETPOINT_DTYPE)
+        records["time"] = block.time
+        records["pos"] = block.position * SI_TO_PLC
+        records["vel"] = block.velocity * SI_TO_PLC
+        records["acc"] = block.acceleration * SI_TO_PLC
+        at_rest = np.all(np.abs(records["vel"]) <= self.config.rest_velocity_mm_s, axis=(1, 2))
+        records["flags"] = np.where(at_rest, FLAG_REST, 0).astype("<u4")
+        return records
+
+    def check_records(
+        self, records: np.ndarray, *, previous: np.void | None = None, actual: FloatArray | None = None
+    ) -> None:
+        """Raise BackendError if the setpoints break a mover limit (see the module docstring); PLC units in."""
+        check_setpoints(records, self.plant, self.config, self._kin, previous=previous, actual=actual)
+
+
+def check_setpoints(
+    records: np.ndarray,
+    plant: Plant,
+    config: AdsConfig,
+    kin: Kinematics | None = None,
+    *,
+    previous: np.void | None = None,
+    actual: FloatArray | None = None,
+) -> None:
+    """The step and limit check of :class:`AdsBackend` on packed records (PLC units: mm, deg)."""
+    mover = plant.mover
+    dt = config.cycle_period
+    margin = config.limit_margin
+    pos = records["pos"] * PLC_TO_SI
+    vel = records["vel"] * PLC_TO_SI
+    acc = records["acc"] * PLC_TO_SI
+    t = records["time"]
+
+    def fail(index: int, message: str) -> BackendError:
+        return BackendError(f"setpoint {index} (t = {float(t[index]):.4f} s) refused, nothing was sent: {message}")
+
+    # absolute limits
+    z = pos[:, :, 2]
+    bad = (z < mover.flight_height_min - 1e-9) | (z > mover.flight_height_max + 1e-9)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise fail(
+            i,
+            f"mover{j + 1} z = {z[i, j] * 1e3:.3f} mm is outside the flight range "
+            f"{mover.flight_height_min * 1e3:.1f}-{mover.flight_height_max * 1e3:.1f} mm",
+        )
+    tilt = np.abs(pos[:, :, 3:5])
+    bad_tilt = (tilt > mover.tilt_max + 1e-9).any(axis=2)
+    if bad_tilt.any():
+        i, j = np.argwhere(bad_tilt)[0]
+        raise fail(
+            i,
+            f"mover{j + 1} tilt {math.degrees(float(tilt[i, j].max())):.2f} deg exceeds "
+            f"{math.degrees(mover.tilt_max):.1f} deg",
+        )
+    tiles = plant.tiles
+    xy = pos[:, :, :2]
+    bad = (xy[:, :, 0] < 0) | (xy[:, :, 0] > tiles.width) | (xy[:, :, 1] < 0) | (xy[:, :, 1] > tiles.depth)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise fail(
+            i,
+            f"mover{j + 1} centre ({xy[i, j, 0] * 1e3:.1f}, {xy[i, j, 1] * 1e3:.1f}) mm is off the "
+            f"{tiles.width * 1e3:.0f} x {tiles.depth * 1e3:.0f} mm tile area",
+        )
+    # the pair must be a valid mechanism configuration
+    try:
+        (kin or Kinematics(plant.platform)).forward_batch(pos[:, :, [0, 1, 5]])
+    except OutOfWorkspace as exc:
+        raise BackendError(
+            f"setpoints refused, nothing was sent: the mover pair is not a valid MagBot pose: {exc}"
+        ) from None
+    # feed-forward within limits
+    v_lin = np.linalg.norm(vel[:, :, :2], axis=2)
+    a_lin = np.linalg.norm(acc[:, :, :2], axis=2)
+    for name, values, bound, unit, scale in (
+        ("x-y speed", v_lin, mover.velocity_max, "m/s", 1.0),
+        ("x-y acceleration", a_lin, mover.acceleration_max, "m/s^2", 1.0),
+        ("yaw rate", np.abs(vel[:, :, 5]), mover.yaw_velocity_max, "deg/s", 180 / math.pi),
+        ("yaw acceleration", np.abs(acc[:, :, 5]), mover.yaw_acceleration_max, "deg/s^2", 180 / math.pi),
+    ):
+        bad = values > bound * margin
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise fail(
+                i,
+                f"mover{j + 1} {name} {values[i, j] * scale:.3f} {unit} exceeds the mover's "
+                f"{bound * scale:.3f} {unit} (MoverSpec)",
+            )
+    # steps between consecutive setpoints (and from the previous queued one)
+    if previous is not None:
+        p_pos = np.concatenate([np.asarray(previous["pos"], float)[None] * PLC_TO_SI, pos])
+        p_vel = np.concatenate([np.asarray(previous["vel"], float)[None] * PLC_TO_SI, vel])
+        offset = 0
+    else:
+        p_pos, p_vel, offset = pos, vel, 1
+    if len(p_pos) > 1:
+        _check_steps(p_pos, p_vel, mover, dt, margin, offset, fail)
+    if actual is not None:
+        act = np.asarray(actual, float) * PLC_TO_SI
+        step = pos[0] - act
+        lin = np.linalg.norm(step[:, :3], axis=1)
+        ang = np.abs(step[:, 3:]).max(axis=1)
+        lin_ok = mover.velocity_max * dt * margin + config.start_tolerance_mm * 1e-3
+        ang_ok = mover.yaw_velocity_max * dt * margin + math.radians(config.start_tolerance_deg)
+        for j in range(2):
+            if lin[j] > lin_ok or ang[j] > ang_ok:
+                raise fail(
+                    0,
+                    f"the first setpoint is {lin[j] * 1e3:.3f} mm / {math.degrees(ang[j]):.3f} deg away "
+                    f"from mover{j + 1}'s actual pose (allowed {lin_ok * 1e3:.3f} mm / "
+                    f"{math.degrees(ang_ok):.3f} deg); start the motion where the movers are",
+                )
+
+
+def _check_steps(
+    pos: FloatArray, vel: FloatArray, mover: Any, dt: float, margin: float, offset: int, fail: Any
+) -> None:
+    dp = np.diff(pos, axis=0)
+    dv = np.diff(vel, axis=0)
+    checks = (
+        ("x-y step", np.linalg.norm(dp[:, :, :2], axis=2), mover.velocity_max * dt, "mm", 1e3),
+        ("z step", np.abs(dp[:, :, 2]), mover.velocity_max * dt, "mm", 1e3),
+        ("tilt step", np.abs(dp[:, :, 3:5]).max(axis=2), mover.yaw_velocity_max * dt, "deg", 180 / math.pi),
+        ("yaw step", np.abs(dp[:, :, 5]), mover.yaw_velocity_max * dt, "deg", 180 / math.pi),
+        ("x-y velocity step", np.linalg.norm(dv[:, :, :2], axis=2), mover.acceleration_max * dt, "mm/s", 1e3),
+        ("yaw rate step", np.abs(dv[:, :, 5]), mover.yaw_acceleration_max * dt, "deg/s", 180 / math.pi),
+    )
+    for name, values, bound, unit, scale in checks:
+        bad = values > bound * margin + 1e-12
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise fail(
+                int(k) + offset,
+                f"mover{j + 1} {name} of {values[k, j] * scale:.4f} {unit} in one "
+                f"{dt * 1e3:.3f} ms cycle exceeds the {bound * scale:.4f} {unit} the MoverSpec limits allow; "
+                "the trajectory is too fast or jumps (time it with magbot6d.motion)",
+            )
+
+
+def open_ads_backend(
+    plc: str | None = None, ip: str | None = None, plant: Plant | None = None, plant_path: str | None = None
+) -> AdsBackend:
+    """The CLI's ``--backend ads --plc AMS_NET_ID [--ip ADDRESS] [--plant FILE]``: config from the plant TOML."""
+    from magbot6d.backends.ads_config import load_ads_config
+
+    return AdsBackend(plc, ip, plant=plant or LAB_PLANT, config=load_ads_config(plant_path))

@@ -1,0 +1,302 @@
+"""The PLC contract seen from Python: the ``[ads]`` table of a plant TOML, and the binary layout of the PLC data.
+
+Everything here mirrors ``plc/CONTRACT.md`` and the Structured Text in ``plc/``; a change on one side needs the
+same change on the other and a new :data:`PLC_CONTRACT_VERSION`.
+
+The ``[ads]`` table (every key optional; the defaults below match the shipped PLC project)::
+
+    [ads]
+    ams_net_id = "5.80.201.232.1.1"   # the PLC's AMS net id (the CLI's --plc overrides it)
+    ip = "192.168.0.10"                # its IP address, optionally "ip:port" (the CLI's --ip overrides it)
+    port = 851                         # AMS port of the PLC runtime (TwinCAT 3: 851 for PLC 1)
+    timeout_ms = 500                   # ADS request timeout
+    cycle_time_ms = 1.0                # PLC task cycle = one setpoint; must equal the task's cycle time
+    buffer_size = 1000                 # setpoints in the PLC ring; must equal GVL_MagBot.cBufferSize
+    log_size = 1000                    # states in the PLC state log; must equal GVL_MagBot.cLogSize
+    max_request_bytes = 65536          # largest payload of one ADS request
+    watchdog_ms = 200                  # no fresh PLC state for this long: stop, request safe stop, raise
+    heartbeat_period_ms = 20           # how often Python increments the heartbeat (PLC times out at 200 ms)
+    ready_timeout_ms = 1000            # how long to wait for the PLC to acknowledge a reset
+    start_tolerance_mm = 1.0           # first setpoint vs actual mover pose, x/y/z
+    start_tolerance_deg = 0.5          # the same for alpha/beta/gamma
+    limit_margin = 1.05                # factor on the MoverSpec limits in the step check (round-off, sampling)
+    rest_velocity_mm_s = 0.01          # a setpoint this slow counts as "at rest" (the buffer may run dry after it)
+
+    [ads.symbols]
+    setpoints = "GVL_MagBot.aSetpoints"        # ARRAY [0..buffer_size-1] OF ST_MagBotSetpoint, Python writes
+    write_count = "GVL_MagBot.nWriteCount"     # UDINT, setpoints written in total, Python writes
+    heartbeat = "GVL_MagBot.nHeartbeat"        # UDINT, Python increments
+    command = "GVL_MagBot.nCommand"            # UDINT, Python writes (0 none, 1 stream, 2 stop, 3 reset)
+    status = "GVL_MagBot.stStatus"             # ST_MagBotStatus, PLC writes
+    state_log = "GVL_MagBot.aStateLog"         # ARRAY [0..log_size-1] OF ST_MagBotState, PLC writes
+    version = "GVL_MagBot.nContractVersion"    # UDINT, the PLC program's contract version
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from magbot6d.errors import ConfigError
+
+PLC_CONTRACT_VERSION = 1
+"""Version of the Python/PLC contract (layouts, symbols, commands); ``GVL_MagBot.nContractVersion`` must equal it."""
+
+# ---------------------------------------------------------------------------------------------- binary layout
+# All structs hold 8-byte fields first, then an even number of 4-byte fields, so their layout is the same under
+# every TwinCAT pack mode (no padding anywhere). ARRAY [1..2, 1..6] OF LREAL is row-major: mover, then axis.
+
+_POSE = ("<f8", (2, 6))
+
+SETPOINT_DTYPE = np.dtype(
+    [("time", "<f8"), ("pos", *_POSE), ("vel", *_POSE), ("acc", *_POSE), ("seq", "<u4"), ("flags", "<u4")]
+)
+"""ST_MagBotSetpoint: time s; pos mm/deg; vel mm/s, deg/s; acc mm/s^2, deg/s^2; seq = running number from 1."""
+
+STATE_DTYPE = np.dtype(
+    [("time", "<f8"), ("act", *_POSE), ("set", *_POSE), ("wrench", *_POSE), ("cycle", "<u4"), ("seq", "<u4")]
+)
+"""ST_MagBotState: one executed cycle; act/set mm/deg; wrench N, Nm; cycle = PLC cycle; seq of the setpoint."""
+
+STATUS_DTYPE = np.dtype(
+    [
+        ("time", "<f8"),
+        ("act", *_POSE),
+        ("set", *_POSE),
+        ("wrench", *_POSE),
+        ("cycle", "<u4"),
+        ("read_count", "<u4"),
+        ("log_count", "<u4"),
+        ("state", "<u4"),
+        ("fault", "<u4"),
+        ("underruns", "<u4"),
+        ("heartbeat_echo", "<u4"),
+        ("features", "<u4"),
+    ]
+)
+"""ST_MagBotStatus: the PLC's live status, read by Python each poll."""
+
+SETPOINT_SIZE = SETPOINT_DTYPE.itemsize  # 304 bytes
+STATE_SIZE = STATE_DTYPE.itemsize  # 304 bytes
+STATUS_SIZE = STATUS_DTYPE.itemsize  # 328 bytes
+
+# Commands (GVL_MagBot.nCommand), states (stStatus.state), fault bits (stStatus.fault), flags, features.
+CMD_NONE, CMD_STREAM, CMD_STOP, CMD_RESET = 0, 1, 2, 3
+STATE_IDLE, STATE_STREAMING, STATE_SAFE_STOP = 0, 1, 2
+STATE_NAMES = {STATE_IDLE: "IDLE", STATE_STREAMING: "STREAMING", STATE_SAFE_STOP: "SAFE_STOP"}
+FAULT_STOP_REQUEST = 1
+FAULT_UNDERRUN = 2
+FAULT_HEARTBEAT = 4
+FAULT_SEQUENCE = 8
+FAULT_OVERFLOW = 16
+FAULT_DRIVER = 32
+FAULT_TEXT = {
+    FAULT_STOP_REQUEST: "safe stop requested by Python",
+    FAULT_UNDERRUN: "setpoint buffer ran empty while the movers were moving (underrun)",
+    FAULT_HEARTBEAT: "Python's heartbeat stopped (lost host or connection)",
+    FAULT_SEQUENCE: "a setpoint slot held the wrong sequence number (torn or missing write)",
+    FAULT_OVERFLOW: "more setpoints were announced than the buffer holds",
+    FAULT_DRIVER: "the XPlanar driver reported an error",
+}
+FLAG_REST = 1
+"""ST_MagBotSetpoint.flags bit: the movers are at rest here, so the buffer may run empty after it."""
+FEATURE_WRENCH = 1
+"""ST_MagBotStatus.features bit: the wrench fields hold the controllers' forces and torques."""
+
+
+def describe_faults(bits: int) -> str:
+    """Plain words for a fault bit mask."""
+    words = [text for bit, text in FAULT_TEXT.items() if bits & bit]
+    unknown = bits & ~sum(FAULT_TEXT)
+    if unknown:
+        words.append(f"unknown fault bits 0x{unknown:x}")
+    return "; ".join(words) if words else "no fault"
+
+
+# Axis scale SI -> PLC units: x, y, z m -> mm; alpha, beta, gamma rad -> deg.
+SI_TO_PLC = np.array([1e3, 1e3, 1e3, 180.0 / math.pi, 180.0 / math.pi, 180.0 / math.pi])
+PLC_TO_SI = 1.0 / SI_TO_PLC
+
+
+# ---------------------------------------------------------------------------------------------- configuration
+@dataclass(frozen=True, slots=True)
+class AdsSymbols:
+    """PLC symbol names of the contract (the ``[ads.symbols]`` table)."""
+
+    setpoints: str = "GVL_MagBot.aSetpoints"
+    """ARRAY [0..buffer_size-1] OF ST_MagBotSetpoint; Python writes slots ``count MOD buffer_size``."""
+    write_count: str = "GVL_MagBot.nWriteCount"
+    """UDINT: setpoints written in total (Python owns it)."""
+    heartbeat: str = "GVL_MagBot.nHeartbeat"
+    """UDINT: incremented by Python while it streams."""
+    command: str = "GVL_MagBot.nCommand"
+    """UDINT: 0 none, 1 stream, 2 safe stop, 3 reset (acknowledge and drop the buffer)."""
+    status: str = "GVL_MagBot.stStatus"
+    """ST_MagBotStatus, written by the PLC every cycle."""
+    state_log: str = "GVL_MagBot.aStateLog"
+    """ARRAY [0..log_size-1] OF ST_MagBotState, one entry per executed setpoint."""
+    version: str = "GVL_MagBot.nContractVersion"
+    """UDINT: the PLC program's contract version."""
+
+
+@dataclass(frozen=True, slots=True)
+class AdsConfig:
+    """How to reach the PLC and how to stream to it (the ``[ads]`` table of a plant TOML)."""
+
+    ams_net_id: str | None = None
+    """AMS net id of the PLC, six dotted numbers; None: give it on the command line (--plc)."""
+    ip: str | None = None
+    """IP address of the PLC, optionally ``ip:port``; None: the first four parts of the net id."""
+    port: int = 851
+    """AMS port of the PLC runtime (TwinCAT 3 PLC 1: 851)."""
+    timeout_ms: int = 500
+    """ADS request timeout, ms."""
+    cycle_time_ms: float = 1.0
+    """PLC task cycle, ms; one setpoint per cycle."""
+    buffer_size: int = 1000
+    """Setpoint ring size (GVL_MagBot.cBufferSize)."""
+    log_size: int = 1000
+    """State log size (GVL_MagBot.cLogSize)."""
+    max_request_bytes: int = 65536
+    """Largest payload of one ADS request, bytes."""
+    watchdog_ms: float = 200.0
+    """No fresh PLC state for this long: stop streaming, request the safe stop, raise BackendError."""
+    heartbeat_period_ms: float = 20.0
+    """Python writes the heartbeat at most this often (the PLC's timeout is GVL_MagBot.cHeartbeatTimeout)."""
+    ready_timeout_ms: float = 1000.0
+    """How long to wait for the PLC to acknowledge a reset, ms."""
+    start_tolerance_mm: float = 1.0
+    """Largest distance between the actual mover pose and the first setpoint (x, y, z), mm."""
+    start_tolerance_deg: float = 0.5
+    """The same for the angles, deg."""
+    limit_margin: float = 1.05
+    """Factor on the MoverSpec velocity/acceleration limits in the setpoint step check."""
+    rest_velocity_mm_s: float = 0.01
+    """A setpoint with every |velocity| below this (mm/s or deg/s) is 'at rest' (FLAG_REST)."""
+    symbols: AdsSymbols = field(default_factory=AdsSymbols)
+    """PLC symbol names."""
+
+    def __post_init__(self) -> None:
+        for name in ("timeout_ms", "buffer_size", "log_size", "max_request_bytes", "port"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
+                raise ConfigError(f"[ads] {name} must be a positive integer, got {value!r}")
+        for name in (
+            "cycle_time_ms",
+            "watchdog_ms",
+            "heartbeat_period_ms",
+            "ready_timeout_ms",
+            "start_tolerance_mm",
+            "start_tolerance_deg",
+            "limit_margin",
+            "rest_velocity_mm_s",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+                raise ConfigError(f"[ads] {name} must be a positive number, got {value!r}")
+        if self.limit_margin < 1.0:
+            raise ConfigError(f"[ads] limit_margin must be >= 1 (a factor on the limits), got {self.limit_margin}")
+        if self.max_request_bytes < SETPOINT_SIZE + 64:
+            raise ConfigError(f"[ads] max_request_bytes must hold one setpoint ({SETPOINT_SIZE} bytes) and headers")
+        if self.ams_net_id is not None:
+            check_net_id(self.ams_net_id, "[ads] ams_net_id")
+        if self.heartbeat_period_ms >= self.watchdog_ms:
+            raise ConfigError("[ads] heartbeat_period_ms must be below watchdog_ms")
+
+    @property
+    def cycle_period(self) -> float:
+        """Seconds per setpoint."""
+        return self.cycle_time_ms * 1e-3
+
+    @property
+    def setpoints_per_request(self) -> int:
+        """Setpoints that fit in one ADS request (room left for the sum-write headers)."""
+        return max(1, (self.max_request_bytes - 64) // SETPOINT_SIZE)
+
+    @property
+    def states_per_request(self) -> int:
+        """Log entries that fit in one ADS read."""
+        return max(1, (self.max_request_bytes - 64) // STATE_SIZE)
+
+    def expected_symbols(self) -> dict[str, tuple[str, int, str]]:
+        """TOML key -> (symbol name, size in bytes, expected PLC type name)."""
+        s = self.symbols
+        return {
+            "setpoints": (
+                s.setpoints,
+                self.buffer_size * SETPOINT_SIZE,
+                f"ARRAY [0..{self.buffer_size - 1}] OF ST_MagBotSetpoint",
+            ),
+            "write_count": (s.write_count, 4, "UDINT"),
+            "heartbeat": (s.heartbeat, 4, "UDINT"),
+            "command": (s.command, 4, "UDINT"),
+            "status": (s.status, STATUS_SIZE, "ST_MagBotStatus"),
+            "state_log": (s.state_log, self.log_size * STATE_SIZE, f"ARRAY [0..{self.log_size - 1}] OF ST_MagBotState"),
+            "version": (s.version, 4, "UDINT"),
+        }
+
+
+def check_net_id(net_id: str, what: str = "AMS net id") -> str:
+    """Return ``net_id`` if it is six dotted numbers 0-255, else raise ConfigError."""
+    parts = net_id.split(".") if isinstance(net_id, str) else []
+    if len(parts) != 6 or not all(p.isdigit() and 0 <= int(p) <= 255 for p in parts):
+        raise ConfigError(
+            f"{what} {net_id!r} is not an AMS net id; it has six numbers 0-255, e.g. 5.80.201.232.1.1 "
+            "(TwinCAT: System > Routes > NetId Management)"
+        )
+    return net_id
+
+
+def ads_config_from_dict(table: dict[str, Any], source: str = "[ads]") -> AdsConfig:
+    """Build an AdsConfig from a parsed ``[ads]`` table; unknown keys and wrong types raise ConfigError."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source} must be a table, got {type(table).__name__}")
+    known = {f.name for f in fields(AdsConfig)}
+    values: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in known:
+            raise ConfigError(f"{source}: unknown key {key!r}; known keys: {', '.join(sorted(known))}")
+        if key == "symbols":
+            values[key] = _symbols_from_dict(value, f"{source}.symbols")
+        elif key in ("ams_net_id", "ip"):
+            if not isinstance(value, str):
+                raise ConfigError(f"{source} {key} must be a string, got {value!r}")
+            values[key] = value
+        else:
+            values[key] = value
+    return AdsConfig(**values)
+
+
+def _symbols_from_dict(table: Any, source: str) -> AdsSymbols:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source} must be a table of symbol names")
+    known = {f.name for f in fields(AdsSymbols)}
+    for key, value in table.items():
+        if key not in known:
+            raise ConfigError(f"{source}: unknown key {key!r}; known keys: {', '.join(sorted(known))}")
+        if not isinstance(value, str) or not value.strip():
+            raise ConfigError(f"{source} {key} must be a non-empty symbol name, got {value!r}")
+    return replace(AdsSymbols(), **table)
+
+
+def load_ads_config(path: str | Path | None) -> AdsConfig:
+    """The ``[ads]`` table of the plant TOML at ``path`` (defaults if ``path`` is None or has no table)."""
+    if path is None:
+        return AdsConfig()
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"plant file {p} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"plant file {p} is not valid TOML: {exc}") from None
+    table = data.get("ads")
+    if table is None:
+        return AdsConfig()
+    return ads_config_from_dict(table, f"{p}: [ads]")

@@ -1,0 +1,581 @@
+"""A small TwinCAT PLC emulator on top of :class:`pyads.testserver.AdsTestServer`, for tests and benchmarks.
+
+It speaks the real AMS/ADS protocol on loopback (the client is pyads' native AdsLib, unchanged) and runs, in a
+thread at the cycle rate, the same state machine as ``plc/FB_MagBotStream.st``: consume one setpoint per cycle
+from the ring buffer, echo the set pose as the actual pose, log every executed cycle, watch the heartbeat, stop
+safely on underrun, lost heartbeat, bad sequence number or a stop request.
+
+Two things of the stock pyads 3.6.0 test server are replaced, because they are not what a PLC does:
+
+* ``AdsClientConnection.run`` reads one ``recv(4096)`` per request, so any request above about 4 kB is cut and
+  its remainder parsed as garbage; here the connection reassembles AMS/TCP frames by their length header.
+* ``AdvancedHandler`` raises ``KeyError`` inside the server thread for an unknown symbol (the client only sees a
+  timeout, and the connection thread dies) and lets a write replace a variable's whole value whatever its size;
+  here the handler answers with TwinCAT's error codes (0x710 symbol not found, 0x705 invalid size, ...) and
+  serves symbols as ranges of one process image, addressed by index group 0x4040 and byte offset, as TwinCAT
+  does (so writing ``k`` setpoints at ``offset + slot * 304`` works as on the real PLC).
+
+Ways to make it misbehave: :meth:`PlcEmulator.freeze` (the PLC task stops, ADS still answers) and
+:meth:`PlcEmulator.mute` (ADS stops answering). Every emulator stops by itself after ``lifetime_s``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import select
+import socket
+import struct
+import threading
+import time
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from pyads import constants
+from pyads.testserver import AdsTestServer, AmsPacket, AmsResponseData
+from pyads.testserver.handler import AbstractHandler
+from pyads.testserver.testserver import AdsClientConnection
+
+from magbot6d.backends.ads_config import (
+    CMD_RESET,
+    CMD_STOP,
+    CMD_STREAM,
+    FAULT_HEARTBEAT,
+    FAULT_OVERFLOW,
+    FAULT_SEQUENCE,
+    FAULT_STOP_REQUEST,
+    FAULT_UNDERRUN,
+    FEATURE_WRENCH,
+    FLAG_REST,
+    PLC_CONTRACT_VERSION,
+    SETPOINT_DTYPE,
+    SETPOINT_SIZE,
+    STATE_DTYPE,
+    STATE_IDLE,
+    STATE_SAFE_STOP,
+    STATE_SIZE,
+    STATE_STREAMING,
+    STATUS_DTYPE,
+    STATUS_SIZE,
+    AdsConfig,
+)
+
+INDEX_GROUP_PLC_MEMORY = 0x4040
+"""TwinCAT 3 PLC memory area (what ADSIGRP_SYM_INFOBYNAMEEX reports for PLC variables)."""
+
+ADSERR_NOERR = 0
+ADSERR_DEVICE_SRVNOTSUPP = 0x701
+ADSERR_DEVICE_INVALIDGRP = 0x702
+ADSERR_DEVICE_INVALIDOFFSET = 0x703
+ADSERR_DEVICE_INVALIDSIZE = 0x705
+ADSERR_DEVICE_SYMBOLNOTFOUND = 0x710
+ADSERR_DEVICE_NOTIFYHNDINVALID = 0x714
+
+_U32 = 1 << 32
+_net_ids = itertools.count(1)
+
+
+@dataclass
+class PlcSymbol:
+    """One variable of the emulated PLC: a byte range of the process image."""
+
+    name: str
+    offset: int
+    size: int
+    ads_type: int
+    type_name: str
+
+    def info_entry(self) -> bytes:
+        """ADSIGRP_SYM_INFOBYNAMEEX answer in TwinCAT's layout (strings NUL-terminated)."""
+        name, type_name, comment = self.name.encode(), self.type_name.encode(), b""
+        body = name + b"\0" + type_name + b"\0" + comment + b"\0"
+        length = 30 + len(body)
+        return (
+            struct.pack(
+                "<IIIIIIHHH",
+                length,
+                INDEX_GROUP_PLC_MEMORY,
+                self.offset,
+                self.size,
+                self.ads_type,
+                8,
+                len(name),
+                len(type_name),
+                len(comment),
+            )
+            + body
+        )
+
+
+class PlcMemory:
+    """The process image and its symbol table; every access holds :attr:`lock`."""
+
+    def __init__(self) -> None:
+        self.image = bytearray()
+        self.symbols: dict[str, PlcSymbol] = {}
+        self.lock = threading.RLock()
+        self.handles: dict[int, PlcSymbol] = {}
+        self._next_handle = itertools.count(0x1000)
+        self.writes: list[tuple[float, str, int]] = []
+        """(time, symbol, size) of every write through ADS, newest last (bounded to the last 10000)."""
+
+    def add(self, name: str, size: int, ads_type: int, type_name: str) -> PlcSymbol:
+        offset = (len(self.image) + 7) // 8 * 8
+        self.image.extend(bytes(offset + size - len(self.image)))
+        symbol = PlcSymbol(name, offset, size, ads_type, type_name)
+        self.symbols[name.lower()] = symbol  # TwinCAT symbol names are case-insensitive
+        return symbol
+
+    def find(self, name: str) -> PlcSymbol | None:
+        return self.symbols.get(name.strip("\0").strip().lower())
+
+    def symbol_at(self, offset: int) -> PlcSymbol | None:
+        for symbol in self.symbols.values():
+            if symbol.offset <= offset < symbol.offset + symbol.size:
+                return symbol
+        return None
+
+    def handle_for(self, symbol: PlcSymbol) -> int:
+        handle = next(self._next_handle)
+        self.handles[handle] = symbol
+        return handle
+
+    def view(self, symbol: PlcSymbol) -> memoryview:
+        return memoryview(self.image)[symbol.offset : symbol.offset + symbol.size]
+
+    def check_range(self, index_group: int, offset: int, size: int) -> int:
+        """ADS error code for an access to (index_group, offset, size); 0 if it lies inside one symbol."""
+        if index_group != INDEX_GROUP_PLC_MEMORY:
+            return ADSERR_DEVICE_INVALIDGRP
+        symbol = self.symbol_at(offset)
+        if symbol is None:
+            return ADSERR_DEVICE_INVALIDOFFSET
+        if offset + size > symbol.offset + symbol.size:
+            return ADSERR_DEVICE_INVALIDSIZE
+        return ADSERR_NOERR
+
+    def record_write(self, offset: int, size: int) -> None:
+        symbol = self.symbol_at(offset)
+        self.writes.append((time.monotonic(), symbol.name if symbol else "?", size))
+        if len(self.writes) > 10000:
+            del self.writes[:5000]
+
+
+class EmulatedPlcHandler(AbstractHandler):
+    """ADS requests served from a :class:`PlcMemory`, with TwinCAT's error codes; can be muted."""
+
+    def __init__(self, memory: PlcMemory) -> None:
+        self.memory = memory
+        self.muted = False
+        self.requests = 0
+
+    def handle_request(self, request: AmsPacket) -> AmsResponseData | None:
+        if self.muted:
+            return None
+        self.requests += 1
+        header = request.ams_header
+        command = struct.unpack("<H", header.command_id)[0]
+        state = struct.pack("<H", struct.unpack("<H", header.state_flags)[0] | 0x0001)
+        with self.memory.lock:
+            payload = self._dispatch(command, header.data)
+        return AmsResponseData(state, b"\0\0\0\0", payload)
+
+    def _dispatch(self, command: int, data: bytes) -> bytes:
+        if command == constants.ADSCOMMAND_READDEVICEINFO:
+            return struct.pack("<IBBH", 0, 3, 1, 4026) + b"magbot6d-emu".ljust(16, b"\0")
+        if command == constants.ADSCOMMAND_READSTATE:
+            return struct.pack("<IHH", 0, constants.ADSSTATE_RUN, 0)
+        if command == constants.ADSCOMMAND_WRITECTRL:
+            return struct.pack("<I", 0)
+        if command == constants.ADSCOMMAND_READ:
+            group, offset, size = struct.unpack_from("<III", data)
+            err, value = self._read(group, offset, size)
+            return struct.pack("<II", err, len(value)) + value
+        if command == constants.ADSCOMMAND_WRITE:
+            group, offset, size = struct.unpack_from("<III", data)
+            return struct.pack("<I", self._write(group, offset, bytes(data[12 : 12 + size])))
+        if command == constants.ADSCOMMAND_READWRITE:
+            group, offset, read_size, write_size = struct.unpack_from("<IIII", data)
+            err, value = self._read_write(group, offset, read_size, bytes(data[16 : 16 + write_size]))
+            return struct.pack("<II", err, len(value)) + value
+        return struct.pack("<I", ADSERR_DEVICE_SRVNOTSUPP)
+
+    def _read(self, group: int, offset: int, size: int) -> tuple[int, bytes]:
+        m = self.memory
+        if group == constants.ADSIGRP_SYM_VALBYHND:
+            symbol = m.handles.get(offset)
+            if symbol is None:
+                return ADSERR_DEVICE_NOTIFYHNDINVALID, b""
+            if size > symbol.size:
+                return ADSERR_DEVICE_INVALIDSIZE, b""
+            group, offset = INDEX_GROUP_PLC_MEMORY, symbol.offset
+        err = m.check_range(group, offset, size)
+        if err:
+            return err, b""
+        return 0, bytes(m.image[offset : offset + size])
+
+    def _write(self, group: int, offset: int, value: bytes) -> int:
+        m = self.memory
+        if group == constants.ADSIGRP_SYM_RELEASEHND:
+            handle = struct.unpack("<I", value[:4])[0] if len(value) >= 4 else -1
+            return 0 if m.handles.pop(handle, None) is not None else ADSERR_DEVICE_NOTIFYHNDINVALID
+        if group == constants.ADSIGRP_SYM_VALBYHND:
+            symbol = m.handles.get(offset)
+            if symbol is None:
+                return ADSERR_DEVICE_NOTIFYHNDINVALID
+            if len(value) > symbol.size:
+                return ADSERR_DEVICE_INVALIDSIZE
+            group, offset = INDEX_GROUP_PLC_MEMORY, symbol.offset
+        err = m.check_range(group, offset, len(value))
+        if err:
+            return err
+        m.image[offset : offset + len(value)] = value
+        m.record_write(offset, len(value))
+        return 0
+
+    def _read_write(self, group: int, offset: int, read_size: int, value: bytes) -> tuple[int, bytes]:
+        m = self.memory
+        if group in (constants.ADSIGRP_SYM_HNDBYNAME, constants.ADSIGRP_SYM_INFOBYNAMEEX):
+            symbol = m.find(value.decode("windows-1252", "replace"))
+            if symbol is None:
+                return ADSERR_DEVICE_SYMBOLNOTFOUND, b""
+            if group == constants.ADSIGRP_SYM_HNDBYNAME:
+                return 0, struct.pack("<I", m.handle_for(symbol))
+            return 0, symbol.info_entry()[:read_size]
+        if group == constants.ADSIGRP_SUMUP_READ:
+            requests = [struct.unpack_from("<III", value, 12 * i) for i in range(offset)]
+            errors, blobs = [], []
+            for g, o, n in requests:
+                err, blob = self._read(g, o, n)
+                errors.append(err)
+                blobs.append(blob if not err else bytes(n))
+            return 0, struct.pack(f"<{len(errors)}I", *errors) + b"".join(blobs)
+        if group == constants.ADSIGRP_SUMUP_WRITE:
+            requests = [struct.unpack_from("<III", value, 12 * i) for i in range(offset)]
+            position = 12 * offset
+            errors = []
+            for g, o, n in requests:
+                errors.append(self._write(g, o, value[position : position + n]))
+                position += n
+            return 0, struct.pack(f"<{len(errors)}I", *errors)
+        return ADSERR_DEVICE_SRVNOTSUPP, b""
+
+
+class _FramedConnection(AdsClientConnection):
+    """One client connection that reassembles AMS/TCP frames by their length (any request size)."""
+
+    def run(self) -> None:
+        self._run = True
+        buffer = bytearray()
+        while self._run and self.server._run:
+            try:
+                ready, _, _ = select.select([self.client], [], [], 0.05)
+                if not ready:
+                    continue
+                chunk = self.client.recv(1 << 16)
+            except (OSError, ValueError):
+                break
+            if not chunk:
+                break
+            buffer += chunk
+            while len(buffer) >= 6:
+                length = struct.unpack_from("<I", buffer, 2)[0]
+                if len(buffer) < 6 + length:
+                    break
+                frame = bytes(buffer[: 6 + length])
+                del buffer[: 6 + length]
+                if len(frame) < 38:
+                    continue
+                request = self.construct_request(frame)
+                response = self.handler.handle_request(request)
+                if isinstance(response, AmsResponseData):
+                    try:
+                        self.client.sendall(self.construct_response(response, request))
+                    except OSError:
+                        self._run = False
+                        break
+        self._run = False
+        with contextlib.suppress(OSError):
+            self.client.close()
+
+
+class _FramedServer(AdsTestServer):
+    """AdsTestServer whose client connections are :class:`_FramedConnection` and keep no request history."""
+
+    def run(self) -> None:
+        self._run = True
+        self.server.listen(5)
+        while self._run:
+            try:
+                ready, _, _ = select.select([self.server], [], [], 0.05)
+            except (OSError, ValueError):
+                break
+            if not ready:
+                continue
+            try:
+                client, address = self.server.accept()
+            except OSError:
+                continue
+            client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            connection = _FramedConnection(handler=self.handler, client=client, address=address, server=self)
+            connection.daemon = True
+            connection.start()
+            self.clients.append(connection)
+
+    clients: list[AdsClientConnection]
+
+    def stop(self) -> None:
+        self._run = False
+        for client in list(self.clients):
+            client._run = False
+        for client in list(self.clients):
+            client.join(timeout=1.0)
+        self.clients = []
+        self.server.close()
+
+
+class PlcEmulator:
+    """An emulated TwinCAT PLC running the magbot6d contract, reachable over ADS on 127.0.0.1.
+
+    Args:
+        config: the contract to serve (symbol names, buffer and log sizes, cycle time).
+        initial_pose: (2, 6) initial actual mover poses, m and rad (default: movers 300 mm apart, 1 mm high).
+        heartbeat_timeout_s: PLC-side heartbeat timeout while streaming (GVL_MagBot.cHeartbeatTimeout).
+        version: the contract version the emulated program reports.
+        wrench: whether the PLC exposes controller wrenches (a constant weight load per mover here).
+        lifetime_s: the emulator and its server stop by themselves after this long.
+        symbol_overrides: symbol name -> (size, type name) to serve a deliberately wrong map (tests).
+    """
+
+    def __init__(
+        self,
+        config: AdsConfig | None = None,
+        *,
+        initial_pose: Any = None,
+        heartbeat_timeout_s: float = 0.2,
+        version: int = PLC_CONTRACT_VERSION,
+        wrench: bool = True,
+        lifetime_s: float = 120.0,
+        symbol_overrides: dict[str, tuple[int, str]] | None = None,
+        omit_symbols: tuple[str, ...] = (),
+    ) -> None:
+        self.config = config or AdsConfig()
+        self.cycle_period = self.config.cycle_period
+        self.heartbeat_timeout_cycles = max(1, round(heartbeat_timeout_s / self.cycle_period))
+        self.lifetime_s = lifetime_s
+        self.wrench = wrench
+        self.memory = PlcMemory()
+        self.handler = EmulatedPlcHandler(self.memory)
+        overrides = symbol_overrides or {}
+        self._sym = {}
+        for key, (name, size, type_name) in self.config.expected_symbols().items():
+            size, type_name = overrides.get(key, (size, type_name))
+            ads_type = constants.ADST_UINT32 if type_name == "UDINT" else constants.ADST_BIGTYPE
+            if key in omit_symbols:
+                continue
+            self._sym[key] = self.memory.add(name, size, ads_type, type_name)
+        n = self.config.buffer_size
+        self.setpoints = np.zeros(n, SETPOINT_DTYPE)
+        self._version_value = version
+        self._write_u32("version", version)
+        pose = np.zeros((2, 6)) if initial_pose is None else np.asarray(initial_pose, float).reshape(2, 6)
+        if initial_pose is None:
+            pose[0, :3] = (0.33, 0.36, 0.001)
+            pose[1, :3] = (0.63, 0.36, 0.001)
+        self.status = np.zeros(1, STATUS_DTYPE)[0]
+        self.status["act"] = pose * _SI_TO_PLC
+        self.status["set"] = self.status["act"]
+        self.status["features"] = FEATURE_WRENCH if wrench else 0
+        self._last_heartbeat = 0
+        self._heartbeat_age = 0
+        self._last_flags = FLAG_REST
+        self.executed: list[np.void] = []
+        """Every setpoint record the PLC executed (raw, PLC units), oldest first."""
+        self.max_executed = 200_000
+        self._frozen = False
+        self._run = False
+        self._thread: threading.Thread | None = None
+        self.server = _FramedServer(handler=self.handler, ip_address="127.0.0.1", port=0, logging=False)
+        self.port = self.server.server.getsockname()[1]
+        n_id = next(_net_ids)
+        self.net_id = f"127.{(n_id >> 8) & 255}.{n_id & 255}.{(self.port >> 8) & 255}.1.1"
+        """A unique AMS net id for this emulator (routes are per net id in AdsLib)."""
+        self.address = f"127.0.0.1:{self.port}"
+        """What to give the backend as its IP address (AdsLib accepts ``ip:port``)."""
+        self._write_status()
+
+    # ------------------------------------------------------------------ life cycle
+    def start(self) -> PlcEmulator:
+        self.server.start()
+        self._run = True
+        self._thread = threading.Thread(target=self._loop, name="plc-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._run = False
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        self.server.stop()
+
+    def __enter__(self) -> PlcEmulator:
+        return self.start()
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def freeze(self) -> None:
+        """The PLC task stops cycling (ADS keeps answering with stale data)."""
+        self._frozen = True
+
+    def mute(self) -> None:
+        """The ADS server stops answering (requests are swallowed)."""
+        self.handler.muted = True
+
+    def resume(self) -> None:
+        self._frozen = False
+        self.handler.muted = False
+
+    # ------------------------------------------------------------------ inspection helpers
+    def read_u32(self, key: str) -> int:
+        with self.memory.lock:
+            return int(struct.unpack_from("<I", self.memory.image, self._sym[key].offset)[0])
+
+    @property
+    def state(self) -> int:
+        return int(self.status["state"])
+
+    @property
+    def fault(self) -> int:
+        return int(self.status["fault"])
+
+    def writes_to(self, key: str, since: float = 0.0) -> int:
+        """Number of ADS writes into symbol ``key`` after monotonic time ``since``."""
+        name = self._sym[key].name
+        with self.memory.lock:
+            return sum(1 for t, s, _ in self.memory.writes if s == name and t > since)
+
+    # ------------------------------------------------------------------ the PLC task
+    def _loop(self) -> None:
+        start = time.perf_counter()
+        done = 0
+        while self._run:
+            now = time.perf_counter() - start
+            if now > self.lifetime_s:
+                break
+            due = int(now / self.cycle_period) - done
+            if due > 0:
+                if not self._frozen:
+                    with self.memory.lock:
+                        for _ in range(due):
+                            self._cycle()
+                        self._write_status()
+                done += due
+            time.sleep(min(self.cycle_period, 0.0005))
+        self._run = False
+        if time.perf_counter() - start > self.lifetime_s:
+            self.server.stop()
+
+    def _read_u32(self, key: str) -> int:
+        if key not in self._sym:
+            return 0
+        return int(struct.unpack_from("<I", self.memory.image, self._sym[key].offset)[0])
+
+    def _write_u32(self, key: str, value: int) -> None:
+        if key in self._sym:
+            struct.pack_into("<I", self.memory.image, self._sym[key].offset, value % _U32)
+
+    def _write_status(self) -> None:
+        if "status" in self._sym:
+            self.memory.image[self._sym["status"].offset : self._sym["status"].offset + STATUS_SIZE] = (
+                self.status.tobytes()
+            )
+
+    def _safe_stop(self, fault: int) -> None:
+        st = self.status
+        st["state"] = STATE_SAFE_STOP
+        st["fault"] = int(st["fault"]) | fault
+        if fault & FAULT_UNDERRUN:
+            st["underruns"] = int(st["underruns"]) + 1
+
+    def _cycle(self) -> None:
+        """One PLC cycle; mirrors FB_MagBotStream.Cycle in plc/FB_MagBotStream.st."""
+        st = self.status
+        n = self.config.buffer_size
+        st["cycle"] = (int(st["cycle"]) + 1) % _U32
+        heartbeat = self._read_u32("heartbeat")
+        if heartbeat != self._last_heartbeat:
+            self._last_heartbeat = heartbeat
+            self._heartbeat_age = 0
+        else:
+            self._heartbeat_age += 1
+        st["heartbeat_echo"] = heartbeat
+        command = self._read_u32("command")
+        write_count = self._read_u32("write_count")
+        read_count = int(st["read_count"])
+        fill = (write_count - read_count) % _U32
+        state = int(st["state"])
+        if command == CMD_RESET:
+            st["read_count"] = write_count
+            st["fault"] = 0
+            st["state"] = STATE_IDLE
+            self._last_flags = FLAG_REST
+            return
+        if command == CMD_STOP and state != STATE_SAFE_STOP:
+            self._safe_stop(FAULT_STOP_REQUEST)
+        elif state != STATE_SAFE_STOP and fill > n:
+            self._safe_stop(FAULT_OVERFLOW)
+        elif state == STATE_IDLE and command == CMD_STREAM and fill > 0:
+            st["state"] = STATE_STREAMING
+            self._heartbeat_age = 0
+        if int(st["state"]) == STATE_STREAMING:
+            if self._heartbeat_age > self.heartbeat_timeout_cycles:
+                self._safe_stop(FAULT_HEARTBEAT)
+            elif fill > 0:
+                slot = read_count % n
+                base = self._sym["setpoints"].offset + slot * SETPOINT_SIZE
+                record = np.frombuffer(self.memory.image, SETPOINT_DTYPE, 1, base)[0].copy()
+                if int(record["seq"]) != (read_count + 1) % _U32:
+                    self._safe_stop(FAULT_SEQUENCE)
+                else:
+                    self._execute(record)
+                    st["read_count"] = (read_count + 1) % _U32
+            elif self._last_flags & FLAG_REST:
+                st["state"] = STATE_IDLE  # the motion ended at rest: stop external setpoints, hold
+            else:
+                self._safe_stop(FAULT_UNDERRUN)
+        if int(st["state"]) == STATE_SAFE_STOP:
+            st["read_count"] = write_count  # drop everything queued; the driver brakes the movers
+
+    def _execute(self, record: np.void) -> None:
+        st = self.status
+        st["time"] = record["time"]
+        st["set"] = record["pos"]
+        st["act"] = record["pos"]  # the emulator's movers follow perfectly
+        if self.wrench:
+            w = np.zeros((2, 6))
+            w[:, 2] = 9.81 * (1.26 + 0.545)  # mover weight plus half the platform, N
+            st["wrench"] = w
+        self._last_flags = int(record["flags"])
+        if len(self.executed) < self.max_executed:
+            self.executed.append(record)
+        log_count = int(st["log_count"])
+        entry = np.zeros(1, STATE_DTYPE)[0]
+        entry["time"] = record["time"]
+        entry["act"] = st["act"]
+        entry["set"] = st["set"]
+        entry["wrench"] = st["wrench"]
+        entry["cycle"] = st["cycle"]
+        entry["seq"] = record["seq"]
+        slot = log_count % self.config.log_size
+        base = self._sym["state_log"].offset + slot * STATE_SIZE
+        self.memory.image[base : base + STATE_SIZE] = entry.tobytes()
+        st["log_count"] = (log_count + 1) % _U32
+
+
+_SI_TO_PLC = np.array([1e3, 1e3, 1e3, 180.0 / np.pi, 180.0 / np.pi, 180.0 / np.pi])

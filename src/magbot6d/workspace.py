@@ -45,6 +45,7 @@ __all__ = [
     "BatchOutOfWorkspace",
     "ReachableMap",
     "check_clearance",
+    "check_mover_poses",
     "check_movers_on_plant",
     "check_pose",
     "check_pose_batch",
@@ -54,6 +55,7 @@ __all__ = [
     "full_rotation_poses",
     "reachable_xy_map",
     "workspace_mask",
+    "workspace_summary",
 ]
 
 _EPS = 1e-9
@@ -388,6 +390,38 @@ def check_pose(pose: Sequence[float], plant: Plant | None = None) -> tuple[Mover
     return mover1, mover2
 
 
+def check_mover_poses(
+    mover1: Sequence[float],
+    mover2: Sequence[float],
+    plant: Plant | None = None,
+    flight_height: float | None = None,
+) -> PlatformPose:
+    """Platform pose for two mover poses (m, rad) after checking every limit; raises :class:`OutOfWorkspace`.
+
+    The forward counterpart of :func:`check_pose`: the mechanism's limits always, and with a plant also the
+    mover flight-height range, tile bounds, the rotation rule and the clearance of the two movers.
+    """
+    geometry = _geometry(plant)
+    if flight_height is not None and plant is not None:
+        spec = plant.mover
+        value = float(flight_height)
+        if not spec.flight_height_min - _TOLERANCE <= value <= spec.flight_height_max + _TOLERANCE:
+            bound = spec.flight_height_min if not value > spec.flight_height_min else spec.flight_height_max
+            raise OutOfWorkspace(
+                "mover flight height",
+                f"mover flight height = {value * _MM:.3f} mm is outside the mover's range "
+                f"{spec.flight_height_min * _MM:.1f}-{spec.flight_height_max * _MM:.1f} mm",
+                value=value,
+                bound=bound,
+                hint=f"fly the movers at {spec.flight_height_min * _MM:.1f}-{spec.flight_height_max * _MM:.1f} mm",
+            )
+    pose = _kinematics(geometry).forward(mover1, mover2, flight_height)
+    if plant is not None:
+        check_movers_on_plant(mover1, mover2, plant)
+        check_clearance([[mover1, mover2]], plant)
+    return pose
+
+
 # ---------------------------------------------------------------------------------------------- batched checks
 def _mechanism_mask(p: FloatArray, g: PlatformGeometry) -> BoolArray:
     """The same conditions as :meth:`Kinematics.inverse_batch` checks, as a mask."""
@@ -639,3 +673,31 @@ def full_rotation_poses(plant: Plant | None = None) -> list[PlatformPose]:
             if workspace_mask(np.array([platform]), plant)[0]:
                 out.append(platform)
     return out
+
+
+def workspace_summary(plant: Plant | None = None, resolution: float = 0.005) -> dict[str, float | int | str]:
+    """Key figures of a MagBot's workspace on a plant, in mm and degrees (for reports and the CLI)."""
+    plant = Plant() if plant is None else plant
+    g = plant.platform
+    spots = full_rotation_poses(plant)
+    low = reachable_xy_map(plant, z=g.z_min, resolution=resolution)
+    high = reachable_xy_map(plant, z=g.z_max, resolution=resolution)
+    return {
+        "plant": plant.name,
+        "tiles": f"{plant.tiles.columns} x {plant.tiles.rows} ({len(plant.tiles.holes)} holes)",
+        "z_min_mm": g.z_min * _MM,
+        "z_max_mm": g.z_max * _MM,
+        "mover_distance_min_mm": g.mover_distance_min * _MM,
+        "mover_distance_max_mm": g.mover_distance_max * _MM,
+        "alpha_max_deg": g.alpha_max * _DEG,
+        "beta_max_deg": g.beta_max * _DEG,
+        "gamma_max_deg": g.gamma_max * _DEG,
+        "mover1_yaw_at_alpha_max_deg": -g.alpha_max / g.gear_ratio_alpha * _DEG,
+        "mover2_yaw_at_beta_max_deg": -g.beta_max / g.gear_ratio_beta * _DEG,
+        "tilt_without_rotation_spot_alpha_deg": g.gear_ratio_alpha * plant.mover.yaw_max_anywhere * _DEG,
+        "tilt_without_rotation_spot_beta_deg": g.gear_ratio_beta * plant.mover.yaw_max_anywhere * _DEG,
+        "reachable_xy_area_at_z_min_m2": float(low.reachable.sum()) * resolution**2,
+        "reachable_xy_area_at_z_max_m2": float(high.reachable.sum()) * resolution**2,
+        "full_rotation_poses": len(spots),
+        "full_rotation_z_mm": spots[0].z * _MM if spots else math.nan,
+    }

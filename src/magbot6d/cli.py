@@ -1,0 +1,260 @@
+"""The ``magbot6d`` command line: millimetres and degrees in and out, SI inside.
+
+Each command is a thin function: it parses, calls plain library functions and prints. New commands attach to the
+module-level ``app`` (``@app.command()``) from here or from another module that imports it. Errors a user can
+cause (:class:`~magbot6d.errors.Magbot6dError`) end with the message on stderr and exit code 2, never with a
+traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from datetime import UTC, datetime
+from functools import wraps
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from magbot6d import __version__
+from magbot6d.errors import Magbot6dError
+from magbot6d.geometry import Plant
+from magbot6d.kinematics import MoverPose, PlatformPose
+
+EXIT_USER_ERROR = 2
+"""Exit code for out-of-workspace input and bad plant files (the same as a usage error)."""
+
+PAPER_SET_POSE_MM_DEG = (480.0, 360.0, 205.0, 0.0, 0.0, 0.0)
+"""The paper's platform set pose for the payload experiment, (x, y, z, alpha, beta, gamma) in mm and deg."""
+
+_MM = 1e3
+_DEG = 180.0 / math.pi
+# Negative numbers are arguments, not options: "magbot6d ik 480 360 205 -10 0 0".
+_NUMBERS = {"ignore_unknown_options": True}
+
+app = typer.Typer(
+    name="magbot6d",
+    help="Kinematics, workspace and (later) simulation of the 6D-Platform MagBot. Units: mm and degrees.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_show_locals=False,
+)
+
+out = Console(soft_wrap=True, highlight=False)
+err = Console(stderr=True, soft_wrap=True, highlight=False)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def user_errors(func: F) -> F:
+    """Turn a :class:`Magbot6dError` into its message on stderr and exit code 2."""
+
+    @wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except Magbot6dError as exc:
+            err.print(f"[bold red]error:[/] {escape(str(exc))}")
+            raise typer.Exit(EXIT_USER_ERROR) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _version(value: bool) -> None:
+    if value:
+        out.print(f"magbot6d {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """Kinematics, workspace and (later) simulation of the 6D-Platform MagBot. Units: mm and degrees."""
+
+
+PlantOption = Annotated[
+    str | None,
+    typer.Option(
+        "--plant",
+        help="Plant TOML file, or 'lab' for the bundled 4 x 3 lab; also checks tiles, rotation spots, clearance.",
+    ),
+]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print JSON (mm, deg) instead of a table.")]
+
+
+def _load(plant: str | None) -> Plant | None:
+    if plant is None:
+        return None
+    from magbot6d.config import load_plant
+
+    return load_plant(plant)
+
+
+# ---------------------------------------------------------------------------------------------- formatting
+def movers_to_mm_deg(mover1: MoverPose, mover2: MoverPose) -> dict[str, dict[str, float]]:
+    """Mover poses as ``{"mover1": {"x", "y", "gamma"}, "mover2": ...}`` in mm and deg."""
+    return {
+        name: {"x": m.x * _MM, "y": m.y * _MM, "gamma": m.gamma * _DEG}
+        for name, m in (("mover1", mover1), ("mover2", mover2))
+    }
+
+
+def platform_to_mm_deg(pose: PlatformPose) -> dict[str, float]:
+    """A platform pose as ``{"x", "y", "z", "alpha", "beta", "gamma"}`` in mm and deg."""
+    return {
+        "x": pose.x * _MM,
+        "y": pose.y * _MM,
+        "z": pose.z * _MM,
+        "alpha": pose.alpha * _DEG,
+        "beta": pose.beta * _DEG,
+        "gamma": pose.gamma * _DEG,
+    }
+
+
+def _checked(plant: Plant | None) -> str:
+    return "mechanism limits" if plant is None else f"mechanism limits and plant '{plant.name}'"
+
+
+def _print_ik(pose_mm_deg: tuple[float, ...], movers: dict[str, dict[str, float]], checked: str) -> None:
+    x, y, z, a, b, g = pose_mm_deg
+    table = Table(title="Inverse kinematics: mover set points", title_justify="left")
+    table.add_column("mover")
+    table.add_column(escape("x [mm]"), justify="right")
+    table.add_column(escape("y [mm]"), justify="right")
+    table.add_column(escape("gamma [deg]"), justify="right")
+    for name, m in movers.items():
+        table.add_row(name, f"{m['x']:.3f}", f"{m['y']:.3f}", f"{m['gamma']:.3f}")
+    out.print(
+        f"platform set pose: x = {x:g} mm, y = {y:g} mm, z = {z:g} mm, "
+        f"alpha = {a:g} deg, beta = {b:g} deg, gamma = {g:g} deg"
+    )
+    out.print(table)
+    m1, m2 = movers["mover1"], movers["mover2"]
+    distance = math.hypot(m2["x"] - m1["x"], m2["y"] - m1["y"])
+    out.print(f"mover distance d_m = {distance:.3f} mm; checked: {checked}")
+
+
+# ---------------------------------------------------------------------------------------------- commands
+@app.command(context_settings=_NUMBERS)
+@user_errors
+def ik(
+    x: Annotated[float, typer.Argument(help="platform x [mm]")],
+    y: Annotated[float, typer.Argument(help="platform y [mm]")],
+    z: Annotated[float, typer.Argument(help="platform z [mm] (top surface above the tiles)")],
+    alpha: Annotated[float, typer.Argument(help="platform rotation about x [deg]")],
+    beta: Annotated[float, typer.Argument(help="platform rotation about y [deg]")],
+    gamma: Annotated[float, typer.Argument(help="platform rotation about z [deg]")],
+    plant: PlantOption = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Inverse kinematics: mover set points (x, y in mm, gamma in deg) for a platform pose."""
+    from magbot6d.workspace import check_pose
+
+    loaded = _load(plant)
+    pose = (x / _MM, y / _MM, z / _MM, alpha / _DEG, beta / _DEG, gamma / _DEG)
+    movers = movers_to_mm_deg(*check_pose(pose, loaded))
+    if as_json:
+        print(json.dumps(movers))
+    else:
+        _print_ik((x, y, z, alpha, beta, gamma), movers, _checked(loaded))
+
+
+@app.command(context_settings=_NUMBERS)
+@user_errors
+def fk(
+    x1: Annotated[float, typer.Argument(help="mover 1 x [mm]")],
+    y1: Annotated[float, typer.Argument(help="mover 1 y [mm]")],
+    gamma1: Annotated[float, typer.Argument(help="mover 1 yaw [deg]")],
+    x2: Annotated[float, typer.Argument(help="mover 2 x [mm]")],
+    y2: Annotated[float, typer.Argument(help="mover 2 y [mm]")],
+    gamma2: Annotated[float, typer.Argument(help="mover 2 yaw [deg]")],
+    z_mover: Annotated[
+        float | None, typer.Option("--z-mover", help="mover flight height [mm] (default: the plant's, 1 mm)")
+    ] = None,
+    plant: PlantOption = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Forward kinematics: platform pose (mm, deg) for two mover poses."""
+    from magbot6d.workspace import check_mover_poses
+
+    loaded = _load(plant)
+    mover1 = (x1 / _MM, y1 / _MM, gamma1 / _DEG)
+    mover2 = (x2 / _MM, y2 / _MM, gamma2 / _DEG)
+    flight_height = None if z_mover is None else z_mover / _MM
+    pose = platform_to_mm_deg(check_mover_poses(mover1, mover2, loaded, flight_height))
+    if as_json:
+        print(json.dumps(pose))
+        return
+    table = Table(title="Forward kinematics: platform pose", title_justify="left")
+    for column in ("x [mm]", "y [mm]", "z [mm]", "alpha [deg]", "beta [deg]", "gamma [deg]"):
+        table.add_column(escape(column), justify="right")
+    table.add_row(*(f"{v:.3f}" for v in pose.values()))
+    out.print(table)
+    out.print(f"checked: {_checked(loaded)}")
+
+
+@app.command()
+@user_errors
+def workspace(
+    plant: PlantOption = None,
+    out_file: Annotated[Path, typer.Option("--out", help="PNG file to draw the workspace to.")] = Path("workspace.png"),
+    as_json: JsonOption = False,
+) -> None:
+    """Reachable z/alpha/beta ranges and the x-y map of platform positions on the tile layout, as a PNG."""
+    from magbot6d.plots import plot_workspace
+    from magbot6d.workspace import workspace_summary
+
+    loaded = _load(plant) or Plant()
+    summary: dict[str, Any] = dict(workspace_summary(loaded))
+    path = plot_workspace(loaded, out_file)
+    summary["plot"] = str(path)
+    if as_json:
+        print(json.dumps(summary))
+        return
+    table = Table(title=f"Workspace on plant '{loaded.name}', tiles {summary['tiles']}", title_justify="left")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    for key, value in summary.items():
+        if key in ("plant", "tiles", "plot"):
+            continue
+        table.add_row(key, f"{value:.3f}" if isinstance(value, float) else str(value))
+    out.print(table)
+    out.print(f"plot written to {path}")
+
+
+@app.command()
+@user_errors
+def demo(
+    runs: Annotated[Path, typer.Option("--runs", help="Folder for the run outputs.")] = Path("runs"),
+) -> None:
+    """Placeholder demo: IK of the paper's set pose (480, 360, 205, 0, 0, 0) and the workspace plot."""
+    from magbot6d.config import load_plant
+    from magbot6d.plots import plot_workspace
+    from magbot6d.workspace import check_pose
+
+    plant = load_plant("lab")
+    x, y, z, a, b, g = PAPER_SET_POSE_MM_DEG
+    pose = (x / _MM, y / _MM, z / _MM, a / _DEG, b / _DEG, g / _DEG)
+    movers = movers_to_mm_deg(*check_pose(pose, plant))
+    _print_ik(PAPER_SET_POSE_MM_DEG, movers, _checked(plant))
+    folder = runs / datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
+    path = plot_workspace(plant, folder / "workspace.png")
+    (folder / "ik.json").write_text(json.dumps(movers, indent=2) + "\n", encoding="utf-8")
+    out.print(f"workspace plot: {path}")
+
+
+def main() -> None:
+    """Entry point of the ``magbot6d`` script."""
+    app(prog_name="magbot6d")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

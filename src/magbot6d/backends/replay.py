@@ -1,0 +1,149 @@
+"""A kinematic test plant: an ideal machine whose movers follow the setpoints exactly (optionally late or noisy).
+
+:class:`KinematicBackend` implements the :class:`~magbot6d.backends.base.Backend` protocol without physics, for
+fast and deterministic tests of everything above the backend (the run loop, records, metrics, reports): the
+actual mover pose of a cycle is the setpoint of ``lag`` cycles before plus optional Gaussian noise (seeded), and
+the "measured" platform pose is the forward kinematics of the actual movers. No wrenches.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from magbot6d.backends.base import BackendState, SetpointBlock
+from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.kinematics import Kinematics
+
+FloatArray = NDArray[np.float64]
+
+
+class KinematicBackend:
+    """An ideal plant: actual = setpoint (delayed by ``lag`` cycles, plus noise); platform pose by FK.
+
+    Args:
+        plant: the plant (its geometry gives the FK and the flight height).
+        cycle_period: seconds per setpoint.
+        initial_pose: platform pose the movers start under (m, rad); default the layout centre at z = 240 mm.
+        lag: cycles by which the actual pose trails the setpoint.
+        noise: standard deviation of Gaussian noise on the actual mover x, y (m).
+        yaw_noise: standard deviation of noise on the actual mover yaw (rad).
+        seed: seed of the noise generator (runs are deterministic for a seed).
+        measures_platform: whether states carry the platform pose.
+    """
+
+    def __init__(
+        self,
+        plant: Plant = LAB_PLANT,
+        *,
+        cycle_period: float = 0.001,
+        initial_pose: Sequence[float] | None = None,
+        lag: int = 0,
+        noise: float = 0.0,
+        yaw_noise: float = 0.0,
+        seed: int = 0,
+        measures_platform: bool = True,
+    ) -> None:
+        if not (math.isfinite(cycle_period) and cycle_period > 0.0):
+            raise ConfigError(f"cycle_period must be a positive number of seconds, got {cycle_period!r}")
+        if lag < 0 or noise < 0.0 or yaw_noise < 0.0:
+            raise ConfigError("lag, noise and yaw_noise must be non-negative")
+        self._plant = plant
+        self._kin = Kinematics(plant.platform)
+        self._period = float(cycle_period)
+        self._lag = int(lag)
+        self._noise = float(noise)
+        self._yaw_noise = float(yaw_noise)
+        self._rng = np.random.default_rng(seed)
+        self._measures = bool(measures_platform)
+        pose = (
+            (0.5 * plant.tiles.width, 0.5 * plant.tiles.depth, 0.240, 0.0, 0.0, 0.0)
+            if initial_pose is None
+            else tuple(float(v) for v in initial_pose)
+        )
+        m1, m2 = self._kin.inverse(pose)
+        six = np.zeros((2, 6))
+        six[:, 2] = plant.platform.flight_height
+        six[0, [0, 1, 5]] = m1
+        six[1, [0, 1, 5]] = m2
+        self._setpoint = six
+        self._actual = six.copy()
+        self._history: deque[FloatArray] = deque([six.copy() for _ in range(self._lag)], maxlen=self._lag or None)
+        self._time = 0.0
+        self._queue: deque[SetpointBlock] = deque()
+        self._pending = 0
+        self._closed = False
+        self.executed = 0
+        """Number of cycles executed so far."""
+        self.stopped = False
+        """Whether :meth:`stop` was called."""
+
+    # ------------------------------------------------------------------ protocol
+    @property
+    def cycle_period(self) -> float:
+        return self._period
+
+    @property
+    def measures_platform(self) -> bool:
+        return self._measures
+
+    def current_state(self) -> BackendState:
+        return self._state(self._time, self._actual, self._setpoint)
+
+    def write_setpoints(self, block: SetpointBlock) -> None:
+        if self._closed:
+            raise BackendError("KinematicBackend is closed; create a new one")
+        if len(block):
+            self._queue.append(block)
+            self._pending += len(block)
+
+    def pending(self) -> int:
+        return self._pending
+
+    def read_states(self) -> list[BackendState]:
+        states: list[BackendState] = []
+        while self._queue:
+            block = self._queue.popleft()
+            for i in range(len(block)):
+                setpoint = np.array(block.position[i])
+                if self._lag:
+                    delayed = self._history[0]
+                    self._history.append(setpoint)
+                    actual = np.array(delayed)
+                else:
+                    actual = setpoint.copy()
+                if self._noise:
+                    actual[:, 0:2] += self._rng.normal(0.0, self._noise, (2, 2))
+                if self._yaw_noise:
+                    actual[:, 5] += self._rng.normal(0.0, self._yaw_noise, 2)
+                self._setpoint, self._actual = setpoint, actual
+                self._time = float(block.time[i])
+                states.append(self._state(self._time, actual, setpoint))
+                self.executed += 1
+        self._pending = 0
+        return states
+
+    def stop(self) -> None:
+        self._queue.clear()
+        self._pending = 0
+        self.stopped = True
+
+    def close(self) -> None:
+        self.stop()
+        self._closed = True
+
+    # ------------------------------------------------------------------ helpers
+    def _state(self, time: float, actual: FloatArray, setpoint: FloatArray) -> BackendState:
+        platform: FloatArray | None = None
+        if self._measures:
+            try:
+                pose = self._kin.forward(actual[0, [0, 1, 5]].tolist(), actual[1, [0, 1, 5]].tolist())
+                platform = np.array(tuple(pose), dtype=float)
+            except OutOfWorkspace:
+                platform = np.full(6, math.nan)
+        return BackendState(time, actual.copy(), setpoint.copy(), None, platform)

@@ -1,0 +1,367 @@
+"""Closed-loop execution: guard a trajectory, stream it into a Backend, record set and actual values per cycle.
+
+:func:`run` is the one loop every experiment uses, in simulation and on a real machine alike. It keeps
+``lookahead`` setpoints queued in the backend (the PLC consumes one per cycle), collects the state of every
+executed cycle and returns a :class:`RunRecord`. On any error or Ctrl-C it stops the backend (drops the queue,
+holds the movers) before re-raising.
+
+A :class:`RunRecord` saves to and loads from CSV (for people and spreadsheets; mm, deg, N, Nm, one row per
+cycle, unit in every column name, see :data:`CSV_COLUMNS`) and NPZ (SI arrays, exact round trip).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time as _time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from magbot6d.backends.base import Backend, BackendState, SetpointBlock
+from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.kinematics import AXES
+from magbot6d.motion.guard import check_trajectory
+from magbot6d.motion.timing import MotionLimits
+from magbot6d.motion.trajectory import PlatformTrajectory, Segment, _kinematics
+
+FloatArray = NDArray[np.float64]
+
+ProgressCallback = Callable[[int, int], None]
+"""Called as ``progress(cycles_done, cycles_total)`` while a run executes."""
+
+_MM, _DEG = 1e3, 180.0 / math.pi
+
+
+def _axis_unit(axis: int) -> tuple[float, str]:
+    return (_MM, "mm") if axis < 3 else (_DEG, "deg")
+
+
+def _csv_columns() -> list[tuple[str, str, tuple[int, ...], float]]:
+    """(column, record field, index into the field's row, scale from SI)."""
+    cols: list[tuple[str, str, tuple[int, ...], float]] = [("time_s", "time", (), 1.0)]
+    for tag, attr in (("set", "platform_set"), ("meas", "platform_measured"), ("fk", "platform_from_movers")):
+        for i, axis in enumerate(AXES):
+            scale, unit = _axis_unit(i)
+            cols.append((f"{axis}_{tag}_{unit}", attr, (i,), scale))
+    for m in range(2):
+        for tag, attr, suffix in (
+            ("set", "mover_set", ""),
+            ("vset", "mover_velocity_set", "_s"),
+            ("aset", "mover_acceleration_set", "_s2"),
+            ("act", "mover_actual", ""),
+        ):
+            for i, axis in enumerate(AXES):
+                scale, unit = _axis_unit(i)
+                cols.append((f"m{m + 1}_{axis}_{tag}_{unit}{suffix}", attr, (m, i), scale))
+        for i, name in enumerate(("fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm")):
+            cols.append((f"m{m + 1}_{name}", "mover_wrench", (m, i), 1.0))
+    return cols
+
+
+CSV_COLUMNS = [c[0] for c in _csv_columns()] + ["segment"]
+"""Columns of a run CSV, in order. ``*_set_*``: platform set pose; ``*_meas_*``: measured platform pose (empty
+where the backend does not measure it); ``*_fk_*``: platform pose from the actual movers by forward kinematics;
+``m1_*``/``m2_*``: mover setpoints (``set``), their velocity and acceleration feed-forward (``vset``, ``aset``),
+actual mover poses (``act``) and the controllers' forces and torques (``fx_N`` .. ``tz_Nm``, empty if not
+exposed); ``segment``: the trajectory segment the row belongs to. Lines starting with ``#`` hold metadata."""
+
+
+@dataclass(frozen=True, eq=False)
+class RunRecord:
+    """Set and actual values of every executed cycle of a run (SI units; NaN where a value is unavailable).
+
+    Attributes:
+        time: (N,) cycle times, s.
+        platform_set: (N, 6) platform set pose.
+        mover_set: (N, 2, 6) mover setpoints as executed (x, y, z, alpha, beta, gamma).
+        mover_velocity_set: (N, 2, 6) velocity feed-forward sent with them.
+        mover_acceleration_set: (N, 2, 6) acceleration feed-forward sent with them.
+        mover_actual: (N, 2, 6) actual mover poses.
+        mover_wrench: (N, 2, 6) controller forces and torques (N, Nm); NaN if the backend exposes none.
+        platform_measured: (N, 6) measured platform pose (simulation truth or motion capture); NaN if none.
+        platform_from_movers: (N, 6) platform pose from the actual movers by forward kinematics; NaN where the
+            movers are outside the mechanism's range.
+        name: the trajectory's name.
+        segments: the trajectory's named sample ranges.
+        metadata: free-form strings (backend, plant, ...).
+    """
+
+    time: FloatArray
+    platform_set: FloatArray
+    mover_set: FloatArray
+    mover_velocity_set: FloatArray
+    mover_actual: FloatArray
+    mover_wrench: FloatArray
+    platform_measured: FloatArray
+    platform_from_movers: FloatArray
+    mover_acceleration_set: FloatArray
+    name: str = "run"
+    segments: tuple[Segment, ...] = ()
+    metadata: dict[str, str] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def measures_platform(self) -> bool:
+        """Whether the platform pose was measured (else :attr:`platform_actual` is the FK estimate)."""
+        return bool(np.isfinite(self.platform_measured).all()) and len(self) > 0
+
+    @property
+    def platform_actual(self) -> FloatArray:
+        """(N, 6) the measured platform pose where available, else the FK of the actual movers."""
+        return self.platform_measured if self.measures_platform else self.platform_from_movers
+
+    def segment(self, name: str) -> slice:
+        """Sample range of the first segment called ``name``."""
+        for seg in self.segments:
+            if seg.name == name:
+                return slice(seg.start, seg.stop)
+        raise KeyError(f"run {self.name!r} has no segment {name!r}")
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | Path) -> Path:
+        """Write to ``path``: ``.csv`` (mm, deg, N, Nm; see :data:`CSV_COLUMNS`) or ``.npz`` (SI)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix == ".npz":
+            np.savez_compressed(
+                path,
+                time=self.time,
+                platform_set=self.platform_set,
+                mover_set=self.mover_set,
+                mover_velocity_set=self.mover_velocity_set,
+                mover_acceleration_set=self.mover_acceleration_set,
+                mover_actual=self.mover_actual,
+                mover_wrench=self.mover_wrench,
+                platform_measured=self.platform_measured,
+                platform_from_movers=self.platform_from_movers,
+                info=np.array(json.dumps(self._info())),
+            )
+        elif path.suffix == ".csv":
+            self._save_csv(path)
+        else:
+            raise ConfigError(f"save a RunRecord as .csv or .npz, not {path.suffix or 'no suffix'!r}")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> RunRecord:
+        """Read a file written by :meth:`save` (``.csv`` or ``.npz``)."""
+        path = Path(path)
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as data:
+                info = json.loads(str(data["info"]))
+                arrays = {k: np.array(data[k]) for k in data.files if k != "info"}
+            return cls(**arrays, **cls._from_info(info))  # type: ignore[arg-type]
+        if path.suffix == ".csv":
+            return cls._load_csv(path)
+        raise ConfigError(f"load a RunRecord from .csv or .npz, not {path.suffix or 'no suffix'!r}")
+
+    def _info(self) -> dict[str, object]:
+        return {"name": self.name, "segments": [list(s) for s in self.segments], "metadata": self.metadata}
+
+    @staticmethod
+    def _from_info(info: dict[str, object]) -> dict[str, object]:
+        raw_segments = info.get("segments", [])
+        raw_metadata = info.get("metadata", {})
+        segments = tuple(
+            Segment(str(s[0]), int(s[1]), int(s[2])) for s in (raw_segments if isinstance(raw_segments, list) else [])
+        )
+        metadata = {str(k): str(v) for k, v in (raw_metadata if isinstance(raw_metadata, dict) else {}).items()}
+        return {"name": str(info.get("name", "run")), "segments": segments, "metadata": metadata}
+
+    def _segment_names(self) -> list[str]:
+        names = [""] * len(self)
+        for seg in reversed(self.segments):  # the first segment covering a row wins
+            for i in range(seg.start, min(seg.stop, len(self))):
+                names[i] = seg.name
+        return names
+
+    def _save_csv(self, path: Path) -> None:
+        cols = _csv_columns()
+        names = self._segment_names()
+        with path.open("w", newline="") as handle:
+            handle.write(f"# magbot6d run record: {json.dumps(self._info())}\n")
+            writer = csv.writer(handle)
+            writer.writerow(CSV_COLUMNS)
+            for row in range(len(self)):
+                values: list[str] = []
+                for _, attr, index, scale in cols:
+                    value = float(getattr(self, attr)[(row, *index)])
+                    values.append("" if not math.isfinite(value) else repr(value * scale))
+                values.append(names[row])
+                writer.writerow(values)
+
+    @classmethod
+    def _load_csv(cls, path: Path) -> RunRecord:
+        info: dict[str, object] = {}
+        with path.open(newline="") as handle:
+            lines = [line for line in handle]
+        body = []
+        for line in lines:
+            if line.startswith("# magbot6d run record:"):
+                info = json.loads(line.split(":", 1)[1])
+            elif not line.startswith("#"):
+                body.append(line)
+        reader = csv.reader(body)
+        header = next(reader)
+        rows = list(reader)
+        missing = [c for c in CSV_COLUMNS if c not in header]
+        if missing:
+            raise ConfigError(f"{path}: not a magbot6d run CSV; missing columns {', '.join(missing[:5])}")
+        position = {name: header.index(name) for name in header}
+        n = len(rows)
+        arrays = {
+            "time": np.zeros(n),
+            "platform_set": np.zeros((n, 6)),
+            "platform_measured": np.zeros((n, 6)),
+            "platform_from_movers": np.zeros((n, 6)),
+            "mover_set": np.zeros((n, 2, 6)),
+            "mover_velocity_set": np.zeros((n, 2, 6)),
+            "mover_acceleration_set": np.zeros((n, 2, 6)),
+            "mover_actual": np.zeros((n, 2, 6)),
+            "mover_wrench": np.zeros((n, 2, 6)),
+        }
+        for column, attr, index, scale in _csv_columns():
+            j = position[column]
+            values = np.array([float(r[j]) if r[j] != "" else math.nan for r in rows])
+            arrays[attr][(slice(None), *index)] = values / scale  # type: ignore[index]
+        if not info:
+            info = {"name": path.stem}
+        return cls(**arrays, **cls._from_info(info))  # type: ignore[arg-type]
+
+
+def _records(states: Sequence[BackendState], block: SetpointBlock, plant: Plant) -> dict[str, FloatArray]:
+    n = len(states)
+    nan6 = np.full(6, math.nan)
+    mover_actual = np.array([s.mover_pose for s in states], dtype=float).reshape(n, 2, 6)
+    mover_set = np.array([s.mover_setpoint for s in states], dtype=float).reshape(n, 2, 6)
+    wrench = np.array(
+        [s.mover_wrench if s.mover_wrench is not None else np.full((2, 6), math.nan) for s in states], dtype=float
+    ).reshape(n, 2, 6)
+    measured = np.array(
+        [s.platform_pose if s.platform_pose is not None else nan6 for s in states], dtype=float
+    ).reshape(n, 6)
+    return {
+        "time": np.array([s.time for s in states], dtype=float),
+        "mover_actual": mover_actual,
+        "mover_set": mover_set,
+        "mover_wrench": wrench,
+        "platform_measured": measured,
+        "platform_from_movers": platform_from_movers(mover_actual, plant),
+    }
+
+
+def platform_from_movers(movers: ArrayLike, plant: Plant = LAB_PLANT) -> FloatArray:
+    """(N, 6) platform poses by forward kinematics from (N, 2, 6) mover poses; NaN rows where FK fails."""
+    m = np.asarray(movers, dtype=float)
+    three = m[:, :, [0, 1, 5]]
+    kin = _kinematics(plant.platform)
+    try:
+        return kin.forward_batch(three)
+    except OutOfWorkspace:
+        out = np.full((m.shape[0], 6), math.nan)
+        for i in range(m.shape[0]):
+            try:
+                out[i] = kin.forward(three[i, 0], three[i, 1])
+            except OutOfWorkspace:
+                continue
+        return out
+
+
+def run(
+    trajectory: PlatformTrajectory,
+    backend: Backend,
+    *,
+    plant: Plant = LAB_PLANT,
+    lookahead: int = 100,
+    progress: ProgressCallback | None = None,
+    guard: bool = True,
+    limits: MotionLimits | None = None,
+    other_magbots: Sequence[PlatformTrajectory | ArrayLike] = (),
+    stall_timeout: float = 5.0,
+) -> RunRecord:
+    """Run ``trajectory`` on ``backend`` and record every cycle.
+
+    Args:
+        trajectory: the platform trajectory; its period must equal the backend's cycle period.
+        backend: where it runs (a simulation, a kinematic test plant or a real machine).
+        plant: the plant the trajectory is guarded against (and whose geometry gives the IK).
+        lookahead: setpoints kept queued in the backend ahead of execution.
+        progress: ``progress(done, total)`` after each batch of executed cycles.
+        guard: check the whole trajectory (and its start against the backend's current state) before moving.
+        limits: mover limits for the guard; default the plant's.
+        other_magbots: the other MagBots' trajectories or mover poses, for the clearance check.
+        stall_timeout: seconds without a new executed cycle after which the run is stopped as failed.
+
+    Raises:
+        GuardViolation: before anything moves, for the first offending sample.
+        BackendError: if the backend refuses setpoints or stops executing them; the backend is stopped.
+    """
+    if lookahead < 1:
+        raise ConfigError(f"lookahead must be at least 1 setpoint, got {lookahead}")
+    period = backend.cycle_period
+    if len(trajectory) > 1 and abs(trajectory.period - period) > 1e-9 * period:
+        raise ConfigError(
+            f"trajectory {trajectory.name!r} is sampled every {trajectory.period * 1e3:.4g} ms but the backend "
+            f"runs a {period * 1e3:.4g} ms cycle; resample it with trajectory.resample({period})"
+        )
+    if guard:
+        check_trajectory(trajectory, plant, other_magbots, limits=limits, start=backend.current_state())
+    block = trajectory.to_setpoints(plant)
+    total = len(block)
+    states: list[BackendState] = []
+    sent = 0
+    last_progress = _time.monotonic()
+    try:
+        while len(states) < total:
+            room = lookahead - backend.pending()
+            if room > 0 and sent < total:
+                count = min(room, total - sent)
+                backend.write_setpoints(block.slice(sent, sent + count))
+                sent += count
+            new = backend.read_states()
+            if new:
+                states.extend(new)
+                last_progress = _time.monotonic()
+                if progress is not None:
+                    progress(min(len(states), total), total)
+            elif _time.monotonic() - last_progress > stall_timeout:
+                raise BackendError(
+                    f"the backend executed no setpoint for {stall_timeout:.1f} s ({len(states)} of {total} done); "
+                    "run stopped"
+                )
+            else:
+                _time.sleep(min(period, 0.001))
+    except BaseException:
+        backend.stop()
+        raise
+    states = states[:total]
+    fields_ = _records(states, block, plant)
+    return RunRecord(
+        platform_set=np.array(trajectory.pose),
+        mover_velocity_set=np.array(block.velocity),
+        mover_acceleration_set=np.array(block.acceleration),
+        name=trajectory.name,
+        segments=trajectory.segments,
+        metadata={
+            "backend": type(backend).__name__,
+            "plant": plant.name,
+            "cycle_period_s": repr(period),
+            "lookahead": str(lookahead),
+        },
+        **fields_,
+    )
+
+
+def iter_segments(record: RunRecord, prefix: str = "") -> Iterator[tuple[Segment, slice]]:
+    """Segments of ``record`` whose names start with ``prefix``, with their sample slices."""
+    for seg in record.segments:
+        if seg.name.startswith(prefix):
+            yield seg, slice(seg.start, seg.stop)

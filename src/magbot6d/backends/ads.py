@@ -251,11 +251,14 @@ class AdsBackend:
     def _arm(self) -> None:
         """Reset the PLC (drop its buffer, acknowledge a latched safe stop) and allow streaming."""
         base = self._read_u32("write_count")
+        cycle0 = int(self._read_status_raw()["cycle"])
         self._write_u32("command", CMD_RESET)
         deadline = time.monotonic() + self.config.ready_timeout_ms * 1e-3
         while True:
             st = self._read_status_raw()
-            if int(st["state"]) == STATE_IDLE and int(st["read_count"]) == base and int(st["fault"]) == 0:
+            # the cycle must move twice: once to be sure a whole cycle ran after the reset was written
+            ran = (int(st["cycle"]) - cycle0) % _U32 >= 2
+            if ran and int(st["state"]) == STATE_IDLE and int(st["read_count"]) == base and int(st["fault"]) == 0:
                 break
             if time.monotonic() > deadline:
                 raise BackendError(

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import math
 import select
 import socket
 import struct
@@ -52,6 +53,7 @@ from magbot6d.backends.ads_config import (
     PLC_CONTRACT_VERSION,
     SETPOINT_DTYPE,
     SETPOINT_SIZE,
+    SI_TO_PLC,
     STATE_DTYPE,
     STATE_IDLE,
     STATE_SAFE_STOP,
@@ -61,6 +63,9 @@ from magbot6d.backends.ads_config import (
     STATUS_SIZE,
     AdsConfig,
 )
+from magbot6d.backends.base import FloatArray, SetpointBlock
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.kinematics import Kinematics
 
 INDEX_GROUP_PLC_MEMORY = 0x4040
 """TwinCAT 3 PLC memory area (what ADSIGRP_SYM_INFOBYNAMEEX reports for PLC variables)."""
@@ -385,7 +390,7 @@ class PlcEmulator:
             pose[0, :3] = (0.33, 0.36, 0.001)
             pose[1, :3] = (0.63, 0.36, 0.001)
         self.status = np.zeros(1, STATUS_DTYPE)[0]
-        self.status["act"] = pose * _SI_TO_PLC
+        self.status["act"] = pose * SI_TO_PLC
         self.status["set"] = self.status["act"]
         self.status["features"] = FEATURE_WRENCH if wrench else 0
         self._last_heartbeat = 0
@@ -440,6 +445,14 @@ class PlcEmulator:
     def resume(self) -> None:
         self._frozen = False
         self.handler.muted = False
+
+    def preset_counters(self, value: int) -> None:
+        """Set the write, read and log counters to ``value`` (to test the UDINT wrap-around)."""
+        with self.memory.lock:
+            self._write_u32("write_count", value)
+            self.status["read_count"] = value % _U32
+            self.status["log_count"] = value % _U32
+            self._write_status()
 
     # ------------------------------------------------------------------ inspection helpers
     def read_u32(self, key: str) -> int:
@@ -578,4 +591,39 @@ class PlcEmulator:
         st["log_count"] = (log_count + 1) % _U32
 
 
-_SI_TO_PLC = np.array([1e3, 1e3, 1e3, 180.0 / np.pi, 180.0 / np.pi, 180.0 / np.pi])
+# ---------------------------------------------------------------------------------------------- test motions
+def mover_poses(platform_pose: Any, plant: Plant = LAB_PLANT) -> FloatArray:
+    """(2, 6) six-axis mover poses (z = flight height, alpha = beta = 0) for one platform pose, m and rad."""
+    movers = Kinematics(plant.platform).inverse_batch(np.asarray(platform_pose, float).reshape(1, 6))[0]
+    out = np.zeros((2, 6))
+    out[:, :2] = movers[:, :2]
+    out[:, 2] = plant.platform.flight_height
+    out[:, 5] = movers[:, 2]
+    return out
+
+
+def smooth_move_block(
+    start: Any, delta: Any, duration: float, period: float = 1e-3, plant: Plant = LAB_PLANT, t0: float = 0.0
+) -> SetpointBlock:
+    """Mover setpoints for a platform move from ``start`` by ``delta`` (each (6,), m and rad) with a cosine
+    time law (at rest at both ends), through the IK and its exact rates: what a timed trajectory gives."""
+    start = np.asarray(start, float)
+    delta = np.asarray(delta, float)
+    n = round(duration / period) + 1
+    t = np.arange(n, dtype=float) * period
+    w = math.pi / duration
+    s = 0.5 - 0.5 * np.cos(w * t)
+    ds = 0.5 * w * np.sin(w * t)
+    dds = 0.5 * w * w * np.cos(w * t)
+    pose = start + s[:, None] * delta
+    kin = Kinematics(plant.platform)
+    movers = kin.inverse_batch(pose)
+    mv, ma = kin.mover_rates_batch(pose, ds[:, None] * delta, dds[:, None] * delta)
+    out = []
+    for values, z in ((movers, plant.platform.flight_height), (mv, 0.0), (ma, 0.0)):
+        six = np.zeros((n, 2, 6))
+        six[:, :, :2] = values[:, :, :2]
+        six[:, :, 2] = z
+        six[:, :, 5] = values[:, :, 2]
+        out.append(six)
+    return SetpointBlock(t + t0, out[0], out[1], out[2], pose)

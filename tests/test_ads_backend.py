@@ -1,0 +1,442 @@
+"""AdsBackend against a PLC emulator on pyads' AdsTestServer: real AMS/ADS over loopback, pyads' native AdsLib.
+
+Every server binds a free port on 127.0.0.1 and is shut down by a finalizer; every emulator also stops by itself.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+from magbot6d.backends.ads import AdsBackend
+from magbot6d.backends.ads_config import (
+    CMD_STOP,
+    FAULT_HEARTBEAT,
+    FAULT_STOP_REQUEST,
+    FAULT_UNDERRUN,
+    PLC_TO_SI,
+    STATE_IDLE,
+    STATE_SAFE_STOP,
+    AdsConfig,
+    AdsSymbols,
+)
+from magbot6d.backends.base import Backend, BackendState, SetpointBlock
+from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses, smooth_move_block
+from magbot6d.errors import BackendError
+
+START = np.array([0.48, 0.36, 0.240, 0.0, 0.0, 0.0])
+DELTA = np.array([0.03, -0.02, 0.015, math.radians(0.5), math.radians(-0.5), math.radians(3.0)])
+
+MakeEmulator = Callable[..., PlcEmulator]
+
+
+@pytest.fixture
+def make_emulator() -> Iterator[MakeEmulator]:
+    started: list[PlcEmulator] = []
+
+    def make(config: AdsConfig | None = None, **kwargs: object) -> PlcEmulator:
+        kwargs.setdefault("initial_pose", mover_poses(START))
+        kwargs.setdefault("lifetime_s", 30.0)
+        emulator = PlcEmulator(config, **kwargs).start()  # type: ignore[arg-type]
+        started.append(emulator)
+        return emulator
+
+    yield make
+    for emulator in started:
+        emulator.close()
+
+
+@pytest.fixture
+def backends() -> Iterator[list[AdsBackend]]:
+    opened: list[AdsBackend] = []
+    yield opened
+    for backend in opened:
+        backend.close()
+
+
+def connect(emulator: PlcEmulator, backends: list[AdsBackend], config: AdsConfig | None = None) -> AdsBackend:
+    backend = AdsBackend(emulator.net_id, emulator.address, config=config or emulator.config)
+    backends.append(backend)
+    return backend
+
+
+def drain(backend: AdsBackend, count: int, timeout: float = 5.0) -> list[BackendState]:
+    states: list[BackendState] = []
+    deadline = time.monotonic() + timeout
+    while len(states) < count and time.monotonic() < deadline:
+        states += backend.read_states()
+        time.sleep(0.005)
+    return states
+
+
+def until(condition: Callable[[], bool], timeout: float = 2.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.005)
+    return condition()
+
+
+# ---------------------------------------------------------------------------------------------- streaming
+def test_backend_satisfies_the_protocol(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    backend = connect(make_emulator(), backends)
+    assert isinstance(backend, Backend)
+    assert backend.cycle_period == pytest.approx(1e-3)
+    state = backend.current_state()
+    np.testing.assert_allclose(state.mover_pose, mover_poses(START), atol=1e-12)
+    assert backend.pending() == 0
+    assert backend.read_states() == []
+
+
+def test_motion_streams_end_to_end_and_recorded_setpoints_equal_planned(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    # A ring of 200 setpoints and blocks of different sizes: the stream wraps round the ring several times and
+    # the host queue holds what the ring cannot take yet.
+    config = AdsConfig(buffer_size=200, log_size=500, max_request_bytes=16384)
+    emulator = make_emulator(config)
+    backend = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA, 1.2)
+    n = len(plan)
+    states: list[BackendState] = []
+    cuts = [0, 1, 150, 600, 601, n]
+    for a, b in itertools.pairwise(cuts):
+        backend.write_setpoints(plan.slice(a, b))
+        states += backend.read_states()
+    states += drain(backend, n - len(states))
+    assert len(states) == n
+    np.testing.assert_array_equal([s.time for s in states], plan.time)
+    recorded = np.array([s.mover_setpoint for s in states])
+    np.testing.assert_allclose(recorded, plan.position, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.array([s.mover_pose for s in states]), plan.position, rtol=0, atol=1e-12)
+    # What the PLC handed to the driver, in its own units: position, velocity and acceleration feed-forward.
+    executed = emulator.executed
+    assert len(executed) == n
+    assert [int(r["seq"]) for r in executed] == list(range(1, n + 1))
+    for field, planned in (("pos", plan.position), ("vel", plan.velocity), ("acc", plan.acceleration)):
+        got = np.array([r[field] for r in executed]) * PLC_TO_SI
+        np.testing.assert_allclose(got, planned, rtol=1e-12, atol=1e-12)
+    wrench = states[0].mover_wrench
+    assert wrench is not None and wrench.shape == (2, 6) and wrench[0, 2] > 0
+    # it ended at rest, so the PLC went back to IDLE without a fault
+    assert until(lambda: emulator.state == STATE_IDLE)
+    assert emulator.fault == 0 and backend.pending() == 0
+
+
+def test_motion_run_loop_drives_the_ads_backend(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    run_module = pytest.importorskip("magbot6d.motion.run")
+    trajectory_module = pytest.importorskip("magbot6d.motion.trajectory")
+    emulator = make_emulator()
+    backend = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA, 0.5)
+    platform = plan.platform
+    assert platform is not None
+    duration = 0.5
+    w = math.pi / duration
+
+    def law(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s = 0.5 - 0.5 * np.cos(w * t)
+        ds = 0.5 * w * np.sin(w * t)
+        dds = 0.5 * w * w * np.cos(w * t)
+        return START + s[:, None] * DELTA, ds[:, None] * DELTA, dds[:, None] * DELTA
+
+    trajectory = trajectory_module.PlatformTrajectory.from_function(law, duration, 1e-3, "ads-move")
+    record = run_module.run(trajectory, backend, lookahead=300)
+    expected = trajectory.to_setpoints()
+    got = np.array([r["pos"] for r in emulator.executed]) * PLC_TO_SI
+    np.testing.assert_allclose(got, expected.position, rtol=0, atol=1e-12)
+    assert len(record.time) == len(trajectory)
+
+
+def test_stream_across_the_udint_wrap(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    config = AdsConfig(buffer_size=64, log_size=128)
+    emulator = make_emulator(config)
+    emulator.preset_counters(2**32 - 100)
+    backend = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA * 0.2, 0.3)
+    backend.write_setpoints(plan)
+    states = drain(backend, len(plan))
+    np.testing.assert_allclose(np.array([s.mover_setpoint for s in states]), plan.position, rtol=0, atol=1e-12)
+    assert emulator.read_u32("write_count") == (2**32 - 100 + len(plan)) % 2**32
+    assert emulator.fault == 0
+
+
+def test_fill_level_counts_down(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    backend = connect(make_emulator(), backends)
+    plan = smooth_move_block(START, DELTA * 0.5, 0.4)
+    backend.write_setpoints(plan)
+    first = backend.pending()
+    assert 0 < first <= len(plan)
+    time.sleep(0.1)
+    later = backend.pending()
+    assert later < first
+    drain(backend, len(plan))
+    assert backend.pending() == 0
+
+
+# ---------------------------------------------------------------------------------------------- safety
+def test_watchdog_trips_when_the_plc_stops_cycling(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    config = AdsConfig(watchdog_ms=100.0)
+    emulator = make_emulator(config)
+    backend = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA, 2.0)
+    backend.write_setpoints(plan.slice(0, 800))
+    drain(backend, 50)
+    emulator.freeze()
+    t0 = time.monotonic()
+    with pytest.raises(BackendError, match="watchdog"):
+        for _ in range(1000):
+            backend.read_states()
+            time.sleep(0.005)
+    assert time.monotonic() - t0 < 0.5
+    # the safe stop was requested, and nothing else is written after the error
+    assert emulator.read_u32("command") == CMD_STOP
+    t_error = time.monotonic()
+    with pytest.raises(BackendError, match="writes nothing more"):
+        backend.write_setpoints(plan.slice(800, 900))
+    with pytest.raises(BackendError):
+        backend.read_states()
+    assert emulator.writes_to("setpoints", t_error) == 0
+    assert emulator.writes_to("write_count", t_error) == 0
+    emulator.resume()
+    assert until(lambda: emulator.state == STATE_SAFE_STOP)
+    assert emulator.fault & FAULT_STOP_REQUEST
+
+
+def test_connection_loss_is_detected_and_reported(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    config = AdsConfig(timeout_ms=150)
+    emulator = make_emulator(config)
+    backend = connect(emulator, backends)
+    backend.write_setpoints(smooth_move_block(START, DELTA, 1.0).slice(0, 300))
+    emulator.mute()
+    t0 = time.monotonic()
+    with pytest.raises(BackendError, match="lost the ADS connection"):
+        for _ in range(100):
+            backend.read_states()
+    assert time.monotonic() - t0 < 1.0
+    assert backend.faulted is not None
+    # the PLC, no longer hearing the heartbeat, stops on its own
+    assert until(lambda: emulator.state == STATE_SAFE_STOP)
+    assert emulator.fault & FAULT_HEARTBEAT
+
+
+def test_server_gone_is_reported(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    emulator = make_emulator(AdsConfig(timeout_ms=150))
+    backend = connect(emulator, backends)
+    emulator.close()
+    with pytest.raises(BackendError, match="ADS"):
+        for _ in range(20):
+            backend.current_state()
+            time.sleep(0.01)
+
+
+def test_underrun_is_reported(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    emulator = make_emulator()
+    backend = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA, 1.0)
+    backend.write_setpoints(plan.slice(0, 60))  # stops mid-move: the last setpoint is not at rest
+    time.sleep(0.15)
+    with pytest.raises(BackendError, match="underrun"):
+        backend.read_states()
+    assert emulator.fault & FAULT_UNDERRUN
+    assert backend.underruns == 1
+    assert len(backend.fault_states) == 60
+
+
+def test_lost_heartbeat_stops_the_plc(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    emulator = make_emulator(heartbeat_timeout_s=0.1)
+    backend = connect(emulator, backends)
+    backend.write_setpoints(smooth_move_block(START, DELTA, 1.0).slice(0, 900))
+    time.sleep(0.3)  # Python "hangs": no call, so no heartbeat
+    assert emulator.state == STATE_SAFE_STOP
+    with pytest.raises(BackendError, match="heartbeat"):
+        backend.read_states()
+
+
+def test_a_step_beyond_the_mover_limits_is_refused_before_sending(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    emulator = make_emulator()
+    backend = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA * 0.3, 0.3)
+    position = plan.position.copy()
+    position[100:, 0, 0] += 0.005  # 5 mm in one 1 ms cycle = 5 m/s
+    jumpy = SetpointBlock(plan.time, position, plan.velocity, plan.acceleration)
+    t0 = time.monotonic()
+    with pytest.raises(BackendError, match=r"setpoint 100 .*x-y step"):
+        backend.write_setpoints(jumpy)
+    assert emulator.writes_to("setpoints", t0) == 0
+    # a refused block is not a fault: a good one still streams
+    backend.write_setpoints(plan)
+    assert len(drain(backend, len(plan))) == len(plan)
+
+
+def test_a_jump_between_blocks_is_refused(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    backend = connect(make_emulator(), backends)
+    plan = smooth_move_block(START, DELTA, 1.0)
+    backend.write_setpoints(plan.slice(0, 300))
+    with pytest.raises(BackendError, match="setpoint 0"):
+        backend.write_setpoints(plan.slice(400, 500))  # skips 100 setpoints
+    backend.stop()
+
+
+def test_first_setpoint_must_be_near_the_actual_pose(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    backend = connect(make_emulator(), backends)
+    elsewhere = START + np.array([0.01, 0, 0, 0, 0, 0])
+    with pytest.raises(BackendError, match="actual pose"):
+        backend.write_setpoints(smooth_move_block(elsewhere, DELTA, 0.5))
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (lambda p, v, a: v.__setitem__((slice(None), 0, 0), 3.0), "x-y speed"),
+        (lambda p, v, a: a.__setitem__((slice(None), 1, 5), 1e3), "yaw acceleration"),
+        (lambda p, v, a: p.__setitem__((slice(None), 0, 2), 0.02), "flight range"),
+        (lambda p, v, a: p.__setitem__((slice(None), 1, 3), 0.2), "tilt"),
+    ],
+)
+def test_limits_are_checked(
+    make_emulator: MakeEmulator, backends: list[AdsBackend], edit: Callable[..., None], match: str
+) -> None:
+    backend = connect(make_emulator(), backends)
+    dwell = smooth_move_block(START, np.zeros(6), 0.05)
+    p, v, a = dwell.position.copy(), dwell.velocity.copy(), dwell.acceleration.copy()
+    edit(p, v, a)
+    with pytest.raises(BackendError, match=match):
+        backend.write_setpoints(SetpointBlock(dwell.time, p, v, a))
+
+
+def test_an_impossible_mover_pair_is_refused(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    backend = connect(
+        make_emulator(initial_pose=np.array([[0.45, 0.36, 0.001, 0, 0, 0], [0.55, 0.36, 0.001, 0, 0, 0]])), backends
+    )
+    n = 10
+    pos = np.repeat(np.array([[[0.45, 0.36, 0.001, 0, 0, 0], [0.55, 0.36, 0.001, 0, 0, 0]]]), n, axis=0)
+    with pytest.raises(BackendError, match="mover distance"):
+        backend.write_setpoints(SetpointBlock(np.arange(n) * 1e-3, pos, np.zeros_like(pos), np.zeros_like(pos)))
+
+
+def test_exception_in_with_block_requests_safe_stop(make_emulator: MakeEmulator) -> None:
+    emulator = make_emulator()
+    plan = smooth_move_block(START, DELTA, 1.0)
+    with pytest.raises(KeyboardInterrupt), AdsBackend(emulator.net_id, emulator.address) as backend:
+        backend.write_setpoints(plan)
+        drain(backend, 20)
+        raise KeyboardInterrupt
+    assert emulator.read_u32("command") == CMD_STOP
+    assert until(lambda: emulator.state == STATE_SAFE_STOP)
+    assert emulator.fault & FAULT_STOP_REQUEST
+    assert len(emulator.executed) < len(plan)
+
+
+def test_ctrl_c_during_streaming_requests_safe_stop(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    emulator = make_emulator()
+    backend = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA, 1.0)
+    backend.write_setpoints(plan)
+    timer = threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            deadline = time.monotonic() + 2.0
+            while time.monotonic() < deadline:
+                backend.read_states()
+    finally:
+        timer.cancel()
+    assert emulator.read_u32("command") == CMD_STOP
+    assert until(lambda: emulator.state == STATE_SAFE_STOP)
+    assert len(emulator.executed) < len(plan)
+
+
+def test_stop_then_stream_again(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    emulator = make_emulator()
+    backend = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA, 1.0)
+    backend.write_setpoints(plan)
+    drain(backend, 100)
+    backend.stop()
+    assert until(lambda: emulator.state == STATE_SAFE_STOP)
+    assert backend.pending() == 0
+    here = backend.current_state()
+    # a real stop would brake; the emulator holds the last pose. Start a new motion from there.
+    platform = plan.platform
+    assert platform is not None
+    k = int(np.argmin(np.abs(np.array(plan.position[:, 0, 0]) - here.mover_pose[0, 0])))
+    restart = smooth_move_block(platform[k], -0.2 * DELTA, 0.3)
+    backend.write_setpoints(restart)
+    states = drain(backend, len(restart))
+    assert len(states) == len(restart)
+    assert until(lambda: emulator.state == STATE_IDLE)
+
+
+def test_state_log_overflow_is_reported(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    config = AdsConfig(buffer_size=300, log_size=50)
+    emulator = make_emulator(config)
+    backend = connect(emulator, backends)
+    backend.write_setpoints(smooth_move_block(START, DELTA * 0.2, 0.25))
+    time.sleep(0.12)
+    with pytest.raises(BackendError, match="overflowed"):
+        backend.read_states()
+
+
+# ---------------------------------------------------------------------------------------------- symbol map
+def test_wrong_symbol_name_names_the_symbol_and_the_toml_key(make_emulator: MakeEmulator) -> None:
+    emulator = make_emulator()
+    config = AdsConfig(symbols=AdsSymbols(status="GVL_MagBot.stStatuss"))
+    with pytest.raises(BackendError, match=r"'GVL_MagBot.stStatuss' not found.*\[ads.symbols\] status"):
+        AdsBackend(emulator.net_id, emulator.address, config=config)
+
+
+def test_symbol_names_are_case_insensitive_as_in_twincat(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    emulator = make_emulator()
+    config = AdsConfig(symbols=AdsSymbols(status="gvl_magbot.ststatus"))
+    connect(emulator, backends, config)
+
+
+def test_buffer_size_mismatch_is_explained(make_emulator: MakeEmulator) -> None:
+    emulator = make_emulator()
+    with pytest.raises(BackendError, match=r"buffer_size"):
+        AdsBackend(emulator.net_id, emulator.address, config=AdsConfig(buffer_size=500))
+
+
+def test_wrong_type_is_explained(make_emulator: MakeEmulator) -> None:
+    emulator = make_emulator(symbol_overrides={"command": (4, "DINT")})
+    with pytest.raises(BackendError, match=r"nCommand.*type 'DINT'"):
+        AdsBackend(emulator.net_id, emulator.address)
+
+
+def test_program_version_mismatch_is_explained(make_emulator: MakeEmulator) -> None:
+    emulator = make_emulator(version=99)
+    with pytest.raises(BackendError, match="contract version 99"):
+        AdsBackend(emulator.net_id, emulator.address)
+
+
+def test_plc_that_does_not_cycle_is_refused_at_open(make_emulator: MakeEmulator) -> None:
+    emulator = make_emulator()
+    emulator.freeze()
+    with pytest.raises(BackendError, match="did not acknowledge the reset"):
+        AdsBackend(emulator.net_id, emulator.address, config=AdsConfig(ready_timeout_ms=100.0))
+
+
+def test_nothing_listening_gives_up_fast() -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.monotonic()
+    with pytest.raises(BackendError, match="no answer"):
+        AdsBackend("127.9.9.9.1.1", f"127.0.0.1:{port}")
+    assert time.monotonic() - t0 < 2.0

@@ -118,15 +118,22 @@ def symbol_problem(config: AdsConfig, key: str, symbol: ResolvedSymbol) -> str |
             f"PLC symbol {name} ([ads.symbols] {key}) has {symbol.size} bytes, the contract needs {size}"
             f"{hint}; PLC type {symbol.type_name!r}, expected {type_name!r}"
         )
-    expected = type_name.replace(" ", "").lower()
-    actual = symbol.type_name.replace(" ", "").lower()
-    if not (
-        actual == expected
-        or actual.endswith("." + expected)
-        or (actual.endswith(expected.split("of")[-1]) and expected.startswith("array") and actual.startswith("array"))
-    ):
+    if not _same_type(symbol.type_name, type_name):
         return f"PLC symbol {name} ([ads.symbols] {key}) has type {symbol.type_name!r}, expected {type_name!r}"
     return None
+
+
+def _same_type(actual: str, expected: str) -> bool:
+    """Type names equal up to spaces, case and a namespace prefix; arrays compare their element type only
+    (the size check already fixes the element count, and TwinCAT may report bounds as written or resolved)."""
+
+    def norm(text: str) -> str:
+        return " ".join(text.split()).lower()
+
+    a, e = norm(actual), norm(expected)
+    if e.startswith("array"):
+        return a.startswith("array") and a.rsplit(" of ", 1)[-1].split(".")[-1] == e.rsplit(" of ", 1)[-1]
+    return a == e or a.split(".")[-1] == e
 
 
 class AdsBackend:

@@ -1,0 +1,43 @@
+// GVL_MagBot: the data Python and the PLC share over ADS (see CONTRACT.md).
+// Python writes aSetpoints, nWriteCount, nHeartbeat, nCommand; the PLC writes stStatus and aStateLog.
+// Changing anything here changes the contract: bump nContractVersion and PLC_CONTRACT_VERSION in
+// src/magbot6d/backends/ads_config.py together.
+{attribute 'qualified_only'}
+VAR_GLOBAL CONSTANT
+    cBufferSize             : UDINT := 1000;    // setpoints in the ring (1 s at 1 ms); [ads] buffer_size
+    cLogSize                : UDINT := 1000;    // executed cycles in the state log; [ads] log_size
+    cHeartbeatTimeoutCycles : UDINT := 200;     // no new heartbeat for this many cycles while streaming -> safe stop
+    cRestVelocity           : LREAL := 0.01;    // mm/s, deg/s: documentation of FLAG_REST (Python sets the flag)
+
+    // nCommand values (written by Python)
+    cCmdNone                : UDINT := 0;
+    cCmdStream              : UDINT := 1;       // consume the buffer while it holds setpoints
+    cCmdStop                : UDINT := 2;       // safe stop now (latched until cCmdReset)
+    cCmdReset               : UDINT := 3;       // acknowledge faults, drop the buffer, go IDLE
+
+    // stStatus.nState values
+    cStateIdle              : UDINT := 0;       // no external setpoints; the driver holds the movers
+    cStateStreaming         : UDINT := 1;       // one setpoint per cycle to SetExternalSetpoint
+    cStateSafeStop          : UDINT := 2;       // external setpoints stopped, driver braked; latched
+
+    // stStatus.nFault bits
+    cFaultStopRequest       : UDINT := 1;
+    cFaultUnderrun          : UDINT := 2;
+    cFaultHeartbeat         : UDINT := 4;
+    cFaultSequence          : UDINT := 8;
+    cFaultOverflow          : UDINT := 16;
+    cFaultDriver            : UDINT := 32;
+
+    // ST_MagBotSetpoint.nFlags bits and ST_MagBotStatus.nFeatures bits
+    cFlagRest               : UDINT := 1;       // movers at rest here: the buffer may run empty after it
+    cFeatureWrench          : UDINT := 1;       // wrench fields are filled
+END_VAR
+VAR_GLOBAL
+    nContractVersion        : UDINT := 1;       // read by Python and `magbot6d doctor`
+    aSetpoints              : ARRAY [0..cBufferSize - 1] OF ST_MagBotSetpoint;  // slot = count MOD cBufferSize
+    nWriteCount             : UDINT;            // setpoints written in total (Python owns it; wraps at 2^32)
+    nHeartbeat              : UDINT;            // Python increments it while it streams
+    nCommand                : UDINT;            // see cCmd*
+    stStatus                : ST_MagBotStatus;  // written every cycle
+    aStateLog               : ARRAY [0..cLogSize - 1] OF ST_MagBotState;     // slot = log count MOD cLogSize
+END_VAR

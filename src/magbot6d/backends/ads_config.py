@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -285,18 +286,26 @@ def _symbols_from_dict(table: Any, source: str) -> AdsSymbols:
 
 
 def load_ads_config(path: str | Path | None) -> AdsConfig:
-    """The ``[ads]`` table of the plant TOML at ``path`` (defaults if ``path`` is None or has no table)."""
+    """The ``[ads]`` table of a plant TOML: a file path or a bundled plant name such as ``"lab"``.
+
+    None, or a file without an ``[ads]`` table, gives the defaults.
+    """
     if path is None:
         return AdsConfig()
     p = Path(path)
+    if p.is_file():
+        source, text = str(p), p.read_text(encoding="utf-8")
+    elif "/" not in str(path) and not str(path).endswith(".toml"):
+        resource = resources.files("magbot6d") / "data" / f"{path}.toml"
+        if not resource.is_file():
+            raise ConfigError(f"no plant file {str(path)!r} and no bundled plant of that name")
+        source, text = f"bundled plant {str(path)!r}", resource.read_text(encoding="utf-8")
+    else:
+        raise ConfigError(f"plant file {p} not found")
     try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"plant file {p} does not exist") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"plant file {p} is not valid TOML: {exc}") from None
-    table = data.get("ads")
-    if table is None:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    if "ads" not in data:
         return AdsConfig()
-    return ads_config_from_dict(table, f"{p}: [ads]")
+    return ads_config_from_dict(data["ads"], f"{source}: [ads]")

@@ -1,0 +1,74 @@
+"""`magbot6d doctor --backend ads` against the emulated PLC, a silent one, and nothing at all."""
+
+from __future__ import annotations
+
+import socket
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from magbot6d.backends.ads_config import AdsConfig, AdsSymbols
+from magbot6d.backends.doctor import doctor
+from magbot6d.backends.plc_emulator import PlcEmulator
+
+
+@pytest.fixture
+def emulator() -> Iterator[PlcEmulator]:
+    emu = PlcEmulator(lifetime_s=30.0).start()
+    yield emu
+    emu.close()
+
+
+def test_a_good_plc_passes(emulator: PlcEmulator) -> None:
+    report = doctor(emulator.net_id, emulator.address)
+    assert report["ok"], report["summary"]
+    names = [c["name"] for c in report["checks"]]
+    assert {"connection", "PLC running", "program version", "PLC task cycling", "symbol setpoints"} <= set(names)
+    assert report["summary"].startswith(f"PLC {emulator.net_id}")
+    assert report["problems"] == []
+
+
+def test_wrong_symbols_and_sizes_are_named(emulator: PlcEmulator) -> None:
+    config = AdsConfig(buffer_size=500, symbols=AdsSymbols(heartbeat="GVL_MagBot.nHeartBeatt"))
+    report = doctor(emulator.net_id, emulator.address, config=config)
+    assert not report["ok"]
+    text = " ".join(report["problems"])
+    assert "'GVL_MagBot.nHeartBeatt' does not exist" in text and "[ads.symbols] heartbeat" in text
+    assert "set [ads] buffer_size" in text
+    assert len(report["problems"]) == 2
+
+
+def test_version_mismatch_and_stopped_task() -> None:
+    with PlcEmulator(version=2, lifetime_s=30.0) as emu:
+        emu.freeze()
+        report = doctor(emu.net_id, emu.address)
+    text = " ".join(report["problems"])
+    assert "contract v2" in text and "needs v1" in text
+    assert "cycle counter did not move" in text
+
+
+def test_a_silent_plc_gives_up_within_the_timeout(emulator: PlcEmulator) -> None:
+    emulator.mute()
+    t0 = time.monotonic()
+    report = doctor(emulator.net_id, emulator.address, timeout_s=2.0)
+    assert time.monotonic() - t0 < 2.5
+    assert not report["ok"]
+    assert "nothing answers" in " ".join(report["problems"]) or "gave up" in " ".join(report["problems"])
+
+
+def test_nothing_listening() -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.monotonic()
+    report = doctor("127.8.8.8.1.1", f"127.0.0.1:{port}", timeout_s=2.0)
+    assert time.monotonic() - t0 < 2.5
+    assert not report["ok"] and "connection" in report["problems"][0]
+
+
+def test_configuration_problems_come_first() -> None:
+    report = doctor(None)
+    assert not report["ok"] and "pass --plc" in report["problems"][0]
+    report = doctor("1.2.3")
+    assert "not an AMS net id" in report["problems"][0]

@@ -58,3 +58,21 @@ def test_record_errors_by_segment() -> None:
     assert record_errors(record, "wp*")["x_mm"]["mae"] == pytest.approx(record_errors(record)["x_mm"]["mae"])
     with pytest.raises(ConfigError):
         record_errors(record, "nope")
+
+
+# ---------------------------------------------------------------------------------------------- in simulation
+@pytest.mark.parametrize(
+    ("name", "options"),
+    [("circle_sine_z", {"turns": 1.0}), ("helix", {"turns": 1.5}), ("tilt_cos_sin", {"turns": 0.75})],
+)
+def test_multi_axis_tracking_in_simulation(name: str, options: dict[str, float]) -> None:
+    """A looser bound than the benchmark's 0.05 mm / 0.05 deg, on shortened motions."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("magbot6d.sim")
+    from magbot6d.experiments.tracking import TRACKING_AXES, run_simulated
+    from magbot6d.motion.motions import multi_axis_motion
+
+    record = run_simulated(multi_axis_motion(name, **options))  # type: ignore[arg-type]
+    metrics = record_errors(record, name)
+    for key in TRACKING_AXES:
+        assert metrics[key]["mae"] <= 0.2, (key, metrics[key])

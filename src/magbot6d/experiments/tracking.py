@@ -17,6 +17,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from magbot6d.errors import ConfigError
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.motion.run import ProgressCallback, RunRecord, run
+from magbot6d.motion.trajectory import PlatformTrajectory
 
 FloatArray = NDArray[np.float64]
 
@@ -76,29 +79,27 @@ def tracking_errors(set_pose: ArrayLike, actual_pose: ArrayLike) -> dict[str, di
     return out
 
 
-def record_errors(record: object, segments: Iterable[str] | str | None = None) -> dict[str, dict[str, float]]:
+def record_errors(record: RunRecord, segments: Iterable[str] | str | None = None) -> dict[str, dict[str, float]]:
     """:func:`tracking_errors` over the samples of a :class:`~magbot6d.motion.run.RunRecord`.
 
     ``segments``: a segment name, several names, or a name prefix ending in ``*`` (e.g. ``"sweep *"``); the
     samples of all matching segments are pooled. None: every sample.
     """
-    from magbot6d.motion.run import RunRecord
-
     if not isinstance(record, RunRecord):
         raise ConfigError(f"record_errors needs a RunRecord, got {type(record).__name__}")
     index = segment_indices(record, segments)
     return tracking_errors(record.platform_set[index], record.platform_actual[index])
 
 
-def segment_indices(record: object, segments: Iterable[str] | str | None) -> NDArray[np.intp]:
+def segment_indices(record: RunRecord, segments: Iterable[str] | str | None) -> NDArray[np.intp]:
     """Sample indices of the named segments of a record (see :func:`record_errors`)."""
-    n = len(record)  # type: ignore[arg-type]
+    n = len(record)
     if segments is None:
         return np.arange(n)
     names = [segments] if isinstance(segments, str) else list(segments)
     chosen = np.zeros(n, dtype=bool)
     found = False
-    for seg in record.segments:  # type: ignore[attr-defined]
+    for seg in record.segments:
         for name in names:
             if (name.endswith("*") and seg.name.startswith(name[:-1])) or seg.name == name:
                 chosen[seg.start : seg.stop] = True
@@ -116,3 +117,28 @@ def format_accuracy(metrics: dict[str, dict[str, float]], axes: Iterable[str] = 
         m = metrics[key]
         parts.append(f"{name} {m['mae']:.4f} +- {m['std']:.4f} {unit}")
     return ", ".join(parts)
+
+
+def run_simulated(
+    trajectory: PlatformTrajectory,
+    *,
+    plant: Plant = LAB_PLANT,
+    seed: int = 0,
+    param_set: int = 1,
+    progress: ProgressCallback | None = None,
+) -> RunRecord:
+    """Run ``trajectory`` on a fresh simulation of ``plant`` reset to the trajectory's start pose.
+
+    The simulation's timestep is the trajectory's period (one physics step per setpoint); alpha/beta use
+    control parameter set ``param_set`` (the paper's experiments: 1). Needs the ``sim`` extra (MuJoCo).
+    """
+    from magbot6d.backends.sim import SimBackend
+    from magbot6d.sim import Simulation
+
+    simulation = Simulation(plant, param_set=param_set, seed=seed, timestep=trajectory.period)
+    simulation.reset(trajectory.start_pose)
+    backend = SimBackend(simulation, cycle_period=trajectory.period)
+    try:
+        return run(trajectory, backend, plant=plant, progress=progress)
+    finally:
+        backend.close()

@@ -77,7 +77,7 @@ def helix(
     z_end: float = 0.265,
     turns: float = 3.0,
     omega: float | None = None,
-    speed: float = 0.6,
+    speed: float = 0.25,
     limits: MotionLimits | None = None,
     period: float = DEFAULT_PERIOD,
 ) -> PlatformTrajectory:
@@ -85,7 +85,8 @@ def helix(
 
     The radius grows from ``radius_start`` to ``radius_end`` while z climbs from ``z_start`` to ``z_end`` over
     ``turns`` turns. With ``omega=None`` the angular rate is ``speed`` times the fastest rate the mover limits
-    admit (0.6: mover accelerations of about 0.36 x 10 m/s^2, four times the circle's).
+    admit. The default 0.25 gives 2.4 rad/s, up to 0.29 m/s and 0.57 m/s^2 of platform speed and
+    acceleration (3.6 and 7 times the circle's); see docs/motion.md for what higher dynamics cost in accuracy.
     """
     path = HelixPath(centre or plant_centre(plant), radius_start, radius_end, z_start, z_end, turns)
     if omega is None:

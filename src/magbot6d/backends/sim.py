@@ -1,0 +1,181 @@
+"""The simulation backend: the :class:`~magbot6d.backends.base.Backend` protocol over a MuJoCo Simulation.
+
+Each executed setpoint is one PLC cycle of ``cycle_period`` seconds, ``round(cycle_period / timestep)`` physics
+steps. Per cycle, in this order:
+
+1. the state is read *before* the cycle's setpoint is applied: ``Simulation`` reads ``qpos`` (and
+   ``mj_kinematics`` for the platform), which belong to ``sim.time`` = the setpoint's planned time. That is how
+   a PLC samples the actual position in the cycle it sends a setpoint, and it compares set and actual of the
+   same instant (SPEC.md section 6: reading after ``mj_step`` and pairing it with the setpoint just applied
+   would add a false error of one cycle times the speed);
+2. ``set_mover_targets`` with the setpoint's x, y, gamma and its velocity and acceleration feed-forward;
+3. the physics steps; with several steps per cycle the setpoint is extrapolated along its own velocity and
+   acceleration inside the cycle (x + v dt + a dt^2 / 2), as a drive interpolates between PLC setpoints;
+4. the controllers' wrench of the cycle (the one applied during its first physics step) is recorded.
+
+Setpoint times are the trajectory's; the simulation's clock runs alongside (a reset sets it to 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from magbot6d.backends.base import BackendState, SetpointBlock
+from magbot6d.errors import BackendError, ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.sim import Simulation
+
+FloatArray = NDArray[np.float64]
+
+
+class SimBackend:
+    """Run queued mover setpoints on a :class:`magbot6d.sim.Simulation` (one MagBot of it).
+
+    Args:
+        simulation: the simulation (reset it to the trajectory's start pose first).
+        magbot: which MagBot of the simulation the setpoints drive.
+        cycle_period: seconds per setpoint; a whole number of physics steps (default 1 ms).
+        feed_forward: send the setpoints' velocity and acceleration as feed-forward (off only for studies).
+        interpolate: extrapolate the setpoint inside a cycle of several physics steps.
+    """
+
+    def __init__(
+        self,
+        simulation: Simulation,
+        magbot: int = 0,
+        *,
+        cycle_period: float = 0.001,
+        feed_forward: bool = True,
+        interpolate: bool = True,
+    ) -> None:
+        self._sim = simulation
+        self._magbot = int(magbot)
+        timestep = float(getattr(simulation, "timestep", simulation.model.opt.timestep))
+        steps = round(cycle_period / timestep)
+        if steps < 1 or abs(steps * timestep - cycle_period) > 1e-9 * max(cycle_period, 1e-3):
+            raise ConfigError(
+                f"cycle period {cycle_period * 1e3:.4g} ms is not a whole number of simulation timesteps "
+                f"({timestep * 1e3:.4g} ms)"
+            )
+        self._timestep = timestep
+        self._steps = int(steps)
+        self._period = float(cycle_period)
+        self._feed_forward = bool(feed_forward)
+        self._interpolate = bool(interpolate) and self._steps > 1
+        self._queue: deque[SetpointBlock] = deque()
+        self._pending = 0
+        self._closed = False
+        self._last_setpoint = self._setpoint_now()
+        self._time = 0.0
+
+    # ------------------------------------------------------------------ protocol
+    @property
+    def cycle_period(self) -> float:
+        return self._period
+
+    @property
+    def measures_platform(self) -> bool:
+        return True
+
+    @property
+    def simulation(self) -> Simulation:
+        """The simulation driven."""
+        return self._sim
+
+    def current_state(self) -> BackendState:
+        return BackendState(
+            self._time,
+            np.array(self._sim.mover_poses(self._magbot)),
+            self._last_setpoint.copy(),
+            np.array(self._sim.mover_wrenches(self._magbot)),
+            np.array(tuple(self._sim.platform_pose(self._magbot)), dtype=float),
+        )
+
+    def write_setpoints(self, block: SetpointBlock) -> None:
+        if self._closed:
+            raise BackendError("SimBackend is closed; create a new one")
+        if len(block):
+            self._queue.append(block)
+            self._pending += len(block)
+
+    def pending(self) -> int:
+        return self._pending
+
+    def read_states(self) -> list[BackendState]:
+        sim, b = self._sim, self._magbot
+        states: list[BackendState] = []
+        try:
+            while self._queue:
+                block = self._queue[0]
+                for i in range(len(block)):
+                    movers = np.array(sim.mover_poses(b))
+                    platform = np.array(tuple(sim.platform_pose(b)), dtype=float)
+                    wrench = self._execute(block, i)
+                    self._last_setpoint = np.array(block.position[i])
+                    self._time = float(block.time[i])
+                    states.append(BackendState(self._time, movers, self._last_setpoint.copy(), wrench, platform))
+                    self._pending -= 1
+                self._queue.popleft()
+        except BaseException:
+            self.stop()
+            raise
+        return states
+
+    def stop(self) -> None:
+        """Drop the queue and hold the movers where they are commanded now (zero feed-forward)."""
+        self._queue.clear()
+        self._pending = 0
+        if not self._closed:
+            sp = self._last_setpoint
+            self._sim.set_mover_targets(self._magbot, sp[0, [0, 1, 5]].tolist(), sp[1, [0, 1, 5]].tolist())
+
+    def close(self) -> None:
+        if not self._closed:
+            self.stop()
+            self._closed = True
+
+    # ------------------------------------------------------------------ helpers
+    def _execute(self, block: SetpointBlock, i: int) -> FloatArray:
+        sim, b = self._sim, self._magbot
+        pos = block.position[i][:, [0, 1, 5]]
+        if not self._feed_forward:
+            sim.set_mover_targets(b, pos[0], pos[1])
+            sim.step(self._steps)
+            return np.array(sim.mover_wrenches(b))
+        vel = block.velocity[i][:, [0, 1, 5]]
+        acc = block.acceleration[i][:, [0, 1, 5]]
+        sim.set_mover_targets(b, pos[0], pos[1], vel, acc)
+        sim.step(1)
+        wrench = np.array(sim.mover_wrenches(b))
+        if self._steps > 1:
+            if self._interpolate:
+                for k in range(1, self._steps):
+                    dt = k * self._timestep
+                    p = pos + vel * dt + 0.5 * acc * dt * dt
+                    sim.set_mover_targets(b, p[0], p[1], vel + acc * dt, acc)
+                    sim.step(1)
+            else:
+                sim.step(self._steps - 1)
+        return wrench
+
+    def _setpoint_now(self) -> FloatArray:
+        """The simulation's current mover setpoint as six axes (from its internal setpoint store if present)."""
+        sim = self._sim
+        six = np.zeros((2, 6))
+        store = getattr(sim, "_setpoints", None)
+        if store is not None:
+            sp = np.asarray(store)[self._magbot]
+            six[:, [0, 1, 5]] = sp
+        else:  # fall back to the actual poses
+            six[:, [0, 1, 5]] = np.asarray(sim.mover_poses(self._magbot))[:, [0, 1, 5]]
+        plant = getattr(sim, "plant", None)
+        six[:, 2] = plant.platform.flight_height if plant is not None else 0.001
+        if not np.isfinite(six).all():  # pragma: no cover
+            six[:, :] = math.nan
+        return six

@@ -1,0 +1,56 @@
+"""The demo: metrics shape, report files, runtime."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("magbot6d.sim")
+
+from magbot6d.experiments import demo
+from magbot6d.experiments.tracking import TRACKING_AXES
+from magbot6d.motion.motions import MULTI_AXIS_MOTIONS, multi_axis_motion
+
+
+def _short(plant):  # type: ignore[no-untyped-def]
+    return {name: multi_axis_motion(name, plant, turns=0.5) for name in MULTI_AXIS_MOTIONS}
+
+
+def test_demo_writes_report_and_metrics(tmp_path, monkeypatch, capsys) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.setattr(demo, "demo_trajectories", _short)
+    result = demo.run_demo(tmp_path, progress=False)
+    assert set(result["motions"]) == set(MULTI_AXIS_MOTIONS)
+    for metrics in result["motions"].values():
+        for axis in TRACKING_AXES:
+            assert set(metrics[axis]) >= {"mae", "std"}
+            assert metrics[axis]["mae"] >= 0.0
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["motions"] == json.loads(json.dumps(result["motions"]))
+    for name in MULTI_AXIS_MOTIONS:
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000
+        assert (tmp_path / f"{name}.npz").exists()
+    report = (tmp_path / "report.md").read_text()
+    assert "0.64346" in report and "Helix" in report and "![helix](helix.png)" in report
+    out = capsys.readouterr().out
+    assert "Paper, hardware" in out and "Helix" in out
+
+
+def test_demo_default_out_dir(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.setattr(demo, "demo_trajectories", _short)
+    monkeypatch.chdir(tmp_path)
+    result = demo.run_demo(None, progress=True, echo=False)
+    out = tmp_path / result["out_dir"]
+    assert out.parent.name == "runs" and (out / "report.md").exists()
+
+
+@pytest.mark.slow
+def test_full_demo_is_fast_and_accurate(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    started = time.perf_counter()
+    result = demo.run_demo(tmp_path, progress=False, echo=False)
+    assert time.perf_counter() - started < 180.0
+    for name, metrics in result["motions"].items():
+        for axis in TRACKING_AXES:
+            assert metrics[axis]["mae"] <= 0.05, (name, axis, metrics[axis])

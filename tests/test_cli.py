@@ -150,3 +150,10 @@ def test_the_installed_entry_point_prints_no_traceback() -> None:
         timeout=60,
     )
     assert result.returncode == 0 and set(json.loads(result.stdout)) == {"mover1", "mover2"}
+
+
+def test_example_01_runs() -> None:
+    example = Path(__file__).resolve().parents[1] / "examples" / "01_inverse_kinematics.py"
+    result = subprocess.run([sys.executable, str(example)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert "252.877 mm" in result.stdout and "-117.6 deg" in result.stdout

@@ -82,7 +82,7 @@ payload, 2 MagBot with payload."""
 
 def parameter_set(index: int) -> AxisGains:
     """The alpha/beta gains of parameter set ``index`` (0, 1 or 2)."""
-    if isinstance(index, bool) or index not in PARAMETER_SETS:
+    if isinstance(index, bool) or not isinstance(index, int) or index not in PARAMETER_SETS:
         raise ConfigError(
             f"unknown control parameter set {index!r}; choose one of {sorted(PARAMETER_SETS)} "
             "(0 XPlanar default, 1 MagBot without payload, 2 MagBot with payload)"
@@ -150,6 +150,10 @@ def design_axis(inertia: float, intent: DesignIntent, force_limit: float) -> Axi
     )
 
 
+DRIVER_DEFAULT_ACCELERATION = 20.0
+"""XPlanar driver default x-y acceleration, m/s^2 (SPEC.md section 1)."""
+
+
 def force_limits(plant: Plant) -> dict[str, float]:
     """Output limits per axis, N and Nm.
 
@@ -163,10 +167,6 @@ def force_limits(plant: Plant) -> dict[str, float]:
     planar = full_load * DRIVER_DEFAULT_ACCELERATION
     torque = full_load * STANDARD_GRAVITY * 0.5 * mover.size_x
     return {"x": planar, "y": planar, "z": lift, "alpha": torque, "beta": torque, "gamma": torque}
-
-
-DRIVER_DEFAULT_ACCELERATION = 20.0
-"""XPlanar driver default x-y acceleration, m/s^2 (SPEC.md section 1)."""
 
 
 @dataclass(frozen=True, slots=True)

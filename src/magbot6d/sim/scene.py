@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -774,3 +774,52 @@ def magbot_joint_positions(
 def axis_gains_of(index: SceneIndex, magbot: int, mover: int, axis: str) -> AxisGains:
     """Gains the controller of one mover axis was built with."""
     return index.gains[magbot][mover].axis(axis)
+
+
+def build_mover_scene(
+    plant: Plant,
+    param_set: int = 0,
+    options: SceneOptions | None = None,
+) -> tuple[mujoco.MjModel, MoverIndex, MoverGains]:
+    """One bare mover over the tiles, its controller designed for the bare mover (for step responses).
+
+    The z feed-forward input must carry the mover's weight (``ctrl[index.ctrl[2] + 2] = m g``), as
+    :class:`~magbot6d.sim.Simulation` does.
+    """
+    from magbot6d.control.gains import mover_yaw_inertia
+
+    options = replace(options or SceneOptions(), param_set=param_set)
+    _check_inputs(plant, 1, (), options)
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False  # every angle in this package is in radians
+    spec.option.timestep = options.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.gravity = [0.0, 0.0, -STANDARD_GRAVITY]
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    _add_world(spec, plant, options)
+    gains = mover_gains(plant, param_set, plant.mover.mass, mover_yaw_inertia(plant.mover))
+    frame = spec.worldbody.add_frame()
+    spec.attach(_mover_spec(plant, gains, options, (0.25, 0.25, 0.28, 1.0)), prefix="mover/", frame=frame)
+    model = spec.compile()
+    joint, act = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR
+    free = mujoco.mj_name2id(model, joint, "mover/free")
+    acts = np.array([mujoco.mj_name2id(model, act, f"mover/{axis}") for axis in AXES], dtype=np.intp)
+    node_dofs, node_acts, node_joints = {}, {}, {}
+    for axis in ("alpha", "beta"):
+        j = mujoco.mj_name2id(model, joint, f"mover/node_{axis}")
+        if j >= 0:
+            node_joints[axis] = int(j)
+            node_dofs[axis] = int(model.jnt_dofadr[j])
+            node_acts[axis] = int(mujoco.mj_name2id(model, act, f"mover/node_{axis}"))
+    index = MoverIndex(
+        body=int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "mover/mover")),
+        qpos=int(model.jnt_qposadr[free]),
+        dof=int(model.jnt_dofadr[free]),
+        mocap=int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "mover/setpoint")]),
+        actuators=acts,
+        ctrl=np.array([model.actuator_ctrladr[a] for a in acts], dtype=np.intp),
+        node_dofs=node_dofs,
+        node_actuators=node_acts,
+        node_joints=node_joints,
+    )
+    return model, index, gains

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, cast
 
 import mujoco
 import numpy as np
@@ -24,6 +24,8 @@ from magbot6d.rotations import matrix_to_euler, quat_to_matrix, unwrap_near, wra
 from magbot6d.sim.scene import Payload, SceneOptions, build_scene, magbot_joint_positions
 
 FloatArray = NDArray[np.float64]
+Vector = Sequence[float] | NDArray[np.floating[Any]]
+"""Anything indexable as floats: a tuple, a list, a NumPy vector."""
 
 DEFAULT_Z = 0.24
 """Platform height of the default reset pose, m."""
@@ -33,6 +35,8 @@ SETTLE_HANDOVERS = 2
 """Integrator handovers during the settle time (each splits it)."""
 DIVERGENCE_LIMIT = 0.02
 """A mover more than this far from its setpoint (m, any axis) counts as unstable."""
+DIVERGENCE_ANGLE = math.radians(10.0)
+"""A mover turned more than this from its setpoint orientation (rad) counts as unstable."""
 _STATE_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
@@ -107,6 +111,11 @@ class Simulation:
             plant.platform.beta_max / plant.platform.gear_ratio_beta,
         )
         self._width, self._depth = plant.tiles.width, plant.tiles.depth
+        geometry = plant.platform
+        self._k2 = geometry.link_length**2
+        self._rise_offset = geometry.flight_height + geometry.base_height + geometry.top_height
+        self._half_offset = geometry.base_offset_x + geometry.top_offset_x
+        self._s_a, self._s_b = geometry.gear_ratio_alpha, geometry.gear_ratio_beta
         self._prepare_indices()
         self._warnings = self.data.warning.number
         self.reset()
@@ -130,6 +139,10 @@ class Simulation:
         self._guard_qpos = np.array(
             [mv.qpos + k for mb in idx.magbots for mv in mb.movers for k in range(3)], dtype=np.intp
         )
+        self._guard_quat = np.array(
+            [mv.qpos + 3 + k for mb in idx.magbots for mv in mb.movers for k in range(4)], dtype=np.intp
+        )
+        self._guard_cos = math.cos(0.5 * DIVERGENCE_ANGLE)
         self._guard_mocap = np.array([mv.mocap for mb in idx.magbots for mv in mb.movers], dtype=np.intp)
         self._node_dofs = [
             [[mv.node_dofs.get(axis, -1) for axis in ("alpha", "beta")] for mv in mb.movers] for mb in idx.magbots
@@ -251,8 +264,8 @@ class Simulation:
     def set_mover_targets(
         self,
         magbot: int,
-        mover1: Sequence[float],
-        mover2: Sequence[float],
+        mover1: Vector,
+        mover2: Vector,
         velocity: ArrayLike | None = None,
         acceleration: ArrayLike | None = None,
     ) -> None:
@@ -268,40 +281,81 @@ class Simulation:
             raise OutOfWorkspace("mover target", f"mover targets are (x, y, gamma) triples: {exc}") from None
         self._check_magbot(magbot)
         self._check_movers(magbot, (x1, y1, g1), (x2, y2, g2))
-        vel = None if velocity is None else _rates(velocity, "velocity")
-        acc = None if acceleration is None else _rates(acceleration, "acceleration")
-        self._write_setpoints(magbot, (x1, y1, g1), (x2, y2, g2), vel, acc)
+        rates = [0.0] * 12
+        if velocity is not None:
+            rates[0:6] = _rates(velocity, "velocity").ravel()
+        if acceleration is not None:
+            rates[6:12] = _rates(acceleration, "acceleration").ravel()
+        self._write_setpoints(magbot, (x1, y1, g1), (x2, y2, g2), rates, rates)
 
     def set_platform_target(
         self,
-        pose: Sequence[float],
-        velocity: Sequence[float] | None = None,
-        acceleration: Sequence[float] | None = None,
+        pose: Vector,
+        velocity: Vector | None = None,
+        acceleration: Vector | None = None,
         magbot: int = 0,
     ) -> None:
         """Command a platform pose through the IK; velocity/acceleration (6,) give the movers' feed-forward."""
         self._check_magbot(magbot)
-        mover1, mover2 = self._kin.inverse(pose)
+        mover1, mover2 = self._kin.inverse(cast(Sequence[float], pose))
         self._check_movers(magbot, mover1, mover2)
-        vel = acc = None
+        rates = None
         if velocity is not None or acceleration is not None:
-            v = np.zeros(6) if velocity is None else np.asarray(velocity, dtype=float)
-            a = np.zeros(6) if acceleration is None else np.asarray(acceleration, dtype=float)
-            if v.shape != (6,) or a.shape != (6,) or not (np.isfinite(v).all() and np.isfinite(a).all()):
-                raise OutOfWorkspace("platform rates", "platform velocity and acceleration are 6 finite numbers")
-            vb, ab = self._kin.mover_rates_batch(np.asarray(pose, dtype=float)[None, :], v[None, :], a[None, :])
-            vel, acc = vb[0], ab[0]
+            rates = self._mover_rates(pose, velocity, acceleration)
         self._platform_gamma_ref[magbot] = float(pose[5])
-        self._write_setpoints(magbot, mover1, mover2, vel, acc)
+        self._write_setpoints(magbot, mover1, mover2, rates, rates)
+
+    def _mover_rates(self, pose: Vector, velocity: Vector | None, acceleration: Vector | None) -> tuple[float, ...]:
+        """Mover (x, y, gamma) velocities and accelerations for platform rates: the chain rule of the IK.
+
+        The scalar twin of :meth:`Kinematics.mover_rates_batch` (a test checks they agree), without numpy, for
+        the per-step path. Returns (v1x, v1y, v1g, v2x, v2y, v2g, a1x, a1y, a1g, a2x, a2y, a2g).
+        """
+        try:
+            vx, vy, vz, va, vb, vg = (0.0,) * 6 if velocity is None else (float(v) for v in velocity)
+            ax, ay, az, aa, ab, ag = (0.0,) * 6 if acceleration is None else (float(v) for v in acceleration)
+        except (TypeError, ValueError) as exc:
+            raise OutOfWorkspace("platform rates", f"platform velocity/acceleration are 6 numbers: {exc}") from None
+        if not all(math.isfinite(v) for v in (vx, vy, vz, va, vb, vg, ax, ay, az, aa, ab, ag)):
+            raise OutOfWorkspace("platform rates", "platform velocity and acceleration must be finite")
+        z, gamma = float(pose[2]), float(pose[5])
+        rise = z - self._rise_offset
+        run = math.sqrt(self._k2 - rise * rise)
+        half = self._half_offset + run
+        dh = -rise / run
+        ddh = -self._k2 / (run * run * run)
+        c, s = math.cos(gamma), math.sin(gamma)
+        rvx = dh * vz * c - half * s * vg
+        rvy = dh * vz * s + half * c * vg
+        radial = ddh * vz * vz + dh * az - half * vg * vg
+        tangential = 2.0 * dh * vz * vg + half * ag
+        rax = radial * c - tangential * s
+        ray = radial * s + tangential * c
+        return (
+            vx - rvx,
+            vy - rvy,
+            vg - va / self._s_a,
+            vx + rvx,
+            vy + rvy,
+            vg - vb / self._s_b,
+            ax - rax,
+            ay - ray,
+            ag - aa / self._s_a,
+            ax + rax,
+            ay + ray,
+            ag - ab / self._s_b,
+        )
 
     def _write_setpoints(
         self,
         b: int,
         mover1: Sequence[float],
         mover2: Sequence[float],
-        vel: FloatArray | None,
-        acc: FloatArray | None,
+        vel: Sequence[float] | None,
+        acc: Sequence[float] | None,
     ) -> None:
+        """Write mocap poses and PID inputs; ``vel``/``acc`` are flat: velocities at 0..5, accelerations at 6..11
+        (mover 1 x, y, gamma, then mover 2), or None."""
         d = self.data
         ctrl = d.ctrl
         sp = self._setpoints[b]
@@ -318,11 +372,11 @@ class Simulation:
             if vel is None:
                 vx = vy = vg = 0.0
             else:
-                vx, vy, vg = vel[i, 0], vel[i, 1], vel[i, 2]
+                vx, vy, vg = vel[3 * i], vel[3 * i + 1], vel[3 * i + 2]
             if acc is None:
                 ax = ay = ag = 0.0
             else:
-                ax, ay, ag = acc[i, 0], acc[i, 1], acc[i, 2]
+                ax, ay, ag = acc[6 + 3 * i], acc[7 + 3 * i], acc[8 + 3 * i]
             # Rates into the setpoint frame (yaw only: mover alpha/beta setpoints are 0).
             vfx, vfy = c * vx + s * vy, c * vy - s * vx
             afx, afy = c * ax + s * ay, c * ay - s * ax
@@ -411,7 +465,9 @@ class Simulation:
         d = self.data
         pos = d.qpos[self._guard_qpos].reshape(-1, 3)
         err = np.abs(pos - d.mocap_pos[self._guard_mocap]).max()
-        return bool(err < DIVERGENCE_LIMIT)  # False for NaN too
+        # |<q_mover, q_set>| = cos(angle / 2) of the rotation between mover and setpoint.
+        dots = np.abs((d.qpos[self._guard_quat].reshape(-1, 4) * d.mocap_quat[self._guard_mocap]).sum(axis=1))
+        return bool(err < DIVERGENCE_LIMIT and dots.min() > self._guard_cos)  # False for NaN too
 
     def _reset_warnings(self) -> None:
         self.data.warning.number[:] = 0
@@ -426,8 +482,12 @@ class Simulation:
                 warning = mujoco.mjtWarning(i).name
                 info = int(d.warning.lastinfo[i])
                 cause = f"MuJoCo warning {warning} (info {info})"
-                if warning == "mjWARN_BADQACC" and 0 <= info < m.nv:
+                if warning in ("mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS") and 0 <= info < m.nv:
                     dof = info
+                elif warning == "mjWARN_BADCTRL" and 0 <= info < m.nu:
+                    actuator = int(np.searchsorted(m.actuator_ctrladr, info, side="right") - 1)
+                    site = int(m.actuator_trnid[actuator, 0])
+                    dof = int(m.body_dofadr[m.site_bodyid[site]])
                 break
         if dof < 0:
             bad = ~np.isfinite(d.qvel) | ~np.isfinite(d.qacc)
@@ -439,10 +499,16 @@ class Simulation:
         if not cause:
             pos = d.qpos[self._guard_qpos].reshape(-1, 3)
             err = np.abs(pos - d.mocap_pos[self._guard_mocap]).max(axis=1)
-            worst = int(np.nanargmax(np.where(np.isfinite(err), err, np.inf)))
+            dots = np.abs((d.qpos[self._guard_quat].reshape(-1, 4) * d.mocap_quat[self._guard_mocap]).sum(axis=1))
+            angle = 2.0 * np.arccos(np.clip(dots, -1.0, 1.0))
+            score = np.maximum(err / DIVERGENCE_LIMIT, angle / DIVERGENCE_ANGLE)
+            worst = int(np.argmax(np.where(np.isfinite(score), score, np.inf)))
             b, i = divmod(worst, 2)
             body = self.index.magbots[b].movers[i].body
-            cause = f"mover left its setpoint by {err[worst] * 1e3:.1f} mm (limit {DIVERGENCE_LIMIT * 1e3:.0f} mm)"
+            cause = (
+                f"mover is {err[worst] * 1e3:.1f} mm and {math.degrees(angle[worst]):.1f} deg from its setpoint "
+                f"(limits {DIVERGENCE_LIMIT * 1e3:.0f} mm, {math.degrees(DIVERGENCE_ANGLE):.0f} deg)"
+            )
         else:
             body = int(m.dof_bodyid[dof]) if 0 <= dof < m.nv else 0
         name = self._body_names[body]

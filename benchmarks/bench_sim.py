@@ -1,0 +1,109 @@
+"""Speed of the simulation: real-time factor with the controller and per-step setpoints, and raw mj_step rate.
+
+Motion (SPEC/issue 3): each MagBot follows x = x0 + 80 cos t, y = y0 + 80 sin t, z = 240 + 30 sin 3.5t (mm)
+around its default pose, at a 1 ms step; every step writes the platform setpoint (with velocity and
+acceleration feed-forward) through the public API, ``Simulation.set_platform_target``, then ``step()``.
+Real-time factor = simulated seconds per wall second on one core, median of repeats.
+
+    python benchmarks/bench_sim.py            # table
+    python benchmarks/bench_sim.py --json     # one JSON object on stdout
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import time
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from magbot6d.sim import Simulation
+
+RADIUS = 0.080
+"""Circle radius, m."""
+Z_MEAN, Z_AMPLITUDE, Z_OMEGA = 0.240, 0.030, 3.5
+"""Height sine: mean (m), amplitude (m), angular frequency (rad/s)."""
+
+
+def circle_setpoint(t: float, x0: float, y0: float) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """Pose, velocity and acceleration of the circle-plus-sine-z motion at time t (SI)."""
+    c, s = math.cos(t), math.sin(t)
+    sz, cz = math.sin(Z_OMEGA * t), math.cos(Z_OMEGA * t)
+    pose = (x0 + RADIUS * c, y0 + RADIUS * s, Z_MEAN + Z_AMPLITUDE * sz, 0.0, 0.0, 0.0)
+    vel = (-RADIUS * s, RADIUS * c, Z_AMPLITUDE * Z_OMEGA * cz, 0.0, 0.0, 0.0)
+    acc = (-RADIUS * c, -RADIUS * s, -Z_AMPLITUDE * Z_OMEGA**2 * sz, 0.0, 0.0, 0.0)
+    return pose, vel, acc
+
+
+def make_simulation(magbots: int) -> tuple[Simulation, list[tuple[float, float]]]:
+    """The lab plant for one MagBot, an 8 x 4 tile layout for more."""
+    from magbot6d.geometry import LAB_PLANT, Plant, TileLayout
+    from magbot6d.sim import Simulation
+
+    plant = LAB_PLANT if magbots == 1 else Plant(tiles=TileLayout(columns=8, rows=4), name="bench")
+    sim = Simulation(plant=plant, magbots=magbots, timestep=0.001)
+    centres = [(p.x - RADIUS, p.y) for p in sim.default_poses()]
+    start = [circle_setpoint(0.0, x0, y0)[0] for x0, y0 in centres]
+    sim.reset(start if magbots > 1 else start[0])
+    return sim, centres
+
+
+def real_time_factor(magbots: int, seconds: float) -> float:
+    """Simulated seconds per wall second for ``magbots`` MagBots following the motion."""
+    sim, centres = make_simulation(magbots)
+    dt = sim.timestep
+    steps = round(seconds / dt)
+    set_target = sim.set_platform_target
+    step = sim.step
+    start = time.perf_counter()
+    for k in range(steps):
+        t = (k + 1) * dt
+        for b, (x0, y0) in enumerate(centres):
+            pose, vel, acc = circle_setpoint(t, x0, y0)
+            set_target(pose, vel, acc, b)
+        step()
+    wall = time.perf_counter() - start
+    return steps * dt / wall
+
+
+def mj_step_rate(seconds: float) -> float:
+    """Raw mj_step calls per second on the one-MagBot scene (controller inside MuJoCo, no Python setpoints)."""
+    import mujoco
+
+    sim, _ = make_simulation(1)
+    m, d = sim.model, sim.data
+    steps = round(seconds / sim.timestep)
+    start = time.perf_counter()
+    mujoco.mj_step(m, d, steps)
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
+    parser.add_argument("--seconds", type=float, default=3.0, help="simulated seconds per repeat (default 3)")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats; the median is reported (default 3)")
+    parser.add_argument("--magbots", type=int, nargs="+", default=[1, 2, 4], help="MagBot counts (default 1 2 4)")
+    args = parser.parse_args()
+    if args.seconds <= 0 or args.repeats < 1:
+        parser.error("--seconds must be > 0 and --repeats >= 1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    rtf = {
+        str(n): statistics.median(real_time_factor(n, args.seconds) for _ in range(args.repeats)) for n in args.magbots
+    }
+    rate = statistics.median(mj_step_rate(args.seconds) for _ in range(args.repeats))
+    if args.json:
+        print(json.dumps({"rtf": {k: round(v, 2) for k, v in rtf.items()}, "mj_step_per_s": round(rate, 1)}))
+        return
+    print(f"simulation speed, 1 ms step, {args.seconds:g} s simulated, median of {args.repeats}")
+    print(f"{'MagBots':>8} {'RTF (sim s / wall s)':>22} {'us per step':>12}")
+    for n, value in rtf.items():
+        print(f"{n:>8} {value:>22.1f} {1e3 / value:>12.1f}")
+    print(f"raw mj_step, 1 MagBot: {rate:,.0f} steps/s ({1e6 / rate:.1f} us per step)")
+
+
+if __name__ == "__main__":
+    main()

@@ -267,7 +267,12 @@ def plant_from_dict(data: Mapping[str, Any], source: str = "<plant>") -> Plant:
 
 
 def _in_user_units(message: str) -> str:
-    """Point dataclass messages (SI field names) at the file's keys."""
+    """Point dataclass messages (SI field names, metres) at the file's keys and millimetres."""
+    message = re.sub(
+        r"(?<![\w.])(-?\d+(?:\.\d+)?(?:e-?\d+)?) m\b",
+        lambda match: f"{_m_to_mm(float(match.group(1))):g} mm",
+        message,
+    )
     for schema in _SCHEMA.values():
         for name, unit in schema.items():
             key = _key(name, unit)

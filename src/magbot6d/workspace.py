@@ -254,8 +254,8 @@ def _check_one_mover(name: str, mover: tuple[float, float, float], plant: Plant)
         # The corner furthest across the crossed edge.
         axis, sign = (0, -1.0) if side == 0 else (0, 1.0) if side == 1 else (1, -1.0) if side == 2 else (1, 1.0)
         corner = corners[int(np.argmax(sign * corners[:, axis]))]
-        shift_x = max(0.0, excess[0]) - max(0.0, excess[1])
-        shift_y = max(0.0, excess[2]) - max(0.0, excess[3])
+        over = [float(e) if e > _EPS else 0.0 for e in excess]
+        shift_x, shift_y = over[0] - over[1], over[2] - over[3]
         moves = []
         if shift_x:
             moves.append(f"{'+' if shift_x > 0 else '-'}x by {abs(shift_x) * _MM:.1f} mm")

@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import math
+import sys
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -218,6 +219,8 @@ class AdsBackend:
     def _open(self) -> None:
         cfg = self.config
         try:
+            if cfg.local_net_id is not None and sys.platform.startswith("linux"):
+                pyads.set_local_address(cfg.local_net_id)
             self._conn.open()
             self._conn.set_timeout(cfg.timeout_ms)
             ads_state, _device_state = self._conn.read_state()

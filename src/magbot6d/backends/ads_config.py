@@ -9,6 +9,7 @@ The ``[ads]`` table (every key optional; the defaults below match the shipped PL
     ams_net_id = "5.80.201.232.1.1"   # the PLC's AMS net id (the CLI's --plc overrides it)
     ip = "192.168.0.10"                # its IP address, optionally "ip:port" (the CLI's --ip overrides it)
     port = 851                         # AMS port of the PLC runtime (TwinCAT 3: 851 for PLC 1)
+    local_net_id = "192.168.0.2.1.1"   # this computer's AMS net id (Linux only; the PLC needs a route to it)
     timeout_ms = 500                   # ADS request timeout
     cycle_time_ms = 1.0                # PLC task cycle = one setpoint; must equal the task's cycle time
     buffer_size = 1000                 # setpoints in the PLC ring; must equal GVL_MagBot.cBufferSize
@@ -155,6 +156,8 @@ class AdsConfig:
     """IP address of the PLC, optionally ``ip:port``; None: the first four parts of the net id."""
     port: int = 851
     """AMS port of the PLC runtime (TwinCAT 3 PLC 1: 851)."""
+    local_net_id: str | None = None
+    """AMS net id of this computer (Linux AdsLib only; the PLC needs a route to it); None: AdsLib's default."""
     timeout_ms: int = 500
     """ADS request timeout, ms."""
     cycle_time_ms: float = 1.0
@@ -206,6 +209,8 @@ class AdsConfig:
             raise ConfigError(f"[ads] max_request_bytes must hold one setpoint ({SETPOINT_SIZE} bytes) and headers")
         if self.ams_net_id is not None:
             check_net_id(self.ams_net_id, "[ads] ams_net_id")
+        if self.local_net_id is not None:
+            check_net_id(self.local_net_id, "[ads] local_net_id")
         if self.heartbeat_period_ms >= self.watchdog_ms:
             raise ConfigError("[ads] heartbeat_period_ms must be below watchdog_ms")
 
@@ -264,7 +269,7 @@ def ads_config_from_dict(table: dict[str, Any], source: str = "[ads]") -> AdsCon
             raise ConfigError(f"{source}: unknown key {key!r}; known keys: {', '.join(sorted(known))}")
         if key == "symbols":
             values[key] = _symbols_from_dict(value, f"{source}.symbols")
-        elif key in ("ams_net_id", "ip"):
+        elif key in ("ams_net_id", "ip", "local_net_id"):
             if not isinstance(value, str):
                 raise ConfigError(f"{source} {key} must be a string, got {value!r}")
             values[key] = value

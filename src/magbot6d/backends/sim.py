@@ -18,7 +18,6 @@ Setpoint times are the trajectory's; the simulation's clock runs alongside (a re
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from typing import TYPE_CHECKING
 
@@ -165,17 +164,9 @@ class SimBackend:
         return wrench
 
     def _setpoint_now(self) -> FloatArray:
-        """The simulation's current mover setpoint as six axes (from its internal setpoint store if present)."""
+        """The simulation's current mover setpoint as six axes (from its public state snapshot)."""
         sim = self._sim
         six = np.zeros((2, 6))
-        store = getattr(sim, "_setpoints", None)
-        if store is not None:
-            sp = np.asarray(store)[self._magbot]
-            six[:, [0, 1, 5]] = sp
-        else:  # fall back to the actual poses
-            six[:, [0, 1, 5]] = np.asarray(sim.mover_poses(self._magbot))[:, [0, 1, 5]]
-        plant = getattr(sim, "plant", None)
-        six[:, 2] = plant.platform.flight_height if plant is not None else 0.001
-        if not np.isfinite(six).all():  # pragma: no cover
-            six[:, :] = math.nan
+        six[:, [0, 1, 5]] = np.asarray(sim.get_state().setpoints)[self._magbot]
+        six[:, 2] = sim.plant.platform.flight_height
         return six

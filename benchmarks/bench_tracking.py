@@ -1,0 +1,167 @@
+"""Tracking accuracy in simulation: the paper's multi-axis motions and single-axis sweeps, closed loop.
+
+Each motion is timed to the movers' limits, run on a fresh MuJoCo simulation through ``SimBackend`` (XPlanar-like
+PID with velocity and acceleration feed-forward, alpha/beta parameter set 1, 1 ms cycle) and evaluated as in the
+paper: mean absolute error +- standard deviation of set minus actual platform pose (mm, deg). Target (issue 4):
+<= 0.05 mm and <= 0.05 deg on every axis.
+
+Also a study of what costs accuracy in the simulated plant: platform y error against the lateral acceleration
+(perpendicular to the mover line), for the y sweep and the helix.
+
+    python benchmarks/bench_tracking.py            # tables
+    python benchmarks/bench_tracking.py --json     # one JSON object on stdout
+    python benchmarks/bench_tracking.py --quick    # fewer sweep positions, no study
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from magbot6d.experiments.tracking import TRACKING_AXES, record_errors, run_simulated
+from magbot6d.kinematics import AXES
+from magbot6d.motion.motions import MULTI_AXIS_MOTIONS, helix, multi_axis_motion, single_axis_sweep
+from magbot6d.motion.timing import MotionLimits, mover_peaks
+
+TARGET = {"mm": 0.05, "deg": 0.05}
+KEY = dict(zip(AXES, TRACKING_AXES, strict=True))
+
+
+def _passes(metrics: dict[str, dict[str, float]], keys: tuple[str, ...] = TRACKING_AXES) -> bool:
+    return all(metrics[k]["mae"] <= TARGET[k.rsplit("_", 1)[1]] for k in keys)
+
+
+def multi_axis() -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name in MULTI_AXIS_MOTIONS:
+        traj = multi_axis_motion(name)
+        started = time.perf_counter()
+        record = run_simulated(traj)
+        metrics = record_errors(record, name)
+        out[name] = {
+            "metrics": metrics,
+            "duration_s": traj.duration,
+            "wall_s": time.perf_counter() - started,
+            "peak_mover_acceleration_m_s2": mover_peaks(traj).acceleration,
+            "pass": _passes(metrics),
+        }
+    return out
+
+
+def single_axis(quick: bool) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    limits = MotionLimits.paper_single_axis()
+    for axis in AXES:
+        count = 1 if quick else None
+        traj = single_axis_sweep(axis, count=count, repeats=1 if quick else 2, limits=limits)
+        started = time.perf_counter()
+        record = run_simulated(traj)
+        metrics = record_errors(record, "sweep *")
+        out[axis] = {
+            "swept": metrics[KEY[axis]],
+            "metrics": metrics,
+            "duration_s": traj.duration,
+            "wall_s": time.perf_counter() - started,
+            "positions": sum(1 for s in traj.segments if s.name.startswith("sweep ")),
+            "pass_swept_axis": _passes(metrics, (KEY[axis],)),
+            "pass_all_axes": _passes(metrics),
+        }
+    return out
+
+
+def lateral_study() -> dict[str, Any]:
+    """Platform y error against lateral acceleration (mover line along x)."""
+    sweeps = []
+    for acc in (0.25, 0.5, 1.0, 2.0, 5.0, 10.0):
+        limits = MotionLimits.from_plant(velocity=0.5, yaw_velocity=math.radians(20), acceleration=acc)
+        traj = single_axis_sweep("y", count=1, repeats=1, limits=limits)
+        m = record_errors(run_simulated(traj), "sweep *")
+        sweeps.append({"acceleration_m_s2": acc, "y_mm": m["y_mm"], "alpha_deg": m["alpha_deg"]})
+    helices = []
+    for speed in (0.15, 0.25, 0.35, 0.6):
+        traj = helix(speed=speed)
+        m = record_errors(run_simulated(traj), "helix")
+        helices.append(
+            {
+                "speed": speed,
+                "peak_platform_lateral_acceleration_m_s2": float(np.abs(traj.acceleration[:, 1]).max()),
+                "y_mm": m["y_mm"],
+                "alpha_deg": m["alpha_deg"],
+            }
+        )
+    return {"y_sweep": sweeps, "helix": helices}
+
+
+def _print(result: dict[str, Any]) -> None:
+    def cell(m: dict[str, float]) -> str:
+        return f"{m['mae']:.4f} ± {m['std']:.4f}"
+
+    print("Multi-axis motions (mean abs. error ± std; x, y, z, norm in mm; alpha, beta, gamma in deg)")
+    print(
+        f"{'motion':<15}{'sim s':>7}  "
+        + "  ".join(f"{k.split('_')[0]:>17}" for k in TRACKING_AXES)
+        + f"  {'3D norm mm':>17}  pass"
+    )
+    for name, r in result["multi_axis"].items():
+        m = r["metrics"]
+        print(
+            f"{name:<15}{r['duration_s']:>7.1f}  "
+            + "  ".join(f"{cell(m[k]):>17}" for k in TRACKING_AXES)
+            + f"  {cell(m['position_norm_mm']):>17}  {'yes' if r['pass'] else 'NO'}"
+        )
+    print("\nSingle-axis sweeps (paper protocol: 0.5 m/s, 20 deg/s; error of the swept axis, and the worst other)")
+    print(f"{'axis':<7}{'positions':>10}{'sim s':>8}  {'swept axis':>22}  {'worst other axis':>30}  pass")
+    for axis, r in result["single_axis"].items():
+        unit = KEY[axis].rsplit("_", 1)[1]
+        others = [k for k in TRACKING_AXES if k != KEY[axis]]
+        worst = max(others, key=lambda k: r["metrics"][k]["mae"] / TARGET[k.rsplit("_", 1)[1]])
+        print(
+            f"{axis:<7}{r['positions']:>10}{r['duration_s']:>8.1f}  {cell(r['swept']) + ' ' + unit:>22}  "
+            f"{worst + ' ' + cell(r['metrics'][worst]):>30}  "
+            f"{'yes' if r['pass_swept_axis'] else 'NO'}{'' if r['pass_all_axes'] else ' (not all axes)'}"
+        )
+    study = result.get("lateral_study")
+    if study:
+        print("\nWhat costs accuracy: platform y error vs lateral acceleration (mover line along x)")
+        for row in study["y_sweep"]:
+            print(
+                f"  y sweep, mover acceleration limit {row['acceleration_m_s2']:>5.2f} m/s^2: "
+                f"y {cell(row['y_mm'])} mm, alpha {cell(row['alpha_deg'])} deg"
+            )
+        for row in study["helix"]:
+            print(
+                f"  helix speed {row['speed']:.2f} (peak lateral {row['peak_platform_lateral_acceleration_m_s2']:.2f}"
+                f" m/s^2): y {cell(row['y_mm'])} mm, alpha {cell(row['alpha_deg'])} deg"
+            )
+    print(
+        f"\ntarget: <= {TARGET['mm']} mm and <= {TARGET['deg']} deg mean absolute error; "
+        f"runtime {result['runtime_s']:.1f} s"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--quick", action="store_true", help="one position per sweep, one repeat, no study")
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+    result: dict[str, Any] = {"target": TARGET, "multi_axis": multi_axis(), "single_axis": single_axis(args.quick)}
+    if not args.quick:
+        result["lateral_study"] = lateral_study()
+    result["runtime_s"] = time.perf_counter() - started
+    if args.json:
+        json.dump(result, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        _print(result)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -251,9 +251,36 @@ def demo(
     out.print(f"workspace plot: {path}")
 
 
+experiment_app = typer.Typer(help="The paper's studies, run on a backend (default: the simulated lab plant).")
+calibrate_app = typer.Typer(help="Calibrate the plant description from measured data.")
+analyze_app = typer.Typer(help="Analyse measured logs (motion capture, PLC traces).")
+app.add_typer(experiment_app, name="experiment", no_args_is_help=True)
+app.add_typer(calibrate_app, name="calibrate", no_args_is_help=True)
+app.add_typer(analyze_app, name="analyze", no_args_is_help=True)
+
+
+def _register_command_modules() -> None:
+    """Import every module of :mod:`magbot6d.commands`; each attaches its commands to the apps above.
+
+    Command modules import only typer and this module at import time (heavy imports go inside the command
+    functions), so ``magbot6d --help`` stays fast and works without the optional extras.
+    """
+    import importlib
+    import pkgutil
+
+    import magbot6d.commands as commands
+
+    for module in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
+        importlib.import_module(f"{commands.__name__}.{module.name}")
+
+
 def main() -> None:
     """Entry point of the ``magbot6d`` script."""
     app(prog_name="magbot6d")
+
+
+# Last, so that every name above exists when the command modules import this one.
+_register_command_modules()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -60,7 +60,7 @@ def real_time_factor(magbots: int, seconds: float) -> float:
     step = sim.step
     start = time.perf_counter()
     for k in range(steps):
-        t = (k + 1) * dt
+        t = k * dt  # the setpoint of the instant the step starts from (sim.time)
         for b, (x0, y0) in enumerate(centres):
             pose, vel, acc = circle_setpoint(t, x0, y0)
             set_target(pose, vel, acc, b)

@@ -117,26 +117,43 @@ def test_static_platform_pose_matches_forward_kinematics(sim: Simulation, pose: 
         assert np.abs(measured[3:] - reference[3:]).max() <= math.radians(0.01)
 
 
+def _smooth(t: float, duration: float) -> tuple[float, float, float]:
+    """0 -> 1 profile s(t) = (1 - cos(pi t / T)) / 2 and its two derivatives."""
+    w = math.pi / duration
+    return 0.5 * (1 - math.cos(w * t)), 0.5 * w * math.sin(w * t), 0.5 * w * w * math.cos(w * t)
+
+
 def test_slow_move_is_tracked(sim: Simulation) -> None:
     start = np.array([0.40, 0.36, 0.22, 0.0, 0.0, 0.0])
     stroke = np.array([0.10, 0.05, 0.04, math.radians(8.0), math.radians(-6.0), 0.3])
-    sim.reset(start)
     duration = 2.0
+    sim.reset(start)
     worst_pos = worst_ang = 0.0
-    dt = sim.timestep
-    for k in range(round(duration / dt)):
-        t = (k + 1) * dt
-        # Smooth 0 -> 1 profile s(t) = (1 - cos(pi t / T)) / 2 with exact rates.
-        w = math.pi / duration
-        s, ds, dds = 0.5 * (1 - math.cos(w * t)), 0.5 * w * math.sin(w * t), 0.5 * w * w * math.cos(w * t)
-        pose = start + s * stroke
-        sim.set_platform_target(pose, ds * stroke, dds * stroke)
+    while sim.time < duration:
+        # The setpoint written before step() belongs to the instant the step starts from (sim.time).
+        s, ds, dds = _smooth(sim.time, duration)
+        sim.set_platform_target(start + s * stroke, ds * stroke, dds * stroke)
         sim.step()
+        pose = start + _smooth(sim.time, duration)[0] * stroke
         measured = np.array(sim.platform_pose())
         worst_pos = max(worst_pos, float(np.abs(measured[:3] - pose[:3]).max()))
         worst_ang = max(worst_ang, float(np.abs(measured[3:] - pose[3:]).max()))
-    assert worst_pos < 0.1e-3
-    assert worst_ang < math.radians(0.1)
+    assert worst_pos < 0.05e-3  # measured about 0.027 mm at 1 ms
+    assert worst_ang < math.radians(0.02)
+
+
+def test_circle_tracking_with_feed_forward_is_micrometres(sim: Simulation) -> None:
+    from magbot6d.sim.render import circle_motion
+
+    sim.reset(circle_motion(0.0)[0])
+    errors = []
+    while sim.time < 2.0:
+        sim.set_platform_target(*circle_motion(sim.time))
+        sim.step()
+        if sim.time > 0.5:
+            measured = np.array(sim.platform_pose())[:3]
+            errors.append(np.linalg.norm(measured - np.array(circle_motion(sim.time)[0][:3])))
+    assert np.mean(errors) < 0.02e-3
 
 
 def test_platform_gamma_unwrapped_beyond_half_turn(sim: Simulation) -> None:
@@ -144,3 +161,18 @@ def test_platform_gamma_unwrapped_beyond_half_turn(sim: Simulation) -> None:
     sim.reset(pose)
     assert sim.platform_pose().gamma == pytest.approx(6.0, abs=1e-4)
     assert sim.mover_poses()[:, 5] == pytest.approx([6.0, 6.0], abs=1e-4)
+
+
+def _alpha_torque_p2p(param_set: int, payload_kg: float) -> float:
+    """Peak-to-peak of mover 1's alpha torque over the last second of 3 s at rest (after a small kick)."""
+    payloads = (Payload(payload_kg),) if payload_kg else ()
+    s = Simulation(param_set=param_set, payloads=payloads, perturbation=0.005, seed=1)
+    torque = s.record_wrenches(3000)[2000:, 0, 0, 3]
+    return float(np.ptp(torque))
+
+
+def test_hardware_observation_set0_rings_set2_is_quiet() -> None:
+    # Not tuned for: the paper's hardware observation, emerging from the MagBot's inertia on the published
+    # sets (SPEC.md section 3). Set 0 rings on mover 1's alpha torque, set 2 with 1 kg is still.
+    assert _alpha_torque_p2p(0, 1.0) > 0.5
+    assert _alpha_torque_p2p(2, 1.0) < 0.05

@@ -128,7 +128,7 @@ def render_motion(
     total = round(seconds / dt)
     try:
         for k in range(total):
-            pose, vel, acc = motion((k + 1) * dt)
+            pose, vel, acc = motion(sim.time)  # setpoint of the instant the step starts from
             sim.set_platform_target(pose, vel, acc, magbot)
             sim.step()
             if k % steps_per_frame == 0:

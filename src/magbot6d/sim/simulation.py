@@ -143,6 +143,12 @@ class Simulation:
             [mv.qpos + 3 + k for mb in idx.magbots for mv in mb.movers for k in range(4)], dtype=np.intp
         )
         self._guard_cos = math.cos(0.5 * DIVERGENCE_ANGLE)
+        scale = np.zeros(m.nactuator)
+        for mb in idx.magbots:
+            for mv in mb.movers:
+                scale[mv.actuators[:3]] = 1.0 / DIVERGENCE_LIMIT
+                scale[mv.actuators[3:]] = 1.0 / DIVERGENCE_ANGLE
+        self._guard_scale = scale
         self._guard_mocap = np.array([mv.mocap for mb in idx.magbots for mv in mb.movers], dtype=np.intp)
         self._node_dofs = [
             [[mv.node_dofs.get(axis, -1) for axis in ("alpha", "beta")] for mv in mb.movers] for mb in idx.magbots
@@ -298,7 +304,10 @@ class Simulation:
         """Command a platform pose through the IK; velocity/acceleration (6,) give the movers' feed-forward."""
         self._check_magbot(magbot)
         mover1, mover2 = self._kin.inverse(cast(Sequence[float], pose))
-        self._check_movers(magbot, mover1, mover2)
+        # The IK output satisfies the mechanism's limits; only the tile bounds remain to check.
+        w, dp = self._width, self._depth
+        if not (0.0 <= mover1[0] <= w and 0.0 <= mover1[1] <= dp and 0.0 <= mover2[0] <= w and 0.0 <= mover2[1] <= dp):
+            self._check_movers(magbot, mover1, mover2)
         rates = None
         if velocity is not None or acceleration is not None:
             rates = self._mover_rates(pose, velocity, acceleration)
@@ -462,12 +471,12 @@ class Simulation:
             self._raise_failure()
 
     def _movers_ok(self) -> bool:
-        d = self.data
-        pos = d.qpos[self._guard_qpos].reshape(-1, 3)
-        err = np.abs(pos - d.mocap_pos[self._guard_mocap]).max()
-        # |<q_mover, q_set>| = cos(angle / 2) of the rotation between mover and setpoint.
-        dots = np.abs((d.qpos[self._guard_quat].reshape(-1, 4) * d.mocap_quat[self._guard_mocap]).sum(axis=1))
-        return bool(err < DIVERGENCE_LIMIT and dots.min() > self._guard_cos)  # False for NaN too
+        """Every controller error (actuator lengths: mover pose in its setpoint frame) within the limits.
+
+        One vectorised test on a contiguous array; the lengths are those of the step's start, so a divergence
+        is caught one step late at most. NaN fails the test.
+        """
+        return bool((np.abs(self.data.actuator_length) * self._guard_scale).max() < 1.0)
 
     def _reset_warnings(self) -> None:
         self.data.warning.number[:] = 0

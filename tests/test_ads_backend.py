@@ -183,6 +183,29 @@ def test_fill_level_counts_down(make_emulator: MakeEmulator, backends: list[AdsB
     assert backend.pending() == 0
 
 
+def test_buffer_status_and_heartbeat(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    config = AdsConfig(buffer_size=100)
+    emulator = make_emulator(config)
+    backend = connect(emulator, backends)
+    idle = backend.buffer_status()
+    assert (idle.plc_state, idle.plc_fill, idle.host_queued, idle.faults) == ("IDLE", 0, 0, "no fault")
+    plan = smooth_move_block(START, DELTA * 0.5, 0.5)
+    backend.write_setpoints(plan)
+    assert until(lambda: backend.buffer_status().plc_state == "STREAMING")
+    busy = backend.buffer_status()
+    assert busy.plc_fill + busy.plc_free == 100 and busy.host_queued > 0
+    assert busy.plc_fill + busy.host_queued + busy.executed == len(plan)
+    beats = set()
+    got = 0
+    for _ in range(20):
+        got += len(backend.read_states())
+        beats.add(emulator.read_u32("heartbeat"))
+        time.sleep(0.025)
+    assert len(beats) >= 10  # written at most every 20 ms while the caller polls
+    drain(backend, len(plan) - got)
+    assert backend.buffer_status().executed == len(plan)
+
+
 # ---------------------------------------------------------------------------------------------- safety
 def test_watchdog_trips_when_the_plc_stops_cycling(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
     config = AdsConfig(watchdog_ms=100.0)

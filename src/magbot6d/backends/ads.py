@@ -75,6 +75,31 @@ _TIMEOUT_CODES = {0x745, 0x746, 0x747, 0x748, 0x749, 6, 7, 0x18, 0x19}
 
 
 @dataclass(frozen=True)
+class BufferStatus:
+    """The streaming state as the PLC reports it (:meth:`AdsBackend.buffer_status`)."""
+
+    plc_state: str
+    """IDLE, STREAMING or SAFE_STOP."""
+    faults: str
+    """Latched PLC faults in words ("no fault" if none)."""
+    fault_bits: int
+    plc_fill: int
+    """Setpoints in the PLC ring, not yet executed."""
+    plc_free: int
+    """Free slots in the PLC ring."""
+    host_queued: int
+    """Setpoints accepted by the backend, waiting for room in the ring."""
+    executed: int
+    """Setpoints executed since streaming was last armed (opening, or the first write after a stop)."""
+    underruns: int
+    """Underruns the PLC counted since it started."""
+    cycle: int
+    """PLC cycle counter."""
+    heartbeat: int
+    """Last heartbeat the PLC saw."""
+
+
+@dataclass(frozen=True)
 class ResolvedSymbol:
     """A PLC symbol as the PLC reports it."""
 
@@ -185,6 +210,7 @@ class AdsBackend:
         self._status: np.void | None = None
         self._armed = False
         self._last_seq: int | None = None
+        self._executed0 = 0
         self._sym: dict[str, ResolvedSymbol] = {}
         self.fault_states: list[BackendState] = []
         """States drained in the call that raised (post-mortem)."""
@@ -278,6 +304,7 @@ class AdsBackend:
                 )
             time.sleep(0.002)
         self._write_count = self._read_count = base
+        self._executed0 = base
         self._last_seq = None
         self._log_count = self._log_read = int(st["log_count"])
         self._cycle = int(st["cycle"])
@@ -544,6 +571,30 @@ class AdsBackend:
         self._queued += len(records)
         self._tail = records[-1].copy()
         self._pump()
+
+    def buffer_status(self) -> BufferStatus:
+        """Fill level and state of the PLC ring (reads the PLC, moves queued setpoints on)."""
+        status: BufferStatus = self._guarded("reading the buffer status", self._buffer_status)
+        return status
+
+    def _buffer_status(self) -> BufferStatus:
+        self._check_usable()
+        st = self._poll()
+        self._pump()
+        fill = self._write_count - self._read_count
+        faults = int(st["fault"])
+        return BufferStatus(
+            plc_state=STATE_NAMES.get(int(st["state"]), str(int(st["state"]))),
+            faults=describe_faults(faults),
+            fault_bits=faults,
+            plc_fill=fill,
+            plc_free=self.config.buffer_size - fill,
+            host_queued=self._queued,
+            executed=self._read_count - self._executed0,
+            underruns=int(st["underruns"]),
+            cycle=int(st["cycle"]),
+            heartbeat=int(st["heartbeat_echo"]),
+        )
 
     def pending(self) -> int:
         return int(self._guarded("reading the fill level", self._pending))

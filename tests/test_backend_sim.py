@@ -46,7 +46,7 @@ def test_actual_and_set_belong_to_the_same_instant() -> None:
     traj = point_to_point(START, END, limits=MotionLimits.paper_single_axis())
     record = run(traj, _backend())
     mover_err = np.abs(record.mover_actual[:, :, 0] - record.mover_set[:, :, 0])
-    assert mover_err.max() < 0.05e-3
+    assert mover_err.max() < 0.1e-3  # measured about 0.046 mm; the shifted pairing gives 0.55 mm
     assert np.array_equal(record.mover_set, traj.to_setpoints().position)
 
 
@@ -67,7 +67,7 @@ def test_cycle_must_be_whole_steps_and_several_steps_work() -> None:
     backend = SimBackend(sim, cycle_period=0.001)
     traj = point_to_point(START, END, limits=MotionLimits.paper_single_axis())
     record = run(traj, backend)
-    assert np.abs(record.mover_actual[:, :, 0] - record.mover_set[:, :, 0]).max() < 0.05e-3
+    assert np.abs(record.mover_actual[:, :, 0] - record.mover_set[:, :, 0]).max() < 0.1e-3
 
 
 def test_stop_holds_and_close_is_idempotent() -> None:

@@ -45,11 +45,13 @@ def run_demo(
     seed: int = 0,
     progress: bool = True,
     echo: bool = True,
+    runs: Path = Path("runs"),
 ) -> dict[str, Any]:
     """Run the demo and write its report; returns the metrics.
 
     Args:
-        out_dir: directory to write into; None: ``runs/<UTC timestamp>/`` under the current directory.
+        out_dir: directory to write into (created); None: ``<runs>/<UTC timestamp>/``.
+        runs: parent folder of the timestamped run folders (used when ``out_dir`` is None).
         plant: the plant to simulate (default: the paper's lab).
         seed: simulation seed.
         progress: show a progress bar (on stderr).
@@ -64,7 +66,7 @@ def run_demo(
     from magbot6d.experiments.tracking import PAPER_MULTI_AXIS, record_errors, run_simulated
 
     started = time.perf_counter()
-    out = Path("runs") / datetime.now(UTC).strftime("%Y%m%d-%H%M%S") if out_dir is None else Path(out_dir)
+    out = Path(runs) / datetime.now(UTC).strftime("%Y%m%d-%H%M%S") if out_dir is None else Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     trajectories = demo_trajectories(plant)
     records: dict[str, RunRecord] = {}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -116,7 +117,8 @@ def test_mover_targets_move_the_platform(sim: Simulation) -> None:
     assert sim.platform_pose().x == pytest.approx(0.49, abs=1e-5)
 
 
-def test_unstable_gain_raises_with_time_and_body() -> None:
+def test_unstable_gain_raises_with_time_and_body(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warnings to MUJOCO_LOG.TXT in the working directory
     s = Simulation()
     actuator = s.index.magbots[0].movers[0].actuators[0]
     s.model.actuator_biasprm[actuator, 1] = -1e8  # Kp = 1e8 N/m explicit at 1 ms: diverges
@@ -125,7 +127,8 @@ def test_unstable_gain_raises_with_time_and_body() -> None:
         s.step(500)
 
 
-def test_nan_control_raises_simulation_error() -> None:
+def test_nan_control_raises_simulation_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
     s = Simulation()
     s.data.ctrl[:] = math.nan
     with pytest.raises(SimulationError, match="BADCTRL"):
@@ -181,3 +184,27 @@ def test_simulation_cannot_be_pickled(sim: Simulation) -> None:
 
     with pytest.raises(TypeError, match="get_state"):
         pickle.dumps(sim)
+
+
+def test_mover_velocities_follow_the_feed_forward(sim: Simulation) -> None:
+    from magbot6d.sim.render import circle_motion
+
+    sim.reset(circle_motion(0.0)[0])
+    while sim.time < 0.5:
+        sim.set_platform_target(*circle_motion(sim.time))
+        sim.step()
+    pose, vel, acc = circle_motion(sim.time)
+    expected = np.array(sim._mover_rates(pose, vel, acc)[:6]).reshape(2, 3)
+    measured = sim.mover_velocities()
+    assert measured[:, :2] == pytest.approx(expected[:, :2], abs=1e-3)  # m/s
+    assert measured[:, 5] == pytest.approx(expected[:, 2], abs=1e-3)  # rad/s (level movers: yaw rate)
+
+
+def test_reading_the_platform_does_not_change_the_run() -> None:
+    a, b = Simulation(), Simulation()
+    for _ in range(50):
+        for s in (a, b):
+            s.set_platform_target((0.482, 0.36, 0.242, 0.01, 0.0, 0.0))
+            s.step()
+        a.platform_pose()
+    assert np.array_equal(a.data.qpos, b.data.qpos)

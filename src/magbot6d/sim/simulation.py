@@ -33,10 +33,10 @@ SETTLE_TIME = 0.5
 """Time the controllers get to take up the load after a reset, s (about 4 integral times of the slowest axis)."""
 SETTLE_HANDOVERS = 2
 """Integrator handovers during the settle time (each splits it)."""
-DIVERGENCE_LIMIT = 0.02
-"""A mover more than this far from its setpoint (m, any axis) counts as unstable."""
-DIVERGENCE_ANGLE = math.radians(10.0)
-"""A mover turned more than this from its setpoint orientation (rad) counts as unstable."""
+DIVERGENCE_LIMIT = 0.05
+"""Following-error limit: a mover more than this far from its setpoint (m, any axis) is an error."""
+DIVERGENCE_ANGLE = math.radians(45.0)
+"""Following-error limit on each rotation axis, rad."""
 _STATE_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
@@ -103,7 +103,6 @@ class Simulation:
         self._z_centre = plant.platform.flight_height + self._half_height
         self._setpoints = np.zeros((magbots, 2, 3))
         self._gamma_set = [[0.0, 0.0] for _ in range(magbots)]
-        self._platform_gamma_ref = [0.0] * magbots
         self._d_min = plant.platform.mover_distance_min
         self._d_max = plant.platform.mover_distance_max
         self._yaw_offset_max = (
@@ -142,7 +141,6 @@ class Simulation:
         self._guard_quat = np.array(
             [mv.qpos + 3 + k for mb in idx.magbots for mv in mb.movers for k in range(4)], dtype=np.intp
         )
-        self._guard_cos = math.cos(0.5 * DIVERGENCE_ANGLE)
         scale = np.zeros(m.nactuator)
         for mb in idx.magbots:
             for mv in mb.movers:
@@ -211,7 +209,6 @@ class Simulation:
             mover1, mover2 = self._kin.inverse(pose)
             self._check_movers(b, mover1, mover2)
             self._write_setpoints(b, mover1, mover2, None, None)
-            self._platform_gamma_ref[b] = pose.gamma
             for i, mover in enumerate((mover1, mover2)):
                 adr = self._mover_qpos[b][i]
                 d.qpos[adr : adr + 3] = (mover.x, mover.y, self._z_centre)
@@ -311,7 +308,6 @@ class Simulation:
         rates = None
         if velocity is not None or acceleration is not None:
             rates = self._mover_rates(pose, velocity, acceleration)
-        self._platform_gamma_ref[magbot] = float(pose[5])
         self._write_setpoints(magbot, mover1, mover2, rates, rates)
 
     def _mover_rates(self, pose: Vector, velocity: Vector | None, acceleration: Vector | None) -> tuple[float, ...]:
@@ -516,15 +512,16 @@ class Simulation:
             body = self.index.magbots[b].movers[i].body
             cause = (
                 f"mover is {err[worst] * 1e3:.1f} mm and {math.degrees(angle[worst]):.1f} deg from its setpoint "
-                f"(limits {DIVERGENCE_LIMIT * 1e3:.0f} mm, {math.degrees(DIVERGENCE_ANGLE):.0f} deg)"
+                f"(following-error limits {DIVERGENCE_LIMIT * 1e3:.0f} mm, {math.degrees(DIVERGENCE_ANGLE):.0f} deg): "
+                "the simulation diverged or the setpoint jumped"
             )
         else:
             body = int(m.dof_bodyid[dof]) if 0 <= dof < m.nv else 0
         name = self._body_names[body]
         self._reset_warnings()
         raise SimulationError(
-            f"simulation unstable at t = {time:.4f} s, body '{name}': {cause}; lower the timestep, check the "
-            "controller gains and payload, or the commanded motion"
+            f"simulation failed at t = {time:.4f} s, body '{name}': {cause}; lower the timestep, check the "
+            "controller gains and payload, or command a continuous motion"
         )
 
     # ------------------------------------------------------------------ readings

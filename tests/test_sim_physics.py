@@ -176,3 +176,41 @@ def test_hardware_observation_set0_rings_set2_is_quiet() -> None:
     # sets (SPEC.md section 3). Set 0 rings on mover 1's alpha torque, set 2 with 1 kg is still.
     assert _alpha_torque_p2p(0, 1.0) > 0.5
     assert _alpha_torque_p2p(2, 1.0) < 0.05
+
+
+def test_full_platform_turn_is_followed_and_unwrapped(sim: Simulation) -> None:
+    start = np.array([0.48, 0.36, 0.24, 0.0, 0.0, 0.0])
+    duration = 3.0
+    sim.reset(start)
+    worst = 0.0
+    while sim.time < duration:
+        s, ds, dds = _smooth(sim.time, duration)
+        turn = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0 * math.pi])
+        sim.set_platform_target(start + s * turn, ds * turn, dds * turn)
+        sim.step()
+        gamma = start[5] + _smooth(sim.time, duration)[0] * 2.0 * math.pi
+        worst = max(worst, abs(sim.platform_pose().gamma - gamma))
+    assert sim.platform_pose().gamma == pytest.approx(2.0 * math.pi, abs=1e-3)
+    assert worst < math.radians(0.05)
+
+
+def test_payload_moment_flows_back_through_the_tilt_transmission() -> None:
+    # An off-centre payload puts a tilt moment on the platform; by virtual work the mechanism hands
+    # s * moment to the driving mover's yaw: beta = -s_b theta2 gives T_z2 = s_b m g x, alpha = -s_a theta1
+    # gives T_z1 = -s_a m g y (the tilt moment about x of a weight at +y is -m g y).
+    mass, offset = 0.5, 0.04
+    g = LAB_PLANT.platform
+
+    def yaw_torques(x: float, y: float) -> np.ndarray:
+        s = Simulation(param_set=2, payloads=(Payload(mass, position=(x, y)),))
+        s.step(300)
+        return s.mover_wrenches()[:, 5]
+
+    centre = yaw_torques(0.0, 0.0)
+    along_x = yaw_torques(offset, 0.0) - centre
+    along_y = yaw_torques(0.0, offset) - centre
+    weight = mass * STANDARD_GRAVITY
+    assert along_x[1] == pytest.approx(g.gear_ratio_beta * weight * offset, rel=0.05)
+    assert abs(along_x[0]) < 0.002
+    assert along_y[0] == pytest.approx(-g.gear_ratio_alpha * weight * offset, rel=0.05)
+    assert abs(along_y[1]) < 0.002

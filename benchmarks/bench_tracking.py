@@ -11,6 +11,7 @@ Also a study of what costs accuracy in the simulated plant: platform y error aga
     python benchmarks/bench_tracking.py            # tables
     python benchmarks/bench_tracking.py --json     # one JSON object on stdout
     python benchmarks/bench_tracking.py --quick    # fewer sweep positions, no study
+    python benchmarks/bench_tracking.py --paper    # the paper's full single-axis protocol (minutes)
 """
 
 from __future__ import annotations
@@ -26,7 +27,13 @@ import numpy as np
 
 from magbot6d.experiments.tracking import TRACKING_AXES, record_errors, run_simulated
 from magbot6d.kinematics import AXES
-from magbot6d.motion.motions import MULTI_AXIS_MOTIONS, helix, multi_axis_motion, single_axis_sweep
+from magbot6d.motion.motions import (
+    MULTI_AXIS_MOTIONS,
+    PAPER_SWEEP_COUNTS,
+    helix,
+    multi_axis_motion,
+    single_axis_sweep,
+)
 from magbot6d.motion.timing import MotionLimits, mover_peaks
 
 TARGET = {"mm": 0.05, "deg": 0.05}
@@ -54,12 +61,13 @@ def multi_axis() -> dict[str, Any]:
     return out
 
 
-def single_axis(quick: bool) -> dict[str, Any]:
+def single_axis(quick: bool, paper: bool = False) -> dict[str, Any]:
     out: dict[str, Any] = {}
     limits = MotionLimits.paper_single_axis()
     for axis in AXES:
-        count = 1 if quick else None
-        traj = single_axis_sweep(axis, count=count, repeats=1 if quick else 2, limits=limits)
+        count = PAPER_SWEEP_COUNTS[axis] if paper else (1 if quick else None)
+        repeats = 10 if paper else (1 if quick else 2)
+        traj = single_axis_sweep(axis, count=count, repeats=repeats, limits=limits)
         started = time.perf_counter()
         record = run_simulated(traj)
         metrics = record_errors(record, "sweep *")
@@ -69,6 +77,7 @@ def single_axis(quick: bool) -> dict[str, Any]:
             "duration_s": traj.duration,
             "wall_s": time.perf_counter() - started,
             "positions": sum(1 for s in traj.segments if s.name.startswith("sweep ")),
+            "repeats": repeats,
             "pass_swept_axis": _passes(metrics, (KEY[axis],)),
             "pass_all_axes": _passes(metrics),
         }
@@ -149,9 +158,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--quick", action="store_true", help="one position per sweep, one repeat, no study")
+    parser.add_argument(
+        "--paper", action="store_true", help="the paper's sweep counts and 10 repeats (about 3100 s simulated)"
+    )
     args = parser.parse_args(argv)
     started = time.perf_counter()
-    result: dict[str, Any] = {"target": TARGET, "multi_axis": multi_axis(), "single_axis": single_axis(args.quick)}
+    result: dict[str, Any] = {
+        "target": TARGET,
+        "multi_axis": multi_axis(),
+        "single_axis": single_axis(args.quick, args.paper),
+    }
     if not args.quick:
         result["lateral_study"] = lateral_study()
     result["runtime_s"] = time.perf_counter() - started

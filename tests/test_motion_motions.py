@@ -75,3 +75,21 @@ def test_single_axis_sweep(axis: str) -> None:
     limits = MotionLimits.paper_single_axis()
     assert not [v for v in peaks.violations(limits) if not v.endswith("jerk")]
     assert max(peaks.velocity / limits.velocity, peaks.yaw_velocity / limits.yaw_velocity) == pytest.approx(1.0)
+
+
+def test_sweep_between_tilt_spots_uses_a_yaw_free_transfer() -> None:
+    traj = single_axis_sweep("alpha", LAB_PLANT, count=2, repeats=1)
+    check_trajectory(traj, LAB_PLANT)  # a straight move between the spots would break the +-10 deg yaw rule
+    transfer = traj.segment("transfer 1")
+    movers = traj.movers(LAB_PLANT).position[transfer]
+    assert np.abs(movers[:, :, 2]).min() < 1e-9  # passes through zero mover yaw
+    bases = sweep_plan("alpha", LAB_PLANT, count=2).bases
+    assert bases[0][:2] != bases[1][:2] and bases[0][5] != bases[1][5]  # differs in x-y and gamma
+
+
+def test_transfer_is_direct_when_it_can_be() -> None:
+    from magbot6d.motion.motions import transfer
+    from magbot6d.motion.timing import point_to_point
+
+    a, b = (0.40, 0.30, 0.24, 0, 0, 0), (0.55, 0.40, 0.25, 0, 0, 0.1)
+    assert len(transfer(a, b)) == len(point_to_point(a, b))

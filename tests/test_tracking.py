@@ -76,3 +76,16 @@ def test_multi_axis_tracking_in_simulation(name: str, options: dict[str, float])
     metrics = record_errors(record, name)
     for key in TRACKING_AXES:
         assert metrics[key]["mae"] <= 0.2, (key, metrics[key])
+
+
+@pytest.mark.parametrize("axis", ["x", "z", "gamma"])
+def test_single_axis_sweeps_in_simulation(axis: str) -> None:
+    """Shortened sweeps (one position, one repeat) at the paper's 0.5 m/s and 20 deg/s, loose bound."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("magbot6d.sim")
+    from magbot6d.experiments.tracking import run_simulated
+    from magbot6d.motion.motions import single_axis_sweep
+
+    key = {"x": "x_mm", "z": "z_mm", "gamma": "gamma_deg"}[axis]
+    record = run_simulated(single_axis_sweep(axis, count=1, repeats=1))
+    assert record_errors(record, "sweep *")[key]["mae"] <= 0.2

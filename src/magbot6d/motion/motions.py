@@ -14,11 +14,13 @@ representative set that simulates in seconds.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
@@ -286,14 +288,24 @@ def single_axis_sweep(
     i = _axis_index(axis)
     parts: list[PlatformTrajectory] = []
     hold = round(dwell / period) * period
-    previous: np.ndarray | None = None
+    previous: tuple[np.ndarray, np.ndarray] | None = None  # (last pose, its base)
     for k, (base, (lo, hi)) in enumerate(zip(plan.bases, plan.ranges, strict=True)):
         low = np.array(base)
         low[i] = lo
         high = np.array(base)
         high[i] = hi
         if previous is not None:
-            parts.append(point_to_point(previous, low, plant, limits=limits, period=period, name=f"transfer {k}"))
+            parts.append(
+                transfer(
+                    previous[0],
+                    low,
+                    plant,
+                    limits=limits,
+                    period=period,
+                    name=f"transfer {k}",
+                    via=(previous[1], np.array(base)),
+                )
+            )
         legs: list[PlatformTrajectory] = []
         for _ in range(repeats):
             for a, b in ((low, high), (high, low)):
@@ -311,8 +323,69 @@ def single_axis_sweep(
                 (Segment(sweep.name, 0, len(sweep)),),
             )
         )
-        previous = low
+        previous = (low, np.array(base))
     return concatenate(parts, name=f"sweep_{AXES[i]}")
+
+
+def yaw_free_pose(pose: ArrayLike, plant: Plant = LAB_PLANT) -> tuple[float, ...]:
+    """``pose`` with the tilts that turn both mover yaws to zero: alpha = s_a gamma, beta = s_b gamma.
+
+    With zero mover yaws the +-10 deg yaw rule holds anywhere, so a MagBot can leave a full-rotation spot at any
+    heading (|gamma| up to tilt_max / s, about 107 deg on the paper's geometry). Raises if the tilt is too large.
+    """
+    g = plant.platform
+    p = [float(v) for v in np.asarray(pose, dtype=float)]
+    p[3], p[4] = g.gear_ratio_alpha * p[5], g.gear_ratio_beta * p[5]
+    if abs(p[3]) > g.alpha_max or abs(p[4]) > g.beta_max:
+        raise ConfigError(
+            f"gamma {math.degrees(p[5]):.1f} deg needs more tilt than the platform has to zero the mover yaws"
+        )
+    return tuple(p)
+
+
+def transfer(
+    start: ArrayLike,
+    end: ArrayLike,
+    plant: Plant = LAB_PLANT,
+    *,
+    limits: MotionLimits | None = None,
+    period: float = DEFAULT_PERIOD,
+    name: str = "transfer",
+    via: tuple[ArrayLike, ArrayLike] | None = None,
+) -> PlatformTrajectory:
+    """A move from ``start`` to ``end`` that stays in the workspace.
+
+    Tries the straight point-to-point move; if it leaves the workspace (typically: mover yaws beyond +-10 deg
+    away from rotation spots, as between two tilt spots), goes start -> yaw-free pose of ``via[0]`` -> yaw-free
+    pose of ``via[1]`` -> end (see :func:`yaw_free_pose`); ``via`` defaults to (start, end).
+    """
+    from magbot6d.workspace import workspace_mask
+
+    direct = point_to_point(start, end, plant, limits=limits, period=period, name=name)
+    if workspace_mask(direct.pose, plant).all():
+        return direct
+    a, b = via if via is not None else (start, end)
+    stops = [
+        tuple(float(v) for v in np.asarray(start, dtype=float)),
+        yaw_free_pose(a, plant),
+        yaw_free_pose(b, plant),
+        tuple(float(v) for v in np.asarray(end, dtype=float)),
+    ]
+    legs = [
+        point_to_point(p, q, plant, limits=limits, period=period, name=name)
+        for p, q in itertools.pairwise(stops)
+        if not np.allclose(p, q, atol=1e-12)
+    ]
+    route = concatenate(legs, name=name)
+    bad = ~workspace_mask(route.pose, plant)
+    if bad.any():
+        raise ConfigError(
+            f"no safe transfer from {stops[0]} to {stops[-1]} (m, rad): "
+            f"the route via yaw-free poses leaves the workspace at t = {route.time[int(np.argmax(bad))]:.3f} s"
+        )
+    return PlatformTrajectory(
+        route.time, route.pose, route.velocity, route.acceleration, name, (Segment(name, 0, len(route)),)
+    )
 
 
 def sweep_segments(trajectory: PlatformTrajectory) -> list[Segment]:
@@ -341,18 +414,20 @@ def _grid_shape(count: int) -> tuple[int, int]:
 
 
 def _diverse_spots(plant: Plant, count: int) -> list[tuple[float, float, float, float]]:
+    """``count`` full-rotation spots, nearest the centre first, each differing from the chosen ones in x-y and in
+    gamma where possible (the paper measured alpha and beta at different x, y and gamma)."""
     spots = [tilt_spot(plant, j) for j in range(len(_all_spots(plant)))]
     chosen: list[tuple[float, float, float, float]] = []
-    for spot in spots:
-        if len(chosen) == count:
-            break
-        if all(abs(spot[3] - c[3]) > 1e-6 for c in chosen) or len(chosen) >= len({round(s[3], 6) for s in spots}):
-            chosen.append(spot)
-    for spot in spots:
-        if len(chosen) == count:
-            break
-        if spot not in chosen:
-            chosen.append(spot)
+    while len(chosen) < count:
+
+        def novelty(spot: tuple[float, float, float, float]) -> int:
+            new_xy = all(math.hypot(spot[0] - c[0], spot[1] - c[1]) > 1e-6 for c in chosen)
+            new_gamma = all(abs(spot[3] - c[3]) > 1e-6 for c in chosen)
+            return int(new_xy) + int(new_gamma)
+
+        remaining = [s for s in spots if s not in chosen]
+        best = max(remaining, key=novelty)  # max keeps the first (nearest) among equals
+        chosen.append(best)
     return chosen
 
 

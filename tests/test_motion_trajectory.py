@@ -111,3 +111,12 @@ def test_path_derivatives_match_finite_differences(path) -> None:  # type: ignor
     p_minus, dp_minus, _ = path.evaluate(s - h)
     assert np.allclose((p_plus - p_minus) / (2 * h), dp, atol=1e-7)
     assert np.allclose((dp_plus - dp_minus) / (2 * h), ddp, atol=1e-6)
+
+
+def test_concatenate_rejects_mixed_periods() -> None:
+    a = PlatformTrajectory.dwell(BASE, 0.01, period=0.001)
+    b = PlatformTrajectory.dwell(BASE, 0.01, period=0.002)
+    with pytest.raises(ConfigError, match="resample"):
+        concatenate([a, b])
+    single = PlatformTrajectory.dwell(BASE, 0.0)
+    assert concatenate([single, b]).period == pytest.approx(0.002)

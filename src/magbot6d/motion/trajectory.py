@@ -290,14 +290,11 @@ def concatenate(parts: Sequence[PlatformTrajectory], name: str | None = None) ->
     parts = [p for p in parts if len(p)]
     if not parts:
         raise ConfigError("concatenate needs at least one non-empty trajectory")
-    period = parts[0].period
-    for part in parts[1:]:
-        if len(part) > 1 and abs(part.period - period) > 1e-9 * period and len(parts[0]) > 1:
-            raise ConfigError(
-                f"cannot join trajectories with periods {period:.6g} s and {part.period:.6g} s; resample first"
-            )
-        if len(parts[0]) == 1 and len(part) > 1:
-            period = part.period
+    sampled = [p.period for p in parts if len(p) > 1]
+    period = sampled[0] if sampled else DEFAULT_PERIOD
+    for other in sampled[1:]:
+        if abs(other - period) > 1e-9 * period:
+            raise ConfigError(f"cannot join trajectories with periods {period:.6g} s and {other:.6g} s; resample first")
     times, poses, vels, accs = [], [], [], []
     segments: list[Segment] = []
     offset_t = float(parts[0].time[0])

@@ -214,3 +214,24 @@ def test_payload_moment_flows_back_through_the_tilt_transmission() -> None:
     assert abs(along_x[0]) < 0.002
     assert along_y[0] == pytest.approx(-g.gear_ratio_alpha * weight * offset, rel=0.05)
     assert abs(along_y[1]) < 0.002
+
+
+def test_one_ms_setpoints_at_quarter_ms_control_with_extrapolation() -> None:
+    # The driver runs 250 us, the PLC sends setpoints every 1 ms: extrapolating them with their velocity
+    # (first-order hold) removes the staircase lag of a zero-order hold.
+    from magbot6d.sim.render import circle_motion
+
+    means = []
+    for extrapolate in (False, True):
+        s = Simulation(timestep=0.00025)
+        s.reset(circle_motion(0.0)[0])
+        errors = []
+        while s.time < 1.0:
+            s.set_platform_target(*circle_motion(s.time))
+            s.step(4, extrapolate=extrapolate)
+            if s.time > 0.4:
+                measured = np.array(s.platform_pose())[:3]
+                errors.append(np.linalg.norm(measured - np.array(circle_motion(s.time)[0][:3])))
+        means.append(float(np.mean(errors)))
+    assert means[1] < 0.015e-3
+    assert means[1] < 0.5 * means[0]

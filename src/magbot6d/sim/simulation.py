@@ -48,6 +48,8 @@ class SimState:
     """``mj_getState(..., mjSTATE_INTEGRATION)``: time, qpos, qvel, act, mocap, ctrl, warm start, ..."""
     setpoints: FloatArray
     """Mover setpoints (magbots, 2, 3): x, y, gamma (gamma unwrapped), m and rad."""
+    set_velocity: FloatArray
+    """Commanded mover velocities (magbots, 2, 3), world frame, m/s and rad/s."""
     param_set: int
     """Active alpha/beta parameter set."""
     eq_active: FloatArray
@@ -102,6 +104,7 @@ class Simulation:
         self._half_height = 0.5 * plant.mover.height
         self._z_centre = plant.platform.flight_height + self._half_height
         self._setpoints = np.zeros((magbots, 2, 3))
+        self._set_velocity = np.zeros((magbots, 2, 3))
         self._gamma_set = [[0.0, 0.0] for _ in range(magbots)]
         self._d_min = plant.platform.mover_distance_min
         self._d_max = plant.platform.mover_distance_max
@@ -370,6 +373,7 @@ class Simulation:
             x, y, g = target[0], target[1], target[2]
             sp[i, 0], sp[i, 1], sp[i, 2] = x, y, g
             self._gamma_set[b][i] = g
+            sv = self._set_velocity[b, i]
             mid = self._mocap[b][i]
             c, s = math.cos(g), math.sin(g)
             d.mocap_pos[mid] = (x, y, zc)
@@ -378,6 +382,7 @@ class Simulation:
                 vx = vy = vg = 0.0
             else:
                 vx, vy, vg = vel[3 * i], vel[3 * i + 1], vel[3 * i + 2]
+            sv[0], sv[1], sv[2] = vx, vy, vg
             if acc is None:
                 ax = ay = ag = 0.0
             else:
@@ -440,8 +445,21 @@ class Simulation:
                 )
 
     # ------------------------------------------------------------------ stepping
-    def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps; raises :class:`SimulationError` (time, body) if the simulation fails."""
+    def step(self, n: int = 1, extrapolate: bool = False) -> None:
+        """Advance ``n`` physics steps; raises :class:`SimulationError` (time, body) if the simulation fails.
+
+        ``extrapolate``: between setpoint updates, advance each mover setpoint with its commanded velocity
+        every step (first-order hold), as a driver interpolates a PLC's 1 ms setpoints over its 250 us cycles.
+        Without it the pose setpoint is held (zero-order hold) while the velocity and feed-forward inputs stay.
+        """
+        if extrapolate:
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise ConfigError(f"step count must be an integer >= 1, got {n!r}")
+            for k in range(n):
+                if k:
+                    self._advance_setpoints()
+                self.step()
+            return
         if n == 1:
             mujoco.mj_step(self.model, self.data)
             if self._warnings.any() or not self._movers_ok():
@@ -450,6 +468,24 @@ class Simulation:
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ConfigError(f"step count must be an integer >= 1, got {n!r}")
         self._step_guarded(n)
+
+    def _advance_setpoints(self) -> None:
+        """Move every mover setpoint on by one timestep of its commanded velocity."""
+        d = self.data
+        dt = self.timestep
+        for b in range(self.magbots):
+            sp, sv = self._setpoints[b], self._set_velocity[b]
+            for i in range(2):
+                if sv[i, 0] == 0.0 and sv[i, 1] == 0.0 and sv[i, 2] == 0.0:
+                    continue
+                sp[i, 0] += sv[i, 0] * dt
+                sp[i, 1] += sv[i, 1] * dt
+                sp[i, 2] += sv[i, 2] * dt
+                g = float(sp[i, 2])
+                self._gamma_set[b][i] = g
+                mid = self._mocap[b][i]
+                d.mocap_pos[mid, 0], d.mocap_pos[mid, 1] = sp[i, 0], sp[i, 1]
+                d.mocap_quat[mid] = (math.cos(0.5 * g), 0.0, 0.0, math.sin(0.5 * g))
 
     def _step_guarded(self, n: int) -> None:
         m, d = self.model, self.data
@@ -637,6 +673,7 @@ class Simulation:
         return SimState(
             physics=physics,
             setpoints=self._setpoints.copy(),
+            set_velocity=self._set_velocity.copy(),
             param_set=self._param_set,
             eq_active=np.array(d.eq_active, dtype=float),
         )
@@ -656,6 +693,7 @@ class Simulation:
         mujoco.mj_setState(m, d, state.physics, _STATE_SPEC)
         d.eq_active[:] = state.eq_active
         self._setpoints[:] = state.setpoints
+        self._set_velocity[:] = state.set_velocity
         for b in range(self.magbots):
             for i in range(2):
                 self._gamma_set[b][i] = float(state.setpoints[b, i, 2])

@@ -309,9 +309,14 @@ class _FramedConnection(AdsClientConnection):
 class _FramedServer(AdsTestServer):
     """AdsTestServer whose client connections are :class:`_FramedConnection` and keep no request history."""
 
+    def start(self) -> None:
+        # Listen before the thread runs: the stock server listens inside run(), so a client that connects right
+        # after start() can be refused.
+        self.server.listen(5)
+        super().start()
+
     def run(self) -> None:
         self._run = True
-        self.server.listen(5)
         while self._run:
             try:
                 ready, _, _ = select.select([self.server], [], [], 0.05)

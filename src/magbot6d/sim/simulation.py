@@ -274,11 +274,15 @@ class Simulation:
         mover2: Vector,
         velocity: ArrayLike | None = None,
         acceleration: ArrayLike | None = None,
+        *,
+        coupled: bool = True,
     ) -> None:
         """Command both movers of one MagBot: poses (x, y, gamma) in m and rad, optional (2, 3) rates.
 
         Gamma is taken as given (continuous; no wrapping). Raises :class:`OutOfWorkspace` for non-finite values,
-        movers off the tiles, or a mover distance / yaw offset the mechanism cannot follow.
+        movers off the tiles, or a mover distance / yaw offset the mechanism cannot follow. ``coupled=False``
+        skips the mechanism's distance and yaw-offset checks (movers detached from their MagBot, e.g. after a
+        drop-off at a docking station); finiteness and tile bounds are still checked.
         """
         try:
             x1, y1, g1 = (float(v) for v in mover1)
@@ -286,7 +290,7 @@ class Simulation:
         except (TypeError, ValueError) as exc:
             raise OutOfWorkspace("mover target", f"mover targets are (x, y, gamma) triples: {exc}") from None
         self._check_magbot(magbot)
-        self._check_movers(magbot, (x1, y1, g1), (x2, y2, g2))
+        self._check_movers(magbot, (x1, y1, g1), (x2, y2, g2), coupled=coupled)
         rates = [0.0] * 12
         if velocity is not None:
             rates[0:6] = _rates(velocity, "velocity").ravel()
@@ -406,7 +410,7 @@ class Simulation:
         if isinstance(magbot, bool) or not isinstance(magbot, int) or not 0 <= magbot < self.magbots:
             raise ConfigError(f"magbot must be an index 0..{self.magbots - 1}, got {magbot!r}")
 
-    def _check_movers(self, b: int, mover1: Sequence[float], mover2: Sequence[float]) -> None:
+    def _check_movers(self, b: int, mover1: Sequence[float], mover2: Sequence[float], *, coupled: bool = True) -> None:
         x1, y1, g1 = mover1[0], mover1[1], mover1[2]
         x2, y2, g2 = mover2[0], mover2[1], mover2[2]
         ok = all(math.isfinite(v) for v in (x1, y1, g1, x2, y2, g2))
@@ -422,6 +426,8 @@ class Simulation:
                     f"{self._width * 1e3:.0f} x {self._depth * 1e3:.0f} mm tile layout",
                     hint="move the platform target inside the layout",
                 )
+        if not coupled:
+            return
         dx, dy = x2 - x1, y2 - y1
         distance = math.hypot(dx, dy)
         if not (self._d_min - 1e-9 <= distance <= self._d_max + 1e-9):

@@ -453,6 +453,19 @@ def test_plc_that_does_not_cycle_is_refused_at_open(make_emulator: MakeEmulator)
         AdsBackend(emulator.net_id, emulator.address, config=AdsConfig(ready_timeout_ms=100.0))
 
 
+def test_a_plc_streaming_for_another_client_is_not_reset(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    emulator = make_emulator()
+    first = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA, 1.0)
+    first.write_setpoints(plan)
+    assert until(lambda: emulator.state == 1)
+    with pytest.raises(BackendError, match="another client"):
+        AdsBackend(emulator.net_id, emulator.address, config=AdsConfig(ready_timeout_ms=50.0))
+    assert len(drain(first, 100)) >= 100  # the first client's motion goes on
+
+
 def test_nothing_listening_gives_up_fast() -> None:
     import socket
 

@@ -58,6 +58,7 @@ from magbot6d.backends.ads_config import (
     STATE_NAMES,
     STATE_SAFE_STOP,
     STATE_SIZE,
+    STATE_STREAMING,
     STATUS_DTYPE,
     STATUS_SIZE,
     AdsConfig,
@@ -285,7 +286,19 @@ class AdsBackend:
         self._arm()
 
     def _arm(self) -> None:
-        """Reset the PLC (drop its buffer, acknowledge a latched safe stop) and allow streaming."""
+        """Reset the PLC (drop its buffer, acknowledge a latched safe stop) and allow streaming.
+
+        A PLC that is streaming someone else's motion is not reset: wait until that ends (at rest, or by the PLC's
+        heartbeat watchdog if its client died), else refuse.
+        """
+        deadline = time.monotonic() + self.config.ready_timeout_ms * 1e-3
+        while not self._armed and int(self._read_status_raw()["state"]) == STATE_STREAMING:
+            if time.monotonic() > deadline:
+                raise BackendError(
+                    f"{self._where} is streaming a motion from another client; stop that client first (this "
+                    "backend resets the PLC's buffer when it opens)"
+                )
+            time.sleep(0.005)
         base = self._read_u32("write_count")
         cycle0 = int(self._read_status_raw()["cycle"])
         self._write_u32("command", CMD_RESET)

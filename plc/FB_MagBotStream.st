@@ -3,6 +3,11 @@
 // SetExternalSetpoint, StopExternalSetpointGeneration). Heartbeat watchdog, safe stop on underrun, lost heartbeat,
 // bad sequence number, overflow, driver error or a stop request. Logs every executed cycle into aStateLog.
 //
+// Safe stop: the two movers are coupled by the linkage, so they are not left to brake independently. From the last
+// setpoint both keep their direction and decelerate over one shared ramp time T (no axis faster than cStopDecel /
+// cStopDecelRot): p(t) = p0 + v0 (t - t^2 / 2T), v(t) = v0 (1 - t/T). After the ramp (state STOPPING) external
+// setpoint generation ends at rest (SAFE_STOP). On a driver error there is no ramp: the driver stops at once.
+//
 // Call it once per cycle from the task that owns the movers (1 ms), AFTER Mover1.Update() and Mover2.Update().
 // The Python emulator src/magbot6d/backends/plc_emulator.py (PlcEmulator._cycle) runs the same state machine;
 // keep the two in step.
@@ -31,6 +36,15 @@ VAR
     fbFeedback1     : MC_PlanarFeedback;
     fbFeedback2     : MC_PlanarFeedback;
     stSp            : ST_MagBotSetpoint;            // the setpoint of this cycle (a copy of its slot)
+    aLastPos        : ARRAY [1..2, 1..6] OF LREAL;  // last position sent, mm, deg
+    aLastVel        : ARRAY [1..2, 1..6] OF LREAL;  // last velocity sent
+    aRampPos0       : ARRAY [1..2, 1..6] OF LREAL;  // stop ramp start
+    aRampVel0       : ARRAY [1..2, 1..6] OF LREAL;
+    fRampTime       : LREAL;                        // T, s
+    nRampCycles     : UDINT;
+    nRampStep       : UDINT;
+    fT              : LREAL;
+    fNorm           : LREAL;
     vPos            : MoverVector;
     vVel            : MoverVector;
     vAcc            : MoverVector;
@@ -49,7 +63,9 @@ END_IF
 GVL_MagBot.stStatus.nHeartbeatEcho := GVL_MagBot.nHeartbeat;
 nFill := GVL_MagBot.nWriteCount - GVL_MagBot.stStatus.nReadCount;   // UDINT arithmetic wraps like Python's mod 2^32
 
-IF GVL_MagBot.nCommand = GVL_MagBot.cCmdReset THEN
+IF GVL_MagBot.stStatus.nState = GVL_MagBot.cStateStopping THEN
+    M_StopStep();                                          // commands wait until the movers are at rest
+ELSIF GVL_MagBot.nCommand = GVL_MagBot.cCmdReset THEN
     IF bExternalActive THEN
         M_StopExternal();
     END_IF
@@ -94,12 +110,14 @@ ELSE
     END_IF
 END_IF
 
-IF GVL_MagBot.stStatus.nState = GVL_MagBot.cStateSafeStop THEN
+IF GVL_MagBot.stStatus.nState = GVL_MagBot.cStateSafeStop
+        OR GVL_MagBot.stStatus.nState = GVL_MagBot.cStateStopping THEN
     GVL_MagBot.stStatus.nReadCount := GVL_MagBot.nWriteCount;   // drop whatever Python queued
 END_IF
 M_UpdateStatus();
 bStreaming := GVL_MagBot.stStatus.nState = GVL_MagBot.cStateStreaming;
-bSafeStop := GVL_MagBot.stStatus.nState = GVL_MagBot.cStateSafeStop;
+bSafeStop := GVL_MagBot.stStatus.nState = GVL_MagBot.cStateSafeStop
+             OR GVL_MagBot.stStatus.nState = GVL_MagBot.cStateStopping;
 END_FUNCTION_BLOCK
 
 // ------------------------------------------------------------------ methods
@@ -111,6 +129,8 @@ END_VAR
     Mover1.SetExternalSetpoint(vPos, vVel, vAcc);
     M_ToVectors(stSetpoint, 2);
     Mover2.SetExternalSetpoint(vPos, vVel, vAcc);
+    aLastPos := stSetpoint.aPos;
+    aLastVel := stSetpoint.aVel;
     nLastFlags := stSetpoint.nFlags;
     GVL_MagBot.stStatus.fTime := stSetpoint.fTime;
     GVL_MagBot.stStatus.aSet := stSetpoint.aPos;
@@ -142,20 +162,78 @@ METHOD PRIVATE M_SafeStop
 VAR_INPUT
     nFault : UDINT;
 END_VAR
-    // Both movers in the same cycle: the linkage couples them, so neither may keep going alone.
-    IF bExternalActive THEN
-        M_StopExternal();
-    END_IF
-    GVL_MagBot.stStatus.nState := GVL_MagBot.cStateSafeStop;
     GVL_MagBot.stStatus.nFault := GVL_MagBot.stStatus.nFault OR nFault;
     IF (nFault AND GVL_MagBot.cFaultUnderrun) <> 0 THEN
         GVL_MagBot.stStatus.nUnderruns := GVL_MagBot.stStatus.nUnderruns + 1;
+    END_IF
+    IF bExternalActive AND (nFault AND GVL_MagBot.cFaultDriver) = 0 THEN
+        M_PlanStop();
+        GVL_MagBot.stStatus.nState := GVL_MagBot.cStateStopping;
+        M_StopStep();                                      // the first ramp sample goes out in this cycle
+    ELSE
+        IF bExternalActive THEN
+            M_StopExternal();
+        END_IF
+        GVL_MagBot.stStatus.nState := GVL_MagBot.cStateSafeStop;
+    END_IF
+END_METHOD
+
+METHOD PRIVATE M_PlanStop
+    // One ramp time T for both movers and all axes (python: plc_emulator.stop_ramp).
+    aRampPos0 := aLastPos;
+    aRampVel0 := aLastVel;
+    fRampTime := 0.0;
+    FOR i := 1 TO 2 DO
+        fNorm := SQRT(aLastVel[i, 1] * aLastVel[i, 1] + aLastVel[i, 2] * aLastVel[i, 2]);
+        fRampTime := MAX(fRampTime, fNorm / GVL_MagBot.cStopDecel, ABS(aLastVel[i, 3]) / GVL_MagBot.cStopDecel);
+        FOR j := 4 TO 6 DO
+            fRampTime := MAX(fRampTime, ABS(aLastVel[i, j]) / GVL_MagBot.cStopDecelRot);
+        END_FOR
+    END_FOR
+    nRampCycles := 0;
+    IF fRampTime > 0.0 THEN
+        nRampCycles := LREAL_TO_UDINT(fRampTime / GVL_MagBot.cCycleTime + 0.4999);   // ceil
+        IF nRampCycles < 1 THEN
+            nRampCycles := 1;
+        END_IF
+    END_IF
+    nRampStep := 0;
+END_METHOD
+
+METHOD PRIVATE M_StopStep
+    // One cycle of the stop ramp; the last sample and StopExternalSetpointGeneration share a cycle.
+    IF nRampStep < nRampCycles THEN
+        nRampStep := nRampStep + 1;
+        fT := MIN(UDINT_TO_LREAL(nRampStep) * GVL_MagBot.cCycleTime, fRampTime);
+        FOR i := 1 TO 2 DO
+            FOR j := 1 TO 6 DO
+                // ramp begin (tests/test_ads_plc_st.py evaluates these three against plc_emulator.stop_ramp)
+                stSp.aPos[i, j] := aRampPos0[i, j] + aRampVel0[i, j] * (fT - fT * fT / (2.0 * fRampTime));
+                stSp.aVel[i, j] := aRampVel0[i, j] * (1.0 - fT / fRampTime);
+                stSp.aAcc[i, j] := -aRampVel0[i, j] / fRampTime;
+                // ramp end
+                IF nRampStep = nRampCycles THEN
+                    stSp.aAcc[i, j] := 0.0;
+                END_IF
+            END_FOR
+        END_FOR
+        M_ToVectors(stSp, 1);
+        Mover1.SetExternalSetpoint(vPos, vVel, vAcc);
+        M_ToVectors(stSp, 2);
+        Mover2.SetExternalSetpoint(vPos, vVel, vAcc);
+        aLastPos := stSp.aPos;
+        aLastVel := stSp.aVel;
+        GVL_MagBot.stStatus.aSet := stSp.aPos;
+    END_IF
+    IF nRampStep >= nRampCycles THEN
+        M_StopExternal();
+        GVL_MagBot.stStatus.nState := GVL_MagBot.cStateSafeStop;
     END_IF
 END_METHOD
 
 METHOD PRIVATE M_StopExternal
     // TF5430: "Ends the external setpoint generation, called after last SetExternalSetpoint (in the same PLC
-    // cycle)". The driver then brakes each mover with its own dynamics.
+    // cycle)". After a stop ramp the movers are at rest here; on a driver error the driver stops them itself.
     Mover1.StopExternalSetpointGeneration(fbFeedback1);
     Mover2.StopExternalSetpointGeneration(fbFeedback2);
     bExternalActive := FALSE;

@@ -8,6 +8,9 @@ VAR_GLOBAL CONSTANT
     cLogSize                : UDINT := 1000;    // executed cycles in the state log; [ads] log_size
     cHeartbeatTimeoutCycles : UDINT := 200;     // no new heartbeat for this many cycles while streaming -> safe stop
     cRestVelocity           : LREAL := 0.01;    // mm/s, deg/s: documentation of FLAG_REST (Python sets the flag)
+    cCycleTime              : LREAL := 0.001;   // s, the task's cycle time; [ads] cycle_time_ms
+    cStopDecel              : LREAL := 5000.0;  // mm/s^2, coordinated stop ramp, x/y (as a vector) and z
+    cStopDecelRot           : LREAL := 720.0;   // deg/s^2, the same for a, b, c
 
     // nCommand values (written by Python)
     cCmdNone                : UDINT := 0;
@@ -18,7 +21,8 @@ VAR_GLOBAL CONSTANT
     // stStatus.nState values
     cStateIdle              : UDINT := 0;       // no external setpoints; the driver holds the movers
     cStateStreaming         : UDINT := 1;       // one setpoint per cycle to SetExternalSetpoint
-    cStateSafeStop          : UDINT := 2;       // external setpoints stopped, driver braked; latched
+    cStateSafeStop          : UDINT := 2;       // at rest, external setpoints stopped; latched until cCmdReset
+    cStateStopping          : UDINT := 3;       // coordinated stop ramp running, then cStateSafeStop
 
     // stStatus.nFault bits
     cFaultStopRequest       : UDINT := 1;

@@ -25,11 +25,13 @@ from magbot6d.backends.ads_config import (
     PLC_TO_SI,
     STATE_IDLE,
     STATE_SAFE_STOP,
+    STOP_DECEL_DEG_S2,
+    STOP_DECEL_MM_S2,
     AdsConfig,
     AdsSymbols,
 )
 from magbot6d.backends.base import Backend, BackendState, SetpointBlock
-from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses, smooth_move_block
+from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses, smooth_move_block, stop_ramp
 from magbot6d.errors import BackendError
 
 START = np.array([0.48, 0.36, 0.240, 0.0, 0.0, 0.0])
@@ -347,6 +349,54 @@ def test_an_impossible_mover_pair_is_refused(make_emulator: MakeEmulator, backen
     pos = np.repeat(np.array([[[0.45, 0.36, 0.001, 0, 0, 0], [0.55, 0.36, 0.001, 0, 0, 0]]]), n, axis=0)
     with pytest.raises(BackendError, match="mover distance"):
         backend.write_setpoints(SetpointBlock(np.arange(n) * 1e-3, pos, np.zeros_like(pos), np.zeros_like(pos)))
+
+
+def test_stop_ramp_brakes_both_movers_together() -> None:
+    p0 = np.array([[330.0, 360.0, 1.0, 0.0, 0.0, 10.0], [630.0, 360.0, 1.0, 0.0, 0.0, -4.0]])
+    v0 = np.array([[600.0, -100.0, 0.0, 0.0, 0.0, 30.0], [200.0, 50.0, 0.0, 0.0, 0.0, 30.0]])
+    dt = 1e-3
+    pos, vel, acc = stop_ramp(p0, v0, dt)
+    n = len(pos)
+    ramp_time = np.linalg.norm(v0[0, :2]) / STOP_DECEL_MM_S2  # mover 1 is the fastest here
+    assert n == int(np.ceil(ramp_time / dt - 1e-9))
+    np.testing.assert_allclose(vel[-1], 0.0, atol=1e-12)
+    # one shared time law: every axis of both movers is at the same fraction of its initial speed
+    fraction = vel[:, 0, 0] / v0[0, 0]
+    np.testing.assert_allclose(vel, fraction[:, None, None] * v0, atol=1e-9)
+    # no axis brakes harder than the limits
+    decel = np.abs(np.diff(np.concatenate([v0[None], vel]), axis=0)) / dt
+    assert np.linalg.norm(decel[:, :, :2], axis=2).max() <= STOP_DECEL_MM_S2 * (1 + 1e-9)
+    assert decel[:, :, 3:].max() <= STOP_DECEL_DEG_S2 * (1 + 1e-9)
+    # positions continue the last setpoint smoothly and stop after v0 T / 2
+    np.testing.assert_allclose(pos[0], p0 + v0 * dt * (1 - dt / (2 * ramp_time)), atol=1e-9)
+    np.testing.assert_allclose(pos[-1], p0 + v0 * ramp_time / 2, atol=1e-9)
+    assert np.all(acc[:-1] == acc[0]) and np.all(acc[-1] == 0)
+    assert [len(a) for a in stop_ramp(p0, np.zeros((2, 6)), dt)] == [0, 0, 0]
+
+
+def test_a_safe_stop_at_speed_ramps_both_movers_to_rest(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    emulator = make_emulator()
+    backend = connect(emulator, backends)
+    delta = np.array([0.2, 0.05, 0.0, 0.0, 0.0, math.radians(3.0)])
+    plan = smooth_move_block(START, delta, 0.5)  # peak about 0.65 m/s
+    backend.write_setpoints(plan)
+    drain(backend, 250)
+    backend.stop()
+    assert until(lambda: emulator.state == STATE_SAFE_STOP)
+    ramp = emulator.stop_ramps[-1]
+    assert len(ramp) > 50  # about 0.1 s of braking, not a step
+    last = emulator.executed[-1]
+    pos = np.array([r[0] for r in ramp])
+    vel = np.array([r[1] for r in ramp])
+    first_step = np.linalg.norm(pos[0, :, :2] - last["pos"][:, :2], axis=1)
+    assert first_step.max() <= np.linalg.norm(last["vel"][:, :2], axis=1).max() * 1e-3 * 1.01
+    np.testing.assert_allclose(vel[-1], 0.0, atol=1e-9)
+    distance = np.linalg.norm(pos[:, 1, :2] - pos[:, 0, :2], axis=1)
+    start_distance = np.linalg.norm(last["pos"][1, :2] - last["pos"][0, :2])
+    assert np.abs(distance - start_distance).max() < 0.5  # mm: the linkage is not pulled apart
+    assert emulator.fault & FAULT_STOP_REQUEST
 
 
 def test_exception_in_with_block_requests_safe_stop(make_emulator: MakeEmulator) -> None:

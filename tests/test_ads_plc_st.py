@@ -240,6 +240,7 @@ def test_gvl_constants_equal_the_python_contract() -> None:
     assert const("cLogSize") == cfg.log_size
     assert const("cHeartbeatTimeoutCycles") * cfg.cycle_time_ms == pytest.approx(200.0)
     assert const("cRestVelocity") == cfg.rest_velocity_mm_s
+    assert const("cCycleTime") == pytest.approx(cfg.cycle_period)
     pairs = {
         "cCmdNone": contract.CMD_NONE,
         "cCmdStream": contract.CMD_STREAM,
@@ -248,6 +249,9 @@ def test_gvl_constants_equal_the_python_contract() -> None:
         "cStateIdle": contract.STATE_IDLE,
         "cStateStreaming": contract.STATE_STREAMING,
         "cStateSafeStop": contract.STATE_SAFE_STOP,
+        "cStateStopping": contract.STATE_STOPPING,
+        "cStopDecel": contract.STOP_DECEL_MM_S2,
+        "cStopDecelRot": contract.STOP_DECEL_DEG_S2,
         "cFaultStopRequest": contract.FAULT_STOP_REQUEST,
         "cFaultUnderrun": contract.FAULT_UNDERRUN,
         "cFaultHeartbeat": contract.FAULT_HEARTBEAT,
@@ -344,3 +348,29 @@ def test_stream_fb_uses_the_driver_calls_and_the_contract_names() -> None:
     assert used <= declared, used - declared
     status_fields = {f for f, _, _ in struct_layout("ST_MagBotStatus")}
     assert set(re.findall(r"stStatus\.(\w+)", source)) <= status_fields
+
+
+def test_stop_ramp_formulas_equal_the_emulator() -> None:
+    from magbot6d.backends.plc_emulator import stop_ramp
+
+    text = (PLC / "FB_MagBotStream.st").read_text()
+    match = re.search(r"// ramp begin[^\n]*\n(.*?)// ramp end", text, re.DOTALL)
+    assert match, "FB_MagBotStream.st lost its ramp markers"
+    body = re.sub(r"(\w+)\.(\w+)\[i, j\]", r"\1_\2", strip_comments(match.group(1)))
+    body = re.sub(r"(\w+)\[i, j\]", r"\1", body)
+    formulas = {t: translate(e, {"aRampPos0", "aRampVel0", "fT", "fRampTime"}) for t, e in statements(body)}
+    assert set(formulas) == {"stSp_aPos", "stSp_aVel", "stSp_aAcc"}
+    p0 = np.array([[330.0, 360.0, 1.0, 0.0, 0.0, 10.0], [630.0, 360.0, 1.0, 0.0, 0.0, -4.0]])
+    v0 = np.array([[400.0, -300.0, 0.0, 0.0, 0.0, 90.0], [380.0, -320.0, 0.0, 0.0, 0.0, 60.0]])
+    pos, vel, acc = stop_ramp(p0, v0, 1e-3)
+    ramp_time = max(
+        np.linalg.norm(v0[:, :2], axis=1).max() / contract.STOP_DECEL_MM_S2,
+        np.abs(v0[:, 3:]).max() / contract.STOP_DECEL_DEG_S2,
+    )
+    for k in range(len(pos)):
+        t = min((k + 1) * 1e-3, ramp_time)
+        env = {"aRampPos0": p0, "aRampVel0": v0, "fT": t, "fRampTime": ramp_time}
+        np.testing.assert_allclose(eval(formulas["stSp_aPos"], {"math": math}, env), pos[k], atol=1e-9)
+        np.testing.assert_allclose(eval(formulas["stSp_aVel"], {"math": math}, env), vel[k], atol=1e-9)
+        if k < len(pos) - 1:
+            np.testing.assert_allclose(eval(formulas["stSp_aAcc"], {"math": math}, env), acc[k], atol=1e-9)

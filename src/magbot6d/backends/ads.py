@@ -58,6 +58,7 @@ from magbot6d.backends.ads_config import (
     STATE_NAMES,
     STATE_SAFE_STOP,
     STATE_SIZE,
+    STATE_STOPPING,
     STATE_STREAMING,
     STATUS_DTYPE,
     STATUS_SIZE,
@@ -292,8 +293,10 @@ class AdsBackend:
         heartbeat watchdog if its client died), else refuse.
         """
         deadline = time.monotonic() + self.config.ready_timeout_ms * 1e-3
-        while not self._armed and int(self._read_status_raw()["state"]) == STATE_STREAMING:
+        while (state := int(self._read_status_raw()["state"])) in (STATE_STREAMING, STATE_STOPPING):
             if time.monotonic() > deadline:
+                if state == STATE_STOPPING:
+                    raise BackendError(f"{self._where} is still braking after a safe stop; try again")
                 raise BackendError(
                     f"{self._where} is streaming a motion from another client; stop that client first (this "
                     "backend resets the PLC's buffer when it opens)"
@@ -477,7 +480,7 @@ class AdsBackend:
                 f"({what}; limit [ads] watchdog_ms = {self.config.watchdog_ms:.0f}); streaming stopped and the "
                 "safe stop requested"
             )
-        if int(st["state"]) == STATE_SAFE_STOP and self._armed:
+        if int(st["state"]) in (STATE_SAFE_STOP, STATE_STOPPING) and self._armed:
             faults = int(st["fault"])
             raise self._latch(
                 f"the PLC stopped safely: {describe_faults(faults)} (fault bits 0x{faults:x}, "

@@ -89,8 +89,17 @@ STATUS_SIZE = STATUS_DTYPE.itemsize  # 328 bytes
 
 # Commands (GVL_MagBot.nCommand), states (stStatus.state), fault bits (stStatus.fault), flags, features.
 CMD_NONE, CMD_STREAM, CMD_STOP, CMD_RESET = 0, 1, 2, 3
-STATE_IDLE, STATE_STREAMING, STATE_SAFE_STOP = 0, 1, 2
-STATE_NAMES = {STATE_IDLE: "IDLE", STATE_STREAMING: "STREAMING", STATE_SAFE_STOP: "SAFE_STOP"}
+STATE_IDLE, STATE_STREAMING, STATE_SAFE_STOP, STATE_STOPPING = 0, 1, 2, 3
+STATE_NAMES = {
+    STATE_IDLE: "IDLE",
+    STATE_STREAMING: "STREAMING",
+    STATE_SAFE_STOP: "SAFE_STOP",
+    STATE_STOPPING: "STOPPING",
+}
+STOP_DECEL_MM_S2 = 5000.0
+"""Deceleration of the PLC's coordinated stop ramp, x/y/z, mm/s^2 (GVL_MagBot.cStopDecel; half the 10 m/s^2)."""
+STOP_DECEL_DEG_S2 = 720.0
+"""The same for the angles, deg/s^2 (GVL_MagBot.cStopDecelRot)."""
 FAULT_STOP_REQUEST = 1
 FAULT_UNDERRUN = 2
 FAULT_HEARTBEAT = 4

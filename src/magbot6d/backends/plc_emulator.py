@@ -43,6 +43,7 @@ from magbot6d.backends.ads_config import (
     CMD_RESET,
     CMD_STOP,
     CMD_STREAM,
+    FAULT_DRIVER,
     FAULT_HEARTBEAT,
     FAULT_OVERFLOW,
     FAULT_SEQUENCE,
@@ -58,9 +59,12 @@ from magbot6d.backends.ads_config import (
     STATE_IDLE,
     STATE_SAFE_STOP,
     STATE_SIZE,
+    STATE_STOPPING,
     STATE_STREAMING,
     STATUS_DTYPE,
     STATUS_SIZE,
+    STOP_DECEL_DEG_S2,
+    STOP_DECEL_MM_S2,
     AdsConfig,
 )
 from magbot6d.backends.base import FloatArray, SetpointBlock
@@ -401,6 +405,13 @@ class PlcEmulator:
         self._last_heartbeat = 0
         self._heartbeat_age = 0
         self._last_flags = FLAG_REST
+        self._external = False
+        self._last_pos = np.array(self.status["act"], float)
+        self._last_vel = np.zeros((2, 6))
+        self._ramp: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.empty((0, 2, 6)),) * 3
+        self._ramp_step = 0
+        self.stop_ramps: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
+        """Each safe stop's ramp: (pos, vel, acc) per cycle in PLC units (mm, deg)."""
         self.executed: list[np.void] = []
         """Every setpoint record the PLC executed (raw, PLC units), oldest first."""
         self.max_executed = 200_000
@@ -515,14 +526,44 @@ class PlcEmulator:
             )
 
     def _safe_stop(self, fault: int) -> None:
+        """Enter the safe stop: a coordinated ramp to rest (STOPPING) if the movers are under external setpoints,
+        then SAFE_STOP; mirrors M_SafeStop in plc/FB_MagBotStream.st."""
         st = self.status
-        st["state"] = STATE_SAFE_STOP
         st["fault"] = int(st["fault"]) | fault
         if fault & FAULT_UNDERRUN:
             st["underruns"] = int(st["underruns"]) + 1
+        if self._external and not fault & FAULT_DRIVER:
+            self._ramp = stop_ramp(self._last_pos, self._last_vel, self.cycle_period)
+            self._ramp_step = 0
+            self.stop_ramps.append([])
+            st["state"] = STATE_STOPPING
+            self._stop_cycle()
+        else:
+            self._external = False
+            st["state"] = STATE_SAFE_STOP
+
+    def _stop_cycle(self) -> None:
+        """One cycle of the stop ramp; the last sample and StopExternalSetpointGeneration share a cycle."""
+        pos, vel, acc = self._ramp
+        k = self._ramp_step
+        if k < len(pos):
+            self._send(pos[k], vel[k], acc[k])
+            self.stop_ramps[-1].append((pos[k], vel[k], acc[k]))
+            self._ramp_step = k + 1
+        if self._ramp_step >= len(pos):
+            self._external = False
+            self.status["state"] = STATE_SAFE_STOP
+
+    def _send(self, pos: Any, vel: Any, acc: Any) -> None:
+        """What SetExternalSetpoint does here: the emulated movers follow at once."""
+        st = self.status
+        st["set"] = pos
+        st["act"] = pos
+        self._last_pos = np.array(pos, float)
+        self._last_vel = np.array(vel, float)
 
     def _cycle(self) -> None:
-        """One PLC cycle; mirrors FB_MagBotStream.Cycle in plc/FB_MagBotStream.st."""
+        """One PLC cycle; mirrors the body of FB_MagBotStream in plc/FB_MagBotStream.st."""
         st = self.status
         n = self.config.buffer_size
         st["cycle"] = (int(st["cycle"]) + 1) % _U32
@@ -538,18 +579,21 @@ class PlcEmulator:
         read_count = int(st["read_count"])
         fill = (write_count - read_count) % _U32
         state = int(st["state"])
-        if command == CMD_RESET:
+        if state == STATE_STOPPING:
+            self._stop_cycle()  # commands wait until the movers are at rest
+        elif command == CMD_RESET:
             st["read_count"] = write_count
             st["fault"] = 0
             st["state"] = STATE_IDLE
             self._last_flags = FLAG_REST
             return
-        if command == CMD_STOP and state != STATE_SAFE_STOP:
+        elif command == CMD_STOP and state != STATE_SAFE_STOP:
             self._safe_stop(FAULT_STOP_REQUEST)
         elif state != STATE_SAFE_STOP and fill > n:
             self._safe_stop(FAULT_OVERFLOW)
         elif state == STATE_IDLE and command == CMD_STREAM and fill > 0:
             st["state"] = STATE_STREAMING
+            self._external = True  # StartExternalSetpointGeneration on both movers
             self._heartbeat_age = 0
         if int(st["state"]) == STATE_STREAMING:
             if self._heartbeat_age > self.heartbeat_timeout_cycles:
@@ -564,17 +608,17 @@ class PlcEmulator:
                     self._execute(record)
                     st["read_count"] = (read_count + 1) % _U32
             elif self._last_flags & FLAG_REST:
-                st["state"] = STATE_IDLE  # the motion ended at rest: stop external setpoints, hold
+                st["state"] = STATE_IDLE  # the motion ended at rest: StopExternalSetpointGeneration, hold
+                self._external = False
             else:
                 self._safe_stop(FAULT_UNDERRUN)
-        if int(st["state"]) == STATE_SAFE_STOP:
-            st["read_count"] = write_count  # drop everything queued; the driver brakes the movers
+        if int(st["state"]) in (STATE_SAFE_STOP, STATE_STOPPING):
+            st["read_count"] = write_count  # drop everything queued
 
     def _execute(self, record: np.void) -> None:
         st = self.status
         st["time"] = record["time"]
-        st["set"] = record["pos"]
-        st["act"] = record["pos"]  # the emulator's movers follow perfectly
+        self._send(record["pos"], record["vel"], record["acc"])
         if self.wrench:
             w = np.zeros((2, 6))
             w[:, 2] = 9.81 * (1.26 + 0.545)  # mover weight plus half the platform, N
@@ -594,6 +638,35 @@ class PlcEmulator:
         base = self._sym["state_log"].offset + slot * STATE_SIZE
         self.memory.image[base : base + STATE_SIZE] = entry.tobytes()
         st["log_count"] = (log_count + 1) % _U32
+
+
+def stop_ramp(
+    position: Any, velocity: Any, period: float, decel: float = STOP_DECEL_MM_S2, decel_rot: float = STOP_DECEL_DEG_S2
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The PLC's coordinated stop from the last setpoint (PLC units), as M_PlanStop/M_StopStep in the ST.
+
+    Both movers keep their last direction and share one ramp time T, chosen so that no axis decelerates faster
+    than ``decel`` (x-y as a vector, z) or ``decel_rot`` (angles): p(t) = p0 + v0 (t - t^2 / 2T),
+    v(t) = v0 (1 - t/T), t = dt, 2 dt, ..., T. Sharing T keeps the pair's relative motion a straight extrapolation,
+    so the linkage is not pulled apart by two different braking profiles. Returns (pos, vel, acc), each (n, 2, 6).
+    """
+    p0 = np.asarray(position, float).reshape(2, 6)
+    v0 = np.asarray(velocity, float).reshape(2, 6)
+    ramp_time = max(
+        float(np.linalg.norm(v0[:, :2], axis=1).max()) / decel,
+        float(np.abs(v0[:, 2]).max()) / decel,
+        float(np.abs(v0[:, 3:]).max()) / decel_rot,
+    )
+    if ramp_time <= 0.0:
+        empty = np.empty((0, 2, 6))
+        return empty, empty, empty
+    count = max(1, math.ceil(ramp_time / period - 1e-9))
+    t = np.minimum(np.arange(1, count + 1) * period, ramp_time)[:, None, None]
+    pos = p0 + v0 * (t - t * t / (2.0 * ramp_time))
+    vel = v0 * (1.0 - t / ramp_time)
+    acc = np.repeat((-v0 / ramp_time)[None], count, axis=0)
+    acc[-1] = 0.0
+    return pos, vel, acc
 
 
 # ---------------------------------------------------------------------------------------------- test motions

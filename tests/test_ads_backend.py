@@ -16,6 +16,8 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 
+pytest.importorskip("pyads")
+
 from magbot6d.backends.ads import AdsBackend
 from magbot6d.backends.ads_config import (
     CMD_STOP,

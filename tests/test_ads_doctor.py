@@ -8,6 +8,8 @@ from collections.abc import Iterator
 
 import pytest
 
+pytest.importorskip("pyads")
+
 from magbot6d.backends.ads_config import AdsConfig, AdsSymbols
 from magbot6d.backends.doctor import doctor
 from magbot6d.backends.plc_emulator import PlcEmulator

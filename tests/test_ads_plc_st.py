@@ -351,6 +351,7 @@ def test_stream_fb_uses_the_driver_calls_and_the_contract_names() -> None:
 
 
 def test_stop_ramp_formulas_equal_the_emulator() -> None:
+    pytest.importorskip("pyads")
     from magbot6d.backends.plc_emulator import stop_ramp
 
     text = (PLC / "FB_MagBotStream.st").read_text()

@@ -38,9 +38,15 @@ from types import TracebackType
 from typing import Any
 
 import numpy as np
-import pyads
-from pyads import constants
-from pyads.structs import SAdsSumRequest, SAdsSymbolEntry
+
+try:
+    import pyads
+    from pyads import constants
+    from pyads.structs import SAdsSumRequest, SAdsSymbolEntry
+except ImportError as _exc:  # pragma: no cover - depends on the installation
+    raise ImportError(
+        f"the ADS backend needs pyads ({_exc}); install it with: pip install 'magbot6d[hardware]'"
+    ) from None
 
 from magbot6d.backends.ads_config import (
     CMD_RESET,

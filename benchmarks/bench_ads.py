@@ -18,6 +18,7 @@ import argparse
 import contextlib
 import json
 import multiprocessing as mp
+import os
 import platform
 import statistics
 import sys
@@ -157,7 +158,12 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "bench_ads",
         "transport": "AMS/ADS over TCP on 127.0.0.1: pyads 3.6.0 native AdsLib -> AdsTestServer + PlcEmulator "
         "(separate process)",
-        "host": {"python": platform.python_version(), "machine": platform.machine(), "cpu_count": mp.cpu_count()},
+        "host": {
+            "python": platform.python_version(),
+            "machine": platform.machine(),
+            "cpu_count": mp.cpu_count(),
+            "load_average_1min": round(os.getloadavg()[0], 2),
+        },
         "latency_ms": lat,
         "max_setpoint_rate_per_s": best,
         "max_setpoint_rate_note": "largest tried rate (doubling from 1000/s) that streamed a smooth move with "

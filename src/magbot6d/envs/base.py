@@ -1,0 +1,379 @@
+"""The adapter every environment shares: a :class:`~magbot6d.sim.Simulation` driven at a control period.
+
+One environment step is one control period (default 10 ms = 10 physics steps of 1 ms). An action is a
+platform-pose *increment* per MagBot; the requested pose (last requested pose + increment) is checked with
+:func:`magbot6d.workspace.check_pose` before any physics runs, and the setpoint then moves from the previous
+requested pose to the new one at constant velocity over the period, with that velocity as feed-forward
+(``Simulation.set_platform_target`` at every physics step, setpoint of ``sim.time``).
+
+Nothing here raises mid-episode: workspace violations and simulation failures come back as a
+:class:`Failure` (a reason and the library's message) for the environment to terminate with.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from magbot6d.errors import ConfigError, OutOfWorkspace, SimulationError
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.rotations import euler_to_quat, wrap_angle
+from magbot6d.sim import SimState, Simulation
+from magbot6d.sim.simulation import SETTLE_TIME
+from magbot6d.workspace import check_clearance, check_pose, clip_to_workspace
+
+FloatArray = NDArray[np.float64]
+
+CONTROL_PERIOD = 0.010
+"""Default control period = duration of one environment step, s."""
+PHYSICS_TIMESTEP = 0.001
+"""Default physics timestep = mover controller period, s."""
+WORKSPACE_MODES = ("terminate", "clip")
+"""What a requested pose outside the workspace does: end the episode, or be clipped back inside."""
+
+COMMON_OBS = 36
+"""Length of the observation block every task starts with (see :func:`common_layout`)."""
+
+
+@dataclass(frozen=True, slots=True)
+class RateLimits:
+    """Platform rates an action of +-1 commands (the increment per step is rate x control period)."""
+
+    linear_xy: float = 0.4
+    """Platform x and y speed at |action| = 1, m/s."""
+    linear_z: float = 0.2
+    """Platform z speed at |action| = 1, m/s."""
+    tilt: float = math.radians(10.0)
+    """Platform alpha and beta rate at |action| = 1, rad/s (10 deg/s: about 84 deg/s of mover yaw)."""
+    yaw: float = math.radians(30.0)
+    """Platform gamma rate at |action| = 1, rad/s."""
+
+    def __post_init__(self) -> None:
+        for name in ("linear_xy", "linear_z", "tilt", "yaw"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+                raise ConfigError(f"RateLimits.{name} must be a positive rate (m/s or rad/s), got {value!r}")
+
+    def per_step(self, period: float) -> tuple[float, ...]:
+        """Largest increment per axis (x, y, z, alpha, beta, gamma) in one period, m and rad."""
+        rates = (self.linear_xy, self.linear_xy, self.linear_z, self.tilt, self.tilt, self.yaw)
+        return tuple(r * period for r in rates)
+
+
+@dataclass(frozen=True, slots=True)
+class Failure:
+    """Why an episode ends early: ``reason`` is a short key, ``detail`` the library's message."""
+
+    reason: str
+    """``"out_of_workspace"``, ``"collision"``, ``"simulation_error"``, ``"payload_dropped"``, ..."""
+    detail: str
+    magbot: int | None = None
+    """The MagBot concerned, where one is."""
+
+
+def common_layout() -> dict[str, slice]:
+    """Slices of the common observation block (all SI: m, rad, m/s, rad/s; world frame)."""
+    return {
+        "platform_pose": slice(0, 6),
+        "platform_command": slice(6, 12),
+        "mover_poses": slice(12, 24),
+        "mover_velocities": slice(24, 36),
+    }
+
+
+def common_bounds(plant: Plant) -> tuple[FloatArray, FloatArray]:
+    """Finite observation bounds of the common block (readings beyond them are saturated).
+
+    Generous on purpose: a pose a little off the layout or a fast transient must still be representable.
+    """
+    w, d = plant.tiles.width, plant.tiles.depth
+    turn = plant.platform.gamma_max + plant.platform.mover_yaw_offset_max + 2.0 * math.pi
+    pose_low = [-0.5, -0.5, -0.5, -math.pi, -math.pi, -turn]
+    pose_high = [w + 0.5, d + 0.5, 1.0, math.pi, math.pi, turn]
+    vel = [20.0, 20.0, 20.0, 200.0, 200.0, 200.0]
+    low = pose_low * 2 + pose_low * 2 + [-v for v in vel] * 2
+    high = pose_high * 2 + pose_high * 2 + vel * 2
+    return np.array(low, dtype=np.float64), np.array(high, dtype=np.float64)
+
+
+def pose_error(target: Sequence[float], actual: Sequence[float]) -> tuple[float, float]:
+    """Position error (m) and geodesic orientation error (rad) between two platform poses."""
+    dx, dy, dz = target[0] - actual[0], target[1] - actual[1], target[2] - actual[2]
+    q1 = euler_to_quat(target[3], target[4], target[5])
+    q2 = euler_to_quat(actual[3], actual[4], actual[5])
+    dot = min(1.0, abs(float(q1 @ q2)))
+    return math.sqrt(dx * dx + dy * dy + dz * dz), 2.0 * math.acos(dot)
+
+
+def pose_difference(target: Sequence[float], actual: Sequence[float], out: FloatArray) -> None:
+    """``out[:6] = target - actual`` with the gamma difference wrapped into [-pi, pi)."""
+    for k in range(5):
+        out[k] = target[k] - actual[k]
+    out[5] = wrap_angle(target[5] - actual[5])
+
+
+class SimAdapter:
+    """A Simulation of ``magbots`` MagBots, a settled home state, and the per-step interpolation.
+
+    Args:
+        plant: the machine.
+        magbots: number of MagBots.
+        home: one home pose per MagBot (the pose every plain reset returns to), m and rad.
+        param_set: alpha/beta control parameter set (1: MagBot without payload, 2: with payload).
+        control_period: duration of one environment step, s (a whole number of physics steps).
+        timestep: physics timestep, s.
+        rate_limits: platform rates at |action| = 1.
+        workspace_mode: ``"terminate"`` or ``"clip"`` (see :data:`WORKSPACE_MODES`).
+        scene_edit: optional picklable callable editing the MjSpec (e.g. adding a free payload).
+        settle_time: controller settle time after a reset, s (Simulation's default if None).
+
+    The adapter pickles as its arguments plus ``Simulation.get_state()``, so a restored copy continues bit
+    for bit.
+    """
+
+    def __init__(
+        self,
+        plant: Plant = LAB_PLANT,
+        magbots: int = 1,
+        home: Sequence[Sequence[float]] | None = None,
+        param_set: int = 1,
+        control_period: float = CONTROL_PERIOD,
+        timestep: float = PHYSICS_TIMESTEP,
+        rate_limits: RateLimits | None = None,
+        workspace_mode: str = "terminate",
+        scene_edit: Callable[[mujoco.MjSpec], None] | None = None,
+        settle_time: float | None = None,
+    ) -> None:
+        if not (isinstance(control_period, int | float) and math.isfinite(control_period) and control_period > 0):
+            raise ConfigError(f"control_period must be a positive number of s, got {control_period!r}")
+        substeps = round(control_period / timestep)
+        if substeps < 1 or abs(substeps * timestep - control_period) > 1e-9:
+            raise ConfigError(
+                f"control_period {control_period * 1e3:g} ms must be a whole number of physics steps of "
+                f"{timestep * 1e3:g} ms"
+            )
+        if workspace_mode not in WORKSPACE_MODES:
+            raise ConfigError(f"workspace_mode must be one of {WORKSPACE_MODES}, got {workspace_mode!r}")
+        if rate_limits is not None and not isinstance(rate_limits, RateLimits):
+            raise ConfigError(f"rate_limits must be a RateLimits, got {type(rate_limits).__name__}")
+        self._args: dict[str, Any] = {
+            "plant": plant,
+            "magbots": magbots,
+            "home": None if home is None else [tuple(float(v) for v in p) for p in home],
+            "param_set": param_set,
+            "control_period": float(control_period),
+            "timestep": float(timestep),
+            "rate_limits": rate_limits or RateLimits(),
+            "workspace_mode": workspace_mode,
+            "scene_edit": scene_edit,
+            "settle_time": settle_time,
+        }
+        self.plant = plant
+        self.magbots = magbots
+        self.control_period = float(control_period)
+        self.substeps = substeps
+        self.rate_limits = self._args["rate_limits"]
+        self.increment = self.rate_limits.per_step(self.control_period)
+        self.workspace_mode = workspace_mode
+        self._build()
+        # One row per MagBot: the requested pose (end of the last step's setpoint ramp).
+        self.command: list[list[float]] = [list(p) for p in self.home]
+
+    # ------------------------------------------------------------------ construction
+    def _build(self, settle: bool = True) -> None:
+        a = self._args
+        # Built without settling (the constructor's own reset would settle the default poses for nothing);
+        # the home reset below settles once, and a restored copy overwrites the state anyway.
+        sim = Simulation(a["plant"], a["magbots"], a["param_set"], a["timestep"], scene_edit=a["scene_edit"],
+                         settle_time=0.0)  # fmt: skip
+        sim.settle_time = SETTLE_TIME if a["settle_time"] is None else float(a["settle_time"])
+        self.sim = sim
+        home = a["home"]
+        if home is None:
+            home = [tuple(p) for p in sim.default_poses()]
+        if len(home) != a["magbots"]:
+            raise ConfigError(f"home needs one pose per MagBot ({a['magbots']}), got {len(home)}")
+        for b, pose in enumerate(home):
+            try:
+                check_pose(pose, a["plant"])
+            except OutOfWorkspace as exc:
+                raise ConfigError(f"home pose of MagBot {b} is outside the workspace: {exc}") from None
+        self.home: list[tuple[float, ...]] = [tuple(float(v) for v in p) for p in home]
+        if settle:
+            sim.reset(self.home if a["magbots"] > 1 else self.home[0])
+            self.home_state: SimState = sim.get_state()
+        self._bind()
+
+    def _bind(self) -> None:
+        """Cache what the per-step path needs (bound methods, index arrays, buffers)."""
+        sim = self.sim
+        self._set_target = sim.set_platform_target
+        self._step = sim.step
+        self._platform_pose = sim.platform_pose
+        self._mover_poses = sim.mover_poses
+        model = sim.model
+        self._data = sim.data
+        self._model = model
+        movers = [mv for mb in sim.index.magbots for mv in mb.movers]
+        self._lin = np.array([mv.dof + k for mv in movers for k in range(3)], dtype=np.intp)
+        self._ang = [(mv.dof + 3, mv.qpos + 3) for mv in movers]
+        self._quat = np.empty(4)
+        self._rot = np.empty(3)
+        self._inv_period = 1.0 / self.control_period
+        self._frac = [k / self.substeps for k in range(self.substeps)]
+        self._start = [[0.0] * 6 for _ in range(self.magbots)]
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = {
+            k: v
+            for k, v in self.__dict__.items()
+            if k in ("_args", "plant", "magbots", "control_period", "substeps", "rate_limits", "increment")
+            or k in ("workspace_mode", "home", "home_state", "command")
+        }
+        state["sim_state"] = self.sim.get_state()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        sim_state = state.pop("sim_state")
+        self.__dict__.update(state)
+        self._build(settle=False)
+        self.sim.set_state(sim_state)
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, start: Sequence[Sequence[float]] | None = None) -> Failure | None:
+        """Back to the settled home state (cheap), or settle at ``start`` poses (one per MagBot, ~50 ms)."""
+        if start is None:
+            self.sim.set_state(self.home_state)
+            self.command = [list(p) for p in self.home]
+            return None
+        poses = [tuple(float(v) for v in p) for p in start]
+        if len(poses) != self.magbots:
+            raise ConfigError(f"start needs one pose per MagBot ({self.magbots}), got {len(poses)}")
+        for b, pose in enumerate(poses):
+            try:
+                check_pose(pose, self.plant)
+            except OutOfWorkspace as exc:
+                raise ConfigError(f"start pose of MagBot {b} is outside the workspace: {exc}") from None
+        try:
+            check_clearance([check_pose(p, self.plant) for p in poses], self.plant)
+        except OutOfWorkspace as exc:
+            raise ConfigError(f"start poses collide: {exc}") from None
+        self.sim.reset(poses if self.magbots > 1 else poses[0])
+        self.command = [list(p) for p in poses]
+        return None
+
+    def kick_movers(self, rng: np.random.Generator, std: float) -> None:
+        """Random mover velocities (normal, ``std`` m/s per axis): the reset noise."""
+        if std <= 0.0:
+            return
+        d = self._data
+        d.qvel[self._lin] += rng.normal(0.0, std, self._lin.size)
+        mujoco.mj_forward(self._model, d)
+
+    # ------------------------------------------------------------------ actions
+    def request(self, magbot: int, action: NDArray[np.floating[Any]]) -> tuple[list[float], Failure | None, bool]:
+        """Requested pose = last requested pose + scaled, clipped action; checked against the workspace.
+
+        Returns (pose, failure, clipped). With ``workspace_mode="clip"`` an outside pose is clipped back in
+        (``clipped`` True); a pose that cannot be clipped (a tile hole) is still a failure.
+        """
+        old = self.command[magbot]
+        inc = self.increment
+        pose = [old[k] + inc[k] * min(1.0, max(-1.0, float(action[k]))) for k in range(6)]
+        try:
+            check_pose(pose, self.plant)
+            return pose, None, False
+        except OutOfWorkspace as exc:
+            if self.workspace_mode == "terminate":
+                return old, Failure("out_of_workspace", str(exc), magbot), False
+        try:
+            clipped, _ = clip_to_workspace(pose, self.plant)
+        except OutOfWorkspace as exc:
+            return old, Failure("out_of_workspace", str(exc), magbot), False
+        return list(clipped), None, True
+
+    def check_clearance(self, poses: Sequence[Sequence[float]]) -> Failure | None:
+        """Clearance between all movers of the requested poses (workspace.check_clearance)."""
+        try:
+            check_clearance([check_pose(p, self.plant) for p in poses], self.plant)
+        except OutOfWorkspace as exc:
+            return Failure("collision", str(exc))
+        return None
+
+    def advance(self, poses: Sequence[Sequence[float]]) -> Failure | None:
+        """One control period: ramp every MagBot's setpoint from its last requested pose to ``poses``.
+
+        Constant velocity over the period, fed forward; ``poses`` become the new requested poses. A failure
+        (the simulation diverged, an intermediate setpoint outside the workspace) comes back, not raised.
+        """
+        start = self._start
+        vel = [[0.0] * 6 for _ in range(self.magbots)]
+        inv = self._inv_period
+        for b in range(self.magbots):
+            old, new = self.command[b], poses[b]
+            start[b][:] = old
+            vb = vel[b]
+            for k in range(6):
+                vb[k] = (new[k] - old[k]) * inv
+        period = self.control_period
+        set_target, step = self._set_target, self._step
+        try:
+            for frac in self._frac:
+                t = frac * period
+                for b in range(self.magbots):
+                    s, v = start[b], vel[b]
+                    set_target(
+                        (s[0] + v[0] * t, s[1] + v[1] * t, s[2] + v[2] * t, s[3] + v[3] * t, s[4] + v[4] * t,
+                         s[5] + v[5] * t),
+                        v,
+                        None,
+                        b,
+                    )  # fmt: skip
+                step()
+        except OutOfWorkspace as exc:
+            return Failure("out_of_workspace", f"intermediate setpoint: {exc}")
+        except SimulationError as exc:
+            return Failure("simulation_error", str(exc))
+        finally:
+            for b in range(self.magbots):
+                self.command[b] = list(poses[b])
+        return None
+
+    # ------------------------------------------------------------------ readings
+    def read_common(self, magbot: int, out: FloatArray) -> tuple[float, ...]:
+        """Fill the common block (:func:`common_layout`) of MagBot ``magbot`` into ``out[:36]``.
+
+        Returns the measured platform pose.
+        """
+        pose = tuple(self._platform_pose(magbot))
+        out[0:6] = pose
+        out[6:12] = self.command[magbot]
+        out[12:24] = self._mover_poses(magbot).ravel()
+        d = self._data
+        lin = self._lin
+        rot, quat = self._rot, self._quat
+        for i in range(2):
+            m = 2 * magbot + i
+            base = 24 + 6 * i
+            out[base : base + 3] = d.qvel[lin[3 * m : 3 * m + 3]]
+            dof, qadr = self._ang[m]
+            quat[:] = d.qpos[qadr : qadr + 4]
+            mujoco.mju_rotVecQuat(rot, d.qvel[dof : dof + 3], quat)  # body-frame angular velocity -> world
+            out[base + 3 : base + 6] = rot
+        return pose
+
+    def mover_xy_gamma(self, magbot: int) -> list[list[float]]:
+        """Measured (x, y, gamma) of both movers of one MagBot, m and rad."""
+        movers = self._mover_poses(magbot)
+        return [[float(movers[i, 0]), float(movers[i, 1]), float(movers[i, 5])] for i in range(2)]
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the reset, s."""
+        return float(self._data.time)

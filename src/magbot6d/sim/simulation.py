@@ -150,6 +150,7 @@ class Simulation:
                 scale[mv.actuators[:3]] = 1.0 / DIVERGENCE_LIMIT
                 scale[mv.actuators[3:]] = 1.0 / DIVERGENCE_ANGLE
         self._guard_scale = scale
+        self._guard_buffer = np.empty(m.nactuator)
         self._guard_mocap = np.array([mv.mocap for mb in idx.magbots for mv in mb.movers], dtype=np.intp)
         self._node_dofs = [
             [[mv.node_dofs.get(axis, -1) for axis in ("alpha", "beta")] for mv in mb.movers] for mb in idx.magbots
@@ -514,7 +515,10 @@ class Simulation:
         One vectorised test on a contiguous array; the lengths are those of the step's start, so a divergence
         is caught one step late at most. NaN fails the test.
         """
-        return bool((np.abs(self.data.actuator_length) * self._guard_scale).max() < 1.0)
+        buffer = self._guard_buffer
+        np.abs(self.data.actuator_length, out=buffer)
+        buffer *= self._guard_scale
+        return bool(buffer.max() < 1.0)
 
     def _reset_warnings(self) -> None:
         self.data.warning.number[:] = 0

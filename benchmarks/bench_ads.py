@@ -80,7 +80,7 @@ def _stats(samples: list[float]) -> dict[str, float]:
 
 
 def latency(chunk: int, repeats: int) -> dict[str, Any]:
-    config = AdsConfig(buffer_size=1000, log_size=4000)
+    config = AdsConfig(buffer_size=1024, log_size=4096)
     with EmulatorProcess(config) as emu, AdsBackend(emu.net_id, emu.address, config=config) as backend:
         plan = smooth_move_block(START, np.array([0.05, 0, 0, 0, 0, 0]), (chunk * repeats + 1) * 1e-3)
         write_read: list[float] = []
@@ -105,7 +105,7 @@ def latency(chunk: int, repeats: int) -> dict[str, Any]:
 
 def stream_trial(rate: float, duration: float, lookahead: int) -> dict[str, Any]:
     period = 1.0 / rate
-    config = AdsConfig(cycle_time_ms=period * 1e3, buffer_size=1000, log_size=20000, watchdog_ms=500.0)
+    config = AdsConfig(cycle_time_ms=period * 1e3, buffer_size=1024, log_size=32768, watchdog_ms=500.0)
     n_total = int(rate * duration)
     plan = smooth_move_block(START, np.array([0.02, 0, 0, 0, 0, 0]), n_total * period, period)
     result: dict[str, Any] = {"rate_per_s": rate, "cycle_ms": round(period * 1e3, 4), "setpoints": len(plan)}
@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     trials = []
     best = 0.0
     for rate in rates:
-        trial = stream_trial(rate, duration, lookahead=1000)
+        trial = stream_trial(rate, duration, lookahead=1024)
         trials.append(trial)
         if not args.json:
             print(
@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         "latency_ms": lat,
         "max_setpoint_rate_per_s": best,
         "max_setpoint_rate_note": "largest tried rate (doubling from 1000/s) that streamed a smooth move with "
-        "a 1000-setpoint ring and no underrun; the next rate failed or was not tried",
+        "a 1024-setpoint ring and no underrun; the next rate failed or was not tried",
         "trials": trials,
         "units": {"latency_ms": "ms", "max_setpoint_rate_per_s": "setpoints/s", "cycle_ms": "ms"},
         "elapsed_s": round(time.perf_counter() - t0, 2),

@@ -4,8 +4,8 @@
 // src/magbot6d/backends/ads_config.py together.
 {attribute 'qualified_only'}
 VAR_GLOBAL CONSTANT
-    cBufferSize             : UDINT := 1000;    // setpoints in the ring (1 s at 1 ms); [ads] buffer_size
-    cLogSize                : UDINT := 1000;    // executed cycles in the state log; [ads] log_size
+    cBufferSize             : UDINT := 1024;    // setpoints in the ring, a power of two (1 s at 1 ms); [ads] buffer_size
+    cLogSize                : UDINT := 1024;    // executed cycles in the state log, a power of two; [ads] log_size
     cHeartbeatTimeoutCycles : UDINT := 200;     // no new heartbeat for this many cycles while streaming -> safe stop
     cRestVelocity           : LREAL := 0.01;    // mm/s, deg/s: documentation of FLAG_REST (Python sets the flag)
     cCycleTime              : LREAL := 0.001;   // s, the task's cycle time; [ads] cycle_time_ms

@@ -104,9 +104,9 @@ def test_backend_satisfies_the_protocol(make_emulator: MakeEmulator, backends: l
 def test_motion_streams_end_to_end_and_recorded_setpoints_equal_planned(
     make_emulator: MakeEmulator, backends: list[AdsBackend]
 ) -> None:
-    # A ring of 200 setpoints and blocks of different sizes: the stream wraps round the ring several times and
+    # A ring of 256 setpoints and blocks of different sizes: the stream wraps round the ring several times and
     # the host queue holds what the ring cannot take yet.
-    config = AdsConfig(buffer_size=200, log_size=500, max_request_bytes=16384)
+    config = AdsConfig(buffer_size=256, log_size=512, max_request_bytes=16384)
     emulator = make_emulator(config)
     backend = connect(emulator, backends)
     plan = smooth_move_block(START, DELTA, 1.2)
@@ -174,6 +174,21 @@ def test_stream_across_the_udint_wrap(make_emulator: MakeEmulator, backends: lis
     assert emulator.fault == 0
 
 
+def test_stream_across_the_udint_wrap_with_the_default_ring(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    # 2^32 is not a multiple of 1000 but is of 1024: with a power-of-two ring the slots stay contiguous at the wrap
+    emulator = make_emulator()
+    emulator.preset_counters(2**32 - 300)
+    backend = connect(emulator, backends)
+    plan = smooth_move_block(START, DELTA * 0.2, 0.6)
+    backend.write_setpoints(plan)
+    states = drain(backend, len(plan))
+    assert len(states) == len(plan)
+    np.testing.assert_allclose(np.array([s.mover_setpoint for s in states]), plan.position, rtol=0, atol=1e-12)
+    assert emulator.fault == 0
+
+
 def test_fill_level_counts_down(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
     backend = connect(make_emulator(), backends)
     plan = smooth_move_block(START, DELTA * 0.5, 0.4)
@@ -188,7 +203,7 @@ def test_fill_level_counts_down(make_emulator: MakeEmulator, backends: list[AdsB
 
 
 def test_buffer_status_and_heartbeat(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
-    config = AdsConfig(buffer_size=100)
+    config = AdsConfig(buffer_size=128)
     emulator = make_emulator(config)
     backend = connect(emulator, backends)
     idle = backend.buffer_status()
@@ -197,7 +212,7 @@ def test_buffer_status_and_heartbeat(make_emulator: MakeEmulator, backends: list
     backend.write_setpoints(plan)
     assert until(lambda: backend.buffer_status().plc_state == "STREAMING")
     busy = backend.buffer_status()
-    assert busy.plc_fill + busy.plc_free == 100 and busy.host_queued > 0
+    assert busy.plc_fill + busy.plc_free == 128 and busy.host_queued > 0
     assert busy.plc_fill + busy.host_queued + busy.executed == len(plan)
     beats = set()
     got = 0
@@ -455,7 +470,7 @@ def test_stop_then_stream_again(make_emulator: MakeEmulator, backends: list[AdsB
 
 
 def test_state_log_overflow_is_reported(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
-    config = AdsConfig(buffer_size=300, log_size=50)
+    config = AdsConfig(buffer_size=256, log_size=64)
     emulator = make_emulator(config)
     backend = connect(emulator, backends)
     backend.write_setpoints(smooth_move_block(START, DELTA * 0.2, 0.25))
@@ -483,7 +498,7 @@ def test_symbol_names_are_case_insensitive_as_in_twincat(
 def test_buffer_size_mismatch_is_explained(make_emulator: MakeEmulator) -> None:
     emulator = make_emulator()
     with pytest.raises(BackendError, match=r"buffer_size"):
-        AdsBackend(emulator.net_id, emulator.address, config=AdsConfig(buffer_size=500))
+        AdsBackend(emulator.net_id, emulator.address, config=AdsConfig(buffer_size=512))
 
 
 def test_wrong_type_is_explained(make_emulator: MakeEmulator) -> None:

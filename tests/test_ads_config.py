@@ -45,18 +45,18 @@ def test_a_full_table_is_read(tmp_path: Path) -> None:
     plant = tmp_path / "plant.toml"
     plant.write_text(
         '[ads]\nams_net_id = "5.80.201.232.1.1"\nip = "192.168.0.10"\nport = 852\ntimeout_ms = 250\n'
-        "cycle_time_ms = 2.0\nbuffer_size = 500\nlog_size = 600\nwatchdog_ms = 150\n"
+        "cycle_time_ms = 2.0\nbuffer_size = 512\nlog_size = 2048\nwatchdog_ms = 150\n"
         '[ads.symbols]\nstatus = "MAIN.fbStream.stStatus"\n'
     )
     cfg = load_ads_config(plant)
     assert cfg.ams_net_id == "5.80.201.232.1.1" and cfg.ip == "192.168.0.10" and cfg.port == 852
-    assert cfg.cycle_period == pytest.approx(2e-3) and cfg.buffer_size == 500 and cfg.log_size == 600
+    assert cfg.cycle_period == pytest.approx(2e-3) and cfg.buffer_size == 512 and cfg.log_size == 2048
     assert cfg.symbols.status == "MAIN.fbStream.stStatus"
     assert cfg.symbols.setpoints == "GVL_MagBot.aSetpoints"
     assert cfg.expected_symbols()["setpoints"] == (
         "GVL_MagBot.aSetpoints",
-        500 * 304,
-        "ARRAY [0..499] OF ST_MagBotSetpoint",
+        512 * 304,
+        "ARRAY [0..511] OF ST_MagBotSetpoint",
     )
 
 
@@ -66,6 +66,8 @@ def test_a_full_table_is_read(tmp_path: Path) -> None:
         ({"buffer_sise": 10}, "unknown key 'buffer_sise'"),
         ({"buffer_size": -1}, "buffer_size must be a positive integer"),
         ({"buffer_size": 1.5}, "buffer_size must be a positive integer"),
+        ({"buffer_size": 1000}, r"buffer_size = 1000 is not a power of two.*512 or 1024"),
+        ({"log_size": 600}, "log_size = 600 is not a power of two"),
         ({"watchdog_ms": "fast"}, "watchdog_ms must be a positive number"),
         ({"limit_margin": 0.5}, "limit_margin must be >= 1"),
         ({"ams_net_id": "1.2.3.4"}, "not an AMS net id"),

@@ -32,7 +32,7 @@ def test_a_good_plc_passes(emulator: PlcEmulator) -> None:
 
 
 def test_wrong_symbols_and_sizes_are_named(emulator: PlcEmulator) -> None:
-    config = AdsConfig(buffer_size=500, symbols=AdsSymbols(heartbeat="GVL_MagBot.nHeartBeatt"))
+    config = AdsConfig(buffer_size=512, symbols=AdsSymbols(heartbeat="GVL_MagBot.nHeartBeatt"))
     report = doctor(emulator.net_id, emulator.address, config=config)
     assert not report["ok"]
     text = " ".join(report["problems"])

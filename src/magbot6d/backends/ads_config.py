@@ -12,8 +12,8 @@ The ``[ads]`` table (every key optional; the defaults below match the shipped PL
     local_net_id = "192.168.0.2.1.1"   # this computer's AMS net id (Linux only; the PLC needs a route to it)
     timeout_ms = 500                   # ADS request timeout
     cycle_time_ms = 1.0                # PLC task cycle = one setpoint; must equal the task's cycle time
-    buffer_size = 1000                 # setpoints in the PLC ring; must equal GVL_MagBot.cBufferSize
-    log_size = 1000                    # states in the PLC state log; must equal GVL_MagBot.cLogSize
+    buffer_size = 1024                 # setpoints in the PLC ring (a power of two); = GVL_MagBot.cBufferSize
+    log_size = 1024                    # states in the PLC state log (a power of two); = GVL_MagBot.cLogSize
     max_request_bytes = 65536          # largest payload of one ADS request
     watchdog_ms = 200                  # no fresh PLC state for this long: stop, request safe stop, raise
     heartbeat_period_ms = 20           # how often Python increments the heartbeat (PLC times out at 200 ms)
@@ -171,10 +171,10 @@ class AdsConfig:
     """ADS request timeout, ms."""
     cycle_time_ms: float = 1.0
     """PLC task cycle, ms; one setpoint per cycle."""
-    buffer_size: int = 1000
-    """Setpoint ring size (GVL_MagBot.cBufferSize)."""
-    log_size: int = 1000
-    """State log size (GVL_MagBot.cLogSize)."""
+    buffer_size: int = 1024
+    """Setpoint ring size (GVL_MagBot.cBufferSize); a power of two, see :func:`check_ring_size`."""
+    log_size: int = 1024
+    """State log size (GVL_MagBot.cLogSize); a power of two."""
     max_request_bytes: int = 65536
     """Largest payload of one ADS request, bytes."""
     watchdog_ms: float = 200.0
@@ -212,6 +212,8 @@ class AdsConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
                 raise ConfigError(f"[ads] {name} must be a positive number, got {value!r}")
+        check_ring_size(self.buffer_size, "buffer_size")
+        check_ring_size(self.log_size, "log_size")
         if self.limit_margin < 1.0:
             raise ConfigError(f"[ads] limit_margin must be >= 1 (a factor on the limits), got {self.limit_margin}")
         if self.max_request_bytes < SETPOINT_SIZE + 64:
@@ -254,6 +256,18 @@ class AdsConfig:
             "state_log": (s.state_log, self.log_size * STATE_SIZE, f"ARRAY [0..{self.log_size - 1}] OF ST_MagBotState"),
             "version": (s.version, 4, "UDINT"),
         }
+
+
+def check_ring_size(size: int, key: str) -> int:
+    """Ring sizes must be powers of two: slots are ``count MOD size`` with free-running UDINT counters, and only a
+    size that divides 2^32 keeps consecutive counts in consecutive slots across the counter's wrap."""
+    if size & (size - 1):
+        raise ConfigError(
+            f"[ads] {key} = {size} is not a power of two; the ring indexes slots by a wrapping 32-bit counter, "
+            f"which only works for powers of two (e.g. {1 << (size.bit_length() - 1)} or {1 << size.bit_length()}); "
+            "change the PLC's constant to match"
+        )
+    return size
 
 
 def check_net_id(net_id: str, what: str = "AMS net id") -> str:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from magbot6d import ConfigError, Kinematics, OutOfWorkspace, Plant, SimulationError, TileLayout
-from magbot6d.sim import Payload, SimState, Simulation
+from magbot6d.sim import Payload, SimState, Simulation, SimulationFailure
 
 
 @pytest.fixture(scope="module")
@@ -123,8 +123,10 @@ def test_unstable_gain_raises_with_time_and_body(tmp_path: Path, monkeypatch: py
     actuator = s.index.magbots[0].movers[0].actuators[0]
     s.model.actuator_biasprm[actuator, 1] = -1e8  # Kp = 1e8 N/m explicit at 1 ms: diverges
     s.model.actuator_forcerange[actuator] = (-1e12, 1e12)
-    with pytest.raises(SimulationError, match=r"t = 0\.\d+ s, body 'magbot0/mover1/mover'"):
+    with pytest.raises(SimulationError, match=r"t = 0\.\d+ s, body 'magbot0/mover1/mover'") as failure:
         s.step(500)
+    assert isinstance(failure.value, SimulationFailure)
+    assert failure.value.body == "magbot0/mover1/mover" and 0.0 < failure.value.time < 0.5
 
 
 def test_nan_control_raises_simulation_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -4,6 +4,6 @@
 """
 
 from magbot6d.sim.scene import Payload, SceneIndex, SceneOptions, build_scene
-from magbot6d.sim.simulation import SimState, Simulation
+from magbot6d.sim.simulation import SimState, Simulation, SimulationFailure
 
-__all__ = ["Payload", "SceneIndex", "SceneOptions", "SimState", "Simulation", "build_scene"]
+__all__ = ["Payload", "SceneIndex", "SceneOptions", "SimState", "Simulation", "SimulationFailure", "build_scene"]

@@ -40,6 +40,15 @@ DIVERGENCE_ANGLE = math.radians(45.0)
 _STATE_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
 
+class SimulationFailure(SimulationError):
+    """The simulation diverged or MuJoCo warned; ``time`` (s) and ``body`` (name) say when and where."""
+
+    def __init__(self, message: str, time: float, body: str) -> None:
+        super().__init__(message)
+        self.time = time
+        self.body = body
+
+
 @dataclass(frozen=True)
 class SimState:
     """Everything needed to continue a simulation bit for bit: MuJoCo's integration state and the setpoints."""
@@ -565,9 +574,11 @@ class Simulation:
             body = int(m.dof_bodyid[dof]) if 0 <= dof < m.nv else 0
         name = self._body_names[body]
         self._reset_warnings()
-        raise SimulationError(
+        raise SimulationFailure(
             f"simulation failed at t = {time:.4f} s, body '{name}': {cause}; lower the timestep, check the "
-            "controller gains and payload, or command a continuous motion"
+            "controller gains and payload, or command a continuous motion",
+            time,
+            name,
         )
 
     # ------------------------------------------------------------------ readings

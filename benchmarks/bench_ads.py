@@ -79,14 +79,18 @@ def _stats(samples: list[float]) -> dict[str, float]:
     }
 
 
-def latency(chunk: int, repeats: int) -> dict[str, Any]:
+def latency(chunk: int, repeats: int, lead: int = 300) -> dict[str, Any]:
+    """Time ``write_setpoints(chunk)`` + ``read_states()`` with the ring kept ``lead``-``2 lead`` setpoints ahead."""
     config = AdsConfig(buffer_size=1024, log_size=4096)
     with EmulatorProcess(config) as emu, AdsBackend(emu.net_id, emu.address, config=config) as backend:
-        plan = smooth_move_block(START, np.array([0.05, 0, 0, 0, 0, 0]), (chunk * repeats + 1) * 1e-3)
+        plan = smooth_move_block(START, np.array([0.05, 0, 0, 0, 0, 0]), (chunk * repeats + 4 * lead) * 1e-3)
         write_read: list[float] = []
         status: list[float] = []
-        sent = 0
+        backend.write_setpoints(plan.slice(0, lead))
+        sent = lead
         for _ in range(repeats):
+            while backend.pending() > 2 * lead:  # keep pace with the 1 ms PLC (untimed)
+                time.sleep(0.001)
             t0 = time.perf_counter()
             backend.write_setpoints(plan.slice(sent, sent + chunk))
             backend.read_states()
@@ -96,9 +100,9 @@ def latency(chunk: int, repeats: int) -> dict[str, Any]:
             write_read.append(t1 - t0)
             status.append(t2 - t1)
             sent += chunk
-            # keep pace with the 1 ms PLC so the ring never fills (a full ring would only queue on the host)
-            while backend.pending() > 500:
-                time.sleep(0.001)
+            while backend.pending() < lead and sent + chunk <= len(plan):  # refill after a stall (untimed)
+                backend.write_setpoints(plan.slice(sent, sent + chunk))
+                sent += chunk
         backend.stop()
     return {"write_plus_read": _stats(write_read), "status_read": _stats(status), "setpoints_per_write": chunk}
 

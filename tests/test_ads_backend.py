@@ -299,7 +299,8 @@ def test_lost_heartbeat_stops_the_plc(make_emulator: MakeEmulator, backends: lis
     backend = connect(emulator, backends)
     backend.write_setpoints(smooth_move_block(START, DELTA, 1.0).slice(0, 900))
     time.sleep(0.3)  # Python "hangs": no call, so no heartbeat
-    assert emulator.state == STATE_SAFE_STOP
+    assert until(lambda: emulator.state == STATE_SAFE_STOP)
+    assert emulator.fault & FAULT_HEARTBEAT
     with pytest.raises(BackendError, match="heartbeat"):
         backend.read_states()
 

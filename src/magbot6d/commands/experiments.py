@@ -1,0 +1,322 @@
+"""CLI: ``experiment accuracy|control-params|payload|gear-calibration|all``, ``calibrate gear-ratio``,
+``analyze accuracy``.
+
+Each study writes ``report.md``, PNG plots and ``metrics.json`` into ``--out`` (default
+``runs/<study>-<UTC time>/``); ``--json`` prints the metrics as one JSON object on stdout and nothing else
+(progress bars go to stderr). Heavy imports stay inside the functions.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from magbot6d.cli import analyze_app, calibrate_app, err, experiment_app, out, user_errors
+
+OutOption = Annotated[
+    Path | None, typer.Option("--out", help="Output folder (default: runs/<study>-<UTC time>/).", show_default=False)
+]
+SeedOption = Annotated[int, typer.Option("--seed", help="Random seed (noise, kicks, fit sets).")]
+BackendOption = Annotated[str, typer.Option("--backend", help="Where the study runs: sim (ads: see docs).")]
+JsonOut = Annotated[bool, typer.Option("--json", help="Print the metrics as one JSON object on stdout, nothing else.")]
+PlantOpt = Annotated[str | None, typer.Option("--plant", help="Plant TOML file or 'lab' (default: the lab).")]
+ProgressOpt = Annotated[bool, typer.Option("--progress/--no-progress", help="Progress bars on stderr.")]
+
+
+def _plant(name: str | None) -> Any:
+    from magbot6d.config import load_plant
+
+    return load_plant(name or "lab")
+
+
+def _emit(metrics: dict[str, Any], as_json: bool, out_dir: Path, lines: list[str]) -> None:
+    from magbot6d.experiments.runner import clean_json
+
+    if as_json:
+        sys.stdout.write(json.dumps(clean_json(metrics)) + "\n")
+        return
+    for line in lines:
+        out.print(line)
+    out.print(f"report: {escape(str(out_dir / 'report.md'))}")
+
+
+def _prepare(out_dir: Path | None, study: str, backend: str) -> Path:
+    from magbot6d.experiments.runner import check_backend, resolve_out_dir
+
+    check_backend(backend, study)
+    return resolve_out_dir(out_dir, study)
+
+
+@experiment_app.command("accuracy")
+@user_errors
+def accuracy_command(
+    out_dir: OutOption = None,
+    seed: SeedOption = 0,
+    backend: BackendOption = "sim",
+    as_json: JsonOut = False,
+    plant: PlantOpt = None,
+    identify: Annotated[
+        bool, typer.Option("--identify", help="Re-identify the hardware-like parameters first (several minutes).")
+    ] = False,
+    quick: Annotated[bool, typer.Option("--quick", help="A tiny protocol (smoke test, seconds).")] = False,
+    progress: ProgressOpt = True,
+) -> None:
+    """Positioning accuracy (single-axis protocol + three multi-axis motions): ideal and hardware-like sim vs paper."""
+    from magbot6d.experiments.accuracy import ROW_TITLES, run_accuracy
+
+    folder = _prepare(out_dir, "accuracy", backend)
+    metrics = run_accuracy(folder, plant=_plant(plant), seed=seed, identify=identify, quick=quick, progress=progress)
+    if not as_json:
+        table = Table(title="Positioning accuracy: mean abs. error ± std", title_justify="left")
+        for column in ("row", "ideal sim", "hardware-like sim", "paper (hardware)"):
+            table.add_column(column, justify="right" if column != "row" else "left")
+        for name, row in metrics["rows"].items():
+            table.add_row(
+                ROW_TITLES[name],
+                *(
+                    f"{row[k]['mae']:.4f} ± {row[k]['std']:.4f} {row[k]['unit']}"
+                    for k in ("ideal", "hardware_like", "paper")
+                ),
+            )
+        out.print(table)
+        order = metrics["orderings"]["hardware_like"]
+        out.print("hardware-like orderings: " + ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in order.items()))
+    _emit(metrics, as_json, folder, [])
+
+
+@experiment_app.command("control-params")
+@user_errors
+def control_params_command(
+    out_dir: OutOption = None,
+    seed: SeedOption = 0,
+    backend: BackendOption = "sim",
+    as_json: JsonOut = False,
+    plant: PlantOpt = None,
+    duration: Annotated[float, typer.Option("--duration", help="Hold time per run, s.")] = 4.0,
+    progress: ProgressOpt = True,
+) -> None:
+    """Parameter set 0 vs 2 with 1 kg (and set 1 empty): platform alpha, mover 1 alpha torque, oscillation detector."""
+    from magbot6d.experiments.control_params import run_control_params
+
+    folder = _prepare(out_dir, "control-params", backend)
+    metrics = run_control_params(folder, plant=_plant(plant), seed=seed, duration=duration, progress=progress)
+    lines = []
+    if not as_json:
+        table = Table(title="Control parameter sets (after settling)", title_justify="left")
+        for column in ("set", "payload", "α RMS [deg]", "torque RMS [Nm]", "dominant [Hz]", "torque detector"):
+            table.add_column(column, justify="right")
+        for name, s in metrics["sets"].items():
+            table.add_row(
+                name,
+                f"{s['payload_kg']:g} kg",
+                f"{s['alpha_rms_deg']:.4g}",
+                f"{s['torque_rms_nm']:.4g}",
+                f"{s['dominant_hz']:.1f}",
+                "oscillating" if s["torque_detector_oscillating"] else "stable",
+            )
+        out.print(table)
+        lines.append(f"reproduces the paper: {'yes' if metrics['reproduces_paper'] else 'no'}")
+    _emit(metrics, as_json, folder, lines)
+
+
+@experiment_app.command("payload")
+@user_errors
+def payload_command(
+    out_dir: OutOption = None,
+    seed: SeedOption = 0,
+    backend: BackendOption = "sim",
+    as_json: JsonOut = False,
+    plant: PlantOpt = None,
+    train: Annotated[int, typer.Option("--train", help="Runs in the estimator's fit set.")] = 40,
+    quick: Annotated[bool, typer.Option("--quick", help="Smaller fit and test sets (smoke test).")] = False,
+    progress: ProgressOpt = True,
+) -> None:
+    """0.5 kg on a 3 x 3 grid: Delta_F (Eq. 8), PCA, and a position/mass estimator from the movers' wrenches."""
+    from magbot6d.experiments.payload import run_payload
+
+    folder = _prepare(out_dir, "payload", backend)
+    metrics = run_payload(folder, plant=_plant(plant), seed=seed, train=train, quick=quick, progress=progress)
+    e = metrics["estimate"]
+    lines = [
+        "PCA explained variance: " + ", ".join(f"{v:.4f}" for v in metrics["pca_explained_variance"]),
+        "importance: "
+        + ", ".join(f"{k} {v:.3f}" for k, v in sorted(metrics["importance"].items(), key=lambda kv: -kv[1])),
+        f"estimate: position error median {e['position_error_mm']['median']:.3f} mm, max "
+        f"{e['position_error_mm']['max']:.3f} mm; mass error median {e['mass_error_g']['median']:.2f} g, max "
+        f"{e['mass_error_g']['max']:.2f} g",
+    ]
+    _emit(metrics, as_json, folder, lines)
+
+
+@experiment_app.command("gear-calibration")
+@user_errors
+def gear_calibration_command(
+    out_dir: OutOption = None,
+    seed: SeedOption = 0,
+    backend: BackendOption = "sim",
+    as_json: JsonOut = False,
+    plant: PlantOpt = None,
+    hardware_like: Annotated[
+        bool, typer.Option("--hardware-like", help="Turn the movers on the hardware-like profile (with play).")
+    ] = False,
+    progress: ProgressOpt = True,
+) -> None:
+    """The paper's IMU calibration in the simulation: turn each mover, fit the tilt, recover s_a and s_b."""
+    from magbot6d.experiments.gear_experiment import run_gear_calibration
+
+    folder = _prepare(out_dir, "gear-calibration", backend)
+    metrics = run_gear_calibration(
+        folder, plant=_plant(plant), seed=seed, hardware_like=hardware_like, progress=progress
+    )
+    lines = [
+        f"{key}: fit {metrics[key]['fit']:.5f} (95 % CI {metrics[key]['ci95'][0]:.5f}-{metrics[key]['ci95'][1]:.5f}), "
+        f"true {metrics[key]['true']:.5f}, R² {metrics[key]['r_squared']:.6f}"
+        for key in ("s_a", "s_b")
+    ]
+    _emit(metrics, as_json, folder, lines)
+
+
+def _studies() -> list[str]:
+    """Every experiment command registered on ``experiment_app`` (this module's and others'), except ``all``."""
+    names = []
+    for command in experiment_app.registered_commands:
+        name = command.name or (command.callback.__name__.replace("_", "-") if command.callback else None)
+        if name and name != "all":
+            names.append(name)
+    return names
+
+
+@experiment_app.command("all")
+@user_errors
+def all_command(
+    out_dir: OutOption = None,
+    seed: SeedOption = 0,
+    backend: BackendOption = "sim",
+    as_json: JsonOut = False,
+) -> None:
+    """Run every experiment command (each in its own process) into OUT/<study>/; summary of their metrics."""
+    from magbot6d.experiments.runner import resolve_out_dir
+
+    folder = resolve_out_dir(out_dir, "all")
+    results: dict[str, Any] = {}
+    for name in _studies():
+        target = folder / name
+        cmd = [sys.executable, "-m", "magbot6d.cli", "experiment", name, "--out", str(target), "--seed", str(seed)]
+        cmd += ["--backend", backend, "--json"]
+        if not as_json:
+            err.print(f"[bold]experiment {name}[/] -> {escape(str(target))}")
+        done = subprocess.run(cmd, stdout=subprocess.PIPE, text=True, check=False)
+        if done.returncode == 0:
+            try:
+                results[name] = json.loads(done.stdout.strip().splitlines()[-1])
+            except (json.JSONDecodeError, IndexError):
+                results[name] = {"error": "no JSON on stdout", "out": str(target)}
+        else:
+            results[name] = {"error": f"exit code {done.returncode}", "out": str(target)}
+    summary = {"studies": results, "out_dir": str(folder), "failed": [n for n, r in results.items() if "error" in r]}
+    (folder / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    lines = "\n".join(
+        f"- `{n}`: " + ("failed (" + r["error"] + ")" if "error" in r else f"[report]({n}/report.md)")
+        for n, r in results.items()
+    )
+    (folder / "report.md").write_text(f"# magbot6d experiment all\n\n{lines}\n", encoding="utf-8")
+    if as_json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+    else:
+        for name, r in results.items():
+            out.print(f"{name}: {'failed: ' + r['error'] if 'error' in r else 'ok'}")
+        out.print(f"report: {escape(str(folder / 'report.md'))}")
+    if summary["failed"]:
+        raise typer.Exit(1)
+
+
+@calibrate_app.command("gear-ratio")
+@user_errors
+def gear_ratio_command(
+    data: Annotated[Path, typer.Argument(help="CSV with columns axis, mover_deg, tilt_deg (docs/experiments.md).")],
+    plant: Annotated[
+        Path | None, typer.Option("--plant", help="Plant TOML file to write the ratios into (with --write).")
+    ] = None,
+    write: Annotated[bool, typer.Option("--write", help="Write the fitted ratios into the --plant file.")] = False,
+    as_json: JsonOut = False,
+) -> None:
+    """Fit platform tilt against mover rotation (IMU readings): gear ratios with 95 % CI and R²."""
+    from magbot6d.config import update_gear_ratios
+    from magbot6d.errors import ConfigError
+    from magbot6d.experiments.gear_calibration import fit_calibration_file
+
+    fits = fit_calibration_file(data)
+    result: dict[str, Any] = {"fits": {axis: fit.to_dict() for axis, fit in fits.items()}}
+    if write:
+        if plant is None:
+            raise ConfigError("--write needs --plant FILE: the plant TOML to write the ratios into")
+        s_a = fits["alpha"].ratio if "alpha" in fits else None
+        s_b = fits["beta"].ratio if "beta" in fits else None
+        update_gear_ratios(plant, s_a=s_a, s_b=s_b)
+        result["written"] = {"plant": str(plant), "s_a": s_a, "s_b": s_b}
+    if as_json:
+        sys.stdout.write(json.dumps(result) + "\n")
+        return
+    table = Table(title=f"Gear ratios from {escape(str(data))}", title_justify="left")
+    for column in ("axis", "ratio", "95 % CI", "R²", "intercept [deg]", "readings"):
+        table.add_column(column, justify="right")
+    for axis, fit in fits.items():
+        table.add_row(
+            f"{'s_a' if axis == 'alpha' else 's_b'} ({axis})",
+            f"{fit.ratio:.5f}",
+            f"{fit.ratio_ci95[0]:.5f} - {fit.ratio_ci95[1]:.5f}",
+            f"{fit.r_squared:.6f}",
+            f"{fit.intercept_deg:.3f}",
+            str(fit.samples),
+        )
+    out.print(table)
+    for fit in fits.values():
+        if fit.sign_flipped:
+            out.print(f"warning: {fit.axis} slope is positive: the IMU axis or the mover numbering is reversed")
+    if write:
+        out.print(f"written to {escape(str(plant))}")
+    elif plant is not None:
+        out.print("not written (add --write)")
+
+
+@analyze_app.command("accuracy")
+@user_errors
+def analyze_accuracy_command(
+    log: Annotated[Path, typer.Argument(help="CSV of set and measured platform poses (docs/experiments.md).")],
+    as_json: JsonOut = False,
+) -> None:
+    """Accuracy table (mean abs. error ± std, max) from a log of set and measured platform poses."""
+    from magbot6d.experiments.analyze import accuracy_table
+    from magbot6d.experiments.tracking import PAPER_SINGLE_AXIS
+
+    result = accuracy_table(log)
+    if as_json:
+        sys.stdout.write(json.dumps(result) + "\n")
+        return
+    groups = {"all rows": result["overall"], **result.get("segments", {})}
+    for title, metrics in groups.items():
+        table = Table(
+            title=f"{escape(str(log))}: {escape(title)} ({metrics['samples']['count']} rows)", title_justify="left"
+        )
+        for column in ("axis", "mean abs. error", "std", "max", "paper (single-axis)"):
+            table.add_column(column, justify="right")
+        for key, m in metrics.items():
+            if key == "samples":
+                continue
+            name, unit = key.rsplit("_", 1)
+            paper = PAPER_SINGLE_AXIS.get(key)
+            table.add_row(
+                name,
+                f"{m['mae']:.4f} {unit}",
+                f"{m['std']:.4f}",
+                f"{m['max']:.4f}",
+                f"{paper[0]:.3f} ± {paper[1]:.3f}" if paper else "",
+            )
+        out.print(table)

@@ -1,0 +1,102 @@
+"""What every experiment shares: output folders, the backend choice, progress bars and ``metrics.json``.
+
+Progress bars go to stderr (rich), so ``--json`` keeps stdout for the one JSON object. ``metrics.json`` is
+written with NaN and infinities turned into ``null`` (strict JSON).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from datetime import UTC, datetime
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from magbot6d.errors import ConfigError
+
+BACKENDS = ("sim", "ads")
+"""Backends the experiment commands accept by name."""
+
+
+def resolve_out_dir(out_dir: Path | None, study: str, runs: Path = Path("runs")) -> Path:
+    """``out_dir`` (created), or ``runs/<study>-<UTC timestamp>/``."""
+    if out_dir is None:
+        out_dir = Path(runs) / f"{study}-{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}"
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return out_dir
+
+
+def check_backend(name: str, study: str) -> str:
+    """Accept ``sim``; explain why a study cannot run on another backend (yet)."""
+    if name == "sim":
+        return name
+    if name == "ads":
+        raise ConfigError(
+            f"experiment {study} runs on the simulation only for now: on a real machine (--backend ads) the "
+            "platform pose needs a motion-capture feed the ADS backend does not provide; record the run on the "
+            "machine and use `magbot6d analyze accuracy LOG.csv`, or run with --backend sim"
+        )
+    raise ConfigError(f"unknown backend {name!r}; choose one of {', '.join(BACKENDS)}")
+
+
+def clean_json(value: Any) -> Any:
+    """``value`` with NaN/inf floats as None and tuples as lists (strict JSON)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): clean_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [clean_json(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):  # NumPy scalars
+        return clean_json(value.item())
+    return value
+
+
+def write_json(path: Path, metrics: dict[str, Any]) -> Path:
+    """Write ``metrics`` as indented strict JSON."""
+    path.write_text(json.dumps(clean_json(metrics), indent=2) + "\n", encoding="utf-8")
+    return path
+
+
+class ProgressBars:
+    """A rich progress display on stderr with named tasks; a no-op when disabled. Use as a context manager."""
+
+    def __init__(self, enabled: bool = True) -> None:
+        self._enabled = enabled
+        self._progress: Any = None
+        self._pending: list[tuple[str, float]] = []
+        self._ids: list[Any] = []
+        if enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._progress = Progress(
+                TextColumn("{task.description:<36}"),
+                BarColumn(),
+                TextColumn("{task.percentage:>5.1f} %"),
+                TimeElapsedColumn(),
+                console=Console(stderr=True),
+            )
+
+    def add(self, description: str, total: float) -> int:
+        """A new task; returns its handle."""
+        if self._progress is not None:
+            self._ids.append(self._progress.add_task(description, total=total))
+        else:
+            self._ids.append(None)
+        return len(self._ids) - 1
+
+    def update(self, task: int, completed: float, total: float | None = None) -> None:
+        if self._progress is not None:
+            self._progress.update(self._ids[task], completed=completed, total=total)
+
+    def __enter__(self) -> ProgressBars:
+        if self._progress is not None:
+            self._progress.start()
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+        if self._progress is not None:
+            self._progress.stop()

@@ -179,6 +179,12 @@ def test_quarter_millisecond_control_period() -> None:
     assert s.platform_pose().z == pytest.approx(0.24, abs=2e-5)
     with pytest.raises(ConfigError, match="timestep"):
         Simulation(timestep=0.01)
+    # Set 0's 1 ms derivative filter is not resolved by a 2 ms step.
+    with pytest.raises(ConfigError, match="T1"):
+        Simulation(timestep=0.002, param_set=0)
+    slow = Simulation(timestep=0.002, param_set=1, settle_time=0.0)
+    with pytest.raises(ConfigError, match="T1"):
+        slow.set_param_set(0)
 
 
 def test_simulation_cannot_be_pickled(sim: Simulation) -> None:

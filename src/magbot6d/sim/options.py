@@ -43,7 +43,7 @@ class SceneOptions:
     """Numerical choices of the scene (SPEC.md section 6 explains the equality softness)."""
 
     timestep: float = 0.001
-    """Physics timestep = controller period, s (250 us to 2 ms)."""
+    """Physics timestep = controller period, s (250 us to 2 ms, and at most the alpha/beta derivative filter T1)."""
     param_set: int = 1
     """Alpha/beta parameter set (0, 1, 2; SPEC.md section 3)."""
     table_height: float = 0.0

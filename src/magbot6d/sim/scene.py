@@ -88,6 +88,15 @@ def carried_load(plant: Plant, payloads: Sequence[Payload]) -> tuple[float, floa
     return mass, yaw
 
 
+def check_filter_resolved(t1: float, timestep: float, param_set: int) -> None:
+    """The derivative filter (a node integrated explicitly) needs T1 >= timestep, or it goes unstable."""
+    if t1 > 0.0 and timestep > t1 * (1.0 + 1e-9):
+        raise ConfigError(
+            f"parameter set {param_set} has a derivative filter T1 = {t1 * 1e3:.3g} ms, shorter than the "
+            f"timestep {timestep * 1e3:.3g} ms; use a timestep <= T1 (the driver runs 0.25 ms)"
+        )
+
+
 def _check_inputs(plant: Plant, magbots: int, payloads: Sequence[Payload], options: SceneOptions) -> None:
     if not isinstance(plant, Plant):
         raise ConfigError(f"plant must be a magbot6d.Plant, got {type(plant).__name__}")
@@ -98,7 +107,7 @@ def _check_inputs(plant: Plant, magbots: int, payloads: Sequence[Payload], optio
             f"timestep {options.timestep!r} s is outside {TIMESTEP_MIN}-{TIMESTEP_MAX} s; the controllers "
             "model the driver's 250 us to 1 ms period"
         )
-    parameter_set(options.param_set)
+    check_filter_resolved(parameter_set(options.param_set).t1, options.timestep, options.param_set)
     if not (math.isfinite(options.table_height) and options.table_height >= 0.0):
         raise ConfigError(f"table_height must be >= 0 m, got {options.table_height!r}")
     for load in payloads:

@@ -21,7 +21,13 @@ from magbot6d.errors import ConfigError, OutOfWorkspace, SimulationError
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics, PlatformPose
 from magbot6d.rotations import matrix_to_euler, quat_to_matrix, unwrap_near, wrap_angle
-from magbot6d.sim.scene import Payload, SceneOptions, build_scene, magbot_joint_positions
+from magbot6d.sim.scene import (
+    Payload,
+    SceneOptions,
+    build_scene,
+    check_filter_resolved,
+    magbot_joint_positions,
+)
 
 FloatArray = NDArray[np.float64]
 Vector = Sequence[float] | NDArray[np.floating[Any]]
@@ -665,6 +671,7 @@ class Simulation:
     def set_param_set(self, param_set: int) -> None:
         """Switch the alpha/beta axes of every mover to parameter set 0, 1 or 2 (bumpless: integral force kept)."""
         new = parameter_set(param_set)
+        check_filter_resolved(new.t1, self.timestep, param_set)
         m, d = self.model, self.data
         for b, mb in enumerate(self.index.magbots):
             for i, mover in enumerate(mb.movers):

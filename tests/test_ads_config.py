@@ -88,6 +88,8 @@ def test_bad_toml_and_missing_file(tmp_path: Path) -> None:
         load_ads_config(bad)
     with pytest.raises(ConfigError, match="not found"):
         load_ads_config(tmp_path / "none.toml")
+    with pytest.raises(ConfigError, match="give its path"):
+        load_ads_config(object())  # type: ignore[arg-type]
 
 
 def test_net_id_and_fault_words() -> None:

@@ -320,6 +320,11 @@ def load_ads_config(path: str | Path | None) -> AdsConfig:
     """
     if path is None:
         return AdsConfig()
+    if not isinstance(path, str | Path):
+        raise ConfigError(
+            "the [ads] table is read from a plant file: give its path or a bundled plant name, "
+            f"not {type(path).__name__}"
+        )
     p = Path(path)
     if p.is_file():
         source, text = str(p), p.read_text(encoding="utf-8")

@@ -157,3 +157,13 @@ def test_unknown_names_and_missing_files() -> None:
         load_plant("no_such_plant")
     with pytest.raises(ConfigError, match="not found"):
         load_plant("/no/such/file.toml")
+
+
+def test_ads_table_is_accepted_and_validated(tmp_path: Path) -> None:
+    good = tmp_path / "machine.toml"
+    good.write_text('[tiles]\ncolumns = 4\nrows = 3\n\n[ads]\nams_net_id = "5.1.2.3.1.1"\n')
+    assert load_plant(good).tiles.columns == 4
+    bad = tmp_path / "typo.toml"
+    bad.write_text('[ads]\nams_netid = "5.1.2.3.1.1"\n')
+    with pytest.raises(ConfigError, match=r"\[ads\].*ams_netid"):
+        load_plant(bad)

@@ -245,14 +245,26 @@ def _parse_holes(where: _Where, table: str, key: str, value: Any) -> frozenset[t
     return frozenset(cells)
 
 
+_EXTRA_TABLES = ("ads",)
+"""Tables a plant file may hold besides the plant itself: ``[ads]`` (see :mod:`magbot6d.backends.ads_config`)."""
+
+
 def plant_from_dict(data: Mapping[str, Any], source: str = "<plant>") -> Plant:
     """Build a :class:`Plant` from parsed TOML (user units); ``source`` names the file in error messages."""
     where = _Where(source)
     for table in data:
+        if table in _EXTRA_TABLES:
+            continue
         if table not in _SCHEMA:
             close = difflib.get_close_matches(table, list(_SCHEMA), n=1, cutoff=0.6)
             hint = f"; did you mean [{close[0]}]?" if close else ""
             raise where.error(f"unknown table [{table}]{hint} (known tables: {', '.join(_SCHEMA)})")
+    if "ads" in data:
+        # The real machine's connection settings; validated here so a bad key fails at load time, read by the
+        # ADS backend itself (which needs no pyads for this).
+        from magbot6d.backends.ads_config import ads_config_from_dict
+
+        ads_config_from_dict(data["ads"], f"{source}: [ads]")
     parsed = {table: _parse_table(where, table, data.get(table, {})) for table in _SCHEMA}
     parts: dict[str, Any] = {}
     for table, cls in (("platform", PlatformGeometry), ("mover", MoverSpec), ("tiles", TileLayout)):

@@ -1,0 +1,543 @@
+"""Docking manoeuvres: drop a MagBot off at a station and pick it up again, as planned, guarded mover plans.
+
+A manoeuvre is a :class:`MoverPlan`: named phases of mover setpoints (x, y, gamma per mover, with exact
+velocity and acceleration feed-forward) at the control period. Phases in which the MagBot rides on the movers
+are platform point-to-point moves (ruckig, :func:`magbot6d.motion.timing.point_to_point`) sent through the
+IK; phases in which the movers act alone (sliding out of the dovetail, moving away, coming back) are
+straight-line mover moves timed by ruckig on their own path parameter (:func:`mover_move`). Every plan is
+checked by :func:`check_plan` before anything moves (mover limits, footprints on the tiles, no overlap of the
+two movers, continuity), and run by :func:`execute`, which steps the simulation and the latch state machine
+together and records what success is measured from.
+
+Drop-off (station frame: the forks point along -y, the MagBot enters along +y):
+
+1. ``approach``: platform to the pre-dock pose, ``approach_distance`` in front of the hold pose;
+2. ``insert``: platform straight into the forks to the hold pose (the saddles slide over the prongs; at the
+   end stop the counter pins push the spring pins back);
+3. ``release``: dwell while the pins let go and the MagBot settles on the prongs;
+4. ``slide_out``: each mover slides outward along its rail axis until its rail is clear of the groove;
+5. ``retreat``: both movers back out along -y from under the forks.
+
+Pick-up is the reverse: ``approach`` (movers to their pre-insertion spots beside the docked MagBot),
+``insert`` (rails slide inward to the end stops: peg in hole), ``seat`` (dwell), ``extract`` (platform
+out of the forks along -y; the pins snap in as the counter pins withdraw), ``clear`` (to the post-dock pose).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from magbot6d.errors import ConfigError, GuardViolation, OutOfWorkspace
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.kinematics import Kinematics
+from magbot6d.motion.timing import MotionLimits, point_to_point
+from magbot6d.motion.trajectory import DEFAULT_PERIOD, MoverTrajectory, PlatformTrajectory
+from magbot6d.sim.docking import DOCK, DockGeometry, Station
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class Phase:
+    """One named phase of a plan: mover setpoints (N, 2, 3) and whether the MagBot rides on the movers."""
+
+    name: str
+    movers: MoverTrajectory
+    coupled: bool
+    """True while the plan expects the MagBot latched on the movers (for the guard and the report)."""
+    platform: FloatArray | None = None
+    """(N, 6) platform set poses of a coupled phase (None for mover-only phases)."""
+
+    def __len__(self) -> int:
+        return int(self.movers.position.shape[0])
+
+
+@dataclass
+class MoverPlan:
+    """A manoeuvre: phases executed back to back at ``period``."""
+
+    name: str
+    phases: list[Phase] = field(default_factory=list)
+    period: float = DEFAULT_PERIOD
+
+    def __len__(self) -> int:
+        return sum(len(p) for p in self.phases)
+
+    @property
+    def duration(self) -> float:
+        return len(self) * self.period
+
+    @property
+    def start(self) -> FloatArray:
+        return np.array(self.phases[0].movers.position[0])
+
+    @property
+    def end(self) -> FloatArray:
+        return np.array(self.phases[-1].movers.position[-1])
+
+    def add(self, phase: Phase) -> MoverPlan:
+        self.phases.append(phase)
+        return self
+
+    def extend(self, other: MoverPlan) -> MoverPlan:
+        self.phases.extend(other.phases)
+        return self
+
+    def positions(self) -> FloatArray:
+        return np.concatenate([p.movers.position for p in self.phases])
+
+
+# ---------------------------------------------------------------------------------------------- timing
+
+
+def mover_move(
+    start: ArrayLike,
+    end: ArrayLike,
+    limits: MotionLimits,
+    period: float = DEFAULT_PERIOD,
+) -> MoverTrajectory:
+    """Both movers rest to rest on straight lines from ``start`` to ``end`` ((2, 3): x, y, gamma), synchronised.
+
+    One path parameter s in [0, 1] (ruckig, jerk-limited, time-optimal) drives both movers; the map is linear,
+    so its bounds follow exactly from the largest mover displacement and the mover limits.
+    """
+    import ruckig
+
+    a = np.asarray(start, dtype=float).reshape(2, 3)
+    b = np.asarray(end, dtype=float).reshape(2, 3)
+    delta = b - a
+    xy = float(np.max(np.hypot(delta[:, 0], delta[:, 1])))
+    yaw = float(np.max(np.abs(delta[:, 2])))
+    if xy < 1e-12 and yaw < 1e-12:
+        z = np.zeros((1, 2, 3))
+        return MoverTrajectory(a[None].copy(), z, z.copy())
+    bounds = []
+    for dist, v, acc, j in (
+        (xy, limits.velocity, limits.acceleration, limits.jerk),
+        (yaw, limits.yaw_velocity, limits.yaw_acceleration, limits.yaw_jerk),
+    ):
+        if dist > 1e-12:
+            bounds.append((v / dist, acc / dist, j / dist))
+    vs, acs, js = (min(bd[k] for bd in bounds) for k in range(3))
+    otg = ruckig.Ruckig(1, period)
+    inp = ruckig.InputParameter(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [1.0], [0.0], [0.0]
+    profile = ruckig.Trajectory(1)
+    for nudge in range(6):
+        inp.max_velocity = [vs * (1.0 - 1e-7 * nudge)]
+        inp.max_acceleration = [acs * (1.0 - 2e-7 * nudge)]
+        inp.max_jerk = [js * (1.0 - 3e-7 * nudge)]
+        try:
+            otg.calculate(inp, profile)
+            break
+        except ruckig.RuckigError:
+            if nudge == 5:
+                raise ConfigError("ruckig could not plan a mover move") from None
+    count = max(1, math.ceil(profile.duration / period - 1e-9))
+    s = np.empty(count + 1)
+    ds = np.empty(count + 1)
+    dds = np.empty(count + 1)
+    for i in range(count + 1):
+        p, v, ac = profile.at_time(min(i * period, profile.duration))
+        s[i], ds[i], dds[i] = p[0], v[0], ac[0]
+    s[-1], ds[-1], dds[-1] = 1.0, 0.0, 0.0
+    pos = a[None] + s[:, None, None] * delta[None]
+    vel = ds[:, None, None] * delta[None]
+    acc = dds[:, None, None] * delta[None]
+    return MoverTrajectory(pos, vel, acc)
+
+
+def dwell(movers: ArrayLike, duration: float, period: float = DEFAULT_PERIOD) -> MoverTrajectory:
+    """Movers standing still at ``movers`` (2, 3) for ``duration`` seconds."""
+    n = max(1, round(duration / period))
+    pos = np.repeat(np.asarray(movers, dtype=float).reshape(1, 2, 3), n, axis=0)
+    return MoverTrajectory(pos, np.zeros_like(pos), np.zeros_like(pos))
+
+
+def platform_phase(
+    name: str,
+    start: ArrayLike,
+    end: ArrayLike,
+    plant: Plant,
+    limits: MotionLimits,
+    period: float = DEFAULT_PERIOD,
+) -> Phase:
+    """A coupled phase: platform point-to-point from ``start`` to ``end`` through the IK."""
+    from magbot6d.motion.guard import check_trajectory
+
+    traj: PlatformTrajectory = point_to_point(start, end, plant, limits=limits, period=period, name=name)
+    movers = check_trajectory(traj, plant, limits=limits)
+    return Phase(name, movers, True, np.array(traj.pose))
+
+
+def mover_phase(name: str, start: ArrayLike, end: ArrayLike, limits: MotionLimits, period: float) -> Phase:
+    return Phase(name, mover_move(start, end, limits, period), False)
+
+
+# ---------------------------------------------------------------------------------------------- plans
+
+
+@dataclass(frozen=True, slots=True)
+class DockingParameters:
+    """Distances and speeds of the docking manoeuvres (m, s)."""
+
+    insert_short: float = 0.0004
+    """The insertion ends this far short of the station's stop (the counter pin releases within 1 mm), so a
+    station slightly closer than believed is not rammed by the position-controlled movers."""
+    approach_distance: float = 0.08
+    """Pre-dock pose in front of the hold pose, along -y of the station (prong tips clear by 25 mm)."""
+    slide_margin: float = 0.012
+    """Extra slide beyond the groove's length when the movers slide out."""
+    retreat_distance: float = 0.13
+    """How far the movers back out along -y after sliding out (a mover's half width past the prong tips)."""
+    release_dwell: float = 0.25
+    """Dwell at the hold pose while the pins let go and the MagBot settles on the prongs."""
+    seat_dwell: float = 0.15
+    """Dwell at the end stops during a pick-up."""
+    insert_speed: float = 0.15
+    """Mover speed limit while inserting into the forks or sliding along the rails, m/s."""
+    insert_acceleration: float = 1.0
+    """Mover acceleration limit while inserting or sliding, m/s^2."""
+    travel_speed: float = 1.0
+    """Mover speed limit on the approach and retreat, m/s (the movers may do 2)."""
+    travel_acceleration: float = 5.0
+    """Mover acceleration limit on the approach and retreat, m/s^2 (the movers may do 10)."""
+
+    def limits(self, plant: Plant, fine: bool) -> MotionLimits:
+        if fine:
+            return MotionLimits.from_plant(plant, velocity=self.insert_speed, acceleration=self.insert_acceleration)
+        return MotionLimits.from_plant(plant, velocity=self.travel_speed, acceleration=self.travel_acceleration)
+
+
+def _station_vector(station: Station, dx: float, dy: float) -> FloatArray:
+    c, s = math.cos(station.yaw), math.sin(station.yaw)
+    return np.array([c * dx - s * dy, s * dx + c * dy])
+
+
+def pre_dock_pose(station: Station, parameters: DockingParameters = DockingParameters()) -> FloatArray:
+    """Platform pose ``approach_distance`` in front of the station's hold pose."""
+    pose = np.array(station.hold_pose)
+    pose[:2] += _station_vector(station, 0.0, -parameters.approach_distance)
+    return pose
+
+
+def dock_pose(station: Station, parameters: DockingParameters = DockingParameters()) -> FloatArray:
+    """Platform pose where the insertion ends: the hold pose, ``insert_short`` before the stop."""
+    pose = np.array(station.hold_pose)
+    pose[:2] += _station_vector(station, 0.0, -parameters.insert_short)
+    return pose
+
+
+def hold_movers(plant: Plant, station: Station, parameters: DockingParameters = DockingParameters()) -> FloatArray:
+    """(2, 3) mover poses of the docked pose (IK of :func:`dock_pose`)."""
+    kin = Kinematics(plant.platform)
+    m1, m2 = kin.inverse(tuple(float(v) for v in dock_pose(station, parameters)))
+    return np.array([[m1.x, m1.y, m1.gamma], [m2.x, m2.y, m2.gamma]])
+
+
+def slid_out_movers(
+    plant: Plant, station: Station, geometry: DockGeometry = DOCK, parameters: DockingParameters = DockingParameters()
+) -> FloatArray:
+    """(2, 3) mover poses with both rails clear of their grooves, at the hold line (under the forks)."""
+    movers = hold_movers(plant, station, parameters)
+    out = geometry.engagement_length + parameters.slide_margin
+    movers[0, :2] += _station_vector(station, -out, 0.0)
+    movers[1, :2] += _station_vector(station, out, 0.0)
+    return movers
+
+
+def retreat_movers(
+    plant: Plant, station: Station, geometry: DockGeometry = DOCK, parameters: DockingParameters = DockingParameters()
+) -> FloatArray:
+    """(2, 3) mover poses after backing out from under the forks: where a pick-up starts."""
+    movers = slid_out_movers(plant, station, geometry, parameters)
+    back = _station_vector(station, 0.0, -parameters.retreat_distance)
+    movers[:, :2] += back
+    return movers
+
+
+def drop_off(
+    start_pose: ArrayLike,
+    station: Station,
+    plant: Plant = LAB_PLANT,
+    *,
+    geometry: DockGeometry = DOCK,
+    parameters: DockingParameters = DockingParameters(),
+    period: float = DEFAULT_PERIOD,
+) -> MoverPlan:
+    """Plan a drop-off at ``station`` (the pose the planner believes) from platform pose ``start_pose``."""
+    p = parameters
+    fine, travel = p.limits(plant, True), p.limits(plant, False)
+    pre = pre_dock_pose(station, p)
+    hold = dock_pose(station, p)
+    plan = MoverPlan("drop_off", period=period)
+    if not np.allclose(np.asarray(start_pose, dtype=float), pre, atol=1e-9):
+        plan.add(platform_phase("approach", start_pose, pre, plant, travel, period))
+    plan.add(platform_phase("insert", pre, hold, plant, fine, period))
+    held = hold_movers(plant, station, p)
+    plan.add(Phase("release", dwell(held, p.release_dwell, period), False))
+    slid = slid_out_movers(plant, station, geometry, p)
+    plan.add(mover_phase("slide_out", held, slid, fine, period))
+    plan.add(mover_phase("retreat", slid, retreat_movers(plant, station, geometry, p), travel, period))
+    check_plan(plan, plant)
+    return plan
+
+
+def pick_up(
+    start_movers: ArrayLike,
+    station: Station,
+    plant: Plant = LAB_PLANT,
+    *,
+    end_pose: ArrayLike | None = None,
+    geometry: DockGeometry = DOCK,
+    parameters: DockingParameters = DockingParameters(),
+    period: float = DEFAULT_PERIOD,
+) -> MoverPlan:
+    """Plan a pick-up at ``station`` with the movers starting at ``start_movers`` (2, 3).
+
+    The plan ends at ``end_pose`` (default: the pre-dock pose) with the MagBot on the movers.
+    """
+    p = parameters
+    fine, travel = p.limits(plant, True), p.limits(plant, False)
+    plan = MoverPlan("pick_up", period=period)
+    start = np.asarray(start_movers, dtype=float).reshape(2, 3)
+    back = retreat_movers(plant, station, geometry, p)
+    if not np.allclose(start, back, atol=1e-9):
+        plan.add(mover_phase("approach", start, back, travel, period))
+    slid = slid_out_movers(plant, station, geometry, p)
+    plan.add(mover_phase("under_forks", back, slid, travel, period))
+    held = hold_movers(plant, station, p)
+    plan.add(mover_phase("insert", slid, held, fine, period))
+    plan.add(Phase("seat", dwell(held, p.seat_dwell, period), False))
+    hold = dock_pose(station, p)
+    pre = pre_dock_pose(station, p)
+    plan.add(platform_phase("extract", hold, pre, plant, fine, period))
+    if end_pose is not None and not np.allclose(np.asarray(end_pose, dtype=float), pre, atol=1e-9):
+        plan.add(platform_phase("clear", pre, end_pose, plant, travel, period))
+    check_plan(plan, plant)
+    return plan
+
+
+def movers_only(
+    start_movers: ArrayLike, waypoints: Sequence[ArrayLike], plant: Plant = LAB_PLANT, *, limits: MotionLimits
+) -> MoverPlan:
+    """Movers alone through ``waypoints`` ((2, 3) each), rest to rest (a transport task without the MagBot)."""
+    plan = MoverPlan("movers_only")
+    current = np.asarray(start_movers, dtype=float).reshape(2, 3)
+    for k, target in enumerate(waypoints):
+        target = np.asarray(target, dtype=float).reshape(2, 3)
+        plan.add(mover_phase(f"move{k}", current, target, limits, plan.period))
+        current = target
+    check_plan(plan, plant)
+    return plan
+
+
+# ---------------------------------------------------------------------------------------------- guard
+
+
+def check_plan(plan: MoverPlan, plant: Plant = LAB_PLANT, *, limits: MotionLimits | None = None) -> None:
+    """Raise :class:`GuardViolation` for the first sample of ``plan`` that breaks a limit.
+
+    Checked: mover speed and acceleration (x-y norms, yaw), setpoint steps (no jump beyond one period at the speed
+    limit), every footprint on the tiles (every 10th sample and the last), no overlap of the two movers, and
+    continuity between phases (each phase starts where the previous one ends).
+    """
+    from magbot6d.workspace import check_movers_on_plant, footprint_distance
+
+    limits = limits or MotionLimits.from_plant(plant)
+    t = 0.0
+    previous: FloatArray | None = None
+    for phase in plan.phases:
+        pos, vel, acc = phase.movers
+        n = pos.shape[0]
+        if previous is not None:
+            gap = float(np.max(np.abs(pos[0] - previous)))
+            if gap > limits.velocity * plan.period + 1e-9:
+                raise GuardViolation(
+                    t,
+                    OutOfWorkspace(
+                        "plan continuity",
+                        f"phase {phase.name!r} starts {gap * 1e3:.3f} mm from where the previous one ends",
+                        value=gap,
+                    ),
+                )
+        if n > 1:
+            steps = np.hypot(*np.moveaxis(np.diff(pos[:, :, :2], axis=0), -1, 0))
+            bad = np.nonzero((steps > limits.velocity * plan.period * 1.05 + 1e-12).any(axis=1))[0]
+            if bad.size:
+                k = int(bad[0])
+                raise GuardViolation(
+                    t + (k + 1) * plan.period,
+                    OutOfWorkspace(
+                        "setpoint step",
+                        f"phase {phase.name!r}: a mover setpoint jumps {float(steps[k].max()) * 1e3:.3f} mm in one "
+                        "period",
+                        value=float(steps[k].max()),
+                    ),
+                )
+        speed = np.hypot(vel[:, :, 0], vel[:, :, 1])
+        accel = np.hypot(acc[:, :, 0], acc[:, :, 1])
+        for label, values, bound in (
+            ("speed", speed, limits.velocity),
+            ("acceleration", accel, limits.acceleration),
+            ("yaw rate", np.abs(vel[:, :, 2]), limits.yaw_velocity),
+            ("yaw acceleration", np.abs(acc[:, :, 2]), limits.yaw_acceleration),
+        ):
+            bad = np.nonzero((values > bound * (1 + 1e-6) + 1e-12).any(axis=1))[0]
+            if bad.size:
+                k = int(bad[0])
+                raise GuardViolation(
+                    t + k * plan.period,
+                    OutOfWorkspace(
+                        f"mover {label}",
+                        f"phase {phase.name!r}: mover {label} {float(values[k].max()):.4g} exceeds {bound:.4g} (SI)",
+                        value=float(values[k].max()),
+                        bound=bound,
+                    ),
+                )
+        for k in [*range(0, n, 10), n - 1]:
+            try:
+                check_movers_on_plant(pos[k, 0], pos[k, 1], plant)
+                if footprint_distance(pos[k, 0], pos[k, 1], plant.mover) <= 0.0:
+                    raise OutOfWorkspace("mover overlap", f"phase {phase.name!r}: the two movers overlap")
+            except OutOfWorkspace as exc:
+                raise GuardViolation(t + k * plan.period, exc) from None
+        previous = pos[-1]
+        t += n * plan.period
+
+
+# ---------------------------------------------------------------------------------------------- execution
+
+
+@dataclass
+class ExecutionLog:
+    """What happened during :func:`execute`, sampled every ``stride`` steps (SI)."""
+
+    time: list[float] = field(default_factory=list)
+    phase: list[str] = field(default_factory=list)
+    mover_set: list[FloatArray] = field(default_factory=list)
+    mover_actual: list[FloatArray] = field(default_factory=list)
+    platform: list[FloatArray] = field(default_factory=list)
+    latched: list[tuple[bool, bool]] = field(default_factory=list)
+    station_force: list[float] = field(default_factory=list)
+    max_following_error: float = 0.0
+    """Largest x-y distance of a mover from its setpoint over the whole run, m."""
+    max_station_force: float = 0.0
+    """Largest total normal force between station and anything, N."""
+    phase_following_error: dict[str, float] = field(default_factory=dict)
+    """Largest mover following error per phase name, m."""
+    phase_station_force: dict[str, float] = field(default_factory=dict)
+    """Largest station contact force per phase name, N."""
+    error: str | None = None
+    """The simulation's failure message, if it failed (guard tripped, diverged)."""
+
+    def arrays(self) -> dict[str, FloatArray]:
+        return {
+            "time": np.array(self.time),
+            "mover_set": np.array(self.mover_set),
+            "mover_actual": np.array(self.mover_actual),
+            "platform": np.array(self.platform),
+            "latched": np.array(self.latched, dtype=bool),
+            "station_force": np.array(self.station_force),
+        }
+
+
+def station_contact_force(sim: object, station_geoms: NDArray[np.intp]) -> float:
+    """Total normal force of all contacts that involve a station geom, N."""
+    import mujoco
+
+    m, d = sim.model, sim.data  # type: ignore[attr-defined]
+    total = 0.0
+    wrench = np.zeros(6)
+    ncon = int(d.ncon)
+    if ncon == 0:
+        return 0.0
+    g1 = d.contact.geom1[:ncon]
+    g2 = d.contact.geom2[:ncon]
+    hits = np.nonzero(np.isin(g1, station_geoms) | np.isin(g2, station_geoms))[0]
+    for k in hits:
+        mujoco.mj_contactForce(m, d, int(k), wrench)
+        total += abs(float(wrench[0]))
+    return total
+
+
+def station_geom_ids(sim: object) -> NDArray[np.intp]:
+    import mujoco
+
+    m = sim.model  # type: ignore[attr-defined]
+    ids = []
+    for g in range(m.ngeom):
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        if name.startswith("station"):
+            ids.append(g)
+    return np.array(ids, dtype=np.intp)
+
+
+def execute(
+    sim: object,
+    latches: object,
+    plan: MoverPlan,
+    *,
+    log: ExecutionLog | None = None,
+    stride: int = 10,
+    on_step: Callable[[], None] | None = None,
+) -> ExecutionLog:
+    """Run ``plan`` on the simulation, one setpoint per physics step, updating the latches after each step.
+
+    A simulation failure (guard, divergence) stops the run and is recorded in ``log.error`` (not raised): a
+    jam that drives a mover off its setpoint is a result of the experiment.
+    """
+    from magbot6d.errors import SimulationError
+    from magbot6d.sim import Simulation
+    from magbot6d.sim.docking import Latches
+
+    if not isinstance(sim, Simulation) or not isinstance(latches, Latches):
+        raise ConfigError("execute needs a Simulation and its Latches")
+    if abs(sim.timestep - plan.period) > 1e-12:
+        raise ConfigError(f"plan period {plan.period} s differs from the simulation timestep {sim.timestep} s")
+    log = log or ExecutionLog()
+    station_geoms = station_geom_ids(sim)
+    qadr = [sim.index.magbots[0].movers[i].qpos for i in range(2)]
+    d = sim.data
+    k = 0
+    try:
+        for phase in plan.phases:
+            pos, vel, acc = phase.movers
+            worst_error = log.phase_following_error.get(phase.name, 0.0)
+            worst_force = log.phase_station_force.get(phase.name, 0.0)
+            for i in range(pos.shape[0]):
+                sim.set_mover_targets(0, pos[i, 0], pos[i, 1], vel[i], acc[i], coupled=False)
+                sim.step()
+                latches.update()
+                if on_step is not None:
+                    on_step()
+                err = max(
+                    math.hypot(d.qpos[qadr[j]] - pos[i, j, 0], d.qpos[qadr[j] + 1] - pos[i, j, 1]) for j in range(2)
+                )
+                worst_error = max(worst_error, err)
+                if k % stride == 0:
+                    force = station_contact_force(sim, station_geoms)
+                    worst_force = max(worst_force, force)
+                    log.time.append(sim.time)
+                    log.phase.append(phase.name)
+                    log.mover_set.append(np.array(pos[i]))
+                    log.mover_actual.append(np.array(sim.mover_poses(0))[:, [0, 1, 5]])
+                    log.platform.append(np.array(tuple(sim.platform_pose(0))))
+                    log.latched.append(latches.latched)
+                    log.station_force.append(force)
+                k += 1
+            log.phase_following_error[phase.name] = worst_error
+            log.phase_station_force[phase.name] = worst_force
+            log.max_following_error = max(log.max_following_error, worst_error)
+            log.max_station_force = max(log.max_station_force, worst_force)
+    except SimulationError as exc:
+        log.error = str(exc)
+        log.phase_following_error[phase.name] = worst_error
+        log.phase_station_force[phase.name] = worst_force
+    return log

@@ -157,10 +157,10 @@ def test_rgb_array_rendering(env_id: str) -> None:
 def test_sync_vector_env() -> None:
     envs = gym.vector.SyncVectorEnv([lambda: gym.make(REACH_ID, time_limit=0.1) for _ in range(2)])
     obs, infos = envs.reset(seed=[1, 2])
-    assert obs.shape == (2, 54) and not np.array_equal(obs[0], obs[1])
+    assert obs.shape == (2, 60) and not np.array_equal(obs[0], obs[1])
     for _ in range(12):  # crosses the 10-step time limit: autoreset
         obs, rewards, _terminated, _truncated, infos = envs.step(envs.action_space.sample())
-        assert obs.shape == (2, 54) and rewards.shape == (2,)
+        assert obs.shape == (2, 60) and rewards.shape == (2,)
     assert "reward_terms" in infos
     envs.close()
 
@@ -169,7 +169,7 @@ def test_async_vector_env() -> None:
     envs = gym.vector.AsyncVectorEnv([lambda: gym.make(REACH_ID, time_limit=0.1) for _ in range(2)])
     try:
         obs, _ = envs.reset(seed=[1, 2])
-        assert obs.shape == (2, 54)
+        assert obs.shape == (2, 60)
         for _ in range(3):
             obs, rewards, _, _, _ = envs.step(envs.action_space.sample())
         assert np.isfinite(obs).all() and rewards.shape == (2,)

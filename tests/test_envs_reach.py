@@ -24,22 +24,41 @@ def _p_action(env: PlatformReachEnv, obs: np.ndarray, gain: float = 0.1) -> np.n
 
 
 def test_action_is_a_scaled_increment_over_one_control_period() -> None:
-    env = PlatformReachEnv(reset_noise=0.0)
+    env = PlatformReachEnv(reset_noise=0.0, rate_limits=RateLimits(ramp_time=0.0))
     obs, _ = env.reset(seed=0)
     command = obs[env.observation_layout["platform_command"]].copy()
     action = np.array([0.5, -1.0, 0.25, 0.0, 0.0, 1.0], dtype=np.float32)
     obs, _, _, _, info = env.step(action)
     limits = RateLimits()
-    expected = command + 0.010 * np.array(
-        [0.5 * limits.linear_xy, -limits.linear_xy, 0.25 * limits.linear_z, 0.0, 0.0, limits.yaw]
-    )
+    velocity = np.array([0.5 * limits.linear_xy, -limits.linear_xy, 0.25 * limits.linear_z, 0.0, 0.0, limits.yaw])
+    expected = command + 0.010 * velocity
     np.testing.assert_allclose(obs[env.observation_layout["platform_command"]], expected, atol=1e-12)
+    np.testing.assert_allclose(obs[env.observation_layout["command_velocity"]], velocity, atol=1e-12)
     assert info["time"] == pytest.approx(0.010)
     assert env.adapter.substeps == 10
     # Out-of-range actions are clipped to +-1, NaN counts as 0.
     obs, *_ = env.step(np.array([5.0, math.nan, 0, 0, 0, 0], dtype=np.float32))
     assert obs[env.observation_layout["platform_command"]][0] == pytest.approx(expected[0] + 0.004)
     assert obs[env.observation_layout["platform_command"]][1] == pytest.approx(expected[1])
+
+
+def test_commanded_velocity_ramps_at_the_acceleration_limit() -> None:
+    env = PlatformReachEnv(reset_noise=0.0)  # default ramp_time 0.04 s: 10 m/s^2 in x-y
+    env.reset(seed=0)
+    full_x = np.array([1, 0, 0, 0, 0, -1], dtype=np.float32)
+    speeds = []
+    for _ in range(6):
+        obs, *_ = env.step(full_x)
+        speeds.append(obs[env.observation_layout["command_velocity"]][[0, 5]])
+    np.testing.assert_allclose([v[0] for v in speeds], [0.1, 0.2, 0.3, 0.4, 0.4, 0.4], atol=1e-12)
+    yaw = RateLimits().yaw
+    np.testing.assert_allclose([v[1] for v in speeds], [-yaw * k / 4 for k in (1, 2, 3, 4, 4, 4)], atol=1e-12)
+    obs, *_ = env.step(-full_x)  # reversing also ramps
+    assert obs[env.observation_layout["command_velocity"]][0] == pytest.approx(0.3)
+    # A bang-bang x command at 8 Hz stays a continuous motion the movers can follow (no divergence).
+    for k in range(120):
+        _, _, terminated, _, info = env.step(full_x if (k // 6) % 2 else -full_x)
+        assert not terminated, info["termination_detail"]
 
 
 def test_platform_follows_the_ramped_setpoint() -> None:

@@ -1,10 +1,12 @@
 """The adapter every environment shares: a :class:`~magbot6d.sim.Simulation` driven at a control period.
 
 One environment step is one control period (default 10 ms = 10 physics steps of 1 ms). An action is a
-platform-pose *increment* per MagBot; the requested pose (last requested pose + increment) is checked with
-:func:`magbot6d.workspace.check_pose` before any physics runs, and the setpoint then moves from the previous
-requested pose to the new one at constant velocity over the period, with that velocity as feed-forward
-(``Simulation.set_platform_target`` at every physics step, setpoint of ``sim.time``).
+platform-pose *increment* per MagBot, as a fraction of :class:`RateLimits` x period; the change of the
+commanded velocity from step to step is limited (``RateLimits.ramp_time``, the movers' acceleration limit).
+The requested pose (last requested pose + increment) is checked with :func:`magbot6d.workspace.check_pose`
+before any physics runs, and the setpoint then moves from the previous requested pose to the new one at
+constant velocity over the period, with that velocity as feed-forward (``Simulation.set_platform_target``
+at every physics step, setpoint of ``sim.time``).
 
 Nothing here raises mid-episode: workspace violations and simulation failures come back as a
 :class:`Failure` (a reason and the library's message) for the environment to terminate with.
@@ -25,6 +27,7 @@ from magbot6d.errors import ConfigError, OutOfWorkspace, SimulationError
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.rotations import euler_to_quat, wrap_angle
 from magbot6d.sim import SimState, Simulation
+from magbot6d.sim.parts import SHAPES
 from magbot6d.sim.simulation import SETTLE_TIME
 from magbot6d.workspace import check_clearance, check_pose, clip_to_workspace
 
@@ -37,7 +40,9 @@ PHYSICS_TIMESTEP = 0.001
 WORKSPACE_MODES = ("terminate", "clip")
 """What a requested pose outside the workspace does: end the episode, or be clipped back inside."""
 
-COMMON_OBS = 36
+BODY_HALF_WIDTH = 0.5 * SHAPES.platform_size[1]
+"""Half width of a MagBot's body for :func:`body_gap`: the platform plate, wider than links and bases, m."""
+COMMON_OBS = 42
 """Length of the observation block every task starts with (see :func:`common_layout`)."""
 
 
@@ -53,17 +58,32 @@ class RateLimits:
     """Platform alpha and beta rate at |action| = 1, rad/s (10 deg/s: about 84 deg/s of mover yaw)."""
     yaw: float = math.radians(30.0)
     """Platform gamma rate at |action| = 1, rad/s."""
+    ramp_time: float = 0.04
+    """Shortest time from rest to full rate, s: the commanded velocity changes by at most rate x period /
+    ramp_time per step (0.04 s: 10 m/s^2 in x-y, the movers' acceleration limit in the paper). 0 disables the
+    limit: every step then executes the requested increment as it is."""
 
     def __post_init__(self) -> None:
         for name in ("linear_xy", "linear_z", "tilt", "yaw"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
                 raise ConfigError(f"RateLimits.{name} must be a positive rate (m/s or rad/s), got {value!r}")
+        if not (isinstance(self.ramp_time, int | float) and math.isfinite(self.ramp_time) and self.ramp_time >= 0):
+            raise ConfigError(f"RateLimits.ramp_time must be >= 0 s, got {self.ramp_time!r}")
+
+    def rates(self) -> tuple[float, ...]:
+        """Rate per axis (x, y, z, alpha, beta, gamma) at |action| = 1, m/s and rad/s."""
+        return (self.linear_xy, self.linear_xy, self.linear_z, self.tilt, self.tilt, self.yaw)
 
     def per_step(self, period: float) -> tuple[float, ...]:
-        """Largest increment per axis (x, y, z, alpha, beta, gamma) in one period, m and rad."""
-        rates = (self.linear_xy, self.linear_xy, self.linear_z, self.tilt, self.tilt, self.yaw)
-        return tuple(r * period for r in rates)
+        """Largest increment per axis in one period, m and rad."""
+        return tuple(r * period for r in self.rates())
+
+    def velocity_change(self, period: float) -> tuple[float, ...]:
+        """Largest change of the commanded velocity per axis from one step to the next, m/s and rad/s."""
+        if self.ramp_time == 0.0:
+            return (math.inf,) * 6
+        return tuple(r * period / self.ramp_time for r in self.rates())
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,8 +102,9 @@ def common_layout() -> dict[str, slice]:
     return {
         "platform_pose": slice(0, 6),
         "platform_command": slice(6, 12),
-        "mover_poses": slice(12, 24),
-        "mover_velocities": slice(24, 36),
+        "command_velocity": slice(12, 18),
+        "mover_poses": slice(18, 30),
+        "mover_velocities": slice(30, 42),
     }
 
 
@@ -97,8 +118,8 @@ def common_bounds(plant: Plant) -> tuple[FloatArray, FloatArray]:
     pose_low = [-0.5, -0.5, -0.5, -math.pi, -math.pi, -turn]
     pose_high = [w + 0.5, d + 0.5, 1.0, math.pi, math.pi, turn]
     vel = [20.0, 20.0, 20.0, 200.0, 200.0, 200.0]
-    low = pose_low * 2 + pose_low * 2 + [-v for v in vel] * 2
-    high = pose_high * 2 + pose_high * 2 + vel * 2
+    low = pose_low * 2 + [-v for v in vel] + pose_low * 2 + [-v for v in vel] * 2
+    high = pose_high * 2 + vel + pose_high * 2 + vel * 2
     return np.array(low, dtype=np.float64), np.array(high, dtype=np.float64)
 
 
@@ -116,6 +137,34 @@ def pose_difference(target: Sequence[float], actual: Sequence[float], out: Float
     for k in range(5):
         out[k] = target[k] - actual[k]
     out[5] = wrap_angle(target[5] - actual[5])
+
+
+def body_gap(pose_a: Sequence[float], pose_b: Sequence[float], plant: Plant, half_width: float) -> float:
+    """Gap (m, negative: overlap) between the bodies of two MagBots at platform poses ``pose_a``, ``pose_b``.
+
+    A MagBot's body (platform plate, links, bases) is taken as the rectangle from one mover centre to the
+    other (length: the mover distance at the pose's z), ``half_width`` to each side of that line. Mover
+    footprints are checked exactly by :func:`~magbot6d.workspace.check_clearance`; this catches what that
+    cannot see: one MagBot reaching over or between the movers of another. Separating-axis distance lower
+    bound (exact when the rectangles overlap or are separated along a face normal).
+    """
+    g = plant.platform
+    rects = []
+    for pose in (pose_a, pose_b):
+        half = 0.5 * g.mover_distance(min(max(pose[2], g.z_min), g.z_max))
+        c, s = math.cos(pose[5]), math.sin(pose[5])
+        rects.append((pose[0], pose[1], c, s, half, half_width))
+    best = -math.inf
+    for _, _, c, s, _, _ in rects:
+        for ax, ay in ((c, s), (-s, c)):
+            lo_hi = []
+            for x, y, rc, rs, hl, hw in rects:
+                centre = ax * x + ay * y
+                extent = hl * abs(ax * rc + ay * rs) + hw * abs(-ax * rs + ay * rc)
+                lo_hi.append((centre - extent, centre + extent))
+            (lo1, hi1), (lo2, hi2) = lo_hi
+            best = max(best, lo2 - hi1, lo1 - hi2)
+    return best
 
 
 class SimAdapter:
@@ -180,10 +229,13 @@ class SimAdapter:
         self.substeps = substeps
         self.rate_limits = self._args["rate_limits"]
         self.increment = self.rate_limits.per_step(self.control_period)
+        self.max_velocity_change = self.rate_limits.velocity_change(self.control_period)
         self.workspace_mode = workspace_mode
         self._build()
         # One row per MagBot: the requested pose (end of the last step's setpoint ramp).
         self.command: list[list[float]] = [list(p) for p in self.home]
+        # ... and the velocity of that ramp (constant over the step), m/s and rad/s.
+        self.velocity: list[list[float]] = [[0.0] * 6 for _ in range(magbots)]
 
     # ------------------------------------------------------------------ construction
     def _build(self, settle: bool = True) -> None:
@@ -234,7 +286,7 @@ class SimAdapter:
             k: v
             for k, v in self.__dict__.items()
             if k in ("_args", "plant", "magbots", "control_period", "substeps", "rate_limits", "increment")
-            or k in ("workspace_mode", "home", "home_state", "command")
+            or k in ("max_velocity_change", "workspace_mode", "home", "home_state", "command", "velocity")
         }
         state["sim_state"] = self.sim.get_state()
         return state
@@ -251,6 +303,7 @@ class SimAdapter:
         if start is None:
             self.sim.set_state(self.home_state)
             self.command = [list(p) for p in self.home]
+            self.velocity = [[0.0] * 6 for _ in range(self.magbots)]
             return None
         poses = [tuple(float(v) for v in p) for p in start]
         if len(poses) != self.magbots:
@@ -266,6 +319,7 @@ class SimAdapter:
             raise ConfigError(f"start poses collide: {exc}") from None
         self.sim.reset(poses if self.magbots > 1 else poses[0])
         self.command = [list(p) for p in poses]
+        self.velocity = [[0.0] * 6 for _ in range(self.magbots)]
         return None
 
     def kick_movers(self, rng: np.random.Generator, std: float) -> None:
@@ -278,14 +332,21 @@ class SimAdapter:
 
     # ------------------------------------------------------------------ actions
     def request(self, magbot: int, action: NDArray[np.floating[Any]]) -> tuple[list[float], Failure | None, bool]:
-        """Requested pose = last requested pose + scaled, clipped action; checked against the workspace.
+        """Requested pose = last requested pose + scaled action x period; checked against the workspace.
 
-        Returns (pose, failure, clipped). With ``workspace_mode="clip"`` an outside pose is clipped back in
-        (``clipped`` True); a pose that cannot be clipped (a tile hole) is still a failure.
+        The action (clipped to +-1) asks for a velocity of action x rate; the commanded velocity moves towards
+        it by at most ``RateLimits.velocity_change`` per step. Returns (pose, failure, clipped). With
+        ``workspace_mode="clip"`` an outside pose is clipped back in (``clipped`` True); a pose that cannot be
+        clipped (a tile hole) is still a failure.
         """
         old = self.command[magbot]
-        inc = self.increment
-        pose = [old[k] + inc[k] * min(1.0, max(-1.0, float(action[k]))) for k in range(6)]
+        last = self.velocity[magbot]
+        inc, dv, period = self.increment, self.max_velocity_change, self.control_period
+        pose = [0.0] * 6
+        for k in range(6):
+            want = inc[k] * min(1.0, max(-1.0, float(action[k]))) / period
+            change = min(dv[k], max(-dv[k], want - last[k]))
+            pose[k] = old[k] + (last[k] + change) * period
         try:
             check_pose(pose, self.plant)
             return pose, None, False
@@ -299,11 +360,23 @@ class SimAdapter:
         return list(clipped), None, True
 
     def check_clearance(self, poses: Sequence[Sequence[float]]) -> Failure | None:
-        """Clearance between all movers of the requested poses (workspace.check_clearance)."""
+        """Collision checks of the requested poses: the footprints of all movers
+        (:func:`magbot6d.workspace.check_clearance`), then the MagBots' bodies (:func:`body_gap`)."""
         try:
             check_clearance([check_pose(p, self.plant) for p in poses], self.plant)
         except OutOfWorkspace as exc:
             return Failure("collision", str(exc))
+        need = self.plant.mover_clearance
+        for i in range(len(poses)):
+            for j in range(i + 1, len(poses)):
+                gap = body_gap(poses[i], poses[j], self.plant, BODY_HALF_WIDTH)
+                if gap < need:
+                    return Failure(
+                        "collision",
+                        f"MagBot {i} and MagBot {j} bodies (platform and links between the movers) are "
+                        f"{gap * 1e3:.1f} mm apart, below the clearance {need * 1e3:.1f} mm; keep the MagBots "
+                        "from reaching over or between each other's movers",
+                    )
         return None
 
     def advance(self, poses: Sequence[Sequence[float]]) -> Failure | None:
@@ -343,24 +416,26 @@ class SimAdapter:
         finally:
             for b in range(self.magbots):
                 self.command[b] = list(poses[b])
+                self.velocity[b] = vel[b]
         return None
 
     # ------------------------------------------------------------------ readings
     def read_common(self, magbot: int, out: FloatArray) -> tuple[float, ...]:
-        """Fill the common block (:func:`common_layout`) of MagBot ``magbot`` into ``out[:36]``.
+        """Fill the common block (:func:`common_layout`) of MagBot ``magbot`` into ``out[:42]``.
 
         Returns the measured platform pose.
         """
         pose = tuple(self._platform_pose(magbot))
         out[0:6] = pose
         out[6:12] = self.command[magbot]
-        out[12:24] = self._mover_poses(magbot).ravel()
+        out[12:18] = self.velocity[magbot]
+        out[18:30] = self._mover_poses(magbot).ravel()
         d = self._data
         lin = self._lin
         rot, quat = self._rot, self._quat
         for i in range(2):
             m = 2 * magbot + i
-            base = 24 + 6 * i
+            base = 30 + 6 * i
             out[base : base + 3] = d.qvel[lin[3 * m : 3 * m + 3]]
             dof, qadr = self._ang[m]
             quat[:] = d.qpos[qadr : qadr + 4]

@@ -47,7 +47,7 @@ class MultiReachParallelEnv(ParallelEnv[str, FloatArray, ActionArray]):
     """``magbots`` MagBots, agents ``magbot_0`` ... ``magbot_{n-1}``, each reaching its own target.
 
     Per agent: action Box(-1, 1, (6,), float32) as in :class:`~magbot6d.envs.reach.PlatformReachEnv`;
-    observation Box of 54 + 6 (n - 1) float64: the agent's reach observation (same layout as PlatformReach),
+    observation Box of 60 + 6 (n - 1) float64: the agent's reach observation (same layout as PlatformReach),
     then for every other agent in order the measured (x, y, gamma) of its two movers.
 
     Rewards: each agent's :class:`~magbot6d.envs.reach.ReachReward`. Ending:
@@ -134,10 +134,10 @@ class MultiReachParallelEnv(ParallelEnv[str, FloatArray, ActionArray]):
         self.observation_layout: dict[str, slice] = common_layout()
         self.observation_layout.update(
             {
-                "target_pose": slice(36, 42),
-                "target_velocity": slice(42, 48),
-                "target_error": slice(48, 54),
-                "other_movers": slice(54, size),
+                "target_pose": slice(42, 48),
+                "target_velocity": slice(48, 54),
+                "target_error": slice(54, 60),
+                "other_movers": slice(60, size),
             }
         )
         self._obs = np.zeros((magbots, size))
@@ -169,13 +169,13 @@ class MultiReachParallelEnv(ParallelEnv[str, FloatArray, ActionArray]):
         self.agents = list(self.possible_agents)
         self._steps = 0
         fixed = options.get("targets")
-        chosen: list[list[list[float]]] = []
+        chosen: list[list[float]] = []
         for b, task in enumerate(self.tasks):
             if fixed is not None:
                 task.set_target(fixed[b])
             else:
                 task.sample(self._rng, adapter.home[b], adapter.command[b], avoid=chosen)
-            chosen.append([list(m) for m in _movers(self.plant, task.target)])
+            chosen.append(list(task.target))
         self._observe()
         infos = {}
         for b, agent in enumerate(self.possible_agents):
@@ -295,12 +295,6 @@ class MultiReachParallelEnv(ParallelEnv[str, FloatArray, ActionArray]):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-
-
-def _movers(plant: Plant, pose: Sequence[float]) -> tuple[Any, Any]:
-    from magbot6d.workspace import check_pose
-
-    return check_pose(pose, plant)
 
 
 def _info(

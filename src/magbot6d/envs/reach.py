@@ -16,11 +16,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.envs.base import (
+    BODY_HALF_WIDTH,
+    COMMON_OBS,
     CONTROL_PERIOD,
     PHYSICS_TIMESTEP,
     Failure,
     RateLimits,
     SimAdapter,
+    body_gap,
     pose_difference,
     pose_error,
 )
@@ -132,11 +135,11 @@ class ReachTask:
         rng: np.random.Generator,
         home: Sequence[float],
         start: Sequence[float],
-        avoid: Sequence[Sequence[Sequence[float]]] = (),
+        avoid: Sequence[Sequence[float]] = (),
     ) -> list[float]:
         """A pose in the range, inside the workspace, ``min_distance`` from ``start``, clear of ``avoid``.
 
-        ``avoid`` holds mover (x, y, gamma) pairs of other MagBots the target's movers must keep clear of.
+        ``avoid`` holds platform poses of other MagBots the target must keep clear of (movers and bodies).
         """
         r = self.targets
         w, d = self.plant.tiles.width, self.plant.tiles.depth
@@ -163,23 +166,24 @@ class ReachTask:
             f"no target inside the workspace in {SAMPLE_TRIES} draws from {r}; widen the range or lower min_distance"
         )
 
-    def _valid(self, pose: Sequence[float], avoid: Sequence[Sequence[Sequence[float]]]) -> bool:
+    def _valid(self, pose: Sequence[float], avoid: Sequence[Sequence[float]]) -> bool:
         try:
             movers = check_pose(pose, self.plant)
             if avoid:
-                check_clearance([movers, *avoid], self.plant)
+                check_clearance([movers, *(check_pose(p, self.plant) for p in avoid)], self.plant)
         except OutOfWorkspace:
             return False
-        return True
+        need = self.plant.mover_clearance
+        return all(body_gap(pose, other, self.plant, BODY_HALF_WIDTH) >= need for other in avoid)
 
     def sample(
         self,
         rng: np.random.Generator,
         home: Sequence[float],
         start: Sequence[float],
-        avoid: Sequence[Sequence[Sequence[float]]] = (),
+        avoid: Sequence[Sequence[float]] = (),
     ) -> None:
-        """Draw the episode's target (and, when tracking, its circle)."""
+        """Draw the episode's target (and, when tracking, its circle); ``avoid`` as in :meth:`draw_pose`."""
         if self.track_speed <= 0.0:
             self.centre = self.draw_pose(rng, home, start, avoid)
             self.radius = self.omega = self.phase = 0.0
@@ -255,12 +259,14 @@ class PlatformReachEnv(MagBotEnv):
     """Reach (or track) a platform pose with one MagBot on the lab plant.
 
     Action: Box(-1, 1, (6,), float32), the platform-pose increment per step as a fraction of ``rate_limits``
-    (x, y, z, alpha, beta, gamma; default +-4 mm, +-2 mm, +-0.1 deg, +-0.3 deg per 10 ms step).
+    (x, y, z, alpha, beta, gamma; default +-4 mm, +-2 mm, +-0.1 deg, +-0.3 deg per 10 ms step), reached
+    within ``rate_limits.ramp_time`` (the commanded velocity changes by at most a quarter of the rate per step).
 
-    Observation: Box of 54 float64 (SI, world frame), ``observation_layout`` names the slices:
-    platform pose (0:6, measured), platform command (6:12, the requested pose), mover poses (12:24, two rows
-    x, y, z, alpha, beta, gamma), mover velocities (24:36, linear and angular), target pose (36:42), target
-    velocity (42:48, zero unless tracking), target - platform (48:54, gamma wrapped).
+    Observation: Box of 60 float64 (SI, world frame), ``observation_layout`` names the slices:
+    platform pose (0:6, measured), platform command (6:12, the requested pose), command velocity (12:18, of
+    the last step's setpoint ramp), mover poses (18:30, two rows x, y, z, alpha, beta, gamma), mover
+    velocities (30:42, linear and angular), target pose (42:48), target velocity (48:54, zero unless
+    tracking), target - platform (54:60, gamma wrapped).
 
     Reward: :class:`ReachReward` (terms in ``info["reward_terms"]``). ``info["is_success"]`` while within the
     tolerances. Termination and truncation: see :class:`~magbot6d.envs.single.MagBotEnv`.
@@ -317,7 +323,7 @@ class PlatformReachEnv(MagBotEnv):
             height=height,
         )
         self.observation_layout.update(
-            {"target_pose": slice(36, 42), "target_velocity": slice(42, 48), "target_error": slice(48, 54)}
+            {"target_pose": slice(42, 48), "target_velocity": slice(48, 54), "target_error": slice(54, 60)}
         )
 
     def _start_pose(self, options: dict[str, Any]) -> list[float] | None:
@@ -335,7 +341,7 @@ class PlatformReachEnv(MagBotEnv):
 
     def _task_observation(self, out: FloatArray) -> None:
         self.task.update(self.adapter.time)
-        self.task.observe(self.platform, out[36:54])
+        self.task.observe(self.platform, out[COMMON_OBS : COMMON_OBS + REACH_OBS])
 
     def _reward(
         self, action: FloatArray, failure: Failure | None, clipped: bool

@@ -90,7 +90,7 @@ class MagBotEnv(gym.Env[FloatArray, ActionArray]):
         raise NotImplementedError
 
     def _task_observation(self, out: FloatArray) -> None:
-        """Fill the task block ``out[36:]`` (the common block and ``self.platform`` are already current)."""
+        """Fill the task block ``out[42:]`` (the common block and ``self.platform`` are already current)."""
         raise NotImplementedError
 
     def _task_failure(self) -> Failure | None:

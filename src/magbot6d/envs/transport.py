@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from magbot6d.envs.base import CONTROL_PERIOD, PHYSICS_TIMESTEP, Failure, RateLimits, SimAdapter
+from magbot6d.envs.base import COMMON_OBS, CONTROL_PERIOD, PHYSICS_TIMESTEP, Failure, RateLimits, SimAdapter
 from magbot6d.envs.reach import ReachReward, ReachTask, TargetRange
 from magbot6d.envs.single import MagBotEnv
 from magbot6d.errors import ConfigError
@@ -98,10 +98,10 @@ class PayloadTransportEnv(MagBotEnv):
 
     Action: as :class:`~magbot6d.envs.reach.PlatformReachEnv` (platform-pose increments, Box(-1, 1, (6,))).
 
-    Observation: Box of 55 float64: the common block (0:36, see ``observation_layout``), payload position
-    (36:39, world), payload velocity (39:42, world), payload offset in the platform frame (42:45, from the
-    plate centre at its top surface), payload orientation (45:49, quaternion w x y z, world), goal (49:52),
-    goal - payload (52:55).
+    Observation: Box of 61 float64: the common block (0:42, as PlatformReach, see ``observation_layout``),
+    payload position (42:45, world), payload velocity (45:48, world), payload offset in the platform frame
+    (48:51, from the plate centre at its top surface), payload orientation (51:55, quaternion w x y z,
+    world), goal (55:58), goal - payload (58:61).
 
     Reward: :class:`TransportReward`. Termination: workspace, simulation failure, or the payload dropped
     (its centre off the plate's footprint, below the plate's top, or thrown clear of it). Truncation at
@@ -172,12 +172,12 @@ class PayloadTransportEnv(MagBotEnv):
         )
         self.observation_layout.update(
             {
-                "payload_position": slice(36, 39),
-                "payload_velocity": slice(39, 42),
-                "payload_offset": slice(42, 45),
-                "payload_quat": slice(45, 49),
-                "goal": slice(49, 52),
-                "goal_error": slice(52, 55),
+                "payload_position": slice(42, 45),
+                "payload_velocity": slice(45, 48),
+                "payload_offset": slice(48, 51),
+                "payload_quat": slice(51, 55),
+                "goal": slice(55, 58),
+                "goal_error": slice(58, 61),
             }
         )
         self.goal = [0.0, 0.0, 0.0]
@@ -239,14 +239,15 @@ class PayloadTransportEnv(MagBotEnv):
     def _task_observation(self, out: FloatArray) -> None:
         d = self.adapter.sim.data
         q, v = self._qadr, self._dadr
-        out[36:39] = d.qpos[q : q + 3]
-        out[39:42] = d.qvel[v : v + 3]
+        c = COMMON_OBS
+        out[c : c + 3] = d.qpos[q : q + 3]
+        out[c + 3 : c + 6] = d.qvel[v : v + 3]
         offset = self._payload_offset()
         self._offset[:] = offset
-        out[42:45] = offset
-        out[45:49] = d.qpos[q + 3 : q + 7]
-        out[49:52] = self.goal
-        out[52:55] = [self.goal[k] - out[36 + k] for k in range(3)]
+        out[c + 6 : c + 9] = offset
+        out[c + 9 : c + 13] = d.qpos[q + 3 : q + 7]
+        out[c + 13 : c + 16] = self.goal
+        out[c + 16 : c + 19] = [self.goal[k] - out[c + k] for k in range(3)]
 
     def _task_failure(self) -> Failure | None:
         ox, oy, oz = (float(v) for v in self._offset)

@@ -117,13 +117,49 @@ def test_workspace_command_writes_a_png(tmp_path: Path) -> None:
     assert code == 0 and "plot written to" in out
 
 
-def test_demo_placeholder(tmp_path: Path) -> None:
-    code, out, err = run("demo", "--runs", str(tmp_path))
+def test_demo_json_has_the_issue_keys(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("mujoco")
+    from magbot6d.experiments import demo as demo_module
+    from magbot6d.motion.motions import MULTI_AXIS_MOTIONS, multi_axis_motion
+
+    # Half-length motions keep the test short; the full demo runs in `make demo`.
+    monkeypatch.setattr(
+        demo_module,
+        "demo_trajectories",
+        lambda plant: {name: multi_axis_motion(name, plant, turns=0.5) for name in MULTI_AXIS_MOTIONS},
+    )
+    code, out, err = run("demo", "--out", str(tmp_path), "--json")
     assert code == 0, err
-    assert "252.877" in out and "707.123" in out
-    (run_dir,) = tmp_path.iterdir()
-    assert (run_dir / "workspace.png").is_file()
-    assert set(json.loads((run_dir / "ik.json").read_text())) == {"mover1", "mover2"}
+    data = json.loads(out)
+    assert set(data["motions"]) == {"circle_sine_z", "helix", "tilt_cos_sin"}
+    for axes in data["motions"].values():
+        for axis in ("x_mm", "y_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg"):
+            assert axes[axis]["mae"] >= 0.0 and axes[axis]["std"] >= 0.0
+    assert (tmp_path / "report.md").is_file() and (tmp_path / "metrics.json").is_file()
+
+
+def test_run_streams_a_motion_and_records_it(tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    code, out, err = run("run", "circle_sine_z", "--out", str(tmp_path), "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["motion"] == "circle_sine_z" and data["backend"] == "sim"
+    assert data["errors"]["position_norm_mm"]["mae"] < 0.05
+    assert (tmp_path / "record.csv").stat().st_size > 0
+
+
+def test_run_rejects_unknown_motion_and_sim_with_plc(tmp_path: Path) -> None:
+    code, _, err = run("run", "zigzag", "--out", str(tmp_path))
+    assert code == 2 and "unknown motion" in err
+    code, _, err = run("run", "helix", "--plc", "5.1.2.3.1.1", "--out", str(tmp_path))
+    assert code == 2 and "--backend ads" in err
+
+
+def test_doctor_gives_up_quickly_when_nothing_answers() -> None:
+    pytest.importorskip("pyads")
+    code, out, _ = run("doctor", "--backend", "ads", "--plc", "127.0.0.1.1.1", "--ip", "127.0.0.1:1", "--json")
+    assert code == 1
+    assert json.loads(out)["ok"] is False
 
 
 def test_version_and_help() -> None:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from datetime import UTC, datetime
 from functools import wraps
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -39,7 +38,7 @@ _NUMBERS = {"ignore_unknown_options": True}
 
 app = typer.Typer(
     name="magbot6d",
-    help="Kinematics, workspace and (later) simulation of the 6D-Platform MagBot. Units: mm and degrees.",
+    help="Kinematics, motion, simulation and experiments of the 6D-Platform MagBot. Units: mm and degrees.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_show_locals=False,
@@ -233,22 +232,23 @@ def workspace(
 @app.command()
 @user_errors
 def demo(
-    runs: Annotated[Path, typer.Option("--runs", help="Folder for the run outputs.")] = Path("runs"),
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Folder for the report (default runs/<time>).")] = None,
+    runs: Annotated[Path, typer.Option("--runs", help="Parent of the timestamped run folders.")] = Path("runs"),
+    seed: Annotated[int, typer.Option("--seed", help="Simulation seed.")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as one JSON object.")] = False,
 ) -> None:
-    """Placeholder demo: IK of the paper's set pose (480, 360, 205, 0, 0, 0) and the workspace plot."""
-    from magbot6d.config import load_plant
-    from magbot6d.plots import plot_workspace
-    from magbot6d.workspace import check_pose
+    """The main job: the paper's three multi-axis motions on the simulated lab plant, with a report.
 
-    plant = load_plant("lab")
-    x, y, z, a, b, g = PAPER_SET_POSE_MM_DEG
-    pose = (x / _MM, y / _MM, z / _MM, a / _DEG, b / _DEG, g / _DEG)
-    movers = movers_to_mm_deg(*check_pose(pose, plant))
-    _print_ik(PAPER_SET_POSE_MM_DEG, movers, _checked(plant))
-    folder = runs / datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    path = plot_workspace(plant, folder / "workspace.png")
-    (folder / "ik.json").write_text(json.dumps(movers, indent=2) + "\n", encoding="utf-8")
-    out.print(f"workspace plot: {path}")
+    Prints the accuracy table (mm, deg) next to the paper's hardware figures and writes report.md, one
+    set-versus-actual plot per motion and metrics.json under runs/<timestamp>/.
+    """
+    from magbot6d.experiments.demo import run_demo
+
+    result = run_demo(out_dir, seed=seed, progress=True, echo=not as_json, runs=runs)
+    if as_json:
+        typer.echo(json.dumps(result))
+    else:
+        out.print(f"report: {Path(result['out_dir']) / 'report.md'}")
 
 
 experiment_app = typer.Typer(help="The paper's studies, run on a backend (default: the simulated lab plant).")

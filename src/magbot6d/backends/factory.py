@@ -1,0 +1,63 @@
+"""Open a backend by name, as the CLI's ``--backend sim|ads --plc AMS_NET_ID --ip ADDRESS`` asks for.
+
+``sim`` builds a fresh :class:`~magbot6d.sim.Simulation` of the plant, reset to the motion's start pose;
+``ads`` connects to a real TwinCAT/XPlanar machine (the ``hardware`` extra, pyads). Both come back as a
+:class:`~magbot6d.backends.base.Backend` that must be closed (use it in a ``with contextlib.closing(...)``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from magbot6d.backends.base import Backend
+from magbot6d.errors import ConfigError
+from magbot6d.geometry import LAB_PLANT, Plant
+
+BACKEND_NAMES = ("sim", "ads")
+"""Backends that can be opened by name."""
+
+
+def open_backend(
+    name: str,
+    *,
+    plant: Plant = LAB_PLANT,
+    plant_path: str | Path | None = None,
+    start_pose: Sequence[float] | None = None,
+    cycle_period: float = 0.001,
+    seed: int = 0,
+    param_set: int = 1,
+    plc: str | None = None,
+    ip: str | None = None,
+) -> Backend:
+    """The backend called ``name`` for ``plant``.
+
+    Args:
+        name: ``sim`` or ``ads``.
+        plant: the plant (its geometry drives the IK and the guard).
+        plant_path: the plant TOML the plant came from; ``ads`` reads its ``[ads]`` table (None: defaults).
+        start_pose: platform pose the simulation starts at (a motion's first pose); ignored by ``ads``.
+        cycle_period: seconds per setpoint; the simulation steps at this period.
+        seed: simulation seed.
+        param_set: alpha/beta control parameter set of the simulation (SPEC.md section 3).
+        plc: AMS net id of the PLC (``ads``; None: the plant TOML's ``[ads] ams_net_id``).
+        ip: the PLC's address, optionally ``ip:port`` (``ads``).
+    """
+    if name == "sim":
+        if plc is not None or ip is not None:
+            raise ConfigError("--plc and --ip address a real machine; drop them or use --backend ads")
+        from magbot6d.backends.sim import SimBackend
+        from magbot6d.sim import Simulation
+
+        simulation = Simulation(plant, param_set=param_set, seed=seed, timestep=cycle_period)
+        simulation.reset(None if start_pose is None else tuple(start_pose))
+        return SimBackend(simulation, cycle_period=cycle_period)
+    if name == "ads":
+        try:
+            from magbot6d.backends.ads import open_ads_backend
+        except ImportError as exc:  # pragma: no cover - depends on the installed extras
+            raise ConfigError(
+                f"--backend ads needs the hardware extra (pyads): pip install 'magbot6d[hardware]' ({exc})"
+            ) from None
+        return open_ads_backend(plc, ip, plant=plant, plant_path=None if plant_path is None else str(plant_path))
+    raise ConfigError(f"unknown backend {name!r}; choose one of {', '.join(BACKEND_NAMES)}")

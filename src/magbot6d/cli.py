@@ -247,8 +247,6 @@ def demo(
     result = run_demo(out_dir, seed=seed, progress=True, echo=not as_json, runs=runs)
     if as_json:
         typer.echo(json.dumps(result))
-    else:
-        out.print(f"report: {Path(result['out_dir']) / 'report.md'}")
 
 
 experiment_app = typer.Typer(help="The paper's studies, run on a backend (default: the simulated lab plant).")

@@ -87,7 +87,10 @@ def accuracy_command(
             )
         out.print(table)
         order = metrics["orderings"]["hardware_like"]
-        out.print("hardware-like orderings: " + ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in order.items()))
+        out.print(
+            "hardware-like orderings: "
+            + ", ".join(f"{k} {'yes' if v['holds'] else 'no'} ({v['ratio']:.2f})" for k, v in order.items())
+        )
     _emit(metrics, as_json, folder, [])
 
 

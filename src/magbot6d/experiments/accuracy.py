@@ -269,15 +269,23 @@ def identify_profile(
 
 
 # ---------------------------------------------------------------------------------------------- the experiment
-def orderings(rows: dict[str, dict[str, Any]]) -> dict[str, bool]:
-    """The paper's orderings in a result: y worse than x, alpha worse than beta, helix worse than circle."""
-    out: dict[str, bool] = {}
-    if "x" in rows and "y" in rows:
-        out["y_worse_than_x"] = rows["y"]["mae"] > rows["x"]["mae"]
-    if "alpha" in rows and "beta" in rows:
-        out["alpha_worse_than_beta"] = rows["alpha"]["mae"] > rows["beta"]["mae"]
-    if "circle_sine_z" in rows and "helix" in rows:
-        out["helix_worse_than_circle"] = rows["helix"]["mae"] > rows["circle_sine_z"]["mae"]
+ORDERINGS = {
+    "y_worse_than_x": ("y", "x"),
+    "alpha_worse_than_beta": ("alpha", "beta"),
+    "helix_worse_than_circle": ("helix", "circle_sine_z"),
+}
+"""The orderings the paper explains: (worse row, better row)."""
+ORDERING_MARGIN = 1.05
+"""A row counts as worse than another when its MAE is at least this factor larger (5 %: no ties by noise)."""
+
+
+def orderings(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The paper's orderings in a result: ``{name: {"ratio": worse / better MAE, "holds": ratio >= margin}}``."""
+    out: dict[str, dict[str, Any]] = {}
+    for name, (worse, better) in ORDERINGS.items():
+        if worse in rows and better in rows and rows[better]["mae"] > 0.0:
+            ratio = float(rows[worse]["mae"] / rows[better]["mae"])
+            out[name] = {"ratio": ratio, "holds": ratio >= ORDERING_MARGIN}
     return out
 
 
@@ -347,7 +355,12 @@ def run_accuracy(
             "hardware_like": orderings({n: r["hardware_like"] for n, r in rows.items()}),
         },
         "multi_axis_prediction": {
-            n: {"predicted": rows[n]["hardware_like"]["mae"], "measured": rows[n]["paper"]["mae"]}
+            n: {
+                "predicted": rows[n]["hardware_like"]["mae"],
+                "measured": rows[n]["paper"]["mae"],
+                "ratio": rows[n]["hardware_like_over_paper"],
+                "unit": rows[n]["paper"]["unit"],
+            }
             for n in protocol.multi
         },
         "profile": profile.to_dict(),
@@ -398,9 +411,11 @@ def _write_report(
     prof = metrics["profile"]["readable"]
     order_rows = []
     for key in metrics["orderings"]["paper"]:
-        order_rows.append(
-            [key] + ["yes" if metrics["orderings"][p].get(key) else "no" for p in ("paper", "ideal", "hardware_like")]
-        )
+        cells = []
+        for p in ("paper", "ideal", "hardware_like"):
+            o = metrics["orderings"][p].get(key)
+            cells.append("" if o is None else f"{'yes' if o['holds'] else 'no'} ({o['ratio']:.2f})")
+        order_rows.append([key, *cells])
     ident = metrics["identification"]
     ident_text = (
         "Parameters as stored in `magbot6d.experiments.hardware_like.IDENTIFIED` (identified earlier with "
@@ -440,7 +455,11 @@ def _write_report(
                 ["Row", "kind", "Ideal sim", "Hardware-like sim", "Paper (hardware)", "HW-like / paper"], table
             ),
         ),
-        ("Orderings", markdown_table(["ordering", "paper", "ideal sim", "hardware-like sim"], order_rows)),
+        (
+            "Orderings",
+            f"Holds when the worse row's MAE is at least {ORDERING_MARGIN:.2f} times the better one's (ratio in "
+            "brackets).\n\n" + markdown_table(["ordering", "paper", "ideal sim", "hardware-like sim"], order_rows),
+        ),
         ("Set vs actual", "\n\n".join(plots)),
     ]
     write_markdown(out_dir / "report.md", "magbot6d experiment accuracy", sections)

@@ -127,3 +127,17 @@ def test_clearance_to_another_magbot() -> None:
     gap_needed = plant.mover.size_y + plant.mover_clearance  # facing edges parallel (yaw 0)
     assert info.value.time == pytest.approx((0.60 - gap_needed - 0.12) / 0.2, abs=2e-3)
     assert "clearance" in info.value.limit
+
+
+def test_start_checks_the_actual_movers_too() -> None:
+    from magbot6d.backends.base import BackendState
+
+    traj = point_to_point(BASE, BASE + np.array([0.05, 0, 0, 0, 0, 0]))
+    setpoint = np.zeros((2, 6))
+    setpoint[:, [0, 1, 5]] = traj.movers(LAB_PLANT).position[0]
+    actual = setpoint.copy()
+    check_trajectory(traj, LAB_PLANT, start=BackendState(0.0, actual, setpoint))
+    actual[0, 1] -= 0.003  # mover 1 is 3 mm off its setpoint (e.g. pushed or landed)
+    with pytest.raises(GuardViolation) as info:
+        check_trajectory(traj, LAB_PLANT, start=BackendState(0.0, actual, setpoint))
+    assert info.value.limit == "mover1 actual start" and info.value.value == pytest.approx(0.003)

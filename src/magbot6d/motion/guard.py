@@ -10,7 +10,8 @@ its time, the limit's name, the value and the bound (SI), and a message in mm/de
 3. **setpoint steps** between consecutive samples: no position step beyond one period at the velocity limit, no
    velocity step beyond one period at the acceleration limit, no acceleration step beyond one period at the
    jerk limit (with 5 % slack), so joined trajectories cannot jump;
-4. **start**: the first setpoint matches the plant's current state within one such step;
+4. **start**: the first setpoint matches the plant's current setpoint within one such step, and the movers'
+   actual poses within :data:`ACTUAL_START_TOLERANCE` (1 mm) and :data:`ACTUAL_START_YAW_TOLERANCE` (0.5 deg);
 5. **clearance** to the movers of other MagBots on the plant, sample by sample.
 """
 
@@ -38,6 +39,11 @@ STEP_SLACK = 0.05
 """Relative slack on setpoint steps (a sampled smooth signal changes by up to one period times its rate)."""
 
 _ABS_SLACK = 1e-9
+
+ACTUAL_START_TOLERANCE = 0.001
+"""Largest distance between a mover's actual position and the first setpoint at the start, m."""
+ACTUAL_START_YAW_TOLERANCE = math.radians(0.5)
+"""Largest difference between a mover's actual yaw and the first yaw setpoint at the start, rad."""
 
 
 def check_trajectory(
@@ -188,16 +194,33 @@ def _check_start(
     limits: MotionLimits,
     tolerance: float | None,
 ) -> None:
-    movers = _start_movers(start)
     xy_tol = limits.velocity * period if tolerance is None else tolerance
     yaw_tol = limits.yaw_velocity * period if tolerance is None else max(tolerance, limits.yaw_velocity * period)
+    _compare_start(t0, first, _start_movers(start), xy_tol, yaw_tol, "where it is commanded now", "start")
+    if isinstance(start, BackendState) and start.mover_setpoint is not None:
+        # The movers themselves must also be near their setpoint (not landed, not pushed away).
+        actual = np.asarray(start.mover_pose, dtype=float)[:, [0, 1, 5]]
+        _compare_start(
+            t0,
+            first,
+            actual,
+            max(xy_tol, ACTUAL_START_TOLERANCE),
+            max(yaw_tol, ACTUAL_START_YAW_TOLERANCE),
+            "where it actually is",
+            "actual start",
+        )
+
+
+def _compare_start(
+    t0: float, first: FloatArray, movers: FloatArray, xy_tol: float, yaw_tol: float, where: str, label: str
+) -> None:
     for j in range(2):
         gap = math.hypot(first[j, 0] - movers[j, 0], first[j, 1] - movers[j, 1])
         if gap > xy_tol + _ABS_SLACK:
             raise _violation(
                 t0,
-                f"mover{j + 1} start",
-                f"the first setpoint of mover{j + 1} is {gap * 1e3:.3f} mm from where it is now "
+                f"mover{j + 1} {label}",
+                f"the first setpoint of mover{j + 1} is {gap * 1e3:.3f} mm from {where} "
                 f"({movers[j, 0] * 1e3:.1f}, {movers[j, 1] * 1e3:.1f}) mm; at most {xy_tol * 1e3:.3f} mm is allowed",
                 gap,
                 xy_tol,
@@ -207,8 +230,8 @@ def _check_start(
         if turn > yaw_tol + _ABS_SLACK:
             raise _violation(
                 t0,
-                f"mover{j + 1} start yaw",
-                f"the first yaw setpoint of mover{j + 1} is {math.degrees(turn):.3f} deg from its current yaw; "
+                f"mover{j + 1} {label} yaw",
+                f"the first yaw setpoint of mover{j + 1} is {math.degrees(turn):.3f} deg from {where}; "
                 f"at most {math.degrees(yaw_tol):.3f} deg is allowed",
                 turn,
                 yaw_tol,

@@ -42,6 +42,9 @@ PLATFORM_OSCILLATION_DEG = 0.05
 """Platform alpha RMS above which the platform counts as oscillating, deg (well within what VICON resolves)."""
 STUDY_RUNS = {"0": (0, 1.0), "2": (2, 1.0), "1": (1, 0.0)}
 """Run name -> (parameter set, payload at the centre in kg)."""
+EXTRA_HEIGHTS = (0.205, 0.24, 0.28)
+"""Platform heights of the extra runs, m: set 0 without payload (paper: set 0 oscillates with and without
+payload), reported under ``extra`` as ``0_no_payload_z<mm>``."""
 TORQUE_NOISE_NM = 0.005
 """Assumed standard deviation of one scope sample of a mover torque, Nm (as in the payload study)."""
 TRAINING_RUNS = ((0, 0.5), (1, 0.5), (2, 0.5))
@@ -118,6 +121,7 @@ def run_metrics(run: HoldRun, settle: float, detector: OscillationDetector) -> d
     torque = run.torque[window]
     f = features(torque, run.period, detector.band)
     alpha_rms = math.degrees(float(np.std(alpha)))
+    alpha_features = features(alpha, run.period, detector.band)
     return {
         "param_set": run.param_set,
         "payload_kg": run.payload_kg,
@@ -126,6 +130,7 @@ def run_metrics(run: HoldRun, settle: float, detector: OscillationDetector) -> d
         "dominant_hz": f.dominant_hz,
         "torque_band_rms_nm": f.band_rms,
         "torque_growth_per_s": f.growth_per_s,
+        "alpha_growth_per_s": alpha_features.growth_per_s,
         "platform_oscillates": alpha_rms > PLATFORM_OSCILLATION_DEG,
         "torque_detector_oscillating": detector.is_oscillating(torque, run.period),
         "torque_detector_unstable": detector.is_unstable(torque, run.period),
@@ -168,21 +173,34 @@ def run_control_params(
     detector, training = train_detector(plant, seed=seed + 1, duration=min(duration, 3.0), settle=settle)
     runs: dict[str, HoldRun] = {}
     bars = ProgressBars(enabled=progress)
-    tasks = {name: bars.add(f"set {s}, {m:g} kg", 1) for name, (s, m) in STUDY_RUNS.items()}
+    poses = {name: STUDY_POSE for name in STUDY_RUNS}
+    every = dict(STUDY_RUNS)
+    for z in EXTRA_HEIGHTS:
+        name = f"0_no_payload_z{z * 1e3:.0f}"
+        every[name] = (0, 0.0)
+        poses[name] = (STUDY_POSE[0], STUDY_POSE[1], z, 0.0, 0.0, 0.0)
+    tasks = {name: bars.add(f"set {s}, {m:g} kg, z {poses[name][2] * 1e3:.0f} mm", 1) for name, (s, m) in every.items()}
     with bars:
-        for name, (param_set, load) in STUDY_RUNS.items():
+        for name, (param_set, load) in every.items():
 
             def update(done: int, total: int, _name: str = name) -> None:
                 bars.update(tasks[_name], done, total)
 
-            runs[name] = hold_run(param_set, load, plant=plant, duration=duration, seed=seed, progress=update)
-    sets = {name: run_metrics(run, settle, detector) for name, run in runs.items()}
+            runs[name] = hold_run(
+                param_set, load, plant=plant, duration=duration, seed=seed, pose=poses[name], progress=update
+            )
+    sets = {name: run_metrics(runs[name], settle, detector) for name in STUDY_RUNS}
+    extra = {name: run_metrics(runs[name], settle, detector) for name in runs if name not in STUDY_RUNS}
     platform_ok = sets["0"]["platform_oscillates"] and not sets["2"]["platform_oscillates"]
     torque_ok = all(s["torque_detector_oscillating"] == s["platform_oscillates"] for s in sets.values())
     metrics: dict[str, Any] = {
         "sets": sets,
         "reproduces_paper": bool(platform_ok and torque_ok),
+        "extra": extra,
         "findings": {
+            "set0_no_payload_unstable_at": [
+                name.rsplit("_z", 1)[1] + " mm" for name, e in extra.items() if e["alpha_growth_per_s"] > 0.0
+            ],
             "set0_oscillates": sets["0"]["platform_oscillates"],
             "set2_stable": not sets["2"]["platform_oscillates"],
             "set1_no_payload_stable": not sets["1"]["platform_oscillates"],
@@ -233,10 +251,10 @@ def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
     from magbot6d.report import markdown_table, write_markdown
 
     rows = []
-    for name, s in metrics["sets"].items():
+    for name, s in {**metrics["sets"], **metrics["extra"]}.items():
         rows.append(
             [
-                f"set {name}",
+                f"set 0 (extra), z {name.rsplit('_z', 1)[1]} mm" if name not in metrics["sets"] else f"set {name}",
                 f"{s['payload_kg']:g} kg",
                 f"{s['alpha_rms_deg']:.4g}",
                 f"{s['torque_rms_nm']:.4g}",
@@ -244,6 +262,7 @@ def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
                 "yes" if s["platform_oscillates"] else "no",
                 "yes" if s["torque_detector_oscillating"] else "no",
                 "yes" if s["torque_detector_unstable"] else "no",
+                f"{s['alpha_growth_per_s']:+.2f}",
             ]
         )
     f = metrics["findings"]
@@ -257,7 +276,15 @@ def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
         f"1 kg is {'stable' if f['set2_stable'] else 'not stable'}, set 1 without payload is "
         f"{'stable' if f['set1_no_payload_stable'] else 'not stable'}; the torque-only detector "
         f"{'agrees' if f['torque_detector_agrees_with_platform'] else 'does not agree'} with the platform "
-        "measurement on every run."
+        "measurement on every run of the paper's figure. Beyond the figure (paper: set 0 oscillates with and "
+        "without payload): set 0 without payload "
+        + (
+            "is unstable (platform α ring grows) at z = "
+            + ", ".join(f["set0_no_payload_unstable_at"])
+            + " and decays at the other heights, so in the simulation it depends on the pose."
+            if f["set0_no_payload_unstable_at"]
+            else "decays at every height tried: the simulation does not reproduce that part."
+        )
     )
     det = metrics["detector"]
     training = markdown_table(
@@ -292,6 +319,7 @@ def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
                     "platform oscillates",
                     "torque detector: oscillating",
                     "torque detector: growing",
+                    "α growth [1/s]",
                 ],
                 rows,
             ),

@@ -70,3 +70,31 @@ def docking(
         )
         out.print(f"sweep {axis} [{entries[0]['unit']}] (drop-off pick-up): {cells}")
     out.print(f"report: {report}")
+
+
+@experiment_app.command("application")
+@user_errors
+def application(
+    out_dir: OutOption = None,
+    seed: SeedOption = 0,
+    trials: Annotated[int, typer.Option("--trials", min=1, help="Pick-and-deliver cycles (paper: 10).")] = 10,
+    as_json: JsonFlag = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress lines on stderr.")] = False,
+) -> None:
+    """Collect a product from the supply rack and deliver it into the container (paper: 10/10, 4.298 s)."""
+    from magbot6d.experiments.application import PAPER_CYCLE_S, run_application, write_application_report
+
+    metrics = run_application(trials, seed=seed, progress=_progress(not quiet))
+    folder = _folder(out_dir, "application")
+    report = write_application_report(metrics, folder)
+    metrics["report"] = str(report)
+    if as_json:
+        print(json.dumps(metrics))
+        return
+    c = metrics["cycle_time_s"]
+    out.print(
+        f"success {metrics['success']}/{metrics['trials']} (paper 10/10), cycle {c['median']:.3f} s median, "
+        f"{c['max']:.3f} s max (paper {PAPER_CYCLE_S} s), throughput {metrics['throughput_per_min']:.1f} per minute "
+        "(paper ~14)"
+    )
+    out.print(f"report: {report}")

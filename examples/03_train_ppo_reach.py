@@ -68,7 +68,7 @@ def evaluate(policy: Any, label: str) -> dict[str, float]:
 
 def proportional_controller() -> Any:
     """Baseline: 10 rad/s on the target error, in action units (the environment's own rates)."""
-    env = make_env().unwrapped
+    env: Any = make_env().unwrapped
     error = env.observation_layout["target_error"]
     increment = np.array(env.adapter.increment)
 

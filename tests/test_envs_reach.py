@@ -35,7 +35,7 @@ def test_action_is_a_scaled_increment_over_one_control_period() -> None:
     np.testing.assert_allclose(obs[env.observation_layout["platform_command"]], expected, atol=1e-12)
     np.testing.assert_allclose(obs[env.observation_layout["command_velocity"]], velocity, atol=1e-12)
     assert info["time"] == pytest.approx(0.010)
-    assert env.adapter.substeps == 10
+    assert env.adapter.substeps == 10 and env.dt == 0.010
     # Out-of-range actions are clipped to +-1, NaN counts as 0.
     obs, *_ = env.step(np.array([5.0, math.nan, 0, 0, 0, 0], dtype=np.float32))
     assert obs[env.observation_layout["platform_command"]][0] == pytest.approx(expected[0] + 0.004)

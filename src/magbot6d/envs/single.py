@@ -84,6 +84,11 @@ class MagBotEnv(gym.Env[FloatArray, ActionArray]):
         self._renderer: Any = None
         self.platform = PlatformPose(*adapter.home[0])
 
+    @property
+    def dt(self) -> float:
+        """Duration of one step (the control period), s (Gymnasium MuJoCo's name for it)."""
+        return self.adapter.control_period
+
     # ------------------------------------------------------------------ task hooks
     def _sample_task(self, options: dict[str, Any]) -> None:
         """Draw the episode's task (target, goal) with ``self.np_random``; ``options`` from :meth:`reset`."""

@@ -186,6 +186,10 @@ def gear_calibration_command(
     _emit(metrics, as_json, folder, lines)
 
 
+_ENTRY = "from magbot6d.cli import main; main()"
+"""How ``experiment all`` starts a study in its own process (the installed script's entry point)."""
+
+
 def _studies() -> list[str]:
     """Every experiment command registered on ``experiment_app`` (this module's and others'), except ``all``."""
     names = []
@@ -194,6 +198,15 @@ def _studies() -> list[str]:
         if name and name != "all":
             names.append(name)
     return names
+
+
+def _options() -> dict[str, set[str]]:
+    """The option strings each experiment command accepts (so ``all`` passes only what a study knows)."""
+    group = typer.main.get_command(experiment_app)
+    out: dict[str, set[str]] = {}
+    for name, command in getattr(group, "commands", {}).items():
+        out[name] = {opt for param in command.params for opt in getattr(param, "opts", [])}
+    return out
 
 
 @experiment_app.command("all")
@@ -209,10 +222,19 @@ def all_command(
 
     folder = resolve_out_dir(out_dir, "all")
     results: dict[str, Any] = {}
+    options = _options()
     for name in _studies():
         target = folder / name
-        cmd = [sys.executable, "-m", "magbot6d.cli", "experiment", name, "--out", str(target), "--seed", str(seed)]
-        cmd += ["--backend", backend, "--json"]
+        # Not ``-m magbot6d.cli``: run as __main__, the module would not be the one the commands attach to.
+        accepted = options[name]
+        cmd = [sys.executable, "-c", _ENTRY, "experiment", name, "--out", str(target), "--json"]
+        if "--seed" in accepted:
+            cmd += ["--seed", str(seed)]
+        if "--backend" in accepted:
+            cmd += ["--backend", backend]
+        elif backend != "sim":
+            results[name] = {"error": "has no --backend option (runs on the simulation only)", "out": str(target)}
+            continue
         if not as_json:
             err.print(f"[bold]experiment {name}[/] -> {escape(str(target))}")
         done = subprocess.run(cmd, stdout=subprocess.PIPE, text=True, check=False)

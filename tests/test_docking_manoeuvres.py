@@ -90,3 +90,15 @@ def test_experiment_command_prints_one_json_object(tmp_path) -> None:
         assert data[kind]["trials"] == 1 and data[kind]["success"] == 1
     assert (tmp_path / "report.md").exists() and (tmp_path / "metrics.json").exists()
     assert (tmp_path / "sweep.png").exists()
+
+
+def test_reconfiguration_story_command(tmp_path) -> None:
+    from magbot6d.cli import app
+
+    result = CliRunner().invoke(app, ["experiment", "reconfiguration", "--json", "--out", str(tmp_path), "--seed", "2"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["success"] is True
+    assert data["drop_off"]["success"] == 1 and data["pick_up"]["success"] == 1
+    assert data["transport"]["success"] and data["transport"]["docked_magbot_max_shift_mm"] < 0.3
+    assert (tmp_path / "story.png").exists() and (tmp_path / "report.md").exists()

@@ -98,3 +98,27 @@ def application(
         "(paper ~14)"
     )
     out.print(f"report: {report}")
+
+
+@experiment_app.command("reconfiguration")
+@user_errors
+def reconfiguration(
+    out_dir: OutOption = None,
+    seed: SeedOption = 0,
+    as_json: JsonFlag = False,
+) -> None:
+    """The whole story: drop the MagBot at the station, transport on the movers alone, pick the MagBot up."""
+    from magbot6d.experiments.reconfiguration import run_reconfiguration, write_reconfiguration_report
+
+    metrics, logs = run_reconfiguration(seed=seed)
+    folder = _folder(out_dir, "reconfiguration")
+    report = write_reconfiguration_report(metrics, logs, folder)
+    metrics["report"] = str(report)
+    if as_json:
+        print(json.dumps(metrics))
+        return
+    for key, label in (("drop_off", "drop-off"), ("transport", "transport"), ("pick_up", "pick-up")):
+        step = metrics[key]
+        out.print(f"{label:10s} {'ok' if step['success'] else 'FAILED'}: {step.get('detail', '')}")
+    out.print(f"story {'succeeded' if metrics['success'] else 'FAILED'} in {metrics['story_time_s']:.2f} s simulated")
+    out.print(f"report: {report}")

@@ -161,14 +161,20 @@ def drop_off_trial(
     start_pose: Sequence[float] | np.ndarray,
     plant: Plant = LAB_PLANT,
     criteria: SuccessCriteria = SuccessCriteria(),
+    logs: list[Any] | None = None,
 ) -> Trial:
-    """Drop the MagBot off (planned for ``believed``) and measure the result against the ``true`` station."""
+    """Drop the MagBot off (planned for ``believed``) and measure the result against the ``true`` station.
+
+    ``logs`` (optional) receives the :class:`~magbot6d.motion.docking.ExecutionLog` of every executed plan.
+    """
     from magbot6d.motion.docking import drop_off, execute, movers_only, retreat_movers
     from magbot6d.motion.timing import MotionLimits
 
     offset = (true.x - believed.x, true.y - believed.y, true.yaw - believed.yaw)
     plan = drop_off(start_pose, believed, plant)
     log = execute(sim, latches, plan)
+    if logs is not None:
+        logs.append(log)
     metrics = _metrics_of(log)
 
     def result(success: bool, failure: str | None, detail: str) -> Trial:
@@ -210,6 +216,8 @@ def drop_off_trial(
             shifts.append(shifts[-1])
 
     test_log = execute(sim, latches, test, on_step=watch)
+    if logs is not None:
+        logs.append(test_log)
     speed = _speed(sim, latches)
     pose = _pose(sim)
     hold = np.array(true.hold_pose)
@@ -249,6 +257,7 @@ def pick_up_trial(
     true: Station,
     plant: Plant = LAB_PLANT,
     criteria: SuccessCriteria = SuccessCriteria(),
+    logs: list[Any] | None = None,
 ) -> Trial:
     """Pick the docked MagBot up (planned for ``believed``), then check that it follows a test move."""
     from magbot6d.motion.docking import execute, pick_up, platform_phase
@@ -258,6 +267,8 @@ def pick_up_trial(
     start = np.asarray(sim.get_state().setpoints)[0]
     plan = pick_up(start, believed, plant)
     log = execute(sim, latches, plan)
+    if logs is not None:
+        logs.append(log)
     metrics = _metrics_of(log)
 
     def result(success: bool, failure: str | None, detail: str) -> Trial:
@@ -304,6 +315,8 @@ def pick_up_trial(
         errors.append((float(np.linalg.norm(diff[:3])), float(np.max(np.abs(diff[3:])))))
 
     test_log = execute(sim, latches, test, on_step=watch)
+    if logs is not None:
+        logs.append(test_log)
     follow_p = max((e[0] for e in errors), default=math.inf)
     follow_a = max((e[1] for e in errors), default=math.inf)
     metrics.update({"follow_position_error_mm": follow_p * 1e3, "follow_angle_error_deg": math.degrees(follow_a)})

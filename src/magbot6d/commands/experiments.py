@@ -169,6 +169,9 @@ def gear_calibration_command(
     hardware_like: Annotated[
         bool, typer.Option("--hardware-like", help="Turn the movers on the hardware-like profile (with play).")
     ] = False,
+    approach: Annotated[
+        float, typer.Option("--approach", help="Pre-travel before the first reading, deg (takes up play).")
+    ] = 20.0,
     progress: ProgressOpt = True,
 ) -> None:
     """The paper's IMU calibration in the simulation: turn each mover, fit the tilt, recover s_a and s_b."""
@@ -176,7 +179,7 @@ def gear_calibration_command(
 
     folder = _prepare(out_dir, "gear-calibration", backend)
     metrics = run_gear_calibration(
-        folder, plant=_plant(plant), seed=seed, hardware_like=hardware_like, progress=progress
+        folder, plant=_plant(plant), seed=seed, hardware_like=hardware_like, approach_deg=approach, progress=progress
     )
     lines = [
         f"{key}: fit {metrics[key]['fit']:.5f} (95 % CI {metrics[key]['ci95'][0]:.5f}-{metrics[key]['ci95'][1]:.5f}), "

@@ -30,6 +30,10 @@ STEP_DEG = 10.0
 """Rotation step, deg (paper: 10 deg)."""
 IMU_NOISE_DEG = 0.05
 """Standard deviation of one IMU tilt reading, deg (assumed: a MEMS IMU averaged over a short window)."""
+APPROACH_DEG = 20.0
+"""Pre-travel before the first reading, deg: the mover reaches the sweep's start from below, so any play in
+the transmission is taken up in the sweep's direction (without it, the first readings after the reversal
+cross the dead-band and bias the slope; see docs/experiments.md)."""
 IMU_OFFSET_DEG = (0.12, -0.08)
 """Mounting offsets of the IMU's alpha and beta readings, deg (assumed)."""
 
@@ -56,6 +60,7 @@ def collect_readings(
     move_s: float = 0.4,
     hold_s: float = 0.4,
     hardware_like: bool = False,
+    approach_deg: float = APPROACH_DEG,
     progress: Any = None,
 ) -> list[tuple[str, float, float]]:
     """(axis, mover_deg, tilt_deg) readings, mover 1 turned for alpha, mover 2 for beta."""
@@ -67,10 +72,11 @@ def collect_readings(
         raise ConfigError(f"step {step_deg} deg must be in (0, span {span_deg} deg]")
     g = plant.platform
     for axis, limit, ratio in (("alpha", g.alpha_max, g.gear_ratio_alpha), ("beta", g.beta_max, g.gear_ratio_beta)):
-        if 0.5 * math.radians(span_deg) * ratio > limit + 1e-9:
+        if (0.5 * math.radians(span_deg) + math.radians(approach_deg)) * ratio > limit + 1e-9:
             raise ConfigError(
                 f"a {span_deg:g} deg span tilts {axis} by "
-                f"+-{math.degrees(0.5 * math.radians(span_deg) * ratio):.1f} deg, "
+                f"{math.degrees((0.5 * math.radians(span_deg) + math.radians(approach_deg)) * ratio):.1f} deg "
+                f"(with the {approach_deg:g} deg approach), "
                 f"past the {math.degrees(limit):.1f} deg limit; use a smaller --span"
             )
     rng = np.random.default_rng(seed)
@@ -89,6 +95,11 @@ def collect_readings(
     done = 0
     for axis, mover, offset_deg in (("alpha", 0, IMU_OFFSET_DEG[0]), ("beta", 1, IMU_OFFSET_DEG[1])):
         current: Sequence[Sequence[float]] = home
+        if approach_deg > 0.0:
+            before = [list(home[0]), list(home[1])]
+            before[mover][2] = home[mover][2] + math.radians(float(offsets[0]) - approach_deg)
+            _ramp(sim, current, before, 2.0 * move_s)
+            current = before
         for theta in offsets:
             target = [list(home[0]), list(home[1])]
             target[mover][2] = home[mover][2] + math.radians(float(theta))
@@ -117,6 +128,7 @@ def run_gear_calibration(
     plant: Plant = LAB_PLANT,
     seed: int = 0,
     hardware_like: bool = False,
+    approach_deg: float = APPROACH_DEG,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Collect readings, fit, write ``gear_readings.csv``, ``gear_fit.png``, ``report.md``, ``metrics.json``."""
@@ -128,7 +140,11 @@ def run_gear_calibration(
     task = bars.add("turning movers (IMU readings)", 1)
     with bars:
         readings = collect_readings(
-            plant, seed=seed, hardware_like=hardware_like, progress=lambda d, t: bars.update(task, d, t)
+            plant,
+            seed=seed,
+            hardware_like=hardware_like,
+            approach_deg=approach_deg,
+            progress=lambda d, t: bars.update(task, d, t),
         )
     csv_path = write_calibration_csv(out_dir / "gear_readings.csv", readings)
     fits: dict[str, GearFit] = {}
@@ -156,6 +172,7 @@ def run_gear_calibration(
         "imu_noise_deg": IMU_NOISE_DEG,
         "imu_offset_deg": list(IMU_OFFSET_DEG),
         "hardware_like": hardware_like,
+        "approach_deg": approach_deg,
         "seed": seed,
         "readings_csv": csv_path.name,
     }
@@ -219,7 +236,8 @@ def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
                 "Setup",
                 f"Each mover turned alone over {s['span_deg']:g} deg in {s['step_deg']:g} deg steps (centred on the "
                 f"platform heading), platform tilt read by a simulated IMU (noise {s['imu_noise_deg']} deg, mounting "
-                f"offsets {s['imu_offset_deg']} deg), line fitted as `calibrate gear-ratio` does. Hardware-like "
+                f"offsets {s['imu_offset_deg']} deg), start approached from {s['approach_deg']:g} deg below, line "
+                "fitted as `calibrate gear-ratio` does. Hardware-like "
                 f"profile: {'yes' if s['hardware_like'] else 'no'}. Readings: `{s['readings_csv']}`.",
             ),
             (

@@ -85,6 +85,10 @@ class DockGeometry:
     """How far the groove extends beyond the rail's outer end when seated (open end)."""
     stop_clearance: float = 0.0003
     """Gap between the rail's inner end and the groove's end stop when seated (the pin's hole sets the seat)."""
+    mouth_length: float = 0.005
+    """Length of the lead-in chamfer at the groove's open end."""
+    mouth_angle: float = math.radians(30.0)
+    """Flare of the lead-in: it catches a rail up to mouth_length tan(angle) = 2.9 mm off the groove's axis."""
     component_width: float = 0.032
     """Width of the MagBot's docking component across the rail."""
     roof_thickness: float = 0.003
@@ -326,6 +330,36 @@ def add_dock_parts(spec: mujoco.MjSpec, plant: Plant, geometry: DockGeometry = D
             _box(
                 rail, f"magbot{magbot}/rail{side}_{name}", lo, hi, FEMALE_BITS, green, g, g.dovetail_friction, mass=1e-3
             )
+        # Lead-in at the open end: walls and lips flare outward by mouth_angle over mouth_length.
+        for sgn in (1.0, -1.0):
+            for tag, half_gap, z0, z1 in (("wall", fy, lip_top, wall_top), ("lip", sy, g.lip_bottom, lip_top)):
+                p0 = np.array([inward * g.groove_outer, sgn * half_gap])
+                p1 = np.array(
+                    [
+                        inward * (g.groove_outer - g.mouth_length),
+                        sgn * (half_gap + g.mouth_length * math.tan(g.mouth_angle)),
+                    ]
+                )
+                length = float(np.linalg.norm(p1 - p0))
+                u = (p1 - p0) / length
+                n = np.array([-u[1], u[0]])
+                if sgn * n[1] < 0.0:
+                    n = -n
+                t = 0.5 * g.component_width - half_gap
+                centre = 0.5 * (p0 + p1) + 0.5 * t * n
+                _box(
+                    rail,
+                    f"magbot{magbot}/rail{side}_dock_mouth_{tag}_{'l' if sgn > 0 else 'r'}",
+                    (-0.5 * length, -0.5 * t, z0),
+                    (0.5 * length, 0.5 * t, z1),
+                    FEMALE_BITS,
+                    green,
+                    g,
+                    g.dovetail_friction,
+                    mass=1e-4,
+                    quat=_yaw_quat(math.atan2(u[1], u[0])),
+                    centre=(centre[0], centre[1], 0.5 * (z0 + z1)),
+                )
         # Saddles: roof over each prong, cheeks on both sides of it.
         hs = 0.5 * g.saddle_length
         inner = 0.5 * g.prong_width + g.saddle_side_clearance

@@ -358,3 +358,21 @@ def test_custom_geometry() -> None:
     assert np.allclose(inverse_kinematics_batch([pose], geometry)[0], np.array(movers), atol=1e-12)
     with pytest.raises(OutOfWorkspace):
         inverse_kinematics(pose)  # z = 290 mm is above the paper geometry's 280 mm
+
+
+def test_measurement_tolerance_accepts_noise_at_the_bounds_and_no_more() -> None:
+    from magbot6d.kinematics import MEASUREMENT_TOLERANCE, Kinematics
+
+    exact = Kinematics()
+    measured = Kinematics(tolerance=MEASUREMENT_TOLERANCE)
+    m1, m2 = exact.inverse((0.48, 0.36, 0.280, 0.0, 0.0, 0.0))
+    # 2 um of sensor noise pulls the movers closer than the mechanism's minimum distance.
+    noisy1 = (m1.x + 2e-6, m1.y, m1.gamma)
+    with pytest.raises(OutOfWorkspace, match="mover distance"):
+        exact.forward(noisy1, m2)
+    assert measured.forward(noisy1, m2).z == pytest.approx(0.280, abs=1e-4)
+    far1 = (m1.x + 1e-3, m1.y, m1.gamma)
+    with pytest.raises(OutOfWorkspace, match="mover distance"):
+        measured.forward(far1, m2)
+    with pytest.raises(OutOfWorkspace, match="tolerance"):
+        Kinematics(tolerance=-1.0)

@@ -33,6 +33,9 @@ FloatArray = NDArray[np.float64]
 _TOLERANCE = 1e-12
 """Slack on limit checks so that a pose exactly on a bound, after float round-off, is accepted."""
 
+MEASUREMENT_TOLERANCE = 1e-5
+"""Slack for forward kinematics of measured mover poses: 0.01 mm / 0.0006 deg (sensor noise at the bounds)."""
+
 AXES = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -71,8 +74,13 @@ def _limit_error(name: str, value: float, low: float, high: float, unit: str, hi
     )
 
 
-def check_platform_limits(pose: Sequence[float], geometry: PlatformGeometry = DEFAULT_GEOMETRY) -> None:
-    """Raise :class:`OutOfWorkspace` if ``pose`` breaks a limit of the mechanism itself; NaN/inf raise too."""
+def check_platform_limits(
+    pose: Sequence[float], geometry: PlatformGeometry = DEFAULT_GEOMETRY, tolerance: float = _TOLERANCE
+) -> None:
+    """Raise :class:`OutOfWorkspace` if ``pose`` breaks a limit of the mechanism itself; NaN/inf raise too.
+
+    ``tolerance`` is the slack on every bound, in the bound's SI unit (m or rad).
+    """
     if len(pose) != 6:
         raise OutOfWorkspace("pose", f"a platform pose has 6 values (x, y, z, alpha, beta, gamma), got {len(pose)}")
     for name, value in zip(AXES, pose, strict=True):
@@ -80,7 +88,7 @@ def check_platform_limits(pose: Sequence[float], geometry: PlatformGeometry = DE
             raise OutOfWorkspace(f"platform {name}", f"platform {name} is {value}; give a finite number")
     _x, _y, z, alpha, beta, gamma = pose
     g = geometry
-    if not g.z_min - _TOLERANCE <= z <= g.z_max + _TOLERANCE:
+    if not g.z_min - tolerance <= z <= g.z_max + tolerance:
         raise _limit_error(
             "platform z",
             z,
@@ -89,11 +97,11 @@ def check_platform_limits(pose: Sequence[float], geometry: PlatformGeometry = DE
             "m",
             f"keep z within {g.z_min * 1e3:.1f}-{g.z_max * 1e3:.1f} mm",
         )
-    if abs(alpha) > g.alpha_max + _TOLERANCE:
+    if abs(alpha) > g.alpha_max + tolerance:
         raise _limit_error("platform alpha", alpha, -g.alpha_max, g.alpha_max, "rad", "reduce the tilt about x")
-    if abs(beta) > g.beta_max + _TOLERANCE:
+    if abs(beta) > g.beta_max + tolerance:
         raise _limit_error("platform beta", beta, -g.beta_max, g.beta_max, "rad", "reduce the tilt about y")
-    if abs(gamma) > g.gamma_max + _TOLERANCE:
+    if abs(gamma) > g.gamma_max + tolerance:
         raise _limit_error("platform gamma", gamma, -g.gamma_max, g.gamma_max, "rad", "unwind gamma towards 0")
 
 
@@ -101,27 +109,41 @@ class Kinematics:
     """Kinematics of one platform geometry, with its constants unpacked for speed.
 
     The module-level functions use one instance for the paper's geometry; make your own for another.
+    ``tolerance`` is the slack on every limit check, in the limit's SI unit (m or rad): the default only
+    absorbs float round-off; for *measured* mover poses, whose noise can step over a bound by micrometres at
+    the edge of the workspace, use :data:`MEASUREMENT_TOLERANCE`.
     """
 
     __slots__ = (
+        "_a_hi",
         "_alpha_max",
+        "_b_hi",
         "_beta_max",
         "_c",
+        "_d_hi",
+        "_d_lo",
         "_d_max",
         "_d_min",
+        "_g_hi",
         "_gamma_max",
         "_k2",
         "_offset",
         "_s_a",
         "_s_b",
+        "_tol",
+        "_z_hi",
+        "_z_lo",
         "_z_m",
         "_z_max",
         "_z_min",
         "geometry",
     )
 
-    def __init__(self, geometry: PlatformGeometry = DEFAULT_GEOMETRY) -> None:
+    def __init__(self, geometry: PlatformGeometry = DEFAULT_GEOMETRY, *, tolerance: float = _TOLERANCE) -> None:
+        if not (math.isfinite(tolerance) and 0.0 <= tolerance <= 1e-3):
+            raise OutOfWorkspace("tolerance", f"tolerance must be in [0, 1e-3] (m or rad), got {tolerance!r}")
         self.geometry = geometry
+        self._tol = float(tolerance)
         self._k2 = geometry.link_length**2
         self._offset = geometry.base_offset_x + geometry.top_offset_x
         self._c = geometry.base_height + geometry.top_height
@@ -131,6 +153,11 @@ class Kinematics:
         self._z_m = geometry.flight_height
         self._alpha_max, self._beta_max, self._gamma_max = geometry.alpha_max, geometry.beta_max, geometry.gamma_max
         self._d_min, self._d_max = geometry.mover_distance_min, geometry.mover_distance_max
+        # Bounds with the tolerance folded in, so the hot paths compare against one number each.
+        tol = self._tol
+        self._z_lo, self._z_hi = self._z_min - tol, self._z_max + tol
+        self._a_hi, self._b_hi, self._g_hi = self._alpha_max + tol, self._beta_max + tol, self._gamma_max + tol
+        self._d_lo, self._d_hi = self._d_min - tol, self._d_max + tol
 
     # ------------------------------------------------------------------ scalar path
     def inverse(self, pose: Sequence[float], flight_height: float | None = None) -> tuple[MoverPose, MoverPose]:
@@ -139,10 +166,10 @@ class Kinematics:
             x, y, z, alpha, beta, gamma = pose
             # Comparisons with NaN are False, so these chained checks also reject NaN and inf.
             in_limits = (
-                self._z_min - _TOLERANCE <= z <= self._z_max + _TOLERANCE
-                and -self._alpha_max - _TOLERANCE <= alpha <= self._alpha_max + _TOLERANCE
-                and -self._beta_max - _TOLERANCE <= beta <= self._beta_max + _TOLERANCE
-                and -self._gamma_max - _TOLERANCE <= gamma <= self._gamma_max + _TOLERANCE
+                self._z_lo <= z <= self._z_hi
+                and -self._a_hi <= alpha <= self._a_hi
+                and -self._b_hi <= beta <= self._b_hi
+                and -self._g_hi <= gamma <= self._g_hi
                 and -math.inf < x < math.inf
                 and -math.inf < y < math.inf
             )
@@ -150,7 +177,7 @@ class Kinematics:
             in_limits = False
         if not in_limits:
             values = _as_floats(pose)
-            check_platform_limits(values, self.geometry)
+            check_platform_limits(values, self.geometry, self._tol)
             x, y, z, alpha, beta, gamma = values
         z_m = self._z_m if flight_height is None else _flight_height(flight_height)
         rise = z - z_m - self._c
@@ -164,7 +191,7 @@ class Kinematics:
                 hint="lower z or raise the movers",
             )
         half = self._offset + math.sqrt(run_sq)
-        if flight_height is not None and not self._d_min - _TOLERANCE <= 2.0 * half <= self._d_max + _TOLERANCE:
+        if flight_height is not None and not self._d_lo <= 2.0 * half <= self._d_hi:
             raise _limit_error(
                 "mover distance",
                 2.0 * half,
@@ -207,7 +234,7 @@ class Kinematics:
         z_m = self._z_m if flight_height is None else _flight_height(flight_height)
         dx, dy = x2 - x1, y2 - y1
         distance = math.sqrt(dx * dx + dy * dy)  # the batched path's arithmetic, for identical numbers
-        if not self._d_min - _TOLERANCE <= distance <= self._d_max + _TOLERANCE:
+        if not self._d_lo <= distance <= self._d_hi:
             raise _limit_error(
                 "mover distance",
                 distance,
@@ -227,12 +254,12 @@ class Kinematics:
         beta = self._s_b * (a2 - _TWO_PI * math.floor((a2 + math.pi) / _TWO_PI))
         pose = PlatformPose(0.5 * (x1 + x2), 0.5 * (y1 + y2), z, alpha, beta, gamma)
         if not (
-            self._z_min - _TOLERANCE <= z <= self._z_max + _TOLERANCE
-            and -self._alpha_max - _TOLERANCE <= alpha <= self._alpha_max + _TOLERANCE
-            and -self._beta_max - _TOLERANCE <= beta <= self._beta_max + _TOLERANCE
-            and -self._gamma_max - _TOLERANCE <= gamma <= self._gamma_max + _TOLERANCE
+            self._z_lo <= z <= self._z_hi
+            and -self._a_hi <= alpha <= self._a_hi
+            and -self._b_hi <= beta <= self._b_hi
+            and -self._g_hi <= gamma <= self._g_hi
         ):
-            check_platform_limits(pose, self.geometry)
+            check_platform_limits(pose, self.geometry, self._tol)
         return pose
 
     # ------------------------------------------------------------------ batched path
@@ -367,20 +394,20 @@ class Kinematics:
             and x.max() < math.inf
             and -math.inf < y.min()
             and y.max() < math.inf
-            and self._z_min - _TOLERANCE <= z.min()
-            and z.max() <= self._z_max + _TOLERANCE
-            and -self._alpha_max - _TOLERANCE <= alpha.min()
-            and alpha.max() <= self._alpha_max + _TOLERANCE
-            and -self._beta_max - _TOLERANCE <= beta.min()
-            and beta.max() <= self._beta_max + _TOLERANCE
-            and -self._gamma_max - _TOLERANCE <= gamma.min()
-            and gamma.max() <= self._gamma_max + _TOLERANCE
+            and self._z_lo <= z.min()
+            and z.max() <= self._z_hi
+            and -self._a_hi <= alpha.min()
+            and alpha.max() <= self._a_hi
+            and -self._b_hi <= beta.min()
+            and beta.max() <= self._b_hi
+            and -self._g_hi <= gamma.min()
+            and gamma.max() <= self._g_hi
         )
 
     def _check_distance_batch(self, distance: FloatArray, offset: int = 0) -> None:
-        if self._d_min - _TOLERANCE <= distance.min() and distance.max() <= self._d_max + _TOLERANCE:
+        if self._d_lo <= distance.min() and distance.max() <= self._d_hi:
             return
-        bad = ~((distance >= self._d_min - _TOLERANCE) & (distance <= self._d_max + _TOLERANCE))
+        bad = ~((distance >= self._d_lo) & (distance <= self._d_hi))
         local = int(np.argmax(bad))
         index = offset + local
         raise _limit_error(
@@ -395,16 +422,16 @@ class Kinematics:
     def _check_batch(self, p: FloatArray) -> None:
         ok = (
             np.isfinite(p).all(axis=1)
-            & (p[:, 2] >= self._z_min - _TOLERANCE)
-            & (p[:, 2] <= self._z_max + _TOLERANCE)
-            & (np.abs(p[:, 3]) <= self._alpha_max + _TOLERANCE)
-            & (np.abs(p[:, 4]) <= self._beta_max + _TOLERANCE)
-            & (np.abs(p[:, 5]) <= self._gamma_max + _TOLERANCE)
+            & (p[:, 2] >= self._z_lo)
+            & (p[:, 2] <= self._z_hi)
+            & (np.abs(p[:, 3]) <= self._a_hi)
+            & (np.abs(p[:, 4]) <= self._b_hi)
+            & (np.abs(p[:, 5]) <= self._g_hi)
         )
         if not ok.all():
             index = int(np.argmin(ok))
             try:
-                check_platform_limits(tuple(float(v) for v in p[index]), self.geometry)
+                check_platform_limits(tuple(float(v) for v in p[index]), self.geometry, self._tol)
             except OutOfWorkspace as exc:
                 error = OutOfWorkspace(exc.limit, f"pose {index}: {exc}", value=exc.value, bound=exc.bound)
                 error.hint = exc.hint
@@ -413,7 +440,7 @@ class Kinematics:
     # ------------------------------------------------------------------ differential kinematics
     def jacobian(self, pose: Sequence[float], flight_height: float | None = None) -> FloatArray:
         """6 x 6 matrix J with (x1', y1', g1', x2', y2', g2') = J (x', y', z', alpha', beta', gamma')."""
-        check_platform_limits(_as_floats(pose), self.geometry)
+        check_platform_limits(_as_floats(pose), self.geometry, self._tol)
         _x, _y, z, _a, _b, gamma = (float(v) for v in pose)
         half, dhalf, _ = self._half_distance(z, flight_height)
         c, s = math.cos(gamma), math.sin(gamma)

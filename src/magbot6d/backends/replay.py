@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from magbot6d.backends.base import BackendState, SetpointBlock
 from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
-from magbot6d.kinematics import Kinematics
+from magbot6d.kinematics import MEASUREMENT_TOLERANCE, Kinematics
 
 FloatArray = NDArray[np.float64]
 
@@ -54,7 +54,7 @@ class KinematicBackend:
         if lag < 0 or noise < 0.0 or yaw_noise < 0.0:
             raise ConfigError("lag, noise and yaw_noise must be non-negative")
         self._plant = plant
-        self._kin = Kinematics(plant.platform)
+        self._kin = Kinematics(plant.platform, tolerance=MEASUREMENT_TOLERANCE)  # FK of (noisy) actual poses
         self._period = float(cycle_period)
         self._lag = int(lag)
         self._noise = float(noise)

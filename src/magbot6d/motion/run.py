@@ -25,10 +25,10 @@ from numpy.typing import ArrayLike, NDArray
 from magbot6d.backends.base import Backend, BackendState, SetpointBlock
 from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
-from magbot6d.kinematics import AXES
+from magbot6d.kinematics import AXES, MEASUREMENT_TOLERANCE, Kinematics
 from magbot6d.motion.guard import check_trajectory
 from magbot6d.motion.timing import MotionLimits
-from magbot6d.motion.trajectory import PlatformTrajectory, Segment, _kinematics
+from magbot6d.motion.trajectory import PlatformTrajectory, Segment
 
 FloatArray = NDArray[np.float64]
 
@@ -259,10 +259,14 @@ def _records(states: Sequence[BackendState], block: SetpointBlock, plant: Plant)
 
 
 def platform_from_movers(movers: ArrayLike, plant: Plant = LAB_PLANT) -> FloatArray:
-    """(N, 6) platform poses by forward kinematics from (N, 2, 6) mover poses; NaN rows where FK fails."""
+    """(N, 6) platform poses by forward kinematics from (N, 2, 6) mover poses; NaN rows where FK fails.
+
+    The poses are measurements, so the limit checks allow :data:`~magbot6d.kinematics.MEASUREMENT_TOLERANCE`
+    of noise beyond the mechanism's bounds; rows further out are NaN (the movers left the mechanism's range).
+    """
     m = np.asarray(movers, dtype=float)
     three = m[:, :, [0, 1, 5]]
-    kin = _kinematics(plant.platform)
+    kin = Kinematics(plant.platform, tolerance=MEASUREMENT_TOLERANCE)
     try:
         return kin.forward_batch(three)
     except OutOfWorkspace:

@@ -274,6 +274,11 @@ def _register_command_modules() -> None:
 
 def main() -> None:
     """Entry point of the ``magbot6d`` script."""
+    import os
+
+    # Headless machines render through EGL; MuJoCo reads this when it is first imported (by a command).
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("MUJOCO_GL", "egl")
     app(prog_name="magbot6d")
 
 

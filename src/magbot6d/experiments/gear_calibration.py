@@ -74,9 +74,7 @@ def fit_gear_ratio(mover_deg: Sequence[float], tilt_deg: Sequence[float], axis: 
     if axis not in AXES:
         raise ConfigError(f"axis must be one of {AXES}, got {axis!r}")
     if x.shape != y.shape or x.ndim != 1:
-        raise ConfigError(
-            f"{axis}: mover and tilt readings must be two equal-length lists, got {x.shape}, {y.shape}"
-        )
+        raise ConfigError(f"{axis}: mover and tilt readings must be two equal-length lists, got {x.shape}, {y.shape}")
     if x.size < 3:
         raise ConfigError(f"{axis}: a fit with a confidence interval needs at least 3 readings, got {x.size}")
     if not (np.isfinite(x).all() and np.isfinite(y).all()):

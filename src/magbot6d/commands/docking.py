@@ -41,10 +41,11 @@ def docking(
         int, typer.Option("--sweep-trials", min=0, help="Trials per misplacement of the sweep (0: no sweep).")
     ] = 1,
     as_json: JsonFlag = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress lines on stderr.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "--no-progress", help="No progress lines on stderr.")] = False,
 ) -> None:
     """Drop the MagBot off at the station and pick it up again (10/10 in the paper), then sweep misplacements."""
     from magbot6d.experiments.docking import SWEEP_OFFSETS, run_docking, write_docking_report
+    from magbot6d.experiments.runner import clean_json
 
     sweep = SWEEP_OFFSETS if sweep_trials > 0 else {}
     metrics = run_docking(
@@ -54,7 +55,7 @@ def docking(
     report = write_docking_report(metrics, folder)
     metrics["report"] = str(report)
     if as_json:
-        print(json.dumps(metrics))
+        print(json.dumps(clean_json(metrics)))
         return
     for kind in ("drop_off", "pick_up"):
         r = metrics[kind]
@@ -79,17 +80,18 @@ def application(
     seed: SeedOption = 0,
     trials: Annotated[int, typer.Option("--trials", min=1, help="Pick-and-deliver cycles (paper: 10).")] = 10,
     as_json: JsonFlag = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress lines on stderr.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "--no-progress", help="No progress lines on stderr.")] = False,
 ) -> None:
     """Collect a product from the supply rack and deliver it into the container (paper: 10/10, 4.298 s)."""
     from magbot6d.experiments.application import PAPER_CYCLE_S, run_application, write_application_report
+    from magbot6d.experiments.runner import clean_json
 
     metrics = run_application(trials, seed=seed, progress=_progress(not quiet))
     folder = _folder(out_dir, "application")
     report = write_application_report(metrics, folder)
     metrics["report"] = str(report)
     if as_json:
-        print(json.dumps(metrics))
+        print(json.dumps(clean_json(metrics)))
         return
     c = metrics["cycle_time_s"]
     out.print(
@@ -109,13 +111,14 @@ def reconfiguration(
 ) -> None:
     """The whole story: drop the MagBot at the station, transport on the movers alone, pick the MagBot up."""
     from magbot6d.experiments.reconfiguration import run_reconfiguration, write_reconfiguration_report
+    from magbot6d.experiments.runner import clean_json
 
     metrics, logs = run_reconfiguration(seed=seed)
     folder = _folder(out_dir, "reconfiguration")
     report = write_reconfiguration_report(metrics, logs, folder)
     metrics["report"] = str(report)
     if as_json:
-        print(json.dumps(metrics))
+        print(json.dumps(clean_json(metrics)))
         return
     for key, label in (("drop_off", "drop-off"), ("transport", "transport"), ("pick_up", "pick-up")):
         step = metrics[key]

@@ -18,7 +18,6 @@ the duration of the executed cycle from home to home; throughput is 60 s over it
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable
@@ -314,12 +313,13 @@ def plot_cycle(trajectory: PlatformTrajectory, path: Path, layout: ApplicationLa
 
 def write_application_report(metrics: dict[str, Any], out_dir: Path) -> Path:
     """``report.md``, ``cycle.png`` and ``metrics.json`` in ``out_dir``."""
+    from magbot6d.experiments.runner import write_json
     from magbot6d.report import markdown_table, write_markdown
 
     out_dir.mkdir(parents=True, exist_ok=True)
     trajectory = metrics.pop("_trajectory", None)
     plot = plot_cycle(trajectory, out_dir / "cycle.png") if trajectory is not None else None
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    write_json(out_dir / "metrics.json", metrics)
     c = metrics["cycle_time_s"]
     headline = markdown_table(
         ["", "simulated", "paper (hardware)"],

@@ -20,7 +20,6 @@ in the station (a drop-off into a misplaced station usually fails, and a pick-up
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -512,11 +511,12 @@ def plot_sweep(metrics: dict[str, Any], path: Path) -> Path:
 
 def write_docking_report(metrics: dict[str, Any], out_dir: Path) -> Path:
     """``report.md``, ``sweep.png`` and ``metrics.json`` in ``out_dir``."""
+    from magbot6d.experiments.runner import write_json
     from magbot6d.report import markdown_table, write_markdown
 
     out_dir.mkdir(parents=True, exist_ok=True)
     plot = plot_sweep(metrics, out_dir / "sweep.png")
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    write_json(out_dir / "metrics.json", metrics)
     rows = []
     for kind in ("drop_off", "pick_up"):
         r = metrics[kind]

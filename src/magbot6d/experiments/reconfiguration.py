@@ -12,7 +12,6 @@ One simulation, one continuous timeline:
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -249,11 +248,12 @@ def plot_story(logs: list[Any], path: Path, station: Station = DEFAULT_STATION) 
 
 
 def write_reconfiguration_report(metrics: dict[str, Any], logs: list[Any], out_dir: Path) -> Path:
+    from magbot6d.experiments.runner import write_json
     from magbot6d.report import markdown_table, write_markdown
 
     out_dir.mkdir(parents=True, exist_ok=True)
     plot = plot_story(logs, out_dir / "story.png")
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    write_json(out_dir / "metrics.json", metrics)
     d, tr, p = metrics["drop_off"], metrics["transport"], metrics["pick_up"]
     rows = [
         ["drop-off", "ok" if d["success"] else d.get("failure"), d.get("detail", ""), f"{d.get('duration_s', 0):.2f}"],

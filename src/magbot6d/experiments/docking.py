@@ -527,16 +527,21 @@ def write_docking_report(metrics: dict[str, Any], out_dir: Path) -> Path:
     for kind in ("drop_off", "pick_up"):
         for i, t in enumerate(metrics[kind]["runs"], start=1):
             m = t["metrics"]
+
+            def cell(key: str, digits: int, m: dict[str, float] = m) -> str:
+                value = m.get(key)
+                return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
+
             details.append(
                 [
                     kind.replace("_", "-"),
                     i,
                     "ok" if t["success"] else t["failure"],
-                    f"{m.get('max_station_force_N', math.nan):.1f}",
-                    f"{m.get('max_contact_following_error_mm', math.nan):.3f}",
-                    f"{m.get('rest_position_error_mm', math.nan):.3f}",
-                    f"{m.get('free_move_shift_mm', math.nan):.4f}",
-                    f"{m.get('follow_position_error_mm', math.nan):.4f}",
+                    cell("max_station_force_N", 1),
+                    cell("max_contact_following_error_mm", 3),
+                    cell("rest_position_error_mm", 3),
+                    cell("free_move_shift_mm", 4),
+                    cell("follow_position_error_mm", 4),
                     f"{t['duration_s']:.2f}",
                 ]
             )

@@ -65,7 +65,9 @@ class SuccessCriteria:
     """Pick-up test move: platform vs FK of the movers, position norm."""
     follow_angle: float = math.radians(0.3)
     jam_force: float = 80.0
-    """Largest normal force between station and MagBot/movers in the contact phases."""
+    """Largest normal force between station and MagBot/movers in the contact phases, held for
+    ``jam_force_duration`` (the few-ms impact when a released MagBot drops onto the prongs is not a jam)."""
+    jam_force_duration: float = 0.03
     jam_following_error: float = 0.0015
     """Largest mover following error in the contact phases (~0.7 mm at 1 m/s travel, less at 0.15 m/s)."""
     fall_drop: float = 0.005
@@ -122,9 +124,12 @@ def _jam(log: Any, criteria: SuccessCriteria) -> str | None:
     if log.error is not None:
         return f"simulation guard: {log.error}"
     for phase in CONTACT_PHASES:
-        force = log.phase_station_force.get(phase, 0.0)
+        force = log.phase_sustained_force.get(phase, 0.0)
         if force > criteria.jam_force:
-            return f"station contact force {force:.0f} N in {phase} (limit {criteria.jam_force:.0f} N)"
+            return (
+                f"station contact force {force:.0f} N held for {criteria.jam_force_duration * 1e3:.0f} ms in {phase} "
+                f"(limit {criteria.jam_force:.0f} N)"
+            )
         error = log.phase_following_error.get(phase, 0.0)
         if error > criteria.jam_following_error:
             return (
@@ -171,7 +176,7 @@ def drop_off_trial(
 
     offset = (true.x - believed.x, true.y - believed.y, true.yaw - believed.yaw)
     plan = drop_off(start_pose, believed, plant)
-    log = execute(sim, latches, plan)
+    log = execute(sim, latches, plan, sustain=criteria.jam_force_duration)
     if logs is not None:
         logs.append(log)
     metrics = _metrics_of(log)
@@ -265,7 +270,7 @@ def pick_up_trial(
     offset = (true.x - believed.x, true.y - believed.y, true.yaw - believed.yaw)
     start = np.asarray(sim.get_state().setpoints)[0]
     plan = pick_up(start, believed, plant)
-    log = execute(sim, latches, plan)
+    log = execute(sim, latches, plan, sustain=criteria.jam_force_duration)
     if logs is not None:
         logs.append(log)
     metrics = _metrics_of(log)
@@ -591,7 +596,8 @@ def write_docking_report(metrics: dict[str, Any], out_dir: Path) -> Path:
         "the movers back off 80 mm and return. Pick-up: both pins in, and in a test move (50 mm x, -120 mm y, "
         f"-30 mm z, 8 deg gamma and back, {TEST_SPEED} m/s, {TEST_ACCELERATION} m/s^2) the platform stays within "
         f"{follow} of the FK of the actual movers. Jam: simulation guard tripped, or in a contact phase a station "
-        f"force above {c['jam_force']:.0f} N or a mover following error above "
+        f"force above {c['jam_force']:.0f} N held for {c['jam_force_duration'] * 1e3:.0f} ms or a mover following "
+        "error above "
         f"{c['jam_following_error'] * 1e3:.1f} mm. Miss: a pin did not release / snap in, or the MagBot is off the "
         f"hold pose. Fall: platform more than {c['fall_drop'] * 1e3:.0f} mm below the hold height or tilted more "
         f"than {math.degrees(c['fall_tilt']):.0f} deg."

@@ -26,6 +26,7 @@ out of the forks along -y; the pins snap in as the counter pins withdraw), ``cle
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -434,6 +435,9 @@ class ExecutionLog:
     """Largest mover following error per phase name, m."""
     phase_station_force: dict[str, float] = field(default_factory=dict)
     """Largest station contact force per phase name, N."""
+    phase_sustained_force: dict[str, float] = field(default_factory=dict)
+    """Largest station contact force held for ``sustain`` seconds per phase name, N (a jam pushes on; the drop
+    onto the prongs when the pins let go is a few-millisecond impact)."""
     error: str | None = None
     """The simulation's failure message, if it failed (guard tripped, diverged)."""
 
@@ -487,6 +491,7 @@ def execute(
     log: ExecutionLog | None = None,
     stride: int = 10,
     on_step: Callable[[], None] | None = None,
+    sustain: float = 0.03,
 ) -> ExecutionLog:
     """Run ``plan`` on the simulation, one setpoint per physics step, updating the latches after each step.
 
@@ -506,11 +511,13 @@ def execute(
     qadr = [sim.index.magbots[0].movers[i].qpos for i in range(2)]
     d = sim.data
     k = 0
+    recent: deque[float] = deque(maxlen=max(1, round(sustain / (stride * sim.timestep))))
     try:
         for phase in plan.phases:
             pos, vel, acc = phase.movers
             worst_error = log.phase_following_error.get(phase.name, 0.0)
             worst_force = log.phase_station_force.get(phase.name, 0.0)
+            worst_sustained = log.phase_sustained_force.get(phase.name, 0.0)
             for i in range(pos.shape[0]):
                 sim.set_mover_targets(0, pos[i, 0], pos[i, 1], vel[i], acc[i], coupled=False)
                 sim.step()
@@ -524,6 +531,9 @@ def execute(
                 if k % stride == 0:
                     force = station_contact_force(sim, station_geoms)
                     worst_force = max(worst_force, force)
+                    recent.append(force)
+                    if len(recent) == recent.maxlen:
+                        worst_sustained = max(worst_sustained, min(recent))
                     log.time.append(sim.time)
                     log.phase.append(phase.name)
                     log.mover_set.append(np.array(pos[i]))
@@ -534,10 +544,12 @@ def execute(
                 k += 1
             log.phase_following_error[phase.name] = worst_error
             log.phase_station_force[phase.name] = worst_force
+            log.phase_sustained_force[phase.name] = worst_sustained
             log.max_following_error = max(log.max_following_error, worst_error)
             log.max_station_force = max(log.max_station_force, worst_force)
     except SimulationError as exc:
         log.error = str(exc)
         log.phase_following_error[phase.name] = worst_error
         log.phase_station_force[phase.name] = worst_force
+        log.phase_sustained_force[phase.name] = worst_sustained
     return log

@@ -102,3 +102,13 @@ def test_reconfiguration_story_command(tmp_path) -> None:
     assert data["drop_off"]["success"] == 1 and data["pick_up"]["success"] == 1
     assert data["transport"]["success"] and data["transport"]["docked_magbot_max_shift_mm"] < 0.3
     assert (tmp_path / "story.png").exists() and (tmp_path / "report.md").exists()
+
+
+def test_failure_classes_of_the_pose_checks() -> None:
+    from magbot6d.experiments.docking import SuccessCriteria, _fell
+
+    hold = np.array(DEFAULT_STATION.hold_pose)
+    criteria = SuccessCriteria()
+    assert _fell(hold - np.array([0, 0, 0.0006, 0, 0, 0]), DEFAULT_STATION, criteria) is None  # resting on the prongs
+    assert "below" in (_fell(hold - np.array([0, 0, 0.02, 0, 0, 0]), DEFAULT_STATION, criteria) or "")
+    assert "tipped" in (_fell(hold + np.array([0, 0, 0, math.radians(5), 0, 0]), DEFAULT_STATION, criteria) or "")

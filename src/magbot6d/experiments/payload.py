@@ -12,6 +12,11 @@ estimator is a linear least-squares map from the wrench to (m, m x, m y), then x
 random positions and masses and scored on the 3 x 3 grid at masses that are not in the fit set.
 
 The grid spacing is not published; :data:`GRID_SPACING` (60 mm on the 200 mm simulated platform) is assumed.
+
+Finding (docs/experiments.md): with two ideal parallelograms the vertical load splits equally between the
+movers whatever the payload's x; its moment goes into both movers' tilt torques and cancels in Eq. 8's
+difference, so Delta_F keeps only the tilt transmissions' yaw-torque signature (Fy, Tz), not the paper's z and
+x components. The full 12-D wrench keeps the moment, hence the estimator uses it.
 """
 
 from __future__ import annotations

@@ -37,6 +37,9 @@ class SetpointBlock:
         velocity: (N, 2, 6) their time derivatives, m/s and rad/s (feed-forward).
         acceleration: (N, 2, 6) second derivatives, m/s^2 and rad/s^2 (feed-forward).
         platform: (N, 6) the platform set pose each row came from (for logs), or None.
+        wrench_feedforward: (N, 2, 6) extra feed-forward wrench per mover (Fx, Fy, Fz, Tx, Ty, Tz in each
+            mover's setpoint frame, N and Nm) on top of the drive's own ``Kffa a`` and weight feed-forward:
+            the MagBot's load from :mod:`magbot6d.motion.feedforward`, or None (none).
     """
 
     time: FloatArray
@@ -44,6 +47,7 @@ class SetpointBlock:
     velocity: FloatArray
     acceleration: FloatArray
     platform: FloatArray | None = None
+    wrench_feedforward: FloatArray | None = None
 
     def __post_init__(self) -> None:
         n = self.time.shape[0]
@@ -53,9 +57,18 @@ class SetpointBlock:
                 raise BackendError(f"SetpointBlock.{name} must have shape ({n}, 2, 6), got {shape}")
         if self.platform is not None and self.platform.shape != (n, 6):
             raise BackendError(f"SetpointBlock.platform must have shape ({n}, 6), got {self.platform.shape}")
-        if not (np.isfinite(self.position).all() and np.isfinite(self.velocity).all()
-                and np.isfinite(self.acceleration).all()):
+        if not (
+            np.isfinite(self.position).all()
+            and np.isfinite(self.velocity).all()
+            and np.isfinite(self.acceleration).all()
+        ):
             raise BackendError("SetpointBlock holds NaN or inf; every setpoint must be finite")
+        wrench = self.wrench_feedforward
+        if wrench is not None:
+            if wrench.shape != (n, 2, 6):
+                raise BackendError(f"SetpointBlock.wrench_feedforward must have shape ({n}, 2, 6), got {wrench.shape}")
+            if not np.isfinite(wrench).all():
+                raise BackendError("SetpointBlock.wrench_feedforward holds NaN or inf")
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
@@ -68,6 +81,7 @@ class SetpointBlock:
             self.velocity[start:stop],
             self.acceleration[start:stop],
             None if self.platform is None else self.platform[start:stop],
+            None if self.wrench_feedforward is None else self.wrench_feedforward[start:stop],
         )
 
 

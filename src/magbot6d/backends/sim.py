@@ -13,12 +13,19 @@ steps. Per cycle, in this order:
    acceleration inside the cycle (x + v dt + a dt^2 / 2), as a drive interpolates between PLC setpoints;
 4. the controllers' wrench of the cycle (the one applied during its first physics step) is recorded.
 
+Wrench feed-forward (default on): a block without :attr:`SetpointBlock.wrench_feedforward` gets one computed
+from the simulation's own model by :class:`magbot6d.motion.feedforward.MagBotDynamics` when it is queued (only
+while the MagBot's rails are latched to its movers); it goes to the six controllers' feed-forward inputs. The
+first row that carries one hands it over from the integrators (bumpless, as after the reset they hold the static
+load), and a row without one (or :meth:`stop`) hands it back.
+
 Setpoint times are the trajectory's; the simulation's clock runs alongside (a reset sets it to 0).
 """
 
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -28,6 +35,7 @@ from magbot6d.backends.base import BackendState, SetpointBlock
 from magbot6d.errors import BackendError, ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.motion.feedforward import MagBotDynamics
     from magbot6d.sim import Simulation
 
 FloatArray = NDArray[np.float64]
@@ -42,6 +50,8 @@ class SimBackend:
         cycle_period: seconds per setpoint; a whole number of physics steps (default 1 ms).
         feed_forward: send the setpoints' velocity and acceleration as feed-forward (off only for studies).
         interpolate: extrapolate the setpoint inside a cycle of several physics steps.
+        wrench_feedforward: feed the MagBot's inverse dynamics forward (blocks that carry their own
+            ``wrench_feedforward`` use theirs); False: the drives' own feed-forward only.
     """
 
     def __init__(
@@ -52,6 +62,7 @@ class SimBackend:
         cycle_period: float = 0.001,
         feed_forward: bool = True,
         interpolate: bool = True,
+        wrench_feedforward: bool = True,
     ) -> None:
         self._sim = simulation
         self._magbot = int(magbot)
@@ -67,6 +78,9 @@ class SimBackend:
         self._period = float(cycle_period)
         self._feed_forward = bool(feed_forward)
         self._interpolate = bool(interpolate) and self._steps > 1
+        self._wrench_ff = bool(wrench_feedforward)
+        self._dynamics: MagBotDynamics | None = None
+        self._wrench_last: FloatArray | None = None
         self._queue: deque[SetpointBlock] = deque()
         self._pending = 0
         self._closed = False
@@ -100,6 +114,8 @@ class SimBackend:
         if self._closed:
             raise BackendError("SimBackend is closed; create a new one")
         if len(block):
+            if self._wrench_ff and self._feed_forward and block.wrench_feedforward is None and self._latched():
+                block = replace(block, wrench_feedforward=self._model_dynamics().feedforward(block))
             self._queue.append(block)
             self._pending += len(block)
 
@@ -131,6 +147,7 @@ class SimBackend:
         self._queue.clear()
         self._pending = 0
         if not self._closed:
+            self._hand_over(None)
             sp = self._last_setpoint
             self._sim.set_mover_targets(self._magbot, sp[0, [0, 1, 5]].tolist(), sp[1, [0, 1, 5]].tolist())
 
@@ -140,16 +157,44 @@ class SimBackend:
             self._closed = True
 
     # ------------------------------------------------------------------ helpers
+    def _latched(self) -> bool:
+        welds = self._sim.index.magbots[self._magbot].welds
+        return bool(all(self._sim.data.eq_active[w] for w in welds))
+
+    def _model_dynamics(self) -> MagBotDynamics:
+        if self._dynamics is None:
+            from magbot6d.motion.feedforward import MagBotDynamics
+
+            self._dynamics = MagBotDynamics.from_simulation(self._sim, self._magbot)
+        return self._dynamics
+
+    def _hand_over(self, wrench: FloatArray | None) -> None:
+        """Bumpless switch of the wrench feed-forward on or off (integrators take or give the difference)."""
+        last = self._wrench_last
+        if (wrench is None) == (last is None):
+            return
+        if wrench is not None:
+            self._sim.hand_over_feedforward(self._magbot, wrench)
+            self._wrench_last = np.array(wrench)
+        else:
+            assert last is not None
+            self._sim.hand_over_feedforward(self._magbot, -last)
+            self._wrench_last = None
+
     def _execute(self, block: SetpointBlock, i: int) -> FloatArray:
         sim, b = self._sim, self._magbot
         pos = block.position[i][:, [0, 1, 5]]
+        extra = None if block.wrench_feedforward is None or not self._feed_forward else block.wrench_feedforward[i]
+        self._hand_over(extra)
+        if extra is not None:
+            self._wrench_last = extra
         if not self._feed_forward:
             sim.set_mover_targets(b, pos[0], pos[1])
             sim.step(self._steps)
             return np.array(sim.mover_wrenches(b))
         vel = block.velocity[i][:, [0, 1, 5]]
         acc = block.acceleration[i][:, [0, 1, 5]]
-        sim.set_mover_targets(b, pos[0], pos[1], vel, acc)
+        sim.set_mover_targets(b, pos[0], pos[1], vel, acc, wrench=extra)
         sim.step(1)
         wrench = np.array(sim.mover_wrenches(b))
         if self._steps > 1:
@@ -157,7 +202,7 @@ class SimBackend:
                 for k in range(1, self._steps):
                     dt = k * self._timestep
                     p = pos + vel * dt + 0.5 * acc * dt * dt
-                    sim.set_mover_targets(b, p[0], p[1], vel + acc * dt, acc)
+                    sim.set_mover_targets(b, p[0], p[1], vel + acc * dt, acc, wrench=extra)
                     sim.step(1)
             else:
                 sim.step(self._steps - 1)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,6 +23,9 @@ from magbot6d.backends.base import SetpointBlock
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant, PlatformGeometry
 from magbot6d.kinematics import Kinematics
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.motion.feedforward import MagBotDynamics
 
 FloatArray = NDArray[np.float64]
 
@@ -269,8 +272,13 @@ class PlatformTrajectory:
         velocity, acceleration = kin.mover_rates_batch(self.pose, self.velocity, self.acceleration)
         return MoverTrajectory(position, velocity, acceleration)
 
-    def to_setpoints(self, plant: Plant | None = None) -> SetpointBlock:
-        """Six-axis mover setpoints: (x, y, gamma) from the IK, z = flight height, alpha = beta = 0."""
+    def to_setpoints(self, plant: Plant | None = None, feedforward: MagBotDynamics | None = None) -> SetpointBlock:
+        """Six-axis mover setpoints: (x, y, gamma) from the IK, z = flight height, alpha = beta = 0.
+
+        ``feedforward``: a :class:`~magbot6d.motion.feedforward.MagBotDynamics` fills the block's
+        ``wrench_feedforward`` with the MagBot's inverse dynamics along the plan; None leaves it empty (a
+        :class:`~magbot6d.backends.sim.SimBackend` then computes it itself unless told not to).
+        """
         geometry = plant.platform if plant is not None else None
         movers = self.movers(geometry)
         flight = (plant.platform if plant is not None else PlatformGeometry()).flight_height
@@ -282,7 +290,12 @@ class PlatformTrajectory:
             six[:, :, 2] = z
             six[:, :, 5] = values[:, :, 2]
             out.append(six)
-        return SetpointBlock(np.array(self.time), out[0], out[1], out[2], np.array(self.pose))
+        block = SetpointBlock(np.array(self.time), out[0], out[1], out[2], np.array(self.pose))
+        if feedforward is not None:
+            from magbot6d.motion.feedforward import wrench_feedforward
+
+            block = wrench_feedforward(block, feedforward)
+        return block
 
 
 def concatenate(parts: Sequence[PlatformTrajectory], name: str | None = None) -> PlatformTrajectory:

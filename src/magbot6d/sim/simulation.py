@@ -147,6 +147,8 @@ class Simulation:
         self._ctrl_y = [[int(mv.ctrl[1]) for mv in mb.movers] for mb in idx.magbots]
         self._ctrl_z = [[int(mv.ctrl[2]) for mv in mb.movers] for mb in idx.magbots]
         self._ctrl_g = [[int(mv.ctrl[5]) for mv in mb.movers] for mb in idx.magbots]
+        self._ctrl_a = [[int(mv.ctrl[3]) for mv in mb.movers] for mb in idx.magbots]
+        self._ctrl_b = [[int(mv.ctrl[4]) for mv in mb.movers] for mb in idx.magbots]
         self._kff = [
             [(g.x.kffa, g.x.kffv, g.y.kffa, g.y.kffv, g.gamma.kffa, g.gamma.kffv) for g in pair] for pair in idx.gains
         ]
@@ -292,8 +294,13 @@ class Simulation:
         acceleration: ArrayLike | None = None,
         *,
         coupled: bool = True,
+        wrench: ArrayLike | None = None,
     ) -> None:
         """Command both movers of one MagBot: poses (x, y, gamma) in m and rad, optional (2, 3) rates.
+
+        ``wrench``: optional (2, 6) extra feed-forward per mover (Fx, Fy, Fz, Tx, Ty, Tz in its setpoint frame,
+        N and Nm), added to the six controllers' feed-forward inputs on top of ``Kffa a`` and the z weight
+        feed-forward (the MagBot's load, :mod:`magbot6d.motion.feedforward`); None: none.
 
         Gamma is taken as given (continuous; no wrapping). Raises :class:`OutOfWorkspace` for non-finite values,
         movers off the tiles, or a mover distance / yaw offset the mechanism cannot follow. ``coupled=False``
@@ -312,7 +319,12 @@ class Simulation:
             rates[0:6] = _rates(velocity, "velocity").ravel()
         if acceleration is not None:
             rates[6:12] = _rates(acceleration, "acceleration").ravel()
-        self._write_setpoints(magbot, (x1, y1, g1), (x2, y2, g2), rates, rates)
+        extra = None
+        if wrench is not None:
+            extra = np.asarray(wrench, dtype=float)
+            if extra.shape != (2, 6) or not np.isfinite(extra).all():
+                raise OutOfWorkspace("mover wrench", "the wrench feed-forward must be a finite (2, 6) array")
+        self._write_setpoints(magbot, (x1, y1, g1), (x2, y2, g2), rates, rates, extra)
 
     def set_platform_target(
         self,
@@ -381,9 +393,10 @@ class Simulation:
         mover2: Sequence[float],
         vel: Sequence[float] | None,
         acc: Sequence[float] | None,
+        wrench: FloatArray | None = None,
     ) -> None:
         """Write mocap poses and PID inputs; ``vel``/``acc`` are flat: velocities at 0..5, accelerations at 6..11
-        (mover 1 x, y, gamma, then mover 2), or None."""
+        (mover 1 x, y, gamma, then mover 2), or None; ``wrench`` (2, 6) extra feed-forward, or None."""
         d = self.data
         ctrl = d.ctrl
         sp = self._setpoints[b]
@@ -421,6 +434,36 @@ class Simulation:
             ctrl[a + 1] = vg
             ctrl[a + 2] = kga * ag + kgv * vg
             ctrl[self._ctrl_z[b][i] + 2] = weight
+            if wrench is None:
+                ctrl[self._ctrl_a[b][i] + 2] = 0.0
+                ctrl[self._ctrl_b[b][i] + 2] = 0.0
+            else:
+                w = wrench[i]
+                ctrl[self._ctrl_x[b][i] + 2] += w[0]
+                ctrl[self._ctrl_y[b][i] + 2] += w[1]
+                ctrl[self._ctrl_z[b][i] + 2] += w[2]
+                ctrl[self._ctrl_a[b][i] + 2] = w[3]
+                ctrl[self._ctrl_b[b][i] + 2] = w[4]
+                ctrl[a + 2] += w[5]
+
+    def hand_over_feedforward(self, magbot: int, wrench: ArrayLike) -> None:
+        """Bumpless start of a feed-forward: take ``wrench`` (2, 6; N, Nm, setpoint frames) off the integrators.
+
+        Call it once when a constant-in-time feed-forward ``wrench`` starts to be applied (and with its negative
+        when it stops): each axis' integral moves by -wrench / Ki, so the controller output is unchanged in that
+        instant, and the integrators keep only what the feed-forward does not model.
+        """
+        self._check_magbot(magbot)
+        w = np.asarray(wrench, dtype=float)
+        if w.shape != (2, 6) or not np.isfinite(w).all():
+            raise OutOfWorkspace("mover wrench", "the handed-over wrench must be a finite (2, 6) array")
+        m, d = self.model, self.data
+        for i in range(2):
+            for k, act_id in enumerate(self._pid_actuators[magbot][i]):
+                ki = float(m.actuator_gainprm[act_id, 0])
+                if ki > 0.0 and w[i, k] != 0.0:
+                    adr = int(m.actuator_actadr[act_id])
+                    d.act[adr] -= w[i, k] / ki
 
     def _check_magbot(self, magbot: int) -> None:
         if isinstance(magbot, bool) or not isinstance(magbot, int) or not 0 <= magbot < self.magbots:

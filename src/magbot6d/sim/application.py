@@ -160,7 +160,7 @@ def add_application(spec: mujoco.MjSpec, layout: ApplicationLayout = LAYOUT, mag
         )
     world = spec.worldbody
     wood = (0.62, 0.48, 0.30, 1.0)
-    blue = (0.25, 0.40, 0.70, 0.85)
+    blue = (0.35, 0.58, 0.48, 0.85)
     rack = world.add_body(name="rack", pos=[L.rack_x, 0.0, 0.0])
     for k, sign in enumerate((-1.0, 1.0)):
         x0, x1 = sorted((sign * L.ledge_x[0], sign * L.ledge_x[1]))

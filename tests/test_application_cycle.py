@@ -67,3 +67,10 @@ def test_placement_noise_is_seeded() -> None:
     b = run_application(1, seed=7, placement_noise=(0.002, math.radians(2.0)))
     assert a["runs"][0]["product_offset_mm_deg"] == b["runs"][0]["product_offset_mm_deg"]
     assert a["runs"][0]["product_final_mm"] == b["runs"][0]["product_final_mm"]
+
+
+@pytest.mark.slow
+def test_ten_cycles_like_the_paper() -> None:
+    metrics = run_application(10, seed=0)
+    assert metrics["success"] == 10
+    assert metrics["cycle_time_s"]["max"] <= 3.5  # the stretch target

@@ -112,3 +112,12 @@ def test_failure_classes_of_the_pose_checks() -> None:
     assert _fell(hold - np.array([0, 0, 0.0006, 0, 0, 0]), DEFAULT_STATION, criteria) is None  # resting on the prongs
     assert "below" in (_fell(hold - np.array([0, 0, 0.02, 0, 0, 0]), DEFAULT_STATION, criteria) or "")
     assert "tipped" in (_fell(hold + np.array([0, 0, 0, math.radians(5), 0, 0]), DEFAULT_STATION, criteria) or "")
+
+
+@pytest.mark.slow
+def test_ten_drop_offs_and_ten_pick_ups_like_the_paper() -> None:
+    from magbot6d.experiments.docking import run_docking
+
+    metrics = run_docking(10, seed=0, sweep={})
+    assert metrics["drop_off"]["success"] == 10 and metrics["drop_off"]["trials"] == 10
+    assert metrics["pick_up"]["success"] == 10 and metrics["pick_up"]["trials"] == 10

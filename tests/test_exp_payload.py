@@ -60,6 +60,11 @@ def test_quick_payload_run_contract(tmp_path) -> None:
     assert est["position_error_mm"]["max"] < 5.0
     assert est["mass_error_g"]["max"] < 30.0
     assert len(metrics["delta_f"]) == 9
+    # Ideal parallelograms: equal vertical split, the moment in both movers' tilt torques (docs/experiments.md).
+    path = metrics["load_path"]
+    assert path["sum_ty_per_mgx"] == pytest.approx(-1.0, abs=0.03)
+    assert path["sum_tx_per_mgy"] == pytest.approx(1.0, abs=0.03)
+    assert path["max_abs_delta_fz_n"] < 0.05
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["estimate"]["position_error_mm"]["median"] == pytest.approx(est["position_error_mm"]["median"])
     assert (tmp_path / "payload_pca.png").stat().st_size > 10_000

@@ -318,18 +318,24 @@ def run_hardware_like(
     seed: int = 0,
     param_set: int = 1,
     progress: ProgressCallback | None = None,
+    wrench_feedforward: bool = False,
 ) -> RunRecord:
-    """Run ``trajectory`` on a fresh hardware-like simulation reset to its start pose (1 physics step a cycle)."""
+    """Run ``trajectory`` on a fresh hardware-like simulation reset to its start pose (1 physics step a cycle).
+
+    ``wrench_feedforward`` (default False, the paper's setup: the PLC sends position, velocity and acceleration
+    setpoints only) switches on the library's MagBot inverse-dynamics feed-forward in the movers' controllers.
+    """
     from magbot6d.backends.sim import SimBackend
     from magbot6d.motion.run import run
 
     simulation = hardware_like_simulation(profile, plant, param_set=param_set, timestep=trajectory.period, seed=seed)
     simulation.reset(trajectory.start_pose)
-    inner = SimBackend(simulation, cycle_period=trajectory.period)
+    inner = SimBackend(simulation, cycle_period=trajectory.period, wrench_feedforward=wrench_feedforward)
     backend = HardwareLikeBackend(inner, profile, seed=seed)
     try:
         record = run(trajectory, backend, plant=plant, progress=progress)
     finally:
         backend.close()
     record.metadata["profile"] = "hardware-like" if not profile.is_ideal else "ideal"
+    record.metadata["wrench_feedforward"] = str(wrench_feedforward)
     return record

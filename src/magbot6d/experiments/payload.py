@@ -204,6 +204,7 @@ def run_payload(
             test_set.append((label, measure(mass, pos, plant=plant, rng=rng)))
             bars.update(t_test, k + 1)
     deltas = np.array([s.delta for s in paper_samples.values()])
+    load_path = _load_path(list(paper_samples.values()))
     pca = pca_of_deltas(deltas)
     estimator = PayloadEstimator.fit(fit_set)
     rows = []
@@ -229,6 +230,7 @@ def run_payload(
         "pca_explained_variance": pca["explained_variance_ratio"],
         "estimate": {"position_error_mm": _stats(pos_err), "mass_error_g": _stats(mass_err)},
         "importance": pca["importance"],
+        "load_path": load_path,
         "delta_f": {
             label: dict(zip(WRENCH_COMPONENTS, (float(v) for v in s.delta), strict=True))
             for label, s in paper_samples.items()
@@ -254,6 +256,22 @@ def run_payload(
     metrics["runtime_s"] = time.perf_counter() - started
     write_json(out_dir / "metrics.json", metrics)
     return metrics
+
+
+def _load_path(samples: list[WrenchSample]) -> dict[str, float]:
+    """Where the payload's moment goes: slopes of the movers' summed tilt torques against m g x and m g y,
+    and the largest Fz difference (see the module docstring)."""
+    g = 9.80665
+    mgx = np.array([s.mass * g * s.position[0] for s in samples])
+    mgy = np.array([s.mass * g * s.position[1] for s in samples])
+    sum_tx = np.array([s.mean[0, 3] + s.mean[1, 3] for s in samples])
+    sum_ty = np.array([s.mean[0, 4] + s.mean[1, 4] for s in samples])
+    return {
+        "sum_ty_per_mgx": float(np.polyfit(mgx, sum_ty, 1)[0]),
+        "sum_tx_per_mgy": float(np.polyfit(mgy, sum_tx, 1)[0]),
+        "max_abs_delta_fz_n": float(max(abs(s.delta[2]) for s in samples)),
+        "max_moment_nm": float(max(np.abs(mgx).max(), np.abs(mgy).max())),
+    }
 
 
 def _plot(path: Path, grid: dict[str, tuple[float, float]], pca: dict[str, Any]) -> None:
@@ -331,6 +349,17 @@ def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
             + "Importance of the components: "
             + ", ".join(f"{k} {v:.3f}" for k, v in importance)
             + ".\n\n![payload PCA](payload_pca.png)",
+        ),
+        (
+            "Where the payload's moment goes",
+            f"Summed tilt torques of the two movers against the payload's moment: ΣTy = "
+            f"{metrics['load_path']['sum_ty_per_mgx']:+.3f} × m g x, "
+            f"ΣTx = {metrics['load_path']['sum_tx_per_mgy']:+.3f} "
+            f"× m g y; largest |ΔFz| {metrics['load_path']['max_abs_delta_fz_n']:.4f} N for moments up to "
+            f"{metrics['load_path']['max_moment_nm']:.3f} Nm. With two ideal parallelograms the vertical load splits "
+            "equally whatever the payload's position; the moment goes into both movers' tilt torques and cancels "
+            "in Eq. 8's difference. The paper's finding that z and x dominate Δ_F is therefore not reproduced "
+            "by this model (docs/experiments.md discusses why).",
         ),
         (
             "Estimating position and mass (past the paper)",

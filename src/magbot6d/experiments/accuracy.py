@@ -436,7 +436,9 @@ def _write_report(
     sections = [
         (
             "Setup",
-            f"Plant `{metrics['plant']}`, control parameter set 1, seed {metrics['seed']}, 1 ms cycle. Single-axis "
+            f"Plant `{metrics['plant']}`, control parameter set 1, seed {metrics['seed']}, 1 ms cycle; the movers get "
+            "position, velocity and acceleration setpoints as from the paper's PLC (no MagBot wrench "
+            "feed-forward). Single-axis "
             "rows: the swept axis' mean absolute error ± std over the sweeps (mover set velocity 0.5 m/s, "
             "20 deg/s); multi-axis rows: the 3D position error norm (circle, helix) or the angle error norm "
             "(tilt). *Ideal*: the nominal simulation. *Hardware-like*: the same with the imperfections of "

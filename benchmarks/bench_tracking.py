@@ -1,17 +1,19 @@
 """Tracking accuracy in simulation: the paper's multi-axis motions and single-axis sweeps, closed loop.
 
 Each motion is timed to the movers' limits, run on a fresh MuJoCo simulation through ``SimBackend`` (XPlanar-like
-PID with velocity and acceleration feed-forward, alpha/beta parameter set 1, 1 ms cycle) and evaluated as in the
-paper: mean absolute error +- standard deviation of set minus actual platform pose (mm, deg). Target (issue 4):
-<= 0.05 mm and <= 0.05 deg on every axis.
+PID with velocity and acceleration feed-forward, plus the MagBot's inverse-dynamics wrench feed-forward of
+``magbot6d.motion.feedforward`` unless ``--no-wrench-feedforward``; alpha/beta parameter set 1, 1 ms cycle) and
+evaluated as in the paper: mean absolute error +- standard deviation of set minus actual platform pose (mm,
+deg). Target (issue 4): <= 0.05 mm and <= 0.05 deg on every axis.
 
 Also a study of what costs accuracy in the simulated plant: platform y error against the lateral acceleration
-(perpendicular to the mover line), for the y sweep and the helix.
+(perpendicular to the mover line), for the y sweep and the helix, with and without the wrench feed-forward.
 
     python benchmarks/bench_tracking.py            # tables
     python benchmarks/bench_tracking.py --json     # one JSON object on stdout
     python benchmarks/bench_tracking.py --quick    # fewer sweep positions, no study
     python benchmarks/bench_tracking.py --paper    # the paper's full single-axis protocol (minutes)
+    python benchmarks/bench_tracking.py --no-wrench-feedforward   # the drives' own feed-forward only
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from magbot6d.experiments.tracking import TRACKING_AXES, record_errors, run_simulated
+from magbot6d.experiments.tracking import TRACKING_AXES, record_errors
 from magbot6d.kinematics import AXES
 from magbot6d.motion.motions import (
     MULTI_AXIS_MOTIONS,
@@ -34,10 +36,29 @@ from magbot6d.motion.motions import (
     multi_axis_motion,
     single_axis_sweep,
 )
+from magbot6d.motion.run import RunRecord, run
 from magbot6d.motion.timing import MotionLimits, mover_peaks
+from magbot6d.motion.trajectory import PlatformTrajectory
 
 TARGET = {"mm": 0.05, "deg": 0.05}
 KEY = dict(zip(AXES, TRACKING_AXES, strict=True))
+WRENCH_FF = True
+"""Whether the runs feed the MagBot's inverse dynamics forward (``--no-wrench-feedforward`` clears it)."""
+
+
+def run_simulated(trajectory: PlatformTrajectory, wrench_feedforward: bool | None = None) -> RunRecord:
+    """``magbot6d.experiments.tracking.run_simulated`` with the wrench feed-forward switch."""
+    from magbot6d.backends.sim import SimBackend
+    from magbot6d.sim import Simulation
+
+    simulation = Simulation(param_set=1, timestep=trajectory.period)
+    simulation.reset(trajectory.start_pose)
+    flag = WRENCH_FF if wrench_feedforward is None else wrench_feedforward
+    backend = SimBackend(simulation, cycle_period=trajectory.period, wrench_feedforward=flag)
+    try:
+        return run(trajectory, backend)
+    finally:
+        backend.close()
 
 
 def _passes(metrics: dict[str, dict[str, float]], keys: tuple[str, ...] = TRACKING_AXES) -> bool:
@@ -85,25 +106,30 @@ def single_axis(quick: bool, paper: bool = False) -> dict[str, Any]:
 
 
 def lateral_study() -> dict[str, Any]:
-    """Platform y error against lateral acceleration (mover line along x)."""
+    """Platform y error against lateral acceleration (mover line along x), wrench feed-forward on and off."""
     sweeps = []
     for acc in (0.25, 0.5, 1.0, 2.0, 5.0, 10.0):
         limits = MotionLimits.from_plant(velocity=0.5, yaw_velocity=math.radians(20), acceleration=acc)
         traj = single_axis_sweep("y", count=1, repeats=1, limits=limits)
-        m = record_errors(run_simulated(traj), "sweep *")
-        sweeps.append({"acceleration_m_s2": acc, "y_mm": m["y_mm"], "alpha_deg": m["alpha_deg"]})
+        for ff in (False, True):
+            m = record_errors(run_simulated(traj, ff), "sweep *")
+            sweeps.append({"acceleration_m_s2": acc, "wrench_ff": ff, "y_mm": m["y_mm"], "alpha_deg": m["alpha_deg"]})
     helices = []
-    for speed in (0.15, 0.25, 0.35, 0.6):
+    for speed in (0.15, 0.25, 0.35, 0.6, 1.0):
         traj = helix(speed=speed)
-        m = record_errors(run_simulated(traj), "helix")
-        helices.append(
-            {
-                "speed": speed,
-                "peak_platform_lateral_acceleration_m_s2": float(np.abs(traj.acceleration[:, 1]).max()),
-                "y_mm": m["y_mm"],
-                "alpha_deg": m["alpha_deg"],
-            }
-        )
+        for ff in (False, True):
+            m = record_errors(run_simulated(traj, ff), "helix")
+            helices.append(
+                {
+                    "speed": speed,
+                    "wrench_ff": ff,
+                    "peak_platform_lateral_acceleration_m_s2": float(np.abs(traj.acceleration[:, 1]).max()),
+                    "y_mm": m["y_mm"],
+                    "alpha_deg": m["alpha_deg"],
+                    "worst_mm": max(m[k]["mae"] for k in ("x_mm", "y_mm", "z_mm")),
+                    "worst_deg": max(m[k]["mae"] for k in ("alpha_deg", "beta_deg", "gamma_deg")),
+                }
+            )
     return {"y_sweep": sweeps, "helix": helices}
 
 
@@ -140,17 +166,18 @@ def _print(result: dict[str, Any]) -> None:
         print("\nWhat costs accuracy: platform y error vs lateral acceleration (mover line along x)")
         for row in study["y_sweep"]:
             print(
-                f"  y sweep, mover acceleration limit {row['acceleration_m_s2']:>5.2f} m/s^2: "
-                f"y {cell(row['y_mm'])} mm, alpha {cell(row['alpha_deg'])} deg"
+                f"  y sweep, mover acceleration limit {row['acceleration_m_s2']:>5.2f} m/s^2, wrench ff "
+                f"{'on ' if row['wrench_ff'] else 'off'}: y {cell(row['y_mm'])} mm, alpha {cell(row['alpha_deg'])} deg"
             )
         for row in study["helix"]:
             print(
                 f"  helix speed {row['speed']:.2f} (peak lateral {row['peak_platform_lateral_acceleration_m_s2']:.2f}"
-                f" m/s^2): y {cell(row['y_mm'])} mm, alpha {cell(row['alpha_deg'])} deg"
+                f" m/s^2), wrench ff {'on ' if row['wrench_ff'] else 'off'}: y {cell(row['y_mm'])} mm, "
+                f"alpha {cell(row['alpha_deg'])} deg; worst axis {row['worst_mm']:.4f} mm, {row['worst_deg']:.4f} deg"
             )
     print(
-        f"\ntarget: <= {TARGET['mm']} mm and <= {TARGET['deg']} deg mean absolute error; "
-        f"runtime {result['runtime_s']:.1f} s"
+        f"\ntarget: <= {TARGET['mm']} mm and <= {TARGET['deg']} deg mean absolute error; wrench feed-forward "
+        f"{'on' if result['wrench_feedforward'] else 'off'}; runtime {result['runtime_s']:.1f} s"
     )
 
 
@@ -161,10 +188,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--paper", action="store_true", help="the paper's sweep counts and 10 repeats (about 3100 s simulated)"
     )
+    parser.add_argument(
+        "--no-wrench-feedforward",
+        action="store_true",
+        help="the drives' own feed-forward only (no MagBot inverse dynamics); the study runs both anyway",
+    )
     args = parser.parse_args(argv)
+    global WRENCH_FF
+    WRENCH_FF = not args.no_wrench_feedforward
     started = time.perf_counter()
     result: dict[str, Any] = {
         "target": TARGET,
+        "wrench_feedforward": WRENCH_FF,
         "multi_axis": multi_axis(),
         "single_axis": single_axis(args.quick, args.paper),
     }

@@ -81,6 +81,7 @@ class SimBackend:
         self._wrench_ff = bool(wrench_feedforward)
         self._dynamics: MagBotDynamics | None = None
         self._wrench_last: FloatArray | None = None
+        self._welds = simulation.index.magbots[self._magbot].welds
         self._queue: deque[SetpointBlock] = deque()
         self._pending = 0
         self._closed = False
@@ -158,8 +159,9 @@ class SimBackend:
 
     # ------------------------------------------------------------------ helpers
     def _latched(self) -> bool:
-        welds = self._sim.index.magbots[self._magbot].welds
-        return bool(all(self._sim.data.eq_active[w] for w in welds))
+        active = self._sim.data.eq_active
+        w1, w2 = self._welds
+        return bool(active[w1] and active[w2])
 
     def _model_dynamics(self) -> MagBotDynamics:
         if self._dynamics is None:
@@ -184,7 +186,9 @@ class SimBackend:
     def _execute(self, block: SetpointBlock, i: int) -> FloatArray:
         sim, b = self._sim, self._magbot
         pos = block.position[i][:, [0, 1, 5]]
-        extra = None if block.wrench_feedforward is None or not self._feed_forward else block.wrench_feedforward[i]
+        extra = None
+        if block.wrench_feedforward is not None and self._feed_forward and self._latched():
+            extra = block.wrench_feedforward[i]  # a MagBot let go of (docking) loads its movers no more
         self._hand_over(extra)
         if extra is not None:
             self._wrench_last = extra

@@ -79,7 +79,7 @@ def helix(
     z_end: float = 0.265,
     turns: float = 3.0,
     omega: float | None = None,
-    speed: float = 0.25,
+    speed: float = 0.6,
     limits: MotionLimits | None = None,
     period: float = DEFAULT_PERIOD,
 ) -> PlatformTrajectory:
@@ -87,8 +87,10 @@ def helix(
 
     The radius grows from ``radius_start`` to ``radius_end`` while z climbs from ``z_start`` to ``z_end`` over
     ``turns`` turns. With ``omega=None`` the angular rate is ``speed`` times the fastest rate the mover limits
-    admit. The default 0.25 gives 2.4 rad/s, up to 0.29 m/s and 0.57 m/s^2 of platform speed and
-    acceleration (3.6 and 7 times the circle's); see docs/motion.md for what higher dynamics cost in accuracy.
+    admit. The default 0.6 gives 5.8 rad/s, up to 0.62 m/s and 3.6 m/s^2 of platform speed and
+    acceleration (3.3 m/s^2 across the mover line; 4.3 s). It tracks to 0.002 mm with the MagBot's wrench
+    feed-forward (:mod:`magbot6d.motion.feedforward`, on by default in simulation), 0.53 mm without it;
+    see docs/motion.md.
     """
     path = HelixPath(centre or plant_centre(plant), radius_start, radius_end, z_start, z_end, turns)
     if omega is None:

@@ -159,3 +159,14 @@ def test_set_mover_targets_wrench_goes_to_the_feedforward_inputs() -> None:
         np.testing.assert_allclose(ff, expected)
     with pytest.raises(OutOfWorkspace):
         sim.set_mover_targets(0, sp[0], sp[1], wrench=np.zeros((2, 3)))
+
+
+def test_one_row_blocks_hold_the_knot(y_sweep: PlatformTrajectory) -> None:
+    """A backend fed one setpoint a cycle gets (nearly) the wrench of the whole block, at one knot per 20 ms."""
+    sim = Simulation()
+    dyn = MagBotDynamics.from_simulation(sim)
+    block = y_sweep.slice(0, 600).to_setpoints(sim.plant)
+    whole = dyn.feedforward(block)
+    rows = np.concatenate([dyn.feedforward(block.slice(i, i + 1)) for i in range(len(block))])
+    peak = np.abs(whole).max(axis=0)
+    assert np.all(np.abs(rows - whole).max(axis=0) <= 0.02 * peak + 1e-3)

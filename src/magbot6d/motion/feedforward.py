@@ -100,6 +100,7 @@ class MagBotDynamics:
             [[g.x.kffa - mover.mass, g.y.kffa - mover.mass, g.gamma.kffa - mover_yaw_inertia(mover)] for g in gains]
         )
         self._mfull = np.zeros((model.nv, model.nv))
+        self._held: tuple[float, FloatArray, FloatArray] | None = None
         self._dq = np.zeros(model.nv)
 
     @classmethod
@@ -250,6 +251,19 @@ class MagBotDynamics:
         out: FloatArray = b_rows + np.einsum("nijk,nk->nij", a_rows, acc.reshape(n, 6))
         return out
 
+    def _single_row(
+        self, time: float, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, spacing: float
+    ) -> FloatArray:
+        """One-row blocks (a backend fed cycle by cycle): hold the last knot's A and b for ``spacing`` seconds
+        of plan time (zero-order hold instead of interpolation), a new knot after that or if time went back."""
+        held = self._held
+        if held is None or not (0.0 <= time - held[0] < spacing):
+            a_k, b_k = self.knot(position, velocity)
+            held = self._held = (time, a_k, b_k)
+        _t, a_k, b_k = held
+        out: FloatArray = (b_k + a_k @ np.asarray(acceleration, dtype=float).reshape(6))[None]
+        return out
+
     def feedforward(self, block: SetpointBlock, knot_spacing: float = KNOT_SPACING) -> FloatArray:
         """(N, 2, 6) wrench feed-forward for a setpoint block: the MagBot's load on each mover minus the share
         of it the controllers' own ``Kffa a_set`` already feeds forward (x, y, gamma)."""
@@ -258,7 +272,10 @@ class MagBotDynamics:
         pos = block.position[:, :, idx]
         vel = block.velocity[:, :, idx]
         acc = block.acceleration[:, :, idx]
-        load = self.mover_loads(pos, vel, acc, knot_spacing, period if period > 0 else 0.001)
+        if len(block) == 1:
+            load = self._single_row(float(block.time[0]), pos[0], vel[0], acc[0], knot_spacing)
+        else:
+            load = self.mover_loads(pos, vel, acc, knot_spacing, period if period > 0 else 0.001)
         c, s = np.cos(pos[:, :, 2]), np.sin(pos[:, :, 2])
         afx = c * acc[:, :, 0] + s * acc[:, :, 1]
         afy = c * acc[:, :, 1] - s * acc[:, :, 0]

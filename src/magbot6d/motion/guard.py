@@ -104,6 +104,25 @@ def _violation(time: float, limit: str, message: str, value: float, bound: float
     return GuardViolation(time, OutOfWorkspace(limit, message, value=value, bound=bound, hint=hint))
 
 
+_Check = tuple[str, FloatArray, float, float, str]
+"""(name, values (N, 2), bound, display scale, display unit) of one limit checked per mover and sample."""
+
+
+def _earliest_excess(checks: Sequence[_Check], slack: float) -> tuple[int, str, int, float, float, float, str] | None:
+    """The first sample where a check's value exceeds its bound (relative ``slack``), earliest check on a tie.
+
+    Returns (sample index, name, mover index, value, bound, scale, unit), or None when every value is within.
+    """
+    worst: tuple[int, str, int, float, float, float, str] | None = None
+    for name, values, bound, scale, unit in checks:
+        bad = values > bound * (1.0 + slack) + _ABS_SLACK
+        index = _first(bad.any(axis=1))
+        if index is not None and (worst is None or index < worst[0]):
+            mover = int(np.argmax(values[index]))
+            worst = (index, name, mover, float(values[index, mover]), bound, scale, unit)
+    return worst
+
+
 def _check_rates(time: FloatArray, velocity: FloatArray, acceleration: FloatArray, limits: MotionLimits) -> None:
     checks = (
         ("velocity", np.hypot(velocity[:, :, 0], velocity[:, :, 1]), limits.velocity, 1e3, "mm/s"),
@@ -111,13 +130,7 @@ def _check_rates(time: FloatArray, velocity: FloatArray, acceleration: FloatArra
         ("yaw velocity", np.abs(velocity[:, :, 2]), limits.yaw_velocity, 180 / math.pi, "deg/s"),
         ("yaw acceleration", np.abs(acceleration[:, :, 2]), limits.yaw_acceleration, 180 / math.pi, "deg/s^2"),
     )
-    worst: tuple[int, str, int, float, float, float, str] | None = None
-    for name, values, bound, scale, unit in checks:
-        bad = values > bound * (1.0 + LIMIT_SLACK) + _ABS_SLACK
-        index = _first(bad.any(axis=1))
-        if index is not None and (worst is None or index < worst[0]):
-            mover = int(np.argmax(values[index]))
-            worst = (index, name, mover, float(values[index, mover]), bound, scale, unit)
+    worst = _earliest_excess(checks, LIMIT_SLACK)
     if worst is not None:
         index, name, mover, value, bound, scale, unit = worst
         raise _violation(
@@ -151,13 +164,7 @@ def _check_steps(
         yaw = np.abs(delta[:, :, 2])
         checks.append((f"{label} step", xy, xy_rate * period, unit_scale[0], units[0]))
         checks.append((f"yaw {label} step", yaw, yaw_rate * period, unit_scale[1], units[1]))
-    worst: tuple[int, str, int, float, float, float, str] | None = None
-    for name, values, bound, scale, unit in checks:
-        bad = values > bound * (1.0 + STEP_SLACK) + _ABS_SLACK
-        index = _first(bad.any(axis=1))
-        if index is not None and (worst is None or index < worst[0]):
-            mover = int(np.argmax(values[index]))
-            worst = (index, name, mover, float(values[index, mover]), bound, scale, unit)
+    worst = _earliest_excess(checks, STEP_SLACK)
     if worst is not None:
         index, name, mover, value, bound, scale, unit = worst
         raise _violation(

@@ -97,6 +97,33 @@ class Failure:
     """The MagBot concerned, where one is."""
 
 
+def check_episode_settings(
+    render_mode: str | None, render_modes: Sequence[str], time_limit: float, reset_noise: float
+) -> None:
+    """Raise :class:`~magbot6d.errors.ConfigError` unless the settings every environment takes are valid."""
+    if render_mode is not None and render_mode not in render_modes:
+        raise ConfigError(f"render_mode must be None or one of {render_modes}, got {render_mode!r}")
+    if not (isinstance(time_limit, int | float) and math.isfinite(time_limit) and time_limit > 0.0):
+        raise ConfigError(f"time_limit must be a positive number of s, got {time_limit!r}")
+    if not (math.isfinite(reset_noise) and reset_noise >= 0.0):
+        raise ConfigError(f"reset_noise must be >= 0 m/s, got {reset_noise!r}")
+
+
+def step_info(
+    terms: dict[str, float], success: bool, failure: Failure | None, clipped: bool, time: float, extra: dict[str, float]
+) -> dict[str, Any]:
+    """The ``info`` dict of one agent after a reset or step."""
+    return {
+        "reward_terms": dict(terms),
+        "is_success": bool(success),
+        "termination": "" if failure is None else failure.reason,
+        "termination_detail": "" if failure is None else failure.detail,
+        "clipped": bool(clipped),
+        "time": time,
+        **extra,
+    }
+
+
 def common_layout() -> dict[str, slice]:
     """Slices of the common observation block (all SI: m, rad, m/s, rad/s; world frame)."""
     return {
@@ -452,3 +479,41 @@ class SimAdapter:
     def time(self) -> float:
         """Simulated time since the reset, s."""
         return float(self._data.time)
+
+
+class RenderedEnv:
+    """Rendering, closing and pickling, shared by the Gymnasium and the PettingZoo environments.
+
+    The environment sets ``adapter``, ``render_mode``, ``width``, ``height`` and ``_renderer = None``.
+    """
+
+    adapter: SimAdapter
+    render_mode: str | None
+    width: int
+    height: int
+    _renderer: Any
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """An (height, width, 3) uint8 image of the whole layout in ``rgb_array`` mode (needs MUJOCO_GL=egl
+        headless)."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from magbot6d.sim.render import FrameRenderer
+
+            self._renderer = FrameRenderer(self.adapter.sim, self.width, self.height)
+        image: NDArray[np.uint8] = self._renderer.render()
+        return image
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_renderer"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)

@@ -26,9 +26,12 @@ from magbot6d.envs.base import (
     PHYSICS_TIMESTEP,
     Failure,
     RateLimits,
+    RenderedEnv,
     SimAdapter,
+    check_episode_settings,
     common_bounds,
     common_layout,
+    step_info,
 )
 from magbot6d.envs.reach import REACH_OBS, ReachReward, ReachTask, TargetRange, _reach_bounds
 from magbot6d.errors import ConfigError
@@ -43,7 +46,7 @@ def default_plant(magbots: int) -> Plant:
     return Plant(tiles=TileLayout(columns=3 * magbots, rows=4), name=f"multi{magbots}")
 
 
-class MultiReachParallelEnv(ParallelEnv[str, FloatArray, ActionArray]):
+class MultiReachParallelEnv(RenderedEnv, ParallelEnv[str, FloatArray, ActionArray]):
     """``magbots`` MagBots, agents ``magbot_0`` ... ``magbot_{n-1}``, each reaching its own target.
 
     Per agent: action Box(-1, 1, (6,), float32) as in :class:`~magbot6d.envs.reach.PlatformReachEnv`;
@@ -90,14 +93,7 @@ class MultiReachParallelEnv(ParallelEnv[str, FloatArray, ActionArray]):
     ) -> None:
         if isinstance(magbots, bool) or not isinstance(magbots, int) or magbots < 1:
             raise ConfigError(f"magbots must be an integer >= 1, got {magbots!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ConfigError(
-                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        if not (isinstance(time_limit, int | float) and math.isfinite(time_limit) and time_limit > 0.0):
-            raise ConfigError(f"time_limit must be a positive number of s, got {time_limit!r}")
-        if not (math.isfinite(reset_noise) and reset_noise >= 0.0):
-            raise ConfigError(f"reset_noise must be >= 0 m/s, got {reset_noise!r}")
+        check_episode_settings(render_mode, self.metadata["render_modes"], time_limit, reset_noise)
         plant = plant or default_plant(magbots)
         self.adapter = SimAdapter(
             plant, magbots, homes, param_set, control_period, timestep, rate_limits, workspace_mode
@@ -180,7 +176,7 @@ class MultiReachParallelEnv(ParallelEnv[str, FloatArray, ActionArray]):
         infos = {}
         for b, agent in enumerate(self.possible_agents):
             _, terms, success, extra = self.tasks[b].reward(self._platform[b], np.zeros(6), None, False)
-            infos[agent] = _info(terms, success, None, False, adapter.time, extra)
+            infos[agent] = step_info(terms, success, None, False, adapter.time, extra)
         return {a: self._obs[b].copy() for b, a in enumerate(self.possible_agents)}, infos
 
     def step(
@@ -232,7 +228,7 @@ class MultiReachParallelEnv(ParallelEnv[str, FloatArray, ActionArray]):
             rewards[agent] = float(reward)
             terminations[agent] = ended_by is not None
             truncations[agent] = ended_by is None and self._steps >= self.max_steps
-            infos[agent] = _info(terms, success, ended_by, clipped[b], adapter.time, extra)
+            infos[agent] = step_info(terms, success, ended_by, clipped[b], adapter.time, extra)
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
         return obs, rewards, terminations, truncations, infos
 
@@ -271,44 +267,6 @@ class MultiReachParallelEnv(ParallelEnv[str, FloatArray, ActionArray]):
                 self._last_obs[b] = out
             else:  # a failed simulation: keep the last finite observation
                 out[:] = self._last_obs[b]
-
-    def render(self) -> NDArray[np.uint8] | None:
-        """An (height, width, 3) uint8 image of the whole layout in ``rgb_array`` mode."""
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            from magbot6d.sim.render import FrameRenderer
-
-            self._renderer = FrameRenderer(self.adapter.sim, self.width, self.height)
-        image: NDArray[np.uint8] = self._renderer.render()
-        return image
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_renderer"] = None
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-
-
-def _info(
-    terms: dict[str, float], success: bool, failure: Failure | None, clipped: bool, time: float, extra: dict[str, float]
-) -> dict[str, Any]:
-    return {
-        "reward_terms": dict(terms),
-        "is_success": bool(success),
-        "termination": "" if failure is None else failure.reason,
-        "termination_detail": "" if failure is None else failure.detail,
-        "clipped": bool(clipped),
-        "time": time,
-        **extra,
-    }
 
 
 def parallel_env(magbots: int = 2, render_mode: str | None = None, **kwargs: Any) -> MultiReachParallelEnv:

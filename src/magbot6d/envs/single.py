@@ -6,22 +6,29 @@ everything else, the action handling and the rules for ending an episode, lives 
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from magbot6d.envs.base import COMMON_OBS, Failure, SimAdapter, common_bounds, common_layout
-from magbot6d.errors import ConfigError
+from magbot6d.envs.base import (
+    COMMON_OBS,
+    Failure,
+    RenderedEnv,
+    SimAdapter,
+    check_episode_settings,
+    common_bounds,
+    common_layout,
+    step_info,
+)
 from magbot6d.kinematics import PlatformPose
 
 FloatArray = NDArray[np.float64]
 ActionArray = NDArray[np.float32]
 
 
-class MagBotEnv(gym.Env[FloatArray, ActionArray]):
+class MagBotEnv(RenderedEnv, gym.Env[FloatArray, ActionArray]):
     """One MagBot, one agent: actions are platform-pose increments, one step is one control period.
 
     Subclasses set ``self.observation_layout`` (name -> slice; the common block first) and implement
@@ -55,14 +62,7 @@ class MagBotEnv(gym.Env[FloatArray, ActionArray]):
         width: int,
         height: int,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ConfigError(
-                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        if not (isinstance(time_limit, int | float) and math.isfinite(time_limit) and time_limit > 0.0):
-            raise ConfigError(f"time_limit must be a positive number of s, got {time_limit!r}")
-        if not (math.isfinite(reset_noise) and reset_noise >= 0.0):
-            raise ConfigError(f"reset_noise must be >= 0 m/s, got {reset_noise!r}")
+        check_episode_settings(render_mode, self.metadata["render_modes"], time_limit, reset_noise)
         self.adapter = adapter
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
@@ -178,37 +178,4 @@ class MagBotEnv(gym.Env[FloatArray, ActionArray]):
         clipped: bool,
         extra: dict[str, float],
     ) -> dict[str, Any]:
-        return {
-            "reward_terms": dict(terms),
-            "is_success": bool(success),
-            "termination": "" if failure is None else failure.reason,
-            "termination_detail": "" if failure is None else failure.detail,
-            "clipped": bool(clipped),
-            "time": self.adapter.time,
-            **extra,
-        }
-
-    def render(self) -> NDArray[np.uint8] | None:
-        """An (height, width, 3) uint8 image in ``rgb_array`` mode (needs MUJOCO_GL=egl headless)."""
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            from magbot6d.sim.render import FrameRenderer
-
-            self._renderer = FrameRenderer(self.adapter.sim, self.width, self.height)
-        image: NDArray[np.uint8] = self._renderer.render()
-        return image
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    # ------------------------------------------------------------------ pickling
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_renderer"] = None
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
+        return step_info(terms, success, failure, clipped, self.adapter.time, extra)

@@ -148,6 +148,21 @@ def _fell(pose: np.ndarray, station: Station, criteria: SuccessCriteria) -> str 
     return None
 
 
+def _offset(true: Station, believed: Station) -> tuple[float, float, float]:
+    """True station minus believed station: dx, dy (m, world), dyaw (rad)."""
+    return (true.x - believed.x, true.y - believed.y, true.yaw - believed.yaw)
+
+
+def _execute(sim: Any, latches: Latches, plan: Any, logs: list[Any] | None, **options: Any) -> Any:
+    """:func:`magbot6d.motion.docking.execute` of ``plan`` (with ``options``); its log also goes to ``logs``."""
+    from magbot6d.motion.docking import execute
+
+    log = execute(sim, latches, plan, **options)
+    if logs is not None:
+        logs.append(log)
+    return log
+
+
 def _metrics_of(log: Any) -> dict[str, float]:
     return {
         "max_station_force_N": float(log.max_station_force),
@@ -171,14 +186,12 @@ def drop_off_trial(
 
     ``logs`` (optional) receives the :class:`~magbot6d.motion.docking.ExecutionLog` of every executed plan.
     """
-    from magbot6d.motion.docking import drop_off, execute, movers_only, retreat_movers
+    from magbot6d.motion.docking import drop_off, movers_only, retreat_movers
     from magbot6d.motion.timing import MotionLimits
 
-    offset = (true.x - believed.x, true.y - believed.y, true.yaw - believed.yaw)
+    offset = _offset(true, believed)
     plan = drop_off(start_pose, believed, plant)
-    log = execute(sim, latches, plan, sustain=criteria.jam_force_duration)
-    if logs is not None:
-        logs.append(log)
+    log = _execute(sim, latches, plan, logs, sustain=criteria.jam_force_duration)
     metrics = _metrics_of(log)
 
     def result(success: bool, failure: str | None, detail: str) -> Trial:
@@ -219,9 +232,7 @@ def drop_off_trial(
         else:
             shifts.append(shifts[-1])
 
-    test_log = execute(sim, latches, test, on_step=watch)
-    if logs is not None:
-        logs.append(test_log)
+    test_log = _execute(sim, latches, test, logs, on_step=watch)
     speed = _speed(sim, latches)
     pose = _pose(sim)
     hold = np.array(true.hold_pose)
@@ -264,15 +275,13 @@ def pick_up_trial(
     logs: list[Any] | None = None,
 ) -> Trial:
     """Pick the docked MagBot up (planned for ``believed``), then check that it follows a test move."""
-    from magbot6d.motion.docking import execute, pick_up, platform_phase
+    from magbot6d.motion.docking import pick_up, platform_phase
     from magbot6d.motion.timing import MotionLimits
 
-    offset = (true.x - believed.x, true.y - believed.y, true.yaw - believed.yaw)
+    offset = _offset(true, believed)
     start = np.asarray(sim.get_state().setpoints)[0]
     plan = pick_up(start, believed, plant)
-    log = execute(sim, latches, plan, sustain=criteria.jam_force_duration)
-    if logs is not None:
-        logs.append(log)
+    log = _execute(sim, latches, plan, logs, sustain=criteria.jam_force_duration)
     metrics = _metrics_of(log)
 
     def result(success: bool, failure: str | None, detail: str) -> Trial:
@@ -318,9 +327,7 @@ def pick_up_trial(
         diff[3:] = (diff[3:] + math.pi) % (2 * math.pi) - math.pi
         errors.append((float(np.linalg.norm(diff[:3])), float(np.max(np.abs(diff[3:])))))
 
-    test_log = execute(sim, latches, test, on_step=watch)
-    if logs is not None:
-        logs.append(test_log)
+    test_log = _execute(sim, latches, test, logs, on_step=watch)
     follow_p = max((e[0] for e in errors), default=math.inf)
     follow_a = max((e[1] for e in errors), default=math.inf)
     metrics.update({"follow_position_error_mm": follow_p * 1e3, "follow_angle_error_deg": math.degrees(follow_a)})
@@ -373,7 +380,7 @@ def cycle(
     latches.reset_states()
     drop = drop_off_trial(sim, latches, true if informed_drop_off else believed, true, start, plant, criteria)
     if informed_drop_off:
-        drop.offset = (true.x - believed.x, true.y - believed.y, true.yaw - believed.yaw)
+        drop.offset = _offset(true, believed)
     if not drop.success:
         return drop, None
     return drop, pick_up_trial(sim, latches, believed, true, plant, criteria)

@@ -76,8 +76,18 @@ class LinePath(Path):
         return pose, np.repeat(delta[None, :], s.shape[0], axis=0), np.zeros_like(pose)
 
 
+class _PhasePath(Path):
+    """A path whose parameter s is a phase, rad, over ``turns`` full turns."""
+
+    turns: float
+
+    @property
+    def length(self) -> float:
+        return 2.0 * math.pi * self.turns
+
+
 @dataclass(frozen=True)
-class CircleSineZPath(Path):
+class CircleSineZPath(_PhasePath):
     """Circle in x, y plus a sine in z (the paper's first multi-axis motion); s is the circle's phase, rad.
 
     x = cx + r cos s,  y = cy + r sin s,  z = z0 + a_z sin(k s),  alpha, beta, gamma constant.
@@ -92,10 +102,6 @@ class CircleSineZPath(Path):
     turns: float = 2.0
     gamma: float = 0.0
     name: str = "circle_sine_z"
-
-    @property
-    def length(self) -> float:
-        return 2.0 * math.pi * self.turns
 
     def evaluate(self, s: ArrayLike) -> PathSample:
         s = _s(s)
@@ -115,7 +121,7 @@ class CircleSineZPath(Path):
 
 
 @dataclass(frozen=True)
-class HelixPath(Path):
+class HelixPath(_PhasePath):
     """Extending-radius helix in x, y, z (the paper's second multi-axis motion); s is the phase, rad.
 
     r(s) = r0 + (r1 - r0) s / L,  x = cx + r cos s,  y = cy + r sin s,  z = z0 + (z1 - z0) s / L, L = 2 pi turns.
@@ -129,10 +135,6 @@ class HelixPath(Path):
     turns: float = 3.0
     gamma: float = 0.0
     name: str = "helix"
-
-    @property
-    def length(self) -> float:
-        return 2.0 * math.pi * self.turns
 
     def evaluate(self, s: ArrayLike) -> PathSample:
         s = _s(s)
@@ -156,7 +158,7 @@ class HelixPath(Path):
 
 
 @dataclass(frozen=True)
-class TiltPath(Path):
+class TiltPath(_PhasePath):
     """Cosine in alpha plus sine in beta at a fixed position (the paper's third multi-axis motion).
 
     alpha = A cos s, beta = B sin s; x, y, z, gamma fixed at ``position`` = (x, y, z, gamma). s is the phase, rad.
@@ -168,10 +170,6 @@ class TiltPath(Path):
     beta_amplitude: float = math.radians(12.0)
     turns: float = 2.0
     name: str = "tilt_cos_sin"
-
-    @property
-    def length(self) -> float:
-        return 2.0 * math.pi * self.turns
 
     def evaluate(self, s: ArrayLike) -> PathSample:
         s = _s(s)

@@ -25,6 +25,16 @@ def _folder(out_dir: Path | None, name: str) -> Path:
     return Path("runs") / f"{name}-{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}"
 
 
+def _record(metrics: dict[str, Any], report: Path, as_json: bool) -> bool:
+    """Put the report's path into ``metrics``; with ``as_json`` print them as one JSON object and return True."""
+    from magbot6d.experiments.runner import clean_json
+
+    metrics["report"] = str(report)
+    if as_json:
+        print(json.dumps(clean_json(metrics)))
+    return as_json
+
+
 def _progress(enabled: bool) -> Any:
     if not enabled:
         return None
@@ -45,17 +55,13 @@ def docking(
 ) -> None:
     """Drop the MagBot off at the station and pick it up again (10/10 in the paper), then sweep misplacements."""
     from magbot6d.experiments.docking import SWEEP_OFFSETS, run_docking, write_docking_report
-    from magbot6d.experiments.runner import clean_json
 
     sweep = SWEEP_OFFSETS if sweep_trials > 0 else {}
     metrics = run_docking(
         trials, seed=seed, sweep=sweep, sweep_trials=max(1, sweep_trials), progress=_progress(not quiet)
     )
-    folder = _folder(out_dir, "docking")
-    report = write_docking_report(metrics, folder)
-    metrics["report"] = str(report)
-    if as_json:
-        print(json.dumps(clean_json(metrics)))
+    report = write_docking_report(metrics, _folder(out_dir, "docking"))
+    if _record(metrics, report, as_json):
         return
     for kind in ("drop_off", "pick_up"):
         r = metrics[kind]
@@ -84,14 +90,10 @@ def application(
 ) -> None:
     """Collect a product from the supply rack and deliver it into the container (paper: 10/10, 4.298 s)."""
     from magbot6d.experiments.application import PAPER_CYCLE_S, run_application, write_application_report
-    from magbot6d.experiments.runner import clean_json
 
     metrics = run_application(trials, seed=seed, progress=_progress(not quiet))
-    folder = _folder(out_dir, "application")
-    report = write_application_report(metrics, folder)
-    metrics["report"] = str(report)
-    if as_json:
-        print(json.dumps(clean_json(metrics)))
+    report = write_application_report(metrics, _folder(out_dir, "application"))
+    if _record(metrics, report, as_json):
         return
     c = metrics["cycle_time_s"]
     out.print(
@@ -111,14 +113,10 @@ def reconfiguration(
 ) -> None:
     """The whole story: drop the MagBot at the station, transport on the movers alone, pick the MagBot up."""
     from magbot6d.experiments.reconfiguration import run_reconfiguration, write_reconfiguration_report
-    from magbot6d.experiments.runner import clean_json
 
     metrics, logs = run_reconfiguration(seed=seed)
-    folder = _folder(out_dir, "reconfiguration")
-    report = write_reconfiguration_report(metrics, logs, folder)
-    metrics["report"] = str(report)
-    if as_json:
-        print(json.dumps(clean_json(metrics)))
+    report = write_reconfiguration_report(metrics, logs, _folder(out_dir, "reconfiguration"))
+    if _record(metrics, report, as_json):
         return
     for key, label in (("drop_off", "drop-off"), ("transport", "transport"), ("pick_up", "pick-up")):
         step = metrics[key]

@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from magbot6d.errors import ConfigError, GuardViolation, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
-from magbot6d.motion.timing import MotionLimits, point_to_point
+from magbot6d.motion.timing import MotionLimits, point_to_point, sample_unit_profile, unit_profile
 from magbot6d.motion.trajectory import DEFAULT_PERIOD, MoverTrajectory, PlatformTrajectory
 
 FloatArray = NDArray[np.float64]
@@ -278,8 +278,6 @@ def mover_move(
     One path parameter s in [0, 1] (ruckig, jerk-limited, time-optimal) drives both movers; the map is linear,
     so its bounds follow exactly from the largest mover displacement and the mover limits.
     """
-    import ruckig
-
     a = np.asarray(start, dtype=float).reshape(2, 3)
     b = np.asarray(end, dtype=float).reshape(2, 3)
     delta = b - a
@@ -296,29 +294,8 @@ def mover_move(
         if dist > 1e-12:
             bounds.append((v / dist, acc / dist, j / dist))
     vs, acs, js = (min(bd[k] for bd in bounds) for k in range(3))
-    otg = ruckig.Ruckig(1, period)
-    inp = ruckig.InputParameter(1)
-    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
-    inp.target_position, inp.target_velocity, inp.target_acceleration = [1.0], [0.0], [0.0]
-    profile = ruckig.Trajectory(1)
-    for nudge in range(6):
-        inp.max_velocity = [vs * (1.0 - 1e-7 * nudge)]
-        inp.max_acceleration = [acs * (1.0 - 2e-7 * nudge)]
-        inp.max_jerk = [js * (1.0 - 3e-7 * nudge)]
-        try:
-            otg.calculate(inp, profile)
-            break
-        except ruckig.RuckigError:
-            if nudge == 5:
-                raise ConfigError("ruckig could not plan a mover move") from None
-    count = max(1, math.ceil(profile.duration / period - 1e-9))
-    s = np.empty(count + 1)
-    ds = np.empty(count + 1)
-    dds = np.empty(count + 1)
-    for i in range(count + 1):
-        p, v, ac = profile.at_time(min(i * period, profile.duration))
-        s[i], ds[i], dds[i] = p[0], v[0], ac[0]
-    s[-1], ds[-1], dds[-1] = 1.0, 0.0, 0.0
+    _, profile = unit_profile(vs, acs, js, period, "ruckig could not plan a mover move")
+    _, s, ds, dds = sample_unit_profile(profile, period)
     pos = a[None] + s[:, None, None] * delta[None]
     vel = ds[:, None, None] * delta[None]
     acc = dds[:, None, None] * delta[None]

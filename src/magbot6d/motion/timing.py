@@ -27,7 +27,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -360,6 +360,52 @@ def _line_bounds(path: LinePath, plant: Plant, limits: MotionLimits, samples: in
     return vs, acc_s, jerk_s
 
 
+def unit_profile(
+    max_velocity: float, max_acceleration: float, max_jerk: float, period: float, failure: str
+) -> tuple[Any, Any]:
+    """ruckig's jerk-limited, time-optimal rest-to-rest profile of one parameter from 0 to 1: (result, profile).
+
+    Raises ConfigError(``failure``) when ruckig cannot plan it.
+    """
+    import ruckig
+
+    otg = ruckig.Ruckig(1, period)
+    inp = ruckig.InputParameter(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [1.0], [0.0], [0.0]
+    profile = ruckig.Trajectory(1)
+    for nudge in range(6):
+        # ruckig (0.19) fails on a few exactly degenerate limit combinations (a profile on the boundary
+        # between its cases); limits lower by a few parts in 1e7 avoid them.
+        inp.max_velocity = [max_velocity * (1.0 - 1e-7 * nudge)]
+        inp.max_acceleration = [max_acceleration * (1.0 - 2e-7 * nudge)]
+        inp.max_jerk = [max_jerk * (1.0 - 3e-7 * nudge)]
+        try:
+            result = otg.calculate(inp, profile)
+            break
+        except ruckig.RuckigError:
+            if nudge == 5:
+                raise ConfigError(failure) from None
+    return result, profile
+
+
+def sample_unit_profile(profile: Any, period: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Sample times and s, ds/dt, d2s/dt2 of a :func:`unit_profile`, every ``period``.
+
+    Samples run to the first period at or after the profile's end (at rest there, s = 1): time-optimal.
+    """
+    count = max(1, math.ceil(profile.duration / period - 1e-9))
+    t = sample_times(count, period)
+    s = np.empty(count + 1)
+    ds = np.empty(count + 1)
+    dds = np.empty(count + 1)
+    for i, ti in enumerate(t):
+        pos, vel, acc = profile.at_time(min(float(ti), profile.duration))
+        s[i], ds[i], dds[i] = pos[0], vel[0], acc[0]
+    s[-1], ds[-1], dds[-1] = 1.0, 0.0, 0.0
+    return t, s, ds, dds
+
+
 def point_to_point(
     start: ArrayLike,
     end: ArrayLike,
@@ -386,37 +432,14 @@ def point_to_point(
         raise ConfigError("this move does not move the movers; nothing to time")  # pragma: no cover
     scale = 1.0
     for _ in range(20):
-        otg = ruckig.Ruckig(1, period)
-        inp = ruckig.InputParameter(1)
-        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
-        inp.target_position, inp.target_velocity, inp.target_acceleration = [1.0], [0.0], [0.0]
-        profile = ruckig.Trajectory(1)
-        for nudge in range(6):
-            # ruckig (0.19) fails on a few exactly degenerate limit combinations (a profile on the boundary
-            # between its cases); limits lower by a few parts in 1e7 avoid them.
-            inp.max_velocity = [vs * scale * (1.0 - 1e-7 * nudge)]
-            inp.max_acceleration = [acc_s * scale * (1.0 - 2e-7 * nudge)]
-            inp.max_jerk = [jerk_s * scale * (1.0 - 3e-7 * nudge)]
-            try:
-                result = otg.calculate(inp, profile)
-                break
-            except ruckig.RuckigError:
-                if nudge == 5:
-                    raise ConfigError(f"ruckig could not plan the move {name!r}") from None
+        result, profile = unit_profile(
+            vs * scale, acc_s * scale, jerk_s * scale, period, f"ruckig could not plan the move {name!r}"
+        )
         if result not in (ruckig.Result.Working, ruckig.Result.Finished):
             raise ConfigError(f"ruckig could not plan the move {name!r}: {result}")
-        # Samples run to the first period at or after the profile's end (at rest there): time-optimal.
-        count = max(1, math.ceil(profile.duration / period - 1e-9))
-        t = sample_times(count, period)
-        s = np.empty(count + 1)
-        ds = np.empty(count + 1)
-        dds = np.empty(count + 1)
-        for i, ti in enumerate(t):
-            pos, vel, acc = profile.at_time(min(float(ti), profile.duration))
-            s[i], ds[i], dds[i] = pos[0], vel[0], acc[0]
-        s[-1], ds[-1], dds[-1] = 1.0, 0.0, 0.0
+        t, s, ds, dds = sample_unit_profile(profile, period)
         pose, v, a = _timed(path, s, ds, dds)
-        traj = PlatformTrajectory(t, pose, v, a, name, (Segment(name, 0, count + 1),))
+        traj = PlatformTrajectory(t, pose, v, a, name, (Segment(name, 0, len(t)),))
         try:
             _verify(traj, plant, limits)
         except ConfigError:

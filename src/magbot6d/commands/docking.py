@@ -17,6 +17,7 @@ OutOption = Annotated[
 ]
 SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the small random perturbations (placement noise).")]
 JsonFlag = Annotated[bool, typer.Option("--json", help="Print one JSON object (the metrics) instead of a summary.")]
+QuietFlag = Annotated[bool, typer.Option("--quiet", "--no-progress", help="No progress lines on stderr.")]
 
 
 def _folder(out_dir: Path | None, name: str) -> Path:
@@ -51,7 +52,7 @@ def docking(
         int, typer.Option("--sweep-trials", min=0, help="Trials per misplacement of the sweep (0: no sweep).")
     ] = 1,
     as_json: JsonFlag = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "--no-progress", help="No progress lines on stderr.")] = False,
+    quiet: QuietFlag = False,
 ) -> None:
     """Drop the MagBot off at the station and pick it up again (10/10 in the paper), then sweep misplacements."""
     from magbot6d.experiments.docking import SWEEP_OFFSETS, run_docking, write_docking_report
@@ -86,7 +87,7 @@ def application(
     seed: SeedOption = 0,
     trials: Annotated[int, typer.Option("--trials", min=1, help="Pick-and-deliver cycles (paper: 10).")] = 10,
     as_json: JsonFlag = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "--no-progress", help="No progress lines on stderr.")] = False,
+    quiet: QuietFlag = False,
 ) -> None:
     """Collect a product from the supply rack and deliver it into the container (paper: 10/10, 4.298 s)."""
     from magbot6d.experiments.application import PAPER_CYCLE_S, run_application, write_application_report

@@ -28,8 +28,6 @@ from magbot6d.kinematics import MoverPose, PlatformPose
 EXIT_USER_ERROR = 2
 """Exit code for out-of-workspace input and bad plant files (the same as a usage error)."""
 
-PAPER_SET_POSE_MM_DEG = (480.0, 360.0, 205.0, 0.0, 0.0, 0.0)
-"""The paper's platform set pose for the payload experiment, (x, y, z, alpha, beta, gamma) in mm and deg."""
 
 _MM = 1e3
 _DEG = 180.0 / math.pi

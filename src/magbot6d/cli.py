@@ -28,7 +28,6 @@ from magbot6d.kinematics import MoverPose, PlatformPose
 EXIT_USER_ERROR = 2
 """Exit code for out-of-workspace input and bad plant files (the same as a usage error)."""
 
-
 _MM = 1e3
 _DEG = 180.0 / math.pi
 # Negative numbers are arguments, not options: "magbot6d ik 480 360 205 -10 0 0".

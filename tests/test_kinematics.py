@@ -213,6 +213,45 @@ def test_mover_rates_agree_with_the_jacobian() -> None:
         assert np.allclose(jacobian(p) @ v, mv.ravel(), rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("flight_height", [None, 0.0015])
+def test_scalar_mover_rates_equal_the_batch(flight_height: float | None) -> None:
+    kin = Kinematics()
+    rng = np.random.default_rng(7)
+    n = 200
+    z_top = G.z_max if flight_height is None else G.z_max - 1e-3
+    poses = np.column_stack(
+        [
+            rng.uniform(0.0, 1.0, (n, 2)),
+            rng.uniform(G.z_min, z_top, n),
+            rng.uniform(-G.alpha_max, G.alpha_max, n),
+            rng.uniform(-G.beta_max, G.beta_max, n),
+            rng.uniform(-G.gamma_max, G.gamma_max, n),
+        ]
+    )
+    vel, acc = rng.normal(size=(n, 6)), rng.normal(size=(n, 6))
+    batch_vel, batch_acc = kin.mover_rates_batch(poses, vel, acc, flight_height)
+    for k in range(n):
+        rates = kin.mover_rates(list(poses[k]), tuple(vel[k]), acc[k], flight_height)
+        assert len(rates) == 12 and all(type(r) is float for r in rates)
+        assert np.allclose(rates[:6], batch_vel[k].ravel(), rtol=1e-12, atol=1e-12)
+        assert np.allclose(rates[6:], batch_acc[k].ravel(), rtol=1e-12, atol=1e-12)
+
+
+def test_scalar_mover_rates_check_the_pose_and_the_rates() -> None:
+    kin = Kinematics()
+    zero = (0.0,) * 6
+    with pytest.raises(OutOfWorkspace, match="platform z"):
+        kin.mover_rates((0.48, 0.36, 0.30, 0.0, 0.0, 0.0), zero, zero)
+    with pytest.raises(OutOfWorkspace, match="platform alpha"):
+        kin.mover_rates((0.48, 0.36, 0.25, math.nan, 0.0, 0.0), zero, zero)
+    with pytest.raises(OutOfWorkspace, match="6 numbers: not enough values"):
+        kin.mover_rates((0.48, 0.36, 0.25, 0.0, 0.0, 0.0), (0.0,) * 5, zero)
+    with pytest.raises(OutOfWorkspace, match="6 numbers"):
+        kin.mover_rates((0.48, 0.36, 0.25, 0.0, 0.0, 0.0), zero, ("a",) * 6)  # type: ignore[arg-type]
+    with pytest.raises(OutOfWorkspace, match="link rise"):
+        kin.mover_rates((0.48, 0.36, 0.28, 0.0, 0.0, 0.0), zero, zero, flight_height=-0.2)
+
+
 # ---------------------------------------------------------------------------------------------- limits
 @pytest.mark.parametrize(
     ("index", "value", "limit", "bound"),

@@ -183,13 +183,7 @@ class Kinematics:
         rise = z - z_m - self._c
         run_sq = self._k2 - rise * rise
         if not run_sq >= 0.0:
-            raise OutOfWorkspace(
-                "link rise",
-                f"z = {z * 1e3:.3f} mm at flight height {z_m * 1e3:.3f} mm needs a link rise of "
-                f"{rise * 1e3:.2f} mm, longer than the link",
-                value=rise,
-                hint="lower z or raise the movers",
-            )
+            raise _link_rise_error(z, z_m, rise)
         half = self._offset + math.sqrt(run_sq)
         if flight_height is not None and not self._d_lo <= 2.0 * half <= self._d_hi:
             raise _limit_error(
@@ -466,8 +460,72 @@ class Kinematics:
         a = np.asarray(accelerations, dtype=float).reshape(p.shape)
         self._check_batch(p)
         half, dh, ddh = self._half_distance(p[:, 2], flight_height)
-        g, vz, vg, az, ag = p[:, 5], v[:, 2], v[:, 5], a[:, 2], a[:, 5]
-        c, s = np.cos(g), np.sin(g)
+        g = p[:, 5]
+        rates = self._chain_rule(half, dh, ddh, np.cos(g), np.sin(g), v.T, a.T)
+        n = p.shape[0]
+        vel = np.empty((n, 2, 3))
+        acc = np.empty((n, 2, 3))
+        vel_flat, acc_flat = vel.reshape(n, 6), acc.reshape(n, 6)  # views: mover 1 x, y, gamma, then mover 2
+        for k in range(6):
+            vel_flat[:, k] = rates[k]
+            acc_flat[:, k] = rates[6 + k]
+        return vel, acc
+
+    def mover_rates(
+        self,
+        pose: Sequence[float],
+        velocity: Sequence[float],
+        acceleration: Sequence[float],
+        flight_height: float | None = None,
+    ) -> tuple[float, ...]:
+        """:meth:`mover_rates_batch` for one pose, on plain floats (no numpy), for per-step control loops.
+
+        ``velocity`` and ``acceleration`` are the platform's (6,) time derivatives. Returns 12 floats: the mover
+        velocities (v1x, v1y, v1g, v2x, v2y, v2g), then the accelerations in the same order, i.e.
+        ``mover_rates_batch`` for one pose, flattened. The same formula as the batch (equal to ~1e-12).
+        Raises :class:`OutOfWorkspace` for a pose outside the mechanism's limits.
+        """
+        try:
+            _x, _y, z, alpha, beta, gamma = pose
+            # Comparisons with NaN are False, so these chained checks also reject NaN and inf.
+            in_limits = (
+                self._z_lo <= z <= self._z_hi
+                and -self._a_hi <= alpha <= self._a_hi
+                and -self._b_hi <= beta <= self._b_hi
+                and -self._g_hi <= gamma <= self._g_hi
+                and -math.inf < _x < math.inf
+                and -math.inf < _y < math.inf
+            )
+        except (TypeError, ValueError):
+            in_limits = False
+        if not in_limits:
+            values = _as_floats(pose)
+            check_platform_limits(values, self.geometry, self._tol)
+            _x, _y, z, alpha, beta, gamma = values
+        try:
+            vx, vy, vz, va, vb, vg = map(float, velocity)
+            ax, ay, az, aa, ab, ag = map(float, acceleration)
+        except (TypeError, ValueError) as exc:
+            raise OutOfWorkspace("platform rates", f"platform velocity/acceleration are 6 numbers: {exc}") from None
+        z, gamma = float(z), float(gamma)
+        z_m = self._z_m if flight_height is None else _flight_height(flight_height)
+        rise = z - z_m - self._c
+        run_sq = self._k2 - rise * rise
+        if not run_sq > 0.0:
+            raise _link_rise_error(z, z_m, rise)
+        half, dh, ddh = self._half_terms(rise, math.sqrt(run_sq))
+        v, a = (vx, vy, vz, va, vb, vg), (ax, ay, az, aa, ab, ag)
+        return self._chain_rule(half, dh, ddh, math.cos(gamma), math.sin(gamma), v, a)
+
+    def _chain_rule(self, half: Any, dh: Any, ddh: Any, c: Any, s: Any, v: Any, a: Any) -> tuple[Any, ...]:
+        """The mover rates of both paths (floats or arrays alike): the chain rule of the IK.
+
+        ``half``, ``dh``, ``ddh``: half mover distance and its z derivatives; ``c``, ``s``: cos and sin of gamma;
+        ``v``, ``a``: the six platform velocities and accelerations (floats or rows). Returns the 12 mover rates
+        (v1x, v1y, v1g, v2x, v2y, v2g, a1x, a1y, a1g, a2x, a2y, a2g).
+        """
+        vx, vy, vz, va, vb, vg = v
+        ax, ay, az, aa, ab, ag = a
         # Radial offset r = half * (cos g, sin g) of mover 2 from the midpoint (mover 1 is at -r).
         rv_x = dh * vz * c - half * s * vg
         rv_y = dh * vz * s + half * c * vg
@@ -475,29 +533,33 @@ class Kinematics:
         tangential_acc = 2.0 * dh * vz * vg + half * ag
         ra_x = radial_acc * c - tangential_acc * s
         ra_y = radial_acc * s + tangential_acc * c
-        vel = np.empty((p.shape[0], 2, 3))
-        acc = np.empty((p.shape[0], 2, 3))
-        vel[:, 0, 0], vel[:, 0, 1] = v[:, 0] - rv_x, v[:, 1] - rv_y
-        vel[:, 1, 0], vel[:, 1, 1] = v[:, 0] + rv_x, v[:, 1] + rv_y
-        vel[:, 0, 2] = vg - v[:, 3] / self._s_a
-        vel[:, 1, 2] = vg - v[:, 4] / self._s_b
-        acc[:, 0, 0], acc[:, 0, 1] = a[:, 0] - ra_x, a[:, 1] - ra_y
-        acc[:, 1, 0], acc[:, 1, 1] = a[:, 0] + ra_x, a[:, 1] + ra_y
-        acc[:, 0, 2] = ag - a[:, 3] / self._s_a
-        acc[:, 1, 2] = ag - a[:, 4] / self._s_b
-        return vel, acc
+        return (
+            vx - rv_x,
+            vy - rv_y,
+            vg - va / self._s_a,
+            vx + rv_x,
+            vy + rv_y,
+            vg - vb / self._s_b,
+            ax - ra_x,
+            ay - ra_y,
+            ag - aa / self._s_a,
+            ax + ra_x,
+            ay + ra_y,
+            ag - ab / self._s_b,
+        )
 
     def _half_distance(self, z: FloatArray | float, flight_height: float | None) -> tuple[Any, Any, Any]:
         """Half mover distance h(z) and its first two derivatives with respect to z (floats or arrays)."""
         z_m = self._z_m if flight_height is None else _flight_height(flight_height)
         rise = np.asarray(z, dtype=float) - z_m - self._c
-        run = np.sqrt(self._k2 - rise * rise)
-        half = self._offset + run
-        dhalf = -rise / run
-        ddhalf = -self._k2 / run**3
+        half, dhalf, ddhalf = self._half_terms(rise, np.sqrt(self._k2 - rise * rise))
         if np.ndim(z) == 0:
             return float(half), float(dhalf), float(ddhalf)
         return half, dhalf, ddhalf
+
+    def _half_terms(self, rise: Any, run: Any) -> tuple[Any, Any, Any]:
+        """h = offset + run and its z derivatives from the link's rise and run (floats or arrays alike)."""
+        return self._offset + run, -rise / run, -self._k2 / run**3
 
 
 _TWO_PI = 2.0 * math.pi
@@ -514,6 +576,16 @@ def _wrap_array(angle: FloatArray) -> FloatArray:
     """Array version of :func:`_wrap`, the same arithmetic."""
     a = np.asarray(angle, dtype=float)
     return np.asarray(a - _TWO_PI * np.floor((a + np.pi) / _TWO_PI), dtype=float)
+
+
+def _link_rise_error(z: float, z_m: float, rise: float) -> OutOfWorkspace:
+    return OutOfWorkspace(
+        "link rise",
+        f"z = {z * 1e3:.3f} mm at flight height {z_m * 1e3:.3f} mm needs a link rise of "
+        f"{rise * 1e3:.2f} mm, longer than the link",
+        value=rise,
+        hint="lower z or raise the movers",
+    )
 
 
 def _flight_height(value: float) -> float:

@@ -128,11 +128,6 @@ class Simulation:
             plant.platform.beta_max / plant.platform.gear_ratio_beta,
         )
         self._width, self._depth = plant.tiles.width, plant.tiles.depth
-        geometry = plant.platform
-        self._k2 = geometry.link_length**2
-        self._rise_offset = geometry.flight_height + geometry.base_height + geometry.top_height
-        self._half_offset = geometry.base_offset_x + geometry.top_offset_x
-        self._s_a, self._s_b = geometry.gear_ratio_alpha, geometry.gear_ratio_beta
         self._prepare_indices()
         self._warnings = self.data.warning.number
         self.reset()
@@ -346,10 +341,10 @@ class Simulation:
         self._write_setpoints(magbot, mover1, mover2, rates, rates)
 
     def _mover_rates(self, pose: Vector, velocity: Vector | None, acceleration: Vector | None) -> tuple[float, ...]:
-        """Mover (x, y, gamma) velocities and accelerations for platform rates: the chain rule of the IK.
+        """Mover (x, y, gamma) velocities and accelerations for platform rates (None: zero), checked here.
 
-        The scalar twin of :meth:`Kinematics.mover_rates_batch` (a test checks they agree), without numpy, for
-        the per-step path. Returns (v1x, v1y, v1g, v2x, v2y, v2g, a1x, a1y, a1g, a2x, a2y, a2g).
+        :meth:`Kinematics.mover_rates` (the chain rule of the IK, the scalar twin of ``mover_rates_batch``).
+        Returns (v1x, v1y, v1g, v2x, v2y, v2g, a1x, a1y, a1g, a2x, a2y, a2g).
         """
         try:
             vx, vy, vz, va, vb, vg = (0.0,) * 6 if velocity is None else (float(v) for v in velocity)
@@ -358,33 +353,7 @@ class Simulation:
             raise OutOfWorkspace("platform rates", f"platform velocity/acceleration are 6 numbers: {exc}") from None
         if not all(math.isfinite(v) for v in (vx, vy, vz, va, vb, vg, ax, ay, az, aa, ab, ag)):
             raise OutOfWorkspace("platform rates", "platform velocity and acceleration must be finite")
-        z, gamma = float(pose[2]), float(pose[5])
-        rise = z - self._rise_offset
-        run = math.sqrt(self._k2 - rise * rise)
-        half = self._half_offset + run
-        dh = -rise / run
-        ddh = -self._k2 / (run * run * run)
-        c, s = math.cos(gamma), math.sin(gamma)
-        rvx = dh * vz * c - half * s * vg
-        rvy = dh * vz * s + half * c * vg
-        radial = ddh * vz * vz + dh * az - half * vg * vg
-        tangential = 2.0 * dh * vz * vg + half * ag
-        rax = radial * c - tangential * s
-        ray = radial * s + tangential * c
-        return (
-            vx - rvx,
-            vy - rvy,
-            vg - va / self._s_a,
-            vx + rvx,
-            vy + rvy,
-            vg - vb / self._s_b,
-            ax - rax,
-            ay - ray,
-            ag - aa / self._s_a,
-            ax + rax,
-            ay + ray,
-            ag - ab / self._s_b,
-        )
+        return self._kin.mover_rates(cast(Sequence[float], pose), (vx, vy, vz, va, vb, vg), (ax, ay, az, aa, ab, ag))
 
     def _write_setpoints(
         self,

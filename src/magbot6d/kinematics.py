@@ -162,23 +162,7 @@ class Kinematics:
     # ------------------------------------------------------------------ scalar path
     def inverse(self, pose: Sequence[float], flight_height: float | None = None) -> tuple[MoverPose, MoverPose]:
         """Mover poses for a platform pose; raises :class:`OutOfWorkspace` outside the mechanism's limits."""
-        try:
-            x, y, z, alpha, beta, gamma = pose
-            # Comparisons with NaN are False, so these chained checks also reject NaN and inf.
-            in_limits = (
-                self._z_lo <= z <= self._z_hi
-                and -self._a_hi <= alpha <= self._a_hi
-                and -self._b_hi <= beta <= self._b_hi
-                and -self._g_hi <= gamma <= self._g_hi
-                and -math.inf < x < math.inf
-                and -math.inf < y < math.inf
-            )
-        except (TypeError, ValueError):
-            in_limits = False
-        if not in_limits:
-            values = _as_floats(pose)
-            check_platform_limits(values, self.geometry, self._tol)
-            x, y, z, alpha, beta, gamma = values
+        x, y, z, alpha, beta, gamma = self._checked_pose(pose)
         z_m = self._z_m if flight_height is None else _flight_height(flight_height)
         rise = z - z_m - self._c
         run_sq = self._k2 - rise * rise
@@ -200,6 +184,27 @@ class Kinematics:
             MoverPose(x - half * c, y - half * s, gamma - alpha / self._s_a),
             MoverPose(x + half * c, y + half * s, gamma - beta / self._s_b),
         )
+
+    def _checked_pose(self, pose: Sequence[float]) -> tuple[float, ...]:
+        """The six values of ``pose``; raises :class:`OutOfWorkspace` outside the mechanism's limits."""
+        try:
+            x, y, z, alpha, beta, gamma = pose
+            # Comparisons with NaN are False, so these chained checks also reject NaN and inf.
+            in_limits = (
+                self._z_lo <= z <= self._z_hi
+                and -self._a_hi <= alpha <= self._a_hi
+                and -self._b_hi <= beta <= self._b_hi
+                and -self._g_hi <= gamma <= self._g_hi
+                and -math.inf < x < math.inf
+                and -math.inf < y < math.inf
+            )
+        except (TypeError, ValueError):
+            in_limits = False
+        if in_limits:
+            return x, y, z, alpha, beta, gamma
+        values = _as_floats(pose)
+        check_platform_limits(values, self.geometry, self._tol)
+        return values
 
     def forward(
         self, mover1: Sequence[float], mover2: Sequence[float], flight_height: float | None = None
@@ -485,23 +490,7 @@ class Kinematics:
         ``mover_rates_batch`` for one pose, flattened. The same formula as the batch (equal to ~1e-12).
         Raises :class:`OutOfWorkspace` for a pose outside the mechanism's limits.
         """
-        try:
-            _x, _y, z, alpha, beta, gamma = pose
-            # Comparisons with NaN are False, so these chained checks also reject NaN and inf.
-            in_limits = (
-                self._z_lo <= z <= self._z_hi
-                and -self._a_hi <= alpha <= self._a_hi
-                and -self._b_hi <= beta <= self._b_hi
-                and -self._g_hi <= gamma <= self._g_hi
-                and -math.inf < _x < math.inf
-                and -math.inf < _y < math.inf
-            )
-        except (TypeError, ValueError):
-            in_limits = False
-        if not in_limits:
-            values = _as_floats(pose)
-            check_platform_limits(values, self.geometry, self._tol)
-            _x, _y, z, alpha, beta, gamma = values
+        _x, _y, z, _alpha, _beta, gamma = self._checked_pose(pose)
         try:
             vx, vy, vz, va, vb, vg = map(float, velocity)
             ax, ay, az, aa, ab, ag = map(float, acceleration)

@@ -522,20 +522,11 @@ class Kinematics:
         tangential_acc = 2.0 * dh * vz * vg + half * ag
         ra_x = radial_acc * c - tangential_acc * s
         ra_y = radial_acc * s + tangential_acc * c
-        return (
-            vx - rv_x,
-            vy - rv_y,
-            vg - va / self._s_a,
-            vx + rv_x,
-            vy + rv_y,
-            vg - vb / self._s_b,
-            ax - ra_x,
-            ay - ra_y,
-            ag - aa / self._s_a,
-            ax + ra_x,
-            ay + ra_y,
-            ag - ab / self._s_b,
-        )
+        return self._mover_pair(vx, vy, vg, va, vb, rv_x, rv_y) + self._mover_pair(ax, ay, ag, aa, ab, ra_x, ra_y)
+
+    def _mover_pair(self, x: Any, y: Any, g: Any, alpha: Any, beta: Any, r_x: Any, r_y: Any) -> tuple[Any, ...]:
+        """Mover 1 and mover 2 (x, y, gamma) rates from the platform's and the radial offset's (same order)."""
+        return x - r_x, y - r_y, g - alpha / self._s_a, x + r_x, y + r_y, g - beta / self._s_b
 
     def _half_distance(self, z: FloatArray | float, flight_height: float | None) -> tuple[Any, Any, Any]:
         """Half mover distance h(z) and its first two derivatives with respect to z (floats or arrays)."""

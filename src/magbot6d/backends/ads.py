@@ -382,22 +382,7 @@ class AdsBackend:
         for i, (key, offset, size) in enumerate(parts):
             s = self._sym[key]
             requests[i].iGroup, requests[i].iOffset, requests[i].size = s.index_group, s.index_offset + offset, size
-        raw = bytes(
-            self._ads(
-                what,
-                self._conn.read_write,
-                constants.ADSIGRP_SUMUP_READ,
-                len(parts),
-                None,
-                requests,
-                None,
-                check_length=False,
-            )
-        )
-        errors = np.frombuffer(raw, "<u4", len(parts))
-        if errors.any():
-            bad = int(np.argmax(errors != 0))
-            raise self._latch(f"ADS error 0x{int(errors[bad]):x} while {what} ({self._sym[parts[bad][0]].name})")
+        raw = self._sum_request(constants.ADSIGRP_SUMUP_READ, requests, [key for key, _, _ in parts], what)
         return raw[4 * len(parts) :]
 
     def _sum_write(self, parts: list[tuple[str, int, bytes]], what: str) -> None:
@@ -409,22 +394,30 @@ class AdsBackend:
             header += np.array([s.index_group, s.index_offset + offset, len(data)], "<u4").tobytes()
             body += data
         buffer = header + body
+        self._sum_request(constants.ADSIGRP_SUMUP_WRITE, buffer, [key for key, _, _ in parts], what)
+
+    def _sum_request(self, group: int, payload: Any, keys: list[str], what: str) -> bytes:
+        """One ADS sum request over the symbols ``keys``; raises (latched) on the first part's error.
+
+        Returns the raw reply: one u4 error code per part, then the data (for reads).
+        """
         raw = bytes(
             self._ads(
                 what,
                 self._conn.read_write,
-                constants.ADSIGRP_SUMUP_WRITE,
-                len(parts),
+                group,
+                len(keys),
                 None,
-                buffer,
+                payload,
                 None,
                 check_length=False,
             )
         )
-        errors = np.frombuffer(raw, "<u4", len(parts))
+        errors = np.frombuffer(raw, "<u4", len(keys))
         if errors.any():
             bad = int(np.argmax(errors != 0))
-            raise self._latch(f"ADS error 0x{int(errors[bad]):x} while {what} ({self._sym[parts[bad][0]].name})")
+            raise self._latch(f"ADS error 0x{int(errors[bad]):x} while {what} ({self._sym[keys[bad]].name})")
+        return raw
 
     def _read_status_raw(self) -> np.void:
         return np.frombuffer(self._read_bytes("status", 0, STATUS_SIZE), STATUS_DTYPE, 1)[0]

@@ -149,6 +149,11 @@ def magbot_spec(
         link.add_site(name=f"{name}_end", pos=[k, 0.0, 0.0])
         return link
 
+    def add_tilt(body: mujoco.MjsBody, name: str, axis: list[float]) -> None:
+        body.add_joint(
+            name=name, type=HINGE, axis=axis, range=[-tilt_range, tilt_range], limited=mujoco.mjtLimited.mjLIMITED_TRUE
+        )
+
     world = spec.worldbody
     base1 = add_base(world, "base1", -1, pos=list(pose_base1[0]))
     base1.add_freejoint(name="base1")
@@ -173,22 +178,10 @@ def magbot_spec(
     base2.add_joint(name="base2", type=HINGE, axis=[0.0, 1.0, 0.0], pos=[-xb, ya, base_height])
     base2.add_site(name="base2_b2", pos=[-xb + p, yb, base_height])
     gimbal = top.add_body(name="gimbal")
-    gimbal.add_joint(
-        name="beta",
-        type=HINGE,
-        axis=[0.0, 1.0, 0.0],
-        range=[-tilt_range, tilt_range],
-        limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-    )
+    add_tilt(gimbal, "beta", [0.0, 1.0, 0.0])
     add_geom(gimbal, type=SPHERE, size=[shapes.gimbal_radius, 0.0, 0.0], pos=[0.0, 0.0, -0.02], mass=masses["gimbal"])
     platform = gimbal.add_body(name="platform")
-    platform.add_joint(
-        name="alpha",
-        type=HINGE,
-        axis=[1.0, 0.0, 0.0],
-        range=[-tilt_range, tilt_range],
-        limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-    )
+    add_tilt(platform, "alpha", [1.0, 0.0, 0.0])
     add_geom(
         platform,
         name="plate",

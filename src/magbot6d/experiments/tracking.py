@@ -132,12 +132,16 @@ def run_simulated(
     The simulation's timestep is the trajectory's period (one physics step per setpoint); alpha/beta use
     control parameter set ``param_set`` (the paper's experiments: 1). Needs the ``sim`` extra (MuJoCo).
     """
-    from magbot6d.backends.sim import SimBackend
-    from magbot6d.sim import Simulation
+    from magbot6d.backends.factory import open_backend
 
-    simulation = Simulation(plant, param_set=param_set, seed=seed, timestep=trajectory.period)
-    simulation.reset(trajectory.start_pose)
-    backend = SimBackend(simulation, cycle_period=trajectory.period)
+    backend = open_backend(
+        "sim",
+        plant=plant,
+        start_pose=tuple(trajectory.start_pose),
+        cycle_period=trajectory.period,
+        seed=seed,
+        param_set=param_set,
+    )
     try:
         return run(trajectory, backend, plant=plant, progress=progress)
     finally:

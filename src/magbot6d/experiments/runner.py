@@ -13,10 +13,11 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from magbot6d.backends.factory import BACKEND_NAMES
 from magbot6d.errors import ConfigError
 
-BACKENDS = ("sim", "ads")
-"""Backends the experiment commands accept by name."""
+BACKENDS = BACKEND_NAMES
+"""Backends the experiment commands accept by name (those :func:`~magbot6d.backends.factory.open_backend` opens)."""
 
 
 def resolve_out_dir(out_dir: Path | None, study: str, runs: Path = Path("runs")) -> Path:

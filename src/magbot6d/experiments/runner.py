@@ -35,9 +35,10 @@ def check_backend(name: str, study: str) -> str:
         return name
     if name == "ads":
         raise ConfigError(
-            f"experiment {study} runs on the simulation only for now: on a real machine (--backend ads) the "
-            "platform pose needs a motion-capture feed the ADS backend does not provide; record the run on the "
-            "machine and use `magbot6d analyze accuracy LOG.csv`, or run with --backend sim"
+            f"experiment {study} runs on the simulation only for now: what it measures (the platform pose from "
+            "motion capture, payload placement, the IMU, the driver's parameter sets) does not reach Python through "
+            "the ADS backend yet; on a real machine record runs with `magbot6d run MOTION --backend ads --plc ID` "
+            "and analyse them with `magbot6d analyze accuracy LOG.csv`, or run with --backend sim"
         )
     raise ConfigError(f"unknown backend {name!r}; choose one of {', '.join(BACKENDS)}")
 

@@ -24,7 +24,11 @@ OutOption = Annotated[
     Path | None, typer.Option("--out", help="Output folder (default: runs/<study>-<UTC time>/).", show_default=False)
 ]
 SeedOption = Annotated[int, typer.Option("--seed", help="Random seed (noise, kicks, fit sets).")]
-BackendOption = Annotated[str, typer.Option("--backend", help="Where the study runs: sim (ads: see docs).")]
+BackendOption = Annotated[
+    str, typer.Option("--backend", help="Where the study runs: sim, or ads (a real TwinCAT machine; see docs).")
+]
+PlcOption = Annotated[str | None, typer.Option("--plc", help="AMS net id of the PLC (--backend ads).")]
+IpOption = Annotated[str | None, typer.Option("--ip", help="PLC address, optionally ip:port (--backend ads).")]
 JsonOut = Annotated[bool, typer.Option("--json", help="Print the metrics as one JSON object on stdout, nothing else.")]
 PlantOpt = Annotated[str | None, typer.Option("--plant", help="Plant TOML file or 'lab' (default: the lab).")]
 ProgressOpt = Annotated[bool, typer.Option("--progress/--no-progress", help="Progress bars on stderr.")]
@@ -47,11 +51,19 @@ def _emit(metrics: dict[str, Any], as_json: bool, out_dir: Path, lines: list[str
     out.print(f"report: {escape(str(out_dir / 'report.md'))}")
 
 
-def _prepare(out_dir: Path | None, study: str, backend: str) -> Path:
+def _prepare(out_dir: Path | None, study: str, backend: str, plc: str | None = None, ip: str | None = None) -> Path:
     from magbot6d.experiments.runner import check_backend, resolve_out_dir
 
-    check_backend(backend, study)
+    check_backend(backend, study, plc, ip)
     return resolve_out_dir(out_dir, study)
+
+
+def _open_machine(backend: str, plant: str | None, plant_obj: Any, plc: str | None, ip: str | None) -> Any:
+    """The real machine's backend (``--backend ads --plc --ip``), to be closed by the caller."""
+    from magbot6d.backends.factory import open_backend
+
+    plant_path = None if plant in (None, "lab") else plant
+    return open_backend(backend, plant=plant_obj, plant_path=plant_path, plc=plc, ip=ip)
 
 
 @experiment_app.command("accuracy")
@@ -67,11 +79,17 @@ def accuracy_command(
     ] = False,
     quick: Annotated[bool, typer.Option("--quick", help="A tiny protocol (smoke test, seconds).")] = False,
     progress: ProgressOpt = True,
+    plc: PlcOption = None,
+    ip: IpOption = None,
 ) -> None:
-    """Positioning accuracy (single-axis protocol + three multi-axis motions): ideal and hardware-like sim vs paper."""
+    """Positioning accuracy (single-axis protocol + three multi-axis motions): ideal and hardware-like sim vs paper;
+    with --backend ads the protocol runs on the machine (platform pose from the movers' FK)."""
     from magbot6d.experiments.accuracy import ROW_TITLES, run_accuracy
 
-    folder = _prepare(out_dir, "accuracy", backend)
+    folder = _prepare(out_dir, "accuracy", backend, plc, ip)
+    if backend != "sim":
+        _machine_accuracy(folder, backend, plant, plc, ip, seed=seed, quick=quick, progress=progress, as_json=as_json)
+        return
     metrics = run_accuracy(folder, plant=_plant(plant), seed=seed, identify=identify, quick=quick, progress=progress)
     if not as_json:
         table = Table(title="Positioning accuracy: mean abs. error ± std", title_justify="left")
@@ -94,6 +112,52 @@ def accuracy_command(
     _emit(metrics, as_json, folder, [])
 
 
+def _machine_accuracy(
+    folder: Path,
+    backend: str,
+    plant: str | None,
+    plc: str | None,
+    ip: str | None,
+    *,
+    seed: int,
+    quick: bool,
+    progress: bool,
+    as_json: bool,
+) -> None:
+    from contextlib import closing
+
+    from magbot6d.experiments.accuracy import ROW_TITLES
+    from magbot6d.experiments.machine import PLATFORM_SOURCE, run_machine_accuracy
+
+    plant_obj = _plant(plant)
+    with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as machine:
+        metrics = run_machine_accuracy(
+            folder, machine, plant=plant_obj, seed=seed, quick=quick, progress=progress, backend_name=backend
+        )
+    if not as_json:
+        mover_fk = metrics["platform_source"] == PLATFORM_SOURCE
+        table = Table(
+            title="Positioning accuracy on the machine: mean abs. error ± std"
+            + (" (platform from the movers' FK)" if mover_fk else ""),
+            title_justify="left",
+        )
+        for column in ("row", "machine", "paper (hardware)", "record"):
+            table.add_column(column, justify="right" if column != "row" else "left")
+        for name, row in metrics["rows"].items():
+            table.add_row(
+                ROW_TITLES[name],
+                *(f"{row[k]['mae']:.4f} ± {row[k]['std']:.4f} {row[k]['unit']}" for k in ("machine", "paper")),
+                f"{name}/record.csv",
+            )
+        out.print(table)
+        if mover_fk:
+            out.print(
+                "note: a mover-based estimate, without the mechanism's own errors (play, belts, print); for the "
+                "paper's figures merge motion capture into each record.csv and run `magbot6d analyze accuracy`"
+            )
+    _emit(metrics, as_json, folder, [])
+
+
 @experiment_app.command("control-params")
 @user_errors
 def control_params_command(
@@ -104,11 +168,27 @@ def control_params_command(
     plant: PlantOpt = None,
     duration: Annotated[float, typer.Option("--duration", help="Hold time per run, s.")] = 4.0,
     progress: ProgressOpt = True,
+    plc: PlcOption = None,
+    ip: IpOption = None,
+    param_set: Annotated[
+        int | None,
+        typer.Option("--set", help="--backend ads: the parameter set configured in the XPlanar driver (reported)."),
+    ] = None,
 ) -> None:
-    """Parameter set 0 vs 2 with 1 kg (and set 1 empty): platform alpha, mover 1 alpha torque, oscillation detector."""
+    """Parameter set 0 vs 2 with 1 kg (and set 1 empty): platform alpha, mover 1 alpha torque, oscillation detector;
+    with --backend ads: a hold on the machine, mover 1 alpha torque and the detector for the configured set."""
     from magbot6d.experiments.control_params import run_control_params
 
-    folder = _prepare(out_dir, "control-params", backend)
+    folder = _prepare(out_dir, "control-params", backend, plc, ip)
+    if backend != "sim":
+        _machine_control_params(folder, backend, plant, plc, ip, param_set, duration, progress, as_json)
+        return
+    if param_set is not None:
+        from magbot6d.errors import ConfigError
+
+        raise ConfigError(
+            "--set names the set configured on a real machine (--backend ads); the simulation runs 0, 1, 2"
+        )
     metrics = run_control_params(folder, plant=_plant(plant), seed=seed, duration=duration, progress=progress)
     lines = []
     if not as_json:
@@ -129,6 +209,49 @@ def control_params_command(
     _emit(metrics, as_json, folder, lines)
 
 
+def _machine_control_params(
+    folder: Path,
+    backend: str,
+    plant: str | None,
+    plc: str | None,
+    ip: str | None,
+    param_set: int | None,
+    duration: float,
+    progress: bool,
+    as_json: bool,
+) -> None:
+    from contextlib import closing
+
+    from magbot6d.experiments.machine import run_machine_control_params
+
+    plant_obj = _plant(plant)
+    with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as machine:
+        metrics = run_machine_control_params(
+            folder,
+            machine,
+            plant=plant_obj,
+            param_set=param_set,
+            duration=duration,
+            progress=progress,
+            backend_name=backend,
+        )
+    lines = []
+    if not as_json:
+        table = Table(title="Control parameter set on the machine (after settling)", title_justify="left")
+        for column in ("set", "torque RMS [Nm]", "dominant [Hz]", "torque detector"):
+            table.add_column(column, justify="right")
+        for name, s in metrics["sets"].items():
+            table.add_row(
+                name,
+                f"{s['torque_rms_nm']:.4g}",
+                f"{s['dominant_hz']:.1f}",
+                "oscillating" if s["torque_detector_oscillating"] else "stable",
+            )
+        out.print(table)
+        lines.append(escape(metrics["platform_alpha_note"]))
+    _emit(metrics, as_json, folder, lines)
+
+
 @experiment_app.command("payload")
 @user_errors
 def payload_command(
@@ -140,11 +263,13 @@ def payload_command(
     train: Annotated[int, typer.Option("--train", help="Runs in the estimator's fit set.")] = 40,
     quick: Annotated[bool, typer.Option("--quick", help="Smaller fit and test sets (smoke test).")] = False,
     progress: ProgressOpt = True,
+    plc: PlcOption = None,
+    ip: IpOption = None,
 ) -> None:
     """0.5 kg on a 3 x 3 grid: Delta_F (Eq. 8), PCA, and a position/mass estimator from the movers' wrenches."""
     from magbot6d.experiments.payload import run_payload
 
-    folder = _prepare(out_dir, "payload", backend)
+    folder = _prepare(out_dir, "payload", backend, plc, ip)
     metrics = run_payload(folder, plant=_plant(plant), seed=seed, train=train, quick=quick, progress=progress)
     e = metrics["estimate"]
     lines = [
@@ -173,11 +298,13 @@ def gear_calibration_command(
         float, typer.Option("--approach", help="Pre-travel before the first reading, deg (takes up play).")
     ] = 20.0,
     progress: ProgressOpt = True,
+    plc: PlcOption = None,
+    ip: IpOption = None,
 ) -> None:
     """The paper's IMU calibration in the simulation: turn each mover, fit the tilt, recover s_a and s_b."""
     from magbot6d.experiments.gear_experiment import run_gear_calibration
 
-    folder = _prepare(out_dir, "gear-calibration", backend)
+    folder = _prepare(out_dir, "gear-calibration", backend, plc, ip)
     metrics = run_gear_calibration(
         folder, plant=_plant(plant), seed=seed, hardware_like=hardware_like, approach_deg=approach, progress=progress
     )
@@ -219,12 +346,18 @@ def all_command(
     seed: SeedOption = 0,
     backend: BackendOption = "sim",
     as_json: JsonOut = False,
+    plc: PlcOption = None,
+    ip: IpOption = None,
 ) -> None:
-    """Run every experiment command (each in its own process) into OUT/<study>/; summary of their metrics."""
-    from magbot6d.experiments.runner import resolve_out_dir
+    """Run every experiment command (each in its own process) into OUT/<study>/; summary of their metrics.
 
+    With a backend other than sim, studies that cannot run there are skipped (listed with the reason)."""
+    from magbot6d.experiments.runner import ads_refusal, check_backend, resolve_out_dir
+
+    check_backend(backend, "accuracy", plc, ip)  # an unknown backend or a stray --plc fails before anything runs
     folder = resolve_out_dir(out_dir, "all")
     results: dict[str, Any] = {}
+    skipped: dict[str, str] = {}
     options = _options()
     for name in _studies():
         target = folder / name
@@ -233,11 +366,18 @@ def all_command(
         cmd = [sys.executable, "-c", _ENTRY, "experiment", name, "--out", str(target), "--json"]
         if "--seed" in accepted:
             cmd += ["--seed", str(seed)]
+        if backend != "sim":
+            refusal = ads_refusal(name) if "--backend" in accepted else "has no --backend option (simulation only)"
+            if refusal is not None:
+                skipped[name] = refusal
+                if not as_json:
+                    err.print(f"[bold]experiment {name}[/]: skipped on --backend {backend}: {escape(refusal)}")
+                continue
         if "--backend" in accepted:
             cmd += ["--backend", backend]
-        elif backend != "sim":
-            results[name] = {"error": "has no --backend option (runs on the simulation only)", "out": str(target)}
-            continue
+        for option, value in (("--plc", plc), ("--ip", ip)):
+            if value is not None and option in accepted:
+                cmd += [option, value]
         if not as_json:
             err.print(f"[bold]experiment {name}[/] -> {escape(str(target))}")
         done = subprocess.run(cmd, stdout=subprocess.PIPE, text=True, check=False)
@@ -248,18 +388,28 @@ def all_command(
                 results[name] = {"error": "no JSON on stdout", "out": str(target)}
         else:
             results[name] = {"error": f"exit code {done.returncode}", "out": str(target)}
-    summary = {"studies": results, "out_dir": str(folder), "failed": [n for n, r in results.items() if "error" in r]}
+    summary: dict[str, Any] = {
+        "studies": results,
+        "out_dir": str(folder),
+        "failed": [n for n, r in results.items() if "error" in r],
+    }
+    if backend != "sim":
+        summary["skipped"] = skipped
     (folder / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     lines = "\n".join(
         f"- `{n}`: " + ("failed (" + r["error"] + ")" if "error" in r else f"[report]({n}/report.md)")
         for n, r in results.items()
     )
+    if skipped:
+        lines += "\n" + "\n".join(f"- `{n}`: skipped on --backend {backend} ({why})" for n, why in skipped.items())
     (folder / "report.md").write_text(f"# magbot6d experiment all\n\n{lines}\n", encoding="utf-8")
     if as_json:
         sys.stdout.write(json.dumps(summary) + "\n")
     else:
         for name, r in results.items():
             out.print(f"{name}: {'failed: ' + r['error'] if 'error' in r else 'ok'}")
+        for name in skipped:
+            out.print(f"{name}: skipped (cannot run on --backend {backend})")
         out.print(f"report: {escape(str(folder / 'report.md'))}")
     if summary["failed"]:
         raise typer.Exit(1)

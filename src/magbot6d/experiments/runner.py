@@ -29,17 +29,49 @@ def resolve_out_dir(out_dir: Path | None, study: str, runs: Path = Path("runs"))
     return out_dir
 
 
-def check_backend(name: str, study: str) -> str:
-    """Accept ``sim``; explain why a study cannot run on another backend (yet)."""
+MACHINE_STUDIES = ("accuracy", "control-params")
+"""Studies that run on a real machine too (``--backend ads``, :mod:`magbot6d.experiments.machine`)."""
+
+ADS_REFUSALS = {
+    "payload": (
+        "experiment payload cannot run on --backend ads yet: it needs a person to place the 0.5 kg payload at each "
+        "of the nine grid positions between the runs, which is not automated; on the machine `experiment accuracy` "
+        "and `experiment control-params` run with --backend ads, and a run recorded with `magbot6d run MOTION "
+        "--backend ads --plc ID` plus motion capture goes to `magbot6d analyze accuracy LOG.csv`"
+    ),
+    "gear-calibration": (
+        "experiment gear-calibration cannot run on --backend ads: it needs the platform tilt from an IMU, which the "
+        "ADS backend does not read; turn each mover, record mover angle and IMU tilt, and fit them with "
+        "`magbot6d calibrate gear-ratio DATA.csv` (docs/experiments.md); a motion-capture log of a run goes to "
+        "`magbot6d analyze accuracy LOG.csv`"
+    ),
+}
+"""Why each simulation-only study refuses ``--backend ads``."""
+
+
+def ads_refusal(study: str) -> str | None:
+    """Why ``study`` cannot run on ``--backend ads`` (None: it can)."""
+    if study in MACHINE_STUDIES:
+        return None
+    return ADS_REFUSALS.get(
+        study,
+        f"experiment {study} runs on the simulation only for now: what it measures does not reach Python through "
+        "the ADS backend yet; on a real machine record runs with `magbot6d run MOTION --backend ads --plc ID` "
+        "and analyse them with `magbot6d analyze accuracy LOG.csv`, or run with --backend sim",
+    )
+
+
+def check_backend(name: str, study: str, plc: str | None = None, ip: str | None = None) -> str:
+    """Accept ``sim`` (without ``--plc``/``--ip``) and, for :data:`MACHINE_STUDIES`, ``ads``; explain a refusal."""
     if name == "sim":
+        if plc is not None or ip is not None:
+            raise ConfigError("--plc and --ip address a real machine; drop them or use --backend ads")
         return name
     if name == "ads":
-        raise ConfigError(
-            f"experiment {study} runs on the simulation only for now: what it measures (the platform pose from "
-            "motion capture, payload placement, the IMU, the driver's parameter sets) does not reach Python through "
-            "the ADS backend yet; on a real machine record runs with `magbot6d run MOTION --backend ads --plc ID` "
-            "and analyse them with `magbot6d analyze accuracy LOG.csv`, or run with --backend sim"
-        )
+        refusal = ads_refusal(study)
+        if refusal is not None:
+            raise ConfigError(refusal)
+        return name
     raise ConfigError(f"unknown backend {name!r}; choose one of {', '.join(BACKENDS)}")
 
 

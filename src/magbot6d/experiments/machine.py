@@ -1,0 +1,363 @@
+"""The studies that run on a real machine (``--backend ads``): accuracy from the movers, control-parameter holds.
+
+On the ADS backend Python sees the movers (actual and set poses) and, where the PLC exposes the driver's scope
+data, the controllers' forces and torques; it does not see the platform. So:
+
+* ``experiment accuracy --backend ads`` runs the protocol's trajectories one after another on the machine (each
+  reached from where the last ended by a guarded point-to-point transfer, :func:`run_in_sequence`) and reports
+  the accuracy of the platform pose by forward kinematics of the *measured movers* (``platform_source:
+  "mover_fk"``). That is a mover-based estimate: it leaves out the mechanism's own errors (play, belts, printed
+  parts), which the paper's figures include. For those, merge motion-capture columns into the saved
+  ``record.csv`` files and run ``magbot6d analyze accuracy``.
+* ``experiment control-params --backend ads`` holds the current pose for ``duration`` s and runs the torque-only
+  oscillation detector on mover 1's alpha torque. The parameter set lives in the XPlanar driver's configuration
+  on the machine; the user says which one is active (``--set``). No platform alpha trace without motion capture.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from magbot6d.backends.base import Backend
+from magbot6d.errors import ConfigError
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.motion.run import ProgressCallback, RunRecord, platform_from_movers, run
+from magbot6d.motion.trajectory import PlatformTrajectory
+
+PLATFORM_SOURCE = "mover_fk"
+"""Where the machine studies' platform pose comes from: forward kinematics of the measured mover poses."""
+
+PLATFORM_SOURCE_NOTE = (
+    "platform pose by forward kinematics of the measured mover poses (the XPlanar's own position feedback): a "
+    "mover-based estimate that does not include the mechanism's own errors (tilt play, belts, printed parts), so "
+    "it is not comparable with the paper's motion-capture figures; for those, merge motion-capture columns "
+    "(<axis>_meas_<unit>) into each saved record.csv and run `magbot6d analyze accuracy record.csv`"
+)
+
+NO_WRENCH_MESSAGE = (
+    "the PLC exposes no controller wrenches (its status does not set the wrench feature bit): the control-params "
+    "study needs mover 1's alpha torque from the XPlanar driver's scope data; copy the controllers' forces and "
+    "torques into `MAIN.aWrench` and set `bWrenchValid := TRUE` in the PLC project (docs/hardware.md, setup step 4)"
+)
+
+START_TOLERANCE = 1e-6
+"""Platform pose difference (m, rad) below which a trajectory starts where the machine is (no transfer)."""
+
+
+def platform_pose_now(backend: Backend, plant: Plant = LAB_PLANT) -> np.ndarray:
+    """The platform pose the machine is commanded to now: FK of the executed mover setpoint (else the actual).
+
+    Raises ConfigError if the movers are not in a MagBot configuration (FK fails).
+    """
+    state = backend.current_state()
+    movers = state.mover_setpoint if state.mover_setpoint is not None else state.mover_pose
+    m = np.asarray(movers, dtype=float).reshape(1, 2, 6)
+    pose = platform_from_movers(m, plant)[0]
+    if not np.isfinite(pose).all():
+        where = ", ".join(f"mover {i + 1} at ({m[0, i, 0] * 1e3:.1f}, {m[0, i, 1] * 1e3:.1f}) mm" for i in range(2))
+        raise ConfigError(
+            f"the movers are not in a MagBot pose ({where}): forward kinematics fails; place the platform on its "
+            "movers and bring it to a valid pose before running a study"
+        )
+    return pose
+
+
+def _periodic(trajectory: PlatformTrajectory, period: float) -> PlatformTrajectory:
+    if len(trajectory) > 1 and abs(trajectory.period - period) > 1e-9 * period:
+        return trajectory.resample(period)
+    return trajectory
+
+
+def run_in_sequence(
+    backend: Backend,
+    trajectories: dict[str, PlatformTrajectory],
+    *,
+    plant: Plant = LAB_PLANT,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> dict[str, RunRecord]:
+    """Run ``trajectories`` one after another on ``backend``; returns each one's record (transfers not kept).
+
+    Before each trajectory whose start is not where the machine is commanded now, a point-to-point transfer
+    (:func:`~magbot6d.motion.motions.transfer`) runs from the current pose to it. Every run, transfers included,
+    goes through :func:`~magbot6d.motion.run.run` with the guard on: the whole trajectory and its start against
+    the machine's actual state are checked before anything moves.
+    """
+    from magbot6d.motion.motions import transfer
+
+    period = backend.cycle_period
+    records: dict[str, RunRecord] = {}
+    for name, trajectory in trajectories.items():
+        trajectory = _periodic(trajectory, period)
+        here = platform_pose_now(backend, plant)
+        if not np.allclose(here, trajectory.start_pose, rtol=0.0, atol=START_TOLERANCE):
+            move = transfer(here, trajectory.start_pose, plant, period=period, name=f"transfer to {name}")
+            run(move, backend, plant=plant)
+        callback: ProgressCallback | None = None
+        if progress is not None:
+
+            def callback(done: int, total: int, _name: str = name, _report: Any = progress) -> None:
+                _report(_name, done, total)
+
+        records[name] = run(trajectory, backend, plant=plant, progress=callback)
+    return records
+
+
+# ---------------------------------------------------------------------------------------------- accuracy
+def machine_protocol(plant: Plant, quick: bool) -> Any:
+    """The accuracy protocol on a machine: the study's own (``quick``: the x sweep and short motions)."""
+    from magbot6d.experiments.accuracy import accuracy_protocol
+
+    if quick:
+        return accuracy_protocol(plant, count=1, repeats=1, turns=0.1, axes=("x",))
+    return accuracy_protocol(plant)
+
+
+def run_machine_accuracy(
+    out_dir: Path,
+    backend: Backend,
+    *,
+    plant: Plant = LAB_PLANT,
+    seed: int = 0,
+    quick: bool = False,
+    progress: bool = True,
+    backend_name: str = "ads",
+) -> dict[str, Any]:
+    """The accuracy study on ``backend`` (a real machine); writes records, ``report.md`` and ``metrics.json``.
+
+    Returns ``{"rows": {ROW: {"machine", "paper", "machine_over_paper"}}, "orderings": {"paper", "machine"},
+    "platform_source": "mover_fk", "records": {ROW: path}, ...}``.
+    """
+    from magbot6d.experiments.accuracy import ROW_TITLES, _brief, orderings, paper_row, row_metrics
+    from magbot6d.experiments.runner import ProgressBars, write_json
+
+    started = time.perf_counter()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    protocol = machine_protocol(plant, quick)
+    bars = ProgressBars(enabled=progress)
+    tasks = {n: bars.add(f"{backend_name}: {ROW_TITLES[n]}", len(t)) for n, t in protocol.all().items()}
+    with bars:
+        records = run_in_sequence(
+            backend, protocol.all(), plant=plant, progress=lambda n, done, total: bars.update(tasks[n], done, total)
+        )
+    paths: dict[str, str] = {}
+    rows: dict[str, dict[str, Any]] = {}
+    for name, record in records.items():
+        path = record.save(out_dir / name / "record.csv")
+        paths[name] = str(path)
+        measured = _brief(row_metrics(name, record))
+        paper = paper_row(name)
+        rows[name] = {"machine": measured, "paper": paper, "machine_over_paper": measured["mae"] / paper["mae"]}
+    measured_platform = all(r.measures_platform for r in records.values())
+    metrics: dict[str, Any] = {
+        "rows": rows,
+        "orderings": {
+            "paper": orderings({n: r["paper"] for n, r in rows.items()}),
+            "machine": orderings({n: r["machine"] for n, r in rows.items()}),
+        },
+        "backend": backend_name,
+        "platform_source": "measured" if measured_platform else PLATFORM_SOURCE,
+        "platform_source_note": "platform pose measured by the backend" if measured_platform else PLATFORM_SOURCE_NOTE,
+        "records": paths,
+        "plant": plant.name,
+        "seed": seed,
+        "param_set": None,
+        "quick": quick,
+    }
+    _accuracy_report(out_dir, metrics, protocol)
+    metrics["runtime_s"] = time.perf_counter() - started
+    write_json(out_dir / "metrics.json", metrics)
+    return metrics
+
+
+def _accuracy_report(out_dir: Path, metrics: dict[str, Any], protocol: Any) -> None:
+    from magbot6d.experiments.accuracy import ROW_TITLES
+    from magbot6d.report import markdown_table, write_markdown
+
+    def fmt(r: dict[str, Any]) -> str:
+        return f"{r['mae']:.4f} ± {r['std']:.4f} {r['unit']}"
+
+    table = [
+        [
+            ROW_TITLES[name],
+            "single" if name in protocol.single else "multi",
+            fmt(row["machine"]),
+            fmt(row["paper"]),
+            f"{row['machine_over_paper']:.3g}",
+            f"`{name}/record.csv`",
+        ]
+        for name, row in metrics["rows"].items()
+    ]
+    mover_fk = metrics["platform_source"] == PLATFORM_SOURCE
+    source = (
+        "**Platform pose: forward kinematics of the measured movers (`platform_source: mover_fk`).** "
+        + PLATFORM_SOURCE_NOTE
+        + ". These figures show how well the movers follow their setpoints, seen through the kinematics."
+        if mover_fk
+        else "Platform pose measured by the backend."
+    )
+    sections = [
+        (
+            "Setup",
+            f"Backend `{metrics['backend']}`, plant `{metrics['plant']}`"
+            + (" (quick protocol)" if metrics["quick"] else "")
+            + ". "
+            "The trajectories ran one after another on the machine, each reached from where the previous one "
+            "ended by a guarded point-to-point transfer (not recorded). The control parameter set is the one "
+            "configured in the XPlanar driver (the paper used set 1).",
+        ),
+        ("Platform pose source", source),
+        (
+            "Accuracy (mean abs. error ± std)",
+            markdown_table(
+                ["Row", "kind", "Machine (mover FK)" if mover_fk else "Machine", "Paper", "ratio", "record"], table
+            ),
+        ),
+        (
+            "The paper's figures",
+            "Record the platform with motion capture during the runs, add its poses as `<axis>_meas_<unit>` columns "
+            "(x, y, z in mm; alpha, beta, gamma in deg) to each `record.csv` by time, and run "
+            "`magbot6d analyze accuracy ROW/record.csv` (docs/experiments.md, File formats).",
+        ),
+    ]
+    write_markdown(out_dir / "report.md", "magbot6d experiment accuracy (machine)", sections)
+
+
+# ---------------------------------------------------------------------------------------------- control params
+def run_machine_control_params(
+    out_dir: Path,
+    backend: Backend,
+    *,
+    plant: Plant = LAB_PLANT,
+    param_set: int | None = None,
+    duration: float = 4.0,
+    settle: float = 1.0,
+    progress: bool = True,
+    backend_name: str = "ads",
+) -> dict[str, Any]:
+    """Hold the current pose for ``duration`` s on ``backend``; oscillation metrics of mover 1's alpha torque.
+
+    ``param_set``: the set the user says is configured in the XPlanar driver (recorded, not applied).
+    Raises ConfigError (before anything moves) if the backend exposes no controller wrenches.
+    """
+    from magbot6d.experiments.oscillation import OscillationDetector, features
+    from magbot6d.experiments.runner import ProgressBars, write_json
+
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ConfigError(f"duration must be > 0 s, got {duration!r}")
+    if not (math.isfinite(settle) and 0.0 <= settle < duration):
+        raise ConfigError(f"settle must be in [0, duration), got {settle!r}")
+    started = time.perf_counter()
+    if backend.current_state().mover_wrench is None:
+        raise ConfigError(NO_WRENCH_MESSAGE)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    pose = platform_pose_now(backend, plant)
+    hold = PlatformTrajectory.dwell(pose, duration, backend.cycle_period, "hold")
+    bars = ProgressBars(enabled=progress)
+    task = bars.add(f"{backend_name}: hold {duration:g} s", len(hold))
+    with bars:
+        record = run(hold, backend, plant=plant, progress=lambda done, total: bars.update(task, done, total))
+    record.save(out_dir / "record.csv")
+    torque = record.mover_wrench[:, 0, 3]
+    if not np.isfinite(torque).all():
+        raise ConfigError(NO_WRENCH_MESSAGE + " (some cycles of the hold came without wrenches)")
+    period = backend.cycle_period
+    window = record.time >= record.time[0] + settle
+    if window.sum() < 16:
+        raise ConfigError(f"settle time {settle} s leaves too few samples of a {duration:g} s hold")
+    trace = torque[window]
+    detector = OscillationDetector()
+    f = features(trace, period, detector.band)
+    label = "configured" if param_set is None else str(param_set)
+    result = {
+        "param_set": param_set,
+        "payload_kg": None,
+        "alpha_rms_deg": None,
+        "torque_rms_nm": float(np.std(trace)),
+        "dominant_hz": f.dominant_hz,
+        "torque_band_rms_nm": f.band_rms,
+        "torque_growth_per_s": f.growth_per_s,
+        "torque_prominence": f.prominence,
+        "torque_detector_oscillating": detector.is_oscillating(trace, period),
+        "torque_detector_unstable": detector.is_unstable(trace, period),
+    }
+    metrics: dict[str, Any] = {
+        "sets": {label: result},
+        "backend": backend_name,
+        "platform_alpha": None,
+        "platform_alpha_note": "no platform alpha trace: the ADS backend does not measure the platform (no motion "
+        "capture); the verdict comes from mover 1's alpha torque alone",
+        "param_set_note": "the parameter set is configured in the XPlanar driver on the machine, not from Python; "
+        + ("not stated (--set)" if param_set is None else f"the user states set {param_set} is configured"),
+        "detector": {
+            "threshold_nm": detector.threshold,
+            "band_hz": list(detector.band),
+            "min_prominence": detector.min_prominence,
+            "threshold_source": "default (oscillation.DEFAULT_THRESHOLD_NM), not learnt on this machine",
+        },
+        "pose_mm_deg": [v * 1e3 for v in pose[:3]] + [math.degrees(v) for v in pose[3:]],
+        "duration_s": duration,
+        "settle_s": settle,
+        "record": str(out_dir / "record.csv"),
+        "plant": plant.name,
+    }
+    _control_report(out_dir, metrics, record.time, torque)
+    metrics["runtime_s"] = time.perf_counter() - started
+    write_json(out_dir / "metrics.json", metrics)
+    return metrics
+
+
+def _control_report(out_dir: Path, metrics: dict[str, Any], times: np.ndarray, torque: np.ndarray) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from magbot6d.report import markdown_table, write_markdown
+
+    fig = Figure(figsize=(8.0, 3.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    ax.plot(times - times[0], torque, lw=0.9)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("mover 1 α-axis torque [Nm]")
+    ax.grid(True, alpha=0.3)
+    fig.savefig(out_dir / "control_params.png", dpi=90)
+    ((label, s),) = metrics["sets"].items()
+    det = metrics["detector"]
+    verdict = "oscillating" if s["torque_detector_oscillating"] else "stable"
+    rows = [
+        [
+            label,
+            f"{s['torque_rms_nm']:.4g}",
+            f"{s['torque_band_rms_nm']:.4g}",
+            "" if not math.isfinite(s["dominant_hz"]) else f"{s['dominant_hz']:.1f}",
+            verdict,
+            "yes" if s["torque_detector_unstable"] else "no",
+        ]
+    ]
+    sections = [
+        (
+            "Setup",
+            f"Backend `{metrics['backend']}`: the MagBot held its pose {[round(v, 3) for v in metrics['pose_mm_deg']]} "
+            f"(mm, deg) for {metrics['duration_s']:g} s; metrics after {metrics['settle_s']:g} s. "
+            + metrics["param_set_note"]
+            + ". "
+            + metrics["platform_alpha_note"]
+            + ".",
+        ),
+        (
+            "Torque metrics",
+            markdown_table(["set", "torque RMS [Nm]", "band RMS [Nm]", "dominant [Hz]", "detector", "growing"], rows),
+        ),
+        (
+            "Detector",
+            f"Band {det['band_hz'][0]:g}-{det['band_hz'][1]:g} Hz, threshold {det['threshold_nm']:.4g} Nm "
+            f"({det['threshold_source']}), spectral prominence >= {det['min_prominence']:g}.",
+        ),
+        ("Trace", "![torque](control_params.png)"),
+    ]
+    write_markdown(out_dir / "report.md", "magbot6d experiment control-params (machine)", sections)

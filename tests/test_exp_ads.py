@@ -100,6 +100,8 @@ def test_studies_that_need_a_person_or_an_imu_refuse_the_machine(study: str, wor
 def test_sim_refuses_plc_and_ip(tmp_path: Path) -> None:
     result = runner.invoke(app, ["experiment", "accuracy", "--plc", "5.1.2.3.1.1", "--out", str(tmp_path)])
     assert result.exit_code == 2 and "--backend ads" in result.output
+    result = runner.invoke(app, ["experiment", "accuracy", "--backend", "ads", "--identify", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "--identify" in result.output
 
 
 def test_experiment_all_on_ads_passes_plc_and_skips_refusals(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

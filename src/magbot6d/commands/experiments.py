@@ -88,6 +88,10 @@ def accuracy_command(
 
     folder = _prepare(out_dir, "accuracy", backend, plc, ip)
     if backend != "sim":
+        if identify:
+            from magbot6d.errors import ConfigError
+
+            raise ConfigError("--identify fits the hardware-like simulation; it does not apply to --backend ads")
         _machine_accuracy(folder, backend, plant, plc, ip, seed=seed, quick=quick, progress=progress, as_json=as_json)
         return
     metrics = run_accuracy(folder, plant=_plant(plant), seed=seed, identify=identify, quick=quick, progress=progress)

@@ -69,3 +69,12 @@ def test_detector_on_simulated_stable_and_oscillating_runs() -> None:
     assert not det.is_oscillating(still.torque[window], still.period)
     assert np.degrees(np.std(ringing.platform_alpha[window])) > 0.1
     assert np.degrees(np.std(still.platform_alpha[window])) < 0.01
+
+
+def test_silent_signal_has_no_dominant_frequency() -> None:
+    import math
+
+    from magbot6d.experiments.oscillation import features
+
+    f = features([0.0] * 2000, 0.001)
+    assert math.isnan(f.dominant_hz) and f.band_rms == 0.0

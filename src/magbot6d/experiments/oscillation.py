@@ -88,6 +88,9 @@ def features(signal: ArrayLike, period: float, band: tuple[float, float] = DEFAU
     if not inside.any():
         return OscillationFeatures(band_rms, math.nan, 0.0, growth)
     p, f = power[inside], freqs[inside]
+    if not p.max() > 0.0:
+        # A silent signal has no dominant frequency (argmax would report the band's lower edge).
+        return OscillationFeatures(band_rms, math.nan, 0.0, growth)
     k = int(np.argmax(p))
     median = float(np.median(p))
     prominence = float(p[k] / median) if median > 0.0 else math.inf

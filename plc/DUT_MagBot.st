@@ -41,3 +41,14 @@ STRUCT
     nFeatures   : UDINT;                        // cFeature* bits
 END_STRUCT
 END_TYPE
+
+// Optional ([ads.symbols] imu): the platform tilt from an IMU wired to the PLC, for the gear-ratio calibration
+// (experiment gear-calibration --backend ads). Fill it every cycle from the IMU's process data (see MAIN.st).
+TYPE ST_MagBotImu :
+STRUCT
+    fTime       : LREAL;                        // PLC time of the newest sample, s
+    aTilt       : ARRAY [1..2] OF LREAL;        // platform alpha, beta as the IMU reads them, deg
+    nSamples    : UDINT;                        // +1 per new sample (Python refuses stale readings)
+    nValid      : UDINT;                        // 1 while the IMU is healthy, else 0
+END_STRUCT
+END_TYPE

@@ -44,4 +44,5 @@ VAR_GLOBAL
     nCommand                : UDINT;            // see cCmd*
     stStatus                : ST_MagBotStatus;  // written every cycle
     aStateLog               : ARRAY [0..cLogSize - 1] OF ST_MagBotState;     // slot = log count MOD cLogSize
+    stImu                   : ST_MagBotImu;     // optional: platform tilt from an IMU (gear-ratio calibration)
 END_VAR

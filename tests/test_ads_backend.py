@@ -544,3 +544,66 @@ def test_nothing_listening_gives_up_fast() -> None:
     with pytest.raises(BackendError, match="no answer"):
         AdsBackend("127.9.9.9.1.1", f"127.0.0.1:{port}")
     assert time.monotonic() - t0 < 2.0
+
+
+# ---------------------------------------------------------------------------------------------- plant model, IMU
+class _LaggingModel:
+    """Movers that lag their setpoints by a fixed offset and carry a load that grows with time; an IMU."""
+
+    def __init__(self) -> None:
+        self.offset = np.zeros((2, 6))
+        self.offset[:, 0] = 0.0002
+        self.calls = 0
+        self.tilt = np.array([math.radians(1.5), math.radians(-0.75)])
+
+    def execute(
+        self, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, period: float
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        self.calls += 1
+        wrench = np.zeros((2, 6))
+        wrench[:, 2] = 20.0
+        wrench[0, 3] = 0.01 * self.calls
+        return position + self.offset, wrench
+
+    def imu(self) -> np.ndarray | None:
+        return self.tilt
+
+
+def test_the_plant_model_drives_actual_poses_and_wrenches(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    model = _LaggingModel()
+    emulator = make_emulator(model=model)
+    time.sleep(0.05)  # the model runs every cycle, also while the movers hold
+    assert model.calls > 10
+    backend = connect(emulator, backends)
+    state = backend.current_state()
+    assert np.allclose(state.mover_pose - state.mover_setpoint, model.offset, atol=1e-9)
+    assert state.mover_wrench is not None and np.allclose(state.mover_wrench[:, 2], 20.0)
+
+
+def test_imu_reading_comes_from_the_optional_symbol(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    model = _LaggingModel()
+    emulator = make_emulator(model=model, imu=True)
+    backend = connect(emulator, backends)
+    first = backend.read_imu()
+    assert np.allclose(first.tilt, model.tilt, atol=1e-12)
+    time.sleep(0.02)
+    assert backend.read_imu().samples > first.samples  # a fresh sample every cycle
+
+
+def test_a_plc_without_imu_says_how_to_add_one(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    from magbot6d.errors import ConfigError
+
+    backend = connect(make_emulator(), backends)  # opening does not need the optional symbol
+    with pytest.raises(ConfigError, match=r"no IMU symbol 'GVL_MagBot.stImu'.*--imu prompt"):
+        backend.read_imu()
+    backend.current_state()  # the backend is still usable
+
+
+def test_an_imu_without_samples_is_reported_invalid(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    from magbot6d.backends.plc_emulator import EchoModel
+
+    backend = connect(make_emulator(model=EchoModel(), imu=True), backends)  # EchoModel has no IMU
+    with pytest.raises(BackendError, match="reports itself invalid"):
+        backend.read_imu()

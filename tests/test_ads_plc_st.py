@@ -281,7 +281,7 @@ def _resolve_array(type_text: str) -> str:
 def test_gvl_symbols_match_the_default_symbol_map() -> None:
     cfg = AdsConfig()
     symbols = AdsSymbols()
-    for key, (_name, _size, type_name) in cfg.expected_symbols().items():
+    for key, (_name, _size, type_name) in {**cfg.expected_symbols(), **cfg.optional_symbols()}.items():
         scope, _, var = getattr(symbols, key).partition(".")
         assert scope == "GVL_MagBot", key
         assert var in GVL_VARS, f"{var} ([ads.symbols] {key}) is not declared in GVL_MagBot.st"
@@ -325,6 +325,7 @@ def _snake(name: str) -> str:
         ("ST_MagBotSetpoint", contract.SETPOINT_DTYPE, {}),
         ("ST_MagBotState", contract.STATE_DTYPE, {}),
         ("ST_MagBotStatus", contract.STATUS_DTYPE, {}),
+        ("ST_MagBotImu", contract.IMU_DTYPE, {}),
     ],
 )
 def test_dut_layout_equals_the_python_dtype(struct: str, dtype: np.dtype, renames: dict[str, str]) -> None:

@@ -54,6 +54,8 @@ from magbot6d.backends.ads_config import (
     CMD_STREAM,
     FEATURE_WRENCH,
     FLAG_REST,
+    IMU_DTYPE,
+    IMU_SIZE,
     PLC_CONTRACT_VERSION,
     PLC_TO_SI,
     SETPOINT_DTYPE,
@@ -108,6 +110,18 @@ class BufferStatus:
 
 
 @dataclass(frozen=True)
+class ImuReading:
+    """The newest sample of the optional PLC IMU symbol (``[ads.symbols] imu``), SI."""
+
+    time: float
+    """PLC time of the sample, s."""
+    tilt: FloatArray
+    """(2,) platform alpha, beta, rad, as the IMU reads them (its mounting offset included)."""
+    samples: int
+    """Running sample count (a reading whose count did not advance is stale)."""
+
+
+@dataclass(frozen=True)
 class ResolvedSymbol:
     """A PLC symbol as the PLC reports it."""
 
@@ -140,7 +154,7 @@ def resolve_symbol(conn: pyads.Connection, key: str, name: str) -> ResolvedSymbo
 
 def symbol_problem(config: AdsConfig, key: str, symbol: ResolvedSymbol) -> str | None:
     """What is wrong with a resolved symbol against the contract, in words (None if nothing)."""
-    name, size, type_name = config.expected_symbols()[key]
+    name, size, type_name = {**config.expected_symbols(), **config.optional_symbols()}[key]
     if symbol.size != size:
         hint = {
             "setpoints": f" (buffer_size = {config.buffer_size} setpoints of {SETPOINT_SIZE} bytes; set "
@@ -360,6 +374,40 @@ class AdsBackend:
             return_ctypes=True,
         )
         return bytes(data)
+
+    def read_imu(self) -> ImuReading:
+        """The platform tilt from the PLC's IMU symbol (``[ads.symbols] imu``, ST_MagBotImu).
+
+        The symbol is optional in the contract: it is looked up on the first call. Raises ConfigError when the
+        PLC has no such symbol or its layout is wrong, BackendError when the IMU reports itself invalid.
+        """
+        return self._guarded("reading the IMU", self._read_imu)
+
+    def _read_imu(self) -> ImuReading:
+        self._check_usable()
+        if "imu" not in self._sym:
+            name, _size, _type = self.config.optional_symbols()["imu"]
+            try:
+                symbol = resolve_symbol(self._conn, "imu", name)
+            except pyads.ADSError as exc:
+                if getattr(exc, "err_code", None) == 0x710:
+                    raise ConfigError(
+                        f"the PLC has no IMU symbol {name!r} ([ads.symbols] imu): wire the platform IMU to the PLC "
+                        "and copy its tilt into GVL_MagBot.stImu (plc/CONTRACT.md, 'IMU'), set [ads.symbols] imu to "
+                        "where it is, or type the readings in (experiment gear-calibration --imu prompt)"
+                    ) from None
+                raise self._latch(f"cannot look up PLC symbol {name!r}: {ads_error_text(exc)}") from None
+            problem = symbol_problem(self.config, "imu", symbol)
+            if problem:
+                raise ConfigError(problem)
+            self._sym["imu"] = symbol
+        raw = np.frombuffer(self._read_bytes("imu", 0, IMU_SIZE), IMU_DTYPE, 1)[0]
+        if int(raw["valid"]) != 1:
+            raise BackendError(
+                f"the PLC's IMU ({self._sym['imu'].name}) reports itself invalid (valid = {int(raw['valid'])}); "
+                "check its wiring and EtherCAT state"
+            )
+        return ImuReading(float(raw["time"]), np.radians(np.asarray(raw["tilt"], float)), int(raw["samples"]))
 
     def _read_u32(self, key: str) -> int:
         s = self._sym[key]

@@ -31,6 +31,7 @@ The ``[ads]`` table (every key optional; the defaults below match the shipped PL
     status = "GVL_MagBot.stStatus"             # ST_MagBotStatus, PLC writes
     state_log = "GVL_MagBot.aStateLog"         # ARRAY [0..log_size-1] OF ST_MagBotState, PLC writes
     version = "GVL_MagBot.nContractVersion"    # UDINT, the PLC program's contract version
+    imu = "GVL_MagBot.stImu"                   # ST_MagBotImu, optional: platform tilt from an IMU (calibration)
 """
 
 from __future__ import annotations
@@ -86,6 +87,11 @@ STATUS_DTYPE = np.dtype(
 SETPOINT_SIZE = SETPOINT_DTYPE.itemsize  # 304 bytes
 STATE_SIZE = STATE_DTYPE.itemsize  # 304 bytes
 STATUS_SIZE = STATUS_DTYPE.itemsize  # 328 bytes
+
+IMU_DTYPE = np.dtype([("time", "<f8"), ("tilt", "<f8", (2,)), ("samples", "<u4"), ("valid", "<u4")])
+"""ST_MagBotImu (optional symbol): time s of the newest sample; tilt = platform alpha, beta in deg from an IMU on
+the platform (mounting offset not removed); samples = running count of samples; valid = 1 while the IMU is healthy."""
+IMU_SIZE = IMU_DTYPE.itemsize  # 32 bytes
 
 # Commands (GVL_MagBot.nCommand), states (stStatus.state), fault bits (stStatus.fault), flags, features.
 CMD_NONE, CMD_STREAM, CMD_STOP, CMD_RESET = 0, 1, 2, 3
@@ -153,6 +159,9 @@ class AdsSymbols:
     """ARRAY [0..log_size-1] OF ST_MagBotState, one entry per executed setpoint."""
     version: str = "GVL_MagBot.nContractVersion"
     """UDINT: the PLC program's contract version."""
+    imu: str = "GVL_MagBot.stImu"
+    """ST_MagBotImu, optional: the platform tilt from an IMU wired to the PLC (gear-ratio calibration). Only looked
+    up when a study asks for it; a PLC without an IMU leaves it out."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -256,6 +265,10 @@ class AdsConfig:
             "state_log": (s.state_log, self.log_size * STATE_SIZE, f"ARRAY [0..{self.log_size - 1}] OF ST_MagBotState"),
             "version": (s.version, 4, "UDINT"),
         }
+
+    def optional_symbols(self) -> dict[str, tuple[str, int, str]]:
+        """Symbols a PLC may leave out (looked up on first use): TOML key -> (name, size, type name)."""
+        return {"imu": (self.symbols.imu, IMU_SIZE, "ST_MagBotImu")}
 
 
 def check_ring_size(size: int, key: str) -> int:

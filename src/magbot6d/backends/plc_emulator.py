@@ -31,7 +31,7 @@ import threading
 import time
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from pyads import constants
@@ -51,7 +51,10 @@ from magbot6d.backends.ads_config import (
     FAULT_UNDERRUN,
     FEATURE_WRENCH,
     FLAG_REST,
+    IMU_DTYPE,
+    IMU_SIZE,
     PLC_CONTRACT_VERSION,
+    PLC_TO_SI,
     SETPOINT_DTYPE,
     SETPOINT_SIZE,
     SI_TO_PLC,
@@ -84,6 +87,40 @@ ADSERR_DEVICE_NOTIFYHNDINVALID = 0x714
 
 _U32 = 1 << 32
 _net_ids = itertools.count(1)
+
+
+class PlantModel(Protocol):
+    """What the emulated PLC drives: the movers (and whatever rides on them), one PLC cycle per call. SI units."""
+
+    def execute(
+        self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
+    ) -> tuple[FloatArray, FloatArray | None]:
+        """Apply one cycle's setpoints ((2, 6) each) for ``period`` s; return the actual mover poses (2, 6) and the
+        controllers' wrenches (2, 6) (N, Nm), or None where the model has none. Called every cycle, also while
+        the movers hold (the last setpoint with zero rates)."""
+        ...
+
+    def imu(self) -> FloatArray | None:
+        """Platform alpha, beta (rad) as an IMU on the platform would read them, or None (no IMU)."""
+        ...
+
+
+class EchoModel:
+    """The default plant: the movers follow their setpoints at once and carry a constant load on z (each mover's
+    weight plus half the platform's), no IMU. Subclass or replace to give tests physics."""
+
+    load_z: float = 9.81 * (1.26 + 0.545)
+    """Controller z force per mover, N."""
+
+    def execute(
+        self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
+    ) -> tuple[FloatArray, FloatArray | None]:
+        wrench = np.zeros((2, 6))
+        wrench[:, 2] = self.load_z
+        return np.array(position, dtype=float), wrench
+
+    def imu(self) -> FloatArray | None:
+        return None
 
 
 @dataclass
@@ -358,7 +395,11 @@ class PlcEmulator:
         initial_pose: (2, 6) initial actual mover poses, m and rad (default: movers 300 mm apart, 1 mm high).
         heartbeat_timeout_s: PLC-side heartbeat timeout while streaming (GVL_MagBot.cHeartbeatTimeout).
         version: the contract version the emulated program reports.
-        wrench: whether the PLC exposes controller wrenches (a constant weight load per mover here).
+        wrench: whether the PLC exposes controller wrenches (what ``model`` returns; the stock model: a constant
+            weight load per mover).
+        model: the plant the emulated PLC drives (default :class:`EchoModel`); ``self.model`` may be changed by
+            a test while the emulator runs (under ``self.memory.lock``).
+        imu: serve the optional IMU symbol (``[ads.symbols] imu``, ST_MagBotImu) with ``model.imu()`` each cycle.
         lifetime_s: the emulator and its server stop by themselves after this long.
         symbol_overrides: symbol name -> (size, type name) to serve a deliberately wrong map (tests).
     """
@@ -374,6 +415,8 @@ class PlcEmulator:
         lifetime_s: float = 120.0,
         symbol_overrides: dict[str, tuple[int, str]] | None = None,
         omit_symbols: tuple[str, ...] = (),
+        model: PlantModel | None = None,
+        imu: bool = False,
     ) -> None:
         self.config = config or AdsConfig()
         self.cycle_period = self.config.cycle_period
@@ -390,6 +433,13 @@ class PlcEmulator:
             if key in omit_symbols:
                 continue
             self._sym[key] = self.memory.add(name, size, ads_type, type_name)
+        if imu:
+            name, size, type_name = self.config.optional_symbols()["imu"]
+            size, type_name = overrides.get("imu", (size, type_name))
+            self._sym["imu"] = self.memory.add(name, size, constants.ADST_BIGTYPE, type_name)
+        self.model: PlantModel = model if model is not None else EchoModel()
+        self._imu = np.zeros(1, IMU_DTYPE)[0]
+        self._sent = False
         n = self.config.buffer_size
         self.setpoints = np.zeros(n, SETPOINT_DTYPE)
         self._version_value = version
@@ -555,14 +605,50 @@ class PlcEmulator:
             self.status["state"] = STATE_SAFE_STOP
 
     def _send(self, pos: Any, vel: Any, acc: Any) -> None:
-        """What SetExternalSetpoint does here: the emulated movers follow at once."""
+        """What SetExternalSetpoint does here: the plant model takes the setpoint for this cycle."""
         st = self.status
         st["set"] = pos
-        st["act"] = pos
+        self._drive(np.asarray(pos, float), np.asarray(vel, float), np.asarray(acc, float))
         self._last_pos = np.array(pos, float)
         self._last_vel = np.array(vel, float)
+        self._sent = True
+
+    def _drive(self, pos: FloatArray, vel: FloatArray, acc: FloatArray) -> None:
+        """One cycle of the plant model (PLC units in and out of the status)."""
+        st = self.status
+        act, wrench = self.model.execute(pos * PLC_TO_SI, vel * PLC_TO_SI, acc * PLC_TO_SI, self.cycle_period)
+        st["act"] = np.asarray(act, float) * SI_TO_PLC
+        if self.wrench and wrench is not None:
+            st["wrench"] = np.asarray(wrench, float)
+            st["features"] = int(st["features"]) | FEATURE_WRENCH
+        else:
+            st["features"] = int(st["features"]) & ~FEATURE_WRENCH
+
+    def _write_imu(self) -> None:
+        if "imu" not in self._sym:
+            return
+        tilt = self.model.imu()
+        imu = self._imu
+        imu["time"] = self.status["time"]
+        if tilt is None:
+            imu["valid"] = 0
+        else:
+            imu["tilt"] = np.degrees(np.asarray(tilt, float))
+            imu["samples"] = (int(imu["samples"]) + 1) % _U32
+            imu["valid"] = 1
+        base = self._sym["imu"].offset
+        self.memory.image[base : base + IMU_SIZE] = imu.tobytes()
 
     def _cycle(self) -> None:
+        """One PLC cycle: the stream state machine, then the plant model holds if no setpoint was sent."""
+        self._sent = False
+        self._stream_cycle()
+        if not self._sent:
+            held = np.asarray(self.status["set"], float)
+            self._drive(held, np.zeros((2, 6)), np.zeros((2, 6)))
+        self._write_imu()
+
+    def _stream_cycle(self) -> None:
         """One PLC cycle; mirrors the body of FB_MagBotStream in plc/FB_MagBotStream.st."""
         st = self.status
         n = self.config.buffer_size
@@ -619,10 +705,6 @@ class PlcEmulator:
         st = self.status
         st["time"] = record["time"]
         self._send(record["pos"], record["vel"], record["acc"])
-        if self.wrench:
-            w = np.zeros((2, 6))
-            w[:, 2] = 9.81 * (1.26 + 0.545)  # mover weight plus half the platform, N
-            st["wrench"] = w
         self._last_flags = int(record["flags"])
         if len(self.executed) < self.max_executed:
             self.executed.append(record)

@@ -121,3 +121,22 @@ def test_ten_drop_offs_and_ten_pick_ups_like_the_paper() -> None:
     metrics = run_docking(10, seed=0, sweep={})
     assert metrics["drop_off"]["success"] == 10 and metrics["drop_off"]["trials"] == 10
     assert metrics["pick_up"]["success"] == 10 and metrics["pick_up"]["trials"] == 10
+
+
+def test_run_plan_streams_a_drop_off_on_a_backend_and_records_every_phase() -> None:
+    from magbot6d.backends.replay import KinematicBackend
+    from magbot6d.motion.docking import plan_setpoints, run_plan
+
+    start = np.array(DEFAULT_STATION.hold_pose) + np.array([0.0, -0.15, 0.0, 0.0, 0.0, 0.0])
+    plan = drop_off(start, DEFAULT_STATION, LAB_PLANT)
+    backend = KinematicBackend(LAB_PLANT, initial_pose=start)
+    record = run_plan(plan, backend, plant=LAB_PLANT)
+    planned = plan_setpoints(plan, LAB_PLANT)
+    assert len(record) == len(plan)
+    assert np.allclose(record.mover_set, planned.position, atol=1e-12)
+    assert [name for name, _ in record.phases] == [p.name for p in plan.phases]
+    assert record.phase("retreat").stop == len(plan)
+    assert set(record.phase_following_error()) == {p.name for p in plan.phases}
+    assert np.allclose(record.mover_set[:, :, 2], LAB_PLANT.platform.flight_height)
+    with pytest.raises(GuardViolation, match="start"):  # the movers are now where the drop-off ended
+        run_plan(plan, backend, plant=LAB_PLANT)

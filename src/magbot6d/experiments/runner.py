@@ -29,7 +29,7 @@ def resolve_out_dir(out_dir: Path | None, study: str, runs: Path = Path("runs"))
     return out_dir
 
 
-MACHINE_STUDIES = ("accuracy", "control-params")
+MACHINE_STUDIES = ("accuracy", "control-params", "docking", "application", "reconfiguration")
 """Studies that run on a real machine too (``--backend ads``, :mod:`magbot6d.experiments.machine`)."""
 
 ADS_REFUSALS = {

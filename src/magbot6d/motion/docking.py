@@ -24,7 +24,8 @@ out of the forks along -y; the pins snap in as the counter pins withdraw), ``cle
 
 :class:`Station` and :class:`DockGeometry` (the assumed dimensions) live here, free of MuJoCo, so plans can be
 made for a real machine; :mod:`magbot6d.sim.docking` builds them in MuJoCo and re-exports them. Only
-:func:`execute` needs the simulation (imported when called).
+:func:`execute` needs the simulation (imported when called); :func:`run_plan` runs a plan on any
+:class:`~magbot6d.backends.base.Backend` (a real machine over ADS included) and records what it reports.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from magbot6d.backends.base import Backend, SetpointBlock
 from magbot6d.errors import ConfigError, GuardViolation, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
@@ -701,3 +703,107 @@ def execute(
         log.phase_station_force[phase.name] = worst_force
         log.phase_sustained_force[phase.name] = worst_sustained
     return log
+
+
+# ---------------------------------------------------------------------------------------------- on a backend
+
+
+@dataclass(frozen=True)
+class PlanRecord:
+    """What a :class:`MoverPlan` did on a backend, one row per executed cycle (SI: m, rad, N, Nm)."""
+
+    name: str
+    time: FloatArray
+    """(N,) planned time of each executed setpoint, s."""
+    mover_set: FloatArray
+    """(N, 2, 6) the setpoints the backend executed."""
+    mover_actual: FloatArray
+    """(N, 2, 6) the actual mover poses it reported."""
+    mover_wrench: FloatArray | None
+    """(N, 2, 6) the controllers' forces and torques, or None where the backend does not expose them."""
+    phases: tuple[tuple[str, slice], ...]
+    """Each phase's rows, in plan order."""
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    def phase(self, name: str) -> slice:
+        """Rows of the first phase called ``name``; ConfigError if the plan has none."""
+        for phase_name, rows in self.phases:
+            if phase_name == name:
+                return rows
+        raise ConfigError(f"plan {self.name!r} has no phase {name!r}; phases: {[n for n, _ in self.phases]}")
+
+    def following_error(self) -> FloatArray:
+        """(N,) the larger x-y distance of the two movers from their executed setpoints, m."""
+        diff = self.mover_actual[:, :, :2] - self.mover_set[:, :, :2]
+        return np.asarray(np.max(np.hypot(diff[..., 0], diff[..., 1]), axis=1))
+
+    def phase_following_error(self) -> dict[str, float]:
+        """Largest following error per phase name, m."""
+        error = self.following_error()
+        out: dict[str, float] = {}
+        for name, rows in self.phases:
+            part = error[rows]
+            out[name] = max(out.get(name, 0.0), float(part.max()) if part.size else 0.0)
+        return out
+
+
+def plan_setpoints(plan: MoverPlan, plant: Plant = LAB_PLANT, t0: float = 0.0) -> SetpointBlock:
+    """The whole plan as six-axis mover setpoints (z = flight height, alpha = beta = 0), one row per period."""
+    from magbot6d.motion.trajectory import mover_setpoints
+
+    position = np.concatenate([p.movers.position for p in plan.phases])
+    velocity = np.concatenate([p.movers.velocity for p in plan.phases])
+    acceleration = np.concatenate([p.movers.acceleration for p in plan.phases])
+    time = t0 + plan.period * np.arange(position.shape[0])
+    return mover_setpoints(MoverTrajectory(position, velocity, acceleration), time, plant)
+
+
+def run_plan(
+    plan: MoverPlan,
+    backend: Backend,
+    *,
+    plant: Plant = LAB_PLANT,
+    limits: MotionLimits | None = None,
+    lookahead: int = 100,
+    progress: Callable[[int, int], None] | None = None,
+    stall_timeout: float = 5.0,
+) -> PlanRecord:
+    """Run ``plan`` on ``backend`` (simulation or real machine) and record every executed cycle.
+
+    Before anything is sent, :func:`check_plan` checks the whole plan and the first setpoint is compared with the
+    backend's state (:func:`magbot6d.motion.guard.check_start`). A backend error stops the backend and propagates.
+
+    Raises:
+        ConfigError: the plan's period differs from the backend's cycle.
+        GuardViolation: before anything moves, for the first offending sample.
+        BackendError: the backend refused setpoints or stopped executing them.
+    """
+    from magbot6d.motion.guard import check_start
+    from magbot6d.motion.run import stream
+
+    period = backend.cycle_period
+    if abs(plan.period - period) > 1e-9 * period:
+        raise ConfigError(
+            f"plan {plan.name!r} is sampled every {plan.period * 1e3:.4g} ms but the backend runs a "
+            f"{period * 1e3:.4g} ms cycle; plan it with period={period}"
+        )
+    check_plan(plan, plant, limits=limits)
+    check_start(plan.start, backend.current_state(), period, plant, limits=limits)
+    block = plan_setpoints(plan, plant)
+    states = stream(block, backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
+    rows: list[tuple[str, slice]] = []
+    k = 0
+    for phase in plan.phases:
+        rows.append((phase.name, slice(k, k + len(phase))))
+        k += len(phase)
+    wrenches = [s.mover_wrench for s in states]
+    return PlanRecord(
+        name=plan.name,
+        time=np.array([s.time for s in states]),
+        mover_set=np.array([s.mover_setpoint for s in states]),
+        mover_actual=np.array([s.mover_pose for s in states]),
+        mover_wrench=None if any(w is None for w in wrenches) else np.array(wrenches),
+        phases=tuple(rows),
+    )

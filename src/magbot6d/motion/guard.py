@@ -178,6 +178,23 @@ def _check_steps(
         )
 
 
+def check_start(
+    first: ArrayLike,
+    start: BackendState | ArrayLike,
+    period: float,
+    plant: Plant = LAB_PLANT,
+    *,
+    limits: MotionLimits | None = None,
+    tolerance: float | None = None,
+    t0: float = 0.0,
+) -> None:
+    """Raise GuardViolation unless mover setpoints ``first`` ((2, 3) x, y, gamma, or (2, 6)) start where the plant
+    is: within one period's travel of where it is commanded now and near where the movers actually are (the
+    start check of :func:`check_trajectory`, for mover-level plans)."""
+    movers = _start_movers(np.asarray(first, dtype=float))
+    _check_start(t0, movers, start, period, limits or MotionLimits.from_plant(plant), tolerance)
+
+
 def _start_movers(start: BackendState | ArrayLike) -> FloatArray:
     if isinstance(start, BackendState):
         six = start.mover_setpoint if start.mover_setpoint is not None else start.mover_pose

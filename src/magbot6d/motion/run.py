@@ -319,6 +319,43 @@ def run(
     if guard:
         check_trajectory(trajectory, plant, other_magbots, limits=limits, start=backend.current_state())
     block = trajectory.to_setpoints(plant)
+    states = stream(block, backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
+    fields_ = _records(states, block, plant)
+    return RunRecord(
+        platform_set=np.array(trajectory.pose),
+        mover_velocity_set=np.array(block.velocity),
+        mover_acceleration_set=np.array(block.acceleration),
+        name=trajectory.name,
+        segments=trajectory.segments,
+        metadata={
+            "backend": type(backend).__name__,
+            "plant": plant.name,
+            "cycle_period_s": repr(period),
+            "lookahead": str(lookahead),
+        },
+        **fields_,
+    )
+
+
+def stream(
+    block: SetpointBlock,
+    backend: Backend,
+    *,
+    lookahead: int = 100,
+    progress: ProgressCallback | None = None,
+    stall_timeout: float = 5.0,
+) -> list[BackendState]:
+    """Stream ``block`` into ``backend``, ``lookahead`` setpoints ahead; the state of every executed cycle.
+
+    The loop under :func:`run` and :func:`magbot6d.motion.docking.run_plan`; it checks nothing itself (guard the
+    setpoints first). On any error or Ctrl-C the backend is stopped before the exception propagates.
+
+    Raises:
+        BackendError: the backend refused setpoints, or executed none for ``stall_timeout`` s.
+    """
+    if lookahead < 1:
+        raise ConfigError(f"lookahead must be at least 1 setpoint, got {lookahead}")
+    period = backend.cycle_period
     total = len(block)
     states: list[BackendState] = []
     sent = 0
@@ -346,22 +383,7 @@ def run(
     except BaseException:
         backend.stop()
         raise
-    states = states[:total]
-    fields_ = _records(states, block, plant)
-    return RunRecord(
-        platform_set=np.array(trajectory.pose),
-        mover_velocity_set=np.array(block.velocity),
-        mover_acceleration_set=np.array(block.acceleration),
-        name=trajectory.name,
-        segments=trajectory.segments,
-        metadata={
-            "backend": type(backend).__name__,
-            "plant": plant.name,
-            "cycle_period_s": repr(period),
-            "lookahead": str(lookahead),
-        },
-        **fields_,
-    )
+    return states[:total]
 
 
 def iter_segments(record: RunRecord, prefix: str = "") -> Iterator[tuple[Segment, slice]]:

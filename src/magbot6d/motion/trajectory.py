@@ -280,22 +280,33 @@ class PlatformTrajectory:
         :class:`~magbot6d.backends.sim.SimBackend` then computes it itself unless told not to).
         """
         geometry = plant.platform if plant is not None else None
-        movers = self.movers(geometry)
-        flight = (plant.platform if plant is not None else PlatformGeometry()).flight_height
-        n = len(self)
-        out = []
-        for values, z in ((movers.position, flight), (movers.velocity, 0.0), (movers.acceleration, 0.0)):
-            six = np.zeros((n, 2, 6))
-            six[:, :, 0:2] = values[:, :, 0:2]
-            six[:, :, 2] = z
-            six[:, :, 5] = values[:, :, 2]
-            out.append(six)
-        block = SetpointBlock(np.array(self.time), out[0], out[1], out[2], np.array(self.pose))
+        block = mover_setpoints(self.movers(geometry), np.array(self.time), plant, platform=np.array(self.pose))
         if feedforward is not None:
             from magbot6d.motion.feedforward import wrench_feedforward
 
             block = wrench_feedforward(block, feedforward)
         return block
+
+
+def mover_setpoints(
+    movers: MoverTrajectory, time: ArrayLike, plant: Plant | None = None, platform: ArrayLike | None = None
+) -> SetpointBlock:
+    """Six-axis mover setpoints from (x, y, gamma) ones: z = the plant's flight height, alpha = beta = 0.
+
+    ``time``: (N,) planned times; ``platform``: (N, 6) platform set poses for the logs, or None (mover-only moves).
+    """
+    flight = (plant.platform if plant is not None else PlatformGeometry()).flight_height
+    n = movers.position.shape[0]
+    out = []
+    for values, z in ((movers.position, flight), (movers.velocity, 0.0), (movers.acceleration, 0.0)):
+        six = np.zeros((n, 2, 6))
+        six[:, :, 0:2] = values[:, :, 0:2]
+        six[:, :, 2] = z
+        six[:, :, 5] = values[:, :, 2]
+        out.append(six)
+    return SetpointBlock(
+        np.asarray(time, dtype=float), out[0], out[1], out[2], None if platform is None else np.asarray(platform)
+    )
 
 
 def concatenate(parts: Sequence[PlatformTrajectory], name: str | None = None) -> PlatformTrajectory:

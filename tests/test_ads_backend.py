@@ -607,3 +607,56 @@ def test_an_imu_without_samples_is_reported_invalid(make_emulator: MakeEmulator,
     backend = connect(make_emulator(model=EchoModel(), imu=True), backends)  # EchoModel has no IMU
     with pytest.raises(BackendError, match="reports itself invalid"):
         backend.read_imu()
+
+
+# ---------------------------------------------------------------------------------------------- feed-forward
+def test_wrench_feedforward_goes_out_in_the_acceleration_setpoints(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    """[ads] wrench_feedforward: positions and velocities go out as planned, the accelerations carry the MagBot's
+    dynamic load (what encode_in_acceleration computes from the plant's model); the step check sees the plan."""
+    pytest.importorskip("mujoco")
+    from dataclasses import replace
+
+    from magbot6d.motion.feedforward import MagBotDynamics, encode_in_acceleration
+    from magbot6d.motion.run import run
+    from magbot6d.motion.trajectory import PlatformTrajectory
+
+    kffa = (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
+    config = replace(AdsConfig(), wrench_feedforward=True, drive_kffa=kffa)
+    emulator = make_emulator(config)
+    backend = connect(emulator, backends, config)
+    duration = 0.4
+    w = math.pi / duration
+    delta = np.array([0.0, 0.04, 0.0, 0.0, 0.0, 0.0])
+
+    def law(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s = 0.5 - 0.5 * np.cos(w * t)
+        return (
+            START + s[:, None] * delta,
+            (0.5 * w * np.sin(w * t))[:, None] * delta,
+            (0.5 * w * w * np.cos(w * t))[:, None] * delta,
+        )
+
+    trajectory = PlatformTrajectory.from_function(law, duration, 1e-3, "ff-move")
+    run(trajectory, backend, lookahead=300)
+    planned = trajectory.to_setpoints()
+    expected = encode_in_acceleration(planned, MagBotDynamics.from_plant(), kffa)
+    executed = emulator.executed[-len(trajectory) :]
+    got_pos = np.array([r["pos"] for r in executed]) * PLC_TO_SI
+    got_acc = np.array([r["acc"] for r in executed]) * PLC_TO_SI
+    np.testing.assert_allclose(got_pos, planned.position, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got_acc, expected.acceleration, rtol=1e-9, atol=1e-9)
+    assert np.abs(got_acc[:, :, 3]).max() > 1.0  # the roll moment reached the tilt axes
+    assert np.abs(got_acc - planned.acceleration).max() > 1.0
+
+
+def test_a_block_with_a_wrench_is_refused(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    from dataclasses import replace
+
+    emulator = make_emulator()
+    backend = connect(emulator, backends)
+    block = smooth_move_block(START, DELTA, 0.05)
+    with pytest.raises(BackendError, match="takes no wrench"):
+        backend.write_setpoints(replace(block, wrench_feedforward=np.zeros((len(block), 2, 6))))
+    assert emulator.executed == []

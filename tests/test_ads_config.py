@@ -74,6 +74,11 @@ def test_a_full_table_is_read(tmp_path: Path) -> None:
         ({"symbols": {"stat": "x"}}, r"\[ads\].symbols: unknown key 'stat'"),
         ({"symbols": {"status": ""}}, "non-empty symbol name"),
         ({"heartbeat_period_ms": 300.0}, "heartbeat_period_ms must be below watchdog_ms"),
+        ({"wrench_feedforward": True}, "wrench_feedforward = true needs drive_kffa"),
+        ({"wrench_feedforward": "yes"}, "wrench_feedforward must be true or false"),
+        ({"drive_kffa": [1.26, 1.26, 1.26, 0.0025, 0.0025]}, "drive_kffa must be six positive numbers"),
+        ({"drive_kffa": [1.26, 1.26, 1.26, 0.0, 0.0025, 0.005]}, "drive_kffa must be six positive numbers"),
+        ({"symbols": {"imu": ""}}, "non-empty symbol name"),
     ],
 )
 def test_bad_tables_say_what_to_fix(table: dict[str, object], match: str) -> None:
@@ -99,3 +104,9 @@ def test_net_id_and_fault_words() -> None:
     assert "underrun" in describe_faults(2) and "heartbeat" in describe_faults(6)
     assert describe_faults(0) == "no fault"
     assert "unknown fault bits 0x80" in describe_faults(0x80)
+
+
+def test_wrench_feedforward_settings_are_read() -> None:
+    cfg = ads_config_from_dict({"wrench_feedforward": True, "drive_kffa": [1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051]})
+    assert cfg.wrench_feedforward and cfg.drive_kffa == (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
+    assert ads_config_from_dict({"symbols": {"imu": "MAIN.stTilt"}}).optional_symbols()["imu"][0] == "MAIN.stTilt"

@@ -170,3 +170,73 @@ def test_one_row_blocks_hold_the_knot(y_sweep: PlatformTrajectory) -> None:
     rows = np.concatenate([dyn.feedforward(block.slice(i, i + 1)) for i in range(len(block))])
     peak = np.abs(whole).max(axis=0)
     assert np.all(np.abs(rows - whole).max(axis=0) <= 0.02 * peak + 1e-3)
+
+
+class _EncodingBackend:
+    """What the ADS backend does with [ads] wrench_feedforward: encode each platform block into accelerations."""
+
+    def __init__(self, inner: SimBackend, dynamics: MagBotDynamics, kffa: np.ndarray) -> None:
+        self.inner, self.dynamics, self.kffa = inner, dynamics, kffa
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.inner, name)
+
+    @property
+    def cycle_period(self) -> float:
+        return self.inner.cycle_period
+
+    @property
+    def measures_platform(self) -> bool:
+        return self.inner.measures_platform
+
+    def write_setpoints(self, block: SetpointBlock) -> None:
+        from magbot6d.motion.feedforward import encode_in_acceleration
+
+        self.inner.write_setpoints(encode_in_acceleration(block, self.dynamics, self.kffa))
+
+
+def _drive_kffa(sim: Simulation) -> np.ndarray:
+    return np.array(
+        [[g.x.kffa, g.y.kffa, g.z.kffa, g.alpha.kffa, g.beta.kffa, g.gamma.kffa] for g in sim.index.gains[0]]
+    )
+
+
+def test_acceleration_encoded_feedforward_equals_the_wrench_channel(y_sweep: PlatformTrajectory) -> None:
+    """A drive that takes only position/velocity/acceleration (XPlanar) gets the same feed-forward through Kffa a:
+    the y sweep on the plain drives with encoded accelerations tracks like the wrench channel."""
+    sim = Simulation(timestep=y_sweep.period)
+    sim.reset(y_sweep.start_pose)
+    plain = SimBackend(sim, cycle_period=y_sweep.period, wrench_feedforward=False)
+    backend = _EncodingBackend(plain, MagBotDynamics.from_simulation(sim), _drive_kffa(sim))
+    try:
+        encoded = run(y_sweep, backend)  # type: ignore[arg-type]
+    finally:
+        plain.close()
+    wrench, _ = _run(y_sweep, wrench_feedforward=True)
+    off, _ = _run(y_sweep, wrench_feedforward=False)
+    e_enc, e_wr, e_off = (record_errors(r, "sweep *") for r in (encoded, wrench, off))
+    assert e_enc["y_mm"]["mae"] <= 0.05
+    assert e_off["y_mm"]["mae"] >= 5.0 * e_enc["y_mm"]["mae"]
+    assert abs(e_enc["y_mm"]["mae"] - e_wr["y_mm"]["mae"]) <= 0.2 * e_wr["y_mm"]["mae"] + 1e-3
+    assert e_enc["alpha_deg"]["mae"] <= 0.05
+
+
+def test_acceleration_encoding_leaves_positions_and_rest_alone(y_sweep: PlatformTrajectory) -> None:
+    from magbot6d.motion.feedforward import encode_in_acceleration
+
+    sim = Simulation()
+    dyn = MagBotDynamics.from_simulation(sim)
+    kffa = _drive_kffa(sim)
+    block = y_sweep.to_setpoints(sim.plant)
+    encoded = encode_in_acceleration(block, dyn, kffa)
+    np.testing.assert_array_equal(encoded.position, block.position)
+    np.testing.assert_array_equal(encoded.velocity, block.velocity)
+    assert np.abs(encoded.acceleration[:, :, 3]).max() > 1.0  # the roll moment goes into the tilt axes
+    rest = PlatformTrajectory.dwell(y_sweep.start_pose, 0.05).to_setpoints(sim.plant)
+    np.testing.assert_allclose(encode_in_acceleration(rest, dyn, kffa).acceleration, 0.0, atol=1e-9)
+    # A drive whose Kffa covers only the mover itself gets the MagBot's share on top (x, y, gamma).
+    bare = np.tile([sim.plant.mover.mass, sim.plant.mover.mass, 1.26, kffa[0, 3], kffa[0, 4], kffa[0, 5]], (2, 1))
+    more = encode_in_acceleration(block, dyn, bare)
+    assert np.abs(more.acceleration[:, :, 1]).max() > np.abs(encoded.acceleration[:, :, 1]).max()
+    with pytest.raises(Exception, match="six positive numbers"):
+        encode_in_acceleration(block, dyn, [1.0, 1.0, 1.0, 0.0, 0.0025, 0.005])

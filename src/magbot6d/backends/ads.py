@@ -234,6 +234,7 @@ class AdsBackend:
         self._last_seq: int | None = None
         self._executed0 = 0
         self._sym: dict[str, ResolvedSymbol] = {}
+        self._dynamics: Any = None  # MagBotDynamics, built on the first encoded block
         self.fault_states: list[BackendState] = []
         """States drained in the call that raised (post-mortem)."""
         self.underruns = 0
@@ -619,6 +620,12 @@ class AdsBackend:
         self._check_usable()
         if len(block) == 0:
             return
+        if block.wrench_feedforward is not None:
+            raise BackendError(
+                "the XPlanar driver takes no wrench: a block with wrench_feedforward was refused, nothing was sent; "
+                "leave it out, or set [ads] wrench_feedforward = true to feed the MagBot's load through the "
+                "acceleration setpoints"
+            )
         records = self.pack(block)
         st = self._poll()
         if not self._armed:
@@ -627,7 +634,9 @@ class AdsBackend:
         empty = self._queued == 0 and self._write_count == self._read_count
         previous = self._tail if not empty else None
         actual = None if not empty else np.asarray(st["act"], float)
-        self.check_records(records, previous=previous, actual=actual)
+        self.check_records(records, previous=previous, actual=actual)  # the planned motion, before any encoding
+        if self.config.wrench_feedforward and block.platform is not None:
+            records["acc"] = self.encoded_acceleration(block) * SI_TO_PLC
         seq0 = self._write_count + self._queued
         records["seq"] = (np.arange(seq0 + 1, seq0 + 1 + len(records)) % _U32).astype("<u4")
         self._queue.append(records)
@@ -763,6 +772,27 @@ class AdsBackend:
         self.close()
 
     # ------------------------------------------------------------------ packing and checks
+    def encoded_acceleration(self, block: SetpointBlock) -> FloatArray:
+        """(N, 2, 6) acceleration setpoints carrying the MagBot's dynamic load (``[ads] wrench_feedforward``).
+
+        Only platform motions (blocks with platform poses: the MagBot rides on the movers) are encoded; the model
+        is the simulation's MagBot of this plant (:class:`magbot6d.motion.feedforward.MagBotDynamics`).
+        """
+        if self._dynamics is None:
+            try:
+                from magbot6d.motion.feedforward import MagBotDynamics
+            except ImportError as exc:  # pragma: no cover - depends on the installed extras
+                raise ConfigError(
+                    f"[ads] wrench_feedforward needs the MagBot model (MuJoCo): pip install 'magbot6d[sim]' ({exc})"
+                ) from None
+            self._dynamics = MagBotDynamics.from_plant(self.plant)
+        from magbot6d.motion.feedforward import encode_in_acceleration
+
+        kffa = self.config.drive_kffa
+        if kffa is None:
+            raise ConfigError("[ads] wrench_feedforward = true needs [ads] drive_kffa (the driver's Kffa per axis)")
+        return np.asarray(encode_in_acceleration(block, self._dynamics, kffa).acceleration)
+
     def pack(self, block: SetpointBlock) -> np.ndarray:
         """Setpoint records in PLC units (mm, deg), seq not yet set."""
         records = np.zeros(len(block), SETPOINT_DTYPE)

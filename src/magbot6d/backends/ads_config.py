@@ -22,6 +22,9 @@ The ``[ads]`` table (every key optional; the defaults below match the shipped PL
     start_tolerance_deg = 0.5          # the same for alpha/beta/gamma
     limit_margin = 1.05                # factor on the MoverSpec limits in the step check (round-off, sampling)
     rest_velocity_mm_s = 0.01          # a setpoint this slow counts as "at rest" (the buffer may run dry after it)
+    wrench_feedforward = false         # feed the MagBot's dynamic load forward through the acceleration setpoints
+    # drive_kffa = [1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051]  # the driver's Kffa per mover axis, needed by
+                                       # wrench_feedforward: x, y, z kg; alpha, beta, gamma kg m^2 (per rad/s^2)
 
     [ads.symbols]
     setpoints = "GVL_MagBot.aSetpoints"        # ARRAY [0..buffer_size-1] OF ST_MagBotSetpoint, Python writes
@@ -200,6 +203,14 @@ class AdsConfig:
     """Factor on the MoverSpec velocity/acceleration limits in the setpoint step check."""
     rest_velocity_mm_s: float = 0.01
     """A setpoint with every |velocity| below this (mm/s or deg/s) is 'at rest' (FLAG_REST)."""
+    wrench_feedforward: bool = False
+    """Feed the MagBot's dynamic load forward through the acceleration setpoints
+    (:func:`magbot6d.motion.feedforward.encode_in_acceleration`): the driver takes no wrench, but feeds
+    ``Kffa a_set`` forward on every axis. Platform motions only; needs :attr:`drive_kffa`. Experimental: it relies
+    on the driver using the acceleration setpoint for feed-forward only, which has not been tried on a machine."""
+    drive_kffa: tuple[float, ...] | None = None
+    """The XPlanar driver's Kffa per mover axis as configured (x, y, z in kg; alpha, beta, gamma in kg m^2 per
+    rad/s^2; multiply a per-deg/s^2 value by 180/pi), needed by :attr:`wrench_feedforward`."""
     symbols: AdsSymbols = field(default_factory=AdsSymbols)
     """PLC symbol names."""
 
@@ -233,6 +244,28 @@ class AdsConfig:
             check_net_id(self.local_net_id, "[ads] local_net_id")
         if self.heartbeat_period_ms >= self.watchdog_ms:
             raise ConfigError("[ads] heartbeat_period_ms must be below watchdog_ms")
+        if not isinstance(self.wrench_feedforward, bool):
+            raise ConfigError(f"[ads] wrench_feedforward must be true or false, got {self.wrench_feedforward!r}")
+        if self.drive_kffa is not None:
+            values = self.drive_kffa
+            if (
+                not isinstance(values, tuple | list)
+                or len(values) != 6
+                or not all(
+                    isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+                    for v in values
+                )
+            ):
+                raise ConfigError(
+                    f"[ads] drive_kffa must be six positive numbers (x, y, z kg; alpha, beta, gamma kg m^2), got "
+                    f"{values!r}; copy the Kffa values of the XPlanar driver's axis controllers"
+                )
+            object.__setattr__(self, "drive_kffa", tuple(float(v) for v in values))
+        if self.wrench_feedforward and self.drive_kffa is None:
+            raise ConfigError(
+                "[ads] wrench_feedforward = true needs drive_kffa: the driver's Kffa per mover axis (x, y, z kg; "
+                "alpha, beta, gamma kg m^2), as configured in the XPlanar driver"
+            )
 
     @property
     def cycle_period(self) -> float:

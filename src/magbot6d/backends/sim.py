@@ -197,8 +197,12 @@ class SimBackend:
             sim.step(self._steps)
             return np.array(sim.mover_wrenches(b))
         vel = block.velocity[i][:, [0, 1, 5]]
-        acc = block.acceleration[i][:, [0, 1, 5]]
-        sim.set_mover_targets(b, pos[0], pos[1], vel, acc, wrench=extra)
+        six = block.acceleration[i]
+        acc = six[:, [0, 1, 5]]
+        # z, alpha, beta accelerations are 0 in MagBot motions; sent (acceleration-encoded feed-forward), they
+        # reach their controllers' Kffa as on the driver.
+        fed = six if six[:, 2:5].any() else acc
+        sim.set_mover_targets(b, pos[0], pos[1], vel, fed, wrench=extra)
         sim.step(1)
         wrench = np.array(sim.mover_wrenches(b))
         if self._steps > 1:
@@ -206,7 +210,7 @@ class SimBackend:
                 for k in range(1, self._steps):
                     dt = k * self._timestep
                     p = pos + vel * dt + 0.5 * acc * dt * dt
-                    sim.set_mover_targets(b, p[0], p[1], vel + acc * dt, acc, wrench=extra)
+                    sim.set_mover_targets(b, p[0], p[1], vel + acc * dt, fed, wrench=extra)
                     sim.step(1)
             else:
                 sim.step(self._steps - 1)

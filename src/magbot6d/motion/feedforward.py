@@ -292,3 +292,74 @@ def wrench_feedforward(
     from dataclasses import replace
 
     return replace(block, wrench_feedforward=dynamics.feedforward(block, knot_spacing))
+
+
+def drive_own_inertia(plant: Plant = LAB_PLANT) -> FloatArray:
+    """(6,) a bare mover's own inertia per axis (x, y, z kg; alpha, beta, gamma kg m^2): what a drive's Kffa
+    feeds forward for the mover itself, so that Kffa minus this is the share of the load it already covers."""
+    from magbot6d.control.gains import mover_tilt_inertia
+
+    mover = plant.mover
+    tilt = mover_tilt_inertia(mover)
+    return np.array([mover.mass, mover.mass, mover.mass, tilt, tilt, mover_yaw_inertia(mover)])
+
+
+def encode_in_acceleration(
+    block: SetpointBlock,
+    dynamics: MagBotDynamics,
+    drive_kffa: Sequence[float] | FloatArray,
+    *,
+    knot_spacing: float = KNOT_SPACING,
+) -> SetpointBlock:
+    """``block`` with the MagBot's dynamic load fed forward through the acceleration setpoints, not a wrench.
+
+    For drives that take position, velocity and acceleration only (the XPlanar's ``SetExternalSetpoint``): a
+    drive feeds ``Kffa a_set`` forward on every axis, so adding ``delta_a = w / Kffa`` to the acceleration
+    setpoint feeds the wrench ``w``. Here ``w`` is the *dynamic* part of the MagBot's load along the block (the
+    load of :meth:`MagBotDynamics.mover_loads` minus the static load at the same configuration) minus what the
+    drive's ``Kffa a`` already covers beyond the mover's own inertia. The static load (weight, the roll moment
+    of the MagBot standing still) changes slowly with the pose and stays with the integrators, as without
+    feed-forward; at rest nothing changes, so switching the encoding on or off is bumpless and stateless.
+
+    Args:
+        block: the planned setpoints (x, y, gamma accelerations world-frame; z, alpha, beta zero).
+        dynamics: the MagBot model.
+        drive_kffa: (6,) or (2, 6) the drive's Kffa per mover axis as configured in the driver (x, y, z kg;
+            alpha, beta, gamma kg m^2); every entry must be > 0 (an axis without acceleration feed-forward cannot
+            carry an encoded wrench).
+
+    Returns:
+        the encoded block (its ``wrench_feedforward`` None).
+    """
+    from dataclasses import replace
+
+    kffa = np.broadcast_to(np.asarray(drive_kffa, dtype=float), (2, 6)).copy()
+    if not (np.isfinite(kffa).all() and (kffa > 0.0).all()):
+        raise ConfigError(
+            f"drive Kffa must be six positive numbers per mover (x, y, z kg; alpha, beta, gamma kg m^2), got "
+            f"{np.asarray(drive_kffa).tolist()}; an axis whose driver Kffa is 0 cannot carry an encoded wrench"
+        )
+    if len(block) == 0:
+        return block
+    idx = [0, 1, 5]
+    pos = block.position[:, :, idx]
+    vel = block.velocity[:, :, idx]
+    acc = block.acceleration[:, :, idx]
+    period = float(block.time[1] - block.time[0]) if len(block) > 1 else 0.001
+    period = period if period > 0 else 0.001
+    zero = np.zeros_like(vel)
+    wrench = dynamics.mover_loads(pos, vel, acc, knot_spacing, period)
+    wrench -= dynamics.mover_loads(pos, zero, zero, knot_spacing, period)
+    c, s = np.cos(pos[:, :, 2]), np.sin(pos[:, :, 2])
+    afx = c * acc[:, :, 0] + s * acc[:, :, 1]
+    afy = c * acc[:, :, 1] - s * acc[:, :, 0]
+    covered = kffa - drive_own_inertia(dynamics.plant)[None]
+    wrench[:, :, 0] -= covered[None, :, 0] * afx
+    wrench[:, :, 1] -= covered[None, :, 1] * afy
+    wrench[:, :, 5] -= covered[None, :, 5] * acc[:, :, 2]
+    extra = wrench / kffa[None]  # accelerations in each mover's setpoint frame
+    encoded = np.array(block.acceleration)
+    encoded[:, :, 0] += c * extra[:, :, 0] - s * extra[:, :, 1]  # x, y back to the world frame
+    encoded[:, :, 1] += s * extra[:, :, 0] + c * extra[:, :, 1]
+    encoded[:, :, 2:] += extra[:, :, 2:]
+    return replace(block, acceleration=encoded, wrench_feedforward=None)

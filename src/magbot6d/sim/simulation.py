@@ -147,6 +147,9 @@ class Simulation:
         self._kff = [
             [(g.x.kffa, g.x.kffv, g.y.kffa, g.y.kffv, g.gamma.kffa, g.gamma.kffv) for g in pair] for pair in idx.gains
         ]
+        # Kffa of z, alpha, beta: their acceleration setpoints are 0 in every MagBot motion, but a driver that is
+        # sent one feeds Kffa a forward like on any axis (the acceleration-encoded wrench feed-forward uses it).
+        self._kff_zab = [[(g.z.kffa, g.alpha.kffa, g.beta.kffa) for g in pair] for pair in idx.gains]
         self._mover_qpos = [[mv.qpos for mv in mb.movers] for mb in idx.magbots]
         self._mover_dof = [[mv.dof for mv in mb.movers] for mb in idx.magbots]
         # Guard: mover centre positions (all movers) against their setpoint positions.
@@ -293,6 +296,9 @@ class Simulation:
     ) -> None:
         """Command both movers of one MagBot: poses (x, y, gamma) in m and rad, optional (2, 3) rates.
 
+        ``acceleration`` may also be (2, 6) (all six mover axes): the z, alpha and beta accelerations then feed
+        their controllers' ``Kffa a`` too, as the XPlanar driver does with a six-axis acceleration setpoint.
+
         ``wrench``: optional (2, 6) extra feed-forward per mover (Fx, Fy, Fz, Tx, Ty, Tz in its setpoint frame,
         N and Nm), added to the six controllers' feed-forward inputs on top of ``Kffa a`` and the z weight
         feed-forward (the MagBot's load, :mod:`magbot6d.motion.feedforward`); None: none.
@@ -312,14 +318,21 @@ class Simulation:
         rates = [0.0] * 12
         if velocity is not None:
             rates[0:6] = _rates(velocity, "velocity").ravel()
+        other_acc: FloatArray | None = None
         if acceleration is not None:
-            rates[6:12] = _rates(acceleration, "acceleration").ravel()
+            acc_arr = np.asarray(acceleration, dtype=float)
+            if acc_arr.shape == (2, 6):
+                if not np.isfinite(acc_arr).all():
+                    raise OutOfWorkspace("mover acceleration", "mover accelerations must be finite")
+                other_acc = acc_arr[:, 2:5]
+                acc_arr = acc_arr[:, [0, 1, 5]]
+            rates[6:12] = _rates(acc_arr, "acceleration").ravel()
         extra = None
         if wrench is not None:
             extra = np.asarray(wrench, dtype=float)
             if extra.shape != (2, 6) or not np.isfinite(extra).all():
                 raise OutOfWorkspace("mover wrench", "the wrench feed-forward must be a finite (2, 6) array")
-        self._write_setpoints(magbot, (x1, y1, g1), (x2, y2, g2), rates, rates, extra)
+        self._write_setpoints(magbot, (x1, y1, g1), (x2, y2, g2), rates, rates, extra, other_acc)
 
     def set_platform_target(
         self,
@@ -363,9 +376,11 @@ class Simulation:
         vel: Sequence[float] | None,
         acc: Sequence[float] | None,
         wrench: FloatArray | None = None,
+        zab_acc: FloatArray | None = None,
     ) -> None:
         """Write mocap poses and PID inputs; ``vel``/``acc`` are flat: velocities at 0..5, accelerations at 6..11
-        (mover 1 x, y, gamma, then mover 2), or None; ``wrench`` (2, 6) extra feed-forward, or None."""
+        (mover 1 x, y, gamma, then mover 2), or None; ``wrench`` (2, 6) extra feed-forward, or None;
+        ``zab_acc`` (2, 3) z, alpha, beta acceleration setpoints (Kffa feed-forward only), or None."""
         d = self.data
         ctrl = d.ctrl
         sp = self._setpoints[b]
@@ -414,6 +429,11 @@ class Simulation:
                 ctrl[self._ctrl_a[b][i] + 2] = w[3]
                 ctrl[self._ctrl_b[b][i] + 2] = w[4]
                 ctrl[a + 2] += w[5]
+            if zab_acc is not None:
+                kza, kaa, kba = self._kff_zab[b][i]
+                ctrl[self._ctrl_z[b][i] + 2] += kza * zab_acc[i, 0]
+                ctrl[self._ctrl_a[b][i] + 2] += kaa * zab_acc[i, 1]
+                ctrl[self._ctrl_b[b][i] + 2] += kba * zab_acc[i, 2]
 
     def hand_over_feedforward(self, magbot: int, wrench: ArrayLike) -> None:
         """Bumpless start of a feed-forward: take ``wrench`` (2, 6; N, Nm, setpoint frames) off the integrators.

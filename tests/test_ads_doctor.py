@@ -31,6 +31,23 @@ def test_a_good_plc_passes(emulator: PlcEmulator) -> None:
     assert report["problems"] == []
 
 
+def test_optional_imu_and_wrenches_are_reported() -> None:
+    with PlcEmulator(lifetime_s=30.0, wrench=False) as bare:
+        report = doctor(bare.net_id, bare.address)
+        assert report["ok"], report["summary"]  # absent optional parts are not problems
+        checks = {c["name"]: c["detail"] for c in report["checks"]}
+        assert "absent" in checks["symbol imu (optional)"] and "--imu prompt" in checks["symbol imu (optional)"]
+        assert checks["controller wrenches"].startswith("not exposed")
+    with PlcEmulator(lifetime_s=30.0, imu=True) as full:
+        report = doctor(full.net_id, full.address)
+        checks = {c["name"]: c["detail"] for c in report["checks"]}
+        assert "ST_MagBotImu, 32 bytes" in checks["symbol imu (optional)"]
+        assert checks["controller wrenches"].startswith("exposed")
+    with PlcEmulator(lifetime_s=30.0, imu=True, symbol_overrides={"imu": (16, "ARRAY [1..2] OF LREAL")}) as wrong:
+        report = doctor(wrong.net_id, wrong.address)
+        assert not report["ok"] and "symbol imu (optional)" in report["problems"][0]
+
+
 def test_wrong_symbols_and_sizes_are_named(emulator: PlcEmulator) -> None:
     config = AdsConfig(buffer_size=512, symbols=AdsSymbols(heartbeat="GVL_MagBot.nHeartBeatt"))
     report = doctor(emulator.net_id, emulator.address, config=config)

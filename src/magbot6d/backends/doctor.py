@@ -18,6 +18,7 @@ from pyads import constants
 
 from magbot6d.backends.ads import ads_error_text, is_no_answer, resolve_symbol, symbol_problem
 from magbot6d.backends.ads_config import (
+    FEATURE_WRENCH,
     PLC_CONTRACT_VERSION,
     STATE_NAMES,
     STATUS_DTYPE,
@@ -106,6 +107,29 @@ def _finish(report: dict[str, Any], t0: float) -> dict[str, Any]:
     head = f"{where}: ready to stream" if report["ok"] else f"{where}: {len(report['problems'])} problem(s)"
     report["summary"] = "\n".join([head, *lines])
     return report
+
+
+def _optional_symbols(report: dict[str, Any], conn: pyads.Connection, cfg: AdsConfig) -> None:
+    """Symbols a PLC may leave out: absent is fine (said so), present with the wrong layout is a problem."""
+    for key, (symbol_name, size, type_name) in cfg.optional_symbols().items():
+        try:
+            symbol = resolve_symbol(conn, key, symbol_name)
+        except pyads.ADSError as exc:
+            if getattr(exc, "err_code", None) == 0x710:
+                _check(
+                    report,
+                    f"symbol {key} (optional)",
+                    True,
+                    f"{symbol_name!r} absent: the PLC has no IMU; experiment gear-calibration --backend ads needs "
+                    "--imu prompt (type the readings) or an IMU mapped into it (plc/CONTRACT.md)",
+                )
+            else:
+                _check(report, f"symbol {key} (optional)", False, f"{symbol_name!r}: {ads_error_text(exc)}")
+            continue
+        problem = symbol_problem(cfg, key, symbol)
+        _check(
+            report, f"symbol {key} (optional)", problem is None, problem or f"{symbol_name} {type_name}, {size} bytes"
+        )
 
 
 def _diagnose(report: dict[str, Any], cfg: AdsConfig, net_id: str, ip: str | None, timeout_s: float) -> None:
@@ -200,6 +224,17 @@ def _diagnose(report: dict[str, Any], cfg: AdsConfig, net_id: str, ip: str | Non
                 f"underruns {int(second['underruns'])}"
             )
             _check(report, "stream state", True, text + ("; the next backend open acknowledges it" if faults else ""))
+            wrench = bool(int(second["features"]) & FEATURE_WRENCH)
+            _check(
+                report,
+                "controller wrenches",
+                True,
+                "exposed (payload, control-params and the docking load check can run)"
+                if wrench
+                else "not exposed (optional; payload, control-params and the docking load check need them: "
+                "docs/hardware.md, setup step 4)",
+            )
+        _optional_symbols(report, conn, cfg)
     except pyads.ADSError as exc:
         _check(report, "connection", False, f"lost during the checks: {ads_error_text(exc)}")
     except RuntimeError as exc:

@@ -5,7 +5,10 @@ Measures, with the PLC emulator in its own process (so it does not share the cli
 * latency of one "buffer write plus state read" (``write_setpoints`` of a chunk, then ``read_states``), ms,
   median and p99, and of one bare status read;
 * the largest setpoint rate that streams without an underrun: the emulated PLC's cycle is shortened step by step
-  (1 ms = 1000 setpoints/s, 0.5 ms = 2000/s, ...) and a smooth move is streamed like ``motion.run`` does.
+  (1 ms = 1000 setpoints/s, 0.5 ms = 2000/s, ...) and a smooth move is streamed like ``motion.run`` does;
+* the host cost of ``[ads] wrench_feedforward`` (the MagBot's load encoded into the acceleration setpoints): how
+  many setpoints per second :func:`magbot6d.motion.feedforward.encode_in_acceleration` encodes in the run loop's
+  100-setpoint chunks (it must stay well above the PLC's 1000 per second).
 
 Loopback numbers: they bound the Python/ADS side only; on a real machine add the network and the TwinCAT router.
 
@@ -134,6 +137,25 @@ def stream_trial(rate: float, duration: float, lookahead: int) -> dict[str, Any]
     return result
 
 
+def encoding_rate(repeats: int) -> dict[str, Any]:
+    """Setpoints per second that the acceleration encoding of the wrench feed-forward handles (100-row chunks)."""
+    from magbot6d.motion.feedforward import MagBotDynamics, encode_in_acceleration
+    from magbot6d.motion.motions import single_axis_sweep
+    from magbot6d.motion.timing import MotionLimits
+
+    block = single_axis_sweep("y", count=1, repeats=1, limits=MotionLimits.paper_single_axis()).to_setpoints()
+    dynamics = MagBotDynamics.from_plant()
+    kffa = (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
+    chunk = 100
+    rates = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for start in range(0, len(block), chunk):
+            encode_in_acceleration(block.slice(start, start + chunk), dynamics, kffa)
+        rates.append(len(block) / (time.perf_counter() - t))
+    return {"setpoints_per_s": statistics.median(rates), "chunk": chunk, "rows": len(block), "repeats": repeats}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
@@ -170,10 +192,16 @@ def main(argv: list[str] | None = None) -> int:
         },
         "latency_ms": lat,
         "max_setpoint_rate_per_s": best,
+        "wrench_feedforward_encoding": encoding_rate(3 if args.quick else 7),
         "max_setpoint_rate_note": "largest tried rate (doubling from 1000/s) that streamed a smooth move with "
         "a 1024-setpoint ring and no underrun; the next rate failed or was not tried",
         "trials": trials,
-        "units": {"latency_ms": "ms", "max_setpoint_rate_per_s": "setpoints/s", "cycle_ms": "ms"},
+        "units": {
+            "latency_ms": "ms",
+            "max_setpoint_rate_per_s": "setpoints/s",
+            "cycle_ms": "ms",
+            "wrench_feedforward_encoding.setpoints_per_s": "setpoints/s",
+        },
         "elapsed_s": round(time.perf_counter() - t0, 2),
     }
     if args.json:
@@ -186,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
         )
         print(f"status read:                      median {st['median']:.3f} ms, p99 {st['p99']:.3f} ms")
         print(f"largest setpoint rate without underrun: {best:.0f} setpoints/s (1 ms PLC cycle = 1000 setpoints/s)")
+        enc = report["wrench_feedforward_encoding"]
+        print(f"wrench feed-forward encoding: median {enc['setpoints_per_s']:.0f} setpoints/s ({enc['chunk']}-row chunks)")
         print(f"elapsed {statistics.fmean([report['elapsed_s']]):.1f} s")
     return 0
 

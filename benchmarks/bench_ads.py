@@ -215,7 +215,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"status read:                      median {st['median']:.3f} ms, p99 {st['p99']:.3f} ms")
         print(f"largest setpoint rate without underrun: {best:.0f} setpoints/s (1 ms PLC cycle = 1000 setpoints/s)")
         enc = report["wrench_feedforward_encoding"]
-        print(f"wrench feed-forward encoding: median {enc['setpoints_per_s']:.0f} setpoints/s ({enc['chunk']}-row chunks)")
+        print(
+            f"wrench feed-forward encoding: median {enc['setpoints_per_s']:.0f} setpoints/s ({enc['chunk']}-row chunks)"
+        )
         print(f"elapsed {statistics.fmean([report['elapsed_s']]):.1f} s")
     return 0
 

@@ -1,16 +1,17 @@
 """The experiment commands on ``--backend ads``: accuracy and control-params end to end against the PLC emulator
-(pyads' AdsTestServer on 127.0.0.1), and the studies that refuse the machine with their reasons.
+(pyads' AdsTestServer on 127.0.0.1), the refusal of a study without a machine path, and ``experiment all``
+(payload and gear-calibration on the machine: tests/test_exp_ads_payload_gear.py).
 
-Every emulator is closed by the fixture; each also stops by itself after ``lifetime_s``.
+Every emulator is closed by the ``make_emulator`` fixture (tests/conftest.py); each also stops by itself after
+``lifetime_s``.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -18,28 +19,11 @@ from magbot6d.cli import app
 
 pytest.importorskip("pyads")
 
-from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
+from magbot6d.backends.plc_emulator import PlcEmulator
 
 runner = CliRunner()
-START = np.array([0.48, 0.36, 0.240, 0.0, 0.0, 0.0])
 
 MakeEmulator = Callable[..., PlcEmulator]
-
-
-@pytest.fixture
-def make_emulator() -> Iterator[MakeEmulator]:
-    started: list[PlcEmulator] = []
-
-    def make(**kwargs: object) -> PlcEmulator:
-        kwargs.setdefault("initial_pose", mover_poses(START))
-        kwargs.setdefault("lifetime_s", 40.0)
-        emulator = PlcEmulator(**kwargs).start()  # type: ignore[arg-type]
-        started.append(emulator)
-        return emulator
-
-    yield make
-    for emulator in started:
-        emulator.close()
 
 
 def machine(emulator: PlcEmulator) -> list[str]:
@@ -86,15 +70,16 @@ def test_control_params_without_wrenches_says_so(make_emulator: MakeEmulator, tm
     assert "exposes no controller wrenches" in result.output
 
 
-@pytest.mark.parametrize(
-    ("study", "words"),
-    [("payload", "nine grid positions"), ("gear-calibration", "calibrate gear-ratio")],
-)
-def test_studies_that_need_a_person_or_an_imu_refuse_the_machine(study: str, words: str, tmp_path: Path) -> None:
-    args = ["experiment", study, "--backend", "ads", "--plc", "5.1.2.3.1.1", "--out", str(tmp_path)]
-    result = runner.invoke(app, args)
-    assert result.exit_code == 2
-    assert words in " ".join(result.output.split())
+def test_a_study_without_a_machine_path_refuses_it_with_a_way_to_record() -> None:
+    from magbot6d.errors import ConfigError
+    from magbot6d.experiments.runner import ads_refusal, check_backend
+
+    for study in ("payload", "gear-calibration", "accuracy"):
+        assert ads_refusal(study) is None
+    refusal = ads_refusal("some-sim-study")
+    assert refusal is not None and "analyze accuracy" in refusal
+    with pytest.raises(ConfigError, match="simulation only"):
+        check_backend("ads", "some-sim-study")
 
 
 def test_sim_refuses_plc_and_ip(tmp_path: Path) -> None:
@@ -122,10 +107,10 @@ def test_experiment_all_on_ads_passes_plc_and_skips_refusals(tmp_path: Path, mon
     result = runner.invoke(app, [*args, "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout.strip().splitlines()[-1])
-    assert set(summary["studies"]) == {"accuracy", "control-params"} and summary["failed"] == []
-    assert set(summary["skipped"]) == {"payload", "gear-calibration"}
-    assert "calibrate gear-ratio" in summary["skipped"]["gear-calibration"]
-    assert len(calls) == 2
+    assert set(summary["studies"]) == {"accuracy", "control-params", "gear-calibration"} and summary["failed"] == []
+    assert set(summary["skipped"]) == {"payload"}  # it waits for a person: skipped, not blocking
+    assert "needs a person" in summary["skipped"]["payload"]
+    assert len(calls) == 3
     for cmd in calls:
         assert cmd[cmd.index("--backend") + 1] == "ads"
         assert cmd[cmd.index("--plc") + 1] == "5.1.2.3.1.1" and cmd[cmd.index("--ip") + 1] == "10.0.0.2"

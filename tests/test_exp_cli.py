@@ -37,7 +37,7 @@ def test_gear_calibration_json(tmp_path) -> None:
 
 def test_backend_choice_errors(tmp_path) -> None:
     result = runner.invoke(app, ["experiment", "payload", "--out", str(tmp_path), "--backend", "ads"])
-    assert result.exit_code == 2 and "analyze accuracy" in result.output
+    assert result.exit_code == 2 and "a person must place the payload" in " ".join(result.output.split())
     result = runner.invoke(app, ["experiment", "payload", "--out", str(tmp_path), "--backend", "nope"])
     assert result.exit_code == 2 and "unknown backend" in result.output
 

@@ -269,11 +269,36 @@ def payload_command(
     progress: ProgressOpt = True,
     plc: PlcOption = None,
     ip: IpOption = None,
+    mass: Annotated[
+        float | None, typer.Option("--mass", help="--backend ads: the payload you place, kg (default 0.5).")
+    ] = None,
+    grid_spacing: Annotated[
+        float | None,
+        typer.Option("--grid-spacing", help="--backend ads: spacing of the grid on your platform, mm (default 60)."),
+    ] = None,
+    hold: Annotated[
+        float | None, typer.Option("--hold", help="--backend ads: hold per placement, s (default 3).")
+    ] = None,
+    settle: Annotated[
+        float | None, typer.Option("--settle", help="--backend ads: start of each hold left out, s (default 1).")
+    ] = None,
 ) -> None:
-    """0.5 kg on a 3 x 3 grid: Delta_F (Eq. 8), PCA, and a position/mass estimator from the movers' wrenches."""
+    """0.5 kg on a 3 x 3 grid: Delta_F (Eq. 8), PCA, and a position/mass estimator from the movers' wrenches;
+    with --backend ads a person places the payload at each position (prompts on stderr, Enter on stdin)."""
     from magbot6d.experiments.payload import run_payload
 
     folder = _prepare(out_dir, "payload", backend, plc, ip)
+    machine_only = {"--mass": mass, "--grid-spacing": grid_spacing, "--hold": hold, "--settle": settle}
+    if backend != "sim":
+        if quick or train != 40:
+            from magbot6d.errors import ConfigError
+
+            raise ConfigError(
+                "--quick and --train size the simulated estimator sets; they do not apply to --backend ads"
+            )
+        _machine_payload(folder, backend, plant, plc, ip, machine_only, progress, as_json)
+        return
+    _sim_only(machine_only, backend)
     metrics = run_payload(folder, plant=_plant(plant), seed=seed, train=train, quick=quick, progress=progress)
     e = metrics["estimate"]
     lines = [
@@ -283,6 +308,68 @@ def payload_command(
         f"estimate: position error median {e['position_error_mm']['median']:.3f} mm, max "
         f"{e['position_error_mm']['max']:.3f} mm; mass error median {e['mass_error_g']['median']:.2f} g, max "
         f"{e['mass_error_g']['max']:.2f} g",
+    ]
+    _emit(metrics, as_json, folder, lines)
+
+
+def _sim_only(machine_only: dict[str, Any], backend: str) -> None:
+    """Refuse options given that only apply on a real machine."""
+    given = [name for name, value in machine_only.items() if value is not None]
+    if given:
+        from magbot6d.errors import ConfigError
+
+        raise ConfigError(f"{', '.join(given)} apply to a real machine (--backend ads), not to --backend {backend}")
+
+
+def _interactive() -> bool:
+    """Whether a person can answer on stdin (a terminal)."""
+    return sys.stdin.isatty()
+
+
+def _machine_payload(
+    folder: Path,
+    backend: str,
+    plant: str | None,
+    plc: str | None,
+    ip: str | None,
+    options: dict[str, float | None],
+    progress: bool,
+    as_json: bool,
+) -> None:
+    from contextlib import closing
+
+    from magbot6d.errors import ConfigError
+    from magbot6d.experiments import machine_payload as mp
+    from magbot6d.experiments.payload import GRID_SPACING, PAPER_MASS
+
+    mass = PAPER_MASS if options["--mass"] is None else options["--mass"]
+    spacing_mm = GRID_SPACING * 1e3 if options["--grid-spacing"] is None else options["--grid-spacing"]
+    hold = mp.HOLD_S if options["--hold"] is None else options["--hold"]
+    settle = mp.SETTLE_S if options["--settle"] is None else options["--settle"]
+    if not _interactive():
+        raise ConfigError(mp.NOBODY_TO_PLACE)
+    plant_obj = _plant(plant)
+    with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as machine:
+        metrics = mp.run_machine_payload(
+            folder,
+            machine,
+            mp.placement_prompt(mass),
+            plant=plant_obj,
+            mass=mass,
+            spacing=spacing_mm * 1e-3,
+            hold=hold,
+            settle=settle,
+            progress=progress,
+            backend_name=backend,
+        )
+    err.print("done: take the payload off the platform")
+    grid = metrics["pca_grid"]["affine_r_squared"]
+    lines = [
+        "PCA explained variance: " + ", ".join(f"{v:.4f}" for v in metrics["pca_explained_variance"]),
+        "importance: "
+        + ", ".join(f"{k} {v:.3f}" for k, v in sorted(metrics["importance"].items(), key=lambda kv: -kv[1])),
+        f"grid from (PC1, PC2), affine R²: x {grid['x']:.4f}, y {grid['y']:.4f}",
+        "estimate: not fitted on the machine (needs dozens of random placements and several masses)",
     ]
     _emit(metrics, as_json, folder, lines)
 
@@ -304,11 +391,34 @@ def gear_calibration_command(
     progress: ProgressOpt = True,
     plc: PlcOption = None,
     ip: IpOption = None,
+    imu: Annotated[
+        str | None,
+        typer.Option(
+            "--imu",
+            help="--backend ads: where the tilt comes from: plc (the PLC's IMU symbol, default) or prompt (you "
+            "type 'alpha beta' in deg after each step).",
+        ),
+    ] = None,
+    dwell: Annotated[
+        float | None, typer.Option("--dwell", help="--backend ads: dwell after each turn before reading, s (0.5).")
+    ] = None,
+    quick: Annotated[
+        bool, typer.Option("--quick", help="--backend ads: 26 deg steps (6 readings per axis; a smoke test).")
+    ] = False,
 ) -> None:
-    """The paper's IMU calibration in the simulation: turn each mover, fit the tilt, recover s_a and s_b."""
+    """The paper's IMU calibration in the simulation: turn each mover, fit the tilt, recover s_a and s_b;
+    with --backend ads on the machine, the tilt from the PLC's IMU or typed in."""
     from magbot6d.experiments.gear_experiment import run_gear_calibration
 
     folder = _prepare(out_dir, "gear-calibration", backend, plc, ip)
+    if backend != "sim":
+        if hardware_like:
+            from magbot6d.errors import ConfigError
+
+            raise ConfigError("--hardware-like picks a simulated profile; it does not apply to --backend ads")
+        _machine_gear(folder, backend, plant, plc, ip, imu, dwell, quick, approach, progress, as_json)
+        return
+    _sim_only({"--imu": imu, "--dwell": dwell, "--quick": True if quick else None}, backend)
     metrics = run_gear_calibration(
         folder, plant=_plant(plant), seed=seed, hardware_like=hardware_like, approach_deg=approach, progress=progress
     )
@@ -317,6 +427,47 @@ def gear_calibration_command(
         f"true {metrics[key]['true']:.5f}, R² {metrics[key]['r_squared']:.6f}"
         for key in ("s_a", "s_b")
     ]
+    _emit(metrics, as_json, folder, lines)
+
+
+def _machine_gear(
+    folder: Path,
+    backend: str,
+    plant: str | None,
+    plc: str | None,
+    ip: str | None,
+    imu: str | None,
+    dwell: float | None,
+    quick: bool,
+    approach: float,
+    progress: bool,
+    as_json: bool,
+) -> None:
+    from contextlib import closing
+
+    from magbot6d.experiments.machine_gear import DWELL_S, run_machine_gear_calibration
+
+    plant_obj = _plant(plant)
+    with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as machine:
+        metrics = run_machine_gear_calibration(
+            folder,
+            machine,
+            imu="plc" if imu is None else imu,
+            plant=plant_obj,
+            approach_deg=approach,
+            dwell_s=DWELL_S if dwell is None else dwell,
+            quick=quick,
+            progress=progress,
+            backend_name=backend,
+            plant_path=None if plant in (None, "lab") else plant,
+        )
+    lines = [
+        f"{key}: fit {metrics[key]['fit']:.5f} (95 % CI {metrics[key]['ci95'][0]:.5f}-{metrics[key]['ci95'][1]:.5f}), "
+        f"plant file {metrics[key]['plant']:.5f} ({metrics[key]['difference_percent']:+.2f} %), "
+        f"R² {metrics[key]['r_squared']:.6f}"
+        for key in ("s_a", "s_b")
+    ]
+    lines.append(f"to store them: {escape(metrics['store']['command'])}")
     _emit(metrics, as_json, folder, lines)
 
 
@@ -355,8 +506,9 @@ def all_command(
 ) -> None:
     """Run every experiment command (each in its own process) into OUT/<study>/; summary of their metrics.
 
-    With a backend other than sim, studies that cannot run there are skipped (listed with the reason)."""
-    from magbot6d.experiments.runner import ads_refusal, check_backend, resolve_out_dir
+    With a backend other than sim, studies that cannot run there or that wait for a person (payload placement)
+    are skipped, listed with the reason."""
+    from magbot6d.experiments.runner import check_backend, machine_skip, resolve_out_dir
 
     check_backend(backend, "accuracy", plc, ip)  # an unknown backend or a stray --plc fails before anything runs
     folder = resolve_out_dir(out_dir, "all")
@@ -371,7 +523,7 @@ def all_command(
         if "--seed" in accepted:
             cmd += ["--seed", str(seed)]
         if backend != "sim":
-            refusal = ads_refusal(name) if "--backend" in accepted else "has no --backend option (simulation only)"
+            refusal = machine_skip(name) if "--backend" in accepted else "has no --backend option (simulation only)"
             if refusal is not None:
                 skipped[name] = refusal
                 if not as_json:
@@ -413,7 +565,7 @@ def all_command(
         for name, r in results.items():
             out.print(f"{name}: {'failed: ' + r['error'] if 'error' in r else 'ok'}")
         for name in skipped:
-            out.print(f"{name}: skipped (cannot run on --backend {backend})")
+            out.print(f"{name}: skipped on --backend {backend}")
         out.print(f"report: {escape(str(folder / 'report.md'))}")
     if summary["failed"]:
         raise typer.Exit(1)

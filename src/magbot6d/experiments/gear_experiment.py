@@ -50,6 +50,56 @@ def _ramp(sim: Any, start: Sequence[Sequence[float]], end: Sequence[Sequence[flo
         sim.step()
 
 
+def sweep_offsets(
+    plant: Plant = LAB_PLANT,
+    span_deg: float = SPAN_DEG,
+    step_deg: float = STEP_DEG,
+    approach_deg: float = APPROACH_DEG,
+) -> np.ndarray:
+    """Mover rotations of the readings, deg, centred on the heading (-span/2 .. +span/2 in ``step_deg``).
+
+    Raises ConfigError for a step outside (0, span], a negative approach, or a span that (with the approach
+    below its start) would tilt the platform past its alpha or beta limit.
+    """
+    if not (math.isfinite(span_deg) and math.isfinite(step_deg) and 0.0 < step_deg <= span_deg):
+        raise ConfigError(f"step {step_deg} deg must be in (0, span {span_deg} deg]")
+    if not (math.isfinite(approach_deg) and approach_deg >= 0.0):
+        raise ConfigError(f"the approach must be >= 0 deg, got {approach_deg!r}")
+    g = plant.platform
+    for axis, limit, ratio in (("alpha", g.alpha_max, g.gear_ratio_alpha), ("beta", g.beta_max, g.gear_ratio_beta)):
+        if (0.5 * math.radians(span_deg) + math.radians(approach_deg)) * ratio > limit + 1e-9:
+            raise ConfigError(
+                f"a {span_deg:g} deg span tilts {axis} by "
+                f"{math.degrees((0.5 * math.radians(span_deg) + math.radians(approach_deg)) * ratio):.1f} deg "
+                f"(with the {approach_deg:g} deg approach), "
+                f"past the {math.degrees(limit):.1f} deg limit; use a smaller --span"
+            )
+    return np.arange(-0.5 * span_deg, 0.5 * span_deg + 1e-9, step_deg)
+
+
+def fit_readings(readings: Sequence[tuple[str, float, float]]) -> dict[str, GearFit]:
+    """The :func:`fit_gear_ratio` line of each axis (alpha, beta) through (axis, mover_deg, tilt_deg) readings."""
+    fits: dict[str, GearFit] = {}
+    for axis in ("alpha", "beta"):
+        xs = [m for a, m, _ in readings if a == axis]
+        ys = [t for a, _, t in readings if a == axis]
+        fits[axis] = fit_gear_ratio(xs, ys, axis)
+    return fits
+
+
+def fit_metrics(fit: GearFit) -> dict[str, Any]:
+    """What every gear study reports of one fit (ratio, CI, R², intercept, readings)."""
+    return {
+        "fit": fit.ratio,
+        "ci95": list(fit.ratio_ci95),
+        "r_squared": fit.r_squared,
+        "intercept_deg": fit.intercept_deg,
+        "residual_std_deg": fit.residual_std_deg,
+        "sign_flipped": fit.sign_flipped,
+        "samples": fit.samples,
+    }
+
+
 def collect_readings(
     plant: Plant = LAB_PLANT,
     *,
@@ -68,17 +118,7 @@ def collect_readings(
     from magbot6d.motion.motions import tilt_spot
     from magbot6d.sim import Simulation
 
-    if not (0.0 < step_deg <= span_deg):
-        raise ConfigError(f"step {step_deg} deg must be in (0, span {span_deg} deg]")
-    g = plant.platform
-    for axis, limit, ratio in (("alpha", g.alpha_max, g.gear_ratio_alpha), ("beta", g.beta_max, g.gear_ratio_beta)):
-        if (0.5 * math.radians(span_deg) + math.radians(approach_deg)) * ratio > limit + 1e-9:
-            raise ConfigError(
-                f"a {span_deg:g} deg span tilts {axis} by "
-                f"{math.degrees((0.5 * math.radians(span_deg) + math.radians(approach_deg)) * ratio):.1f} deg "
-                f"(with the {approach_deg:g} deg approach), "
-                f"past the {math.degrees(limit):.1f} deg limit; use a smaller --span"
-            )
+    offsets = sweep_offsets(plant, span_deg, step_deg, approach_deg)
     rng = np.random.default_rng(seed)
     x, y, z, gamma = tilt_spot(plant)
     pose = (x, y, z, 0.0, 0.0, gamma)
@@ -89,7 +129,6 @@ def collect_readings(
     sim.reset(pose)
     sim.set_platform_target(pose)
     home = tuple(tuple(float(v) for v in row) for row in np.asarray(sim.get_state().setpoints)[0])
-    offsets = np.arange(-0.5 * span_deg, 0.5 * span_deg + 1e-9, step_deg)
     readings: list[tuple[str, float, float]] = []
     total = 2 * len(offsets)
     done = 0
@@ -147,24 +186,16 @@ def run_gear_calibration(
             progress=lambda d, t: bars.update(task, d, t),
         )
     csv_path = write_calibration_csv(out_dir / "gear_readings.csv", readings)
-    fits: dict[str, GearFit] = {}
-    for axis in ("alpha", "beta"):
-        xs = [m for a, m, _ in readings if a == axis]
-        ys = [t for a, _, t in readings if a == axis]
-        fits[axis] = fit_gear_ratio(xs, ys, axis)
+    fits = fit_readings(readings)
     true = {"alpha": plant.platform.gear_ratio_alpha, "beta": plant.platform.gear_ratio_beta}
     metrics: dict[str, Any] = {}
     for key, axis in (("s_a", "alpha"), ("s_b", "beta")):
         fit = fits[axis]
         metrics[key] = {
-            "fit": fit.ratio,
+            **fit_metrics(fit),
             "true": true[axis],
-            "ci95": list(fit.ratio_ci95),
-            "r_squared": fit.r_squared,
             "error_percent": 100.0 * (fit.ratio - true[axis]) / true[axis],
             "true_in_ci95": fit.ratio_ci95[0] <= true[axis] <= fit.ratio_ci95[1],
-            "intercept_deg": fit.intercept_deg,
-            "samples": fit.samples,
         }
     metrics["setup"] = {
         "span_deg": SPAN_DEG,
@@ -210,9 +241,8 @@ def _plot(path: Path, readings: list[tuple[str, float, float]], fits: dict[str, 
     return path
 
 
-def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
-    from magbot6d.report import markdown_table, write_markdown
-
+def fit_table(metrics: dict[str, Any], reference: str, percent: str) -> list[list[str]]:
+    """Report rows of s_a and s_b: ratio, fit, 95 % CI, ``metrics[key][reference]``, ``[percent]`` %, R², intercept."""
     rows = []
     for key in ("s_a", "s_b"):
         m = metrics[key]
@@ -221,12 +251,19 @@ def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
                 key,
                 f"{m['fit']:.5f}",
                 f"[{m['ci95'][0]:.5f}, {m['ci95'][1]:.5f}]",
-                f"{m['true']:.5f}",
-                f"{m['error_percent']:+.2f} %",
+                f"{m[reference]:.5f}",
+                f"{m[percent]:+.2f} %",
                 f"{m['r_squared']:.6f}",
                 f"{m['intercept_deg']:.3f}",
             ]
         )
+    return rows
+
+
+def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
+    from magbot6d.report import markdown_table, write_markdown
+
+    rows = fit_table(metrics, "true", "error_percent")
     s = metrics["setup"]
     write_markdown(
         out_dir / "report.md",

@@ -20,7 +20,7 @@ import math
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -40,14 +40,53 @@ PLATFORM_SOURCE_NOTE = (
     "(<axis>_meas_<unit>) into each saved record.csv and run `magbot6d analyze accuracy record.csv`"
 )
 
-NO_WRENCH_MESSAGE = (
-    "the PLC exposes no controller wrenches (its status does not set the wrench feature bit): the control-params "
-    "study needs mover 1's alpha torque from the XPlanar driver's scope data; copy the controllers' forces and "
-    "torques into `MAIN.aWrench` and set `bWrenchValid := TRUE` in the PLC project (docs/hardware.md, setup step 4)"
-)
+
+def no_wrench_message(need: str) -> str:
+    """Why a study that needs controller wrenches cannot run; ``need`` says what it needs them for."""
+    return (
+        f"the PLC exposes no controller wrenches (its status does not set the wrench feature bit): {need} from "
+        "the XPlanar driver's scope data; copy the controllers' forces and torques into `MAIN.aWrench` and set "
+        "`bWrenchValid := TRUE` in the PLC project (docs/hardware.md, setup step 4)"
+    )
+
+
+NO_WRENCH_MESSAGE = no_wrench_message("the control-params study needs mover 1's alpha torque")
 
 START_TOLERANCE = 1e-6
 """Platform pose difference (m, rad) below which a trajectory starts where the machine is (no transfer)."""
+
+
+def check_hold(duration: float, settle: float, names: tuple[str, str] = ("duration", "settle")) -> None:
+    """ConfigError unless ``duration`` > 0 s and 0 <= ``settle`` < ``duration`` (a hold and its excluded start)."""
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ConfigError(f"{names[0]} must be > 0 s, got {duration!r}")
+    if not (math.isfinite(settle) and 0.0 <= settle < duration):
+        raise ConfigError(f"{names[1]} must be in [0, {names[0]}) s = [0, {duration:g}), got {settle!r}")
+
+
+def hold_window(times: np.ndarray, settle: float, duration: float, minimum: int = 16) -> np.ndarray:
+    """Boolean mask of a hold's samples after its first ``settle`` s; ConfigError if fewer than ``minimum``."""
+    window = np.asarray(times) >= times[0] + settle
+    if int(window.sum()) < minimum:
+        raise ConfigError(
+            f"settle time {settle:g} s leaves {int(window.sum())} samples of a {duration:g} s hold (fewer than "
+            f"{minimum}); hold longer or settle shorter"
+        )
+    return window
+
+
+def ask_operator(question: str, reader: TextIO, writer: TextIO, nobody: str) -> str:
+    """Write ``question`` to ``writer`` and return the operator's line (stripped) from ``reader``.
+
+    Raises ConfigError(``nobody``) at the end of the input: no one is there to answer.
+    """
+    writer.write(question)
+    writer.flush()
+    line = reader.readline()
+    if not line:
+        writer.write("\n")
+        raise ConfigError(nobody)
+    return line.strip()
 
 
 def platform_pose_now(backend: Backend, plant: Plant = LAB_PLANT) -> np.ndarray:
@@ -248,10 +287,7 @@ def run_machine_control_params(
     from magbot6d.experiments.oscillation import OscillationDetector, features
     from magbot6d.experiments.runner import ProgressBars, write_json
 
-    if not (math.isfinite(duration) and duration > 0.0):
-        raise ConfigError(f"duration must be > 0 s, got {duration!r}")
-    if not (math.isfinite(settle) and 0.0 <= settle < duration):
-        raise ConfigError(f"settle must be in [0, duration), got {settle!r}")
+    check_hold(duration, settle)
     started = time.perf_counter()
     if backend.current_state().mover_wrench is None:
         raise ConfigError(NO_WRENCH_MESSAGE)
@@ -267,10 +303,7 @@ def run_machine_control_params(
     if not np.isfinite(torque).all():
         raise ConfigError(NO_WRENCH_MESSAGE + " (some cycles of the hold came without wrenches)")
     period = backend.cycle_period
-    window = record.time >= record.time[0] + settle
-    if window.sum() < 16:
-        raise ConfigError(f"settle time {settle} s leaves too few samples of a {duration:g} s hold")
-    trace = torque[window]
+    trace = torque[hold_window(record.time, settle, duration)]
     detector = OscillationDetector()
     f = features(trace, period, detector.band)
     label = "configured" if param_set is None else str(param_set)

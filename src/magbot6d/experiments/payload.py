@@ -309,17 +309,24 @@ def _plot(path: Path, grid: dict[str, tuple[float, float]], pca: dict[str, Any])
     fig.savefig(path, dpi=90)
 
 
-def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
-    from magbot6d.report import markdown_table, write_markdown
+def delta_table(metrics: dict[str, Any]) -> str:
+    """Markdown table of ``metrics["delta_f"]`` (Eq. 8 per position) with each position's PCA projection."""
+    from magbot6d.report import markdown_table
 
-    setup = metrics["setup"]
-    est = metrics["estimate"]
-    delta_rows = [
+    rows = [
         [label]
         + [f"{d[c]:.4f}" for c in WRENCH_COMPONENTS]
         + [", ".join(f"{v:.3f}" for v in metrics["pca_projection"][label])]
         for label, d in metrics["delta_f"].items()
     ]
+    return markdown_table(["position", *WRENCH_COMPONENTS, "PC1, PC2"], rows)
+
+
+def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
+    from magbot6d.report import markdown_table, write_markdown
+
+    setup = metrics["setup"]
+    est = metrics["estimate"]
     importance = sorted(metrics["importance"].items(), key=lambda kv: -kv[1])
     test_rows = [
         [
@@ -344,7 +351,7 @@ def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
         ),
         (
             "Δ_F per position (paper Eq. 8) and PCA",
-            markdown_table(["position", *WRENCH_COMPONENTS, "PC1, PC2"], delta_rows)
+            delta_table(metrics)
             + f"\n\nExplained variance ratio: {', '.join(f'{v:.4f}' for v in metrics['pca_explained_variance'])}. "
             + "Importance of the components: "
             + ", ".join(f"{k} {v:.3f}" for k, v in importance)

@@ -29,24 +29,35 @@ def resolve_out_dir(out_dir: Path | None, study: str, runs: Path = Path("runs"))
     return out_dir
 
 
-MACHINE_STUDIES = ("accuracy", "control-params", "docking", "application", "reconfiguration")
-"""Studies that run on a real machine too (``--backend ads``, :mod:`magbot6d.experiments.machine`)."""
+MACHINE_STUDIES = (
+    "accuracy",
+    "control-params",
+    "payload",
+    "gear-calibration",
+    "docking",
+    "application",
+    "reconfiguration",
+)
+"""Studies that run on a real machine too (``--backend ads``; :mod:`magbot6d.experiments.machine`,
+:mod:`~magbot6d.experiments.machine_payload`, :mod:`~magbot6d.experiments.machine_gear`)."""
 
-ADS_REFUSALS = {
+ADS_REFUSALS: dict[str, str] = {}
+"""Why a simulation-only study refuses ``--backend ads`` (none of the registered studies does now)."""
+
+NEEDS_PERSON = {
     "payload": (
-        "experiment payload cannot run on --backend ads yet: it needs a person to place the 0.5 kg payload at each "
-        "of the nine grid positions between the runs, which is not automated; on the machine `experiment accuracy` "
-        "and `experiment control-params` run with --backend ads, and a run recorded with `magbot6d run MOTION "
-        "--backend ads --plc ID` plus motion capture goes to `magbot6d analyze accuracy LOG.csv`"
-    ),
-    "gear-calibration": (
-        "experiment gear-calibration cannot run on --backend ads: it needs the platform tilt from an IMU, which the "
-        "ADS backend does not read; turn each mover, record mover angle and IMU tilt, and fit them with "
-        "`magbot6d calibrate gear-ratio DATA.csv` (docs/experiments.md); a motion-capture log of a run goes to "
-        "`magbot6d analyze accuracy LOG.csv`"
+        "needs a person at the machine to place the payload ten times (empty, then nine grid positions) and "
+        "press Enter each time: run `magbot6d experiment payload --backend ads --plc ID [--ip ADDR]` on its own, "
+        "in a terminal at the machine"
     ),
 }
-"""Why each simulation-only study refuses ``--backend ads``."""
+"""Machine studies that wait for a person; ``experiment all`` skips them with this reason instead of blocking
+(``experiment gear-calibration`` runs there with ``--imu plc``; ``--imu prompt`` needs a person too)."""
+
+
+def machine_skip(study: str) -> str | None:
+    """Why ``experiment all --backend ads`` does not run ``study`` (refused, or it needs a person), else None."""
+    return ads_refusal(study) or NEEDS_PERSON.get(study)
 
 
 def ads_refusal(study: str) -> str | None:

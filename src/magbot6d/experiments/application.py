@@ -249,25 +249,37 @@ def run_application(
             progress(f"trial {k + 1}/{trials}: {'ok' if trial.success else 'FAIL'} ({trial.detail})")
     cycles = np.array([t.cycle_time_s for t in results])
     success = sum(1 for t in results if t.success)
-    segments = {s.name: round((s.stop - s.start) * trajectory.period, 4) for s in trajectory.segments}
     return {
         "experiment": "application",
         "plant": plant.name,
         "seed": seed,
         "success": success,
         "trials": trials,
-        "cycle_time_s": {"median": float(np.median(cycles)), "max": float(cycles.max()), "min": float(cycles.min())},
-        "throughput_per_min": 60.0 / float(np.median(cycles)),
+        **cycle_summary(cycles, trajectory, plan),
+        "runs": [t.as_dict() for t in results],
+        "wall_time_s": time.perf_counter() - started,
+        "_trajectory": trajectory,
+    }
+
+
+def cycle_summary(cycles: np.ndarray, trajectory: PlatformTrajectory, plan: CyclePlan) -> dict[str, Any]:
+    """The metrics of ``cycles`` (cycle times, s) of ``trajectory``: ``cycle_time_s`` (median, max, min),
+    ``throughput_per_min``, ``paper``, ``segments_s`` (planned step durations) and ``limits``."""
+    median = float(np.median(cycles)) if cycles.size else math.nan
+    return {
+        "cycle_time_s": {
+            "median": median,
+            "max": float(cycles.max()) if cycles.size else math.nan,
+            "min": float(cycles.min()) if cycles.size else math.nan,
+        },
+        "throughput_per_min": 60.0 / median,
         "paper": {"success": 10, "trials": 10, "cycle_time_s": PAPER_CYCLE_S, "throughput_per_min": 14},
-        "segments_s": segments,
+        "segments_s": {s.name: round((s.stop - s.start) * trajectory.period, 4) for s in trajectory.segments},
         "limits": {
             "loaded_acceleration_m_s2": plan.loaded_acceleration,
             "empty_acceleration_m_s2": plan.empty_acceleration,
             "velocity_m_s": max(plan.loaded_velocity, plan.empty_velocity),
         },
-        "runs": [t.as_dict() for t in results],
-        "wall_time_s": time.perf_counter() - started,
-        "_trajectory": trajectory,
     }
 
 

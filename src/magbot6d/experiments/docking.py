@@ -80,14 +80,15 @@ class Trial:
     """One drop-off or pick-up, with what was measured."""
 
     kind: str
-    success: bool
+    success: bool | None
+    """None: not verified (a machine run without a sensor or an operator to tell; never in the simulation)."""
     failure: str | None
     detail: str
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """True station minus believed station: dx, dy (m, world), dyaw (rad)."""
     duration_s: float = 0.0
     """Planned duration of the manoeuvre, s."""
-    metrics: dict[str, float] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -120,6 +121,25 @@ def _speed(sim: Any, latches: Latches, seconds: float = 0.1) -> float:
     return float(np.linalg.norm(_pose(sim)[:3] - before) / seconds)
 
 
+def following_jam(phase: str, error: float, criteria: SuccessCriteria) -> str | None:
+    """Why a mover following error of ``error`` (m) in ``phase`` is a jam, or None."""
+    if error > criteria.jam_following_error:
+        return (
+            f"mover following error {error * 1e3:.2f} mm in {phase} (limit {criteria.jam_following_error * 1e3:.2f} mm)"
+        )
+    return None
+
+
+def contact_following_error(phase_errors: Mapping[str, float]) -> float:
+    """The largest of ``phase_errors`` (phase name -> m) over :data:`CONTACT_PHASES`, m."""
+    return max((phase_errors.get(p, 0.0) for p in CONTACT_PHASES), default=0.0)
+
+
+def station_mm_deg(station: Station) -> dict[str, float]:
+    """``station`` for reports: x, y in mm, yaw in deg."""
+    return {"x_mm": station.x * 1e3, "y_mm": station.y * 1e3, "yaw_deg": math.degrees(station.yaw)}
+
+
 def _jam(log: Any, criteria: SuccessCriteria) -> str | None:
     if log.error is not None:
         return f"simulation guard: {log.error}"
@@ -130,12 +150,9 @@ def _jam(log: Any, criteria: SuccessCriteria) -> str | None:
                 f"station contact force {force:.0f} N held for {criteria.jam_force_duration * 1e3:.0f} ms in {phase} "
                 f"(limit {criteria.jam_force:.0f} N)"
             )
-        error = log.phase_following_error.get(phase, 0.0)
-        if error > criteria.jam_following_error:
-            return (
-                f"mover following error {error * 1e3:.2f} mm in {phase} "
-                f"(limit {criteria.jam_following_error * 1e3:.2f} mm)"
-            )
+        jam = following_jam(phase, log.phase_following_error.get(phase, 0.0), criteria)
+        if jam:
+            return jam
     return None
 
 
@@ -166,9 +183,7 @@ def _execute(sim: Any, latches: Latches, plan: Any, logs: list[Any] | None, **op
 def _metrics_of(log: Any) -> dict[str, float]:
     return {
         "max_station_force_N": float(log.max_station_force),
-        "max_contact_following_error_mm": float(
-            max((log.phase_following_error.get(p, 0.0) for p in CONTACT_PHASES), default=0.0) * 1e3
-        ),
+        "max_contact_following_error_mm": float(contact_following_error(log.phase_following_error) * 1e3),
     }
 
 
@@ -456,7 +471,7 @@ def run_docking(
     return {
         "experiment": "docking",
         "plant": plant.name,
-        "station": {"x_mm": station.x * 1e3, "y_mm": station.y * 1e3, "yaw_deg": math.degrees(station.yaw)},
+        "station": station_mm_deg(station),
         "seed": seed,
         "placement_noise": {"xy_mm": placement_noise[0] * 1e3, "yaw_deg": math.degrees(placement_noise[1])},
         "drop_off": {**_rate(drops), "runs": [t.as_dict() for t in drops]},

@@ -16,13 +16,16 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.sim.docking import DEFAULT_STATION, Latches, Station, docking_scene_edit
+
+if TYPE_CHECKING:
+    from magbot6d.motion.docking import MoverPlan
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,6 +44,10 @@ WORKPIECE = Workpiece()
 SLIP_LIMIT = 0.003
 """Largest workpiece displacement on mover 2 during the transport, m (MuJoCo's soft friction lets a held box
 creep ~1.5 mm elastically at 5 m/s^2 and spring back; a real slip would keep growing)."""
+SPOT_TOLERANCE = 0.002
+"""Largest distance of a mover from its far spot at the end of the transport's way out, m."""
+TRANSPORT_LIMITS = (1.0, 5.0)
+"""Mover speed (m/s) and acceleration (m/s^2) limits of the transport."""
 
 
 def add_workpiece(spec: mujoco.MjSpec, piece: Workpiece = WORKPIECE) -> None:
@@ -89,25 +96,42 @@ def workpiece_on_mover(sim: Any, piece: Workpiece = WORKPIECE) -> np.ndarray:
 
 def transport_spots(sim: Any, station: Station) -> tuple[np.ndarray, np.ndarray]:
     """(2, 3) mover poses: where the transport starts (the pick-up's start) and its far spots."""
+    return spots_for(sim.plant, station)
+
+
+def spots_for(plant: Plant, station: Station) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`transport_spots` for ``plant`` (no simulation needed: a real machine runs the same task)."""
     from magbot6d.motion.docking import retreat_movers
 
-    start = retreat_movers(sim.plant, station)
+    start = retreat_movers(plant, station)
     far = start.copy()
     far[0, :2] = (0.20, 0.12)  # mover 1: a round trip on its own side
     far[1, :2] = (0.78, 0.12)  # mover 2: the delivery spot near the near tile edge
     return start, far
 
 
-def transport_task(sim: Any, latches: Latches, logs: list[Any], station: Station) -> dict[str, Any]:
-    """The movers alone: out to their far spots and back, 1 m/s and 5 m/s^2; measured as in the module docstring."""
-    from magbot6d.motion.docking import execute, movers_only
+def transport_plan(plant: Plant, station: Station, here: Any) -> tuple[MoverPlan, np.ndarray, np.ndarray]:
+    """The transport as a movers-only plan from mover poses ``here`` (2, 3): out to the far spots and back.
+
+    Returns the plan (phases ``transport_out``, ``transport_back``), the start and the far spots.
+    """
+    from magbot6d.motion.docking import movers_only
     from magbot6d.motion.timing import MotionLimits
 
-    start, far = transport_spots(sim, station)
-    limits = MotionLimits.from_plant(sim.plant, velocity=1.0, acceleration=5.0)
-    here = np.asarray(sim.get_state().setpoints)[0]
-    plan = movers_only(here, [far, start], sim.plant, limits=limits)
+    start, far = spots_for(plant, station)
+    velocity, acceleration = TRANSPORT_LIMITS
+    limits = MotionLimits.from_plant(plant, velocity=velocity, acceleration=acceleration)
+    plan = movers_only(here, [far, start], plant, limits=limits)
     plan.phases[0].name, plan.phases[1].name = "transport_out", "transport_back"
+    return plan, start, far
+
+
+def transport_task(sim: Any, latches: Latches, logs: list[Any], station: Station) -> dict[str, Any]:
+    """The movers alone: out to their far spots and back, 1 m/s and 5 m/s^2; measured as in the module docstring."""
+    from magbot6d.motion.docking import execute
+
+    here = np.asarray(sim.get_state().setpoints)[0]
+    plan, _start, far = transport_plan(sim.plant, station, here)
     magbot_before = np.array(tuple(sim.platform_pose(0)))
     worst = {"slip": 0.0, "magbot": 0.0}
     reached = {"error": math.inf}
@@ -130,7 +154,7 @@ def transport_task(sim: Any, latches: Latches, logs: list[Any], station: Station
     ok = (
         log.error is None
         and worst["slip"] < SLIP_LIMIT
-        and reached["error"] < 0.002
+        and reached["error"] < SPOT_TOLERANCE
         and worst["magbot"] < 0.0003
         and not any(latches.latched)
     )
@@ -138,7 +162,7 @@ def transport_task(sim: Any, latches: Latches, logs: list[Any], station: Station
         detail = f"the movers failed: {log.error}"
     elif worst["slip"] >= SLIP_LIMIT:
         detail = f"the workpiece slipped {worst['slip'] * 1e3:.1f} mm on mover 2"
-    elif reached["error"] >= 0.002:
+    elif reached["error"] >= SPOT_TOLERANCE:
         detail = f"a mover missed its spot by {reached['error'] * 1e3:.1f} mm"
     elif worst["magbot"] >= 0.0003:
         detail = f"the docked MagBot moved {worst['magbot'] * 1e3:.2f} mm"
@@ -160,7 +184,7 @@ def run_reconfiguration(
     *, plant: Plant = LAB_PLANT, station: Station = DEFAULT_STATION, seed: int = 0
 ) -> tuple[dict[str, Any], list[Any]]:
     """Drop-off, transport, pick-up on one simulation; returns the metrics and the execution logs."""
-    from magbot6d.experiments.docking import drop_off_trial, pick_up_trial, start_pose
+    from magbot6d.experiments.docking import drop_off_trial, pick_up_trial, start_pose, station_mm_deg
     from magbot6d.sim import Simulation
 
     started = time.perf_counter()
@@ -186,12 +210,12 @@ def run_reconfiguration(
         "experiment": "reconfiguration",
         "plant": plant.name,
         "seed": seed,
-        "station": {"x_mm": true.x * 1e3, "y_mm": true.y * 1e3, "yaw_deg": math.degrees(true.yaw)},
+        "station": station_mm_deg(true),
         "success": bool(drop.success and transport["success"] and pick is not None and pick.success),
-        "drop_off": {"success": int(drop.success), "trials": 1, **drop.as_dict()},
+        "drop_off": {"success": int(bool(drop.success)), "trials": 1, **drop.as_dict()},
         "transport": transport,
         "pick_up": {
-            "success": int(pick is not None and pick.success),
+            "success": int(bool(pick is not None and pick.success)),
             "trials": 1 if pick is not None else 0,
             **(pick.as_dict() if pick is not None else {}),
         },

@@ -1,0 +1,297 @@
+"""``experiment docking | application | reconfiguration --backend ads`` against the PLC emulator (real ADS on
+127.0.0.1), with a plant model in which the MagBot's weight moves between the movers and the station.
+
+The ADS backend's own setpoint check accepts only mover pairs that are a valid MagBot pose, and a drop-off slides
+the movers out of the MagBot's rails (568 mm apart, the mechanism allows 454), so today every docking plan is
+refused before anything moves (:func:`test_docking_is_refused_before_anything_moves`). The tests of the verdicts
+run with :func:`mover_only`, which replaces only that pair check (every other limit of the ADS backend still
+applies), standing in for the mover-only mode the backend needs (see the module docstring of
+``magbot6d.experiments.machine_docking``). The emulator runs in real time: a drop-off + pick-up trial is ~6.5 s.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from magbot6d.cli import app
+
+pytest.importorskip("pyads")
+
+from magbot6d.backends import ads
+from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
+from magbot6d.control.gains import STANDARD_GRAVITY
+from magbot6d.experiments.docking import start_pose
+from magbot6d.experiments.machine_docking import run_machine_docking, weight_share
+from magbot6d.geometry import LAB_PLANT
+from magbot6d.motion.docking import DEFAULT_STATION, DOCK, Station, hold_movers
+
+runner = CliRunner()
+SHARE = weight_share(LAB_PLANT)
+MOVER_WEIGHT = STANDARD_GRAVITY * LAB_PLANT.mover.mass
+BEGIN = start_pose(DEFAULT_STATION)
+"""Where the docking trials start: 100 mm before the pre-dock pose (the emulator starts the movers there)."""
+ELSEWHERE = np.array([0.48, 0.36, 0.240, 0.0, 0.0, 0.0])
+
+
+class DockingLoad:
+    """Movers under a MagBot that can be left at a station and taken up again; actual = set (SI, every cycle).
+
+    The MagBot is ``carried`` (each mover's controller z force is its own weight plus the MagBot's share) until
+    both movers reach their hold spots at the station (the counter pins push the spring pins out: ``released``);
+    each mover then sheds its share once its rail has slid out of the MagBot's groove (more than the engagement
+    length outward along the station's x): ``docked``. A pick-up ``seats`` the rails when both movers are back at
+    the hold spots, and the MagBot is ``carried`` again once the movers have pulled it 5 mm out of the forks
+    (along the station's -y). ``releases=False``: the pins never let go (the MagBot stays on the movers);
+    ``takes_up=False``: the rails never seat (the MagBot stays in the station). Gaussian noise of 0.3 N on z.
+    ``lag``: actual poses trail the setpoints by this many cycles (a mover held back).
+    """
+
+    def __init__(
+        self, station: Station = DEFAULT_STATION, *, releases: bool = True, takes_up: bool = True, lag: int = 0
+    ) -> None:
+        self.station = station
+        self.hold = [station.to_local([*h, 0.0])[:2] for h in hold_movers(LAB_PLANT, station)[:, :2]]
+        self.releases, self.takes_up = releases, takes_up
+        self.state = "carried"
+        self.loaded = np.array([True, True])
+        self.rng = np.random.default_rng(0)
+        self.history: deque[np.ndarray] = deque(maxlen=lag + 1)
+
+    def execute(self, position: Any, velocity: Any, acceleration: Any, period: float) -> tuple[Any, Any]:
+        local = np.array([self.station.to_local([*position[i, :2], 0.0])[:2] - self.hold[i] for i in range(2)])
+        at_hold = bool((np.hypot(local[:, 0], local[:, 1]) < 0.001).all())
+        if self.state == "carried" and at_hold and self.releases:
+            self.state = "released"
+        elif self.state == "released":
+            self.loaded &= np.abs(local[:, 0]) <= DOCK.engagement_length
+            if not self.loaded.any():
+                self.state = "docked"
+        elif self.state == "docked" and at_hold and self.takes_up:
+            self.state = "seated"
+        elif self.state == "seated" and (local[:, 1] < -0.005).all():
+            self.state = "carried"
+            self.loaded[:] = True
+        wrench = np.zeros((2, 6))
+        wrench[:, 2] = MOVER_WEIGHT + self.loaded * SHARE + self.rng.normal(0.0, 0.3, 2)
+        self.history.append(np.array(position, dtype=float))
+        return self.history[0], wrench
+
+    def imu(self) -> None:
+        return None
+
+
+class _NoPairCheck:
+    def forward_batch(self, movers: Any) -> None:
+        return None
+
+
+@pytest.fixture
+def mover_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The ADS backend without its mover-pair (valid MagBot pose) check; all its other limits stay."""
+
+    def check_records(self: ads.AdsBackend, records: Any, *, previous: Any = None, actual: Any = None) -> None:
+        ads.check_setpoints(records, self.plant, self.config, _NoPairCheck(), previous=previous, actual=actual)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ads.AdsBackend, "check_records", check_records)
+
+
+MakeEmulator = Callable[..., PlcEmulator]
+
+
+@pytest.fixture
+def make_emulator() -> Iterator[MakeEmulator]:
+    started: list[PlcEmulator] = []
+
+    def make(**kwargs: Any) -> PlcEmulator:
+        kwargs.setdefault("initial_pose", mover_poses(BEGIN))
+        kwargs.setdefault("lifetime_s", 40.0)
+        emulator = PlcEmulator(**kwargs).start()
+        started.append(emulator)
+        return emulator
+
+    yield make
+    for emulator in started:
+        emulator.close()
+
+
+def machine(emulator: PlcEmulator) -> list[str]:
+    return ["--backend", "ads", "--plc", emulator.net_id, "--ip", emulator.address]
+
+
+def one_json(stdout: str) -> dict[str, Any]:
+    lines = [line for line in stdout.splitlines() if line.strip()]
+    assert len(lines) == 1, stdout
+    data: dict[str, Any] = json.loads(lines[0])
+    return data
+
+
+def test_docking_is_refused_before_anything_moves(make_emulator: MakeEmulator, tmp_path: Path) -> None:
+    emulator = make_emulator(model=DockingLoad())
+    result = runner.invoke(app, ["experiment", "docking", *machine(emulator), "--trials", "1", "--out", str(tmp_path)])
+    assert result.exit_code == 2, result.output
+    text = " ".join(result.output.split())
+    assert "not a valid MagBot pose" in text and "mover-only mode" in text and "nothing moved" in text
+    assert emulator.executed == []
+
+
+def test_drop_off_and_pick_up_succeed_by_load_transfer(
+    make_emulator: MakeEmulator, mover_only: None, tmp_path: Path
+) -> None:
+    emulator = make_emulator(model=DockingLoad())
+    args = ["experiment", "docking", *machine(emulator), "--trials", "1", "--json", "--out", str(tmp_path)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    data = one_json(result.stdout)
+    assert data["backend"] == "ads" and data["verdict_source"] == "load_transfer"
+    assert data["station"] == {"x_mm": 480.0, "y_mm": 600.0, "yaw_deg": 0.0}
+    assert data["sweep"] == [] and data["stopped"] is None
+    for kind, sign in (("drop_off", 1.0), ("pick_up", -1.0)):
+        r = data[kind]
+        assert (r["success"], r["trials"], r["unverified"]) == (1, 1, 0), r
+        assert r["failures"] == {"jam": 0, "miss": 0, "fall": 0}
+        m = r["runs"][0]["metrics"]
+        assert r["runs"][0]["verdict_source"] == "load_transfer"
+        assert m["expected_share_N"] == pytest.approx(0.5 * 1.09 * STANDARD_GRAVITY)
+        assert m["z_force_change_N"] == pytest.approx([SHARE, SHARE], abs=0.15)
+        before = np.array(m["z_force_before_N"])
+        assert before == pytest.approx(MOVER_WEIGHT + SHARE * (sign > 0), abs=0.15)
+        assert m["max_contact_following_error_mm"] < 1e-6
+    report = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert "load transfer" in report and "Not measured" in report and "forward kinematics" in report
+    assert json.loads((tmp_path / "metrics.json").read_text())["drop_off"]["success"] == 1
+    assert (tmp_path / "load.png").is_file()
+
+
+def test_a_magbot_never_let_go_is_a_missed_drop_off_and_the_run_stops(
+    make_emulator: MakeEmulator, mover_only: None
+) -> None:
+    emulator = make_emulator(model=DockingLoad(releases=False))
+    with ads.AdsBackend(emulator.net_id, emulator.address) as backend:
+        metrics = run_machine_docking(backend, 2)
+    drop = metrics["drop_off"]
+    assert (drop["success"], drop["trials"], drop["failures"]["miss"]) == (0, 1, 1)
+    run = drop["runs"][0]
+    assert run["failure"] == "miss" and "still carry the MagBot" in run["detail"]
+    assert run["metrics"]["z_force_change_N"] == pytest.approx([0.0, 0.0], abs=0.15)
+    assert metrics["pick_up"]["trials"] == 0 and "stopped after trial 1" in metrics["stopped"]
+
+
+def test_a_magbot_not_taken_up_is_a_missed_pick_up(make_emulator: MakeEmulator, mover_only: None) -> None:
+    emulator = make_emulator(model=DockingLoad(takes_up=False))
+    with ads.AdsBackend(emulator.net_id, emulator.address) as backend:
+        metrics = run_machine_docking(backend, 1)
+    assert metrics["drop_off"]["success"] == 1
+    pick = metrics["pick_up"]
+    assert (pick["success"], pick["failures"]["miss"]) == (0, 1)
+    assert "did not take the MagBot up" in pick["runs"][0]["detail"]
+
+
+def test_a_mover_held_back_in_the_forks_is_a_jam(make_emulator: MakeEmulator, mover_only: None) -> None:
+    # 20 cycles behind at the 0.15 m/s insertion: 3 mm following error (limit 1.5 mm)
+    emulator = make_emulator(model=DockingLoad(lag=20))
+    with ads.AdsBackend(emulator.net_id, emulator.address) as backend:
+        metrics = run_machine_docking(backend, 1)
+    run = metrics["drop_off"]["runs"][0]
+    assert (run["failure"], run["verdict_source"]) == ("jam", "following_error")
+    assert "following error" in run["detail"] and run["metrics"]["max_contact_following_error_mm"] > 2.5
+
+
+def test_without_wrenches_nothing_is_verified(make_emulator: MakeEmulator, mover_only: None, tmp_path: Path) -> None:
+    emulator = make_emulator(model=DockingLoad(), wrench=False)
+    args = ["experiment", "docking", *machine(emulator), "--trials", "1", "--json", "--out", str(tmp_path)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    data = one_json(result.stdout)
+    assert data["verdict_source"] == "none"
+    for kind in ("drop_off", "pick_up"):
+        assert (data[kind]["success"], data[kind]["unverified"], data[kind]["trials"]) == (None, 1, 1)
+        run = data[kind]["runs"][0]
+        assert run["success"] is None and run["failure"] is None and run["verdict_source"] == "none"
+
+
+def test_without_wrenches_confirm_asks_the_operator(
+    make_emulator: MakeEmulator, mover_only: None, tmp_path: Path
+) -> None:
+    emulator = make_emulator(model=DockingLoad(), wrench=False)
+    args = ["experiment", "docking", *machine(emulator), "--trials", "1", "--confirm", "--json", "--out", str(tmp_path)]
+    result = runner.invoke(app, args, input="y\nn\n")
+    assert result.exit_code == 0, result.output
+    # CliRunner echoes the typed answers into stdout (a terminal shows them, a pipe gets only the JSON object)
+    lines = [line.strip() for line in result.stdout.splitlines() if line.strip()]
+    assert lines[:-1] == ["y", "n"]
+    data = one_json(lines[-1])
+    assert data["verdict_source"] == "operator"
+    assert "Is the MagBot resting on the forks?" in result.stderr
+    drop, pick = data["drop_off"], data["pick_up"]
+    assert (drop["success"], drop["runs"][0]["verdict_source"]) == (1, "operator")
+    assert (pick["success"], pick["failures"]["miss"], pick["runs"][0]["failure"]) == (0, 1, "miss")
+
+
+def test_sweep_and_confirm_are_refused_where_they_cannot_work(tmp_path: Path) -> None:
+    ads_args = ["--backend", "ads", "--plc", "5.1.2.3.1.1", "--out", str(tmp_path)]
+    result = runner.invoke(app, ["experiment", "docking", "--sweep-trials", "1", *ads_args])
+    assert result.exit_code == 2
+    assert "person has to do" in " ".join(result.output.split())
+    result = runner.invoke(app, ["experiment", "docking", "--confirm", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "--backend ads" in result.output
+
+
+@pytest.mark.parametrize(
+    ("station", "words"),
+    [
+        ("480,600", "not 3"),
+        ("480,600,zero", "not three numbers"),
+        ("2000,600,0", "off the tiles"),
+        ("nan,1,0", "finite"),
+    ],
+)
+def test_bad_station_is_refused(station: str, words: str, tmp_path: Path) -> None:
+    for study in ("docking", "reconfiguration"):
+        result = runner.invoke(app, ["experiment", study, "--station", station, "--out", str(tmp_path)])
+        assert result.exit_code == 2, result.output
+        assert words in " ".join(result.output.split())
+
+
+def test_application_on_the_emulator_measures_the_cycle_time(make_emulator: MakeEmulator, tmp_path: Path) -> None:
+    from magbot6d.experiments.application import cycle_trajectory
+
+    planned = cycle_trajectory(LAB_PLANT)
+    emulator = make_emulator(initial_pose=mover_poses(ELSEWHERE))  # a transfer to home first
+    args = ["experiment", "application", *machine(emulator), "--trials", "1", "--json", "--out", str(tmp_path)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    data = one_json(result.stdout)
+    assert data["backend"] == "ads" and data["verdict_source"] == "none"
+    assert (data["success"], data["trials"], data["unverified"]) == (None, 1, 1)
+    cycle = data["cycle_time_s"]["median"]
+    assert cycle == pytest.approx(planned.duration + 0.001, abs=1e-6)  # every planned setpoint executed once
+    assert data["throughput_per_min"] == pytest.approx(60.0 / cycle)
+    run = data["runs"][0]
+    assert run["executed_cycles"] == len(planned) and run["max_tracking_error_mm"] < 1e-6
+    assert run["wall_cycle_s"] >= cycle * 0.95  # the emulator runs in real time
+    assert "does not see the product" in run["detail"]
+    assert "product" in (tmp_path / "report.md").read_text(encoding="utf-8")
+
+
+def test_reconfiguration_on_the_emulator(make_emulator: MakeEmulator, mover_only: None, tmp_path: Path) -> None:
+    emulator = make_emulator(model=DockingLoad())
+    args = ["experiment", "reconfiguration", *machine(emulator), "--json", "--out", str(tmp_path)]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    data = one_json(result.stdout)
+    assert data["success"] is True and data["verdict_source"] == "load_transfer"
+    assert data["drop_off"]["success"] == 1 and data["pick_up"]["success"] == 1
+    transport = data["transport"]
+    assert transport["success"] is True and transport["spot_error_mm"] < 1e-6
+    assert transport["workpiece_sensed"] is False and transport["workpiece_max_slip_mm"] is None
+    planned = data["drop_off"]["duration_s"] + transport["duration_s"] + data["pick_up"]["duration_s"]
+    assert data["story_time_s"] == pytest.approx(planned, abs=1e-6)  # every setpoint executed once
+    assert "workpiece" in (tmp_path / "report.md").read_text(encoding="utf-8")

@@ -10,7 +10,7 @@ STRUCT
     aVel    : ARRAY [1..2, 1..6] OF LREAL;      // mm/s, deg/s (feed-forward)
     aAcc    : ARRAY [1..2, 1..6] OF LREAL;      // mm/s^2, deg/s^2 (feed-forward)
     nSeq    : UDINT;                            // running number: the n-th setpoint written carries n (mod 2^32)
-    nFlags  : UDINT;                            // cFlagRest
+    nFlags  : UDINT;                            // cFlagRest, cFlagDetached
 END_STRUCT
 END_TYPE
 

@@ -34,6 +34,7 @@ VAR_GLOBAL CONSTANT
 
     // ST_MagBotSetpoint.nFlags bits and ST_MagBotStatus.nFeatures bits
     cFlagRest               : UDINT := 1;       // movers at rest here: the buffer may run empty after it
+    cFlagDetached           : UDINT := 2;       // movers without the MagBot here (docking); informational
     cFeatureWrench          : UDINT := 1;       // wrench fields are filled
 END_VAR
 VAR_GLOBAL

@@ -259,6 +259,7 @@ def test_gvl_constants_equal_the_python_contract() -> None:
         "cFaultOverflow": contract.FAULT_OVERFLOW,
         "cFaultDriver": contract.FAULT_DRIVER,
         "cFlagRest": contract.FLAG_REST,
+        "cFlagDetached": contract.FLAG_DETACHED,
         "cFeatureWrench": contract.FEATURE_WRENCH,
     }
     for name, value in pairs.items():

@@ -1,12 +1,10 @@
 """``experiment docking | application | reconfiguration --backend ads`` against the PLC emulator (real ADS on
 127.0.0.1), with a plant model in which the MagBot's weight moves between the movers and the station.
 
-The ADS backend's own setpoint check accepts only mover pairs that are a valid MagBot pose, and a drop-off slides
-the movers out of the MagBot's rails (568 mm apart, the mechanism allows 454), so today every docking plan is
-refused before anything moves (:func:`test_docking_is_refused_before_anything_moves`). The tests of the verdicts
-run with :func:`mover_only`, which replaces only that pair check (every other limit of the ADS backend still
-applies), standing in for the mover-only mode the backend needs (see the module docstring of
-``magbot6d.experiments.machine_docking``). The emulator runs in real time: a drop-off + pick-up trial is ~6.5 s.
+A drop-off slides the movers out of the MagBot's rails (568 mm apart, the mechanism allows 454): the plans mark
+those rows as detached (``SetpointBlock.coupled``), and the ADS backend checks them as movers acting alone (every
+other limit applies; the pair check stays on the coupled rows). The emulator runs in real time: a drop-off +
+pick-up trial is ~6.5 s.
 """
 
 from __future__ import annotations
@@ -25,7 +23,7 @@ from magbot6d.cli import app
 
 pytest.importorskip("pyads")
 
-from magbot6d.backends import ads
+from magbot6d.backends.ads import AdsBackend
 from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
 from magbot6d.control.gains import STANDARD_GRAVITY
 from magbot6d.experiments.docking import start_pose
@@ -88,21 +86,6 @@ class DockingLoad:
         return None
 
 
-class _NoPairCheck:
-    def forward_batch(self, movers: Any) -> None:
-        return None
-
-
-@pytest.fixture
-def mover_only(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The ADS backend without its mover-pair (valid MagBot pose) check; all its other limits stay."""
-
-    def check_records(self: ads.AdsBackend, records: Any, *, previous: Any = None, actual: Any = None) -> None:
-        ads.check_setpoints(records, self.plant, self.config, _NoPairCheck(), previous=previous, actual=actual)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(ads.AdsBackend, "check_records", check_records)
-
-
 MakeEmulator = Callable[..., PlcEmulator]
 
 
@@ -133,18 +116,34 @@ def one_json(stdout: str) -> dict[str, Any]:
     return data
 
 
-def test_docking_is_refused_before_anything_moves(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    emulator = make_emulator(model=DockingLoad())
-    result = runner.invoke(app, ["experiment", "docking", *machine(emulator), "--trials", "1", "--out", str(tmp_path)])
-    assert result.exit_code == 2, result.output
-    text = " ".join(result.output.split())
-    assert "not a valid MagBot pose" in text and "mover-only mode" in text and "nothing moved" in text
+def test_the_ads_check_takes_detached_rows_as_movers_alone(make_emulator: MakeEmulator) -> None:
+    """The drop-off's detached rows pass the ADS check; the same rows marked coupled do not (no MagBot pose), and
+    detached movers that overlap are refused."""
+    from dataclasses import replace
+
+    from magbot6d.errors import BackendError
+    from magbot6d.motion.docking import drop_off, plan_setpoints
+
+    emulator = make_emulator()
+    backend = AdsBackend(emulator.net_id, emulator.address)
+    try:
+        block = plan_setpoints(drop_off(BEGIN, DEFAULT_STATION, LAB_PLANT), LAB_PLANT)
+        assert block.coupled is not None and not block.coupled.all() and block.coupled.any()
+        backend.check_records(backend.pack(block))  # accepted
+        with pytest.raises(BackendError, match="not a valid MagBot pose"):
+            backend.check_records(backend.pack(replace(block, coupled=None)))
+        rows = np.nonzero(~block.coupled)[0][:1]
+        clash = block.slice(int(rows[0]), int(rows[0]) + 1)
+        position = np.array(clash.position)
+        position[0, 1, :2] = position[0, 0, :2] + np.array([0.05, 0.0])  # mover 2 50 mm beside mover 1
+        with pytest.raises(BackendError, match="footprints overlap"):
+            backend.check_records(backend.pack(replace(clash, position=position)))
+    finally:
+        backend.close()
     assert emulator.executed == []
 
 
-def test_drop_off_and_pick_up_succeed_by_load_transfer(
-    make_emulator: MakeEmulator, mover_only: None, tmp_path: Path
-) -> None:
+def test_drop_off_and_pick_up_succeed_by_load_transfer(make_emulator: MakeEmulator, tmp_path: Path) -> None:
     emulator = make_emulator(model=DockingLoad())
     args = ["experiment", "docking", *machine(emulator), "--trials", "1", "--json", "--out", str(tmp_path)]
     result = runner.invoke(app, args)
@@ -170,11 +169,9 @@ def test_drop_off_and_pick_up_succeed_by_load_transfer(
     assert (tmp_path / "load.png").is_file()
 
 
-def test_a_magbot_never_let_go_is_a_missed_drop_off_and_the_run_stops(
-    make_emulator: MakeEmulator, mover_only: None
-) -> None:
+def test_a_magbot_never_let_go_is_a_missed_drop_off_and_the_run_stops(make_emulator: MakeEmulator) -> None:
     emulator = make_emulator(model=DockingLoad(releases=False))
-    with ads.AdsBackend(emulator.net_id, emulator.address) as backend:
+    with AdsBackend(emulator.net_id, emulator.address) as backend:
         metrics = run_machine_docking(backend, 2)
     drop = metrics["drop_off"]
     assert (drop["success"], drop["trials"], drop["failures"]["miss"]) == (0, 1, 1)
@@ -184,9 +181,9 @@ def test_a_magbot_never_let_go_is_a_missed_drop_off_and_the_run_stops(
     assert metrics["pick_up"]["trials"] == 0 and "stopped after trial 1" in metrics["stopped"]
 
 
-def test_a_magbot_not_taken_up_is_a_missed_pick_up(make_emulator: MakeEmulator, mover_only: None) -> None:
+def test_a_magbot_not_taken_up_is_a_missed_pick_up(make_emulator: MakeEmulator) -> None:
     emulator = make_emulator(model=DockingLoad(takes_up=False))
-    with ads.AdsBackend(emulator.net_id, emulator.address) as backend:
+    with AdsBackend(emulator.net_id, emulator.address) as backend:
         metrics = run_machine_docking(backend, 1)
     assert metrics["drop_off"]["success"] == 1
     pick = metrics["pick_up"]
@@ -194,17 +191,17 @@ def test_a_magbot_not_taken_up_is_a_missed_pick_up(make_emulator: MakeEmulator, 
     assert "did not take the MagBot up" in pick["runs"][0]["detail"]
 
 
-def test_a_mover_held_back_in_the_forks_is_a_jam(make_emulator: MakeEmulator, mover_only: None) -> None:
+def test_a_mover_held_back_in_the_forks_is_a_jam(make_emulator: MakeEmulator) -> None:
     # 20 cycles behind at the 0.15 m/s insertion: 3 mm following error (limit 1.5 mm)
     emulator = make_emulator(model=DockingLoad(lag=20))
-    with ads.AdsBackend(emulator.net_id, emulator.address) as backend:
+    with AdsBackend(emulator.net_id, emulator.address) as backend:
         metrics = run_machine_docking(backend, 1)
     run = metrics["drop_off"]["runs"][0]
     assert (run["failure"], run["verdict_source"]) == ("jam", "following_error")
     assert "following error" in run["detail"] and run["metrics"]["max_contact_following_error_mm"] > 2.5
 
 
-def test_without_wrenches_nothing_is_verified(make_emulator: MakeEmulator, mover_only: None, tmp_path: Path) -> None:
+def test_without_wrenches_nothing_is_verified(make_emulator: MakeEmulator, tmp_path: Path) -> None:
     emulator = make_emulator(model=DockingLoad(), wrench=False)
     args = ["experiment", "docking", *machine(emulator), "--trials", "1", "--json", "--out", str(tmp_path)]
     result = runner.invoke(app, args)
@@ -217,9 +214,7 @@ def test_without_wrenches_nothing_is_verified(make_emulator: MakeEmulator, mover
         assert run["success"] is None and run["failure"] is None and run["verdict_source"] == "none"
 
 
-def test_without_wrenches_confirm_asks_the_operator(
-    make_emulator: MakeEmulator, mover_only: None, tmp_path: Path
-) -> None:
+def test_without_wrenches_confirm_asks_the_operator(make_emulator: MakeEmulator, tmp_path: Path) -> None:
     emulator = make_emulator(model=DockingLoad(), wrench=False)
     args = ["experiment", "docking", *machine(emulator), "--trials", "1", "--confirm", "--json", "--out", str(tmp_path)]
     result = runner.invoke(app, args, input="y\nn\n")
@@ -281,7 +276,7 @@ def test_application_on_the_emulator_measures_the_cycle_time(make_emulator: Make
     assert "product" in (tmp_path / "report.md").read_text(encoding="utf-8")
 
 
-def test_reconfiguration_on_the_emulator(make_emulator: MakeEmulator, mover_only: None, tmp_path: Path) -> None:
+def test_reconfiguration_on_the_emulator(make_emulator: MakeEmulator, tmp_path: Path) -> None:
     emulator = make_emulator(model=DockingLoad())
     args = ["experiment", "reconfiguration", *machine(emulator), "--json", "--out", str(tmp_path)]
     result = runner.invoke(app, args)

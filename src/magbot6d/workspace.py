@@ -209,6 +209,13 @@ def _pair_penetration(a: FloatArray, b: FloatArray, spec: MoverSpec) -> FloatArr
     return depth
 
 
+def footprint_overlap(movers_a: ArrayLike, movers_b: ArrayLike, spec: MoverSpec | None = None) -> FloatArray:
+    """(N,) overlap depth of two movers' footprints per row of (N, 3) x, y, gamma poses, m (0 where apart)."""
+    a = np.asarray(movers_a, dtype=float).reshape(-1, 3)
+    b = np.asarray(movers_b, dtype=float).reshape(-1, 3)
+    return np.maximum(_pair_penetration(a, b, MoverSpec() if spec is None else spec), 0.0)
+
+
 def footprint_distance(mover_a: Sequence[float], mover_b: Sequence[float], spec: MoverSpec | None = None) -> float:
     """Gap between two mover footprints, m; 0 when they touch, negative (minus the overlap depth) when they overlap."""
     spec = MoverSpec() if spec is None else spec

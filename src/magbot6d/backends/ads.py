@@ -53,6 +53,7 @@ from magbot6d.backends.ads_config import (
     CMD_STOP,
     CMD_STREAM,
     FEATURE_WRENCH,
+    FLAG_DETACHED,
     FLAG_REST,
     IMU_DTYPE,
     IMU_SIZE,
@@ -801,7 +802,8 @@ class AdsBackend:
         records["vel"] = block.velocity * SI_TO_PLC
         records["acc"] = block.acceleration * SI_TO_PLC
         at_rest = np.all(np.abs(records["vel"]) <= self.config.rest_velocity_mm_s, axis=(1, 2))
-        records["flags"] = np.where(at_rest, FLAG_REST, 0).astype("<u4")
+        detached = ~block.is_coupled()
+        records["flags"] = (np.where(at_rest, FLAG_REST, 0) | np.where(detached, FLAG_DETACHED, 0)).astype("<u4")
         return records
 
     def check_records(
@@ -861,13 +863,28 @@ def check_setpoints(
             f"mover{j + 1} centre ({xy[i, j, 0] * 1e3:.1f}, {xy[i, j, 1] * 1e3:.1f}) mm is off the "
             f"{tiles.width * 1e3:.0f} x {tiles.depth * 1e3:.0f} mm tile area",
         )
-    # the pair must be a valid mechanism configuration
-    try:
-        (kin or Kinematics(plant.platform)).forward_batch(pos[:, :, [0, 1, 5]])
-    except OutOfWorkspace as exc:
-        raise BackendError(
-            f"setpoints refused, nothing was sent: the mover pair is not a valid MagBot pose: {exc}"
-        ) from None
+    # the pair must be a valid mechanism configuration where the MagBot rides on the movers; where they act alone
+    # (FLAG_DETACHED, docking) they must not touch each other
+    detached = (records["flags"] & FLAG_DETACHED) != 0
+    coupled_rows = np.nonzero(~detached)[0]
+    if coupled_rows.size:
+        try:
+            (kin or Kinematics(plant.platform)).forward_batch(pos[coupled_rows][:, :, [0, 1, 5]])
+        except OutOfWorkspace as exc:
+            raise BackendError(
+                f"setpoints refused, nothing was sent: the mover pair is not a valid MagBot pose: {exc}"
+            ) from None
+    if detached.any():
+        from magbot6d.workspace import footprint_overlap
+
+        rows = np.nonzero(detached)[0]
+        depth = footprint_overlap(pos[rows, 0][:, [0, 1, 5]], pos[rows, 1][:, [0, 1, 5]], mover)
+        if (depth > 0.0).any():
+            k = int(np.argmax(depth > 0.0))
+            raise fail(
+                int(rows[k]),
+                f"the two movers' footprints overlap by {depth[k] * 1e3:.2f} mm (movers without the MagBot)",
+            )
     # feed-forward within limits
     v_lin = np.linalg.norm(vel[:, :, :2], axis=2)
     a_lin = np.linalg.norm(acc[:, :, :2], axis=2)

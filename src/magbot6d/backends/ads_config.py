@@ -125,6 +125,9 @@ FAULT_TEXT = {
 }
 FLAG_REST = 1
 """ST_MagBotSetpoint.flags bit: the movers are at rest here, so the buffer may run empty after it."""
+FLAG_DETACHED = 2
+"""ST_MagBotSetpoint.flags bit: the movers act without the MagBot here (docking: sliding out of its rails,
+moving alone), so the pair need not be a MagBot pose; informational for the PLC (it changes nothing there)."""
 FEATURE_WRENCH = 1
 """ST_MagBotStatus.features bit: the wrench fields hold the controllers' forces and torques."""
 

@@ -40,6 +40,9 @@ class SetpointBlock:
         wrench_feedforward: (N, 2, 6) extra feed-forward wrench per mover (Fx, Fy, Fz, Tx, Ty, Tz in each
             mover's setpoint frame, N and Nm) on top of the drive's own ``Kffa a`` and weight feed-forward:
             the MagBot's load from :mod:`magbot6d.motion.feedforward`, or None (none).
+        coupled: (N,) bool, whether the MagBot rides on the movers in each row (False: the movers act alone, e.g.
+            sliding out of its rails at a docking station, so the pair need not be a MagBot pose), or None
+            (every row coupled: a platform motion).
     """
 
     time: FloatArray
@@ -48,6 +51,7 @@ class SetpointBlock:
     acceleration: FloatArray
     platform: FloatArray | None = None
     wrench_feedforward: FloatArray | None = None
+    coupled: NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         n = self.time.shape[0]
@@ -69,6 +73,11 @@ class SetpointBlock:
                 raise BackendError(f"SetpointBlock.wrench_feedforward must have shape ({n}, 2, 6), got {wrench.shape}")
             if not np.isfinite(wrench).all():
                 raise BackendError("SetpointBlock.wrench_feedforward holds NaN or inf")
+        if self.coupled is not None and (self.coupled.shape != (n,) or self.coupled.dtype != np.bool_):
+            raise BackendError(
+                f"SetpointBlock.coupled must be a boolean array of shape ({n},), got {self.coupled.dtype} "
+                f"{self.coupled.shape}"
+            )
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
@@ -82,7 +91,14 @@ class SetpointBlock:
             self.acceleration[start:stop],
             None if self.platform is None else self.platform[start:stop],
             None if self.wrench_feedforward is None else self.wrench_feedforward[start:stop],
+            None if self.coupled is None else self.coupled[start:stop],
         )
+
+    def is_coupled(self) -> NDArray[np.bool_]:
+        """(N,) whether the MagBot rides on the movers in each row (all True when :attr:`coupled` is None)."""
+        if self.coupled is None:
+            return np.ones(len(self), dtype=bool)
+        return self.coupled
 
 
 @dataclass(frozen=True)

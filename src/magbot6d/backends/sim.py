@@ -192,8 +192,9 @@ class SimBackend:
         self._hand_over(extra)
         if extra is not None:
             self._wrench_last = extra
+        coupled = block.coupled is None or bool(block.coupled[i])  # detached rows: the movers act alone (docking)
         if not self._feed_forward:
-            sim.set_mover_targets(b, pos[0], pos[1])
+            sim.set_mover_targets(b, pos[0], pos[1], coupled=coupled)
             sim.step(self._steps)
             return np.array(sim.mover_wrenches(b))
         vel = block.velocity[i][:, [0, 1, 5]]
@@ -202,7 +203,7 @@ class SimBackend:
         # z, alpha, beta accelerations are 0 in MagBot motions; sent (acceleration-encoded feed-forward), they
         # reach their controllers' Kffa as on the driver.
         fed = six if six[:, 2:5].any() else acc
-        sim.set_mover_targets(b, pos[0], pos[1], vel, fed, wrench=extra)
+        sim.set_mover_targets(b, pos[0], pos[1], vel, fed, wrench=extra, coupled=coupled)
         sim.step(1)
         wrench = np.array(sim.mover_wrenches(b))
         if self._steps > 1:
@@ -210,7 +211,7 @@ class SimBackend:
                 for k in range(1, self._steps):
                     dt = k * self._timestep
                     p = pos + vel * dt + 0.5 * acc * dt * dt
-                    sim.set_mover_targets(b, p[0], p[1], vel + acc * dt, fed, wrench=extra)
+                    sim.set_mover_targets(b, p[0], p[1], vel + acc * dt, fed, wrench=extra, coupled=coupled)
                     sim.step(1)
             else:
                 sim.step(self._steps - 1)

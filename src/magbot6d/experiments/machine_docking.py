@@ -236,20 +236,13 @@ def run_manoeuvre(
     return trial(False, "miss", f"operator: no to {question!r}", VERDICT_OPERATOR, **measured), record
 
 
-MOVER_ONLY_REFUSAL = (
-    "a drop-off, a pick-up and the transport move the movers without the MagBot between them (sliding out of "
-    "the rails, retreating, coming back), and this backend's own setpoint check accepts only mover pairs that are "
-    "a valid MagBot pose: docking on the machine needs a mover-only mode in that check (the ADS backend's "
-    "check_setpoints in magbot6d.backends.ads); nothing moved"
-)
-
-
 def check_backend_accepts(plans: Sequence[MoverPlan], backend: Backend, plant: Plant = LAB_PLANT) -> None:
     """Run the backend's own setpoint check (where it has one: ``pack`` and ``check_records``, as the ADS backend)
     on the whole of every plan before anything moves; ConfigError if it would refuse one.
 
-    Without this, a backend that refuses mover-only setpoints would stop the machine halfway through a manoeuvre
-    (the MagBot released in the station, the movers still in its rails)."""
+    Without this, a backend that refused part of a plan would stop the machine halfway through a manoeuvre (the
+    MagBot released in the station, the movers still in its rails). The ADS backend checks the rows without the
+    MagBot (``SetpointBlock.coupled`` False, ``FLAG_DETACHED``) as movers acting alone: limits, tiles, no overlap."""
     from magbot6d.motion.docking import plan_setpoints
 
     pack = getattr(backend, "pack", None)
@@ -260,8 +253,9 @@ def check_backend_accepts(plans: Sequence[MoverPlan], backend: Backend, plant: P
         try:
             check(pack(plan_setpoints(plan, plant)))
         except BackendError as exc:
-            why = f": {MOVER_ONLY_REFUSAL}" if "not a valid MagBot pose" in str(exc) else "; nothing moved"
-            raise ConfigError(f"the backend refuses the {plan.name} plan before anything moves ({exc}){why}") from None
+            raise ConfigError(
+                f"the backend refuses the {plan.name} plan before anything moves ({exc}); nothing moved"
+            ) from None
 
 
 def machine_rate(trials: Sequence[Trial]) -> dict[str, Any]:

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -750,14 +750,17 @@ class PlanRecord:
 
 
 def plan_setpoints(plan: MoverPlan, plant: Plant = LAB_PLANT, t0: float = 0.0) -> SetpointBlock:
-    """The whole plan as six-axis mover setpoints (z = flight height, alpha = beta = 0), one row per period."""
+    """The whole plan as six-axis mover setpoints (z = flight height, alpha = beta = 0), one row per period;
+    :attr:`~magbot6d.backends.base.SetpointBlock.coupled` marks the rows of the phases with the MagBot on."""
     from magbot6d.motion.trajectory import mover_setpoints
 
     position = np.concatenate([p.movers.position for p in plan.phases])
     velocity = np.concatenate([p.movers.velocity for p in plan.phases])
     acceleration = np.concatenate([p.movers.acceleration for p in plan.phases])
     time = t0 + plan.period * np.arange(position.shape[0])
-    return mover_setpoints(MoverTrajectory(position, velocity, acceleration), time, plant)
+    block = mover_setpoints(MoverTrajectory(position, velocity, acceleration), time, plant)
+    coupled = np.concatenate([np.full(len(p), p.coupled, dtype=bool) for p in plan.phases])
+    return replace(block, coupled=coupled)
 
 
 def run_plan(

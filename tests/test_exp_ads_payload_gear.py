@@ -264,9 +264,9 @@ def test_payload_machine_options_are_checked(
 
 def test_machine_options_are_refused_on_the_simulation(tmp_path: Path) -> None:
     result = runner.invoke(app, ["experiment", "payload", "--mass", "1", "--out", str(tmp_path)])
-    assert result.exit_code == 2 and "--mass apply to a real machine" in result.output
+    assert result.exit_code == 2 and "--mass applies to a real machine" in result.output
     result = runner.invoke(app, ["experiment", "gear-calibration", "--imu", "prompt", "--out", str(tmp_path)])
-    assert result.exit_code == 2 and "--imu apply to a real machine" in result.output
+    assert result.exit_code == 2 and "--imu applies to a real machine" in result.output
 
 
 # ---------------------------------------------------------------------------------------------- gear calibration

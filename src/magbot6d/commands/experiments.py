@@ -318,7 +318,8 @@ def _sim_only(machine_only: dict[str, Any], backend: str) -> None:
     if given:
         from magbot6d.errors import ConfigError
 
-        raise ConfigError(f"{', '.join(given)} apply to a real machine (--backend ads), not to --backend {backend}")
+        verb = "applies" if len(given) == 1 else "apply"
+        raise ConfigError(f"{', '.join(given)} {verb} to a real machine (--backend ads), not to --backend {backend}")
 
 
 def _interactive() -> bool:

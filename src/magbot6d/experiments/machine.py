@@ -52,6 +52,10 @@ def no_wrench_message(need: str) -> str:
 
 NO_WRENCH_MESSAGE = no_wrench_message("the control-params study needs mover 1's alpha torque")
 
+LOOKAHEAD = 500
+"""Setpoints the machine studies keep queued ahead of the PLC: 0.5 s at 1 ms (docs/hardware.md: several hundred on
+a real network; 100 underruns when the host stalls for 0.1 s)."""
+
 START_TOLERANCE = 1e-6
 """Platform pose difference (m, rad) below which a trajectory starts where the machine is (no transfer)."""
 
@@ -119,13 +123,14 @@ def run_in_sequence(
     *,
     plant: Plant = LAB_PLANT,
     progress: Callable[[str, int, int], None] | None = None,
+    lookahead: int = LOOKAHEAD,
 ) -> dict[str, RunRecord]:
     """Run ``trajectories`` one after another on ``backend``; returns each one's record (transfers not kept).
 
     Before each trajectory whose start is not where the machine is commanded now, a point-to-point transfer
     (:func:`~magbot6d.motion.motions.transfer`) runs from the current pose to it. Every run, transfers included,
     goes through :func:`~magbot6d.motion.run.run` with the guard on: the whole trajectory and its start against
-    the machine's actual state are checked before anything moves.
+    the machine's actual state are checked before anything moves; ``lookahead`` setpoints are kept queued.
     """
     from magbot6d.motion.motions import transfer
 
@@ -136,14 +141,14 @@ def run_in_sequence(
         here = platform_pose_now(backend, plant)
         if not np.allclose(here, trajectory.start_pose, rtol=0.0, atol=START_TOLERANCE):
             move = transfer(here, trajectory.start_pose, plant, period=period, name=f"transfer to {name}")
-            run(move, backend, plant=plant)
+            run(move, backend, plant=plant, lookahead=lookahead)
         callback: ProgressCallback | None = None
         if progress is not None:
 
             def callback(done: int, total: int, _name: str = name, _report: Any = progress) -> None:
                 _report(_name, done, total)
 
-        records[name] = run(trajectory, backend, plant=plant, progress=callback)
+        records[name] = run(trajectory, backend, plant=plant, progress=callback, lookahead=lookahead)
     return records
 
 
@@ -297,7 +302,9 @@ def run_machine_control_params(
     bars = ProgressBars(enabled=progress)
     task = bars.add(f"{backend_name}: hold {duration:g} s", len(hold))
     with bars:
-        record = run(hold, backend, plant=plant, progress=lambda done, total: bars.update(task, done, total))
+        record = run(
+            hold, backend, plant=plant, lookahead=LOOKAHEAD, progress=lambda done, total: bars.update(task, done, total)
+        )
     record.save(out_dir / "record.csv")
     torque = record.mover_wrench[:, 0, 3]
     if not np.isfinite(torque).all():

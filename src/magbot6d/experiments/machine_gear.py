@@ -218,7 +218,7 @@ def run_machine_gear_calibration(
     """
     from magbot6d.experiments.gear_calibration import write_calibration_csv
     from magbot6d.experiments.gear_experiment import fit_metrics, fit_readings, plot_fit
-    from magbot6d.experiments.machine import platform_pose_now, run_in_sequence
+    from magbot6d.experiments.machine import LOOKAHEAD, platform_pose_now, run_in_sequence
     from magbot6d.experiments.runner import ProgressBars, write_json
     from magbot6d.motion.docking import run_plan
     from magbot6d.motion.motions import tilt_spot
@@ -260,7 +260,8 @@ def run_machine_gear_calibration(
 
         def go(name: str, target: FloatArray, dwell_time: float) -> Any:
             nonlocal current
-            record = run_plan(_turn_plan(name, current, target, dwell_time, plant, period), backend, plant=plant)
+            plan = _turn_plan(name, current, target, dwell_time, plant, period)
+            record = run_plan(plan, backend, plant=plant, lookahead=LOOKAHEAD)
             current = target
             return record
 

@@ -25,6 +25,7 @@ Setpoint times are the trajectory's; the simulation's clock runs alongside (a re
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -32,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.backends.base import BackendState, SetpointBlock
-from magbot6d.errors import BackendError, ConfigError
+from magbot6d.errors import BackendError, ConfigError, SimulationError
 
 if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.motion.feedforward import MagBotDynamics
@@ -52,6 +53,8 @@ class SimBackend:
         interpolate: extrapolate the setpoint inside a cycle of several physics steps.
         wrench_feedforward: feed the MagBot's inverse dynamics forward (blocks that carry their own
             ``wrench_feedforward`` use theirs); False: the drives' own feed-forward only.
+        on_step: called after every physics step (e.g. a docking station's latch state machine,
+            :meth:`magbot6d.sim.docking.Latches.update`), or None.
     """
 
     def __init__(
@@ -63,8 +66,10 @@ class SimBackend:
         feed_forward: bool = True,
         interpolate: bool = True,
         wrench_feedforward: bool = True,
+        on_step: Callable[[], None] | None = None,
     ) -> None:
         self._sim = simulation
+        self._on_step = on_step
         self._magbot = int(magbot)
         timestep = float(getattr(simulation, "timestep", simulation.model.opt.timestep))
         steps = round(cycle_period / timestep)
@@ -86,6 +91,7 @@ class SimBackend:
         self._pending = 0
         self._closed = False
         self._last_setpoint = self._setpoint_now()
+        self._last_coupled = True  # whether the last executed row had the MagBot on the movers
         self._time = 0.0
 
     # ------------------------------------------------------------------ protocol
@@ -134,10 +140,16 @@ class SimBackend:
                     platform = np.array(tuple(sim.platform_pose(b)), dtype=float)
                     wrench = self._execute(block, i)
                     self._last_setpoint = np.array(block.position[i])
+                    self._last_coupled = block.coupled is None or bool(block.coupled[i])
                     self._time = float(block.time[i])
                     states.append(BackendState(self._time, movers, self._last_setpoint.copy(), wrench, platform))
                     self._pending -= 1
                 self._queue.popleft()
+        except SimulationError as exc:
+            # The simulated plant stopped (following-error guard, divergence): to callers the same as a real
+            # machine that stops executing (Backend protocol: BackendError).
+            self.stop()
+            raise BackendError(f"the simulated plant stopped: {exc}") from exc
         except BaseException:
             self.stop()
             raise
@@ -150,7 +162,9 @@ class SimBackend:
         if not self._closed:
             self._hand_over(None)
             sp = self._last_setpoint
-            self._sim.set_mover_targets(self._magbot, sp[0, [0, 1, 5]].tolist(), sp[1, [0, 1, 5]].tolist())
+            self._sim.set_mover_targets(
+                self._magbot, sp[0, [0, 1, 5]].tolist(), sp[1, [0, 1, 5]].tolist(), coupled=self._last_coupled
+            )
 
     def close(self) -> None:
         if not self._closed:
@@ -195,7 +209,7 @@ class SimBackend:
         coupled = block.coupled is None or bool(block.coupled[i])  # detached rows: the movers act alone (docking)
         if not self._feed_forward:
             sim.set_mover_targets(b, pos[0], pos[1], coupled=coupled)
-            sim.step(self._steps)
+            self._step(self._steps)
             return np.array(sim.mover_wrenches(b))
         vel = block.velocity[i][:, [0, 1, 5]]
         six = block.acceleration[i]
@@ -204,7 +218,7 @@ class SimBackend:
         # reach their controllers' Kffa as on the driver.
         fed = six if six[:, 2:5].any() else acc
         sim.set_mover_targets(b, pos[0], pos[1], vel, fed, wrench=extra, coupled=coupled)
-        sim.step(1)
+        self._step(1)
         wrench = np.array(sim.mover_wrenches(b))
         if self._steps > 1:
             if self._interpolate:
@@ -212,10 +226,19 @@ class SimBackend:
                     dt = k * self._timestep
                     p = pos + vel * dt + 0.5 * acc * dt * dt
                     sim.set_mover_targets(b, p[0], p[1], vel + acc * dt, fed, wrench=extra, coupled=coupled)
-                    sim.step(1)
+                    self._step(1)
             else:
-                sim.step(self._steps - 1)
+                self._step(self._steps - 1)
         return wrench
+
+    def _step(self, count: int) -> None:
+        """``count`` physics steps, ``on_step`` after each."""
+        if self._on_step is None:
+            self._sim.step(count)
+            return
+        for _ in range(count):
+            self._sim.step(1)
+            self._on_step()
 
     def _setpoint_now(self) -> FloatArray:
         """The simulation's current mover setpoint as six axes (from its public state snapshot)."""

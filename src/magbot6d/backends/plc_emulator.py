@@ -96,8 +96,9 @@ class PlantModel(Protocol):
         self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
     ) -> tuple[FloatArray, FloatArray | None]:
         """Apply one cycle's setpoints ((2, 6) each) for ``period`` s; return the actual mover poses (2, 6) and the
-        controllers' wrenches (2, 6) (N, Nm), or None where the model has none. Called every cycle, also while
-        the movers hold (the last setpoint with zero rates)."""
+        controllers' wrenches (2, 6) (N, Nm; None where the model has none) that the PLC reads in this cycle (a
+        physical plant: its state at the start of the cycle). Called every cycle, also while the movers hold (the
+        last setpoint with zero rates)."""
         ...
 
     def imu(self) -> FloatArray | None:
@@ -106,8 +107,8 @@ class PlantModel(Protocol):
 
 
 class EchoModel:
-    """The default plant: the movers follow their setpoints at once and carry a constant load on z (each mover's
-    weight plus half the platform's), no IMU. Subclass or replace to give tests physics."""
+    """The default plant: ideal movers that are at their setpoint in the cycle it is sent (no lag), with a constant
+    load on z (each mover's weight plus half the platform's), no IMU. Physics: :mod:`magbot6d.backends.sim_plant`."""
 
     load_z: float = 9.81 * (1.26 + 0.545)
     """Controller z force per mover, N."""
@@ -438,6 +439,8 @@ class PlcEmulator:
             size, type_name = overrides.get("imu", (size, type_name))
             self._sym["imu"] = self.memory.add(name, size, constants.ADST_BIGTYPE, type_name)
         self.model: PlantModel = model if model is not None else EchoModel()
+        self.model_error: str | None = None
+        """Why the plant model failed (the emulated driver error), or None."""
         self._imu = np.zeros(1, IMU_DTYPE)[0]
         self._sent = False
         n = self.config.buffer_size
@@ -614,9 +617,17 @@ class PlcEmulator:
         self._sent = True
 
     def _drive(self, pos: FloatArray, vel: FloatArray, acc: FloatArray) -> None:
-        """One cycle of the plant model (PLC units in and out of the status)."""
+        """One cycle of the plant model (PLC units in and out of the status). A model that fails (a simulated
+        mover torn off its setpoint) is a driver error: the PLC's safe stop without a ramp, as on the machine."""
         st = self.status
-        act, wrench = self.model.execute(pos * PLC_TO_SI, vel * PLC_TO_SI, acc * PLC_TO_SI, self.cycle_period)
+        if self.model_error is not None:
+            return
+        try:
+            act, wrench = self.model.execute(pos * PLC_TO_SI, vel * PLC_TO_SI, acc * PLC_TO_SI, self.cycle_period)
+        except Exception as exc:  # the plant failed; report it as the driver would, keep the PLC task alive
+            self.model_error = f"{type(exc).__name__}: {exc}"
+            self._safe_stop(FAULT_DRIVER)
+            return
         st["act"] = np.asarray(act, float) * SI_TO_PLC
         if self.wrench and wrench is not None:
             st["wrench"] = np.asarray(wrench, float)

@@ -1,0 +1,109 @@
+"""A simulated MagBot behind the emulated PLC: the MuJoCo plant as a :class:`~magbot6d.backends.plc_emulator.
+PlantModel`, so the whole machine path (ADS, the PLC's ring buffer, the backend's checks, the machine studies) runs
+against physics before anyone touches a real machine.
+
+Each PLC cycle the PLC reports the simulated movers' actual poses at the start of the cycle (as ``Mover.Update()``
+reads them before the stream FB runs), then the setpoint it executes goes to the simulated XPlanar controllers
+(position, velocity and acceleration feed-forward, as ``SetExternalSetpoint`` does), the simulation steps one
+cycle, and the controllers' forces and torques of that step are reported with it. That is the pairing of the
+simulation backend, so a motion gives the same record through both. The optional IMU reads the
+simulated platform's alpha and beta (with a mounting offset and noise, like a real one). The MagBot's mechanism
+checks of :meth:`~magbot6d.sim.Simulation.set_mover_targets` are off (``coupled=False``): the physics decides, as on
+the machine, and the backend's own checks are what guard the setpoints.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from magbot6d.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.sim import Simulation
+
+FloatArray = NDArray[np.float64]
+
+
+class SimulatedPlant:
+    """The movers (and MagBot) of a :class:`~magbot6d.sim.Simulation` as the emulated PLC's plant.
+
+    Args:
+        simulation: the simulation, reset to where the movers start; its timestep must divide the PLC cycle.
+        magbot: which MagBot the PLC drives.
+        on_step: called after every physics step (a docking station's latches), or None.
+        imu_offset: mounting offset of the IMU's alpha, beta readings, rad.
+        imu_noise: standard deviation of one IMU sample, rad.
+        seed: seed of the IMU noise.
+        log_platform: keep the simulated platform pose of every cycle in :attr:`platform_log` (the truth a
+            machine does not report, for tests and rehearsals).
+    """
+
+    def __init__(
+        self,
+        simulation: Simulation,
+        magbot: int = 0,
+        *,
+        on_step: Callable[[], None] | None = None,
+        imu_offset: tuple[float, float] = (0.0, 0.0),
+        imu_noise: float = 0.0,
+        seed: int = 0,
+        log_platform: bool = False,
+    ) -> None:
+        if not (math.isfinite(imu_noise) and imu_noise >= 0.0):
+            raise ConfigError(f"imu_noise must be a non-negative number of radians, got {imu_noise!r}")
+        self.simulation = simulation
+        self.magbot = int(magbot)
+        self._on_step = on_step
+        self._offset = np.asarray(imu_offset, dtype=float).reshape(2)
+        self._noise = float(imu_noise)
+        self._rng = np.random.default_rng(seed)
+        self._log = bool(log_platform)
+        self.platform_log: list[FloatArray] = []
+        """(6,) platform pose at the start of each cycle, m and rad (with ``log_platform``)."""
+
+    def initial_mover_poses(self) -> FloatArray:
+        """(2, 6) the simulated movers' poses now (give them to the emulator as ``initial_pose``)."""
+        return np.array(self.simulation.mover_poses(self.magbot))
+
+    def execute(
+        self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
+    ) -> tuple[FloatArray, FloatArray | None]:
+        sim = self.simulation
+        steps = round(period / sim.timestep)
+        if steps < 1 or abs(steps * sim.timestep - period) > 1e-9:
+            raise ConfigError(
+                f"the PLC cycle {period * 1e3:.4g} ms is not a whole number of simulation steps "
+                f"({sim.timestep * 1e3:.4g} ms)"
+            )
+        pos = np.asarray(position, dtype=float)
+        vel = np.asarray(velocity, dtype=float)[:, [0, 1, 5]]
+        acc = np.asarray(acceleration, dtype=float)
+        fed = acc if acc[:, 2:5].any() else acc[:, [0, 1, 5]]
+        # What the PLC reads in this cycle is the movers' pose at its start (Mover.Update() runs before the stream
+        # FB hands the new setpoint over), so the poses are taken before the step; the wrench is the one the
+        # controllers apply while executing this setpoint (the simulation backend's pairing; one cycle earlier
+        # than a driver's last value, which only matters below a millisecond).
+        actual = np.array(sim.mover_poses(self.magbot))
+        if self._log:
+            self.platform_log.append(np.array(tuple(sim.platform_pose(self.magbot)), dtype=float))
+        sim.set_mover_targets(self.magbot, pos[0, [0, 1, 5]], pos[1, [0, 1, 5]], vel, fed, coupled=False)
+        wrench: FloatArray | None = None
+        for _ in range(steps):
+            sim.step(1)
+            if wrench is None:
+                wrench = np.array(sim.mover_wrenches(self.magbot))
+            if self._on_step is not None:
+                self._on_step()
+        return actual, wrench
+
+    def imu(self) -> FloatArray | None:
+        pose = self.simulation.platform_pose(self.magbot)
+        tilt = np.array([pose[3], pose[4]], dtype=float) + self._offset
+        if self._noise > 0.0:
+            tilt += self._rng.normal(0.0, self._noise, 2)
+        return tilt

@@ -660,3 +660,30 @@ def test_a_block_with_a_wrench_is_refused(make_emulator: MakeEmulator, backends:
     with pytest.raises(BackendError, match="takes no wrench"):
         backend.write_setpoints(replace(block, wrench_feedforward=np.zeros((len(block), 2, 6))))
     assert emulator.executed == []
+
+
+def test_a_failing_plant_model_is_a_driver_fault(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
+    """A plant model that fails mid-motion (a simulated mover torn off its setpoint) stops the emulated PLC as a
+    driver error does: safe stop, fault 'driver', and the backend raises."""
+
+    class Breaks(_LaggingModel):
+        def __init__(self) -> None:
+            super().__init__()
+            self.offset[:] = 0.0
+            self.armed = False
+
+        def execute(self, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, period: float):  # type: ignore[no-untyped-def]
+            if self.armed and np.abs(velocity).max() > 0.0:
+                raise RuntimeError("mover 1 is 50 mm from its setpoint")
+            return super().execute(position, velocity, acceleration, period)
+
+    model = Breaks()
+    emulator = make_emulator(model=model)
+    backend = connect(emulator, backends)
+    model.armed = True
+    with pytest.raises(BackendError, match="XPlanar driver reported an error"):
+        backend.write_setpoints(smooth_move_block(START, DELTA, 0.3))
+        drain(backend, 300, timeout=3.0)
+        backend.current_state()
+    assert emulator.model_error is not None and "50 mm" in emulator.model_error
+    assert emulator.state == STATE_SAFE_STOP

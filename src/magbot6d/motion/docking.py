@@ -723,6 +723,8 @@ class PlanRecord:
     """(N, 2, 6) the controllers' forces and torques, or None where the backend does not expose them."""
     phases: tuple[tuple[str, slice], ...]
     """Each phase's rows, in plan order."""
+    period: float = DEFAULT_PERIOD
+    """Seconds per row (the plan's and the backend's cycle)."""
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
@@ -809,4 +811,5 @@ def run_plan(
         mover_actual=np.array([s.mover_pose for s in states]),
         mover_wrench=None if any(w is None for w in wrenches) else np.array(wrenches),
         phases=tuple(rows),
+        period=period,
     )

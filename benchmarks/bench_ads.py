@@ -6,9 +6,9 @@ Measures, with the PLC emulator in its own process (so it does not share the cli
   median and p99, and of one bare status read;
 * the largest setpoint rate that streams without an underrun: the emulated PLC's cycle is shortened step by step
   (1 ms = 1000 setpoints/s, 0.5 ms = 2000/s, ...) and a smooth move is streamed like ``motion.run`` does;
-* the host cost of ``[ads] wrench_feedforward`` (the MagBot's load encoded into the acceleration setpoints): how
-  many setpoints per second :func:`magbot6d.motion.feedforward.encode_in_acceleration` encodes in the run loop's
-  100-setpoint chunks (it must stay well above the PLC's 1000 per second).
+* the host cost of ``[ads] wrench_feedforward`` (the MagBot's load encoded into the acceleration setpoints): the
+  dynamic load of a whole motion, computed once before it streams, and its conversion per written chunk (the part
+  inside the streaming loop, which must stay far above the PLC's 1000 setpoints per second).
 
 Loopback numbers: they bound the Python/ADS side only; on a real machine add the network and the TwinCAT router.
 
@@ -138,22 +138,34 @@ def stream_trial(rate: float, duration: float, lookahead: int) -> dict[str, Any]
 
 
 def encoding_rate(repeats: int) -> dict[str, Any]:
-    """Setpoints per second that the acceleration encoding of the wrench feed-forward handles (100-row chunks)."""
-    from magbot6d.motion.feedforward import MagBotDynamics, encode_in_acceleration
+    """Host cost of the acceleration-encoded feed-forward, split as the ADS backend splits it: the MagBot's dynamic
+    load of a whole motion, once before streaming (``AdsBackend.prepare``), and its conversion into accelerations
+    per written chunk (the run loop writes a few setpoints at a time)."""
+    from magbot6d.motion.feedforward import MagBotDynamics, dynamic_load, wrench_as_acceleration
     from magbot6d.motion.motions import single_axis_sweep
     from magbot6d.motion.timing import MotionLimits
 
     block = single_axis_sweep("y", count=1, repeats=1, limits=MotionLimits.paper_single_axis()).to_setpoints()
     dynamics = MagBotDynamics.from_plant()
     kffa = (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
-    chunk = 100
-    rates = []
+    chunk = 5
+    prepare_rates, convert_rates = [], []
     for _ in range(repeats):
         t = time.perf_counter()
+        wrench = dynamic_load(block, dynamics, kffa)
+        prepare_rates.append(len(block) / (time.perf_counter() - t))
+        t = time.perf_counter()
         for start in range(0, len(block), chunk):
-            encode_in_acceleration(block.slice(start, start + chunk), dynamics, kffa)
-        rates.append(len(block) / (time.perf_counter() - t))
-    return {"setpoints_per_s": statistics.median(rates), "chunk": chunk, "rows": len(block), "repeats": repeats}
+            part = block.slice(start, start + chunk)
+            wrench_as_acceleration(part, wrench[start : start + chunk], kffa)
+        convert_rates.append(len(block) / (time.perf_counter() - t))
+    return {
+        "prepare_setpoints_per_s": statistics.median(prepare_rates),
+        "convert_setpoints_per_s": statistics.median(convert_rates),
+        "convert_chunk": chunk,
+        "rows": len(block),
+        "repeats": repeats,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -200,7 +212,8 @@ def main(argv: list[str] | None = None) -> int:
             "latency_ms": "ms",
             "max_setpoint_rate_per_s": "setpoints/s",
             "cycle_ms": "ms",
-            "wrench_feedforward_encoding.setpoints_per_s": "setpoints/s",
+            "wrench_feedforward_encoding.prepare_setpoints_per_s": "setpoints/s (once per motion, before it runs)",
+            "wrench_feedforward_encoding.convert_setpoints_per_s": "setpoints/s (per written chunk)",
         },
         "elapsed_s": round(time.perf_counter() - t0, 2),
     }
@@ -216,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"largest setpoint rate without underrun: {best:.0f} setpoints/s (1 ms PLC cycle = 1000 setpoints/s)")
         enc = report["wrench_feedforward_encoding"]
         print(
-            f"wrench feed-forward encoding: median {enc['setpoints_per_s']:.0f} setpoints/s ({enc['chunk']}-row chunks)"
+            f"wrench feed-forward: prepare {enc['prepare_setpoints_per_s']:.0f} setpoints/s (once per motion), "
+            f"convert {enc['convert_setpoints_per_s']:.0f} setpoints/s ({enc['convert_chunk']}-row chunks)"
         )
         print(f"elapsed {statistics.fmean([report['elapsed_s']]):.1f} s")
     return 0

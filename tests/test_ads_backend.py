@@ -651,6 +651,42 @@ def test_wrench_feedforward_goes_out_in_the_acceleration_setpoints(
     assert np.abs(got_acc - planned.acceleration).max() > 1.0
 
 
+def test_prepare_encodes_only_the_rows_with_the_magbot_and_bounds_the_wrench(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    """prepare() fills the wrench once per motion, zero on detached rows (movers alone, docking); a wrench beyond
+    what the controllers can apply is refused before anything is sent; a given wrench is sent, not recomputed."""
+    pytest.importorskip("mujoco")
+    from dataclasses import replace
+
+    from magbot6d.experiments.docking import start_pose
+    from magbot6d.motion.docking import DEFAULT_STATION, drop_off, plan_setpoints
+    from magbot6d.motion.feedforward import wrench_as_acceleration
+
+    kffa = (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
+    config = replace(AdsConfig(), wrench_feedforward=True, drive_kffa=kffa)
+    emulator = make_emulator(config)
+    backend = connect(emulator, backends, config)
+    plan = plan_setpoints(drop_off(start_pose(DEFAULT_STATION), DEFAULT_STATION))
+    prepared = backend.prepare(plan)
+    assert prepared.wrench_feedforward is not None and plan.coupled is not None
+    assert np.abs(prepared.wrench_feedforward[~plan.coupled]).max() == 0.0
+    assert np.abs(prepared.wrench_feedforward[plan.coupled]).max() > 0.01
+    assert backend.prepare(prepared) is prepared  # a block with a wrench is left as it is
+    block = smooth_move_block(START, DELTA, 0.2)
+    huge = np.zeros((len(block), 2, 6))
+    huge[:, 0, 3] = 1e3  # 1 kNm on mover 1's alpha axis
+    with pytest.raises(BackendError, match="beyond the controller's"):
+        backend.write_setpoints(replace(block, wrench_feedforward=huge))
+    assert emulator.executed == []
+    given = np.zeros((len(block), 2, 6))
+    given[:, 1, 1] = 0.5  # 0.5 N on mover 2's y, in its setpoint frame
+    backend.write_setpoints(replace(block, wrench_feedforward=given))
+    drain(backend, len(block))
+    got_acc = np.array([r["acc"] for r in emulator.executed]) * PLC_TO_SI
+    np.testing.assert_allclose(got_acc, wrench_as_acceleration(block, given, kffa), rtol=0, atol=1e-9)
+
+
 def test_a_block_with_a_wrench_is_refused(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
     from dataclasses import replace
 

@@ -235,7 +235,8 @@ class AdsBackend:
         self._last_seq: int | None = None
         self._executed0 = 0
         self._sym: dict[str, ResolvedSymbol] = {}
-        self._dynamics: Any = None  # MagBotDynamics, built on the first encoded block
+        self._dynamics: Any = None  # MagBotDynamics, built on the first prepared block
+        self._force_limits: FloatArray | None = None
         self.fault_states: list[BackendState] = []
         """States drained in the call that raised (post-mortem)."""
         self.underruns = 0
@@ -621,11 +622,10 @@ class AdsBackend:
         self._check_usable()
         if len(block) == 0:
             return
-        if block.wrench_feedforward is not None:
+        if block.wrench_feedforward is not None and not self.config.wrench_feedforward:
             raise BackendError(
                 "the XPlanar driver takes no wrench: a block with wrench_feedforward was refused, nothing was sent; "
-                "leave it out, or set [ads] wrench_feedforward = true to feed the MagBot's load through the "
-                "acceleration setpoints"
+                "leave it out, or set [ads] wrench_feedforward = true to feed it through the acceleration setpoints"
             )
         records = self.pack(block)
         st = self._poll()
@@ -636,8 +636,8 @@ class AdsBackend:
         previous = self._tail if not empty else None
         actual = None if not empty else np.asarray(st["act"], float)
         self.check_records(records, previous=previous, actual=actual)  # the planned motion, before any encoding
-        if self.config.wrench_feedforward and block.platform is not None:
-            records["acc"] = self.encoded_acceleration(block) * SI_TO_PLC
+        if block.wrench_feedforward is not None:
+            records["acc"] = self._encode(block, block.wrench_feedforward) * SI_TO_PLC
         seq0 = self._write_count + self._queued
         records["seq"] = (np.arange(seq0 + 1, seq0 + 1 + len(records)) % _U32).astype("<u4")
         self._queue.append(records)
@@ -773,12 +773,17 @@ class AdsBackend:
         self.close()
 
     # ------------------------------------------------------------------ packing and checks
-    def encoded_acceleration(self, block: SetpointBlock) -> FloatArray:
-        """(N, 2, 6) acceleration setpoints carrying the MagBot's dynamic load (``[ads] wrench_feedforward``).
-
-        Only platform motions (blocks with platform poses: the MagBot rides on the movers) are encoded; the model
-        is the simulation's MagBot of this plant (:class:`magbot6d.motion.feedforward.MagBotDynamics`).
+    def prepare(self, block: SetpointBlock) -> SetpointBlock:
+        """A whole motion before it is streamed (:func:`magbot6d.motion.run.stream` calls it once): with
+        ``[ads] wrench_feedforward``, fill ``wrench_feedforward`` with the MagBot's dynamic load on the rows with the
+        MagBot on (:func:`magbot6d.motion.feedforward.dynamic_load`, the simulation's model of this plant), which
+        :meth:`write_setpoints` then sends through the acceleration setpoints. Otherwise, or when the block carries
+        a wrench already, the block as it is. Callers of :meth:`write_setpoints` who stream by hand call it first.
         """
+        if not self.config.wrench_feedforward or block.wrench_feedforward is not None or len(block) == 0:
+            return block
+        if not block.is_coupled().any():
+            return block
         if self._dynamics is None:
             try:
                 from magbot6d.motion.feedforward import MagBotDynamics
@@ -787,12 +792,32 @@ class AdsBackend:
                     f"[ads] wrench_feedforward needs the MagBot model (MuJoCo): pip install 'magbot6d[sim]' ({exc})"
                 ) from None
             self._dynamics = MagBotDynamics.from_plant(self.plant)
-        from magbot6d.motion.feedforward import encode_in_acceleration
+        from dataclasses import replace
 
-        kffa = self.config.drive_kffa
-        if kffa is None:
-            raise ConfigError("[ads] wrench_feedforward = true needs [ads] drive_kffa (the driver's Kffa per axis)")
-        return np.asarray(encode_in_acceleration(block, self._dynamics, kffa).acceleration)
+        from magbot6d.motion.feedforward import dynamic_load
+
+        assert self.config.drive_kffa is not None  # AdsConfig refuses wrench_feedforward without it
+        return replace(block, wrench_feedforward=dynamic_load(block, self._dynamics, self.config.drive_kffa))
+
+    def _encode(self, block: SetpointBlock, wrench: FloatArray) -> FloatArray:
+        """The acceleration setpoints that carry ``wrench`` (SI); BackendError if the wrench is more than the
+        movers' controllers can apply (then no feed-forward is sensible and nothing is sent)."""
+        from magbot6d.control.gains import force_limits
+        from magbot6d.motion.feedforward import wrench_as_acceleration
+
+        assert self.config.drive_kffa is not None
+        if self._force_limits is None:
+            limits = force_limits(self.plant)
+            self._force_limits = np.array([limits[a] for a in ("x", "y", "z", "alpha", "beta", "gamma")])
+        excess = np.abs(wrench) / self._force_limits[None, None, :]
+        if (excess > 1.0).any():
+            i, j, k = (int(v) for v in np.argwhere(excess > 1.0)[0])
+            raise BackendError(
+                f"setpoint {i} (t = {float(block.time[i]):.4f} s) refused, nothing was sent: the feed-forward wrench "
+                f"on mover{j + 1} axis {'xyzabc'[k]} is {abs(float(wrench[i, j, k])):.3g} N or Nm, beyond the "
+                f"controller's {float(self._force_limits[k]):.3g}; slow the motion down"
+            )
+        return wrench_as_acceleration(block, wrench, self.config.drive_kffa)
 
     def pack(self, block: SetpointBlock) -> np.ndarray:
         """Setpoint records in PLC units (mm, deg), seq not yet set."""

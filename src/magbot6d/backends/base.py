@@ -10,6 +10,9 @@ buffer that Python keeps filled ahead (Python cannot hit a 1 ms deadline every c
 * the plant consumes them in order, one per cycle (a simulator does so when asked for states, a PLC in real time);
 * :meth:`Backend.read_states` returns one :class:`BackendState` per cycle executed since the previous call.
 
+A backend may also offer ``prepare(block) -> SetpointBlock``, which :func:`magbot6d.motion.run.stream` calls once on a
+whole motion before streaming it (the ADS backend computes its acceleration-encoded feed-forward there).
+
 All values are SI (m, rad, s, N, Nm). Mover poses have six axes (x, y, z, alpha, beta, gamma) as the XPlanar
 driver takes them; the MagBot drives only x, y, gamma, so z is the flight height and alpha, beta are 0.
 """

@@ -94,11 +94,8 @@ class MagBotDynamics:
         mujoco.mj_forward(model, self.data)
         self._q0 = self.data.qpos.copy()
         # The MagBot share of the controllers' own acceleration feed-forward (x, y, gamma), kg and kg m^2.
-        gains = index.gains[magbot]
-        mover = self.plant.mover
-        self._shared = np.array(
-            [[g.x.kffa - mover.mass, g.y.kffa - mover.mass, g.gamma.kffa - mover_yaw_inertia(mover)] for g in gains]
-        )
+        own = drive_own_inertia(self.plant)[[0, 1, 5]]
+        self._shared = np.array([[g.x.kffa, g.y.kffa, g.gamma.kffa] for g in index.gains[magbot]]) - own[None]
         self._mfull = np.zeros((model.nv, model.nv))
         self._held: tuple[float, FloatArray, FloatArray] | None = None
         self._dq = np.zeros(model.nv)
@@ -264,10 +261,16 @@ class MagBotDynamics:
         out: FloatArray = (b_k + a_k @ np.asarray(acceleration, dtype=float).reshape(6))[None]
         return out
 
-    def feedforward(self, block: SetpointBlock, knot_spacing: float = KNOT_SPACING) -> FloatArray:
+    def feedforward(
+        self, block: SetpointBlock, knot_spacing: float = KNOT_SPACING, covered: FloatArray | None = None
+    ) -> FloatArray:
         """(N, 2, 6) wrench feed-forward for a setpoint block: the MagBot's load on each mover minus the share
-        of it the controllers' own ``Kffa a_set`` already feeds forward (x, y, gamma)."""
-        period = float(block.time[1] - block.time[0]) if len(block) > 1 else 0.001
+        of it the controllers' own ``Kffa a_set`` already feeds forward (x, y, gamma).
+
+        ``covered``: (2, 3) that share per mover, Kffa minus the mover's own inertia on x, y, gamma (kg, kg,
+        kg m^2); None: the simulated drives' (the scene's ``carried_load``).
+        """
+        period = _period(block)
         idx = [0, 1, 5]
         pos = block.position[:, :, idx]
         vel = block.velocity[:, :, idx]
@@ -275,14 +278,32 @@ class MagBotDynamics:
         if len(block) == 1:
             load = self._single_row(float(block.time[0]), pos[0], vel[0], acc[0], knot_spacing)
         else:
-            load = self.mover_loads(pos, vel, acc, knot_spacing, period if period > 0 else 0.001)
-        c, s = np.cos(pos[:, :, 2]), np.sin(pos[:, :, 2])
-        afx = c * acc[:, :, 0] + s * acc[:, :, 1]
-        afy = c * acc[:, :, 1] - s * acc[:, :, 0]
-        load[:, :, 0] -= self._shared[None, :, 0] * afx
-        load[:, :, 1] -= self._shared[None, :, 1] * afy
-        load[:, :, 5] -= self._shared[None, :, 2] * acc[:, :, 2]
+            load = self.mover_loads(pos, vel, acc, knot_spacing, period)
+        share = self._shared if covered is None else np.asarray(covered, dtype=float).reshape(2, 3)
+        afx, afy = _to_setpoint_frame(pos[:, :, 2], acc[:, :, 0], acc[:, :, 1])
+        load[:, :, 0] -= share[None, :, 0] * afx
+        load[:, :, 1] -= share[None, :, 1] * afy
+        load[:, :, 5] -= share[None, :, 2] * acc[:, :, 2]
         return load
+
+    def static_loads(self, block: SetpointBlock, knot_spacing: float = KNOT_SPACING) -> FloatArray:
+        """(N, 2, 6) the MagBot's load on each mover standing still at each row's configuration (weight, the links'
+        push, the roll moment of its weight): :meth:`mover_loads` at zero rates."""
+        pos = block.position[:, :, [0, 1, 5]]
+        zero = np.zeros_like(pos)
+        return self.mover_loads(pos, zero, zero, knot_spacing, _period(block))
+
+
+def _period(block: SetpointBlock) -> float:
+    """Seconds per row of ``block`` (its time step; 1 ms for a one-row block)."""
+    period = float(block.time[1] - block.time[0]) if len(block) > 1 else 0.001
+    return period if period > 0 else 0.001
+
+
+def _to_setpoint_frame(gamma: FloatArray, ax: FloatArray, ay: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """World x, y components into each mover's setpoint frame (rotated by its yaw ``gamma``)."""
+    c, s = np.cos(gamma), np.sin(gamma)
+    return c * ax + s * ay, c * ay - s * ax
 
 
 def wrench_feedforward(
@@ -304,6 +325,63 @@ def drive_own_inertia(plant: Plant = LAB_PLANT) -> FloatArray:
     return np.array([mover.mass, mover.mass, mover.mass, tilt, tilt, mover_yaw_inertia(mover)])
 
 
+def drive_kffa_array(drive_kffa: Sequence[float] | FloatArray) -> FloatArray:
+    """(2, 6) a drive's Kffa per mover and axis from (6,) or (2, 6); ConfigError unless every entry is > 0."""
+    kffa = np.broadcast_to(np.asarray(drive_kffa, dtype=float), (2, 6)).copy()
+    if not (np.isfinite(kffa).all() and (kffa > 0.0).all()):
+        raise ConfigError(
+            f"drive Kffa must be six positive numbers per mover (x, y, z kg; alpha, beta, gamma kg m^2), got "
+            f"{np.asarray(drive_kffa).tolist()}; an axis whose driver Kffa is 0 cannot carry an encoded wrench"
+        )
+    return kffa
+
+
+def dynamic_load(
+    block: SetpointBlock,
+    dynamics: MagBotDynamics,
+    drive_kffa: Sequence[float] | FloatArray,
+    *,
+    knot_spacing: float = KNOT_SPACING,
+) -> FloatArray:
+    """(N, 2, 6) the wrench to feed forward through a drive that takes accelerations only (see
+    :func:`encode_in_acceleration`): the *dynamic* part of the MagBot's load (its load minus the static load at the
+    same configuration) minus what the drive's ``Kffa a`` already covers beyond the mover's own inertia; zero on the
+    rows without the MagBot (``SetpointBlock.coupled`` False). Evaluate it on a whole motion at once: its knots are
+    interpolated across the block."""
+    kffa = drive_kffa_array(drive_kffa)
+    covered = kffa[:, [0, 1, 5]] - drive_own_inertia(dynamics.plant)[None, [0, 1, 5]]
+    wrench = np.zeros((len(block), 2, 6))
+    coupled = block.is_coupled()
+    # Each run of rows with the MagBot on on its own: the detached rows between them are no MagBot configuration.
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], coupled, [False]]).astype(np.int8)))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        part = block.slice(int(start), int(stop))
+        wrench[start:stop] = dynamics.feedforward(part, knot_spacing, covered=covered) - dynamics.static_loads(
+            part, knot_spacing
+        )
+    return wrench
+
+
+def wrench_as_acceleration(
+    block: SetpointBlock, wrench: FloatArray, drive_kffa: Sequence[float] | FloatArray
+) -> FloatArray:
+    """(N, 2, 6) acceleration setpoints that make a drive feeding ``Kffa a_set`` forward apply ``wrench`` on top:
+    ``block.acceleration + wrench / Kffa`` (the wrench in each mover's setpoint frame, x and y rotated back to the
+    world frame). Cheap: no dynamics."""
+    kffa = drive_kffa_array(drive_kffa)
+    w = np.asarray(wrench, dtype=float)
+    if w.shape != block.acceleration.shape:
+        raise ConfigError(f"the wrench must have the block's shape {block.acceleration.shape}, got {w.shape}")
+    extra = w / kffa[None]
+    gamma = block.position[:, :, 5]
+    c, s = np.cos(gamma), np.sin(gamma)
+    encoded = np.array(block.acceleration)
+    encoded[:, :, 0] += c * extra[:, :, 0] - s * extra[:, :, 1]
+    encoded[:, :, 1] += s * extra[:, :, 0] + c * extra[:, :, 1]
+    encoded[:, :, 2:] += extra[:, :, 2:]
+    return encoded
+
+
 def encode_in_acceleration(
     block: SetpointBlock,
     dynamics: MagBotDynamics,
@@ -315,51 +393,21 @@ def encode_in_acceleration(
 
     For drives that take position, velocity and acceleration only (the XPlanar's ``SetExternalSetpoint``): a
     drive feeds ``Kffa a_set`` forward on every axis, so adding ``delta_a = w / Kffa`` to the acceleration
-    setpoint feeds the wrench ``w``. Here ``w`` is the *dynamic* part of the MagBot's load along the block (the
-    load of :meth:`MagBotDynamics.mover_loads` minus the static load at the same configuration) minus what the
-    drive's ``Kffa a`` already covers beyond the mover's own inertia. The static load (weight, the roll moment
-    of the MagBot standing still) changes slowly with the pose and stays with the integrators, as without
-    feed-forward; at rest nothing changes, so switching the encoding on or off is bumpless and stateless.
+    setpoint feeds the wrench ``w`` (:func:`dynamic_load`, then :func:`wrench_as_acceleration`). The static load
+    (weight, the roll moment of the MagBot standing still) changes slowly with the pose and stays with the
+    integrators, as without feed-forward; at rest nothing changes, so switching the encoding on or off is bumpless
+    and stateless. Positions and velocities are unchanged.
 
     Args:
         block: the planned setpoints (x, y, gamma accelerations world-frame; z, alpha, beta zero).
         dynamics: the MagBot model.
         drive_kffa: (6,) or (2, 6) the drive's Kffa per mover axis as configured in the driver (x, y, z kg;
-            alpha, beta, gamma kg m^2); every entry must be > 0 (an axis without acceleration feed-forward cannot
-            carry an encoded wrench).
+            alpha, beta, gamma kg m^2); every entry must be > 0.
 
     Returns:
         the encoded block (its ``wrench_feedforward`` None).
     """
     from dataclasses import replace
 
-    kffa = np.broadcast_to(np.asarray(drive_kffa, dtype=float), (2, 6)).copy()
-    if not (np.isfinite(kffa).all() and (kffa > 0.0).all()):
-        raise ConfigError(
-            f"drive Kffa must be six positive numbers per mover (x, y, z kg; alpha, beta, gamma kg m^2), got "
-            f"{np.asarray(drive_kffa).tolist()}; an axis whose driver Kffa is 0 cannot carry an encoded wrench"
-        )
-    if len(block) == 0:
-        return block
-    idx = [0, 1, 5]
-    pos = block.position[:, :, idx]
-    vel = block.velocity[:, :, idx]
-    acc = block.acceleration[:, :, idx]
-    period = float(block.time[1] - block.time[0]) if len(block) > 1 else 0.001
-    period = period if period > 0 else 0.001
-    zero = np.zeros_like(vel)
-    wrench = dynamics.mover_loads(pos, vel, acc, knot_spacing, period)
-    wrench -= dynamics.mover_loads(pos, zero, zero, knot_spacing, period)
-    c, s = np.cos(pos[:, :, 2]), np.sin(pos[:, :, 2])
-    afx = c * acc[:, :, 0] + s * acc[:, :, 1]
-    afy = c * acc[:, :, 1] - s * acc[:, :, 0]
-    covered = kffa - drive_own_inertia(dynamics.plant)[None]
-    wrench[:, :, 0] -= covered[None, :, 0] * afx
-    wrench[:, :, 1] -= covered[None, :, 1] * afy
-    wrench[:, :, 5] -= covered[None, :, 5] * acc[:, :, 2]
-    extra = wrench / kffa[None]  # accelerations in each mover's setpoint frame
-    encoded = np.array(block.acceleration)
-    encoded[:, :, 0] += c * extra[:, :, 0] - s * extra[:, :, 1]  # x, y back to the world frame
-    encoded[:, :, 1] += s * extra[:, :, 0] + c * extra[:, :, 1]
-    encoded[:, :, 2:] += extra[:, :, 2:]
-    return replace(block, acceleration=encoded, wrench_feedforward=None)
+    wrench = dynamic_load(block, dynamics, drive_kffa, knot_spacing=knot_spacing)
+    return replace(block, acceleration=wrench_as_acceleration(block, wrench, drive_kffa), wrench_feedforward=None)

@@ -308,8 +308,6 @@ def run(
         GuardViolation: before anything moves, for the first offending sample.
         BackendError: if the backend refuses setpoints or stops executing them; the backend is stopped.
     """
-    if lookahead < 1:
-        raise ConfigError(f"lookahead must be at least 1 setpoint, got {lookahead}")
     period = backend.cycle_period
     if len(trajectory) > 1 and abs(trajectory.period - period) > 1e-9 * period:
         raise ConfigError(
@@ -348,13 +346,18 @@ def stream(
     """Stream ``block`` into ``backend``, ``lookahead`` setpoints ahead; the state of every executed cycle.
 
     The loop under :func:`run` and :func:`magbot6d.motion.docking.run_plan`; it checks nothing itself (guard the
-    setpoints first). On any error or Ctrl-C the backend is stopped before the exception propagates.
+    setpoints first). A backend with a ``prepare(block)`` method gets the whole block once before streaming
+    (:meth:`magbot6d.backends.ads.AdsBackend.prepare`). On any error or Ctrl-C the backend is stopped before the
+    exception propagates.
 
     Raises:
         BackendError: the backend refused setpoints, or executed none for ``stall_timeout`` s.
     """
     if lookahead < 1:
         raise ConfigError(f"lookahead must be at least 1 setpoint, got {lookahead}")
+    prepare = getattr(backend, "prepare", None)
+    if prepare is not None:  # once per motion, not per chunk (e.g. the ADS backend's encoded feed-forward)
+        block = prepare(block)
     period = backend.cycle_period
     total = len(block)
     states: list[BackendState] = []

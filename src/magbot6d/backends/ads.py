@@ -145,6 +145,15 @@ def is_no_answer(exc: BaseException) -> bool:
     return code in _TIMEOUT_CODES
 
 
+ADSERR_SYMBOL_NOT_FOUND = 0x710
+"""TwinCAT's ADS error code for an unknown symbol name."""
+
+
+def is_symbol_not_found(exc: BaseException) -> bool:
+    """Whether a pyads error says the PLC has no symbol of that name."""
+    return getattr(exc, "err_code", None) == ADSERR_SYMBOL_NOT_FOUND
+
+
 def resolve_symbol(conn: pyads.Connection, key: str, name: str) -> ResolvedSymbol:
     """Symbol info of ``name`` (ADSIGRP_SYM_INFOBYNAMEEX); raises pyads.ADSError as pyads does."""
     entry = conn.read_write(
@@ -289,7 +298,7 @@ class AdsBackend:
             try:
                 symbol = resolve_symbol(self._conn, key, name)
             except pyads.ADSError as exc:
-                if getattr(exc, "err_code", None) == 0x710:
+                if is_symbol_not_found(exc):
                     raise BackendError(
                         f"PLC symbol {name!r} not found on {self._where}; fix [ads.symbols] {key} in the plant "
                         f"TOML (or download the magbot6d PLC project from plc/)"
@@ -393,7 +402,7 @@ class AdsBackend:
             try:
                 symbol = resolve_symbol(self._conn, "imu", name)
             except pyads.ADSError as exc:
-                if getattr(exc, "err_code", None) == 0x710:
+                if is_symbol_not_found(exc):
                     raise ConfigError(
                         f"the PLC has no IMU symbol {name!r} ([ads.symbols] imu): wire the platform IMU to the PLC "
                         "and copy its tilt into GVL_MagBot.stImu (plc/CONTRACT.md, 'IMU'), set [ads.symbols] imu to "

@@ -16,7 +16,7 @@ import numpy as np
 import pyads
 from pyads import constants
 
-from magbot6d.backends.ads import ads_error_text, is_no_answer, resolve_symbol, symbol_problem
+from magbot6d.backends.ads import ads_error_text, is_no_answer, is_symbol_not_found, resolve_symbol, symbol_problem
 from magbot6d.backends.ads_config import (
     FEATURE_WRENCH,
     PLC_CONTRACT_VERSION,
@@ -115,7 +115,7 @@ def _optional_symbols(report: dict[str, Any], conn: pyads.Connection, cfg: AdsCo
         try:
             symbol = resolve_symbol(conn, key, symbol_name)
         except pyads.ADSError as exc:
-            if getattr(exc, "err_code", None) == 0x710:
+            if is_symbol_not_found(exc):
                 _check(
                     report,
                     f"symbol {key} (optional)",
@@ -174,7 +174,7 @@ def _diagnose(report: dict[str, Any], cfg: AdsConfig, net_id: str, ip: str | Non
             try:
                 symbol = resolve_symbol(conn, key, symbol_name)
             except pyads.ADSError as exc:
-                if getattr(exc, "err_code", None) == 0x710:
+                if is_symbol_not_found(exc):
                     detail = (
                         f"{symbol_name!r} does not exist on the PLC; fix [ads.symbols] {key} in the plant "
                         "TOML or download the PLC project from plc/"

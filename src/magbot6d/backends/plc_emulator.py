@@ -71,6 +71,7 @@ from magbot6d.backends.ads_config import (
     AdsConfig,
 )
 from magbot6d.backends.base import FloatArray, SetpointBlock
+from magbot6d.control.gains import STANDARD_GRAVITY
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
 
@@ -110,8 +111,8 @@ class EchoModel:
     """The default plant: ideal movers that are at their setpoint in the cycle it is sent (no lag), with a constant
     load on z (each mover's weight plus half the platform's), no IMU. Physics: :mod:`magbot6d.backends.sim_plant`."""
 
-    load_z: float = 9.81 * (1.26 + 0.545)
-    """Controller z force per mover, N."""
+    load_z: float = STANDARD_GRAVITY * (LAB_PLANT.mover.mass + 0.5 * LAB_PLANT.platform.mass)
+    """Controller z force per mover (its own weight and half the lab MagBot's), N."""
 
     def execute(
         self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float

@@ -212,11 +212,8 @@ class SimBackend:
             self._step(self._steps)
             return np.array(sim.mover_wrenches(b))
         vel = block.velocity[i][:, [0, 1, 5]]
-        six = block.acceleration[i]
-        acc = six[:, [0, 1, 5]]
-        # z, alpha, beta accelerations are 0 in MagBot motions; sent (acceleration-encoded feed-forward), they
-        # reach their controllers' Kffa as on the driver.
-        fed = six if six[:, 2:5].any() else acc
+        fed = block.acceleration[i]  # all six axes: z, alpha, beta (0 but for encoded feed-forward) reach their Kffa
+        acc = fed[:, [0, 1, 5]]
         sim.set_mover_targets(b, pos[0], pos[1], vel, fed, wrench=extra, coupled=coupled)
         self._step(1)
         wrench = np.array(sim.mover_wrenches(b))

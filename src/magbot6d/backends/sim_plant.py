@@ -9,7 +9,9 @@ cycle, and the controllers' forces and torques of that step are reported with it
 simulation backend, so a motion gives the same record through both. The optional IMU reads the
 simulated platform's alpha and beta (with a mounting offset and noise, like a real one). The MagBot's mechanism
 checks of :meth:`~magbot6d.sim.Simulation.set_mover_targets` are off (``coupled=False``): the physics decides, as on
-the machine, and the backend's own checks are what guard the setpoints.
+the machine, and the backend's own checks are what guard the setpoints. It is made for one physics step per PLC
+cycle (the CLI builds it so); with several it holds the setpoint over them, without the simulation backend's
+extrapolation inside a cycle.
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ class SimulatedPlant:
         self._noise = float(imu_noise)
         self._rng = np.random.default_rng(seed)
         self._log = bool(log_platform)
+        self._steps: dict[float, int] = {}
         self.platform_log: list[FloatArray] = []
         """(6,) platform pose at the start of each cycle, m and rad (with ``log_platform``)."""
 
@@ -74,16 +77,18 @@ class SimulatedPlant:
         self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
     ) -> tuple[FloatArray, FloatArray | None]:
         sim = self.simulation
-        steps = round(period / sim.timestep)
-        if steps < 1 or abs(steps * sim.timestep - period) > 1e-9:
-            raise ConfigError(
-                f"the PLC cycle {period * 1e3:.4g} ms is not a whole number of simulation steps "
-                f"({sim.timestep * 1e3:.4g} ms)"
-            )
+        steps = self._steps.get(period)
+        if steps is None:  # checked once per cycle time, not every cycle
+            steps = round(period / sim.timestep)
+            if steps < 1 or abs(steps * sim.timestep - period) > 1e-9:
+                raise ConfigError(
+                    f"the PLC cycle {period * 1e3:.4g} ms is not a whole number of simulation steps "
+                    f"({sim.timestep * 1e3:.4g} ms)"
+                )
+            self._steps[period] = steps
         pos = np.asarray(position, dtype=float)
         vel = np.asarray(velocity, dtype=float)[:, [0, 1, 5]]
-        acc = np.asarray(acceleration, dtype=float)
-        fed = acc if acc[:, 2:5].any() else acc[:, [0, 1, 5]]
+        fed = np.asarray(acceleration, dtype=float)  # all six axes: z, alpha, beta reach their Kffa too
         # What the PLC reads in this cycle is the movers' pose at its start (Mover.Update() runs before the stream
         # FB hands the new setpoint over), so the poses are taken before the step; the wrench is the one the
         # controllers apply while executing this setpoint (the simulation backend's pairing; one cycle earlier

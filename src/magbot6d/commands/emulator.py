@@ -97,13 +97,14 @@ def plc_emulator(
         out.print(f"emulated PLC ({model} plant) at {emulator.address}, AMS net id {emulator.net_id}")
         out.print(f"connect with: {info['connect']}")
         out.print("Ctrl-C stops it.")
+    reported = False
     try:
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline and emulator.server.is_alive():
             time.sleep(0.2)
-            if emulator.model_error is not None and not as_json:
-                err.print(f"[red]the plant stopped (driver fault): {emulator.model_error}[/]")
-                emulator.model_error = None
+            if emulator.model_error is not None and not reported:  # the plant stays failed: restart to go on
+                err.print(f"[red]the plant stopped (driver fault, restart the emulator): {emulator.model_error}[/]")
+                reported = True
     except KeyboardInterrupt:
         pass
     finally:

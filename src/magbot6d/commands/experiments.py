@@ -58,12 +58,16 @@ def _prepare(out_dir: Path | None, study: str, backend: str, plc: str | None = N
     return resolve_out_dir(out_dir, study)
 
 
+def plant_path(name: str | None) -> str | None:
+    """The plant TOML file a ``--plant`` value names: None for the bundled lab (no option or ``lab``: no file)."""
+    return None if name in (None, "lab") else name
+
+
 def _open_machine(backend: str, plant: str | None, plant_obj: Any, plc: str | None, ip: str | None) -> Any:
     """The real machine's backend (``--backend ads --plc --ip``), to be closed by the caller."""
     from magbot6d.backends.factory import open_backend
 
-    plant_path = None if plant in (None, "lab") else plant
-    return open_backend(backend, plant=plant_obj, plant_path=plant_path, plc=plc, ip=ip)
+    return open_backend(backend, plant=plant_obj, plant_path=plant_path(plant), plc=plc, ip=ip)
 
 
 @experiment_app.command("accuracy")
@@ -460,7 +464,7 @@ def _machine_gear(
             quick=quick,
             progress=progress,
             backend_name=backend,
-            plant_path=None if plant in (None, "lab") else plant,
+            plant_path=plant_path(plant),
         )
     lines = [
         f"{key}: fit {metrics[key]['fit']:.5f} (95 % CI {metrics[key]['ci95'][0]:.5f}-{metrics[key]['ci95'][1]:.5f}), "

@@ -152,6 +152,17 @@ def run_in_sequence(
     return records
 
 
+def go_to(
+    backend: Backend, pose: Any, plant: Plant = LAB_PLANT, name: str = "start", *, lookahead: int = LOOKAHEAD
+) -> None:
+    """Bring the platform to ``pose`` by a guarded point-to-point transfer (:func:`run_in_sequence`; no transfer
+    if it is there already), ending with one cycle held at ``pose``."""
+    period = backend.cycle_period
+    run_in_sequence(
+        backend, {name: PlatformTrajectory.dwell(pose, period, period, name)}, plant=plant, lookahead=lookahead
+    )
+
+
 # ---------------------------------------------------------------------------------------------- accuracy
 def machine_protocol(plant: Plant, quick: bool) -> Any:
     """The accuracy protocol on a machine: the study's own (``quick``: the x sweep and short motions)."""

@@ -43,6 +43,7 @@ from magbot6d.experiments.docking import (
     start_pose,
     station_mm_deg,
 )
+from magbot6d.experiments.machine import LOOKAHEAD, go_to
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.docking import DEFAULT_STATION, MoverPlan, Phase, PlanRecord, Station, dwell
 
@@ -64,8 +65,6 @@ SETTLE_S = 0.3
 LOAD_WINDOW_S = 0.2
 """The last part of each dwell whose z force is averaged, s (the first 0.1 s lets the stop ring down)."""
 
-LOOKAHEAD = 500
-"""Setpoints kept queued ahead of the PLC, 0.5 s at 1 ms (docs/hardware.md: several hundred on a real network)."""
 CRITERIA = SuccessCriteria()
 """The default thresholds (the simulation's; a machine run uses ``jam_following_error``)."""
 
@@ -148,8 +147,7 @@ def rest_z_force(record: PlanRecord, phase: str, window: float = LOAD_WINDOW_S) 
         return None
     rows = record.phase(phase)
     z = record.mover_wrench[rows, :, 2]
-    period = float(record.time[1] - record.time[0]) if len(record) > 1 else 0.001
-    z = z[-max(1, round(window / period)) :]
+    z = z[-max(1, round(window / record.period)) :]
     if z.size == 0 or not np.isfinite(z).all():
         return None
     return np.asarray(z.mean(axis=0))
@@ -269,15 +267,6 @@ def machine_rate(trials: Sequence[Trial]) -> dict[str, Any]:
     return rate
 
 
-def go_to(backend: Backend, pose: Any, plant: Plant = LAB_PLANT, name: str = "start") -> None:
-    """Bring the platform to ``pose`` by a guarded point-to-point transfer (nothing moves if it is there already)."""
-    from magbot6d.experiments.machine import run_in_sequence
-    from magbot6d.motion.trajectory import PlatformTrajectory
-
-    period = backend.cycle_period
-    run_in_sequence(backend, {name: PlatformTrajectory.dwell(pose, period, period, name)}, plant=plant)
-
-
 def _label(trial: Trial | None) -> str:
     if trial is None:
         return "not run"
@@ -313,6 +302,61 @@ def _criteria(criteria: SuccessCriteria, plant: Plant, settle: float) -> dict[st
     }
 
 
+Manoeuvre = Callable[[str, MoverPlan], tuple[MachineTrial, PlanRecord | None]]
+"""Runs a drop-off or pick-up plan on the machine and judges it (:func:`run_manoeuvre` with the study's options)."""
+
+
+@dataclass(frozen=True)
+class DockingStory:
+    """A docking study planned, checked and at its start on the machine (:func:`prepare_docking`)."""
+
+    begin: np.ndarray
+    """The platform pose each drop-off starts from and each pick-up ends at (100 mm before the pre-dock pose)."""
+    drop: MoverPlan
+    pick: MoverPlan
+    manoeuvre: Manoeuvre
+    transport: tuple[MoverPlan, np.ndarray, np.ndarray] | None = None
+    """With ``transport``: the movers-only plan between drop-off and pick-up, their start and far spots."""
+
+
+def prepare_docking(
+    backend: Backend,
+    *,
+    plant: Plant,
+    station: Station,
+    criteria: SuccessCriteria,
+    ask: Ask | None,
+    settle: float,
+    transport: bool = False,
+) -> DockingStory:
+    """Plan the drop-off and the pick-up at ``station`` (with ``transport``, the movers alone out to their spots and
+    back between them: :func:`~magbot6d.experiments.reconfiguration.transport_plan`), have the backend check every
+    plan (:func:`check_backend_accepts`), then bring the platform to the drop-off start (guarded transfer).
+
+    A station whose manoeuvres do not fit is refused (GuardViolation, ConfigError) before anything moves.
+    """
+    from functools import partial
+
+    from magbot6d.motion.docking import drop_off, pick_up
+
+    period = backend.cycle_period
+    begin = start_pose(station)
+    drop_plan = drop_off(begin, station, plant, period=period)
+    movers: tuple[MoverPlan, np.ndarray, np.ndarray] | None = None
+    pick_from: Any = drop_plan.end
+    if transport:
+        from magbot6d.experiments.reconfiguration import transport_plan
+
+        movers = transport_plan(plant, station, drop_plan.end)
+        pick_from = movers[1]
+    pick_plan = pick_up(pick_from, station, plant, end_pose=begin, period=period)
+    plans = [with_settle(p, settle) for p in (drop_plan, pick_plan)] + ([movers[0]] if movers else [])
+    check_backend_accepts(plans, backend, plant)
+    go_to(backend, begin, plant, "to the drop-off start")
+    manoeuvre = partial(run_manoeuvre, backend=backend, plant=plant, criteria=criteria, ask=ask, settle=settle)
+    return DockingStory(begin, drop_plan, pick_plan, manoeuvre, movers)
+
+
 def run_machine_docking(
     backend: Backend,
     trials: int = 10,
@@ -334,35 +378,24 @@ def run_machine_docking(
     machine's (``backend``, ``verdict_source``, ``unverified``, ``stopped``, ...); ``_records`` holds the first
     trial's :class:`PlanRecord` objects for the report (popped by :func:`write_machine_docking_report`).
     """
-    from magbot6d.motion.docking import drop_off, pick_up
-
     if trials < 1:
         raise ConfigError(f"trials must be at least 1, got {trials}")
     started = time.perf_counter()
     source = _verdict_source(backend, ask)
-    period = backend.cycle_period
-    begin = start_pose(station)
-    # Planned (and guarded) before anything moves: a station whose manoeuvres do not fit is refused here.
-    drop_plan = drop_off(begin, station, plant, period=period)
-    pick_plan = pick_up(drop_plan.end, station, plant, end_pose=begin, period=period)
-    check_backend_accepts([with_settle(p, settle) for p in (drop_plan, pick_plan)], backend, plant)
-    go_to(backend, begin, plant, "to the drop-off start")
+    story = prepare_docking(backend, plant=plant, station=station, criteria=criteria, ask=ask, settle=settle)
+    manoeuvre = story.manoeuvre
     drops: list[MachineTrial] = []
     picks: list[MachineTrial] = []
     records: list[tuple[str, PlanRecord]] = []
     stopped: str | None = None
-
-    def manoeuvre(kind: str, plan: MoverPlan) -> tuple[MachineTrial, PlanRecord | None]:
-        return run_manoeuvre(kind, plan, backend, plant=plant, criteria=criteria, ask=ask, settle=settle)
-
     for k in range(trials):
-        drop, record = manoeuvre("drop_off", drop_plan)
+        drop, record = manoeuvre("drop_off", story.drop)
         drops.append(drop)
         pick: MachineTrial | None = None
         if record is not None and k == 0:
             records.append(("drop-off", record))
         if drop.success is not False:
-            pick, record = manoeuvre("pick_up", pick_plan)
+            pick, record = manoeuvre("pick_up", story.pick)
             picks.append(pick)
             if record is not None and k == 0:
                 records.append(("pick-up", record))
@@ -553,24 +586,17 @@ def run_machine_reconfiguration(
     ``success``: True when every step was measured ok, False when one failed, None when a step is unverified.
     Each step runs only if the previous one did not fail.
     """
-    from magbot6d.experiments.reconfiguration import transport_plan
-    from magbot6d.motion.docking import drop_off, pick_up
-
     started = time.perf_counter()
     source = _verdict_source(backend, ask)
     period = backend.cycle_period
-    begin = start_pose(station)
-    drop_plan = drop_off(begin, station, plant, period=period)
-    carry, start, far = transport_plan(plant, station, drop_plan.end)
-    pick_plan = pick_up(start, station, plant, end_pose=begin, period=period)
-    check_backend_accepts([*(with_settle(p, settle) for p in (drop_plan, pick_plan)), carry], backend, plant)
-    go_to(backend, begin, plant, "to the drop-off start")
-
-    def manoeuvre(kind: str, plan: MoverPlan) -> tuple[MachineTrial, PlanRecord | None]:
-        return run_manoeuvre(kind, plan, backend, plant=plant, criteria=criteria, ask=ask, settle=settle)
-
+    story = prepare_docking(
+        backend, plant=plant, station=station, criteria=criteria, ask=ask, settle=settle, transport=True
+    )
+    assert story.transport is not None
+    carry, start, far = story.transport
+    manoeuvre = story.manoeuvre
     executed = 0.0
-    drop, record = manoeuvre("drop_off", drop_plan)
+    drop, record = manoeuvre("drop_off", story.drop)
     executed += 0.0 if record is None else len(record) * period
     if progress:
         progress(f"drop-off: {_label(drop)}")
@@ -582,7 +608,7 @@ def run_machine_reconfiguration(
         if progress:
             progress(f"transport: {'ok' if transport['success'] else 'FAILED'}: {transport['detail']}")
         if transport["success"]:
-            pick, record = manoeuvre("pick_up", pick_plan)
+            pick, record = manoeuvre("pick_up", story.pick)
             executed += 0.0 if record is None else len(record) * period
             if progress:
                 progress(f"pick-up: {_label(pick)}")

@@ -218,11 +218,10 @@ def run_machine_gear_calibration(
     """
     from magbot6d.experiments.gear_calibration import write_calibration_csv
     from magbot6d.experiments.gear_experiment import fit_metrics, fit_readings, plot_fit
-    from magbot6d.experiments.machine import LOOKAHEAD, platform_pose_now, run_in_sequence
+    from magbot6d.experiments.machine import LOOKAHEAD, go_to, platform_pose_now
     from magbot6d.experiments.runner import ProgressBars, write_json
     from magbot6d.motion.docking import run_plan
     from magbot6d.motion.motions import tilt_spot
-    from magbot6d.motion.trajectory import PlatformTrajectory
 
     started = time.perf_counter()
     if quick:
@@ -252,7 +251,7 @@ def run_machine_gear_calibration(
     readings: list[tuple[str, float, float]] = []
     steps: list[dict[str, Any]] = []
     with bars:
-        run_in_sequence(backend, {"tilt spot": PlatformTrajectory.dwell(spot, 0.1, period, "tilt spot")}, plant=plant)
+        go_to(backend, spot, plant, "tilt spot")
         state = backend.current_state()
         held = state.mover_setpoint if state.mover_setpoint is not None else state.mover_pose
         home = np.asarray(held, dtype=float)[:, [0, 1, 5]]
@@ -298,9 +297,7 @@ def run_machine_gear_calibration(
             if not np.allclose(current, home):
                 go("level", home, 0.0)
             raise
-        run_in_sequence(
-            backend, {"start pose": PlatformTrajectory.dwell(start_pose, 0.1, period, "start pose")}, plant=plant
-        )
+        go_to(backend, start_pose, plant, "start pose")
 
     csv_path = write_calibration_csv(out_dir / "gear_readings.csv", readings)
     fits = fit_readings(readings)

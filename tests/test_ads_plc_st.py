@@ -377,3 +377,12 @@ def test_stop_ramp_formulas_equal_the_emulator() -> None:
         np.testing.assert_allclose(eval(formulas["stSp_aVel"], {"math": math}, env), vel[k], atol=1e-9)
         if k < len(pos) - 1:
             np.testing.assert_allclose(eval(formulas["stSp_aAcc"], {"math": math}, env), acc[k], atol=1e-9)
+
+
+def test_main_copies_the_scope_force_axes_in_contract_order() -> None:
+    """MAIN.st's wrench copy: MoverVector x, y, z, a, b, c into aWrench[mover, 1..6], as the wrench columns of
+    the contract (Fx, Fy, Fz, Tx, Ty, Tz); a swapped pair here would swap axes in every study silently."""
+    text = strip_comments((PLC / "MAIN.st").read_text())
+    assert "GetOutputForce()^" in text and "bWrenchValid := bXpuReady" in text
+    pairs = re.findall(r"aWrench\[nMover,\s*(\d)\]\s*:=\s*vForce\.(\w)", text)
+    assert pairs == [(str(i + 1), axis) for i, axis in enumerate("xyzabc")]

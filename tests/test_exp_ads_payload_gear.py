@@ -26,6 +26,7 @@ from magbot6d.geometry import LAB_PLANT
 pytest.importorskip("pyads")
 
 from magbot6d.backends.ads import AdsBackend
+from magbot6d.backends.ads_config import PLC_TO_SI
 from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
 
 runner = CliRunner()
@@ -347,6 +348,148 @@ def test_gear_prompt_end_of_input_levels_the_platform(make_emulator: MakeEmulato
     spot_gamma = final[0, 5]
     assert final[1, 5] == pytest.approx(spot_gamma, abs=1e-6)  # both movers back at the heading: level
     assert not np.allclose(final, start)  # still at the tilt spot (the study stopped; the person takes over)
+
+
+class FailingImu(TiltedImu):
+    """:class:`TiltedImu` whose IMU reports itself invalid (valid = 0 in the PLC's IMU symbol) once ``invalid``."""
+
+    invalid = False
+
+    def imu(self) -> np.ndarray | None:
+        return None if self.invalid else super().imu()
+
+
+def spot_movers() -> np.ndarray:
+    """The movers at the tilt spot, level (the pose the study turns them from and back to), SI."""
+    from magbot6d.motion.motions import tilt_spot
+
+    x, y, z, gamma = tilt_spot(LAB_PLANT)
+    return mover_poses(np.array([x, y, z, 0.0, 0.0, gamma]))
+
+
+def set_movers(emulator: PlcEmulator) -> np.ndarray:
+    """The movers' executed setpoint now, SI."""
+    with emulator.memory.lock:
+        return np.asarray(emulator.status["set"], float) * PLC_TO_SI
+
+
+@pytest.mark.parametrize("failure", ["invalid", "stale"])
+def test_an_imu_failing_mid_sweep_levels_the_movers_and_reports(
+    failure: str, make_emulator: MakeEmulator, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """After two readings the PLC's IMU reports itself invalid (the emulator's IMU symbol, valid = 0), or its sample
+    counter stands still (stale): the study's BackendError propagates and the movers are back at level first."""
+    from magbot6d.errors import BackendError
+    from magbot6d.experiments import machine_gear
+
+    model = FailingImu()
+    emulator = make_emulator(model=model, imu=True)
+    real_average = machine_gear.average_imu
+    averaged: list[int] = []
+    with AdsBackend(emulator.net_id, emulator.address) as backend:
+        real_read = backend.read_imu
+
+        def average(backend: object, samples: int = 50, stale_s: float = 0.5) -> object:
+            if len(averaged) == 2:
+                if failure == "invalid":
+                    model.invalid = True
+                else:
+                    frozen = real_read()  # the counter stands still from here on
+                    monkeypatch.setattr(backend, "read_imu", lambda: frozen)
+                stale_s = 0.1
+            averaged.append(samples)
+            return real_average(backend, samples, stale_s)
+
+        monkeypatch.setattr(machine_gear, "average_imu", average)
+        words = "reports itself invalid" if failure == "invalid" else "IMU is stale"
+        with pytest.raises(BackendError, match=words):
+            machine_gear.run_machine_gear_calibration(tmp_path, backend, quick=True, dwell_s=0.05, progress=False)
+        assert backend.faulted is None  # not latched: the study could drive it back
+    assert len(averaged) == 3
+    executed = np.array([r["pos"] for r in emulator.executed], float) * PLC_TO_SI
+    level = spot_movers()
+    # mover 1 was turned away from level (the sweep ran) ...
+    assert np.max(np.abs(executed[:, 0, 5] - level[0, 5])) > math.radians(10.0)
+    # ... and both movers end level at the tilt spot: yaw and position back at the level pose
+    final = set_movers(emulator)
+    assert final[:, 5] == pytest.approx(level[:, 5], abs=1e-6)
+    assert final[:, :2] == pytest.approx(level[:, :2], abs=1e-6)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_ctrl_c_at_a_reading_levels_the_movers(make_emulator: MakeEmulator, tmp_path: Path) -> None:
+    from magbot6d.experiments.machine_gear import run_machine_gear_calibration
+
+    emulator = make_emulator(model=TiltedImu(), imu=False)
+    asked: list[float] = []
+
+    def reader(axis: str, mover_deg: float) -> np.ndarray:
+        asked.append(mover_deg)
+        if len(asked) == 2:
+            raise KeyboardInterrupt  # the operator presses Ctrl-C at the prompt
+        return np.zeros(2)
+
+    with AdsBackend(emulator.net_id, emulator.address) as backend, pytest.raises(KeyboardInterrupt):
+        run_machine_gear_calibration(tmp_path, backend, imu=reader, quick=True, dwell_s=0.05, progress=False)
+    assert len(asked) == 2 and asked[1] != 0.0
+    assert set_movers(emulator)[:, 5] == pytest.approx(spot_movers()[:, 5], abs=1e-6)
+
+
+class Latching:
+    """An ADS backend seen through a wrapper whose ``faulted`` the test sets (a latched backend)."""
+
+    def __init__(self, inner: AdsBackend) -> None:
+        self.inner = inner
+        self.faulted: str | None = None
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.inner, name)
+
+
+def test_a_latched_backend_is_not_driven_to_level(make_emulator: MakeEmulator, tmp_path: Path) -> None:
+    from magbot6d.errors import BackendError
+    from magbot6d.experiments.machine_gear import run_machine_gear_calibration
+
+    emulator = make_emulator(model=TiltedImu(), imu=False)
+    with AdsBackend(emulator.net_id, emulator.address) as inner:
+        backend = Latching(inner)
+
+        def reader(axis: str, mover_deg: float) -> np.ndarray:
+            backend.faulted = "lost the PLC"
+            raise BackendError("lost the PLC")
+
+        with pytest.raises(BackendError, match="lost the PLC"):
+            run_machine_gear_calibration(tmp_path, backend, imu=reader, quick=True, dwell_s=0.05, progress=False)
+        count = len(emulator.executed)
+        time.sleep(0.05)
+        assert len(emulator.executed) == count
+    # left where the first reading was taken: mover 1 turned, not driven back
+    assert abs(set_movers(emulator)[0, 5] - spot_movers()[0, 5]) > math.radians(10.0)
+
+
+def test_a_failed_levelling_is_noted_on_the_original_error(make_emulator: MakeEmulator, tmp_path: Path) -> None:
+    from magbot6d.errors import BackendError
+    from magbot6d.experiments import machine_gear
+
+    emulator = make_emulator(model=TiltedImu(), imu=False)
+    real_plan = machine_gear._turn_plan
+
+    def reader(axis: str, mover_deg: float) -> np.ndarray:
+        raise BackendError("the IMU fell off")
+
+    def plan(name: str, *args: object) -> object:
+        if name == "level":
+            raise ConfigError("no levelling plan today")
+        return real_plan(name, *args)  # type: ignore[arg-type]
+
+    with AdsBackend(emulator.net_id, emulator.address) as backend, pytest.MonkeyPatch.context() as patch:
+        patch.setattr(machine_gear, "_turn_plan", plan)
+        with pytest.raises(BackendError, match="the IMU fell off") as caught:
+            machine_gear.run_machine_gear_calibration(
+                tmp_path, backend, imu=reader, quick=True, dwell_s=0.05, progress=False
+            )
+    notes = " ".join(getattr(caught.value, "__notes__", []))
+    assert "not turned back to level" in notes and "no levelling plan today" in notes
 
 
 def test_tilt_prompt_validates_and_gives_up() -> None:

@@ -16,7 +16,13 @@ The mover rotation of a reading is the turned mover's *measured* yaw (the XPlana
 second half of the dwell) relative to its level pose. The readings go into ``gear_readings.csv`` (the format
 ``calibrate gear-ratio`` reads) and through the same fit; the fitted s_a, s_b are compared with the plant
 file's values (there is no "true" ratio on a machine). At the end the movers turn back to level and the
-platform returns to the pose the study started from (guarded).
+platform returns to the pose the study started from (guarded; ``returned_to_start`` says whether the commanded
+pose is that pose afterwards).
+
+If the sweep ends early (a stale or invalid IMU, the operator's input, Ctrl-C at a prompt, a plan refused before
+it moved) the movers are turned back to level at the tilt spot before the error propagates, unless the backend
+latched a fault or the error stopped a turn under way (:func:`may_drive_after`): then the machine is not driven
+again. A failed levelling is attached to the original error as a note.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.backends.base import Backend
-from magbot6d.errors import BackendError, ConfigError
+from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 from magbot6d.experiments.gear_experiment import APPROACH_DEG, SPAN_DEG, STEP_DEG, sweep_offsets
 from magbot6d.geometry import LAB_PLANT, Plant
 
@@ -190,6 +196,20 @@ def _turn_plan(name: str, start: FloatArray, end: FloatArray, dwell_s: float, pl
     return plan
 
 
+def may_drive_after(exc: BaseException, backend: Any, turning: bool) -> bool:
+    """Whether the study may drive ``backend`` again (to level the platform) after ``exc`` ended its sweep.
+
+    Not when the backend has latched a fault (``faulted``: it writes nothing more), and not when ``exc`` stopped
+    a turn under way (``turning``: a machine stop or Ctrl-C leaves the movers where they stopped; a person looks
+    before the machine moves again). A plan refused before it moved (ConfigError, GuardViolation) does not count
+    as a turn under way; errors between turns (a stale or invalid IMU, the operator's input, Ctrl-C at a prompt)
+    leave the machine at rest and usable.
+    """
+    if getattr(backend, "faulted", None) is not None:
+        return False
+    return not turning or isinstance(exc, ConfigError | OutOfWorkspace)
+
+
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -218,7 +238,7 @@ def run_machine_gear_calibration(
     """
     from magbot6d.experiments.gear_calibration import write_calibration_csv
     from magbot6d.experiments.gear_experiment import fit_metrics, fit_readings, plot_fit
-    from magbot6d.experiments.machine import LOOKAHEAD, go_to, platform_pose_now
+    from magbot6d.experiments.machine import LOOKAHEAD, START_TOLERANCE, go_to, platform_pose_now
     from magbot6d.experiments.runner import ProgressBars, write_json
     from magbot6d.motion.docking import run_plan
     from magbot6d.motion.motions import tilt_spot
@@ -256,11 +276,14 @@ def run_machine_gear_calibration(
         held = state.mover_setpoint if state.mover_setpoint is not None else state.mover_pose
         home = np.asarray(held, dtype=float)[:, [0, 1, 5]]
         current = home.copy()
+        turning = False
 
         def go(name: str, target: FloatArray, dwell_time: float) -> Any:
-            nonlocal current
+            nonlocal current, turning
             plan = _turn_plan(name, current, target, dwell_time, plant, period)
+            turning = True
             record = run_plan(plan, backend, plant=plant, lookahead=LOOKAHEAD)
+            turning = False
             current = target
             return record
 
@@ -292,12 +315,20 @@ def run_machine_gear_calibration(
                     )
                     bars.update(task, len(steps))
                 go(f"{axis} level", home, 0.0)
-        except ConfigError:
-            # The operator or the IMU gave up mid-sweep; the backend still works: level the platform, then report.
-            if not np.allclose(current, home):
-                go("level", home, 0.0)
+        except BaseException as exc:
+            # The operator, the IMU or a plan gave up mid-sweep (ConfigError, BackendError, Ctrl-C at a prompt):
+            # level the platform where the machine may still be driven, then report the original error.
+            if not np.allclose(current, home) and may_drive_after(exc, backend, turning):
+                try:
+                    go("level", home, 0.0)
+                except BaseException as failed:
+                    exc.add_note(
+                        f"the movers were not turned back to level ({type(failed).__name__}: {failed}): the platform "
+                        "may be left tilted at the tilt spot; look at the machine before moving it"
+                    )
             raise
         go_to(backend, start_pose, plant, "start pose")
+        returned = bool(np.allclose(platform_pose_now(backend, plant), start_pose, rtol=0.0, atol=START_TOLERANCE))
 
     csv_path = write_calibration_csv(out_dir / "gear_readings.csv", readings)
     fits = fit_readings(readings)
@@ -326,7 +357,7 @@ def run_machine_gear_calibration(
                 "note": "writes s_a, s_b into the plant TOML's [platform] table (config.update_gear_ratios, "
                 "comments kept); the next runs' IK and guard use them",
             },
-            "returned_to_start": True,
+            "returned_to_start": returned,
             "setup": {
                 "span_deg": span_deg,
                 "step_deg": step_deg,
@@ -381,8 +412,9 @@ def _report(out_dir: Path, metrics: dict[str, Any]) -> None:
                 f"approached from {s['approach_deg']:g} deg below), at most {s['turn_yaw_speed_deg_s']:g} deg/s, "
                 f"the other mover held; after each turn a {s['dwell_s']:g} s dwell, then the tilt was read: "
                 f"{source}. {metrics['mover_source_note'][0].upper() + metrics['mover_source_note'][1:]}. At the end "
-                "the movers turned back to level and the platform returned to its start pose "
-                f"{[round(v, 2) for v in s['start_mm_deg']]}."
+                "the movers turned back to level and the platform "
+                + ("returned to" if metrics["returned_to_start"] else "did not come back to")
+                + f" its start pose {[round(v, 2) for v in s['start_mm_deg']]}."
                 + (" Quick protocol (a smoke test)." if s["quick"] else ""),
             ),
             (

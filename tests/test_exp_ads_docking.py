@@ -10,6 +10,7 @@ pick-up trial is ~6.5 s.
 from __future__ import annotations
 
 import json
+import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -214,20 +215,87 @@ def test_without_wrenches_nothing_is_verified(make_emulator: MakeEmulator, tmp_p
         assert run["success"] is None and run["failure"] is None and run["verdict_source"] == "none"
 
 
-def test_without_wrenches_confirm_asks_the_operator(make_emulator: MakeEmulator, tmp_path: Path) -> None:
+@pytest.fixture
+def a_person(monkeypatch: pytest.MonkeyPatch) -> None:
+    """stdin counts as a terminal (a person answers); CliRunner's input is what they type."""
+    from magbot6d.commands import experiments
+
+    monkeypatch.setattr(experiments, "_interactive", lambda: True)
+
+
+def at_rest(emulator: PlcEmulator) -> None:
+    """The emulated PLC executes nothing more: the machine was left at rest."""
+    from magbot6d.backends.plc_emulator import STATE_STREAMING
+
+    count = len(emulator.executed)
+    time.sleep(0.05)
+    assert len(emulator.executed) == count and emulator.state != STATE_STREAMING
+
+
+def test_without_wrenches_confirm_asks_the_operator(
+    make_emulator: MakeEmulator, tmp_path: Path, a_person: None
+) -> None:
     emulator = make_emulator(model=DockingLoad(), wrench=False)
     args = ["experiment", "docking", *machine(emulator), "--trials", "1", "--confirm", "--json", "--out", str(tmp_path)]
     result = runner.invoke(app, args, input="y\nn\n")
     assert result.exit_code == 0, result.output
-    # CliRunner echoes the typed answers into stdout (a terminal shows them, a pipe gets only the JSON object)
+    # the questions and answers go over stderr and stdin: stdout holds the one JSON object only
     lines = [line.strip() for line in result.stdout.splitlines() if line.strip()]
-    assert lines[:-1] == ["y", "n"]
+    assert len(lines) == 1
     data = one_json(lines[-1])
     assert data["verdict_source"] == "operator"
     assert "Is the MagBot resting on the forks?" in result.stderr
     drop, pick = data["drop_off"], data["pick_up"]
     assert (drop["success"], drop["runs"][0]["verdict_source"]) == (1, "operator")
     assert (pick["success"], pick["failures"]["miss"], pick["runs"][0]["failure"]) == (0, 1, "miss")
+
+
+def test_confirm_without_a_terminal_is_refused_before_moving(make_emulator: MakeEmulator, tmp_path: Path) -> None:
+    emulator = make_emulator(model=DockingLoad(), wrench=False)
+    for study, extra in (("docking", ["--trials", "1"]), ("application", ["--trials", "1"]), ("reconfiguration", [])):
+        args = ["experiment", study, *machine(emulator), *extra, "--confirm", "--out", str(tmp_path)]
+        result = runner.invoke(app, args, input="y\n")
+        assert result.exit_code == 2, result.output
+        words = " ".join(result.output.split())
+        assert "stdin is not a terminal" in words and "needs a person at the machine" in words, words
+    assert emulator.executed == []
+
+
+def test_confirm_end_of_input_mid_run_stops_cleanly(
+    make_emulator: MakeEmulator, tmp_path: Path, a_person: None
+) -> None:
+    """The operator's input ends after the drop-off (the MagBot now in the station): the study stops with a clear
+    message, nothing more is sent, the machine is at rest."""
+    emulator = make_emulator(model=DockingLoad(), wrench=False)
+    args = ["experiment", "docking", *machine(emulator), "--trials", "2", "--confirm", "--out", str(tmp_path)]
+    result = runner.invoke(app, args, input="maybe\n")
+    assert result.exit_code == 2, result.output
+    words = " ".join(result.output.split())
+    assert "not an answer: 'maybe'; type y or n" in words
+    assert "no answer to 'Is the MagBot resting on the forks?' (end of input)" in words
+    assert "machine at rest" in words and "possibly in the station" in words
+    at_rest(emulator)
+    # the drop-off ran to its end (the plan ends at rest), the pick-up never started
+    from magbot6d.motion.docking import drop_off
+
+    final = np.asarray(emulator.executed[-1]["pos"], float)[:, :2] * 1e-3
+    assert final == pytest.approx(drop_off(BEGIN, DEFAULT_STATION, LAB_PLANT).end[:, :2], abs=1e-6)
+
+
+def test_operator_confirm_reads_y_or_n() -> None:
+    import io
+
+    from magbot6d.errors import ConfigError
+    from magbot6d.experiments.machine_docking import operator_confirm
+
+    asked = io.StringIO()
+    ask = operator_confirm(io.StringIO("Y\nno\n?\nyes\n"), asked)
+    assert ask("Q1?") is True and ask("Q2?") is False and ask("Q3?") is True
+    assert asked.getvalue().count("[y/n]: ") == 4 and "not an answer: '?'" in asked.getvalue()
+    with pytest.raises(ConfigError, match=r"no y/n answer to 'Q\?' after 3 tries"):
+        operator_confirm(io.StringIO("a\nb\nc\n"), io.StringIO())("Q?")
+    with pytest.raises(ConfigError, match=r"end of input.*needs a person"):
+        operator_confirm(io.StringIO(""), io.StringIO())("Q?")
 
 
 def test_sweep_and_confirm_are_refused_where_they_cannot_work(tmp_path: Path) -> None:

@@ -43,18 +43,26 @@ ConfirmFlag = Annotated[
 
 
 def _prepare(study: str, backend: str, plc: str | None, ip: str | None, plant: str | None, confirm: bool) -> Any:
-    """Check the backend choice; the plant and the operator's question callback (None without ``--confirm``)."""
-    from magbot6d.commands.experiments import _plant
+    """Check the backend choice; the plant and the operator's question callback (None without ``--confirm``).
+
+    ``--confirm`` needs a person on stdin (a terminal): refused here, before anything moves, without one.
+    """
+    from magbot6d.commands import experiments
     from magbot6d.errors import ConfigError
+    from magbot6d.experiments.machine_docking import NOBODY_TO_CONFIRM, operator_confirm
     from magbot6d.experiments.runner import check_backend
 
     check_backend(backend, study, plc, ip)
-    if confirm and backend == "sim":
-        raise ConfigError(
-            "--confirm asks the operator of a real machine (--backend ads); the simulation measures itself"
-        )
-    ask = (lambda question: typer.confirm(question, err=True)) if confirm else None
-    return _plant(plant), ask
+    ask = None
+    if confirm:
+        if backend == "sim":
+            raise ConfigError(
+                "--confirm asks the operator of a real machine (--backend ads); the simulation measures itself"
+            )
+        if not experiments._interactive():
+            raise ConfigError(f"stdin is not a terminal: {NOBODY_TO_CONFIRM}")
+        ask = operator_confirm()
+    return experiments._plant(plant), ask
 
 
 def _station(text: str | None, plant: Any) -> Any:

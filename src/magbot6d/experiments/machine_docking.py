@@ -22,11 +22,12 @@ machine moves again. The application's product never reaches the PLC: its delive
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -81,12 +82,53 @@ QUESTIONS = {
 """What the operator is asked after each manoeuvre where the PLC exposes no wrenches."""
 APPLICATION_QUESTION = "Did the product land in the container?"
 
+NOBODY_TO_CONFIRM = (
+    "--confirm needs a person at the machine who answers y or n on stdin after each step the machine cannot judge "
+    "itself; run the command in a terminal at the machine, or drop --confirm (those steps are then not verified)"
+)
+"""Why ``--confirm`` is refused without a terminal on stdin (and what the end of the input says mid-run)."""
+CONFIRM_ATTEMPTS = 3
+"""Tries per question before an unreadable answer stops the study."""
+STOPPED_AT_REST = (
+    "the study stopped between steps with the machine at rest, the MagBot where the last step left it (possibly in "
+    "the station): look at the machine before moving it"
+)
+
 NOT_MEASURED = (
     "no platform pose (no motion capture): where the MagBot is comes from the movers' forward kinematics only",
     "no spring-pin, fork or station contact sensing: a jam shows only as a mover following error or a machine stop",
     "no product or workpiece sensing: their fate is the operator's word (--confirm) or unknown",
 )
 """What a machine run cannot measure (in every machine report)."""
+
+
+def operator_confirm(
+    reader: TextIO | None = None, writer: TextIO | None = None, attempts: int = CONFIRM_ATTEMPTS
+) -> Ask:
+    """An :data:`Ask` that puts each question to the operator (``writer``, default stderr) and reads y or n
+    (``reader``, default stdin; ``y``/``yes``/``n``/``no``, any case), on :func:`~magbot6d.experiments.machine.
+    ask_operator`. Anything else is explained and asked again, ``attempts`` times in all.
+
+    Raises ConfigError at the end of the input (:data:`NOBODY_TO_CONFIRM`) or after ``attempts`` unreadable
+    answers; the studies ask only between steps, with the machine at rest.
+    """
+    from magbot6d.experiments.machine import ask_operator
+
+    def ask(question: str) -> bool:
+        src = sys.stdin if reader is None else reader
+        dst = sys.stderr if writer is None else writer
+        nobody = f"no answer to {question!r} (end of input): {NOBODY_TO_CONFIRM}; {STOPPED_AT_REST}"
+        for _ in range(attempts):
+            line = ask_operator(f"{question} [y/n]: ", src, dst, nobody)
+            answer = line.lower()
+            if answer in ("y", "yes"):
+                return True
+            if answer in ("n", "no"):
+                return False
+            dst.write(f"not an answer: {line!r}; type y or n, then Enter\n")
+        raise ConfigError(f"no y/n answer to {question!r} after {attempts} tries; {STOPPED_AT_REST}")
+
+    return ask
 
 
 def weight_share(plant: Plant = LAB_PLANT) -> float:

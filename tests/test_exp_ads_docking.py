@@ -323,7 +323,9 @@ def test_bad_station_is_refused(station: str, words: str, tmp_path: Path) -> Non
         assert words in " ".join(result.output.split())
 
 
-def test_application_on_the_emulator_measures_the_cycle_time(make_emulator: MakeEmulator, tmp_path: Path) -> None:
+def test_application_on_the_emulator_reports_the_executed_cycle_time(
+    make_emulator: MakeEmulator, tmp_path: Path
+) -> None:
     from magbot6d.experiments.application import cycle_trajectory
 
     planned = cycle_trajectory(LAB_PLANT)
@@ -342,6 +344,70 @@ def test_application_on_the_emulator_measures_the_cycle_time(make_emulator: Make
     assert run["wall_cycle_s"] >= cycle * 0.95  # the emulator runs in real time
     assert "does not see the product" in run["detail"]
     assert "product" in (tmp_path / "report.md").read_text(encoding="utf-8")
+    # what the cycle time is: the executed setpoints times the PLC cycle, said so in the JSON and the report
+    assert data["cycle_time_source"] == "executed setpoints x PLC cycle"
+    assert run["cycle_time_s"] == pytest.approx(run["executed_cycles"] * 0.001, abs=1e-12)
+    assert "by construction" in data["cycle_time_note"] and "wall_cycle_s" in data["cycle_time_note"]
+    report = " ".join((tmp_path / "report.md").read_text(encoding="utf-8").split())
+    assert "executed setpoints x PLC cycle" in report and "not a timing measured on the mechanism" in report
+
+
+def test_application_cycle_time_counts_the_setpoints_the_plc_executed(make_emulator: MakeEmulator) -> None:
+    """The executed setpoint count of a cycle is the PLC's: the emulator's own count of executed setpoints over the
+    second cycle (home to home, no transfer between) equals the record's and the plan's rows."""
+    from magbot6d.experiments.application import cycle_trajectory
+    from magbot6d.experiments.machine_docking import run_machine_application
+
+    planned = cycle_trajectory(LAB_PLANT)
+    emulator = make_emulator(initial_pose=mover_poses(planned.start_pose))
+    counts: list[int] = []
+    with AdsBackend(emulator.net_id, emulator.address) as backend:
+        metrics = run_machine_application(backend, 2, progress=lambda line: counts.append(len(emulator.executed)))
+    assert len(counts) == 2 and metrics["stopped"] is None
+    executed = counts[1] - counts[0]
+    second = metrics["runs"][1]
+    assert executed == len(planned) == second["executed_cycles"]
+    assert second["cycle_time_s"] == pytest.approx(executed * backend.cycle_period, abs=1e-12)
+
+
+class BreaksMidCycle:
+    """Ideal movers (actual = set) until ``armed`` and ``after`` more cycles: then the plant model fails, which the
+    emulated PLC reports as a driver error (safe stop; the backend raises)."""
+
+    def __init__(self, after: int) -> None:
+        self.after = after
+        self.armed = False
+
+    def execute(self, position: Any, velocity: Any, acceleration: Any, period: float) -> tuple[Any, Any]:
+        if self.armed:
+            self.after -= 1
+            if self.after < 0:
+                raise RuntimeError("mover 2 torn off its setpoint")
+        return np.array(position, dtype=float), None
+
+    def imu(self) -> None:
+        return None
+
+
+def test_a_machine_stop_mid_cycle_gives_no_cycle_time(make_emulator: MakeEmulator) -> None:
+    from magbot6d.experiments.application import cycle_trajectory
+    from magbot6d.experiments.machine_docking import run_machine_application
+
+    planned = cycle_trajectory(LAB_PLANT)
+    model = BreaksMidCycle(after=len(planned) // 2)
+    emulator = make_emulator(model=model, initial_pose=mover_poses(planned.start_pose))
+
+    def after_cycle(line: str) -> None:
+        model.armed = True  # the second cycle breaks halfway
+
+    with AdsBackend(emulator.net_id, emulator.address) as backend:
+        metrics = run_machine_application(backend, 3, progress=after_cycle)
+    first, second = metrics["runs"]
+    assert first["cycle_time_s"] == pytest.approx(len(planned) * 0.001, abs=1e-12)
+    assert second["cycle_time_s"] is None and second["success"] is False
+    assert second["verdict_source"] == "backend_fault" and "machine stopped" in second["detail"]
+    assert metrics["stopped"].startswith("stopped in cycle 2") and metrics["trials"] == 2
+    assert metrics["cycle_time_s"]["median"] == pytest.approx(first["cycle_time_s"])
 
 
 def test_reconfiguration_on_the_emulator(make_emulator: MakeEmulator, tmp_path: Path) -> None:

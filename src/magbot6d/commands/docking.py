@@ -223,8 +223,9 @@ def application(
 ) -> None:
     """Collect a product from the supply rack and deliver it into the container (paper: 10/10, 4.298 s).
 
-    With --backend ads: the cycles run on the machine and their executed time is measured; the PLC does not see
-    the product, so delivery is the operator's answer (--confirm) or not verified."""
+    With --backend ads: the cycles run on the machine; a cycle's time is its executed setpoints times the PLC cycle
+    (the plan's duration by construction; the host clock is reported beside it); the PLC does not see the product,
+    so delivery is the operator's answer (--confirm) or not verified."""
     from magbot6d.experiments.application import PAPER_CYCLE_S
 
     plant_obj, ask = _prepare("application", backend, plc, ip, plant, confirm)

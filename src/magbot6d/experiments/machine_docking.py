@@ -94,6 +94,16 @@ STOPPED_AT_REST = (
     "the station): look at the machine before moving it"
 )
 
+CYCLE_TIME_SOURCE = "executed setpoints x PLC cycle"
+"""Where a machine application cycle's ``cycle_time_s`` comes from."""
+CYCLE_TIME_NOTE = (
+    "the PLC executes one setpoint per task cycle and any stop (an underrun included) ends the run, so a completed "
+    "cycle takes its executed setpoint count times the PLC cycle: the plan's duration, by construction "
+    "(deterministic streaming), not a timing measured on the mechanism; wall_cycle_s is the host's clock around "
+    "each cycle (guard, buffer fill and read-back included)"
+)
+"""What the machine application's cycle time is, and what ``wall_cycle_s`` is (metrics and report)."""
+
 NOT_MEASURED = (
     "no platform pose (no motion capture): where the MagBot is comes from the movers' forward kinematics only",
     "no spring-pin, fork or station contact sensing: a jam shows only as a mover following error or a machine stop",
@@ -485,11 +495,13 @@ def run_machine_application(
 ) -> dict[str, Any]:
     """``trials`` application cycles (:func:`~magbot6d.experiments.application.cycle_trajectory`) on ``backend``.
 
-    The platform first goes (guarded transfer) to the cycle's home pose. The cycle time is measured from the
-    executed states: last minus first executed time plus one period (the PLC executes one setpoint per task cycle
-    and an underrun stops the machine, so this is the time the movers took); ``wall_cycle_s`` is the host's clock
-    around each cycle (guard, buffer fill and read-back included). The PLC does not see the product: success is the
-    operator's answer (``ask``) or None. A machine stop ends the run.
+    The platform first goes (guarded transfer) to the cycle's home pose. ``cycle_time_s`` of a cycle is its
+    executed setpoint count (one state in the PLC's log per executed setpoint) times the PLC cycle
+    (:data:`CYCLE_TIME_SOURCE`): the PLC executes one setpoint per task cycle and any stop (an underrun included)
+    ends the run, so a completed cycle takes the plan's duration by construction: deterministic streaming, not a
+    measurement of the mechanism. ``wall_cycle_s`` is the host's clock around each cycle (guard, buffer fill and
+    read-back included). The PLC does not see the product: success is the operator's answer (``ask``) or None. A
+    machine stop ends the run: that cycle has no cycle time (``None``) and ``stopped`` says where.
     """
     from magbot6d.experiments.application import CyclePlan, cycle_summary, cycle_trajectory
     from magbot6d.experiments.machine import run_in_sequence
@@ -529,11 +541,12 @@ def run_machine_application(
         else:
             success = ask(APPLICATION_QUESTION)
             detail = f"operator: {'yes' if success else 'no'} to {APPLICATION_QUESTION!r}"
+        executed = len(record)  # one state in the PLC's log per executed setpoint
         run.update(
             success=success,
             detail=detail,
-            cycle_time_s=float(record.time[-1] - record.time[0]) + period,
-            executed_cycles=len(record),
+            cycle_time_s=executed * period,
+            executed_cycles=executed,
             wall_cycle_s=wall,
             max_tracking_error_mm=float(np.nanmax(error)) * 1e3 if np.isfinite(error).any() else None,
             verdict_source=source,
@@ -556,7 +569,8 @@ def run_machine_application(
         "unverified": unverified,
         **cycle_summary(cycles, trajectory, plan),
         "planned_cycle_s": trajectory.duration + period,
-        "cycle_time_source": "executed PLC cycles x cycle period (last minus first executed time + one period)",
+        "cycle_time_source": CYCLE_TIME_SOURCE,
+        "cycle_time_note": CYCLE_TIME_NOTE,
         "wall_cycle_s": {"median": float(np.median(walls)), "max": float(max(walls))} if walls else None,
         "runs": runs,
         "stopped": stopped,
@@ -885,7 +899,11 @@ def write_machine_application_report(metrics: dict[str, Any], out_dir: Path) -> 
         ["", "machine", "paper (hardware)"],
         [
             ["success", done, "10/10"],
-            ["cycle time [s]", f"{_cell(c['median'], 3)} (max {_cell(c['max'], 3)})", f"{PAPER_CYCLE_S}"],
+            [
+                "cycle time [s] (executed setpoints x PLC cycle)",
+                f"{_cell(c['median'], 3)} (max {_cell(c['max'], 3)})",
+                f"{PAPER_CYCLE_S}",
+            ],
             ["throughput [1/min]", _cell(metrics["throughput_per_min"], 1), "~14"],
         ],
     )
@@ -911,11 +929,13 @@ def write_machine_application_report(metrics: dict[str, Any], out_dir: Path) -> 
         ),
         (
             "What the cycle time is",
-            f"Executed PLC cycles times the cycle period (the PLC executes one setpoint per task cycle; an underrun "
-            f"stops the machine); planned {metrics['planned_cycle_s']:.3f} s. The host clock column adds the guard, "
-            "the buffer fill and the read-back of each run. The platform error is the set pose against the forward "
-            "kinematics of the actual movers (mover_fk), not a platform measurement."
-            + (f"\n\n![cycle]({plot.name})" if plot else ""),
+            f"`cycle_time_source: {metrics['cycle_time_source']}`. The PLC executes one setpoint per task cycle and "
+            "any stop (an underrun included) ends the run, so a completed cycle takes its executed setpoint count "
+            f"times the PLC cycle: the plan's {metrics['planned_cycle_s']:.3f} s, by construction (deterministic "
+            "streaming). It is not a timing measured on the mechanism; the paper's hardware figure is shown for "
+            "reference. The host clock column (`wall_cycle_s`) is the host's time around each cycle, guard, buffer "
+            "fill and read-back included. The platform error is the set pose against the forward kinematics of the "
+            "actual movers (mover_fk), not a platform measurement." + (f"\n\n![cycle]({plot.name})" if plot else ""),
         ),
         ("Not measured", _not_measured(metrics)),
     ]

@@ -424,3 +424,38 @@ def test_reconfiguration_on_the_emulator(make_emulator: MakeEmulator, tmp_path: 
     planned = data["drop_off"]["duration_s"] + transport["duration_s"] + data["pick_up"]["duration_s"]
     assert data["story_time_s"] == pytest.approx(planned, abs=1e-6)  # every setpoint executed once
     assert "workpiece" in (tmp_path / "report.md").read_text(encoding="utf-8")
+
+
+class DockingLoadThatBreaks(DockingLoad):
+    """:class:`DockingLoad` whose plant fails ``after`` cycles once ``armed`` (a driver error: the PLC stops)."""
+
+    def __init__(self, after: int) -> None:
+        super().__init__()
+        self.after = after
+        self.armed = False
+
+    def execute(self, position: Any, velocity: Any, acceleration: Any, period: float) -> tuple[Any, Any]:
+        if self.armed:
+            self.after -= 1
+            if self.after < 0:
+                raise RuntimeError("mover 1 hit something")
+        return super().execute(position, velocity, acceleration, period)
+
+
+def test_a_transport_stopped_midway_adds_nothing_to_the_story_time(make_emulator: MakeEmulator) -> None:
+    from magbot6d.experiments.machine_docking import run_machine_reconfiguration
+
+    model = DockingLoadThatBreaks(after=300)
+    emulator = make_emulator(model=model)
+
+    def progress(line: str) -> None:
+        if line.startswith("drop-off"):
+            model.armed = True  # the transport breaks 0.3 s in
+
+    with AdsBackend(emulator.net_id, emulator.address) as backend:
+        metrics = run_machine_reconfiguration(backend, progress=progress)
+    transport = metrics["transport"]
+    assert transport["success"] is False and "machine stopped" in transport["detail"]
+    assert metrics["success"] is False and metrics["pick_up"]["trials"] == 0
+    assert metrics["drop_off"]["success"] == 1
+    assert metrics["story_time_s"] == pytest.approx(metrics["drop_off"]["duration_s"], abs=1e-9)

@@ -72,16 +72,28 @@ def _station(text: str | None, plant: Any) -> Any:
     return DEFAULT_STATION if text is None else parse_station(text, plant)
 
 
-def _on_machine(study: Any, write: Any, folder: Path, machine: tuple[Any, ...], **options: Any) -> Any:
+def _on_machine(
+    study: Any,
+    write: Any,
+    folder: Path,
+    *,
+    backend: str,
+    plant: str | None,
+    plant_obj: Any,
+    plc: str | None,
+    ip: str | None,
+    quiet: bool,
+    **options: Any,
+) -> Any:
     """Run ``study(backend, ...)`` on the machine, close it and write the report with ``write(metrics, folder)``.
 
-    ``machine``: (backend name, --plant, the plant, --plc, --ip, --quiet). Returns the metrics and the report path.
+    ``backend``, ``plant`` (--plant), ``plc``, ``ip``, ``quiet``: the command's options; ``plant_obj`` the loaded
+    plant; ``options`` go to ``study``. Returns the metrics and the report path.
     """
     from contextlib import closing
 
     from magbot6d.commands.experiments import _open_machine
 
-    backend, plant, plant_obj, plc, ip, quiet = machine
     with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as opened:
         metrics = study(opened, plant=plant_obj, progress=_progress(not quiet), backend_name=backend, **options)
     return metrics, write(metrics, folder)
@@ -159,12 +171,16 @@ def docking(
                 "person has to do: drop --sweep-trials (no sweep on --backend ads) and run once per placement with "
                 "--station X_MM,Y_MM,YAW_DEG instead"
             )
-        machine = (backend, plant, plant_obj, plc, ip, quiet)
         metrics, report = _on_machine(
             run_machine_docking,
             write_machine_docking_report,
             folder,
-            machine,
+            backend=backend,
+            plant=plant,
+            plant_obj=plant_obj,
+            plc=plc,
+            ip=ip,
+            quiet=quiet,
             trials=trials,
             station=where,
             ask=ask,
@@ -233,12 +249,16 @@ def application(
     if backend != "sim":
         from magbot6d.experiments.machine_docking import run_machine_application, write_machine_application_report
 
-        machine = (backend, plant, plant_obj, plc, ip, quiet)
         metrics, report = _on_machine(
             run_machine_application,
             write_machine_application_report,
             folder,
-            machine,
+            backend=backend,
+            plant=plant,
+            plant_obj=plant_obj,
+            plc=plc,
+            ip=ip,
+            quiet=quiet,
             trials=trials,
             ask=ask,
             seed=seed,
@@ -286,12 +306,16 @@ def reconfiguration(
             write_machine_reconfiguration_report,
         )
 
-        machine = (backend, plant, plant_obj, plc, ip, quiet)
         metrics, report = _on_machine(
             run_machine_reconfiguration,
             write_machine_reconfiguration_report,
             folder,
-            machine,
+            backend=backend,
+            plant=plant,
+            plant_obj=plant_obj,
+            plc=plc,
+            ip=ip,
+            quiet=quiet,
             station=where,
             ask=ask,
             seed=seed,

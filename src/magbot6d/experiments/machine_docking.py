@@ -581,10 +581,12 @@ def run_machine_application(
 
 def run_transport(
     backend: Backend, plan: MoverPlan, far: np.ndarray, start: np.ndarray, plant: Plant = LAB_PLANT
-) -> dict[str, Any]:
+) -> tuple[dict[str, Any], PlanRecord | None]:
     """The movers alone to their far spots and back (:func:`~magbot6d.experiments.reconfiguration.transport_plan`);
     success: each mover within :data:`~magbot6d.experiments.reconfiguration.SPOT_TOLERANCE` of its spots (actual
-    poses at the end of the way out and back). The workpiece and the docked MagBot are not sensed."""
+    poses at the end of the way out and back). The workpiece and the docked MagBot are not sensed.
+
+    Returns the result and what the machine executed (the record; None if it stopped)."""
     from magbot6d.experiments.reconfiguration import SPOT_TOLERANCE
     from magbot6d.motion.docking import run_plan
 
@@ -602,7 +604,7 @@ def run_transport(
             "detail": f"the movers failed: the machine stopped: {exc}",
             "duration_s": plan.duration,
             **unsensed,
-        }
+        }, None
 
     def off(phase: str, target: np.ndarray) -> float:
         actual = record.mover_actual[record.phase(phase)][-1, :, :2]
@@ -622,7 +624,7 @@ def run_transport(
         "return_error_mm": back * 1e3,
         "max_following_error_mm": float(record.following_error().max()) * 1e3,
         **unsensed,
-    }
+    }, record
 
 
 def run_machine_reconfiguration(
@@ -644,7 +646,6 @@ def run_machine_reconfiguration(
     """
     started = time.perf_counter()
     source = _verdict_source(backend, ask)
-    period = backend.cycle_period
     story = prepare_docking(
         backend, plant=plant, station=station, criteria=criteria, ask=ask, settle=settle, transport=True
     )
@@ -653,19 +654,19 @@ def run_machine_reconfiguration(
     manoeuvre = story.manoeuvre
     executed = 0.0
     drop, record = manoeuvre("drop_off", story.drop)
-    executed += 0.0 if record is None else len(record) * period
+    executed += executed_time(record)
     if progress:
         progress(f"drop-off: {_label(drop)}")
     transport: dict[str, Any] = {"success": False, "detail": "not run: the drop-off failed"}
     pick: MachineTrial | None = None
     if drop.success is not False:
-        transport = run_transport(backend, carry, far, start, plant)
-        executed += carry.duration if "spot_error_mm" in transport else 0.0
+        transport, moved = run_transport(backend, carry, far, start, plant)
+        executed += executed_time(moved)
         if progress:
             progress(f"transport: {'ok' if transport['success'] else 'FAILED'}: {transport['detail']}")
         if transport["success"]:
             pick, record = manoeuvre("pick_up", story.pick)
-            executed += 0.0 if record is None else len(record) * period
+            executed += executed_time(record)
             if progress:
                 progress(f"pick-up: {_label(pick)}")
     steps = [drop.success, transport["success"], None if pick is None else pick.success]
@@ -693,6 +694,11 @@ def run_machine_reconfiguration(
         "story_time_s": executed,
         "wall_time_s": time.perf_counter() - started,
     }
+
+
+def executed_time(record: PlanRecord | None) -> float:
+    """What the machine executed of a plan, s: its executed setpoints times the cycle (0 when it stopped: None)."""
+    return 0.0 if record is None else len(record) * record.period
 
 
 def _count(success: bool | None) -> int | None:

@@ -249,6 +249,8 @@ def test_payload_prompt_end_of_input_is_a_clear_error() -> None:
         (["--mass", "0"], "mass must be > 0"),
         (["--hold", "1", "--settle", "1"], "settle must be in [0, hold)"),
         (["--quick"], "do not apply to --backend ads"),
+        (["--train", "40"], "--train applies to the simulation (--backend sim) only"),
+        (["--quick", "--train", "10"], "--train, --quick apply to the simulation (--backend sim) only"),
     ],
 )
 def test_payload_machine_options_are_checked(
@@ -268,6 +270,16 @@ def test_machine_options_are_refused_on_the_simulation(tmp_path: Path) -> None:
     assert result.exit_code == 2 and "--mass applies to a real machine" in result.output
     result = runner.invoke(app, ["experiment", "gear-calibration", "--imu", "prompt", "--out", str(tmp_path)])
     assert result.exit_code == 2 and "--imu applies to a real machine" in result.output
+    result = runner.invoke(app, ["experiment", "gear-calibration", "--quick", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "--quick applies to a real machine" in result.output
+
+
+def test_simulation_options_are_refused_on_the_machine(make_emulator: MakeEmulator, tmp_path: Path) -> None:
+    emulator = make_emulator(model=TiltedImu(), imu=True)
+    result = runner.invoke(app, gear_args(emulator, tmp_path, "--hardware-like"))
+    assert result.exit_code == 2
+    assert "--hardware-like applies to the simulation (--backend sim) only" in " ".join(result.output.split())
+    assert emulator.executed == []
 
 
 # ---------------------------------------------------------------------------------------------- gear calibration

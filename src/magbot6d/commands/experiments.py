@@ -268,8 +268,12 @@ def payload_command(
     backend: BackendOption = "sim",
     as_json: JsonOut = False,
     plant: PlantOpt = None,
-    train: Annotated[int, typer.Option("--train", help="Runs in the estimator's fit set.")] = 40,
-    quick: Annotated[bool, typer.Option("--quick", help="Smaller fit and test sets (smoke test).")] = False,
+    train: Annotated[
+        int | None, typer.Option("--train", help="Runs in the estimator's fit set (default 40).", show_default=False)
+    ] = None,
+    quick: Annotated[
+        bool | None, typer.Option("--quick", help="Smaller fit and test sets (smoke test).", show_default=False)
+    ] = None,
     progress: ProgressOpt = True,
     plc: PlcOption = None,
     ip: IpOption = None,
@@ -292,18 +296,28 @@ def payload_command(
     from magbot6d.experiments.payload import run_payload
 
     folder = _prepare(out_dir, "payload", backend, plc, ip)
-    machine_only = {"--mass": mass, "--grid-spacing": grid_spacing, "--hold": hold, "--settle": settle}
+    _refuse_other_backend(
+        backend,
+        sim_only={"--train": train, "--quick": quick},
+        machine_only={"--mass": mass, "--grid-spacing": grid_spacing, "--hold": hold, "--settle": settle},
+    )
     if backend != "sim":
-        if quick or train != 40:
-            from magbot6d.errors import ConfigError
-
-            raise ConfigError(
-                "--quick and --train size the simulated estimator sets; they do not apply to --backend ads"
-            )
-        _machine_payload(folder, backend, plant, plc, ip, machine_only, progress, as_json)
+        _machine_payload(
+            folder,
+            backend,
+            plant,
+            plc,
+            ip,
+            mass=mass,
+            grid_spacing_mm=grid_spacing,
+            hold=hold,
+            settle=settle,
+            progress=progress,
+            as_json=as_json,
+        )
         return
-    _sim_only(machine_only, backend)
-    metrics = run_payload(folder, plant=_plant(plant), seed=seed, train=train, quick=quick, progress=progress)
+    sizes: dict[str, Any] = {"quick": bool(quick)} | ({} if train is None else {"train": train})
+    metrics = run_payload(folder, plant=_plant(plant), seed=seed, progress=progress, **sizes)
     e = metrics["estimate"]
     lines = [
         "PCA explained variance: " + ", ".join(f"{v:.4f}" for v in metrics["pca_explained_variance"]),
@@ -316,14 +330,24 @@ def payload_command(
     _emit(metrics, as_json, folder, lines)
 
 
-def _sim_only(machine_only: dict[str, Any], backend: str) -> None:
-    """Refuse options given that only apply on a real machine."""
-    given = [name for name, value in machine_only.items() if value is not None]
-    if given:
-        from magbot6d.errors import ConfigError
+def _refuse_other_backend(
+    backend: str, *, sim_only: dict[str, Any] | None = None, machine_only: dict[str, Any] | None = None
+) -> None:
+    """Refuse the options given (value not None; option string to value) that do not apply on ``backend``:
+    ``machine_only`` ones on the simulation, ``sim_only`` ones on a real machine. ConfigError naming them."""
+    on_sim = backend == "sim"
+    given = [name for name, value in ((machine_only if on_sim else sim_only) or {}).items() if value is not None]
+    if not given:
+        return
+    from magbot6d.errors import ConfigError
 
-        verb = "applies" if len(given) == 1 else "apply"
-        raise ConfigError(f"{', '.join(given)} {verb} to a real machine (--backend ads), not to --backend {backend}")
+    names, verb = ", ".join(given), "applies" if len(given) == 1 else "apply"
+    if on_sim:
+        raise ConfigError(f"{names} {verb} to a real machine (--backend ads), not to --backend {backend}")
+    raise ConfigError(
+        f"{names} {verb} to the simulation (--backend sim) only: simulation options do not apply to --backend "
+        f"{backend}; drop {'it' if len(given) == 1 else 'them'}"
+    )
 
 
 def _interactive() -> bool:
@@ -337,20 +361,25 @@ def _machine_payload(
     plant: str | None,
     plc: str | None,
     ip: str | None,
-    options: dict[str, float | None],
+    *,
+    mass: float | None,
+    grid_spacing_mm: float | None,
+    hold: float | None,
+    settle: float | None,
     progress: bool,
     as_json: bool,
 ) -> None:
+    """``experiment payload --backend ads``; None for an option not given (its default: 0.5 kg, 60 mm, 3 s, 1 s)."""
     from contextlib import closing
 
     from magbot6d.errors import ConfigError
     from magbot6d.experiments import machine_payload as mp
     from magbot6d.experiments.payload import GRID_SPACING, PAPER_MASS
 
-    mass = PAPER_MASS if options["--mass"] is None else options["--mass"]
-    spacing_mm = GRID_SPACING * 1e3 if options["--grid-spacing"] is None else options["--grid-spacing"]
-    hold = mp.HOLD_S if options["--hold"] is None else options["--hold"]
-    settle = mp.SETTLE_S if options["--settle"] is None else options["--settle"]
+    mass = PAPER_MASS if mass is None else mass
+    spacing_mm = GRID_SPACING * 1e3 if grid_spacing_mm is None else grid_spacing_mm
+    hold = mp.HOLD_S if hold is None else hold
+    settle = mp.SETTLE_S if settle is None else settle
     if not _interactive():
         raise ConfigError(mp.NOBODY_TO_PLACE)
     plant_obj = _plant(plant)
@@ -388,8 +417,11 @@ def gear_calibration_command(
     as_json: JsonOut = False,
     plant: PlantOpt = None,
     hardware_like: Annotated[
-        bool, typer.Option("--hardware-like", help="Turn the movers on the hardware-like profile (with play).")
-    ] = False,
+        bool | None,
+        typer.Option(
+            "--hardware-like", help="Turn the movers on the hardware-like profile (with play).", show_default=False
+        ),
+    ] = None,
     approach: Annotated[
         float, typer.Option("--approach", help="Pre-travel before the first reading, deg (takes up play).")
     ] = 20.0,
@@ -408,24 +440,32 @@ def gear_calibration_command(
         float | None, typer.Option("--dwell", help="--backend ads: dwell after each turn before reading, s (0.5).")
     ] = None,
     quick: Annotated[
-        bool, typer.Option("--quick", help="--backend ads: 26 deg steps (6 readings per axis; a smoke test).")
-    ] = False,
+        bool | None,
+        typer.Option(
+            "--quick", help="--backend ads: 26 deg steps (6 readings per axis; a smoke test).", show_default=False
+        ),
+    ] = None,
 ) -> None:
     """The paper's IMU calibration in the simulation: turn each mover, fit the tilt, recover s_a and s_b;
     with --backend ads on the machine, the tilt from the PLC's IMU or typed in."""
     from magbot6d.experiments.gear_experiment import run_gear_calibration
 
     folder = _prepare(out_dir, "gear-calibration", backend, plc, ip)
+    _refuse_other_backend(
+        backend,
+        sim_only={"--hardware-like": hardware_like},
+        machine_only={"--imu": imu, "--dwell": dwell, "--quick": quick},
+    )
     if backend != "sim":
-        if hardware_like:
-            from magbot6d.errors import ConfigError
-
-            raise ConfigError("--hardware-like picks a simulated profile; it does not apply to --backend ads")
-        _machine_gear(folder, backend, plant, plc, ip, imu, dwell, quick, approach, progress, as_json)
+        _machine_gear(folder, backend, plant, plc, ip, imu, dwell, bool(quick), approach, progress, as_json)
         return
-    _sim_only({"--imu": imu, "--dwell": dwell, "--quick": True if quick else None}, backend)
     metrics = run_gear_calibration(
-        folder, plant=_plant(plant), seed=seed, hardware_like=hardware_like, approach_deg=approach, progress=progress
+        folder,
+        plant=_plant(plant),
+        seed=seed,
+        hardware_like=bool(hardware_like),
+        approach_deg=approach,
+        progress=progress,
     )
     lines = [
         f"{key}: fit {metrics[key]['fit']:.5f} (95 % CI {metrics[key]['ci95'][0]:.5f}-{metrics[key]['ci95'][1]:.5f}), "

@@ -60,6 +60,7 @@ def plc_emulator(
     """Serve an emulated PLC (the magbot6d contract over ADS on 127.0.0.1) until Ctrl-C or --seconds."""
     from magbot6d.backends.ads_config import load_ads_config
     from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
+    from magbot6d.commands.experiments import plant_path
     from magbot6d.config import load_plant
 
     if model not in MODELS:
@@ -69,7 +70,7 @@ def plc_emulator(
     if not (math.isfinite(imu_noise) and imu_noise >= 0.0):
         raise ConfigError(f"--imu-noise must be >= 0 deg, got {imu_noise!r}")
     plant_obj = load_plant(plant or "lab")
-    config = load_ads_config(None if plant in (None, "lab") else plant)
+    config = load_ads_config(plant_path(plant))
     start = _pose(pose)
     kwargs: dict[str, Any] = {"wrench": wrench, "lifetime_s": seconds}
     if model == "sim":

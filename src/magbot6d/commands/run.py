@@ -68,7 +68,9 @@ def run_command(
     plant_obj = load_plant(plant or "lab")
     trajectory = build_motion(motion, plant_obj)
     folder = resolve_out_dir(out_dir, f"run-{motion}")
-    plant_path = None if plant in (None, "lab") else plant
+    from magbot6d.commands.experiments import plant_path as plant_file
+
+    plant_path = plant_file(plant)
     with (
         closing(
             open_backend(
@@ -123,8 +125,9 @@ def doctor(
     if not (math.isfinite(timeout) and timeout > 0.0):
         raise ConfigError(f"--timeout must be a positive number of seconds, got {timeout}")
     from magbot6d.backends.doctor import doctor as run_doctor
+    from magbot6d.commands.experiments import plant_path
 
-    report = run_doctor(plc, ip, plant=None if plant in (None, "lab") else plant, timeout_s=timeout)
+    report = run_doctor(plc, ip, plant=plant_path(plant), timeout_s=timeout)
     if as_json:
         typer.echo(json.dumps(report, default=str))
     else:

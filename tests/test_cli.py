@@ -193,3 +193,23 @@ def test_example_01_runs() -> None:
     result = subprocess.run([sys.executable, str(example)], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert "252.877 mm" in result.stdout and "-117.6 deg" in result.stdout
+
+
+def test_notes_on_an_error_reach_stderr(capsys: pytest.CaptureFixture[str]) -> None:
+    """A note added to a user error (e.g. a failed clean-up after it) is printed after the message."""
+    import typer
+
+    from magbot6d.cli import user_errors
+    from magbot6d.errors import ConfigError
+
+    @user_errors
+    def failing() -> None:
+        error = ConfigError("the IMU went stale")
+        error.add_note("levelling the movers afterwards failed too: watchdog")
+        raise error
+
+    with pytest.raises(typer.Exit) as exit_info:
+        failing()
+    assert exit_info.value.exit_code == 2
+    text = " ".join(capsys.readouterr().err.split())
+    assert "error: the IMU went stale" in text and "note: levelling the movers afterwards failed too" in text

@@ -56,6 +56,8 @@ def user_errors(func: F) -> F:
             return func(*args, **kwargs)
         except Magbot6dError as exc:
             err.print(f"[bold red]error:[/] {escape(str(exc))}")
+            for note in getattr(exc, "__notes__", ()):  # e.g. a failed clean-up after the error (add_note)
+                err.print(f"[red]note:[/] {escape(str(note))}")
             raise typer.Exit(EXIT_USER_ERROR) from None
 
     return wrapper  # type: ignore[return-value]

@@ -1,6 +1,6 @@
 """Speed of the simulation: real-time factor with the controller and per-step setpoints, and raw mj_step rate.
 
-Motion (SPEC/issue 3): each MagBot follows x = x0 + 80 cos t, y = y0 + 80 sin t, z = 240 + 30 sin 3.5t (mm)
+Motion: each MagBot follows x = x0 + 80 cos t, y = y0 + 80 sin t, z = 240 + 30 sin 3.5t (mm)
 around its default pose, at a 1 ms step; every step writes the platform setpoint (with velocity and
 acceleration feed-forward) through the public API, ``Simulation.set_platform_target``, then ``step()``.
 Real-time factor = simulated seconds per wall second on one core, median of repeats.

@@ -3,7 +3,7 @@
 A plant file is written in the user's units, and every key carries its unit as a suffix: ``_mm`` for lengths,
 ``_deg`` for angles, ``_kg`` for masses, ``_mm_s``/``_mm_s2``/``_mm_s3`` for x-y speed, acceleration and jerk,
 ``_deg_s``/``_deg_s2``/``_deg_s3`` for the yaw rates. Gear ratios are dimensionless (platform deg per mover
-deg, SPEC.md section 2), tile counts are integers. Tables::
+deg, see docs/conventions.md), tile counts are integers. Tables::
 
     [plant]     name, mover_clearance_mm
     [platform]  link_length_mm, base_offset_x_mm, ..., gear_ratio_alpha, gear_ratio_beta, z_min_mm, ...

@@ -1,8 +1,10 @@
 """The plant as data: platform geometry, mover specification and tile layout.
 
 All fields are SI (m, rad, kg, s). Each field's docstring names its source: "paper" is the 6D-Platform MagBot
-paper (``shared/seed``), "XPlanar" is Beckhoff's public mover/tile data, "assumed" marks values that neither
-publishes and that a user should set for their own machine (through the plant TOML, see :mod:`magbot6d.config`).
+paper (L. Bergmann, N. Greis, K. Neumann, "From Transportation to Manipulation: Transforming Magnetic Levitation
+to Magnetic Robotics"), "XPlanar" is Beckhoff's public mover/tile data, "assumed" marks values that neither
+publishes and that a user should set for their own machine (through the plant TOML, see :mod:`magbot6d.config`);
+docs/conventions.md lists what comes from where.
 Derived limits (the mover-distance range) are computed from the primary numbers, never typed in.
 """
 

@@ -4,7 +4,7 @@ Conventions (SI): a platform pose is (x, y, z, alpha, beta, gamma) in m and rad,
 centre's top surface above the tiles, angles as in :mod:`magbot6d.rotations`. A mover pose is (x, y, gamma) of
 the mover centre; the movers fly at ``geometry.flight_height`` with zero alpha/beta. Mover 1 drives alpha.
 
-Inverse kinematics, paper Eq. 1-7 with the gear ratios as fitted (platform rad per mover rad, SPEC.md section 2):
+Inverse kinematics, paper Eq. 1-7 with the gear ratios as fitted (platform rad per mover rad, docs/conventions.md):
 
     d_m      = 2 (x_b + x_t + sqrt(k^2 - (z - z_m - z_b - z_t)^2))
     mover1   = (x - d_m/2 cos gamma, y - d_m/2 sin gamma, gamma - alpha / s_a)

@@ -39,7 +39,7 @@ def open_backend(
         start_pose: platform pose the simulation starts at (a motion's first pose); ignored by ``ads``.
         cycle_period: seconds per setpoint; the simulation steps at this period.
         seed: simulation seed.
-        param_set: alpha/beta control parameter set of the simulation (SPEC.md section 3).
+        param_set: alpha/beta control parameter set of the simulation (paper Sec. VII-C).
         plc: AMS net id of the PLC (``ads``; None: the plant TOML's ``[ads] ams_net_id``).
         ip: the PLC's address, optionally ``ip:port`` (``ads``).
     """

@@ -6,7 +6,7 @@ steps. Per cycle, in this order:
 1. the state is read *before* the cycle's setpoint is applied: ``Simulation`` reads ``qpos`` (and
    ``mj_kinematics`` for the platform), which belong to ``sim.time`` = the setpoint's planned time. That is how
    a PLC samples the actual position in the cycle it sends a setpoint, and it compares set and actual of the
-   same instant (SPEC.md section 6: reading after ``mj_step`` and pairing it with the setpoint just applied
+   same instant (docs/conventions.md, Time: reading after ``mj_step`` and pairing it with the setpoint just applied
    would add a false error of one cycle times the speed);
 2. ``set_mover_targets`` with the setpoint's x, y, gamma and its velocity and acceleration feed-forward;
 3. the physics steps; with several steps per cycle the setpoint is extrapolated along its own velocity and

@@ -7,7 +7,7 @@ Controller model (one per mover axis, SI units, see ``docs/simulation.md``)::
 ``e`` is the position error in the frame of the mover's setpoint (m or rad), ``u`` the force (N) or torque (Nm)
 on that axis, then limited to +-``force_limit``. ``Kp`` is a stiffness in N/m or Nm/rad.
 
-Sources: the three alpha/beta parameter sets are SPEC.md section 3 (paper). XPlanar publishes gains only for
+Sources: the three alpha/beta parameter sets are the paper's (Sec. VII-C). XPlanar publishes gains only for
 those axes; every other axis gets the closed-loop behaviour of the published *default* tilt axis (set 0 on a
 bare mover) scaled to the inertia it carries: the same natural frequency ``omega0 = sqrt(Kp0 / I_tilt)`` and
 damping ``zeta0 = Kp0 Tv0 / (2 sqrt(Kp0 I_tilt))``, and the same ``Tn / Tv`` ratio. Those are derived numbers,
@@ -31,7 +31,7 @@ AXES = ("x", "y", "z", "alpha", "beta", "gamma")
 
 @dataclass(frozen=True, slots=True)
 class AxisGains:
-    """PIDT1 gains of one axis in SI units (Beckhoff form, SPEC.md section 3)."""
+    """PIDT1 gains of one axis in SI units (Beckhoff form, docs/simulation.md)."""
 
     kp: float
     """Proportional gain (stiffness), N/m or Nm/rad."""
@@ -76,7 +76,7 @@ PARAMETER_SETS: dict[int, AxisGains] = {
     1: AxisGains(kp=25.0, tn=0.12, tv=0.04, t1=0.015),
     2: AxisGains(kp=22.0, tn=0.12, tv=0.06, t1=0.01),
 }
-"""Mover alpha/beta parameter sets (SPEC.md section 3; Kp read as Nm/rad): 0 XPlanar default, 1 MagBot without
+"""Mover alpha/beta parameter sets (paper Sec. VII-C; Kp read as Nm/rad): 0 XPlanar default, 1 MagBot without
 payload, 2 MagBot with payload."""
 
 
@@ -151,14 +151,14 @@ def design_axis(inertia: float, intent: DesignIntent, force_limit: float) -> Axi
 
 
 DRIVER_DEFAULT_ACCELERATION = 20.0
-"""XPlanar driver default x-y acceleration, m/s^2 (SPEC.md section 1)."""
+"""XPlanar driver default x-y acceleration, m/s^2 (XPlanar; docs/conventions.md)."""
 
 
 def force_limits(plant: Plant) -> dict[str, float]:
     """Output limits per axis, N and Nm.
 
     - z: lift capacity at the plant's flight height, (m_mover + payload_capacity) g (XPlanar payload curve).
-    - x, y: full load (m_mover + payload_max) at the driver's default acceleration of 20 m/s^2 (assumed; SPEC 1).
+    - x, y: full load (m_mover + payload_max) at the driver's default acceleration of 20 m/s^2 (assumed).
     - rotations: full load held at the footprint edge, (m_mover + payload_max) g size_x / 2 (assumed).
     """
     mover = plant.mover

@@ -1,7 +1,7 @@
 """Gear-ratio calibration: fit platform tilt against mover rotation, as the paper did.
 
 The paper placed an IMU at the platform centre, turned each mover on its own from 0 to 130 deg in 10 deg steps,
-and fitted a line to the recorded tilt (SPEC.md section 2). The slope is the gear ratio in platform degrees per
+and fitted a line to the recorded tilt (paper Sec. VII). The slope is the gear ratio in platform degrees per
 mover degree. With magbot6d's convention ``alpha_p = s_a * (gamma_p - gamma_m1)``, turning mover 1 by +theta
 tilts the platform by -s_a * theta, so the measured slope is negative and ``s = -slope``; a positive slope means
 the IMU's axis (or the mover numbering) is flipped, and the fit says so instead of silently taking abs().

@@ -30,7 +30,7 @@ Not modelled: the rack's sine law, friction in the trapezoid hinges, the motion-
 VICON system (it is part of what the identified parameters absorb), thermal drift.
 
 The identified values (:data:`IDENTIFIED`) come from :func:`magbot6d.experiments.accuracy.identify_profile`
-fitted to the paper's *single-axis* table only (SPEC.md section 4); docs/experiments.md has the fit and the
+fitted to the paper's *single-axis* table only (Sec. VII-A); docs/experiments.md has the fit and the
 command that repeats it.
 """
 

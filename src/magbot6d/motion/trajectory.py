@@ -30,7 +30,7 @@ if TYPE_CHECKING:  # pragma: no cover
 FloatArray = NDArray[np.float64]
 
 DEFAULT_PERIOD = 0.001
-"""Sample period of trajectories, s (a typical TwinCAT PLC task, SPEC.md section 1)."""
+"""Sample period of trajectories, s (a typical TwinCAT PLC task, docs/conventions.md)."""
 
 _PERIOD_TOLERANCE = 1e-9
 """Relative tolerance on the spacing of samples."""

@@ -40,17 +40,17 @@ class Payload:
 
 @dataclass(frozen=True, slots=True)
 class SceneOptions:
-    """Numerical choices of the scene (SPEC.md section 6 explains the equality softness)."""
+    """Numerical choices of the scene (docs/simulation.md explains the equality softness)."""
 
     timestep: float = 0.001
     """Physics timestep = controller period, s (250 us to 2 ms, and at most the alpha/beta derivative filter T1)."""
     param_set: int = 1
-    """Alpha/beta parameter set (0, 1, 2; SPEC.md section 3)."""
+    """Alpha/beta parameter set (0, 1, 2; paper Sec. VII-C)."""
     table_height: float = 0.0
     """Height of the table under the tiles, m (0: no table; the tile surface stays at z = 0)."""
     equality_timeconst_steps: float = 2.0
     """Equality solref time constant in timesteps (2 is MuJoCo's smallest safe value)."""
     equality_solimp: tuple[float, float, float, float, float] = (0.9999, 0.9999, 0.001, 0.5, 2.0)
-    """Equality impedance: stiff enough that the mechanism sags ~0.001 mm (SPEC.md section 6)."""
+    """Equality impedance: stiff enough that the mechanism sags ~0.001 mm (docs/simulation.md)."""
     shapes: PartShapes = field(default_factory=PartShapes)
     """Part shapes (assumed sizes)."""

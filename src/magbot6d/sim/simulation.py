@@ -2,7 +2,7 @@
 
 Python writes setpoints only (mocap poses and the PID actuators' velocity and feed-forward inputs); every
 controller runs inside MuJoCo at the physics timestep. Readings are taken from ``qpos``/``qvel``, which after
-``mj_step`` belong to ``sim.time`` (body frames in ``data.xpos`` lag one step; SPEC.md section 6).
+``mj_step`` belong to ``sim.time`` (body frames in ``data.xpos`` lag one step; docs/simulation.md, timing).
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ class Simulation:
     Args:
         plant: the machine (default: the lab's 4 x 3 tiles).
         magbots: number of MagBots (use a larger ``plant.tiles`` for more than one).
-        param_set: alpha/beta control parameter set 0, 1 or 2 (SPEC.md section 3).
+        param_set: alpha/beta control parameter set 0, 1 or 2 (paper Sec. VII-C).
         timestep: physics timestep = controller period, s (250 us - 2 ms).
         payloads: boxes fixed on the platforms.
         seed: seed of the random generator behind ``perturbation`` (same seed, same run).

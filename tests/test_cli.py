@@ -134,7 +134,9 @@ def test_demo_json_has_the_issue_keys(tmp_path: Path, monkeypatch: pytest.Monkey
     assert set(data["motions"]) == {"circle_sine_z", "helix", "tilt_cos_sin"}
     for axes in data["motions"].values():
         for axis in ("x_mm", "y_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg"):
-            assert axes[axis]["mae"] >= 0.0 and axes[axis]["std"] >= 0.0
+            # The ideal plant (no play, wrench feed-forward on) tracks within the 0.05 mm / 0.05 deg target of
+            # docs/motion.md; losing the feed-forward costs 0.5 mm on the helix, so this bound catches it.
+            assert axes[axis]["mae"] <= 0.05 and axes[axis]["std"] <= 0.05, (axis, axes[axis])
     assert (tmp_path / "report.md").is_file() and (tmp_path / "metrics.json").is_file()
 
 
@@ -145,7 +147,10 @@ def test_run_streams_a_motion_and_records_it(tmp_path: Path) -> None:
     data = json.loads(out)
     assert data["motion"] == "circle_sine_z" and data["backend"] == "sim"
     assert data["errors"]["position_norm_mm"]["mae"] < 0.05
-    assert (tmp_path / "record.csv").stat().st_size > 0
+    # One row per 1 ms cycle from t = 0 to the end of the motion, both ends included (after comment and header).
+    rows = [line for line in (tmp_path / "record.csv").read_text().splitlines() if not line.startswith("#")][1:]
+    last = float(rows[-1].split(",")[0])
+    assert len(rows) == round(last / 0.001) + 1 and last == pytest.approx(data["duration_s"], abs=0.01)
 
 
 def test_run_rejects_unknown_motion_and_sim_with_plc(tmp_path: Path) -> None:

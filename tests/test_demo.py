@@ -26,7 +26,8 @@ def test_demo_writes_report_and_metrics(tmp_path, monkeypatch, capsys) -> None: 
     for metrics in result["motions"].values():
         for axis in TRACKING_AXES:
             assert set(metrics[axis]) >= {"mae", "std"}
-            assert metrics[axis]["mae"] >= 0.0
+            # Ideal plant: within the 0.05 mm / 0.05 deg target of docs/motion.md (0.5 mm without feed-forward).
+            assert metrics[axis]["mae"] <= 0.05, (axis, metrics[axis])
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["motions"] == json.loads(json.dumps(result["motions"]))
     for name in MULTI_AXIS_MOTIONS:

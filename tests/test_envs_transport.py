@@ -11,6 +11,7 @@ import pytest
 from magbot6d.envs import FreePayload, PayloadTransportEnv
 from magbot6d.envs.transport import PAYLOAD_NAME
 from magbot6d.errors import ConfigError
+from magbot6d.geometry import LAB_PLANT
 
 HOLD = np.zeros(6, dtype=np.float32)
 
@@ -78,7 +79,10 @@ def test_goals_are_reachable_level_and_away_from_the_start() -> None:
     for seed in range(10):
         obs, _ = env.reset(seed=seed)
         goal = obs[env.observation_layout["goal"]]
-        assert math.dist(goal[:2], (0.48, 0.36)) > 0.0
+        # A level goal (gamma = 0) puts the movers at x -+ d_m / 2, and each 155 mm footprint must lie on the
+        # 960 x 720 mm tiles: the platform centre keeps d_m / 2 + 77.5 mm from the x edges, 77.5 mm from the y edges.
+        edge = LAB_PLANT.platform.mover_distance(goal[2] - 0.025) / 2 + 0.0775  # goal z: payload centre, 25 mm up
+        assert edge - 1e-6 <= goal[0] <= 0.96 - edge + 1e-6 and 0.0775 - 1e-6 <= goal[1] <= 0.6425 + 1e-6
         assert math.dist(goal, (0.48, 0.36, 0.265)) >= 0.10
         assert 0.210 + 0.025 <= goal[2] <= 0.275 + 0.025
 

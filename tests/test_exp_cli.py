@@ -23,7 +23,9 @@ def test_control_params_json_is_one_object(tmp_path) -> None:
     lines = [line for line in result.stdout.splitlines() if line.strip()]
     assert len(lines) == 1
     data = json.loads(lines[0])
-    assert set(data["sets"]) == {"0", "1", "2"} and isinstance(data["reproduces_paper"], bool)
+    # The paper's finding (Sec. VII-C), already clear in 2 s: with 1 kg set 0 oscillates and set 2 is stable.
+    assert set(data["sets"]) == {"0", "1", "2"} and data["reproduces_paper"] is True
+    assert data["sets"]["0"]["platform_oscillates"] and not data["sets"]["2"]["platform_oscillates"]
     assert (tmp_path / "metrics.json").exists() and (tmp_path / "report.md").exists()
 
 

@@ -54,7 +54,11 @@ def test_record_errors_by_segment() -> None:
     record = run(traj, KinematicBackend(initial_pose=poses[0], lag=1))
     moving = record_errors(record, "wp[0]")
     resting = record_errors(record, "wp[0] dwell")
-    assert moving["x_mm"]["mae"] > 0.0 and resting["x_mm"]["mae"] == pytest.approx(0.0, abs=1e-9)
+    # One cycle of lag: each error is the step the setpoint made in that cycle, so over the monotonic 100 mm move
+    # the errors add up to the move's length and the mean is 100 mm / samples.
+    rows = record.segment("wp[0]")
+    assert moving["x_mm"]["mae"] == pytest.approx(100.0 / (rows.stop - rows.start), rel=1e-6)
+    assert resting["x_mm"]["mae"] == pytest.approx(0.0, abs=1e-9)
     assert record_errors(record, "wp*")["x_mm"]["mae"] == pytest.approx(record_errors(record)["x_mm"]["mae"])
     with pytest.raises(ConfigError):
         record_errors(record, "nope")

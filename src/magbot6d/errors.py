@@ -44,11 +44,13 @@ class OutOfWorkspace(Magbot6dError, ValueError):
 
 
 class GuardViolation(OutOfWorkspace):
-    """A sampled trajectory leaves the workspace; ``time`` is the first offending instant in seconds."""
+    """A sampled trajectory or plan leaves the workspace; ``time`` is the first offending instant in seconds and
+    ``movers`` the (0-based) movers involved, where the guard knows them."""
 
-    def __init__(self, time: float, cause: OutOfWorkspace) -> None:
+    def __init__(self, time: float, cause: OutOfWorkspace, *, movers: tuple[int, ...] = ()) -> None:
         self.time = time
         self.cause = cause
+        self.movers = tuple(int(k) for k in movers)
         super().__init__(
             cause.limit,
             f"trajectory leaves the workspace at t = {time:.4f} s: {cause}",

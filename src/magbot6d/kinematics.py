@@ -318,8 +318,13 @@ class Kinematics:
             np.subtract(gamma, w, out=ob[:, 1, 2])
         return out
 
-    def forward_batch(self, movers: ArrayLike, flight_height: float | None = None) -> FloatArray:
-        """(N, 2, 3) mover poses -> (N, 6) platform poses; inverse of :meth:`inverse_batch`, input unchanged."""
+    def forward_batch(self, movers: ArrayLike, flight_height: float | None = None, *, check: bool = True) -> FloatArray:
+        """(N, 2, 3) mover poses -> (N, 6) platform poses; inverse of :meth:`inverse_batch`, input unchanged.
+
+        ``check=False`` skips the limit checks (mover distance, platform limits) for a caller that masks them
+        itself, as the plan guard does to name the first offending row; the result is then only meaningful
+        where the mover distance lies in the mechanism's range.
+        """
         try:
             m = np.asarray(movers, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -351,7 +356,8 @@ class Kinematics:
             np.multiply(dy, dy, out=gamma)
             d += gamma
             np.sqrt(d, out=d)
-            self._check_distance_batch(d, start)
+            if check:
+                self._check_distance_batch(d, start)
             np.add(x1, x2, out=res[0])
             res[0] *= 0.5
             np.add(y1, y2, out=res[1])
@@ -377,7 +383,7 @@ class Kinematics:
                 dy *= _TWO_PI
                 dx -= dy
                 np.multiply(dx, ratio, out=res[row])
-            if not self._rows_in_limits(res):
+            if check and not self._rows_in_limits(res):
                 self._check_batch(np.concatenate([out[:start], res.T]))
             np.copyto(out[start:stop], res.T)
         return out

@@ -45,6 +45,7 @@ __all__ = [
     "BatchOutOfWorkspace",
     "ReachableMap",
     "check_clearance",
+    "check_mover_on_tiles",
     "check_mover_poses",
     "check_movers_on_plant",
     "check_pose",
@@ -53,6 +54,7 @@ __all__ = [
     "footprint_corners",
     "footprint_distance",
     "full_rotation_poses",
+    "movers_on_tiles_mask",
     "reachable_xy_map",
     "workspace_mask",
     "workspace_summary",
@@ -304,6 +306,24 @@ def _check_one_mover(name: str, mover: tuple[float, float, float], plant: Plant)
             hint="reduce the tilt or platform gamma, or place the mover on a tile centre "
             "(e.g. the 45 deg diagonal between two tile centres)",
         )
+
+
+def check_mover_on_tiles(name: str, mover: Sequence[float], plant: Plant) -> None:
+    """Raise :class:`OutOfWorkspace` (limit ``"<name> tile bounds"``, ``"... tile hole"`` or ``"... yaw"``) unless
+    one mover's footprint at (x, y, gamma) lies on the tiles and its yaw is allowed there."""
+    _check_one_mover(name, _finite_mover(name, mover), plant)
+
+
+def movers_on_tiles_mask(movers: ArrayLike, plant: Plant) -> BoolArray:
+    """(N,) True where a mover at each (N, 3) x, y, gamma passes :func:`check_mover_on_tiles` (vectorised)."""
+    flat = np.asarray(movers, dtype=float).reshape(-1, 3)
+    spec, lay = plant.mover, _layout(plant.tiles)
+    x, y, g = flat[:, 0], flat[:, 1], flat[:, 2]
+    ok = np.isfinite(flat).all(axis=1) & (_bounds_excess(x, y, g, spec, lay) <= _EPS).all(axis=1)
+    if lay.holes.shape[0]:
+        ok &= (_hole_penetration(x, y, g, spec, lay) <= _EPS).all(axis=1)
+    ok &= _yaw_ok(x, y, g, spec, lay)
+    return np.asarray(ok, dtype=bool)
 
 
 def _mover_fits(mover: tuple[float, float, float], spec: MoverSpec, lay: _Layout) -> bool:

@@ -38,182 +38,23 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from magbot6d.backends.base import Backend, SetpointBlock
-from magbot6d.errors import ConfigError, GuardViolation, OutOfWorkspace
+from magbot6d.cell.backend import Backend, SetpointBlock
+from magbot6d.cell.plan import Plan, Segment
+from magbot6d.cell.station import (  # re-exported: stations are cell data since the cell redesign
+    DEFAULT_STATION as DEFAULT_STATION,
+)
+from magbot6d.cell.station import DOCK as DOCK
+from magbot6d.cell.station import DockGeometry as DockGeometry
+from magbot6d.cell.station import Station as Station
+from magbot6d.cell.station import rail_offsets as rail_offsets
+from magbot6d.cell.station import seat_height as seat_height
+from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
 from magbot6d.motion.timing import MotionLimits, point_to_point, sample_unit_profile, unit_profile
 from magbot6d.motion.trajectory import DEFAULT_PERIOD, MoverTrajectory, PlatformTrajectory
 
 FloatArray = NDArray[np.float64]
-
-
-# ---------------------------------------------------------------------------------------------- station and dock parts
-# (plain dataclasses, no MuJoCo: a plan for the real machine needs them too; magbot6d.sim.docking builds them)
-
-
-@dataclass(frozen=True, slots=True)
-class DockGeometry:
-    """Assumed dimensions of the dovetail, the saddles and the station, m (our numbers; docs/docking.md).
-
-    Heights are in the rail frame: z = 0 is the mover's top face (12 mm mover + 1 mm flight above the tiles).
-    """
-
-    rail_length: float = 0.110
-    """Length of the mover's dovetail rail along the rail axis."""
-    stem_width: float = 0.010
-    """Width of the rail's stem (narrow part of the T), along y."""
-    stem_height: float = 0.004
-    flange_width: float = 0.020
-    """Width of the rail's flange (wide top of the T)."""
-    flange_height: float = 0.004
-    side_clearance: float = 0.0003
-    """Dovetail play across the rail, each side."""
-    vertical_clearance: float = 0.0008
-    """Dovetail play above and below the flange."""
-    groove_overhang: float = 0.005
-    """How far the groove extends beyond the rail's outer end when seated (open end)."""
-    stop_clearance: float = 0.0003
-    """Gap between the rail's inner end and the groove's end stop when seated (the pin's hole sets the seat)."""
-    mouth_length: float = 0.005
-    """Length of the lead-in chamfer at the groove's open end."""
-    mouth_angle: float = math.radians(30.0)
-    """Flare of the lead-in: it catches a rail up to mouth_length tan(angle) = 2.9 mm off the groove's axis."""
-    component_width: float = 0.032
-    """Width of the MagBot's docking component across the rail."""
-    roof_thickness: float = 0.003
-    lip_bottom: float = 0.001
-    """Height of the docking component's underside above the mover top when seated."""
-    stop_length: float = 0.005
-    prong_offset: float = 0.043
-    """|x| of each prong from the rail origin (two prongs per fork, one each side of the base housing)."""
-    prong_width: float = 0.016
-    prong_thickness: float = 0.006
-    prong_gap: float = 0.001
-    """Prong underside above the docking component's roof when seated."""
-    saddle_side_clearance: float = 0.001
-    """Play between a prong and the saddle's cheeks, each side."""
-    saddle_top_clearance: float = 0.0002
-    """Gap between prong top and saddle roof while the MagBot is carried (it sinks this much when released)."""
-    saddle_length: float = 0.040
-    """Saddle length along the approach direction."""
-    cheek_thickness: float = 0.0025
-    saddle_roof_thickness: float = 0.0035
-    prong_tip: float = 0.035
-    """Prong tip distance in front of the rail origin at the hold position (-y in the station frame)."""
-    prong_root: float = 0.100
-    """Prong root (beam) distance behind the rail origin (+y); beyond a seated mover's half width."""
-    beam_depth: float = 0.015
-    stop_depth: float = 0.008
-    dovetail_friction: float = 0.2
-    """PETG on PETG, dry (assumed)."""
-    prong_friction: float = 0.3
-    """PETG on the forks' stainless steel plates (assumed)."""
-    contact_timeconst: float = 0.002
-    """solref time constant of every docking contact, s (stiff: 2 ms steps at 1 ms)."""
-
-    def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ConfigError(f"DockGeometry.{name} must be a finite length >= 0, got {value!r}")
-
-    # Derived levels (rail frame)
-    @property
-    def flange_top(self) -> float:
-        return self.stem_height + self.flange_height
-
-    @property
-    def component_top(self) -> float:
-        """Top of the docking component's dovetail roof."""
-        return self.flange_top + self.vertical_clearance + self.roof_thickness
-
-    @property
-    def prong_bottom(self) -> float:
-        return self.component_top + self.prong_gap
-
-    @property
-    def prong_top(self) -> float:
-        return self.prong_bottom + self.prong_thickness
-
-    @property
-    def saddle_roof_bottom(self) -> float:
-        return self.prong_top + self.saddle_top_clearance
-
-    @property
-    def groove_inner(self) -> float:
-        """Inner (end stop) face of the groove along the inward rail axis."""
-        return 0.5 * self.rail_length + self.stop_clearance
-
-    @property
-    def groove_outer(self) -> float:
-        """Outer (open) end of the groove along the inward rail axis (negative)."""
-        return -(0.5 * self.rail_length + self.groove_overhang)
-
-    @property
-    def engagement_length(self) -> float:
-        """Rail travel from the seat to fully out of the groove."""
-        return 0.5 * self.rail_length - self.groove_outer
-
-
-DOCK = DockGeometry()
-"""The default docking geometry."""
-
-
-@dataclass(frozen=True, slots=True)
-class Station:
-    """A docking station: where the MagBot is held, m and rad.
-
-    The platform is held at ``(x, y, z_hold, 0, 0, yaw)``; the forks point along ``-y`` of the station frame
-    (the MagBot is driven in along ``+y``).
-    """
-
-    x: float
-    y: float
-    yaw: float = 0.0
-    z_hold: float = 0.27
-    """Platform height at which the MagBot is held, m (mover distance 315 mm: room to slide the movers out)."""
-
-    def __post_init__(self) -> None:
-        for name in ("x", "y", "yaw", "z_hold"):
-            if not math.isfinite(getattr(self, name)):
-                raise ConfigError(f"Station.{name} must be finite, got {getattr(self, name)!r}")
-
-    @property
-    def hold_pose(self) -> tuple[float, float, float, float, float, float]:
-        """Platform pose held by the station (x, y, z, alpha, beta, gamma)."""
-        return (self.x, self.y, self.z_hold, 0.0, 0.0, self.yaw)
-
-    def offset(self, dx: float = 0.0, dy: float = 0.0, dyaw: float = 0.0) -> Station:
-        """The same station moved by (dx, dy) in the world frame and turned by ``dyaw``."""
-        return Station(self.x + dx, self.y + dy, self.yaw + dyaw, self.z_hold)
-
-    def rotation(self) -> FloatArray:
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-    def to_world(self, local: Sequence[float]) -> FloatArray:
-        """World point of a station-frame point (x, y, z)."""
-        return np.array([self.x, self.y, 0.0]) + self.rotation() @ np.asarray(local, dtype=float)
-
-    def to_local(self, world: Sequence[float]) -> FloatArray:
-        """Station-frame point of a world point."""
-        return self.rotation().T @ (np.asarray(world, dtype=float) - np.array([self.x, self.y, 0.0]))
-
-
-DEFAULT_STATION = Station(0.48, 0.60, 0.0, 0.27)
-"""The lab plant's station: centred in x near the far (+y) tile edge, forks reaching back over the tiles."""
-
-
-def rail_offsets(plant: Plant, station: Station) -> tuple[float, float]:
-    """Station-frame x of the two rail origins at the hold pose (mover 1 at -d/2, mover 2 at +d/2)."""
-    half = 0.5 * plant.platform.mover_distance(station.z_hold)
-    return (-half, half)
-
-
-def seat_height(plant: Plant) -> float:
-    """World z of the rail frame's origin (mover top face at flight height)."""
-    return plant.platform.flight_height + plant.mover.height
 
 
 @dataclass
@@ -492,75 +333,37 @@ def movers_only(
 # ---------------------------------------------------------------------------------------------- guard
 
 
-def check_plan(plan: MoverPlan, plant: Plant = LAB_PLANT, *, limits: MotionLimits | None = None) -> None:
-    """Raise :class:`GuardViolation` for the first sample of ``plan`` that breaks a limit.
-
-    Checked: mover speed and acceleration (x-y norms, yaw), setpoint steps (no jump beyond one period at the speed
-    limit), every footprint on the tiles (every 10th sample and the last), no overlap of the two movers, and
-    continuity between phases (each phase starts where the previous one ends).
-    """
-    from magbot6d.workspace import check_movers_on_plant, footprint_distance
-
-    limits = limits or MotionLimits.from_plant(plant)
-    t = 0.0
-    previous: FloatArray | None = None
+def as_plan(plan: MoverPlan, plant: Plant = LAB_PLANT, t0: float = 0.0) -> Plan:
+    """The manoeuvre as the one plan type: two movers, one MagBot coupled in the phases that carry it, the phases
+    named; platform set poses (NaN where the MagBot is not carried) where the coupled phases have them."""
+    block = plan_setpoints(plan, plant, t0)
+    phases: list[Segment] = []
+    k = 0
     for phase in plan.phases:
-        pos, vel, acc = phase.movers
-        n = pos.shape[0]
-        if previous is not None:
-            gap = float(np.max(np.abs(pos[0] - previous)))
-            if gap > limits.velocity * plan.period + 1e-9:
-                raise GuardViolation(
-                    t,
-                    OutOfWorkspace(
-                        "plan continuity",
-                        f"phase {phase.name!r} starts {gap * 1e3:.3f} mm from where the previous one ends",
-                        value=gap,
-                    ),
-                )
-        if n > 1:
-            steps = np.hypot(*np.moveaxis(np.diff(pos[:, :, :2], axis=0), -1, 0))
-            bad = np.nonzero((steps > limits.velocity * plan.period * 1.05 + 1e-12).any(axis=1))[0]
-            if bad.size:
-                k = int(bad[0])
-                raise GuardViolation(
-                    t + (k + 1) * plan.period,
-                    OutOfWorkspace(
-                        "setpoint step",
-                        f"phase {phase.name!r}: a mover setpoint jumps {float(steps[k].max()) * 1e3:.3f} mm in one "
-                        "period",
-                        value=float(steps[k].max()),
-                    ),
-                )
-        speed = np.hypot(vel[:, :, 0], vel[:, :, 1])
-        accel = np.hypot(acc[:, :, 0], acc[:, :, 1])
-        for label, values, bound in (
-            ("speed", speed, limits.velocity),
-            ("acceleration", accel, limits.acceleration),
-            ("yaw rate", np.abs(vel[:, :, 2]), limits.yaw_velocity),
-            ("yaw acceleration", np.abs(acc[:, :, 2]), limits.yaw_acceleration),
-        ):
-            bad = np.nonzero((values > bound * (1 + 1e-6) + 1e-12).any(axis=1))[0]
-            if bad.size:
-                k = int(bad[0])
-                raise GuardViolation(
-                    t + k * plan.period,
-                    OutOfWorkspace(
-                        f"mover {label}",
-                        f"phase {phase.name!r}: mover {label} {float(values[k].max()):.4g} exceeds {bound:.4g} (SI)",
-                        value=float(values[k].max()),
-                        bound=bound,
-                    ),
-                )
-        for k in [*range(0, n, 10), n - 1]:
-            try:
-                check_movers_on_plant(pos[k, 0], pos[k, 1], plant)
-                if footprint_distance(pos[k, 0], pos[k, 1], plant.mover) <= 0.0:
-                    raise OutOfWorkspace("mover overlap", f"phase {phase.name!r}: the two movers overlap")
-            except OutOfWorkspace as exc:
-                raise GuardViolation(t + k * plan.period, exc) from None
-        previous = pos[-1]
-        t += n * plan.period
+        phases.append(Segment(phase.name, k, k + len(phase)))
+        k += len(phase)
+    platform = None
+    if any(p.coupled and p.platform is not None for p in plan.phases):
+        rows = [
+            np.asarray(p.platform, dtype=float)
+            if p.coupled and p.platform is not None
+            else np.full((len(p), 6), np.nan)
+            for p in plan.phases
+        ]
+        platform = np.concatenate(rows).reshape(-1, 1, 6)
+    coupled = np.asarray(block.is_coupled(), dtype=bool).reshape(-1, 1)
+    return Plan(block.time, block.position, block.velocity, block.acceleration, np.array([[0, 1]]), coupled,
+                platform, tuple(phases), plan.name)  # fmt: skip
+
+
+def check_plan(plan: MoverPlan, plant: Plant = LAB_PLANT, *, limits: MotionLimits | None = None) -> None:
+    """Raise :class:`GuardViolation` for the first sample of ``plan`` that breaks a limit: the one guard
+    (:func:`magbot6d.motion.guard.check_plan`) on every sample of the manoeuvre (mover limits with jerk, setpoint
+    steps and so continuity between phases, every footprint on the tiles, the two movers apart, the MagBot pose
+    where it is carried)."""
+    from magbot6d.motion.guard import check_plan as guard
+
+    guard(as_plan(plan, plant), plant, limits=limits)
 
 
 # ---------------------------------------------------------------------------------------------- execution

@@ -19,7 +19,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from magbot6d.backends.base import SetpointBlock
+from magbot6d.cell.backend import SetpointBlock
+from magbot6d.cell.plan import Segment
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant, PlatformGeometry
 from magbot6d.kinematics import Kinematics
@@ -34,14 +35,6 @@ DEFAULT_PERIOD = 0.001
 
 _PERIOD_TOLERANCE = 1e-9
 """Relative tolerance on the spacing of samples."""
-
-
-class Segment(NamedTuple):
-    """A named range of samples ``start:stop`` of a trajectory."""
-
-    name: str
-    start: int
-    stop: int
 
 
 class MoverTrajectory(NamedTuple):

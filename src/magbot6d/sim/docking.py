@@ -43,9 +43,9 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from magbot6d.cell.station import DEFAULT_STATION, DOCK, DockGeometry, Station, rail_offsets, seat_height
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
-from magbot6d.motion.docking import DEFAULT_STATION, DOCK, DockGeometry, Station, rail_offsets, seat_height
 
 __all__ = [
     "DEFAULT_STATION",

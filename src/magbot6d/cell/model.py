@@ -1,0 +1,91 @@
+"""The cell: one plant with K movers, M MagBots (each riding on a pair of those movers) and docking stations.
+
+The cell is what a plan is made for and checked against (:func:`magbot6d.motion.guard.check_plan`): the tiles and
+the mover specification come from the :class:`~magbot6d.geometry.Plant`; the cell adds how many movers fly over
+them, which pairs carry a MagBot, and where stations stand. Movers are numbered ``0 .. K-1`` (the CLI and reports
+call them mover1 .. moverK); MagBots ``0 .. M-1``.
+
+A MagBot's footprint on the tiles is the convex hull of its two movers' footprints: its links and platform stand
+above the space between the movers, so while it rides on them no other mover may enter that hull
+(:mod:`magbot6d.cell.footprints`).
+
+The default cell of the paper's lab is :meth:`Cell.single`: two movers carrying one MagBot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from magbot6d.cell.station import Station
+from magbot6d.errors import ConfigError
+from magbot6d.geometry import LAB_PLANT, Plant
+
+IntArray = NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A plant with ``movers`` movers, the MagBots riding on pairs of them, and stations.
+
+    Attributes:
+        plant: the tiles, the mover specification and the MagBot geometry (every MagBot of a cell is built alike).
+        movers: K, the number of movers on the tiles.
+        magbots: for each MagBot the (first, second) mover indices it rides on: the first mover is the paper's
+            mover 1 (its yaw drives alpha), the second mover 2 (beta).
+        stations: docking stations on the tiles.
+        name: a label for reports.
+    """
+
+    plant: Plant = LAB_PLANT
+    movers: int = 2
+    magbots: tuple[tuple[int, int], ...] = ((0, 1),)
+    stations: tuple[Station, ...] = field(default_factory=tuple)
+    name: str = "lab"
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.movers, int) and self.movers >= 1):
+            raise ConfigError(f"a cell needs at least one mover, got movers = {self.movers!r}")
+        seen: dict[int, int] = {}
+        for m, pair in enumerate(self.magbots):
+            if len(pair) != 2:
+                raise ConfigError(f"MagBot {m} must name two movers, got {pair!r}")
+            for k in pair:
+                if not (isinstance(k, int | np.integer) and 0 <= int(k) < self.movers):
+                    raise ConfigError(
+                        f"MagBot {m} rides on mover index {k!r}, but the cell has movers 0..{self.movers - 1}"
+                    )
+                if int(k) in seen:
+                    raise ConfigError(
+                        f"mover {k} carries MagBot {seen[int(k)]} and MagBot {m}; a mover carries at most one MagBot"
+                    )
+                seen[int(k)] = m
+        object.__setattr__(self, "magbots", tuple((int(a), int(b)) for a, b in self.magbots))
+
+    @classmethod
+    def single(cls, plant: Plant = LAB_PLANT) -> Cell:
+        """The paper's set-up: two movers carrying one MagBot on ``plant``."""
+        return cls(plant=plant, movers=2, magbots=((0, 1),), name=plant.name)
+
+    @property
+    def magbot_count(self) -> int:
+        """M, the number of MagBots."""
+        return len(self.magbots)
+
+    def magbot_array(self) -> IntArray:
+        """(M, 2) mover indices of the MagBots."""
+        return np.array(self.magbots, dtype=np.intp).reshape(-1, 2)
+
+    def magbot_of(self, mover: int) -> int | None:
+        """The MagBot that rides on ``mover``, or None for a free mover."""
+        for m, pair in enumerate(self.magbots):
+            if mover in pair:
+                return m
+        return None
+
+    def with_magbots(self, magbots: NDArray[np.integer] | tuple[tuple[int, int], ...]) -> Cell:
+        """This cell with another pairing (e.g. the one a plan file names)."""
+        pairs = tuple((int(a), int(b)) for a, b in np.asarray(magbots).reshape(-1, 2))
+        return Cell(self.plant, self.movers, pairs, self.stations, self.name)

@@ -15,7 +15,7 @@ key                 shape            meaning (SI: s, m, rad)
 ``acceleration``    (N, K, 6)        optional; derived from the velocity when absent
 ``magbots``         (M, 2) int       mover indices each MagBot rides on (optional: none)
 ``coupled``         (N, M) bool      whether MagBot m rides on its movers in row n (optional: always)
-``platform``        (N, M, 6)        optional platform set poses (NaN where a MagBot is not coupled)
+``platform``        (N, M, 6)        optional platform set poses (NaN where not given or not coupled)
 ``info``            () str           optional JSON: ``name``, ``phases`` [[name, start, stop], ...]
 ==================  ===============  =======================================================================
 """

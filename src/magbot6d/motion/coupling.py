@@ -3,7 +3,8 @@
 In such a row the mover pair must be a pose the mechanism can take: both movers flat at the platform's flight
 height, their distance within the mechanism's range, and the platform pose their forward kinematics gives within
 the mechanism's limits (z, tilts, gamma). Where the plan carries the platform set poses, those must be within the
-limits too and the movers where their inverse kinematics puts them (a plan whose mover columns were paired
+limits too and the movers where their inverse kinematics puts them (rows whose platform pose is NaN are checked
+by the movers alone) (a plan whose mover columns were paired
 wrongly, or whose setpoints were edited by hand, is caught here).
 """
 
@@ -120,19 +121,8 @@ def check_coupled(plan: Plan, plant: Plant, kin: Kinematics) -> Finding | None:
         if plan.platform is not None:
             target = plan.platform[rows, m]
             ok_target = np.isfinite(target).all(axis=1)
-            if not ok_target.all():
-                i = int(np.argmin(ok_target))
-                found.append(
-                    fail(
-                        int(rows[i]),
-                        f"MagBot {m} platform",
-                        f"MagBot {m} is coupled but its platform set pose is not finite",
-                        None,
-                        None,
-                        "give the platform pose of every coupled row",
-                        movers,
-                    )
-                )
+            # a row without a platform pose (NaN: not given, e.g. a manoeuvre phase planned on the movers) is
+            # checked by the movers alone
             limits_ok = _mechanism_ok(np.where(ok_target[:, None], target, 0.0), geometry) | ~ok_target
             if not limits_ok.all():
                 i = int(np.argmin(limits_ok))

@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from magbot6d.cell.backend import Backend, SetpointBlock
 from magbot6d.cell.plan import Plan, Segment
+from magbot6d.cell.record import Record
 from magbot6d.cell.station import (  # re-exported: stations are cell data since the cell redesign
     DEFAULT_STATION as DEFAULT_STATION,
 )
@@ -352,8 +353,17 @@ def as_plan(plan: MoverPlan, plant: Plant = LAB_PLANT, t0: float = 0.0) -> Plan:
         ]
         platform = np.concatenate(rows).reshape(-1, 1, 6)
     coupled = np.asarray(block.is_coupled(), dtype=bool).reshape(-1, 1)
-    return Plan(block.time, block.position, block.velocity, block.acceleration, np.array([[0, 1]]), coupled,
-                platform, tuple(phases), plan.name)  # fmt: skip
+    return Plan(
+        block.time,
+        block.position,
+        block.velocity,
+        block.acceleration,
+        np.array([[0, 1]]),
+        coupled,
+        platform,
+        tuple(phases),
+        plan.name,
+    )
 
 
 def check_plan(plan: MoverPlan, plant: Plant = LAB_PLANT, *, limits: MotionLimits | None = None) -> None:
@@ -529,6 +539,20 @@ class PlanRecord:
     period: float = DEFAULT_PERIOD
     """Seconds per row (the plan's and the backend's cycle)."""
 
+    @classmethod
+    def from_record(cls, record: Record) -> PlanRecord:
+        """The manoeuvre's view of the cell's :class:`~magbot6d.cell.record.Record` (phases as slices)."""
+        plan = record.plan
+        return cls(
+            name=plan.name,
+            time=np.array(plan.time),
+            mover_set=np.array(plan.position),
+            mover_actual=np.array(record.actual_position),
+            mover_wrench=None if record.wrench is None else np.array(record.wrench),
+            phases=tuple((seg.name, slice(seg.start, seg.stop)) for seg in plan.phases),
+            period=plan.period or DEFAULT_PERIOD,
+        )
+
     def __len__(self) -> int:
         return int(self.time.shape[0])
 
@@ -580,16 +604,16 @@ def run_plan(
 ) -> PlanRecord:
     """Run ``plan`` on ``backend`` (simulation or real machine) and record every executed cycle.
 
-    Before anything is sent, :func:`check_plan` checks the whole plan and the first setpoint is compared with the
-    backend's state (:func:`magbot6d.motion.guard.check_start`). A backend error stops the backend and propagates.
+    The manoeuvre goes through the one execution loop (:func:`magbot6d.motion.run.run_plan`): before anything is
+    sent the one guard checks every sample and the start against the backend's state. A backend error stops the
+    backend and propagates.
 
     Raises:
         ConfigError: the plan's period differs from the backend's cycle.
         GuardViolation: before anything moves, for the first offending sample.
         BackendError: the backend refused setpoints or stopped executing them.
     """
-    from magbot6d.motion.guard import check_start
-    from magbot6d.motion.run import stream
+    from magbot6d.motion.run import run_plan as execute
 
     period = backend.cycle_period
     if abs(plan.period - period) > 1e-9 * period:
@@ -597,22 +621,13 @@ def run_plan(
             f"plan {plan.name!r} is sampled every {plan.period * 1e3:.4g} ms but the backend runs a "
             f"{period * 1e3:.4g} ms cycle; plan it with period={period}"
         )
-    check_plan(plan, plant, limits=limits)
-    check_start(plan.start, backend.current_state(), period, plant, limits=limits)
-    block = plan_setpoints(plan, plant)
-    states = stream(block, backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
-    rows: list[tuple[str, slice]] = []
-    k = 0
-    for phase in plan.phases:
-        rows.append((phase.name, slice(k, k + len(phase))))
-        k += len(phase)
-    wrenches = [s.mover_wrench for s in states]
-    return PlanRecord(
-        name=plan.name,
-        time=np.array([s.time for s in states]),
-        mover_set=np.array([s.mover_setpoint for s in states]),
-        mover_actual=np.array([s.mover_pose for s in states]),
-        mover_wrench=None if any(w is None for w in wrenches) else np.array(wrenches),
-        phases=tuple(rows),
-        period=period,
+    record = execute(
+        as_plan(plan, plant),
+        backend,
+        plant,
+        limits=limits,
+        lookahead=lookahead,
+        progress=progress,
+        stall_timeout=stall_timeout,
     )
+    return PlanRecord.from_record(record)

@@ -22,11 +22,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from magbot6d.backends.base import Backend, BackendState, SetpointBlock
+from magbot6d.cell.backend import Backend, BackendState, SetpointBlock
+from magbot6d.cell.model import Cell
+from magbot6d.cell.plan import Plan
+from magbot6d.cell.record import Record
 from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import AXES, MEASUREMENT_TOLERANCE, Kinematics
-from magbot6d.motion.guard import check_trajectory
+from magbot6d.motion.guard import check_plan, check_trajectory
 from magbot6d.motion.timing import MotionLimits
 from magbot6d.motion.trajectory import PlatformTrajectory, Segment
 
@@ -124,6 +127,28 @@ class RunRecord:
             if seg.name == name:
                 return slice(seg.start, seg.stop)
         raise KeyError(f"run {self.name!r} has no segment {name!r}")
+
+    @classmethod
+    def from_record(cls, record: Record, trajectory: PlatformTrajectory, plant: Plant = LAB_PLANT) -> RunRecord:
+        """The CSV-friendly view of a single-MagBot :class:`~magbot6d.cell.record.Record` of ``trajectory``."""
+        n = len(record)
+        nan = np.full((n, 6), math.nan)
+        measured = nan if record.platform_actual is None else np.array(record.platform_actual[:, 0])
+        wrench = np.full((n, 2, 6), math.nan) if record.wrench is None else np.array(record.wrench)
+        return cls(
+            time=np.array(record.time),
+            platform_set=np.array(trajectory.pose[:n]),
+            mover_set=np.array(record.plan.position),
+            mover_velocity_set=np.array(record.plan.velocity),
+            mover_actual=np.array(record.actual_position),
+            mover_wrench=wrench,
+            platform_measured=measured,
+            platform_from_movers=platform_from_movers(record.actual_position, plant),
+            mover_acceleration_set=np.array(record.plan.acceleration),
+            name=trajectory.name,
+            segments=trajectory.segments,
+            metadata=dict(record.metadata),
+        )
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
@@ -237,27 +262,6 @@ class RunRecord:
         return cls(**arrays, **cls._from_info(info))  # type: ignore[arg-type]
 
 
-def _records(states: Sequence[BackendState], block: SetpointBlock, plant: Plant) -> dict[str, FloatArray]:
-    n = len(states)
-    nan6 = np.full(6, math.nan)
-    mover_actual = np.array([s.mover_pose for s in states], dtype=float).reshape(n, 2, 6)
-    mover_set = np.array([s.mover_setpoint for s in states], dtype=float).reshape(n, 2, 6)
-    wrench = np.array(
-        [s.mover_wrench if s.mover_wrench is not None else np.full((2, 6), math.nan) for s in states], dtype=float
-    ).reshape(n, 2, 6)
-    measured = np.array(
-        [s.platform_pose if s.platform_pose is not None else nan6 for s in states], dtype=float
-    ).reshape(n, 6)
-    return {
-        "time": np.array([s.time for s in states], dtype=float),
-        "mover_actual": mover_actual,
-        "mover_set": mover_set,
-        "mover_wrench": wrench,
-        "platform_measured": measured,
-        "platform_from_movers": platform_from_movers(mover_actual, plant),
-    }
-
-
 def platform_from_movers(movers: ArrayLike, plant: Plant = LAB_PLANT) -> FloatArray:
     """(N, 6) platform poses by forward kinematics from (N, 2, 6) mover poses; NaN rows where FK fails.
 
@@ -279,6 +283,72 @@ def platform_from_movers(movers: ArrayLike, plant: Plant = LAB_PLANT) -> FloatAr
         return out
 
 
+def run_plan(
+    plan: Plan,
+    backend: Backend,
+    cell: Cell | Plant | None = None,
+    *,
+    limits: MotionLimits | None = None,
+    lookahead: int = 100,
+    progress: ProgressCallback | None = None,
+    guard: bool = True,
+    stall_timeout: float = 5.0,
+    metadata: dict[str, str] | None = None,
+) -> Record:
+    """The one execution loop: check ``plan`` (every row, and its start against the backend's state), stream it
+    into ``backend`` and record every executed cycle.
+
+    Every motion, manoeuvre and study reaches a plant through here (:func:`run` for a platform trajectory,
+    :func:`magbot6d.motion.docking.run_plan` for a docking manoeuvre): nothing moves before the whole plan
+    passed :func:`magbot6d.motion.guard.check_plan`.
+
+    Args:
+        plan: the plan; its period must equal the backend's cycle and its width the backend's mover count.
+        backend: where it runs (a simulation, a kinematic test plant or a real machine).
+        cell: the cell (or plant) the plan is checked against; default the lab with the plan's MagBots.
+        limits: mover limits for the guard; default the plant's.
+        lookahead: setpoints kept queued in the backend ahead of execution.
+        progress: ``progress(done, total)`` after each batch of executed cycles.
+        guard: False only for a caller that checked the plan itself (with more than the plan knows).
+        stall_timeout: seconds without a new executed cycle after which the run is stopped as failed.
+        metadata: extra strings for the record.
+
+    Raises:
+        GuardViolation: before anything moves, for the first offending row.
+        BackendError: the backend refused setpoints or stopped executing them; the backend is stopped.
+    """
+    period = backend.cycle_period
+    if len(plan) > 1 and abs(plan.period - period) > 1e-9 * period:
+        raise ConfigError(
+            f"plan {plan.name!r} is sampled every {plan.period * 1e3:.4g} ms but the backend runs a "
+            f"{period * 1e3:.4g} ms cycle; resample it at {period * 1e3:.4g} ms"
+        )
+    state = backend.current_state()
+    width = int(np.asarray(state.mover_pose).shape[0])
+    if width != plan.mover_count:
+        raise ConfigError(
+            f"plan {plan.name!r} drives {plan.mover_count} movers but this backend drives {width}; "
+            "make the plan for the backend's movers"
+        )
+    plant = cell.plant if isinstance(cell, Cell) else (cell or LAB_PLANT)
+    if guard:
+        checked = cell if isinstance(cell, Cell) else Cell(plant, plan.mover_count, _pairs(plan), name=plant.name)
+        check_plan(plan, checked, limits=limits, start=state, period=period)
+    states = stream(plan.to_block(), backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
+    info = {
+        "backend": type(backend).__name__,
+        "plant": plant.name,
+        "cycle_period_s": repr(period),
+        "lookahead": str(lookahead),
+        **(metadata or {}),
+    }
+    return Record.from_states(plan, states, info)
+
+
+def _pairs(plan: Plan) -> tuple[tuple[int, int], ...]:
+    return tuple((int(a), int(b)) for a, b in plan.magbots)
+
+
 def run(
     trajectory: PlatformTrajectory,
     backend: Backend,
@@ -291,7 +361,7 @@ def run(
     other_magbots: Sequence[PlatformTrajectory | ArrayLike] = (),
     stall_timeout: float = 5.0,
 ) -> RunRecord:
-    """Run ``trajectory`` on ``backend`` and record every cycle.
+    """Run ``trajectory`` on ``backend`` through :func:`run_plan` and record every cycle.
 
     Args:
         trajectory: the platform trajectory; its period must equal the backend's cycle period.
@@ -308,31 +378,50 @@ def run(
         GuardViolation: before anything moves, for the first offending sample.
         BackendError: if the backend refuses setpoints or stops executing them; the backend is stopped.
     """
+    record = run_record(
+        trajectory,
+        backend,
+        plant=plant,
+        lookahead=lookahead,
+        progress=progress,
+        guard=guard,
+        limits=limits,
+        other_magbots=other_magbots,
+        stall_timeout=stall_timeout,
+    )
+    return RunRecord.from_record(record, trajectory, plant)
+
+
+def run_record(
+    trajectory: PlatformTrajectory,
+    backend: Backend,
+    *,
+    plant: Plant = LAB_PLANT,
+    lookahead: int = 100,
+    progress: ProgressCallback | None = None,
+    guard: bool = True,
+    limits: MotionLimits | None = None,
+    other_magbots: Sequence[PlatformTrajectory | ArrayLike] = (),
+    stall_timeout: float = 5.0,
+) -> Record:
+    """:func:`run`, returning the cell's :class:`~magbot6d.cell.record.Record` (the NPZ record) instead."""
     period = backend.cycle_period
     if len(trajectory) > 1 and abs(trajectory.period - period) > 1e-9 * period:
         raise ConfigError(
             f"trajectory {trajectory.name!r} is sampled every {trajectory.period * 1e3:.4g} ms but the backend "
             f"runs a {period * 1e3:.4g} ms cycle; resample it with trajectory.resample({period})"
         )
-    if guard:
+    if guard:  # the trajectory's guard knows the other MagBots on the plant, which the plan does not carry
         check_trajectory(trajectory, plant, other_magbots, limits=limits, start=backend.current_state())
-    block = trajectory.to_setpoints(plant)
-    states = stream(block, backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
-    fields_ = _records(states, block, plant)
-    return RunRecord(
-        platform_set=np.array(trajectory.pose),
-        mover_velocity_set=np.array(block.velocity),
-        mover_acceleration_set=np.array(block.acceleration),
-        name=trajectory.name,
-        segments=trajectory.segments,
-        metadata={
-            "backend": type(backend).__name__,
-            "plant": plant.name,
-            "cycle_period_s": repr(period),
-            "lookahead": str(lookahead),
-        },
-        **fields_,
+    plan = trajectory_to_plan(trajectory, plant)
+    return run_plan(
+        plan, backend, plant, lookahead=lookahead, progress=progress, guard=False, stall_timeout=stall_timeout
     )
+
+
+def trajectory_to_plan(trajectory: PlatformTrajectory, plant: Plant = LAB_PLANT) -> Plan:
+    """A platform trajectory as a plan of its two movers and one riding MagBot (segments become phases)."""
+    return Plan.from_block(trajectory.to_setpoints(plant), phases=trajectory.segments, name=trajectory.name)
 
 
 def stream(

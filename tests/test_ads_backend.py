@@ -315,7 +315,7 @@ def test_a_step_beyond_the_mover_limits_is_refused_before_sending(
     position[100:, 0, 0] += 0.005  # 5 mm in one 1 ms cycle = 5 m/s
     jumpy = SetpointBlock(plan.time, position, plan.velocity, plan.acceleration)
     t0 = time.monotonic()
-    with pytest.raises(BackendError, match=r"setpoint 100 .*x-y step"):
+    with pytest.raises(BackendError, match=r"setpoint 100 .*mover1 setpoint position step"):
         backend.write_setpoints(jumpy)
     assert emulator.writes_to("setpoints", t0) == 0
     # a refused block is not a fault: a good one still streams
@@ -342,7 +342,7 @@ def test_first_setpoint_must_be_near_the_actual_pose(make_emulator: MakeEmulator
 @pytest.mark.parametrize(
     ("edit", "match"),
     [
-        (lambda p, v, a: v.__setitem__((slice(None), 0, 0), 3.0), "x-y speed"),
+        (lambda p, v, a: v.__setitem__((slice(None), 0, 0), 3.0), "mover1 velocity 3000.0 mm/s exceeds"),
         (lambda p, v, a: a.__setitem__((slice(None), 1, 5), 1e3), "yaw acceleration"),
         (lambda p, v, a: p.__setitem__((slice(None), 0, 2), 0.02), "flight range"),
         (lambda p, v, a: p.__setitem__((slice(None), 1, 3), 0.2), "tilt"),
@@ -397,8 +397,10 @@ def test_a_safe_stop_at_speed_ramps_both_movers_to_rest(
 ) -> None:
     emulator = make_emulator()
     backend = connect(emulator, backends)
-    delta = np.array([0.2, 0.05, 0.0, 0.0, 0.0, math.radians(3.0)])
-    plan = smooth_move_block(START, delta, 0.5)  # peak about 0.65 m/s
+    # 190 mm in x: mover 2's footprint stays on the tiles (at 200 mm its corner crossed the far edge, which the
+    # guard checked only for the centre before the one guard)
+    delta = np.array([0.19, 0.05, 0.0, 0.0, 0.0, math.radians(3.0)])
+    plan = smooth_move_block(START, delta, 0.5)  # peak about 0.6 m/s
     backend.write_setpoints(plan)
     drain(backend, 250)
     backend.stop()

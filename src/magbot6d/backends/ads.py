@@ -76,7 +76,7 @@ from magbot6d.backends.ads_config import (
     describe_faults,
 )
 from magbot6d.backends.base import BackendState, FloatArray, SetpointBlock
-from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
+from magbot6d.errors import BackendError, ConfigError, GuardViolation, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
 
@@ -645,13 +645,14 @@ class AdsBackend:
         previous = self._tail if not empty else None
         actual = None if not empty else np.asarray(st["act"], float)
         self.check_records(records, previous=previous, actual=actual)  # the planned motion, before any encoding
+        planned_tail = records[-1].copy()  # the next chunk's steps are checked against the plan, not the encoding
         if block.wrench_feedforward is not None:
             records["acc"] = self._encode(block, block.wrench_feedforward) * SI_TO_PLC
         seq0 = self._write_count + self._queued
         records["seq"] = (np.arange(seq0 + 1, seq0 + 1 + len(records)) % _U32).astype("<u4")
         self._queue.append(records)
         self._queued += len(records)
-        self._tail = records[-1].copy()
+        self._tail = planned_tail
         self._pump()
 
     def buffer_status(self) -> BufferStatus:
@@ -856,135 +857,52 @@ def check_setpoints(
     previous: np.void | None = None,
     actual: FloatArray | None = None,
 ) -> None:
-    """The step and limit check of :class:`AdsBackend` on packed records (PLC units: mm, deg)."""
-    mover = plant.mover
-    dt = config.cycle_period
-    margin = config.limit_margin
-    pos = records["pos"] * PLC_TO_SI
-    vel = records["vel"] * PLC_TO_SI
-    acc = records["acc"] * PLC_TO_SI
-    t = records["time"]
+    """The one guard (:func:`magbot6d.motion.guard.check_plan`) on packed records (PLC units: mm, deg), as
+    :class:`AdsBackend` runs it on every chunk before it is queued: every row, joined to the ``previous`` record
+    queued, and the first row against the movers' ``actual`` pose when the ring is empty. Rows flagged
+    :data:`FLAG_DETACHED` are movers without the MagBot (docking): checked as movers alone, not as a MagBot pose.
 
-    def fail(index: int, message: str) -> BackendError:
-        return BackendError(f"setpoint {index} (t = {float(t[index]):.4f} s) refused, nothing was sent: {message}")
+    Raises BackendError naming the row (``setpoint i``), its time and the guard's message; nothing is sent.
+    """
+    from magbot6d.cell.plan import Plan
+    from magbot6d.motion.guard import check_plan
 
-    # absolute limits
-    z = pos[:, :, 2]
-    bad = (z < mover.flight_height_min - 1e-9) | (z > mover.flight_height_max + 1e-9)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
-        raise fail(
-            i,
-            f"mover{j + 1} z = {z[i, j] * 1e3:.3f} mm is outside the flight range "
-            f"{mover.flight_height_min * 1e3:.1f}-{mover.flight_height_max * 1e3:.1f} mm",
+    del kin  # the guard builds its own kinematics of the plant
+    if len(records) == 0:
+        return
+    pos = np.asarray(records["pos"], float) * PLC_TO_SI
+    vel = np.asarray(records["vel"], float) * PLC_TO_SI
+    acc = np.asarray(records["acc"], float) * PLC_TO_SI
+    # the PLC executes one record per cycle whatever time it carries: the guard checks that timing
+    t = np.asarray(float(records["time"][0]) + config.cycle_period * np.arange(len(records)), dtype=np.float64)
+    coupled = ((records["flags"] & FLAG_DETACHED) == 0).reshape(-1, 1)
+
+    def fail(message: str, when: float | None) -> BackendError:
+        index = 0 if when is None else round((when - float(t[0])) / config.cycle_period)
+        index = min(max(index, 0), len(t) - 1)
+        return BackendError(
+            f"setpoint {index} (t = {float(records['time'][index]):.4f} s) refused, nothing was sent: {message}"
         )
-    tilt = np.abs(pos[:, :, 3:5])
-    bad_tilt = (tilt > mover.tilt_max + 1e-9).any(axis=2)
-    if bad_tilt.any():
-        i, j = np.argwhere(bad_tilt)[0]
-        raise fail(
-            i,
-            f"mover{j + 1} tilt {math.degrees(float(tilt[i, j].max())):.2f} deg exceeds "
-            f"{math.degrees(mover.tilt_max):.1f} deg",
+
+    try:
+        plan = Plan(t, pos, vel, acc, np.array([[0, 1]]), coupled, name="ADS chunk")
+        prev = None
+        if previous is not None:
+            prev = tuple(np.asarray(previous[key], float) * PLC_TO_SI for key in ("pos", "vel", "acc"))
+        check_plan(
+            plan,
+            plant,
+            previous=prev,  # type: ignore[arg-type]
+            period=config.cycle_period,
+            start_actual=None if actual is None else np.asarray(actual, float) * PLC_TO_SI,
+            start_tolerance=config.start_tolerance_mm * 1e-3 + plant.mover.velocity_max * config.cycle_period,
+            start_yaw_tolerance=math.radians(config.start_tolerance_deg)
+            + plant.mover.yaw_velocity_max * config.cycle_period,
         )
-    tiles = plant.tiles
-    xy = pos[:, :, :2]
-    bad = (xy[:, :, 0] < 0) | (xy[:, :, 0] > tiles.width) | (xy[:, :, 1] < 0) | (xy[:, :, 1] > tiles.depth)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
-        raise fail(
-            i,
-            f"mover{j + 1} centre ({xy[i, j, 0] * 1e3:.1f}, {xy[i, j, 1] * 1e3:.1f}) mm is off the "
-            f"{tiles.width * 1e3:.0f} x {tiles.depth * 1e3:.0f} mm tile area",
-        )
-    # the pair must be a valid mechanism configuration where the MagBot rides on the movers; where they act alone
-    # (FLAG_DETACHED, docking) they must not touch each other
-    detached = (records["flags"] & FLAG_DETACHED) != 0
-    coupled_rows = np.nonzero(~detached)[0]
-    if coupled_rows.size:
-        try:
-            (kin or Kinematics(plant.platform)).forward_batch(pos[coupled_rows][:, :, [0, 1, 5]])
-        except OutOfWorkspace as exc:
-            raise BackendError(
-                f"setpoints refused, nothing was sent: the mover pair is not a valid MagBot pose: {exc}"
-            ) from None
-    if detached.any():
-        from magbot6d.workspace import footprint_overlap
-
-        rows = np.nonzero(detached)[0]
-        depth = footprint_overlap(pos[rows, 0][:, [0, 1, 5]], pos[rows, 1][:, [0, 1, 5]], mover)
-        if (depth > 0.0).any():
-            k = int(np.argmax(depth > 0.0))
-            raise fail(
-                int(rows[k]),
-                f"the two movers' footprints overlap by {depth[k] * 1e3:.2f} mm (movers without the MagBot)",
-            )
-    # feed-forward within limits
-    v_lin = np.linalg.norm(vel[:, :, :2], axis=2)
-    a_lin = np.linalg.norm(acc[:, :, :2], axis=2)
-    for name, values, bound, unit, scale in (
-        ("x-y speed", v_lin, mover.velocity_max, "m/s", 1.0),
-        ("x-y acceleration", a_lin, mover.acceleration_max, "m/s^2", 1.0),
-        ("yaw rate", np.abs(vel[:, :, 5]), mover.yaw_velocity_max, "deg/s", 180 / math.pi),
-        ("yaw acceleration", np.abs(acc[:, :, 5]), mover.yaw_acceleration_max, "deg/s^2", 180 / math.pi),
-    ):
-        bad = values > bound * margin
-        if bad.any():
-            i, j = np.argwhere(bad)[0]
-            raise fail(
-                i,
-                f"mover{j + 1} {name} {values[i, j] * scale:.3f} {unit} exceeds the mover's "
-                f"{bound * scale:.3f} {unit} (MoverSpec)",
-            )
-    # steps between consecutive setpoints (and from the previous queued one)
-    if previous is not None:
-        p_pos = np.concatenate([np.asarray(previous["pos"], float)[None] * PLC_TO_SI, pos])
-        p_vel = np.concatenate([np.asarray(previous["vel"], float)[None] * PLC_TO_SI, vel])
-        offset = 0
-    else:
-        p_pos, p_vel, offset = pos, vel, 1
-    if len(p_pos) > 1:
-        _check_steps(p_pos, p_vel, mover, dt, margin, offset, fail)
-    if actual is not None:
-        act = np.asarray(actual, float) * PLC_TO_SI
-        step = pos[0] - act
-        lin = np.linalg.norm(step[:, :3], axis=1)
-        ang = np.abs(step[:, 3:]).max(axis=1)
-        lin_ok = mover.velocity_max * dt * margin + config.start_tolerance_mm * 1e-3
-        ang_ok = mover.yaw_velocity_max * dt * margin + math.radians(config.start_tolerance_deg)
-        for j in range(2):
-            if lin[j] > lin_ok or ang[j] > ang_ok:
-                raise fail(
-                    0,
-                    f"the first setpoint is {lin[j] * 1e3:.3f} mm / {math.degrees(ang[j]):.3f} deg away "
-                    f"from mover{j + 1}'s actual pose (allowed {lin_ok * 1e3:.3f} mm / "
-                    f"{math.degrees(ang_ok):.3f} deg); start the motion where the movers are",
-                )
-
-
-def _check_steps(
-    pos: FloatArray, vel: FloatArray, mover: Any, dt: float, margin: float, offset: int, fail: Any
-) -> None:
-    dp = np.diff(pos, axis=0)
-    dv = np.diff(vel, axis=0)
-    checks = (
-        ("x-y step", np.linalg.norm(dp[:, :, :2], axis=2), mover.velocity_max * dt, "mm", 1e3),
-        ("z step", np.abs(dp[:, :, 2]), mover.velocity_max * dt, "mm", 1e3),
-        ("tilt step", np.abs(dp[:, :, 3:5]).max(axis=2), mover.yaw_velocity_max * dt, "deg", 180 / math.pi),
-        ("yaw step", np.abs(dp[:, :, 5]), mover.yaw_velocity_max * dt, "deg", 180 / math.pi),
-        ("x-y velocity step", np.linalg.norm(dv[:, :, :2], axis=2), mover.acceleration_max * dt, "mm/s", 1e3),
-        ("yaw rate step", np.abs(dv[:, :, 5]), mover.yaw_acceleration_max * dt, "deg/s", 180 / math.pi),
-    )
-    for name, values, bound, unit, scale in checks:
-        bad = values > bound * margin + 1e-12
-        if bad.any():
-            k, j = np.argwhere(bad)[0]
-            raise fail(
-                int(k) + offset,
-                f"mover{j + 1} {name} of {values[k, j] * scale:.4f} {unit} in one "
-                f"{dt * 1e3:.3f} ms cycle exceeds the {bound * scale:.4f} {unit} the MoverSpec limits allow; "
-                "the trajectory is too fast or jumps (time it with magbot6d.motion)",
-            )
+    except GuardViolation as exc:
+        raise fail(str(exc.cause), exc.time) from None
+    except (OutOfWorkspace, ConfigError) as exc:
+        raise fail(str(exc), None) from None
 
 
 def open_ads_backend(

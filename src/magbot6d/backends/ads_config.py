@@ -20,7 +20,7 @@ The ``[ads]`` table (every key optional; the defaults below match the shipped PL
     ready_timeout_ms = 1000            # how long to wait for the PLC to acknowledge a reset
     start_tolerance_mm = 1.0           # first setpoint vs actual mover pose, x/y/z
     start_tolerance_deg = 0.5          # the same for alpha/beta/gamma
-    limit_margin = 1.05                # factor on the MoverSpec limits in the step check (round-off, sampling)
+    limit_margin = 1.05                # no longer used: the one guard checks every chunk (steps 5 %, limits round-off)
     rest_velocity_mm_s = 0.01          # a setpoint this slow counts as "at rest" (the buffer may run dry after it)
     wrench_feedforward = false         # feed the MagBot's dynamic load forward through the acceleration setpoints
     # drive_kffa = [1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051]  # the driver's Kffa per mover axis, needed by
@@ -203,7 +203,9 @@ class AdsConfig:
     start_tolerance_deg: float = 0.5
     """The same for the angles, deg."""
     limit_margin: float = 1.05
-    """Factor on the MoverSpec velocity/acceleration limits in the setpoint step check."""
+    """Accepted for existing plant files and no longer used: the backend checks every chunk with the one guard
+    (:func:`magbot6d.motion.guard.check_plan`), whose slack is the same for every backend (setpoint steps 5 %,
+    rate limits round-off only)."""
     rest_velocity_mm_s: float = 0.01
     """A setpoint with every |velocity| below this (mm/s or deg/s) is 'at rest' (FLAG_REST)."""
     wrench_feedforward: bool = False

@@ -52,6 +52,21 @@ def fail(
     return Finding(row, OutOfWorkspace(limit, message, value=value, bound=bound, hint=hint), movers)
 
 
+def _not_a_pose(m: int, movers: tuple[int, ...], pose: FloatArray) -> OutOfWorkspace:
+    """The mechanism's own error for a platform pose outside its limits, said of the MagBot and its movers."""
+    try:
+        check_pose(tuple(float(v) for v in pose), None)
+    except OutOfWorkspace as exc:
+        error = OutOfWorkspace(
+            exc.limit,
+            f"MagBot {m} on {_movers_text(movers)} is not a valid MagBot pose: {exc}",
+            value=exc.value,
+            bound=exc.bound,
+        )
+        return error
+    return OutOfWorkspace("workspace", f"MagBot {m}: the pose lies on a workspace bound to within round-off")
+
+
 def check_coupled(plan: Plan, plant: Plant, kin: Kinematics) -> Finding | None:
     """The earliest coupled row of any MagBot that is not a valid MagBot pose (see the module docstring)."""
     geometry = plant.platform
@@ -75,7 +90,8 @@ def check_coupled(plan: Plan, plant: Plant, kin: Kinematics) -> Finding | None:
                 fail(
                     int(rows[i]),
                     f"MagBot {m} movers flat",
-                    f"MagBot {m} rides on {_movers_text(movers)}, which must fly flat at the platform's "
+                    f"MagBot {m} on {_movers_text(movers)} is not a valid MagBot pose: its movers must fly flat "
+                    "at the platform's "
                     f"flight height {geometry.flight_height * _MM:.3f} mm (off by "
                     f"{float(flat[i]) * _MM:.4f} mm or rad x 1000)",
                     float(flat[i]),
@@ -98,7 +114,8 @@ def check_coupled(plan: Plan, plant: Plant, kin: Kinematics) -> Finding | None:
                 fail(
                     int(rows[i]),
                     "mover distance",
-                    f"MagBot {m}: {_movers_text(movers)} are {distance[i] * _MM:.1f} mm apart, outside the "
+                    f"MagBot {m} on {_movers_text(movers)} is not a valid MagBot pose: the mover distance "
+                    f"{distance[i] * _MM:.1f} mm is outside the "
                     f"mechanism's {geometry.mover_distance_min * _MM:.1f}-"
                     f"{geometry.mover_distance_max * _MM:.1f} mm",
                     float(distance[i]),
@@ -113,11 +130,7 @@ def check_coupled(plan: Plan, plant: Plant, kin: Kinematics) -> Finding | None:
         limits_ok = _mechanism_ok(platform, geometry) | ~in_range
         if not limits_ok.all():
             i = int(np.argmin(limits_ok))
-            try:
-                check_pose(tuple(float(v) for v in platform[i]), None)
-                raise OutOfWorkspace("workspace", "the pose lies on a workspace bound to within round-off")
-            except OutOfWorkspace as exc:
-                found.append(Finding(int(rows[i]), exc, movers))
+            found.append(Finding(int(rows[i]), _not_a_pose(m, movers, platform[i]), movers))
         if plan.platform is not None:
             target = plan.platform[rows, m]
             ok_target = np.isfinite(target).all(axis=1)
@@ -126,10 +139,7 @@ def check_coupled(plan: Plan, plant: Plant, kin: Kinematics) -> Finding | None:
             limits_ok = _mechanism_ok(np.where(ok_target[:, None], target, 0.0), geometry) | ~ok_target
             if not limits_ok.all():
                 i = int(np.argmin(limits_ok))
-                try:
-                    check_pose(tuple(float(v) for v in target[i]), None)
-                except OutOfWorkspace as exc:
-                    found.append(Finding(int(rows[i]), exc, movers))
+                found.append(Finding(int(rows[i]), _not_a_pose(m, movers, target[i]), movers))
             else:
                 deviation = np.abs(platform - target)
                 deviation[:, 5] = np.abs(wrap_angle(platform[:, 5] - target[:, 5]))

@@ -245,24 +245,35 @@ def _xyg(arr: FloatArray, k: int) -> FloatArray:
 
 
 def _check_start(
-    plan: Plan, start: BackendState | ArrayLike, limits: MotionLimits, tolerance: float | None, period: float
+    plan: Plan,
+    start: BackendState | ArrayLike | None,
+    limits: MotionLimits,
+    tolerance: float | None,
+    period: float,
+    *,
+    yaw_tolerance: float | None = None,
+    actual: ArrayLike | None = None,
 ) -> Finding | None:
+    """The first row against the plant's commanded poses (``start``: a state or poses) and actual poses (the
+    state's, or ``actual`` where only those are known, as on a machine whose ring is empty)."""
     k = plan.mover_count
     first = plan.position[0][:, _XYG]
-    commanded, actual = _start_poses(start, k)
     xy_tol = limits.velocity * period if tolerance is None else tolerance
-    yaw_tol = limits.yaw_velocity * period if tolerance is None else max(tolerance, limits.yaw_velocity * period)
-    found = _compare_start(first, commanded, xy_tol, yaw_tol, "where it is commanded now", "start")
-    if found is None and actual is not None:
+    if yaw_tolerance is not None:
+        yaw_tol = yaw_tolerance
+    else:
+        yaw_tol = limits.yaw_velocity * period if tolerance is None else max(tolerance, limits.yaw_velocity * period)
+    measured = None if actual is None else _xyg(np.asarray(actual, dtype=float), k)
+    found = None
+    if start is not None:
+        commanded, state_actual = _start_poses(start, k)
+        measured = state_actual if measured is None else measured
+        found = _compare_start(first, commanded, xy_tol, yaw_tol, "its commanded pose now", "start")
+    if found is None and measured is not None:
         # the movers themselves must also be near their setpoint (not landed, not pushed away)
-        found = _compare_start(
-            first,
-            actual,
-            max(xy_tol, ACTUAL_START_TOLERANCE),
-            max(yaw_tol, ACTUAL_START_YAW_TOLERANCE),
-            "where it actually is",
-            "actual start",
-        )
+        xy_act = max(xy_tol, ACTUAL_START_TOLERANCE) if actual is None or tolerance is None else xy_tol
+        yaw_act = max(yaw_tol, ACTUAL_START_YAW_TOLERANCE) if actual is None or yaw_tolerance is None else yaw_tol
+        found = _compare_start(first, measured, xy_act, yaw_act, "its actual pose", "actual start")
     return found
 
 
@@ -307,6 +318,8 @@ def check_plan(
     limits: MotionLimits | None = None,
     start: BackendState | ArrayLike | None = None,
     start_tolerance: float | None = None,
+    start_yaw_tolerance: float | None = None,
+    start_actual: ArrayLike | None = None,
     previous: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
     period: float | None = None,
 ) -> PlanCheck:
@@ -319,7 +332,10 @@ def check_plan(
         start: the plant's current state (a BackendState, or (K, 3) / (K, 6) commanded mover poses); None skips
             the start check.
         start_tolerance: largest x-y distance of the first row from the commanded start, m; default one period
-            at the velocity limit.
+            at the velocity limit (and, from the actual start, at least :data:`ACTUAL_START_TOLERANCE`).
+        start_yaw_tolerance: the same for the yaw, rad; default one period at the yaw-rate limit.
+        start_actual: (K, 3) / (K, 6) actual mover poses where no commanded ones are known (a machine whose
+            setpoint ring is empty): the first row is compared with them within the tolerances given.
         previous: (position, velocity, acceleration), each (K, 6), of the row sent just before this plan (a
             backend checking a chunk of a longer stream): the steps into the first row are checked too.
         period: seconds per row, for a one-row plan (else the plan's own).
@@ -341,8 +357,12 @@ def check_plan(
         _check_steps(plan, limits, prev, dt),  # type: ignore[arg-type]
         check_coupled(plan, plant, Kinematics(plant.platform)),
     ]
-    if start is not None:
-        findings.append(_check_start(plan, start, limits, start_tolerance, dt))
+    if start is not None or start_actual is not None:
+        findings.append(
+            _check_start(
+                plan, start, limits, start_tolerance, dt, yaw_tolerance=start_yaw_tolerance, actual=start_actual
+            )
+        )
     xyg = plan.position[:, :, _XYG]
     clearance = check_clearance(xyg, plan.magbots, plan.coupled, plant)
     if clearance.violation is not None:

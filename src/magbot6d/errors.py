@@ -53,7 +53,7 @@ class GuardViolation(OutOfWorkspace):
         self.movers = tuple(int(k) for k in movers)
         super().__init__(
             cause.limit,
-            f"trajectory leaves the workspace at t = {time:.4f} s: {cause}",
+            f"the plan is refused at t = {time:.4f} s (nothing moved): {cause}",
             value=cause.value,
             bound=cause.bound,
         )

@@ -47,66 +47,201 @@ def build_motion(name: str, plant: Any) -> Any:
 @app.command("run")
 @user_errors
 def run_command(
-    motion: Annotated[str, typer.Argument(help=f"One of: {', '.join(MOTIONS)}.")],
+    motion: Annotated[str | None, typer.Argument(help=f"One of: {', '.join(MOTIONS)} (or give --plan).")] = None,
+    plan_file: Annotated[
+        Path | None, typer.Option("--plan", help="Run this plan file (.npz, see docs/files.md) instead of a motion.")
+    ] = None,
     backend: BackendName = "sim",
     plc: PlcOption = None,
     ip: IpOption = None,
     plant: PlantOption = None,
-    out_dir: Annotated[Path | None, typer.Option("--out", help="Folder for record.csv and metrics.json.")] = None,
+    out_dir: Annotated[
+        Path | None, typer.Option("--out", help="Folder for plan.npz, record.npz, record.csv, metrics.json.")
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Simulation seed.")] = 0,
     as_json: JsonOption = False,
 ) -> None:
-    """Run a motion on a backend through the guard; record set and actual values of every cycle."""
+    """Run a motion or a plan file on a backend through the guard; record set and actual values of every cycle.
+
+    A motion starts wherever the machine stands: the plan begins with a guarded approach from the measured pose.
+    """
+    from magbot6d.config import load_plant
+
+    if (motion is None) == (plan_file is None):
+        raise ConfigError("give a MOTION or --plan PLAN.npz (one of them)")
+    plant_obj = load_plant(plant or "lab")
+    if plan_file is not None:
+        metrics = _run_plan_file(plan_file, backend, plc, ip, plant, plant_obj, out_dir, seed)
+        label = plan_file.name
+    else:
+        assert motion is not None
+        metrics = _run_motion(motion, backend, plc, ip, plant, plant_obj, out_dir, seed)
+        label = motion
+    if as_json:
+        typer.echo(json.dumps(metrics, allow_nan=False))
+        return
+    out.print(f"{label}: {metrics['duration_s']:.2f} s on {backend}, record {metrics['record']}")
+    if "errors" in metrics:
+        from magbot6d.experiments.tracking import format_accuracy
+
+        out.print(format_accuracy(metrics["errors"]))
+    elif plan_file is None:
+        out.print("the backend measures no platform pose: analyse a motion-capture log with `magbot6d analyze`")
+    else:
+        out.print(f"largest following error {metrics['max_following_error_mm']:.4f} mm")
+
+
+def _progress_run(label: str, total: int) -> Any:
     from rich.progress import Progress
 
-    from magbot6d.backends.factory import open_backend
-    from magbot6d.config import load_plant
-    from magbot6d.experiments.runner import resolve_out_dir, write_json
-    from magbot6d.experiments.tracking import format_accuracy, record_errors
-    from magbot6d.motion.run import run
+    progress = Progress(console=err, transient=True)
+    task = progress.add_task(label, total=total)
+    return progress, lambda done, all_: progress.update(task, completed=done, total=all_)
 
-    plant_obj = load_plant(plant or "lab")
+
+def _run_motion(
+    motion: str,
+    backend: str,
+    plc: str | None,
+    ip: str | None,
+    plant: str | None,
+    plant_obj: Any,
+    out_dir: Path | None,
+    seed: int,
+) -> dict[str, Any]:
+    from magbot6d.backends.factory import open_backend
+    from magbot6d.commands.experiments import plant_path as plant_file
+    from magbot6d.experiments.runner import resolve_out_dir, write_json
+    from magbot6d.experiments.tracking import record_errors
+    from magbot6d.motion.run import RunRecord, run_record, trajectory_to_plan, with_approach
+
     trajectory = build_motion(motion, plant_obj)
     folder = resolve_out_dir(out_dir, f"run-{motion}")
-    from magbot6d.commands.experiments import plant_path as plant_file
-
-    plant_path = plant_file(plant)
-    with (
-        closing(
-            open_backend(
-                backend,
-                plant=plant_obj,
-                plant_path=plant_path,
-                start_pose=tuple(trajectory.start_pose),
-                cycle_period=trajectory.period,
-                seed=seed,
-                plc=plc,
-                ip=ip,
-            )
-        ) as plant_backend,
-        Progress(console=err, transient=True) as progress,
-    ):
-        task = progress.add_task(f"{motion} on {backend}", total=len(trajectory))
-        record = run(
-            trajectory,
-            plant_backend,
+    with closing(
+        open_backend(
+            backend,
             plant=plant_obj,
-            progress=lambda done, total: progress.update(task, completed=done, total=total),
+            plant_path=plant_file(plant),
+            start_pose=tuple(trajectory.start_pose),
+            cycle_period=trajectory.period,
+            seed=seed,
+            plc=plc,
+            ip=ip,
         )
-    record.save(folder / "record.csv")
-    metrics: dict[str, Any] = {"motion": motion, "backend": backend, "duration_s": trajectory.duration}
-    if plant_backend.measures_platform:
-        metrics["errors"] = record_errors(record)
+    ) as plant_backend:
+        planned = with_approach(trajectory, plant_backend, plant_obj)
+        trajectory_to_plan(planned, plant_obj).save(folder / "plan.npz")
+        progress, callback = _progress_run(f"{motion} on {backend}", len(planned))
+        with progress:
+            record = run_record(planned, plant_backend, plant=plant_obj, progress=callback)
+        measures = plant_backend.measures_platform
+    record.save(folder / "record.npz")
+    run_view = RunRecord.from_record(record, planned, plant_obj)
+    run_view.save(folder / "record.csv")
+    approach = len(planned) - len(trajectory)
+    metrics: dict[str, Any] = {
+        "motion": motion,
+        "backend": backend,
+        "duration_s": trajectory.duration,
+        "approach_s": approach * trajectory.period,
+    }
+    if measures:
+        metrics["errors"] = record_errors(run_view)
+    metrics["plan"] = str(folder / "plan.npz")
     metrics["record"] = str(folder / "record.csv")
+    metrics["record_npz"] = str(folder / "record.npz")
     write_json(folder / "metrics.json", metrics)
-    if as_json:
-        typer.echo(json.dumps(metrics))
-        return
-    out.print(f"{motion}: {trajectory.duration:.2f} s on {backend}, record {folder / 'record.csv'}")
-    if "errors" in metrics:
-        out.print(format_accuracy(metrics["errors"]))
-    else:
-        out.print("the backend measures no platform pose: analyse a motion-capture log with `magbot6d analyze`")
+    return metrics
+
+
+def _run_plan_file(
+    path: Path,
+    backend: str,
+    plc: str | None,
+    ip: str | None,
+    plant: str | None,
+    plant_obj: Any,
+    out_dir: Path | None,
+    seed: int,
+) -> dict[str, Any]:
+    from magbot6d.backends.factory import open_backend
+    from magbot6d.cell import Cell, Plan
+    from magbot6d.commands.experiments import plant_path as plant_file
+    from magbot6d.experiments.runner import resolve_out_dir, write_json
+    from magbot6d.motion.guard import check_plan
+    from magbot6d.motion.run import run_plan
+
+    plan = Plan.load(path)
+    cell = Cell(plant_obj, plan.mover_count, tuple((int(a), int(b)) for a, b in plan.magbots), name=plant_obj.name)
+    check_plan(plan, cell)  # before any backend is opened: a bad plan never reaches a machine
+    start_pose = _plan_start_pose(plan, plant_obj)
+    folder = resolve_out_dir(out_dir, f"run-{path.stem}")
+    with closing(
+        open_backend(
+            backend,
+            plant=plant_obj,
+            plant_path=plant_file(plant),
+            start_pose=start_pose,
+            cycle_period=plan.period or 0.001,
+            seed=seed,
+            plc=plc,
+            ip=ip,
+        )
+    ) as plant_backend:
+        if plant_backend.cycle_period and len(plan) > 1 and abs(plan.period - plant_backend.cycle_period) > 1e-9:
+            raise ConfigError(
+                f"{path}: the plan's rows are {plan.period * 1e3:.6g} ms apart but the backend's cycle is "
+                f"{plant_backend.cycle_period * 1e3:.6g} ms; resample the plan"
+            )
+        approach_s = _approach_plan_start(plan, plant_backend, plant_obj)
+        progress, callback = _progress_run(f"{path.name} on {backend}", len(plan))
+        with progress:
+            record = run_plan(plan, plant_backend, cell, progress=callback)
+    record.save(folder / "record.npz")
+    error = record.following_error()
+    metrics: dict[str, Any] = {
+        "plan": str(path),
+        "backend": backend,
+        "rows": len(record),
+        "duration_s": plan.duration,
+        "approach_s": approach_s,
+        "max_following_error_mm": float(error.max()) * 1e3,
+        "record": str(folder / "record.npz"),
+    }
+    write_json(folder / "metrics.json", metrics)
+    return metrics
+
+
+def _approach_plan_start(plan: Any, backend: Any, plant: Any) -> float:
+    """Bring one MagBot on two movers to where ``plan`` starts by a guarded approach (its own run, checked before
+    it moves); returns its duration, s (0 when the plan starts where the machine stands, or cannot be approached
+    as a MagBot pose: the plan's own start check then says where the movers are)."""
+    from magbot6d.motion.run import run_record, with_approach
+    from magbot6d.motion.trajectory import PlatformTrajectory
+
+    pose = _plan_start_pose(plan, plant)
+    if pose is None or plan.mover_count != 2:
+        return 0.0
+    period = backend.cycle_period
+    target = PlatformTrajectory.dwell(pose, period, period, "plan start")
+    approach = with_approach(target, backend, plant)
+    if len(approach) == len(target):
+        return 0.0
+    run_record(approach, backend, plant=plant)
+    return (len(approach) - len(target)) * period
+
+
+def _plan_start_pose(plan: Any, plant: Any) -> tuple[float, ...] | None:
+    """The platform pose of the plan's first row (the simulation starts there), or None without a MagBot."""
+    import numpy as np
+
+    from magbot6d.motion.run import platform_from_movers
+
+    if plan.magbot_count == 0 or not plan.coupled[0, 0]:
+        return None
+    a, b = (int(v) for v in plan.magbots[0])
+    pose = platform_from_movers(plan.position[:1, [a, b]], plant)[0]
+    return tuple(float(v) for v in pose) if np.isfinite(pose).all() else None
 
 
 @app.command()

@@ -27,7 +27,7 @@ import numpy as np
 from magbot6d.backends.base import Backend
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
-from magbot6d.motion.run import ProgressCallback, RunRecord, platform_from_movers, run
+from magbot6d.motion.run import ProgressCallback, RunRecord, platform_pose_now, run
 from magbot6d.motion.trajectory import PlatformTrajectory
 
 PLATFORM_SOURCE = "mover_fk"
@@ -91,24 +91,6 @@ def ask_operator(question: str, reader: TextIO, writer: TextIO, nobody: str) -> 
         writer.write("\n")
         raise ConfigError(nobody)
     return line.strip()
-
-
-def platform_pose_now(backend: Backend, plant: Plant = LAB_PLANT) -> np.ndarray:
-    """The platform pose the machine is commanded to now: FK of the executed mover setpoint (else the actual).
-
-    Raises ConfigError if the movers are not in a MagBot configuration (FK fails).
-    """
-    state = backend.current_state()
-    movers = state.mover_setpoint if state.mover_setpoint is not None else state.mover_pose
-    m = np.asarray(movers, dtype=float).reshape(1, 2, 6)
-    pose = platform_from_movers(m, plant)[0]
-    if not np.isfinite(pose).all():
-        where = ", ".join(f"mover {i + 1} at ({m[0, i, 0] * 1e3:.1f}, {m[0, i, 1] * 1e3:.1f}) mm" for i in range(2))
-        raise ConfigError(
-            f"the movers are not in a MagBot pose ({where}): forward kinematics fails; place the platform on its "
-            "movers and bring it to a valid pose before running a study"
-        )
-    return pose
 
 
 def _periodic(trajectory: PlatformTrajectory, period: float) -> PlatformTrajectory:

@@ -283,6 +283,60 @@ def platform_from_movers(movers: ArrayLike, plant: Plant = LAB_PLANT) -> FloatAr
         return out
 
 
+APPROACH_TOLERANCE = 1e-6
+"""Platform pose difference (m, rad) below which a motion starts where the plant is (no approach)."""
+
+
+def platform_pose_now(backend: Backend, plant: Plant = LAB_PLANT) -> FloatArray:
+    """The platform pose the plant is commanded to now: FK of the executed mover setpoint (else the actual).
+
+    Raises ConfigError if the movers are not in a MagBot configuration (FK fails).
+    """
+    state = backend.current_state()
+    movers = state.mover_setpoint if state.mover_setpoint is not None else state.mover_pose
+    m = np.asarray(movers, dtype=float).reshape(1, -1, 6)
+    pose = platform_from_movers(m[:, :2], plant)[0] if m.shape[1] >= 2 else np.full(6, math.nan)
+    if not np.isfinite(pose).all():
+        where = ", ".join(
+            f"mover {i + 1} at ({m[0, i, 0] * 1e3:.1f}, {m[0, i, 1] * 1e3:.1f}) mm" for i in range(m.shape[1])
+        )
+        raise ConfigError(
+            f"the movers are not in a MagBot pose ({where}): forward kinematics fails; place the platform on its "
+            "movers and bring it to a valid pose before running a motion"
+        )
+    return np.asarray(pose, dtype=float)
+
+
+def with_approach(trajectory: PlatformTrajectory, backend: Backend, plant: Plant = LAB_PLANT) -> PlatformTrajectory:
+    """``trajectory`` preceded by a point-to-point approach (segment ``approach``) from the pose the backend is
+    commanded to now, so a motion runs from wherever the machine stands; unchanged if it starts there already.
+
+    The approach is part of the one plan that the guard checks before anything moves
+    (:func:`magbot6d.motion.motions.transfer`: straight, or around the yaw limits when the straight move leaves
+    the workspace).
+    """
+    from magbot6d.motion.motions import transfer
+    from magbot6d.motion.trajectory import concatenate
+
+    here = platform_pose_now(backend, plant)
+    if np.allclose(here, trajectory.start_pose, rtol=0.0, atol=APPROACH_TOLERANCE):
+        return trajectory
+    approach = transfer(here, trajectory.start_pose, plant, period=backend.cycle_period, name="approach")
+    approach = PlatformTrajectory(
+        approach.time,
+        approach.pose,
+        approach.velocity,
+        approach.acceleration,
+        "approach",
+        (Segment("approach", 0, len(approach)),),
+    )
+    own = trajectory.segments or (Segment(trajectory.name, 0, len(trajectory)),)
+    body = PlatformTrajectory(
+        trajectory.time, trajectory.pose, trajectory.velocity, trajectory.acceleration, trajectory.name, own
+    )
+    return concatenate([approach, body], name=trajectory.name)
+
+
 def run_plan(
     plan: Plan,
     backend: Backend,

@@ -1,0 +1,74 @@
+"""``magbot6d check PLAN.npz``: the one guard on a plan file, before any machine moves."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from magbot6d.cli import EXIT_USER_ERROR, app, err, out, user_errors
+from magbot6d.commands.run import JsonOption, PlantOption
+
+
+@app.command("check")
+@user_errors
+def check_command(
+    plan_file: Annotated[Path, typer.Argument(help="The plan file (.npz, see docs/files.md).")],
+    plant: PlantOption = None,
+    as_json: JsonOption = False,
+) -> None:
+    """Check every row of a plan file with the guard every backend uses (exit 0 if it passes, 2 naming the first
+    violation): limits, tiles, pairs of movers, MagBot poses."""
+    from rich.markup import escape
+
+    from magbot6d.cell import Cell, Plan
+    from magbot6d.config import load_plant
+    from magbot6d.errors import GuardViolation
+    from magbot6d.motion.guard import check_plan
+
+    plant_obj = load_plant(plant or "lab")
+    plan = Plan.load(plan_file)
+    cell = Cell(plant_obj, plan.mover_count, tuple((int(a), int(b)) for a, b in plan.magbots), name=plant_obj.name)
+    try:
+        summary = check_plan(plan, cell)
+    except GuardViolation as exc:
+        if as_json:
+            typer.echo(json.dumps({"ok": False, "violation": _violation_json(exc)}, allow_nan=False))
+        err.print(f"[bold red]error:[/] {escape(str(exc))}")
+        raise typer.Exit(EXIT_USER_ERROR) from None
+    if as_json:
+        typer.echo(json.dumps({"plan": str(plan_file), **summary.to_json()}, allow_nan=False))
+        return
+    out.print(
+        f"{escape(str(plan_file))}: passes the guard: {summary.rows} rows ({summary.duration:.3f} s at "
+        f"{summary.period * 1e3:.4g} ms), {summary.movers} movers, {summary.magbots} MagBots"
+    )
+    if summary.min_clearance is not None and summary.min_clearance_between is not None:
+        a, b = summary.min_clearance_between
+        out.print(
+            f"smallest clearance {summary.min_clearance * 1e3:.2f} mm between {a} and {b} at "
+            f"t = {summary.min_clearance_time:.3f} s (at least {plant_obj.mover_clearance * 1e3:.1f} mm needed)"
+        )
+    if summary.derived:
+        out.print(f"derived from the positions (the file has none): {', '.join(summary.derived)}")
+
+
+def _violation_json(exc: object) -> dict[str, object]:
+    from magbot6d.errors import GuardViolation
+
+    assert isinstance(exc, GuardViolation)
+
+    def finite(value: float | None) -> float | None:
+        return value if value is not None and math.isfinite(value) else None
+
+    return {
+        "time": exc.time,
+        "movers": [f"mover{k + 1}" for k in exc.movers],
+        "limit": exc.limit,
+        "value": finite(exc.value),
+        "bound": finite(exc.bound),
+        "message": str(exc.cause),
+    }

@@ -1,7 +1,8 @@
 """The ``magbot6d`` command line: millimetres and degrees in and out, SI inside.
 
 Each command is a thin function: it parses, calls plain library functions and prints. New commands attach to the
-module-level ``app`` (``@app.command()``) from here or from another module that imports it. Errors a user can
+``app`` of :mod:`magbot6d.commands.app` (``@app.command()``) from here or from a module of
+:mod:`magbot6d.commands`, which this module registers. Errors a user can
 cause (:class:`~magbot6d.errors.Magbot6dError`) end with the message on stderr and exit code 2, never with a
 traceback.
 """
@@ -10,73 +11,30 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
-from functools import wraps
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from magbot6d import __version__
-from magbot6d.errors import Magbot6dError
+from magbot6d.commands.app import (  # the apps and consoles live below the commands (no import cycle)
+    EXIT_USER_ERROR as EXIT_USER_ERROR,
+)
+from magbot6d.commands.app import analyze_app as analyze_app
+from magbot6d.commands.app import app as app
+from magbot6d.commands.app import calibrate_app as calibrate_app
+from magbot6d.commands.app import err as err
+from magbot6d.commands.app import experiment_app as experiment_app
+from magbot6d.commands.app import out as out
+from magbot6d.commands.app import user_errors as user_errors
 from magbot6d.geometry import Plant
 from magbot6d.kinematics import MoverPose, PlatformPose
-
-EXIT_USER_ERROR = 2
-"""Exit code for out-of-workspace input and bad plant files (the same as a usage error)."""
 
 _MM = 1e3
 _DEG = 180.0 / math.pi
 # Negative numbers are arguments, not options: "magbot6d ik 480 360 205 -10 0 0".
 _NUMBERS = {"ignore_unknown_options": True}
-
-app = typer.Typer(
-    name="magbot6d",
-    help="Kinematics, motion, simulation and experiments of the 6D-Platform MagBot. Units: mm and degrees.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_show_locals=False,
-)
-
-out = Console(soft_wrap=True, highlight=False)
-err = Console(stderr=True, soft_wrap=True, highlight=False)
-
-F = TypeVar("F", bound=Callable[..., Any])
-
-
-def user_errors(func: F) -> F:
-    """Turn a :class:`Magbot6dError` into its message on stderr and exit code 2."""
-
-    @wraps(func)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return func(*args, **kwargs)
-        except Magbot6dError as exc:
-            err.print(f"[bold red]error:[/] {escape(str(exc))}")
-            for note in getattr(exc, "__notes__", ()):  # e.g. a failed clean-up after the error (add_note)
-                err.print(f"[red]note:[/] {escape(str(note))}")
-            raise typer.Exit(EXIT_USER_ERROR) from None
-
-    return wrapper  # type: ignore[return-value]
-
-
-def _version(value: bool) -> None:
-    if value:
-        out.print(f"magbot6d {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _main(
-    version: Annotated[
-        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
-    ] = False,
-) -> None:
-    """Kinematics, workspace and (later) simulation of the 6D-Platform MagBot. Units: mm and degrees."""
-
 
 PlantOption = Annotated[
     str | None,
@@ -246,14 +204,6 @@ def demo(
     result = run_demo(out_dir, seed=seed, progress=True, echo=not as_json, runs=runs)
     if as_json:
         typer.echo(json.dumps(result))
-
-
-experiment_app = typer.Typer(help="The paper's studies, run on a backend (default: the simulated lab plant).")
-calibrate_app = typer.Typer(help="Calibrate the plant description from measured data.")
-analyze_app = typer.Typer(help="Analyse measured logs (motion capture, PLC traces).")
-app.add_typer(experiment_app, name="experiment", no_args_is_help=True)
-app.add_typer(calibrate_app, name="calibrate", no_args_is_help=True)
-app.add_typer(analyze_app, name="analyze", no_args_is_help=True)
 
 
 def _register_command_modules() -> None:

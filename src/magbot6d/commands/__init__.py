@@ -1,5 +1,6 @@
-"""CLI command modules; :func:`magbot6d.cli.main` imports each one, and each attaches its commands.
+"""CLI command modules; :mod:`magbot6d.cli` imports each one, and each attaches its commands.
 
-A module here imports ``typer`` and ``magbot6d.cli`` (for ``app``, ``experiment_app``, ``calibrate_app``,
-``analyze_app``, ``user_errors``, ``out``, ``err``) at import time, and everything heavy inside its functions.
+A module here imports ``typer`` and :mod:`magbot6d.commands.app` (for ``app``, ``experiment_app``,
+``calibrate_app``, ``analyze_app``, ``user_errors``, ``out``, ``err``) at import time, never :mod:`magbot6d.cli`
+(no import cycle), and everything heavy inside its functions.
 """

@@ -18,7 +18,7 @@ from typing import Annotated, Any
 
 import typer
 
-from magbot6d.cli import app, err, out, user_errors
+from magbot6d.commands.app import app, err, out, user_errors
 from magbot6d.errors import ConfigError
 
 MODELS = ("sim", "echo")

@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from magbot6d.cli import EXIT_USER_ERROR, app, err, out, user_errors
+from magbot6d.commands.app import EXIT_USER_ERROR, app, err, out, user_errors
 from magbot6d.commands.run import JsonOption, PlantOption
 
 
@@ -44,7 +44,7 @@ def check_command(
         return
     out.print(
         f"{escape(str(plan_file))}: passes the guard: {summary.rows} rows ({summary.duration:.3f} s at "
-        f"{summary.period * 1e3:.4g} ms), {summary.movers} movers, {summary.magbots} MagBots"
+        f"{summary.period * 1e3:.4g} ms), {_count(summary.movers, 'mover')}, {_count(summary.magbots, 'MagBot')}"
     )
     if summary.min_clearance is not None and summary.min_clearance_between is not None:
         a, b = summary.min_clearance_between
@@ -54,6 +54,10 @@ def check_command(
         )
     if summary.derived:
         out.print(f"derived from the positions (the file has none): {', '.join(summary.derived)}")
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def _violation_json(exc: object) -> dict[str, object]:

@@ -47,7 +47,7 @@ from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
 
 if TYPE_CHECKING:  # pragma: no cover
-    from magbot6d.backends.base import SetpointBlock
+    from magbot6d.cell.backend import SetpointBlock
     from magbot6d.sim import Simulation
     from magbot6d.sim.scene import Payload, SceneIndex
 

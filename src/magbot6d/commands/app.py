@@ -1,0 +1,74 @@
+"""The command-line apps, consoles and the error boundary that every command module attaches to.
+
+They live here, below :mod:`magbot6d.cli` and the command modules, so that both import them and neither imports
+the other (``magbot6d.cli`` registers the command modules and holds the entry point).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import wraps
+from typing import Annotated, Any, TypeVar
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+
+from magbot6d import __version__
+from magbot6d.errors import Magbot6dError
+
+EXIT_USER_ERROR = 2
+"""Exit code for out-of-workspace input and bad plant files (the same as a usage error)."""
+
+
+app = typer.Typer(
+    name="magbot6d",
+    help="Kinematics, motion, simulation and experiments of the 6D-Platform MagBot. Units: mm and degrees.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_show_locals=False,
+)
+
+out = Console(soft_wrap=True, highlight=False)
+err = Console(stderr=True, soft_wrap=True, highlight=False)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def user_errors(func: F) -> F:
+    """Turn a :class:`Magbot6dError` into its message on stderr and exit code 2."""
+
+    @wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except Magbot6dError as exc:
+            err.print(f"[bold red]error:[/] {escape(str(exc))}")
+            for note in getattr(exc, "__notes__", ()):  # e.g. a failed clean-up after the error (add_note)
+                err.print(f"[red]note:[/] {escape(str(note))}")
+            raise typer.Exit(EXIT_USER_ERROR) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _version(value: bool) -> None:
+    if value:
+        out.print(f"magbot6d {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """Kinematics, workspace and (later) simulation of the 6D-Platform MagBot. Units: mm and degrees."""
+
+
+experiment_app = typer.Typer(help="The paper's studies, run on a backend (default: the simulated lab plant).")
+calibrate_app = typer.Typer(help="Calibrate the plant description from measured data.")
+analyze_app = typer.Typer(help="Analyse measured logs (motion capture, PLC traces).")
+app.add_typer(experiment_app, name="experiment", no_args_is_help=True)
+app.add_typer(calibrate_app, name="calibrate", no_args_is_help=True)
+app.add_typer(analyze_app, name="analyze", no_args_is_help=True)

@@ -141,9 +141,10 @@ def encoding_rate(repeats: int) -> dict[str, Any]:
     """Host cost of the acceleration-encoded feed-forward, split as the ADS backend splits it: the MagBot's dynamic
     load of a whole motion, once before streaming (``AdsBackend.prepare``), and its conversion into accelerations
     per written chunk (the run loop writes a few setpoints at a time)."""
-    from magbot6d.motion.feedforward import MagBotDynamics, dynamic_load, wrench_as_acceleration
+    from magbot6d.motion.feedforward import dynamic_load, wrench_as_acceleration
     from magbot6d.motion.motions import single_axis_sweep
     from magbot6d.motion.timing import MotionLimits
+    from magbot6d.sim.dynamics import MagBotDynamics
 
     block = single_axis_sweep("y", count=1, repeats=1, limits=MotionLimits.paper_single_axis()).to_setpoints()
     dynamics = MagBotDynamics.from_plant()

@@ -620,7 +620,8 @@ def test_wrench_feedforward_goes_out_in_the_acceleration_setpoints(
     pytest.importorskip("mujoco")
     from dataclasses import replace
 
-    from magbot6d.motion.feedforward import MagBotDynamics, encode_in_acceleration
+    from magbot6d.motion.feedforward import encode_in_acceleration
+    from magbot6d.sim.dynamics import MagBotDynamics
     from magbot6d.motion.run import run
     from magbot6d.motion.trajectory import PlatformTrajectory
 

@@ -11,12 +11,12 @@ from magbot6d.backends.base import SetpointBlock
 from magbot6d.backends.sim import SimBackend
 from magbot6d.errors import BackendError, OutOfWorkspace
 from magbot6d.experiments.tracking import record_errors
-from magbot6d.motion.feedforward import MagBotDynamics
 from magbot6d.motion.motions import single_axis_sweep
 from magbot6d.motion.run import RunRecord, run
 from magbot6d.motion.timing import MotionLimits
 from magbot6d.motion.trajectory import PlatformTrajectory
 from magbot6d.sim import Simulation
+from magbot6d.sim.dynamics import MagBotDynamics
 
 
 @pytest.fixture(scope="module")

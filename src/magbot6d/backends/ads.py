@@ -796,7 +796,7 @@ class AdsBackend:
             return block
         if self._dynamics is None:
             try:
-                from magbot6d.motion.feedforward import MagBotDynamics
+                from magbot6d.sim.dynamics import MagBotDynamics
             except ImportError as exc:  # pragma: no cover - depends on the installed extras
                 raise ConfigError(
                     f"[ads] wrench_feedforward needs the MagBot model (MuJoCo): pip install 'magbot6d[sim]' ({exc})"

@@ -14,7 +14,7 @@ steps. Per cycle, in this order:
 4. the controllers' wrench of the cycle (the one applied during its first physics step) is recorded.
 
 Wrench feed-forward (default on): a block without :attr:`SetpointBlock.wrench_feedforward` gets one computed
-from the simulation's own model by :class:`magbot6d.motion.feedforward.MagBotDynamics` when it is queued (only
+from the simulation's own model by :class:`magbot6d.sim.dynamics.MagBotDynamics` when it is queued (only
 while the MagBot's rails are latched to its movers); it goes to the six controllers' feed-forward inputs. The
 first row that carries one hands it over from the integrators (bumpless, as after the reset they hold the static
 load), and a row without one (or :meth:`stop`) hands it back.
@@ -36,7 +36,7 @@ from magbot6d.backends.base import BackendState, SetpointBlock
 from magbot6d.errors import BackendError, ConfigError, SimulationError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from magbot6d.motion.feedforward import MagBotDynamics
+    from magbot6d.sim.dynamics import MagBotDynamics
     from magbot6d.sim import Simulation
 
 FloatArray = NDArray[np.float64]
@@ -179,7 +179,7 @@ class SimBackend:
 
     def _model_dynamics(self) -> MagBotDynamics:
         if self._dynamics is None:
-            from magbot6d.motion.feedforward import MagBotDynamics
+            from magbot6d.sim.dynamics import MagBotDynamics
 
             self._dynamics = MagBotDynamics.from_simulation(self._sim, self._magbot)
         return self._dynamics

@@ -19,8 +19,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numpy as np
+from numpy.typing import NDArray
+
 from magbot6d.errors import ConfigError
-from magbot6d.geometry import MoverSpec, Plant
+from magbot6d.geometry import LAB_PLANT, MoverSpec, Plant
+
+FloatArray = NDArray[np.float64]
 
 STANDARD_GRAVITY = 9.80665
 """g, m/s^2 (ISO 80000-3)."""
@@ -215,3 +220,11 @@ def mover_gains(
         beta=replace(tilt, kffa=tilt_inertia, force_limit=limits["beta"]),
         gamma=design_axis(carried_yaw_inertia, intent, limits["gamma"]),
     )
+
+
+def drive_own_inertia(plant: Plant = LAB_PLANT) -> FloatArray:
+    """(6,) a bare mover's own inertia per axis (x, y, z kg; alpha, beta, gamma kg m^2): what a drive's Kffa
+    feeds forward for the mover itself, so that Kffa minus this is the share of the load it already covers."""
+    mover = plant.mover
+    tilt = mover_tilt_inertia(mover)
+    return np.array([mover.mass, mover.mass, mover.mass, tilt, tilt, mover_yaw_inertia(mover)])

@@ -26,7 +26,7 @@ from magbot6d.geometry import Plant, PlatformGeometry
 from magbot6d.kinematics import Kinematics
 
 if TYPE_CHECKING:  # pragma: no cover
-    from magbot6d.motion.feedforward import MagBotDynamics
+    from magbot6d.motion.feedforward import LoadModel
 
 FloatArray = NDArray[np.float64]
 
@@ -265,10 +265,10 @@ class PlatformTrajectory:
         velocity, acceleration = kin.mover_rates_batch(self.pose, self.velocity, self.acceleration)
         return MoverTrajectory(position, velocity, acceleration)
 
-    def to_setpoints(self, plant: Plant | None = None, feedforward: MagBotDynamics | None = None) -> SetpointBlock:
+    def to_setpoints(self, plant: Plant | None = None, feedforward: LoadModel | None = None) -> SetpointBlock:
         """Six-axis mover setpoints: (x, y, gamma) from the IK, z = flight height, alpha = beta = 0.
 
-        ``feedforward``: a :class:`~magbot6d.motion.feedforward.MagBotDynamics` fills the block's
+        ``feedforward``: a :class:`~magbot6d.sim.dynamics.MagBotDynamics` fills the block's
         ``wrench_feedforward`` with the MagBot's inverse dynamics along the plan; None leaves it empty (a
         :class:`~magbot6d.backends.sim.SimBackend` then computes it itself unless told not to).
         """

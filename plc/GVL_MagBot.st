@@ -1,9 +1,10 @@
-// GVL_MagBot: the data Python and the PLC share over ADS (see CONTRACT.md).
+// GVL_MagBot: the data Python and the PLC share over ADS, and the program's constants (see CONTRACT.md).
 // Python writes aSetpoints, nWriteCount, nHeartbeat, nCommand; the PLC writes stStatus and aStateLog.
 // Changing anything here changes the contract: bump nContractVersion and PLC_CONTRACT_VERSION in
 // src/magbot6d/backends/ads_config.py together.
 {attribute 'qualified_only'}
 VAR_GLOBAL CONSTANT
+    cMovers                 : INT := 2;         // movers driven by one FB_MagBotStream (array bound of the structs)
     cBufferSize             : UDINT := 1024;    // setpoints in the ring, a power of two (1 s at 1 ms); [ads] buffer_size
     cLogSize                : UDINT := 1024;    // executed cycles in the state log, a power of two; [ads] log_size
     cHeartbeatTimeoutCycles : UDINT := 200;     // no new heartbeat for this many cycles while streaming -> safe stop
@@ -11,6 +12,17 @@ VAR_GLOBAL CONSTANT
     cCycleTime              : LREAL := 0.001;   // s, the task's cycle time; [ads] cycle_time_ms
     cStopDecel              : LREAL := 5000.0;  // mm/s^2, coordinated stop ramp, x/y (as a vector) and z
     cStopDecelRot           : LREAL := 720.0;   // deg/s^2, the same for a, b, c
+    cMaxRampTime            : LREAL := 2.0;     // s, longest stop ramp (a longer one means non-finite velocities)
+
+    // The PLC's own setpoint check, the last line of defence behind Python's (which is tighter)
+    cMaxVelocity            : LREAL := 2000.0;  // mm/s, the movers' x-y speed limit (MoverSpec.velocity_max)
+    cMaxVelocityRot         : LREAL := 360.0;   // deg/s, the angle rate limit (MoverSpec.yaw_velocity_max)
+    cLimitMargin            : LREAL := 1.5;     // factor on both in the checks below
+    cStartToleranceLin      : LREAL := 2.0;     // mm, first setpoint of a stream vs the actual pose, per axis
+    cStartToleranceRot      : LREAL := 1.0;     // deg, the same for a, b, c
+    cFiniteLimit            : LREAL := 1.0E9;   // |value| below this counts as finite (NaN fails every comparison)
+    cStartTimeoutCycles     : UDINT := 100;     // StartExternalSetpointGeneration not active on every mover by then
+    cCommandModeExternal    : UDINT := 105;     // MCTOPLC.STD.CommandMode while external setpoint generation runs
 
     // nCommand values (written by Python)
     cCmdNone                : UDINT := 0;
@@ -23,6 +35,7 @@ VAR_GLOBAL CONSTANT
     cStateStreaming         : UDINT := 1;       // one setpoint per cycle to SetExternalSetpoint
     cStateSafeStop          : UDINT := 2;       // at rest, external setpoints stopped; latched until cCmdReset
     cStateStopping          : UDINT := 3;       // coordinated stop ramp running, then cStateSafeStop
+    cStateStarting          : UDINT := 4;       // StartExternalSetpointGeneration sent, waiting for every mover
 
     // stStatus.nFault bits
     cFaultStopRequest       : UDINT := 1;
@@ -30,7 +43,8 @@ VAR_GLOBAL CONSTANT
     cFaultHeartbeat         : UDINT := 4;
     cFaultSequence          : UDINT := 8;
     cFaultOverflow          : UDINT := 16;
-    cFaultDriver            : UDINT := 32;
+    cFaultDriver            : UDINT := 32;      // driver error, a rejected or aborted command, a mover not enabled
+    cFaultSetpoint          : UDINT := 64;      // the PLC's setpoint check refused a setpoint (non-finite, step)
 
     // ST_MagBotSetpoint.nFlags bits and ST_MagBotStatus.nFeatures bits
     cFlagRest               : UDINT := 1;       // movers at rest here: the buffer may run empty after it
@@ -38,7 +52,7 @@ VAR_GLOBAL CONSTANT
     cFeatureWrench          : UDINT := 1;       // wrench fields are filled
 END_VAR
 VAR_GLOBAL
-    nContractVersion        : UDINT := 1;       // read by Python and `magbot6d doctor`
+    nContractVersion        : UDINT := 2;       // read by Python and `magbot6d doctor`
     aSetpoints              : ARRAY [0..cBufferSize - 1] OF ST_MagBotSetpoint;  // slot = count MOD cBufferSize
     nWriteCount             : UDINT;            // setpoints written in total (Python owns it; wraps at 2^32)
     nHeartbeat              : UDINT;            // Python increments it while it streams

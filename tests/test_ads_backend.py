@@ -389,7 +389,10 @@ def test_stop_ramp_brakes_both_movers_together() -> None:
     np.testing.assert_allclose(pos[0], p0 + v0 * dt * (1 - dt / (2 * ramp_time)), atol=1e-9)
     np.testing.assert_allclose(pos[-1], p0 + v0 * ramp_time / 2, atol=1e-9)
     assert np.all(acc[:-1] == acc[0]) and np.all(acc[-1] == 0)
-    assert [len(a) for a in stop_ramp(p0, np.zeros((2, 6)), dt)] == [0, 0, 0]
+    # from rest the ramp is one hold sample, so the stop still comes in the cycle of a setpoint (TF5430)
+    hold = stop_ramp(p0, np.zeros((2, 6)), dt)
+    assert [len(a) for a in hold] == [1, 1, 1]
+    np.testing.assert_array_equal(hold[0][0], p0) and np.testing.assert_array_equal(hold[1][0], 0.0)
 
 
 def test_a_safe_stop_at_speed_ramps_both_movers_to_rest(

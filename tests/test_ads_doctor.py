@@ -59,11 +59,13 @@ def test_wrong_symbols_and_sizes_are_named(emulator: PlcEmulator) -> None:
 
 
 def test_version_mismatch_and_stopped_task() -> None:
-    with PlcEmulator(version=2, lifetime_s=30.0) as emu:
+    from magbot6d.backends.ads_config import PLC_CONTRACT_VERSION
+
+    with PlcEmulator(version=PLC_CONTRACT_VERSION + 1, lifetime_s=30.0) as emu:
         emu.freeze()
         report = doctor(emu.net_id, emu.address)
     text = " ".join(report["problems"])
-    assert "contract v2" in text and "needs v1" in text
+    assert f"contract v{PLC_CONTRACT_VERSION + 1}" in text and f"needs v{PLC_CONTRACT_VERSION}" in text
     assert "cycle counter did not move" in text
 
 

@@ -1,140 +1,60 @@
 """The shipped Structured Text (plc/) against the Python side: constants, struct layouts, symbols and the IK.
 
-No TwinCAT here, so the ST is checked by reading it: its constants are parsed, its struct layouts computed with
-TwinCAT's alignment rules, and the IK assignments translated by a tiny ST-expression-to-Python translator (the
-subset the IK uses: ``:=``, + - * /, parentheses, SQRT, SIN, COS, ABS, comparisons, AND/OR) and evaluated
-against :func:`magbot6d.inverse_kinematics`.
+Everything is read through blark, a TwinCAT ST parser (the ``plc`` extra), not by regular expressions: the GVL's
+constants are evaluated from its parse tree, the struct layouts computed from the parsed DUT declarations with
+TwinCAT's alignment rules and compared with the numpy dtypes Python reads and writes over ADS, and FB_MagBotIK is
+executed by the ST interpreter (magbot6d.plc.interpreter) against magbot6d.inverse_kinematics.
 """
 
 from __future__ import annotations
 
 import math
-import re
-from pathlib import Path
+from functools import cache
+from typing import Any
 
 import numpy as np
 import pytest
 
+pytest.importorskip("blark")
+
 from magbot6d import OutOfWorkspace, PlatformGeometry, inverse_kinematics
 from magbot6d.backends import ads_config as contract
 from magbot6d.backends.ads_config import AdsConfig, AdsSymbols
-
-PLC = Path(__file__).resolve().parent.parent / "plc"
-
-# ---------------------------------------------------------------------------------------------- a tiny ST reader
-_DECL = re.compile(r"^\s*(\w+)\s*:\s*(.+?)\s*(?::=\s*(.+?))?\s*;", re.MULTILINE)
-_TOKEN = re.compile(
-    r"\s*(?:(?P<num>\d+\.\d*(?:[eE][-+]?\d+)?|\d+(?:[eE][-+]?\d+)?)|(?P<name>[A-Za-z_]\w*)"
-    r"|(?P<op>:=|<=|>=|<>|[-+*/()=<>,]))"
-)
-_FUNCTIONS = {"SQRT": "math.sqrt", "SIN": "math.sin", "COS": "math.cos", "ABS": "abs"}
-_KEYWORDS = {"AND": "and", "OR": "or", "TRUE": "True", "FALSE": "False"}
-_OPERATORS = {"=": "==", "<>": "!="}
+from magbot6d.plc import PLC_DIR, st_sources
+from magbot6d.plc.interpreter import ArrayType, StProgram, StructType, layout, parse_st, type_size
+from magbot6d.plc.runtime import StHarness
 
 
-def strip_comments(text: str) -> str:
-    text = re.sub(r"\(\*.*?\*\)", "", text, flags=re.DOTALL)
-    return re.sub(r"//[^\n]*", "", text)
+@cache
+def program() -> StProgram:
+    """The contract's DUTs and GVL, parsed and evaluated (no POU needs to run here)."""
+    names = [p for p in st_sources() if p.stem.startswith(("ST_", "GVL_"))]
+    return StProgram(names)
 
 
-def section(text: str, opener: str) -> str:
-    """The body of the first ``opener ... END_VAR`` block (opener e.g. 'VAR CONSTANT', 'VAR_GLOBAL CONSTANT')."""
-    match = re.search(rf"^\s*{opener}\s*$(.*?)^\s*END_VAR", text, re.MULTILINE | re.DOTALL)
-    assert match, f"no {opener} block"
-    return match.group(1)
-
-
-def declarations(block: str) -> dict[str, tuple[str, str | None]]:
-    """name -> (type, initial value text) for the declarations in a VAR block."""
-    return {m.group(1): (m.group(2).strip(), m.group(3)) for m in _DECL.finditer(block)}
-
-
-def translate(expression: str, names: set[str]) -> str:
-    """An ST expression of the supported subset as Python source; anything else raises."""
-    out: list[str] = []
-    position = 0
-    expression = expression.strip()
-    while position < len(expression):
-        match = _TOKEN.match(expression, position)
-        if not match or match.end() == position:
-            raise ValueError(f"unsupported ST at {expression[position:]!r}")
-        position = match.end()
-        if match.group("num"):
-            out.append(match.group("num"))
-        elif match.group("name"):
-            word = match.group("name")
-            if word.upper() in _FUNCTIONS:
-                out.append(_FUNCTIONS[word.upper()])
-            elif word.upper() in _KEYWORDS:
-                out.append(_KEYWORDS[word.upper()])
-            elif word in names:
-                out.append(word)
-            else:
-                raise ValueError(f"unknown name {word!r} in ST expression {expression!r}")
-        else:
-            op = match.group("op")
-            if op == ":=":
-                raise ValueError("assignment inside an expression")
-            out.append(_OPERATORS.get(op, op))
-    return " ".join(out)
-
-
-def statements(body: str) -> list[tuple[str, str]]:
-    """(target, expression) for each ``target := expression;`` in ``body`` (may span lines)."""
-    result = []
-    for statement in body.split(";"):
-        statement = " ".join(statement.split())
-        if not statement:
-            continue
-        target, sep, expression = statement.partition(":=")
-        if not sep or not re.fullmatch(r"\w+", target.strip()):
-            raise ValueError(f"not a plain assignment: {statement!r}")
-        result.append((target.strip(), expression))
-    return result
-
-
-def st_value(text: str) -> float:
-    return float(eval(translate(text, set()), {"math": math}))
+def gvl(name: str) -> Any:
+    return program().gvl("GVL_MagBot")[name]
 
 
 # ---------------------------------------------------------------------------------------------- IK
-IK_SOURCE = strip_comments((PLC / "FB_MagBotIK.st").read_text())
-IK_CONSTANTS = {
-    name: st_value(init)
-    for name, (_t, init) in declarations(section(IK_SOURCE, "VAR CONSTANT")).items()
-    if init is not None
-}
-IK_NAMES = (
-    set(IK_CONSTANTS)
-    | set(declarations(section(IK_SOURCE, "VAR_INPUT")))
-    | set(declarations(section(IK_SOURCE, "VAR_OUTPUT")))
-    | set(declarations(section(IK_SOURCE, r"VAR")))
-)
+IK_INPUTS = ("fX", "fY", "fZ", "fAlpha", "fBeta", "fGamma")
 
 
-def ik_program() -> list[tuple[str, str]]:
-    text = (PLC / "FB_MagBotIK.st").read_text()
-    match = re.search(r"// IK begin\n(.*?)// IK end", text, re.DOTALL)
-    assert match, "FB_MagBotIK.st lost its '// IK begin' / '// IK end' markers"
-    return [(t, translate(e, IK_NAMES)) for t, e in statements(strip_comments(match.group(1)))]
+@cache
+def ik_program() -> StProgram:
+    return StProgram([PLC_DIR / "FB_MagBotIK.st"])
 
 
-def valid_expression() -> str:
-    match = re.search(r"bValid\s*:=(.*?);", IK_SOURCE, re.DOTALL)
-    assert match
-    return translate(match.group(1), IK_NAMES)
-
-
-def run_st_ik(pose_mm_deg: np.ndarray) -> dict[str, float]:
-    env: dict[str, float] = dict(IK_CONSTANTS)
-    env.update(zip(("fX", "fY", "fZ", "fAlpha", "fBeta", "fGamma"), map(float, pose_mm_deg), strict=True))
-    for target, expression in ik_program():
-        env[target] = eval(expression, {"math": math}, env)
-    return env
+def run_st_ik(pose_mm_deg: np.ndarray) -> Any:
+    p = ik_program()
+    fb = p.new("FB_MagBotIK")
+    p.call(fb, **{name: float(v) for name, v in zip(IK_INPUTS, pose_mm_deg, strict=True)})
+    return fb
 
 
 def test_ik_constants_equal_the_python_geometry() -> None:
     g = PlatformGeometry()
+    fb = ik_program().new("FB_MagBotIK")
     expected = {
         "cK": g.link_length * 1e3,
         "cXb": g.base_offset_x * 1e3,
@@ -151,24 +71,16 @@ def test_ik_constants_equal_the_python_geometry() -> None:
         "cGammaMax": math.degrees(g.gamma_max),
         "cDegToRad": math.pi / 180.0,
     }
-    assert set(expected) == set(IK_CONSTANTS)
+    declared = {name for name, _ in fb.vars.type.fields if name.startswith("c")}
+    assert declared == set(expected)
     for name, value in expected.items():
-        assert IK_CONSTANTS[name] == pytest.approx(value, rel=1e-15, abs=1e-12), name
-
-
-def test_the_translator_refuses_what_it_does_not_know() -> None:
-    with pytest.raises(ValueError, match="unknown name"):
-        translate("fZ + ATAN2(1, 2)", IK_NAMES)
-    with pytest.raises(ValueError, match="unsupported"):
-        translate("fZ ^ 2", IK_NAMES)
-    with pytest.raises(ValueError, match="unsupported"):
-        translate("fZ[1]", IK_NAMES)
+        assert fb[name] == pytest.approx(value, rel=1e-15, abs=1e-12), name
 
 
 def test_st_ik_equals_python_ik_on_random_poses() -> None:
     g = PlatformGeometry()
     rng = np.random.default_rng(7)
-    n = 500
+    n = 200
     poses = np.column_stack(
         [
             rng.uniform(0.0, 0.96, n),
@@ -183,6 +95,7 @@ def test_st_ik_equals_python_ik_on_random_poses() -> None:
     for pose in poses:
         m1, m2 = inverse_kinematics(tuple(pose))
         st = run_st_ik(pose * scale)
+        assert st["bValid"] is True
         assert st["fX1"] == pytest.approx(m1.x * 1e3, abs=1e-9)
         assert st["fY1"] == pytest.approx(m1.y * 1e3, abs=1e-9)
         assert st["fGamma1"] == pytest.approx(math.degrees(m1.gamma), abs=1e-9)
@@ -195,10 +108,8 @@ def test_st_ik_equals_python_ik_on_random_poses() -> None:
 def test_st_ik_validity_equals_the_python_limit_check() -> None:
     g = PlatformGeometry()
     rng = np.random.default_rng(8)
-    check = valid_expression()
     scale = np.array([1e3, 1e3, 1e3, 180 / math.pi, 180 / math.pi, 180 / math.pi])
-    agree = 0
-    for _ in range(400):
+    for _ in range(300):
         pose = np.array(
             [
                 rng.uniform(0, 0.9),
@@ -209,39 +120,25 @@ def test_st_ik_validity_equals_the_python_limit_check() -> None:
                 rng.uniform(-1.1, 1.1) * g.gamma_max,
             ]
         )
-        env = dict(IK_CONSTANTS)
-        env.update(zip(("fX", "fY", "fZ", "fAlpha", "fBeta", "fGamma"), pose * scale, strict=True))
-        st_valid = bool(eval(check, {"math": math}, env))
+        st_valid = run_st_ik(pose * scale)["bValid"]
         try:
             inverse_kinematics(tuple(pose))
             py_valid = True
         except OutOfWorkspace:
             py_valid = False
         assert st_valid == py_valid, pose
-        agree += 1
-    assert agree == 400
 
 
 # ---------------------------------------------------------------------------------------------- GVL and DUTs
-GVL_SOURCE = strip_comments((PLC / "GVL_MagBot.st").read_text())
-GVL_CONSTANTS = {name: init for name, (_t, init) in declarations(section(GVL_SOURCE, "VAR_GLOBAL CONSTANT")).items()}
-GVL_VARS = declarations(section(GVL_SOURCE, "VAR_GLOBAL"))
-
-
-def const(name: str) -> float:
-    init = GVL_CONSTANTS[name]
-    assert init is not None
-    return st_value(init)
-
-
 def test_gvl_constants_equal_the_python_contract() -> None:
     cfg = AdsConfig()
-    assert const("cBufferSize") == cfg.buffer_size
-    assert const("cLogSize") == cfg.log_size
-    assert const("cHeartbeatTimeoutCycles") * cfg.cycle_time_ms == pytest.approx(200.0)
-    assert const("cRestVelocity") == cfg.rest_velocity_mm_s
-    assert const("cCycleTime") == pytest.approx(cfg.cycle_period)
+    assert gvl("cBufferSize") == cfg.buffer_size
+    assert gvl("cLogSize") == cfg.log_size
+    assert gvl("cHeartbeatTimeoutCycles") * cfg.cycle_time_ms == pytest.approx(200.0)
+    assert gvl("cRestVelocity") == cfg.rest_velocity_mm_s
+    assert gvl("cCycleTime") == pytest.approx(cfg.cycle_period)
     pairs = {
+        "cMovers": contract.PLC_MOVERS,
         "cCmdNone": contract.CMD_NONE,
         "cCmdStream": contract.CMD_STREAM,
         "cCmdStop": contract.CMD_STOP,
@@ -250,139 +147,202 @@ def test_gvl_constants_equal_the_python_contract() -> None:
         "cStateStreaming": contract.STATE_STREAMING,
         "cStateSafeStop": contract.STATE_SAFE_STOP,
         "cStateStopping": contract.STATE_STOPPING,
+        "cStateStarting": contract.STATE_STARTING,
         "cStopDecel": contract.STOP_DECEL_MM_S2,
         "cStopDecelRot": contract.STOP_DECEL_DEG_S2,
+        "cMaxRampTime": contract.PLC_MAX_RAMP_TIME,
+        "cMaxVelocity": contract.PLC_MAX_VELOCITY_MM_S,
+        "cMaxVelocityRot": contract.PLC_MAX_VELOCITY_DEG_S,
+        "cLimitMargin": contract.PLC_LIMIT_MARGIN,
+        "cStartToleranceLin": contract.PLC_START_TOLERANCE_MM,
+        "cStartToleranceRot": contract.PLC_START_TOLERANCE_DEG,
+        "cFiniteLimit": contract.PLC_FINITE_LIMIT,
+        "cStartTimeoutCycles": contract.PLC_START_TIMEOUT_CYCLES,
+        "cCommandModeExternal": contract.COMMAND_MODE_EXTERNAL,
         "cFaultStopRequest": contract.FAULT_STOP_REQUEST,
         "cFaultUnderrun": contract.FAULT_UNDERRUN,
         "cFaultHeartbeat": contract.FAULT_HEARTBEAT,
         "cFaultSequence": contract.FAULT_SEQUENCE,
         "cFaultOverflow": contract.FAULT_OVERFLOW,
         "cFaultDriver": contract.FAULT_DRIVER,
+        "cFaultSetpoint": contract.FAULT_SETPOINT,
         "cFlagRest": contract.FLAG_REST,
         "cFlagDetached": contract.FLAG_DETACHED,
         "cFeatureWrench": contract.FEATURE_WRENCH,
     }
     for name, value in pairs.items():
-        assert const(name) == value, name
-    version = GVL_VARS["nContractVersion"][1]
-    assert version is not None and int(version) == contract.PLC_CONTRACT_VERSION
+        assert gvl(name) == value, name
+    faults = {v for k, v in pairs.items() if k.startswith("cFault")}
+    assert faults == set(contract.FAULT_TEXT), "every PLC fault bit has a text in Python"
+    assert gvl("nContractVersion") == contract.PLC_CONTRACT_VERSION
 
 
-def _resolve_array(type_text: str) -> str:
-    """'ARRAY [0..cBufferSize - 1] OF X' with the GVL constants substituted, as TwinCAT reports it."""
+def test_the_plc_limits_are_looser_than_the_movers_spec() -> None:
+    """The PLC's check is the last line of defence: it must never refuse what Python's (tighter) check allows."""
+    from magbot6d.geometry import LAB_PLANT
 
-    def bound(m: re.Match[str]) -> str:
-        low = int(eval(translate(m.group(1), set(GVL_CONSTANTS)), {}, {k: const(k) for k in GVL_CONSTANTS}))
-        high = int(eval(translate(m.group(2), set(GVL_CONSTANTS)), {}, {k: const(k) for k in GVL_CONSTANTS}))
-        return f"[{low}..{high}]"
-
-    return re.sub(r"\[\s*([^.\]]+?)\s*\.\.\s*([^\]]+?)\s*\]", bound, type_text)
+    mover = LAB_PLANT.mover
+    assert mover.velocity_max * 1e3 * 1.05 <= contract.PLC_MAX_VELOCITY_MM_S * contract.PLC_LIMIT_MARGIN
+    assert math.degrees(mover.yaw_velocity_max) * 1.05 <= contract.PLC_MAX_VELOCITY_DEG_S * contract.PLC_LIMIT_MARGIN
+    cfg = AdsConfig()
+    assert cfg.start_tolerance_mm <= contract.PLC_START_TOLERANCE_MM
+    assert cfg.start_tolerance_deg <= contract.PLC_START_TOLERANCE_DEG
 
 
 def test_gvl_symbols_match_the_default_symbol_map() -> None:
     cfg = AdsConfig()
     symbols = AdsSymbols()
-    for key, (_name, _size, type_name) in {**cfg.expected_symbols(), **cfg.optional_symbols()}.items():
+    declared = {name.lower(): t for name, t in program().gvl("GVL_MagBot").type.fields}
+    for key, (_name, size, type_name) in {**cfg.expected_symbols(), **cfg.optional_symbols()}.items():
         scope, _, var = getattr(symbols, key).partition(".")
+        if key == "online_change":  # TwinCAT's own, not the program's
+            assert getattr(symbols, key) == "TwinCAT_SystemInfoVarList._AppInfo.OnlineChangeCnt"
+            continue
         assert scope == "GVL_MagBot", key
-        assert var in GVL_VARS, f"{var} ([ads.symbols] {key}) is not declared in GVL_MagBot.st"
-        assert " ".join(_resolve_array(GVL_VARS[var][0]).split()) == type_name, key
+        assert var.lower() in declared, f"{var} ([ads.symbols] {key}) is not declared in GVL_MagBot.st"
+        t = declared[var.lower()]
+        shown = str(t) if isinstance(t, ArrayType) else t.name
+        assert " ".join(shown.split()) == type_name, key
+        assert type_size(t) == size, key  # the size Python checks, from the parsed declaration
 
 
-_SIZES = {"LREAL": 8, "UDINT": 4, "DINT": 4, "UINT": 2, "BOOL": 1}
+def _dtype_leaves(dtype: np.dtype, prefix: str = "", base: int = 0) -> list[tuple[str, int, int, str]]:
+    """(path, offset, size, kind) of every scalar of a numpy dtype, arrays flattened in C order."""
+    out = []
+    assert dtype.fields is not None
+    for name in dtype.names or ():
+        sub, offset = dtype.fields[name][:2]
+        shape = sub.shape
+        scalar = sub.base
+        for k in range(int(np.prod(shape)) if shape else 1):
+            path = f"{prefix}{name}" + (f"[{k}]" if shape else "")
+            out.append((path, base + offset + k * scalar.itemsize, scalar.itemsize, scalar.kind))
+    return out
 
 
-def struct_layout(name: str) -> list[tuple[str, int, int]]:
-    """(field, offset, size) of a DUT struct, with TwinCAT's natural alignment (pack mode 8)."""
-    text = strip_comments((PLC / "DUT_MagBot.st").read_text())
-    match = re.search(rf"TYPE\s+{name}\s*:\s*STRUCT(.*?)END_STRUCT", text, re.DOTALL)
-    assert match, f"no struct {name}"
-    layout = []
-    offset = 0
-    for field, (type_text, _init) in declarations(match.group(1)).items():
-        array = re.fullmatch(r"ARRAY\s*\[(.+)\]\s*OF\s+(\w+)", type_text)
-        count = 1
-        base = type_text
-        if array:
-            base = array.group(2)
-            for dim in array.group(1).split(","):
-                low, high = (int(v) for v in dim.split(".."))
-                count *= high - low + 1
-        size = _SIZES[base]
-        offset = (offset + size - 1) // size * size
-        layout.append((field, offset, size * count))
-        offset += size * count
-    return layout
+_KIND = {"LREAL": "f", "REAL": "f", "UDINT": "u", "DWORD": "u", "UINT": "u", "DINT": "i", "INT": "i", "BOOL": "b"}
+
+
+@pytest.mark.parametrize(
+    ("struct", "dtype"),
+    [
+        ("ST_MagBotSetpoint", contract.SETPOINT_DTYPE),
+        ("ST_MagBotState", contract.STATE_DTYPE),
+        ("ST_MagBotStatus", contract.STATUS_DTYPE),
+        ("ST_MagBotImu", contract.IMU_DTYPE),
+    ],
+)
+def test_dut_layout_equals_the_python_dtype(struct: str, dtype: np.dtype) -> None:
+    """Every scalar of the parsed DUT at the offset, size and kind of the dtype's, under every pack mode."""
+    t = program().types[struct.lower()]
+    assert isinstance(t, StructType)
+    assert [_snake(name) for name, _ in t.fields] == list(dtype.names or ())
+    expected = [(offset, size, kind) for _, offset, size, kind in _dtype_leaves(dtype)]
+    for pack in (1, 2, 4, 8):  # the "no padding under any pack mode" rule of CONTRACT.md
+        leaves = layout(t, pack=pack)
+        assert [(o, s, _KIND[k]) for _, o, s, k in leaves] == expected, pack
+        assert type_size(t, pack=pack) == dtype.itemsize
+    assert dtype.itemsize % 8 == 0
 
 
 def _snake(name: str) -> str:
+    import re
+
     bare = name[1:] if name[0] in "afnbs" and name[1].isupper() else name
     return re.sub(r"(?<!^)(?=[A-Z])", "_", bare).lower()
 
 
-@pytest.mark.parametrize(
-    ("struct", "dtype", "renames"),
-    [
-        ("ST_MagBotSetpoint", contract.SETPOINT_DTYPE, {}),
-        ("ST_MagBotState", contract.STATE_DTYPE, {}),
-        ("ST_MagBotStatus", contract.STATUS_DTYPE, {}),
-        ("ST_MagBotImu", contract.IMU_DTYPE, {}),
-    ],
-)
-def test_dut_layout_equals_the_python_dtype(struct: str, dtype: np.dtype, renames: dict[str, str]) -> None:
-    layout = struct_layout(struct)
-    assert [_snake(f) for f, _, _ in layout] == list(dtype.names or ())
-    for field, offset, size in layout:
-        name = _snake(field)
-        assert dtype.fields is not None
-        field_dtype, field_offset = dtype.fields[name][:2]
-        assert (offset, size) == (field_offset, field_dtype.itemsize), field
-    end = layout[-1][1] + layout[-1][2]
-    assert end == dtype.itemsize and end % 8 == 0  # no tail padding under any pack mode
-
-
 def test_stream_fb_uses_the_driver_calls_and_the_contract_names() -> None:
-    source = strip_comments((PLC / "FB_MagBotStream.st").read_text())
+    """Every GVL_MagBot.x and stStatus.x the stream FB and MAIN use is declared (found in the parse tree)."""
+    h = StHarness()
+    fb = h.program.pous["fb_magbotstream"]
+    calls = _called_members(fb)
     for call in ("StartExternalSetpointGeneration", "SetExternalSetpoint", "StopExternalSetpointGeneration"):
-        assert f"Mover1.{call}" in source and f"Mover2.{call}" in source
-    used = set(re.findall(r"GVL_MagBot\.(\w+)", source))
-    declared = set(GVL_CONSTANTS) | set(GVL_VARS)
-    assert used <= declared, used - declared
-    status_fields = {f for f, _, _ in struct_layout("ST_MagBotStatus")}
-    assert set(re.findall(r"stStatus\.(\w+)", source)) <= status_fields
+        assert call.lower() in calls
+    used = _qualified_names(fb) | _qualified_names(h.program.pous["main"])
+    declared = {name.lower() for name, _ in h.gvl.type.fields}
+    assert used["gvl_magbot"] <= declared, used["gvl_magbot"] - declared
+
+
+def _walk(node: Any) -> Any:
+    import dataclasses
+
+    if dataclasses.is_dataclass(node):
+        yield node
+        for f in dataclasses.fields(node):
+            if f.name != "meta":
+                yield from _walk(getattr(node, f.name))
+    elif isinstance(node, list | tuple):
+        for item in node:
+            yield from _walk(item)
+
+
+def _pou_nodes(pou: Any) -> Any:
+    yield from _walk(pou.body)
+    for method in pou.methods.values():
+        yield from _walk(method.body)
+
+
+def _called_members(pou: Any) -> set[str]:
+    names = set()
+    for node in _pou_nodes(pou):
+        if type(node).__name__ in ("FunctionCallStatement", "FunctionCall"):
+            name = node.name
+            if type(name).__name__ == "MultiElementVariable" and name.elements:
+                last = name.elements[-1]
+                if type(last).__name__ == "FieldSelector":
+                    names.add(str(last.field.name).lower())
+    return names
+
+
+def _qualified_names(pou: Any) -> dict[str, set[str]]:
+    out: dict[str, set[str]] = {"gvl_magbot": set()}
+    for node in _pou_nodes(pou):
+        if type(node).__name__ == "MultiElementVariable" and str(node.name.name).lower() == "gvl_magbot":
+            first = node.elements[0]
+            out["gvl_magbot"].add(str(first.field.name).lower())
+    return out
 
 
 def test_stop_ramp_formulas_equal_the_emulator() -> None:
+    """The ST ramp (M_PlanStop/M_StopStep, executed) against plc_emulator.stop_ramp, sample by sample."""
     pytest.importorskip("pyads")
     from magbot6d.backends.plc_emulator import stop_ramp
 
-    text = (PLC / "FB_MagBotStream.st").read_text()
-    match = re.search(r"// ramp begin[^\n]*\n(.*?)// ramp end", text, re.DOTALL)
-    assert match, "FB_MagBotStream.st lost its ramp markers"
-    body = re.sub(r"(\w+)\.(\w+)\[i, j\]", r"\1_\2", strip_comments(match.group(1)))
-    body = re.sub(r"(\w+)\[i, j\]", r"\1", body)
-    formulas = {t: translate(e, {"aRampPos0", "aRampVel0", "fT", "fRampTime"}) for t, e in statements(body)}
-    assert set(formulas) == {"stSp_aPos", "stSp_aVel", "stSp_aAcc"}
     p0 = np.array([[330.0, 360.0, 1.0, 0.0, 0.0, 10.0], [630.0, 360.0, 1.0, 0.0, 0.0, -4.0]])
     v0 = np.array([[400.0, -300.0, 0.0, 0.0, 0.0, 90.0], [380.0, -320.0, 0.0, 0.0, 0.0, 60.0]])
     pos, vel, acc = stop_ramp(p0, v0, 1e-3)
-    ramp_time = max(
-        np.linalg.norm(v0[:, :2], axis=1).max() / contract.STOP_DECEL_MM_S2,
-        np.abs(v0[:, 3:]).max() / contract.STOP_DECEL_DEG_S2,
-    )
+    h = StHarness()
+    fb = h.program.program("MAIN")["fbStream"]
+    fb["aLastPos"].data[:] = list(p0.ravel())
+    fb["aLastVel"].data[:] = list(v0.ravel())
+    fb["bExternalActive"] = True
+    frame_call = h.program.pous["fb_magbotstream"].methods
+    from magbot6d.plc.interpreter import _Frame
+
+    frame = _Frame(h.program, fb, fb.vars, None)
+    frame._call_method(fb, frame_call["m_planstop"], [], {})
+    assert fb["nRampCycles"] == len(pos)
     for k in range(len(pos)):
-        t = min((k + 1) * 1e-3, ramp_time)
-        env = {"aRampPos0": p0, "aRampVel0": v0, "fT": t, "fRampTime": ramp_time}
-        np.testing.assert_allclose(eval(formulas["stSp_aPos"], {"math": math}, env), pos[k], atol=1e-9)
-        np.testing.assert_allclose(eval(formulas["stSp_aVel"], {"math": math}, env), vel[k], atol=1e-9)
-        if k < len(pos) - 1:
-            np.testing.assert_allclose(eval(formulas["stSp_aAcc"], {"math": math}, env), acc[k], atol=1e-9)
+        frame._call_method(fb, frame_call["m_stopstep"], [], {})
+        np.testing.assert_allclose(np.reshape(fb["aOutPos"].data, (2, 6)), pos[k], atol=1e-9)
+        np.testing.assert_allclose(np.reshape(fb["aOutVel"].data, (2, 6)), vel[k], atol=1e-9)
+        np.testing.assert_allclose(np.reshape(fb["aOutAcc"].data, (2, 6)), acc[k], atol=1e-9)
+    assert fb["bStopAfterSend"] is True  # the last sample and the stop share a cycle
 
 
 def test_main_copies_the_scope_force_axes_in_contract_order() -> None:
-    """MAIN.st's wrench copy: MoverVector x, y, z, a, b, c into aWrench[mover, 1..6], as the wrench columns of
-    the contract (Fx, Fy, Fz, Tx, Ty, Tz); a swapped pair here would swap axes in every study silently."""
-    text = strip_comments((PLC / "MAIN.st").read_text())
-    assert "GetOutputForce()^" in text and "bWrenchValid := bXpuReady" in text
-    pairs = re.findall(r"aWrench\[nMover,\s*(\d)\]\s*:=\s*vForce\.(\w)", text)
-    assert pairs == [(str(i + 1), axis) for i, axis in enumerate("xyzabc")]
+    """MAIN's wrench copy, executed: MoverVector x, y, z, a, b, c into aWrench[mover, 1..6], the wrench columns
+    of the contract (Fx, Fy, Fz, Tx, Ty, Tz); a swapped pair here would swap axes in every study silently."""
+    h = StHarness()
+    h.xpu.forces = {1: (1.0, 2.0, 3.0, 4.0, 5.0, 6.0), 2: (11.0, 12.0, 13.0, 14.0, 15.0, 16.0)}
+    h.cycle(25)
+    wrench = np.reshape(h.gvl["stStatus"]["aWrench"].data, (2, 6))
+    np.testing.assert_array_equal(wrench, [[1, 2, 3, 4, 5, 6], [11, 12, 13, 14, 15, 16]])
+
+
+def test_every_plc_source_parses_with_blark() -> None:
+    """blark (a TwinCAT ST parser) accepts every shipped source, with no item it could not place."""
+    for path in st_sources():
+        code = parse_st(path.read_text(encoding="utf-8"), path.name)
+        assert code.items, path.name

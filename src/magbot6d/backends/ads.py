@@ -67,6 +67,7 @@ from magbot6d.backends.ads_config import (
     STATE_NAMES,
     STATE_SAFE_STOP,
     STATE_SIZE,
+    STATE_STARTING,
     STATE_STOPPING,
     STATE_STREAMING,
     STATUS_DTYPE,
@@ -144,6 +145,11 @@ def is_no_answer(exc: BaseException) -> bool:
     code = getattr(exc, "err_code", None)
     return code in _TIMEOUT_CODES
 
+
+ADSIGRP_SYM_VERSION = 0xF008
+"""ADS index group of the PLC's symbol version (offset 0, 1 byte): +1 with every download of a new program.
+An online change does not change it, but increments ``TwinCAT_SystemInfoVarList._AppInfo.OnlineChangeCnt``;
+Beckhoff's ADS maintainers recommend watching both and resolving symbols again when either changes."""
 
 ADSERR_SYMBOL_NOT_FOUND = 0x710
 """TwinCAT's ADS error code for an unknown symbol name."""
@@ -244,6 +250,7 @@ class AdsBackend:
         self._last_seq: int | None = None
         self._executed0 = 0
         self._sym: dict[str, ResolvedSymbol] = {}
+        self._program_id: tuple[int, int] | None = None  # (online change count, symbol version) at resolution
         self._dynamics: Any = None  # MagBotDynamics, built on the first prepared block
         self._force_limits: FloatArray | None = None
         self.fault_states: list[BackendState] = []
@@ -294,6 +301,14 @@ class AdsBackend:
                 f"{self._where} is in ADS state {ads_state}, not RUN ({constants.ADSSTATE_RUN}); "
                 "activate the configuration and start the PLC program"
             )
+        self._resolve_symbols()
+        self._program_id = self._read_program_id()
+        self._arm()
+
+    def _resolve_symbols(self) -> None:
+        """Look every contract symbol up (index group, offset, size, type), check it and the contract version."""
+        cfg = self.config
+        resolved: dict[str, ResolvedSymbol] = {}
         for key, (name, _size, _type) in cfg.expected_symbols().items():
             try:
                 symbol = resolve_symbol(self._conn, key, name)
@@ -309,14 +324,53 @@ class AdsBackend:
             problem = symbol_problem(cfg, key, symbol)
             if problem:
                 raise BackendError(problem)
-            self._sym[key] = symbol
+            resolved[key] = symbol
+        # the PLC's symbol version: +1 with every download of a program (ADSIGRP_SYM_VERSION, 1 byte)
+        resolved["symbol_version"] = ResolvedSymbol(
+            "symbol_version", "<ADS symbol version>", ADSIGRP_SYM_VERSION, 0, 1, "USINT"
+        )
+        self._sym = resolved  # the optional IMU symbol is looked up again on its next use
         version = self._read_u32("version")
         if version != PLC_CONTRACT_VERSION:
             raise BackendError(
                 f"the PLC program speaks contract version {version}, this magbot6d speaks "
                 f"{PLC_CONTRACT_VERSION}; download the PLC project shipped with this magbot6d (plc/)"
             )
-        self._arm()
+
+    def _read_program_id(self) -> tuple[int, int]:
+        """(online change count, symbol version): what changes when the PLC program is changed or replaced."""
+        raw = self._sum_read([("online_change", 0, 4), ("symbol_version", 0, 1)], "reading the program's counters")
+        return int.from_bytes(raw[:4], "little"), int(raw[4])
+
+    def _program_changed(self, now: tuple[int, int]) -> None:
+        """The PLC program changed since the symbols were resolved (online change or download): the offsets may
+        point elsewhere now. Look the symbols up again; while a motion is queued or streaming, latch (the safe stop
+        goes to the re-resolved command symbol), else carry on with the new offsets."""
+        before = self._program_id or (-1, -1)
+        what = (
+            f"online change count {before[0]} -> {now[0]}"
+            if now[0] != before[0]
+            else f"symbol version {before[1]} -> {now[1]}"
+        )
+        busy = bool(self._queued) or self._write_count != self._read_count
+        try:
+            self._resolve_symbols()
+        except BackendError as exc:
+            # the old offsets are not to be trusted: the stop goes to nCommand looked up again, or nowhere
+            self._sym.pop("command", None)
+            with contextlib.suppress(pyads.ADSError, RuntimeError):
+                command = resolve_symbol(self._conn, "command", self.config.symbols.command)
+                if symbol_problem(self.config, "command", command) is None:
+                    self._sym["command"] = command
+            self._program_id = now
+            raise self._latch(f"the PLC program changed ({what}) and no longer fits this backend: {exc}") from None
+        self._program_id = now
+        if busy:
+            raise self._latch(
+                f"the PLC program changed while a motion was streaming ({what}): the backend's symbol offsets were "
+                "stale, so nothing more was written except the safe stop (to the command symbol looked up again); "
+                "open a new backend"
+            )
 
     def _arm(self) -> None:
         """Reset the PLC (drop its buffer, acknowledge a latched safe stop) and allow streaming.
@@ -325,7 +379,7 @@ class AdsBackend:
         heartbeat watchdog if its client died), else refuse.
         """
         deadline = time.monotonic() + self.config.ready_timeout_ms * 1e-3
-        while (state := int(self._read_status_raw()["state"])) in (STATE_STREAMING, STATE_STOPPING):
+        while (state := int(self._read_status_raw()["state"])) in (STATE_STREAMING, STATE_STOPPING, STATE_STARTING):
             if time.monotonic() > deadline:
                 if state == STATE_STOPPING:
                     raise BackendError(f"{self._where} is still braking after a safe stop; try again")
@@ -480,7 +534,39 @@ class AdsBackend:
         return raw
 
     def _read_status_raw(self) -> np.void:
-        return np.frombuffer(self._read_bytes("status", 0, STATUS_SIZE), STATUS_DTYPE, 1)[0]
+        """The PLC's status, read together with the program's counters (one request); a changed program is
+        handled (:meth:`_program_changed`) before anything else is read or written, and before an error of the
+        status read itself is taken for more than a stale offset."""
+        parts = (("online_change", 4), ("symbol_version", 1), ("status", STATUS_SIZE))
+        requests = (SAdsSumRequest * len(parts))()
+        for i, (key, size) in enumerate(parts):
+            sym = self._sym[key]
+            requests[i].iGroup, requests[i].iOffset, requests[i].size = sym.index_group, sym.index_offset, size
+        raw = bytes(
+            self._ads(
+                "reading the status",
+                self._conn.read_write,
+                constants.ADSIGRP_SUMUP_READ,
+                len(parts),
+                None,
+                requests,
+                None,
+                check_length=False,
+            )
+        )
+        errors = np.frombuffer(raw, "<u4", len(parts))
+        data = raw[4 * len(parts) :]
+        if not errors[0] and not errors[1]:
+            now = (int.from_bytes(data[:4], "little"), int(data[4]))
+            if now != self._program_id:
+                self._program_changed(now)
+                return self._read_status_raw()  # with the offsets looked up again
+        if errors.any():
+            bad = int(np.argmax(errors != 0))
+            raise self._latch(
+                f"ADS error 0x{int(errors[bad]):x} while reading the status ({self._sym[parts[bad][0]].name})"
+            )
+        return np.frombuffer(data[5 : 5 + STATUS_SIZE], STATUS_DTYPE, 1)[0]
 
     # ------------------------------------------------------------------ faults
     def _latch(self, message: str) -> BackendError:
@@ -495,11 +581,25 @@ class AdsBackend:
     def _request_safe_stop(self) -> None:
         if "command" not in self._sym or self._closed:
             return
+        if self._program_id is not None:
+            # an online change may have moved nCommand: write the stop where it is now
+            with contextlib.suppress(pyads.ADSError, RuntimeError, BackendError):
+                if self._read_program_id_quietly() != self._program_id:
+                    self._sym["command"] = resolve_symbol(self._conn, "command", self.config.symbols.command)
         s = self._sym["command"]
         # If the connection is gone, the PLC's own heartbeat watchdog stops the movers.
         with contextlib.suppress(pyads.ADSError, RuntimeError):
             self._conn.write(s.index_group, s.index_offset, CMD_STOP, constants.PLCTYPE_UDINT)
         self._armed = False
+
+    def _read_program_id_quietly(self) -> tuple[int, int]:
+        """:meth:`_read_program_id` without latching on an ADS error (for the safe-stop path)."""
+        requests = (SAdsSumRequest * 2)()
+        for i, (key, size) in enumerate((("online_change", 4), ("symbol_version", 1))):
+            sym = self._sym[key]
+            requests[i].iGroup, requests[i].iOffset, requests[i].size = sym.index_group, sym.index_offset, size
+        raw = bytes(self._conn.read_write(constants.ADSIGRP_SUMUP_READ, 2, None, requests, None, check_length=False))
+        return int.from_bytes(raw[8:12], "little"), int(raw[12])
 
     def _check_usable(self) -> None:
         if self._closed:

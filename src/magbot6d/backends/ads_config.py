@@ -34,6 +34,7 @@ The ``[ads]`` table (every key optional; the defaults below match the shipped PL
     status = "GVL_MagBot.stStatus"             # ST_MagBotStatus, PLC writes
     state_log = "GVL_MagBot.aStateLog"         # ARRAY [0..log_size-1] OF ST_MagBotState, PLC writes
     version = "GVL_MagBot.nContractVersion"    # UDINT, the PLC program's contract version
+    online_change = "TwinCAT_SystemInfoVarList._AppInfo.OnlineChangeCnt"   # UDINT, TwinCAT's online change count
     imu = "GVL_MagBot.stImu"                   # ST_MagBotImu, optional: platform tilt from an IMU (calibration)
 """
 
@@ -50,7 +51,7 @@ import numpy as np
 
 from magbot6d.errors import ConfigError
 
-PLC_CONTRACT_VERSION = 1
+PLC_CONTRACT_VERSION = 2
 """Version of the Python/PLC contract (layouts, symbols, commands); ``GVL_MagBot.nContractVersion`` must equal it."""
 
 # ---------------------------------------------------------------------------------------------- binary layout
@@ -98,13 +99,15 @@ IMU_SIZE = IMU_DTYPE.itemsize  # 32 bytes
 
 # Commands (GVL_MagBot.nCommand), states (stStatus.state), fault bits (stStatus.fault), flags, features.
 CMD_NONE, CMD_STREAM, CMD_STOP, CMD_RESET = 0, 1, 2, 3
-STATE_IDLE, STATE_STREAMING, STATE_SAFE_STOP, STATE_STOPPING = 0, 1, 2, 3
+STATE_IDLE, STATE_STREAMING, STATE_SAFE_STOP, STATE_STOPPING, STATE_STARTING = 0, 1, 2, 3, 4
 STATE_NAMES = {
     STATE_IDLE: "IDLE",
     STATE_STREAMING: "STREAMING",
     STATE_SAFE_STOP: "SAFE_STOP",
     STATE_STOPPING: "STOPPING",
+    STATE_STARTING: "STARTING",
 }
+"""STARTING: StartExternalSetpointGeneration sent, the PLC holds the movers until every one runs it."""
 STOP_DECEL_MM_S2 = 5000.0
 """Deceleration of the PLC's coordinated stop ramp, x/y/z, mm/s^2 (GVL_MagBot.cStopDecel; half the 10 m/s^2)."""
 STOP_DECEL_DEG_S2 = 720.0
@@ -115,14 +118,39 @@ FAULT_HEARTBEAT = 4
 FAULT_SEQUENCE = 8
 FAULT_OVERFLOW = 16
 FAULT_DRIVER = 32
+FAULT_SETPOINT = 64
 FAULT_TEXT = {
     FAULT_STOP_REQUEST: "safe stop requested by Python",
     FAULT_UNDERRUN: "setpoint buffer ran empty while the movers were moving (underrun)",
     FAULT_HEARTBEAT: "Python's heartbeat stopped (lost host or connection)",
     FAULT_SEQUENCE: "a setpoint slot held the wrong sequence number (torn or missing write)",
     FAULT_OVERFLOW: "more setpoints were announced than the buffer holds",
-    FAULT_DRIVER: "the XPlanar driver reported an error",
+    FAULT_DRIVER: "the XPlanar driver reported an error, rejected or aborted a command, or a mover was not enabled",
+    FAULT_SETPOINT: "the PLC's own setpoint check refused a setpoint (not finite, too fast, or a step)",
 }
+
+# The PLC's own setpoint check (FB_MagBotStream.M_SetpointOk), the last line of defence behind Python's check;
+# GVL_MagBot's constants of the same meaning (tests/test_ads_plc_st.py compares them).
+PLC_MOVERS = 2
+"""GVL_MagBot.cMovers: movers per stream (the array bound of every (movers, 6) field)."""
+PLC_MAX_VELOCITY_MM_S = 2000.0
+"""GVL_MagBot.cMaxVelocity: x-y speed limit of the PLC's check (x, y, z per axis for the step), mm/s."""
+PLC_MAX_VELOCITY_DEG_S = 360.0
+"""GVL_MagBot.cMaxVelocityRot: the same for the angles, deg/s."""
+PLC_LIMIT_MARGIN = 1.5
+"""GVL_MagBot.cLimitMargin: the PLC's factor on both."""
+PLC_START_TOLERANCE_MM = 2.0
+"""GVL_MagBot.cStartToleranceLin: first setpoint of a stream vs the actual pose, per axis, mm (plus one step)."""
+PLC_START_TOLERANCE_DEG = 1.0
+"""GVL_MagBot.cStartToleranceRot: the same for a, b, c, deg."""
+PLC_FINITE_LIMIT = 1.0e9
+"""GVL_MagBot.cFiniteLimit: a setpoint value at or beyond this (or NaN) is refused."""
+PLC_MAX_RAMP_TIME = 2.0
+"""GVL_MagBot.cMaxRampTime: longest stop ramp, s."""
+PLC_START_TIMEOUT_CYCLES = 100
+"""GVL_MagBot.cStartTimeoutCycles: cycles for every mover to run external setpoint generation."""
+COMMAND_MODE_EXTERNAL = 105
+"""GVL_MagBot.cCommandModeExternal: MCTOPLC.STD.CommandMode during external setpoint generation."""
 FLAG_REST = 1
 """ST_MagBotSetpoint.flags bit: the movers are at rest here, so the buffer may run empty after it."""
 FLAG_DETACHED = 2
@@ -168,6 +196,9 @@ class AdsSymbols:
     imu: str = "GVL_MagBot.stImu"
     """ST_MagBotImu, optional: the platform tilt from an IMU wired to the PLC (gear-ratio calibration). Only looked
     up when a study asks for it; a PLC without an IMU leaves it out."""
+    online_change: str = "TwinCAT_SystemInfoVarList._AppInfo.OnlineChangeCnt"
+    """UDINT of TwinCAT's system info: +1 with every online change, which may move the variables without changing
+    the symbol version; Python watches it (and the symbol version) before writing."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -302,6 +333,7 @@ class AdsConfig:
             "status": (s.status, STATUS_SIZE, "ST_MagBotStatus"),
             "state_log": (s.state_log, self.log_size * STATE_SIZE, f"ARRAY [0..{self.log_size - 1}] OF ST_MagBotState"),
             "version": (s.version, 4, "UDINT"),
+            "online_change": (s.online_change, 4, "UDINT"),
         }
 
     def optional_symbols(self) -> dict[str, tuple[str, int, str]]:

@@ -47,6 +47,7 @@ from magbot6d.backends.ads_config import (
     FAULT_HEARTBEAT,
     FAULT_OVERFLOW,
     FAULT_SEQUENCE,
+    FAULT_SETPOINT,
     FAULT_STOP_REQUEST,
     FAULT_UNDERRUN,
     FEATURE_WRENCH,
@@ -54,6 +55,13 @@ from magbot6d.backends.ads_config import (
     IMU_DTYPE,
     IMU_SIZE,
     PLC_CONTRACT_VERSION,
+    PLC_FINITE_LIMIT,
+    PLC_LIMIT_MARGIN,
+    PLC_MAX_RAMP_TIME,
+    PLC_MAX_VELOCITY_DEG_S,
+    PLC_MAX_VELOCITY_MM_S,
+    PLC_START_TOLERANCE_DEG,
+    PLC_START_TOLERANCE_MM,
     PLC_TO_SI,
     SETPOINT_DTYPE,
     SETPOINT_SIZE,
@@ -62,6 +70,7 @@ from magbot6d.backends.ads_config import (
     STATE_IDLE,
     STATE_SAFE_STOP,
     STATE_SIZE,
+    STATE_STARTING,
     STATE_STOPPING,
     STATE_STREAMING,
     STATUS_DTYPE,
@@ -85,6 +94,13 @@ ADSERR_DEVICE_INVALIDOFFSET = 0x703
 ADSERR_DEVICE_INVALIDSIZE = 0x705
 ADSERR_DEVICE_SYMBOLNOTFOUND = 0x710
 ADSERR_DEVICE_NOTIFYHNDINVALID = 0x714
+
+ADSIGRP_SYM_VERSION = 0xF008
+"""The PLC's symbol version (1 byte), +1 with every download of a program (:meth:`PlcEmulator.download`)."""
+DRIVER_ERROR_BRAKED = 0x4E02
+"""The emulated driver's error code after a cycle without a setpoint (the movers braked on their own)."""
+DRIVER_ERROR_PLANT = 0x4E03
+"""The emulated driver's error code when the plant model failed."""
 
 _U32 = 1 << 32
 _net_ids = itertools.count(1)
@@ -168,6 +184,19 @@ class PlcMemory:
         self._next_handle = itertools.count(0x1000)
         self.writes: list[tuple[float, str, int]] = []
         """(time, symbol, size) of every write through ADS, newest last (bounded to the last 10000)."""
+        self.symbol_version = 1
+        """What ADSIGRP_SYM_VERSION reports."""
+
+    def relocate(self, shift: int, keep: tuple[str, ...] = ()) -> None:
+        """Move every variable but those named in ``keep`` ``shift`` bytes up, with its value (what an online change
+        may do to the program's memory layout). An access at a variable's old offset now reaches another one."""
+        image = bytearray(len(self.image) + shift)
+        for symbol in self.symbols.values():
+            data = self.image[symbol.offset : symbol.offset + symbol.size]
+            if symbol.name.lower() not in keep:
+                symbol.offset += shift
+            image[symbol.offset : symbol.offset + symbol.size] = data
+        self.image[:] = image
 
     def add(self, name: str, size: int, ads_type: int, type_name: str) -> PlcSymbol:
         offset = (len(self.image) + 7) // 8 * 8
@@ -252,6 +281,8 @@ class EmulatedPlcHandler(AbstractHandler):
 
     def _read(self, group: int, offset: int, size: int) -> tuple[int, bytes]:
         m = self.memory
+        if group == ADSIGRP_SYM_VERSION:
+            return (0, bytes([m.symbol_version & 0xFF])) if size == 1 else (ADSERR_DEVICE_INVALIDSIZE, b"")
         if group == constants.ADSIGRP_SYM_VALBYHND:
             symbol = m.handles.get(offset)
             if symbol is None:
@@ -429,7 +460,11 @@ class PlcEmulator:
         self.handler = EmulatedPlcHandler(self.memory)
         overrides = symbol_overrides or {}
         self._sym = {}
-        for key, (name, size, type_name) in self.config.expected_symbols().items():
+        expected = self.config.expected_symbols()
+        # TwinCAT's system info first: below the program's variables (online_change() moves only those)
+        order = ["online_change", *(key for key in expected if key != "online_change")]
+        for key in order:
+            name, size, type_name = expected[key]
             size, type_name = overrides.get(key, (size, type_name))
             ads_type = constants.ADST_UINT32 if type_name == "UDINT" else constants.ADST_BIGTYPE
             if key in omit_symbols:
@@ -460,6 +495,21 @@ class PlcEmulator:
         self._heartbeat_age = 0
         self._last_flags = FLAG_REST
         self._external = False
+        self._first_setpoint = False
+        self._start_pending = False
+        self._start_wait = 0
+        self._out: tuple[Any, Any, Any] | None = None
+        self._stop_after = False
+        self._pending_log: np.void | None = None
+        self.mover_enabled = [True, True]
+        """The emulated movers' Planar state is Enabled (False: a start is refused before it is sent)."""
+        self.reject_start = False
+        """The emulated driver rejects StartExternalSetpointGeneration (e.g. another command still active)."""
+        self.driver_error = 0
+        """The emulated MCTOPLC.STD.ErrorCode (non-zero: FAULT_DRIVER while streaming; cleared by a reset)."""
+        self.brakes: list[tuple[int, str]] = []
+        """(PLC cycle, why) of every cycle in which a mover was left without a setpoint and braked on its own
+        (TF5430's reaction); the emulated PLC program never does this, the list guards that."""
         self._last_pos = np.array(self.status["act"], float)
         self._last_vel = np.zeros((2, 6))
         self._ramp: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.empty((0, 2, 6)),) * 3
@@ -515,6 +565,25 @@ class PlcEmulator:
     def resume(self) -> None:
         self._frozen = False
         self.handler.muted = False
+
+    def online_change(self, shift: int = 64) -> None:
+        """An online change: the variables move (by ``shift`` bytes) and TwinCAT's OnlineChangeCnt counts up,
+        the symbol version stays as it was (as on a real PLC). A client that writes to the offsets it resolved
+        before now writes to the wrong place."""
+        with self.memory.lock:
+            # TwinCAT's system info stays where it is (it is not a variable of the program that changed)
+            self.memory.relocate(shift, keep=(self.config.symbols.online_change.lower(),))
+            self._write_u32("online_change", self._read_u32("online_change") + 1)
+
+    def download(self) -> None:
+        """A new program was downloaded: the symbol version counts up."""
+        with self.memory.lock:
+            self.memory.symbol_version = (self.memory.symbol_version + 1) & 0xFF
+
+    def writes_since(self, since: float) -> list[tuple[float, str, int]]:
+        """(time, symbol, size) of the ADS writes after monotonic time ``since``."""
+        with self.memory.lock:
+            return [w for w in self.memory.writes if w[0] > since]
 
     def preset_counters(self, value: int) -> None:
         """Set the write, read and log counters to ``value`` (to test the UDINT wrap-around)."""
@@ -579,47 +648,63 @@ class PlcEmulator:
                 self.status.tobytes()
             )
 
+    # ------------------------------------------------------------------ the emulated driver (TF5430)
+    def _start_rejected(self) -> bool:
+        """What StartExternalSetpointGeneration's feedback says: rejected unless every mover is enabled,
+        error-free and free of other commands (the emulator's ``mover_enabled``, ``reject_start``)."""
+        return self.reject_start or not all(self.mover_enabled) or self.driver_error != 0
+
+    def _brake(self, why: str) -> None:
+        """TF5430: a cycle without a setpoint while external setpoint generation runs makes each mover brake on
+        its own at maximum dynamics. Reported: :attr:`brakes`, and the driver's error code (FAULT_DRIVER)."""
+        self.brakes.append((int(self.status["cycle"]), why))
+        self._external = False
+        self.driver_error = DRIVER_ERROR_BRAKED
+
+    # ------------------------------------------------------------------ the stream state machine
     def _safe_stop(self, fault: int) -> None:
-        """Enter the safe stop: a coordinated ramp to rest (STOPPING) if the movers are under external setpoints,
-        then SAFE_STOP; mirrors M_SafeStop in plc/FB_MagBotStream.st."""
+        """Enter the safe stop: the coordinated ramp to rest (STOPPING, at least one sample) while the movers are
+        under external setpoints, then SAFE_STOP; mirrors M_SafeStop in plc/FB_MagBotStream.st."""
         st = self.status
         st["fault"] = int(st["fault"]) | fault
         if fault & FAULT_UNDERRUN:
             st["underruns"] = int(st["underruns"]) + 1
-        if self._external and not fault & FAULT_DRIVER:
+        if self._external:
             self._ramp = stop_ramp(self._last_pos, self._last_vel, self.cycle_period)
             self._ramp_step = 0
             self.stop_ramps.append([])
             st["state"] = STATE_STOPPING
             self._stop_cycle()
         else:
-            self._external = False
             st["state"] = STATE_SAFE_STOP
 
     def _stop_cycle(self) -> None:
-        """One cycle of the stop ramp; the last sample and StopExternalSetpointGeneration share a cycle."""
+        """One cycle of the stop ramp; its last sample and StopExternalSetpointGeneration share a cycle."""
         pos, vel, acc = self._ramp
         k = self._ramp_step
         if k < len(pos):
-            self._send(pos[k], vel[k], acc[k])
+            self._out = (pos[k], vel[k], acc[k])
             self.stop_ramps[-1].append((pos[k], vel[k], acc[k]))
             self._ramp_step = k + 1
         if self._ramp_step >= len(pos):
-            self._external = False
+            self._stop_after = True
             self.status["state"] = STATE_SAFE_STOP
+
+    def _hold(self) -> None:
+        self._out = (self._last_pos.copy(), np.zeros((2, 6)), np.zeros((2, 6)))
 
     def _send(self, pos: Any, vel: Any, acc: Any) -> None:
         """What SetExternalSetpoint does here: the plant model takes the setpoint for this cycle."""
         st = self.status
         st["set"] = pos
-        self._drive(np.asarray(pos, float), np.asarray(vel, float), np.asarray(acc, float))
         self._last_pos = np.array(pos, float)
         self._last_vel = np.array(vel, float)
         self._sent = True
+        self._drive(np.asarray(pos, float), np.asarray(vel, float), np.asarray(acc, float))
 
     def _drive(self, pos: FloatArray, vel: FloatArray, acc: FloatArray) -> None:
         """One cycle of the plant model (PLC units in and out of the status). A model that fails (a simulated
-        mover torn off its setpoint) is a driver error: the PLC's safe stop without a ramp, as on the machine."""
+        mover torn off its setpoint) is a driver error (FAULT_DRIVER, the coordinated stop), as on the machine."""
         st = self.status
         if self.model_error is not None:
             return
@@ -627,7 +712,7 @@ class PlcEmulator:
             act, wrench = self.model.execute(pos * PLC_TO_SI, vel * PLC_TO_SI, acc * PLC_TO_SI, self.cycle_period)
         except Exception as exc:  # the plant failed; report it as the driver would, keep the PLC task alive
             self.model_error = f"{type(exc).__name__}: {exc}"
-            self._safe_stop(FAULT_DRIVER)
+            self.driver_error = DRIVER_ERROR_PLANT
             return
         st["act"] = np.asarray(act, float) * SI_TO_PLC
         if self.wrench and wrench is not None:
@@ -641,10 +726,11 @@ class PlcEmulator:
             return
         tilt = self.model.imu()
         imu = self._imu
-        imu["time"] = self.status["time"]
         if tilt is None:
             imu["valid"] = 0
         else:
+            # a new sample every cycle here (the model is sampled each cycle); nSamples counts new samples only
+            imu["time"] = self.status["time"]
             imu["tilt"] = np.degrees(np.asarray(tilt, float))
             imu["samples"] = (int(imu["samples"]) + 1) % _U32
             imu["valid"] = 1
@@ -652,13 +738,48 @@ class PlcEmulator:
         self.memory.image[base : base + IMU_SIZE] = imu.tobytes()
 
     def _cycle(self) -> None:
-        """One PLC cycle: the stream state machine, then the plant model holds if no setpoint was sent."""
+        """One PLC cycle (MAIN): the stream state machine, its setpoint and stop (M_Output), then the driver."""
         self._sent = False
+        self._out = None
+        self._stop_after = False
+        external_before = self._external
         self._stream_cycle()
-        if not self._sent:
+        if self._external and self._out is None:
+            self._hold()  # never a cycle without a setpoint (FB_MagBotStream's safety net)
+        if self._out is not None and (self._external or external_before):
+            self._send(*self._out)
+            if self._pending_log is not None:
+                self._log(self._pending_log)  # with the actual pose the movers reported for this cycle
+        self._pending_log = None
+        if self._stop_after:
+            self._external = False  # StopExternalSetpointGeneration, in the cycle of the last setpoint
+        if (external_before or self._external) and not self._sent:
+            self._brake("a cycle without a setpoint")
+        if not self._sent:  # the driver holds the movers where they are
             held = np.asarray(self.status["set"], float)
             self._drive(held, np.zeros((2, 6)), np.zeros((2, 6)))
         self._write_imu()
+
+    def _setpoint_ok(self, record: np.void) -> bool:
+        """FB_MagBotStream.M_SetpointOk: finite, within the PLC's velocity limits, no step beyond one cycle's
+        worth from the last setpoint sent (or, for a stream's first, from the actual pose)."""
+        values = np.concatenate([[float(record["time"])], np.ravel(record["pos"]), np.ravel(record["vel"])])
+        values = np.concatenate([values, np.ravel(record["acc"])])
+        if not (np.all(values > -PLC_FINITE_LIMIT) and np.all(values < PLC_FINITE_LIMIT)):
+            return False
+        pos, vel = np.asarray(record["pos"], float), np.asarray(record["vel"], float)
+        margin = PLC_LIMIT_MARGIN
+        if np.any(np.hypot(vel[:, 0], vel[:, 1]) > PLC_MAX_VELOCITY_MM_S * margin):
+            return False
+        if np.any(np.abs(vel[:, 2]) > PLC_MAX_VELOCITY_MM_S * margin):
+            return False
+        if np.any(np.abs(vel[:, 3:]) > PLC_MAX_VELOCITY_DEG_S * margin):
+            return False
+        ref = np.asarray(self.status["act"], float) if self._first_setpoint else self._last_pos
+        limit = np.array([PLC_MAX_VELOCITY_MM_S] * 3 + [PLC_MAX_VELOCITY_DEG_S] * 3) * self.cycle_period * margin
+        if self._first_setpoint:
+            limit = limit + np.array([PLC_START_TOLERANCE_MM] * 3 + [PLC_START_TOLERANCE_DEG] * 3)
+        return bool(np.all(np.abs(pos - ref) <= limit[None, :]))
 
     def _stream_cycle(self) -> None:
         """One PLC cycle; mirrors the body of FB_MagBotStream in plc/FB_MagBotStream.st."""
@@ -669,62 +790,107 @@ class PlcEmulator:
         if heartbeat != self._last_heartbeat:
             self._last_heartbeat = heartbeat
             self._heartbeat_age = 0
-        else:
+        elif self._heartbeat_age <= self.heartbeat_timeout_cycles:
             self._heartbeat_age += 1
         st["heartbeat_echo"] = heartbeat
         command = self._read_u32("command")
         write_count = self._read_u32("write_count")
-        read_count = int(st["read_count"])
-        fill = (write_count - read_count) % _U32
+        fill = (write_count - int(st["read_count"])) % _U32  # assigned to a UDINT: wraps
         state = int(st["state"])
         if state == STATE_STOPPING:
             self._stop_cycle()  # commands wait until the movers are at rest
         elif command == CMD_RESET:
-            st["read_count"] = write_count
-            st["fault"] = 0
-            st["state"] = STATE_IDLE
-            self._last_flags = FLAG_REST
-            return
+            if self._external:
+                self._safe_stop(FAULT_STOP_REQUEST)  # a coupled ramp first; the reset is taken at rest
+            else:
+                st["read_count"] = write_count
+                st["fault"] = 0
+                st["state"] = STATE_IDLE
+                self._last_flags = FLAG_REST
+                self.driver_error = 0 if self.model_error is None else self.driver_error
         elif command == CMD_STOP and state != STATE_SAFE_STOP:
             self._safe_stop(FAULT_STOP_REQUEST)
         elif state != STATE_SAFE_STOP and fill > n:
             self._safe_stop(FAULT_OVERFLOW)
-        elif state == STATE_IDLE and command == CMD_STREAM and fill > 0:
-            st["state"] = STATE_STREAMING
-            self._external = True  # StartExternalSetpointGeneration on both movers
-            self._heartbeat_age = 0
-        if int(st["state"]) == STATE_STREAMING:
-            if self._heartbeat_age > self.heartbeat_timeout_cycles:
-                self._safe_stop(FAULT_HEARTBEAT)
-            elif fill > 0:
-                slot = read_count % n
-                base = self._sym["setpoints"].offset + slot * SETPOINT_SIZE
-                record = np.frombuffer(self.memory.image, SETPOINT_DTYPE, 1, base)[0].copy()
-                if int(record["seq"]) != (read_count + 1) % _U32:
-                    self._safe_stop(FAULT_SEQUENCE)
+        elif state == STATE_IDLE:
+            if command == CMD_STREAM and fill > 0:
+                if self.driver_error or not all(self.mover_enabled):
+                    self._safe_stop(FAULT_DRIVER)  # a mover not enabled (or in error) is not started
                 else:
-                    self._execute(record)
-                    st["read_count"] = (read_count + 1) % _U32
-            elif self._last_flags & FLAG_REST:
-                st["state"] = STATE_IDLE  # the motion ended at rest: StopExternalSetpointGeneration, hold
-                self._external = False
+                    self._external = True  # StartExternalSetpointGeneration on every mover
+                    self._first_setpoint = True
+                    self._last_pos = np.asarray(st["act"], float).copy()
+                    self._last_vel = np.zeros((2, 6))
+                    self._heartbeat_age = 0
+                    self._start_pending = self._start_rejected()
+                    self._start_wait = 2
+                    st["state"] = STATE_STARTING
+                    self._hold()
+        elif state == STATE_STARTING:
+            # the movers' state is read back by their Update() at the end of a cycle, before the controller has
+            # taken the start: the start's reply shows in the second cycle after it (as in the executed ST)
+            self._start_wait -= 1
+            if self._start_wait > 0:
+                self._hold()
+            elif self._start_pending:  # the feedback reports the rejection
+                self._safe_stop(FAULT_DRIVER)
             else:
-                self._safe_stop(FAULT_UNDERRUN)
+                st["state"] = STATE_STREAMING
+                self._stream_step(fill)
+        elif state == STATE_STREAMING:
+            self._stream_step(fill)
         if int(st["state"]) in (STATE_SAFE_STOP, STATE_STOPPING):
             st["read_count"] = write_count  # drop everything queued
+
+    def _stream_step(self, fill: int) -> None:
+        """M_StreamStep: one checked ring setpoint per cycle; the stream ends with its last setpoint at rest."""
+        st = self.status
+        n = self.config.buffer_size
+        if self.driver_error:
+            self._safe_stop(FAULT_DRIVER)
+        elif self._heartbeat_age > self.heartbeat_timeout_cycles:
+            self._safe_stop(FAULT_HEARTBEAT)
+        elif fill > 0:
+            read_count = int(st["read_count"])
+            base = self._sym["setpoints"].offset + (read_count % n) * SETPOINT_SIZE
+            record = np.frombuffer(self.memory.image, SETPOINT_DTYPE, 1, base)[0].copy()
+            seq_expected = (read_count + 1) % _U32  # nSeqExpected := nReadCount + 1 (a UDINT)
+            if int(record["seq"]) != seq_expected:
+                self._safe_stop(FAULT_SEQUENCE)
+            elif not self._setpoint_ok(record):
+                self._safe_stop(FAULT_SETPOINT)
+            else:
+                self._execute(record)
+                st["read_count"] = seq_expected
+                if int(record["flags"]) & FLAG_REST and fill == 1:
+                    self._stop_after = True  # the motion ended at rest: hand the movers back
+                    st["state"] = STATE_IDLE
+        elif self._last_flags & FLAG_REST:
+            self._hold()
+            self._stop_after = True
+            st["state"] = STATE_IDLE
+        else:
+            self._safe_stop(FAULT_UNDERRUN)
 
     def _execute(self, record: np.void) -> None:
         st = self.status
         st["time"] = record["time"]
-        self._send(record["pos"], record["vel"], record["acc"])
+        self._out = (np.array(record["pos"], float), np.array(record["vel"], float), np.array(record["acc"], float))
+        self._first_setpoint = False
         self._last_flags = int(record["flags"])
         if len(self.executed) < self.max_executed:
             self.executed.append(record)
+        # the log entry: the setpoint goes to the plant in M_Output, after the log (the actual pose of this cycle
+        # is the one the movers reported at its start)
+        self._pending_log = record
+
+    def _log(self, record: np.void) -> None:
+        st = self.status
         log_count = int(st["log_count"])
         entry = np.zeros(1, STATE_DTYPE)[0]
         entry["time"] = record["time"]
         entry["act"] = st["act"]
-        entry["set"] = st["set"]
+        entry["set"] = record["pos"]
         entry["wrench"] = st["wrench"]
         entry["cycle"] = st["cycle"]
         entry["seq"] = record["seq"]
@@ -742,7 +908,9 @@ def stop_ramp(
     Both movers keep their last direction and share one ramp time T, chosen so that no axis decelerates faster
     than ``decel`` (x-y as a vector, z) or ``decel_rot`` (angles): p(t) = p0 + v0 (t - t^2 / 2T),
     v(t) = v0 (1 - t/T), t = dt, 2 dt, ..., T. Sharing T keeps the pair's relative motion a straight extrapolation,
-    so the linkage is not pulled apart by two different braking profiles. Returns (pos, vel, acc), each (n, 2, 6).
+    so the linkage is not pulled apart by two different braking profiles. A ramp has at least one sample: from
+    rest (T = 0) it is one hold sample, so the stop still comes in the cycle of a setpoint. Returns
+    (pos, vel, acc), each (n, 2, 6).
     """
     p0 = np.asarray(position, float).reshape(2, 6)
     v0 = np.asarray(velocity, float).reshape(2, 6)
@@ -751,10 +919,15 @@ def stop_ramp(
         float(np.abs(v0[:, 2]).max()) / decel,
         float(np.abs(v0[:, 3:]).max()) / decel_rot,
     )
+    if not 0.0 <= ramp_time <= PLC_MAX_RAMP_TIME:  # not finite: hold where the last setpoint was
+        ramp_time, v0 = 0.0, np.zeros((2, 6))
     if ramp_time <= 0.0:
-        empty = np.empty((0, 2, 6))
-        return empty, empty, empty
-    count = max(1, math.ceil(ramp_time / period - 1e-9))
+        return p0[None].copy(), np.zeros((1, 2, 6)), np.zeros((1, 2, 6))
+    cycles = ramp_time / period
+    count = math.floor(cycles + 0.5)  # LREAL_TO_UDINT rounds; then the ceiling, as the ST does
+    if count * period < ramp_time - 1e-9:
+        count += 1
+    count = max(1, count)
     t = np.minimum(np.arange(1, count + 1) * period, ramp_time)[:, None, None]
     pos = p0 + v0 * (t - t * t / (2.0 * ramp_time))
     vel = v0 * (1.0 - t / ramp_time)

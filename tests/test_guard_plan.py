@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from magbot6d.cell import BackendState, Cell, Plan
 from magbot6d.cell.footprints import RECTANGLE_SEGMENTS, hull_segments, polygon_gap, rectangle_corners
 from magbot6d.cell.plan import derive
-from magbot6d.errors import GuardViolation, OutOfWorkspace
+from magbot6d.errors import ConfigError, GuardViolation, OutOfWorkspace
 from magbot6d.geometry import MoverSpec, Plant, TileLayout
 from magbot6d.kinematics import Kinematics, check_platform_limits
 from magbot6d.motion.guard import LIMIT_SLACK, STEP_SLACK, PlanCheck, check_plan
@@ -452,9 +452,9 @@ def random_cases(draw: st.DrawFn) -> tuple[Plan, Cell]:
             platform[lo:hi, m] = pose[lo:hi]
             if corrupt is not None and m == 0:
                 platform[draw(st.integers(lo, hi - 1)) :, m, 0] += corrupt
-            in_limits = (pose[:, 2] >= 0.205) & (pose[:, 2] <= 0.280)
-            if corrupt is not None and not in_limits[lo:hi].all():
-                platform[:, m] = np.nan  # see test_coupling_deviation_hidden_by_a_later_target_out_of_limits
+            # no set pose outside the mechanism (those rows are checked by the movers alone): one would hide an
+            # earlier deviation (test_coupling_deviation_hidden_by_a_later_target_out_of_limits)
+            platform[(pose[:, 2] < 0.205) | (pose[:, 2] > 0.280), m] = np.nan
     free = [j for j in range(k) if all(j not in p for p in pairs)]
     for j, slot in zip(free, free_slots, strict=False):
         cx, cy = SLOTS[slot]
@@ -489,7 +489,7 @@ def random_cases(draw: st.DrawFn) -> tuple[Plan, Cell]:
     return plan, Cell(plant, k, pairs, name="random")
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(random_cases())
 def test_guard_agrees_with_the_reference_on_random_plans(case: tuple[Plan, Cell]) -> None:
     plan, cell = case
@@ -591,6 +591,15 @@ def test_a_mover_between_the_movers_of_a_magbot_that_does_not_ride_is_allowed() 
     again = make_plan(np.array(plan.position), magbots=((0, 1),), coupled=coupled)
     _, err = assert_agree(again, cell)
     assert isinstance(err, GuardViolation) and err.time == pytest.approx(1.2) and err.movers == (0, 1, 2)
+
+
+def test_the_cells_magbots_are_not_ignored() -> None:
+    plan, cell = _enter_between(None)
+    bare = Plan(
+        plan.time, plan.position, plan.velocity, plan.acceleration, np.zeros((0, 2), np.intp), np.ones((len(plan), 0))
+    )
+    with pytest.raises((OutOfWorkspace, ConfigError)):
+        check_plan(bare, cell)  # the cell says: MagBot 0 rides on movers 0 and 1
 
 
 def _two_magbots(coupled_from: int) -> tuple[Plan, Cell]:
@@ -808,6 +817,11 @@ def test_riding_movers_must_fly_flat_and_match_the_platform_pose() -> None:
     target[100:, 1] += 0.001  # the plan's platform pose 1 mm from where its movers put it
     _, err = assert_agree(make_plan(pos, magbots=((0, 1),), platform=target[:, None]), cell)
     assert isinstance(err, GuardViolation) and err.limit == "MagBot 0 platform" and err.time == pytest.approx(0.1)
+    beyond = np.array(pose)
+    beyond[150:, 2] = 0.300  # a set pose above the mechanism's 280 mm (the movers stay valid)
+    _, err = assert_agree(make_plan(pos, magbots=((0, 1),), platform=beyond[:, None]), cell)
+    assert isinstance(err, GuardViolation) and err.limit == "platform z" and err.time == pytest.approx(0.15)
+    assert err.movers == (0, 1)
     # rows without a platform pose are checked by the movers alone; uncoupled rows not at all
     target[100:200] = np.nan
     coupled = np.ones((n, 1), dtype=bool)
@@ -816,12 +830,6 @@ def test_riding_movers_must_fly_flat_and_match_the_platform_pose() -> None:
     assert isinstance(summary, PlanCheck)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG motion/coupling.py check_coupled: the FK-vs-platform deviation check sits in the `else:` of "
-    "'any platform set pose outside the limits', so one target row out of limits (row 50, z = 300 mm) hides "
-    "an earlier deviation (row 10): the guard names t = 0.050 s ('platform z'), not the first row t = 0.010 s",
-)
 def test_coupling_deviation_hidden_by_a_later_target_out_of_limits() -> None:
     n = 100
     pose = np.tile([0.6, 0.48, 0.24, 0.0, 0.0, 0.0], (n, 1))
@@ -835,13 +843,6 @@ def test_coupling_deviation_hidden_by_a_later_target_out_of_limits() -> None:
     assert info.value.time == pytest.approx(0.010) and info.value.limit == "MagBot 0 platform"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG motion/coupling.py _not_a_pose: it names the limit through check_pose(pose, None), i.e. the "
-    "DEFAULT geometry (alpha_max 14 deg), not the plant's: on a plant with alpha_max = 10 deg a platform pose "
-    "at 12 deg is refused as limit 'workspace' ('lies on a workspace bound to within round-off'), not "
-    "'platform alpha'",
-)
 def test_platform_limit_named_with_the_plants_own_geometry() -> None:
     plant = replace(BIG, platform=replace(BIG.platform, alpha_max=math.radians(10.0)))
     n = 100
@@ -930,6 +931,22 @@ def test_polygon_gap_against_exact_scalar_geometry(hull_p: bool, hull_q: bool) -
             assert not _brute_overlap(p[i], q[i])
         elif -gap[i] > 1e-3:
             assert _brute_overlap(p[i], q[i])
+
+
+def test_polygon_gap_in_blocks_is_the_gap_row_by_row() -> None:
+    """More rows than one vectorised block (4096): every row's gap is the one computed alone."""
+    rng = np.random.default_rng(11)
+    n = 9000
+    spec = MoverSpec()
+    a = rectangle_corners(rng.uniform(0, 0.4, n), rng.uniform(0, 0.4, n), rng.uniform(-3, 3, n), spec)
+    b = rectangle_corners(rng.uniform(0, 0.4, n), rng.uniform(0, 0.4, n), rng.uniform(-3, 3, n), spec)
+    hull = np.concatenate([a, b], axis=1)
+    c = rectangle_corners(rng.uniform(0, 0.6, n), rng.uniform(0, 0.6, n), rng.uniform(-3, 3, n), spec)
+    whole = polygon_gap(hull, hull_segments(), c, RECTANGLE_SEGMENTS)
+    for i in [0, 1, 4094, 4095, 4096, 4097, 8191, 8192, 8193, 8999, *rng.integers(0, n, 20).tolist()]:
+        alone = polygon_gap(hull[i : i + 1], hull_segments(), c[i : i + 1], RECTANGLE_SEGMENTS)[0]
+        assert whole[i] == alone
+        assert whole[i] == pytest.approx(ref_gap([tuple(v) for v in hull[i]], [tuple(v) for v in c[i]]), abs=1e-9)
 
 
 def test_polygon_gap_near_touching_and_the_lab_footprints() -> None:

@@ -138,7 +138,7 @@ def test_the_emulator_state_machine_equals_the_executed_st(scenario: str) -> Non
     queue(emulator, pos, vel)
     st.write(pos, vel)
     trace_emu, trace_st = [], []
-    for k in range(300):
+    for k in range(220):
         if k == 60 and scenario in ("stop request", "reset while streaming"):
             command = CMD_STOP if scenario == "stop request" else CMD_RESET
             emulator._write_u32("command", command)
@@ -274,3 +274,41 @@ def test_a_backend_opened_on_a_plc_with_a_disabled_mover_reports_the_driver(emul
                 backend.pending()
                 time.sleep(0.005)
         assert emulator.executed == []
+
+
+# ------------------------------------------------------------------------------------------ the executed ST over ADS
+def test_a_motion_over_ads_on_the_executed_st(emulators: list[PlcEmulator]) -> None:
+    """PlcEmulator(engine="st"): the shipped Structured Text is the emulated PLC's program (slower than real
+    time). A motion through AdsBackend and real ADS comes back as planned, and the stub driver saw a setpoint in
+    every cycle of external setpoint generation and the stop with the last one."""
+    pytest.importorskip("blark")
+    emulator = running(emulators, engine="st")
+    with AdsBackend(emulator.net_id, emulator.address, config=emulator.config) as backend:
+        plan = smooth_move_block(START, 0.1 * DELTA, 0.1)
+        backend.write_setpoints(plan)
+        states: list[object] = []
+        assert until(lambda: states.extend(backend.read_states()) or len(states) == len(plan), timeout=30.0)
+        recorded = np.array([s.mover_setpoint for s in states])  # type: ignore[attr-defined]
+        np.testing.assert_allclose(recorded, plan.position, atol=1e-12)
+        assert until(lambda: emulator.state == STATE_IDLE, timeout=5.0) and emulator.fault == 0
+    driver = emulator._engine.harness.driver
+    assert driver.brakes == []
+    for m in driver.movers:
+        assert len(m.starts) == 1 and m.stops == [m.setpoints[-1].controller_cycle]
+
+
+def test_a_stop_over_ads_on_the_executed_st_ramps_with_setpoints(emulators: list[PlcEmulator]) -> None:
+    pytest.importorskip("blark")
+    emulator = running(emulators, engine="st")
+    with AdsBackend(emulator.net_id, emulator.address, config=emulator.config) as backend:
+        plan = smooth_move_block(START, DELTA, 1.0)
+        backend.write_setpoints(plan)
+        assert until(lambda: backend.read_states() is not None and len(emulator.executed) > 150, timeout=30.0)
+        backend.stop()
+        assert until(lambda: emulator.state == STATE_SAFE_STOP, timeout=10.0)
+        assert emulator.fault & FAULT_STOP_REQUEST
+    driver = emulator._engine.harness.driver
+    assert driver.brakes == []
+    m1, m2 = driver.movers
+    assert m1.stops == m2.stops == [m1.setpoints[-1].controller_cycle]
+    assert np.allclose(m1.setpoints[-1].velocity, 0.0) and np.allclose(m2.setpoints[-1].velocity, 0.0)

@@ -78,6 +78,7 @@ def _strip_vars(declaration: str) -> str:
 def test_blark_reads_the_generated_files_into_the_sources_code() -> None:
     """blark's TwinCAT project loader (blark.solution) takes the generated files apart into the very declaration
     and implementation texts split from the .st sources, which blark parses."""
+    pytest.importorskip("blark")
     from blark.solution import TcSource
 
     objects = {obj.name: obj for obj in load_objects()}

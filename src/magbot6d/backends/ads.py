@@ -661,6 +661,10 @@ class AdsBackend:
         free = n - (self._write_count - self._read_count)
         beat = self._heartbeat_part()
         per_request = self.config.setpoints_per_request
+        if free == n and self._queued > 0:
+            # an empty ring gets setpoints: the watchdog's time for their consumption starts now (the PLC first
+            # starts external setpoint generation on every mover, which takes it a few cycles: STARTING)
+            self._t_progress = time.monotonic()
         while free > 0 and self._queued > 0:
             take = min(free, per_request, self._queued)
             records = self._take(take)

@@ -433,6 +433,9 @@ class PlcEmulator:
         model: the plant the emulated PLC drives (default :class:`EchoModel`); ``self.model`` may be changed by
             a test while the emulator runs (under ``self.memory.lock``).
         imu: serve the optional IMU symbol (``[ads.symbols] imu``, ST_MagBotImu) with ``model.imu()`` each cycle.
+        engine: ``"python"`` (default): this module's twin of FB_MagBotStream, in real time; ``"st"``: the shipped
+            Structured Text itself, executed by :mod:`magbot6d.plc.interpreter` against stubs of the TF5430 movers
+            (needs the ``plc`` extra; a few ms a cycle, so slower than real time: for functional tests).
         lifetime_s: the emulator and its server stop by themselves after this long.
         symbol_overrides: symbol name -> (size, type name) to serve a deliberately wrong map (tests).
     """
@@ -450,6 +453,7 @@ class PlcEmulator:
         omit_symbols: tuple[str, ...] = (),
         model: PlantModel | None = None,
         imu: bool = False,
+        engine: str = "python",
     ) -> None:
         self.config = config or AdsConfig()
         self.cycle_period = self.config.cycle_period
@@ -475,6 +479,9 @@ class PlcEmulator:
             size, type_name = overrides.get("imu", (size, type_name))
             self._sym["imu"] = self.memory.add(name, size, constants.ADST_BIGTYPE, type_name)
         self.model: PlantModel = model if model is not None else EchoModel()
+        if engine not in ("python", "st"):
+            raise ValueError(f"engine must be 'python' or 'st', got {engine!r}")
+        self._engine: Any = None  # magbot6d.plc.runtime.StEngine with engine="st" (set once the image exists)
         self.model_error: str | None = None
         """Why the plant model failed (the emulated driver error), or None."""
         self._imu = np.zeros(1, IMU_DTYPE)[0]
@@ -530,6 +537,10 @@ class PlcEmulator:
         self.address = f"127.0.0.1:{self.port}"
         """What to give the backend as its IP address (AdsLib accepts ``ip:port``)."""
         self._write_status()
+        if engine == "st":
+            from magbot6d.plc.runtime import StEngine
+
+            self._engine = StEngine(self)
 
     # ------------------------------------------------------------------ life cycle
     def start(self) -> PlcEmulator:
@@ -621,6 +632,9 @@ class PlcEmulator:
             if now > self.lifetime_s:
                 break
             due = int(now / self.cycle_period) - done
+            if self._engine is not None and due > 0:
+                due = 1  # the executed ST is slower than real time: one cycle at a time, the client in between
+                done = int(now / self.cycle_period) - 1
             if due > 0:
                 if not self._frozen:
                     with self.memory.lock:
@@ -739,6 +753,9 @@ class PlcEmulator:
 
     def _cycle(self) -> None:
         """One PLC cycle (MAIN): the stream state machine, its setpoint and stop (M_Output), then the driver."""
+        if self._engine is not None:
+            self._engine.cycle()
+            return
         self._sent = False
         self._out = None
         self._stop_after = False

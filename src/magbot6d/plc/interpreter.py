@@ -152,6 +152,12 @@ class Elementary(StType):
         return 0
 
     def coerce(self, value: Any) -> Any:
+        cls = value.__class__
+        if cls is float and (self.name == "LREAL" or self.name == "REAL"):
+            return value
+        if cls is int and self.name in _INT_RANGES:
+            low, high = _INT_RANGES[self.name]
+            return value if low <= value <= high else wrap_int(value, self.name)
         if self.name == "BOOL":
             if isinstance(value, bool):
                 return value
@@ -270,14 +276,20 @@ class ArrayValue:
         self.data = data
 
     def flat_index(self, index: tuple[int, ...]) -> int:
-        bounds = self.type.bounds
-        if len(index) != len(bounds):
+        spec = self.type.__dict__.get("_spec")
+        if spec is None:
+            bounds = self.type.bounds
+            spec = tuple(
+                (low, high, math.prod(h - lo + 1 for lo, h in bounds[k + 1 :])) for k, (low, high) in enumerate(bounds)
+            )
+            self.type.__dict__["_spec"] = spec
+        if len(index) != len(spec):
             raise StError(f"{len(index)} subscripts for an {self.type}")
         flat = 0
-        for i, (low, high) in zip(index, bounds, strict=True):
-            if not isinstance(i, int) or isinstance(i, bool) or not low <= i <= high:
+        for i, (low, high, stride) in zip(index, spec):  # noqa: B905 - lengths checked above
+            if i.__class__ is not int or not low <= i <= high:
                 raise StUndefined(f"index {i!r} outside [{low}..{high}] of an {self.type}")
-            flat = flat * (high - low + 1) + (i - low)
+            flat += (i - low) * stride
         return flat
 
     def __repr__(self) -> str:

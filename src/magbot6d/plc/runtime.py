@@ -410,3 +410,120 @@ def ramp_move(start: Any, velocity: Any, cycles: int, accel_cycles: int = 20) ->
     vel = scale[:, None, None] * velocity[None]
     pos = start[None] + np.cumsum(vel * dt, axis=0)
     return pos, vel
+
+
+# ---------------------------------------------------------------------------------------------- the emulator's engine
+def _snake(name: str) -> str:
+    import re
+
+    bare = name[1:] if len(name) > 1 and name[0] in "afnbs" and name[1].isupper() else name
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", bare).lower()
+
+
+def to_record(value: StructValue, dtype: np.dtype) -> np.void:
+    """An ST struct value as a record of the contract's numpy dtype (fields matched by name: aPos -> pos)."""
+    record = np.zeros(1, dtype)[0]
+    for name, _t in value.type.fields:
+        plain = to_plain(value.values[name.lower()])
+        record[_snake(name)] = np.asarray(plain).reshape(np.shape(record[_snake(name)]))
+    return record
+
+
+def from_record(value: StructValue, record: np.void) -> None:
+    """Fill an ST struct value from a record of the contract's dtype."""
+    for name, _t in value.type.fields:
+        field = np.asarray(record[_snake(name)])
+        current = value.values[name.lower()]
+        if hasattr(current, "data"):
+            current.data[:] = [float(v) if field.dtype.kind == "f" else int(v) for v in field.ravel()]
+        else:
+            value.values[name.lower()] = float(field) if field.dtype.kind == "f" else int(field)
+
+
+class StEngine:
+    """The shipped ST as the emulated PLC's program (``PlcEmulator(engine="st")``): each cycle the contract's
+    variables go from the emulator's process image into the ST's GVL, ``MAIN`` runs (with its tasks), the stub
+    controller hands the setpoints it received to the emulator's plant model, and the status, the new log entries
+    and the IMU go back into the image. It runs as fast as the interpreter allows (a few ms a cycle), not in real
+    time: the functional path of the code that goes to the machine, over real ADS."""
+
+    def __init__(self, emulator: Any, plc: str | Path | None = None) -> None:
+        from magbot6d.backends.ads_config import SETPOINT_DTYPE
+
+        self.emulator = emulator
+        self.harness = StHarness(plc, initial=np.asarray(emulator.status["act"], float))
+        self._setpoint_dtype = SETPOINT_DTYPE
+        self._imu_counter = 0
+        gvl = self.harness.gvl
+        gvl["nContractVersion"] = emulator.read_u32("version") if "version" in emulator._sym else 0
+
+    def cycle(self) -> None:
+        from magbot6d.backends.ads_config import (
+            PLC_TO_SI,
+            SETPOINT_SIZE,
+            SI_TO_PLC,
+            STATE_DTYPE,
+            STATE_SIZE,
+            STATUS_DTYPE,
+            STATUS_SIZE,
+        )
+
+        emu, h, gvl = self.emulator, self.harness, self.harness.gvl
+        image, sym = emu.memory.image, emu._sym
+        for key, name in (("write_count", "nWriteCount"), ("heartbeat", "nHeartbeat"), ("command", "nCommand")):
+            gvl[name] = emu._read_u32(key)
+        status = gvl["stStatus"]
+        read_count = int(status["nReadCount"])
+        size = int(gvl["cBufferSize"])
+        slot = read_count % size
+        base = sym["setpoints"].offset + slot * SETPOINT_SIZE
+        record = np.frombuffer(image, self._setpoint_dtype, 1, base)[0].copy()
+        from_record(gvl["aSetpoints"].data[slot], record)
+        if "imu" in sym:
+            tilt = emu.model.imu()
+            main = h.program.program("MAIN")
+            main["bImuOk"] = tilt is not None
+            if tilt is not None:
+                self._imu_counter = (self._imu_counter + 1) % (1 << 16)
+                main["nImuCounter"] = self._imu_counter
+                main["fImuAlpha"], main["fImuBeta"] = (float(v) for v in np.degrees(np.asarray(tilt, float)))
+        log_before = int(status["nLogCount"])
+        h.cycle()
+        # the stub controller's setpoints of this cycle drive the plant model (holding where none came)
+        received = [
+            m.setpoints[-1] if m.setpoints and m.setpoints[-1].controller_cycle == h.driver.controller_cycle else None
+            for m in h.driver.movers
+        ]
+        pos = np.array([r.position if r else m.position for r, m in zip(received, h.driver.movers, strict=True)])
+        vel = np.array([r.velocity if r else (0.0,) * 6 for r in received])
+        acc = np.array([r.acceleration if r else (0.0,) * 6 for r in received])
+        if emu.model_error is None:
+            try:
+                act, wrench = emu.model.execute(pos * PLC_TO_SI, vel * PLC_TO_SI, acc * PLC_TO_SI, emu.cycle_period)
+            except Exception as exc:  # a failed plant: a driver error, as on the machine
+                emu.model_error = f"{type(exc).__name__}: {exc}"
+                for m in h.driver.movers:
+                    m.error_code = 0x4E03
+            else:
+                for m, a in zip(h.driver.movers, np.asarray(act, float) * SI_TO_PLC, strict=True):
+                    m.position = tuple(float(v) for v in a)
+                h.xpu.forces_valid = bool(emu.wrench and wrench is not None)
+                if wrench is not None:
+                    h.xpu.forces = {i + 1: tuple(float(v) for v in w) for i, w in enumerate(np.asarray(wrench))}
+        if int(status["nReadCount"]) != read_count and len(emu.executed) < emu.max_executed:
+            emu.executed.append(record)
+        # back into the image: the status, the new log entries, the IMU
+        emu.status = to_record(status, STATUS_DTYPE)
+        base = sym["status"].offset
+        image[base : base + STATUS_SIZE] = emu.status.tobytes()
+        log_size = int(gvl["cLogSize"])
+        log = gvl["aStateLog"].data
+        for k in range(log_before, log_before + (int(status["nLogCount"]) - log_before) % (1 << 32)):
+            entry = to_record(log[k % log_size], STATE_DTYPE)
+            base = sym["state_log"].offset + (k % log_size) * STATE_SIZE
+            image[base : base + STATE_SIZE] = entry.tobytes()
+        if "imu" in sym:
+            from magbot6d.backends.ads_config import IMU_DTYPE, IMU_SIZE
+
+            base = sym["imu"].offset
+            image[base : base + IMU_SIZE] = to_record(gvl["stImu"], IMU_DTYPE).tobytes()

@@ -514,6 +514,17 @@ class PlcEmulator:
         """The emulated driver rejects StartExternalSetpointGeneration (e.g. another command still active)."""
         self.driver_error = 0
         """The emulated MCTOPLC.STD.ErrorCode (non-zero: FAULT_DRIVER while streaming; cleared by a reset)."""
+        margin = PLC_LIMIT_MARGIN
+        self._check_speed_xy = (PLC_MAX_VELOCITY_MM_S * margin) ** 2
+        self._check_speed = np.array(
+            [np.inf, np.inf, PLC_MAX_VELOCITY_MM_S * margin] + [PLC_MAX_VELOCITY_DEG_S * margin] * 3
+        )
+        self._check_step = (
+            np.array([PLC_MAX_VELOCITY_MM_S] * 3 + [PLC_MAX_VELOCITY_DEG_S] * 3) * self.cycle_period * margin
+        )
+        self._check_start_step = self._check_step + np.array(
+            [PLC_START_TOLERANCE_MM] * 3 + [PLC_START_TOLERANCE_DEG] * 3
+        )
         self.brakes: list[tuple[int, str]] = []
         """(PLC cycle, why) of every cycle in which a mover was left without a setpoint and braked on its own
         (TF5430's reaction); the emulated PLC program never does this, the list guards that."""
@@ -780,23 +791,16 @@ class PlcEmulator:
     def _setpoint_ok(self, record: np.void) -> bool:
         """FB_MagBotStream.M_SetpointOk: finite, within the PLC's velocity limits, no step beyond one cycle's
         worth from the last setpoint sent (or, for a stream's first, from the actual pose)."""
-        values = np.concatenate([[float(record["time"])], np.ravel(record["pos"]), np.ravel(record["vel"])])
-        values = np.concatenate([values, np.ravel(record["acc"])])
-        if not (np.all(values > -PLC_FINITE_LIMIT) and np.all(values < PLC_FINITE_LIMIT)):
+        values = np.frombuffer(record.tobytes(), "<f8", 37)  # fTime, aPos, aVel, aAcc
+        if not np.abs(values).max() < PLC_FINITE_LIMIT:  # NaN fails the comparison too
             return False
-        pos, vel = np.asarray(record["pos"], float), np.asarray(record["vel"], float)
-        margin = PLC_LIMIT_MARGIN
-        if np.any(np.hypot(vel[:, 0], vel[:, 1]) > PLC_MAX_VELOCITY_MM_S * margin):
+        pos, vel = values[1:13].reshape(2, 6), values[13:25].reshape(2, 6)
+        speed = np.abs(vel)
+        if (vel[:, 0] ** 2 + vel[:, 1] ** 2).max() > self._check_speed_xy or (speed > self._check_speed).any():
             return False
-        if np.any(np.abs(vel[:, 2]) > PLC_MAX_VELOCITY_MM_S * margin):
-            return False
-        if np.any(np.abs(vel[:, 3:]) > PLC_MAX_VELOCITY_DEG_S * margin):
-            return False
-        ref = np.asarray(self.status["act"], float) if self._first_setpoint else self._last_pos
-        limit = np.array([PLC_MAX_VELOCITY_MM_S] * 3 + [PLC_MAX_VELOCITY_DEG_S] * 3) * self.cycle_period * margin
         if self._first_setpoint:
-            limit = limit + np.array([PLC_START_TOLERANCE_MM] * 3 + [PLC_START_TOLERANCE_DEG] * 3)
-        return bool(np.all(np.abs(pos - ref) <= limit[None, :]))
+            return bool((np.abs(pos - np.asarray(self.status["act"], float)) <= self._check_start_step).all())
+        return bool((np.abs(pos - self._last_pos) <= self._check_step).all())
 
     def _stream_cycle(self) -> None:
         """One PLC cycle; mirrors the body of FB_MagBotStream in plc/FB_MagBotStream.st."""
@@ -892,7 +896,7 @@ class PlcEmulator:
     def _execute(self, record: np.void) -> None:
         st = self.status
         st["time"] = record["time"]
-        self._out = (np.array(record["pos"], float), np.array(record["vel"], float), np.array(record["acc"], float))
+        self._out = (record["pos"], record["vel"], record["acc"])  # the record is this cycle's own copy
         self._first_setpoint = False
         self._last_flags = int(record["flags"])
         if len(self.executed) < self.max_executed:

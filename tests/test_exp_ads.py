@@ -60,7 +60,10 @@ def test_control_params_on_the_emulator_gives_a_verdict(make_emulator: MakeEmula
     assert s["param_set"] == 1 and s["torque_rms_nm"] == pytest.approx(0.0, abs=1e-9)
     assert s["torque_detector_oscillating"] is False  # a constant torque does not ring
     assert data["platform_alpha"] is None and "motion capture" in data["platform_alpha_note"]
-    assert (tmp_path / "record.csv").is_file() and (tmp_path / "report.md").is_file()
+    assert s["alpha_rms_deg"] is None and s["platform_oscillates"] is None and data["agreement"] is None
+    assert data["reproduces_paper"] is None and data["extra"] == {}  # the paper's runs need set switching
+    assert "the user states set 1" in data["param_set_note"] and data["backend"] == "ads"
+    assert Path(data["record"]).is_file() and (tmp_path / "report.md").is_file()
 
 
 def test_control_params_without_wrenches_says_so(make_emulator: MakeEmulator, tmp_path: Path) -> None:

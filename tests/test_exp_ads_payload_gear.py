@@ -130,24 +130,32 @@ def last_json(output: str) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------- payload
+def by_hand(model: PayloadStatics) -> Callable[[float, tuple[float, float] | None], None]:
+    """The person who places the payload: the model carries what they put on (labelled as the grid labels it)."""
+    from magbot6d.experiments.payload import BASELINE
+
+    def place(mass: float, position: tuple[float, float] | None) -> None:
+        label = BASELINE if position is None else "x{}y{}".format(*("-0+"[int(np.sign(v)) + 1] for v in position))
+        model.place(label, mass, position)
+
+    return place
+
+
 def test_payload_on_the_machine_shows_the_grid(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    from magbot6d.experiments.machine_payload import BASELINE, run_machine_payload
+    from magbot6d.experiments.payload import BASELINE, ManualPlacement, run_payload
 
     model = PayloadStatics()
     emulator = make_emulator(model=model, wrench=True)
     mass = 0.5
     with AdsBackend(emulator.net_id, emulator.address) as backend:
-        metrics = run_machine_payload(
-            tmp_path,
-            backend,
-            lambda label, position: model.place(label, mass, position),
-            mass=mass,
-            hold=0.3,
-            settle=0.15,
-            progress=False,
-        )
+        placement = ManualPlacement(backend, by_hand(model))
+        result = run_payload(tmp_path, placement, mass=mass, hold=0.3, settle=0.15, progress=False, backend_name="ads")
+    metrics = result.to_json()
     assert model.placed[0] == BASELINE and len(model.placed) == 10
+    assert model.placed[1:] == list(metrics["samples"])  # the grid, in the order it was asked for
     assert metrics["estimate"] is None and "dozens" in metrics["estimate_note"]
+    assert metrics["estimator_test"] == [] and metrics["setup"]["scope_noise"] is None  # measured: no noise added
+    assert metrics["setup"]["param_set"] is None  # configured in the driver
     assert metrics["backend"] == "ads" and set(metrics["samples"]) == set(metrics["delta_f"])
     assert len(metrics["samples"]) == 9 and metrics["baseline"]["position_mm"] is None
     # the baseline carries no payload: each mover W0 on z
@@ -169,7 +177,7 @@ def test_payload_on_the_machine_shows_the_grid(make_emulator: MakeEmulator, tmp_
     assert metrics["pca_explained_variance"][0] > 0.99
     # the payload's share of the summed yaw torques comes back through the model's gear ratios
     assert metrics["load_path"]["max_abs_delta_fz_n"] == pytest.approx(2 * mass * G * 0.06 / d, abs=0.01)
-    assert (tmp_path / "holds" / f"{BASELINE}.csv").is_file() and (tmp_path / "holds" / "x+y-.csv").is_file()
+    assert (tmp_path / "holds" / f"{BASELINE}.npz").is_file() and (tmp_path / "holds" / "x+y-.npz").is_file()
     assert (tmp_path / "payload_pca.png").is_file() and "estimator" in (tmp_path / "report.md").read_text()
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["pca_explained_variance"] == pytest.approx(metrics["pca_explained_variance"])
@@ -180,23 +188,24 @@ def test_payload_cli_prompts_a_person_and_prints_one_json(
     make_emulator: MakeEmulator, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from magbot6d.commands import experiments
-    from magbot6d.experiments import machine_payload
+    from magbot6d.experiments import payload
 
     model = PayloadStatics()
     emulator = make_emulator(model=model, wrench=True)
-    original = machine_payload.placement_prompt
+    original = payload.placement_prompt
+    hand = by_hand(model)
 
-    def prompt(mass: float, reader: object = None, writer: object = None) -> Callable[..., None]:
-        ask = original(mass)  # reads the CliRunner's stdin, writes the prompt on stderr
+    def prompt(reader: object = None, writer: object = None) -> Callable[..., None]:
+        ask = original()  # reads the CliRunner's stdin, writes the prompt on stderr
 
-        def place(label: str, position: tuple[float, float] | None) -> None:
-            ask(label, position)
-            model.place(label, mass, position)  # the person put it there and pressed Enter
+        def place(mass: float, position: tuple[float, float] | None) -> None:
+            ask(mass, position)
+            hand(mass, position)  # the person put it there and pressed Enter
 
         return place
 
     monkeypatch.setattr(experiments, "_interactive", lambda: True)
-    monkeypatch.setattr(machine_payload, "placement_prompt", prompt)
+    monkeypatch.setattr(payload, "placement_prompt", prompt)
     args = ["experiment", "payload", *machine(emulator), "--mass", "0.8", "--grid-spacing", "50"]
     args += ["--hold", "0.25", "--settle", "0.15", "--json", "--no-progress", "--out", str(tmp_path)]
     result = runner.invoke(app, args, input="\n" * 10)
@@ -204,20 +213,22 @@ def test_payload_cli_prompts_a_person_and_prints_one_json(
     data = last_json(result.stdout)
     assert data["setup"]["payload_kg"] == 0.8 and data["setup"]["grid_spacing_mm"] == 50.0
     assert data["samples"]["x+y+"]["position_mm"] == [50.0, 50.0]
-    assert "place the 0.8 kg payload at x-y+ (-50, +50) mm from the platform centre" in result.output
-    assert len(model.placed) == 10
+    assert "place the 0.8 kg payload at (-50, +50) mm from the platform centre" in result.output
+    assert "take every payload off the platform" in result.output
+    assert len(model.placed) == 10 and model.placed[1] == "x-y+"
 
 
 def test_payload_without_wrenches_refuses_before_moving(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    from magbot6d.experiments.machine_payload import run_machine_payload
+    from magbot6d.experiments.payload import ManualPlacement, run_payload
 
     emulator = make_emulator(wrench=False)
-    placed: list[str] = []
-    with (
-        AdsBackend(emulator.net_id, emulator.address) as backend,
-        pytest.raises(ConfigError, match=r"no controller wrenches.*payload needs both movers"),
-    ):
-        run_machine_payload(tmp_path, backend, lambda label, pos: placed.append(label), progress=False)
+    placed: list[object] = []
+    with AdsBackend(emulator.net_id, emulator.address) as backend:
+        with pytest.raises(ConfigError, match=r"no controller wrenches.*payload needs both movers"):
+            run_payload(tmp_path, ManualPlacement(backend, lambda m, pos: placed.append(pos)), progress=False)
+        # and without anyone to place it, the study names the capability it lacks
+        with pytest.raises(ConfigError, match="experiment payload needs PayloadPlacement, which the AdsBackend"):
+            run_payload(tmp_path, backend, progress=False)
     assert placed == [] and emulator.executed == []
 
 
@@ -230,16 +241,14 @@ def test_payload_cli_refuses_without_a_person(make_emulator: MakeEmulator, tmp_p
 
 
 def test_payload_prompt_end_of_input_is_a_clear_error() -> None:
-    from magbot6d.experiments.machine_payload import NOBODY_TO_PLACE, placement_prompt
+    from magbot6d.experiments.payload import NOBODY_TO_PLACE, placement_prompt
 
     asked = io.StringIO()
-    place = placement_prompt(0.5, io.StringIO("\n"), asked)
-    place("x-y+", (-0.06, 0.06))
-    assert "place the 0.5 kg payload at x-y+ (-60, +60) mm from the platform centre, then press Enter" in (
-        asked.getvalue()
-    )
+    place = placement_prompt(io.StringIO("\n"), asked)
+    place(0.5, (-0.06, 0.06))
+    assert "place the 0.5 kg payload at (-60, +60) mm from the platform centre, then press Enter" in asked.getvalue()
     with pytest.raises(ConfigError) as caught:
-        place("x0y+", (0.0, 0.06))
+        place(0.5, (0.0, 0.06))
     assert str(caught.value) == NOBODY_TO_PLACE and "terminal" in NOBODY_TO_PLACE
 
 

@@ -59,10 +59,13 @@ def test_detector_fit_and_errors() -> None:
 
 def test_detector_on_simulated_stable_and_oscillating_runs() -> None:
     pytest.importorskip("mujoco")
-    from magbot6d.experiments.control_params import hold_run
+    from magbot6d.experiments.control_params import TORQUE_NOISE_NM, hold_run, simulated_plant
 
-    ringing = hold_run(0, 1.0, duration=2.0, seed=5)
-    still = hold_run(2, 1.0, duration=2.0, seed=5)
+    backend = simulated_plant(seed=5)
+    ringing = hold_run(backend, 0, 1.0, duration=2.0, seed=5, torque_noise=TORQUE_NOISE_NM)
+    still = hold_run(backend, 2, 1.0, duration=2.0, seed=5, torque_noise=TORQUE_NOISE_NM)
+    backend.close()
+    assert ringing.platform_alpha is not None and still.platform_alpha is not None
     det = OscillationDetector()  # the default threshold, not learnt on these runs
     window = ringing.time >= 1.0
     assert det.is_oscillating(ringing.torque[window], ringing.period)

@@ -51,7 +51,7 @@ def test_estimator_recovers_a_linear_statics_model() -> None:
 
 def test_quick_payload_run_contract(tmp_path) -> None:
     pytest.importorskip("mujoco")
-    metrics = payload.run_payload(tmp_path, quick=True, progress=False)
+    metrics = payload.run_payload(tmp_path, quick=True, progress=False).to_json()
     assert len(metrics["pca_explained_variance"]) == 2
     est = metrics["estimate"]
     for key in ("position_error_mm", "mass_error_g"):
@@ -69,3 +69,64 @@ def test_quick_payload_run_contract(tmp_path) -> None:
     assert saved["estimate"]["position_error_mm"]["median"] == pytest.approx(est["position_error_mm"]["median"])
     assert (tmp_path / "payload_pca.png").stat().st_size > 10_000
     assert "Eq. 8" in (tmp_path / "report.md").read_text()
+    # one implementation: the empty baseline and the grid were held through the one loop, their records kept
+    assert metrics["baseline"]["position_mm"] is None and metrics["setup"]["param_set"] == 2
+    assert metrics["baseline"]["cycles"] == 500 and metrics["backend"] == "sim"
+    assert metrics["pca_grid"]["affine_r_squared"]["x"] > 0.9
+    from magbot6d.cell.record import Record
+
+    record = Record.load(metrics["samples"]["x+y-"]["record"])
+    assert record.wrench is not None and len(record) == 1001
+    assert record.platform_actual is not None  # the simulation's truth beside the controllers' wrenches
+
+
+def test_sim_backend_places_a_payload_as_a_scene_edit() -> None:
+    pytest.importorskip("mujoco")
+    from magbot6d.backends.factory import open_backend
+    from magbot6d.cell.capabilities import ControlParameterSets, PayloadPlacement
+    from magbot6d.errors import BackendError
+    from magbot6d.motion.run import platform_pose_now
+
+    backend = open_backend("sim", start_pose=payload.PAPER_POSE, wrench_feedforward=False)
+    assert isinstance(backend, PayloadPlacement) and isinstance(backend, ControlParameterSets)
+    empty = backend.current_state().mover_wrench
+    backend.set_param_set(2)
+    backend.place_payload(0.5, (0.06, 0.0))
+    sim = backend.simulation  # type: ignore[attr-defined]
+    assert sim.param_set == 2 and [(p.mass, p.position) for p in sim.index.payloads] == [(0.5, (0.06, 0.0))]
+    assert platform_pose_now(backend) == pytest.approx(payload.PAPER_POSE, abs=1e-9)  # reset where it stood
+    loaded = backend.current_state().mover_wrench
+    assert empty is not None and loaded is not None
+    # 0.5 kg: about m g more on the two movers' z forces together, the moment in the tilt torques
+    assert (loaded[:, 2].sum() - empty[:, 2].sum()) == pytest.approx(0.5 * 9.80665, rel=0.02)
+    backend.remove_payload()
+    assert backend.simulation.index.payloads == ()  # type: ignore[attr-defined]
+    from magbot6d.motion.trajectory import PlatformTrajectory
+
+    backend.write_setpoints(PlatformTrajectory.dwell(payload.PAPER_POSE, 0.01).to_setpoints())
+    with pytest.raises(BackendError, match="queued"):
+        backend.place_payload(0.5, (0.0, 0.0))
+    backend.close()
+
+
+def test_a_backend_without_placement_is_refused_before_anything_moves(tmp_path) -> None:
+    pytest.importorskip("mujoco")
+    from magbot6d.backends.factory import open_backend
+
+    inner = open_backend("sim", start_pose=payload.PAPER_POSE, wrench_feedforward=False)
+    moved: list[int] = []
+
+    class Plain(payload.ManualPlacement):
+        """The backend protocol only: no PayloadPlacement."""
+
+        place_payload = None  # type: ignore[assignment]
+        remove_payload = None  # type: ignore[assignment]
+
+        def write_setpoints(self, block) -> None:  # type: ignore[no-untyped-def]
+            moved.append(len(block))
+            super().write_setpoints(block)
+
+    with pytest.raises(ConfigError, match="experiment payload needs PayloadPlacement"):
+        payload.run_payload(tmp_path, Plain(inner, lambda m, p: None), progress=False)
+    assert moved == []
+    inner.close()

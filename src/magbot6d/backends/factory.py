@@ -27,6 +27,8 @@ def open_backend(
     cycle_period: float = 0.001,
     seed: int = 0,
     param_set: int = 1,
+    perturbation: float = 0.0,
+    wrench_feedforward: bool = True,
     plc: str | None = None,
     ip: str | None = None,
 ) -> Backend:
@@ -40,6 +42,9 @@ def open_backend(
         cycle_period: seconds per setpoint; the simulation steps at this period.
         seed: simulation seed.
         param_set: alpha/beta control parameter set of the simulation (paper Sec. VII-C).
+        perturbation: the simulation's random mover velocity kick after each reset, m/s (std; ignored by ``ads``).
+        wrench_feedforward: the simulation feeds the MagBot's inverse dynamics forward
+            (:class:`~magbot6d.backends.sim.SimBackend`; ``ads`` takes it from the plant TOML's ``[ads]``).
         plc: AMS net id of the PLC (``ads``; None: the plant TOML's ``[ads] ams_net_id``).
         ip: the PLC's address, optionally ``ip:port`` (``ads``).
     """
@@ -49,9 +54,9 @@ def open_backend(
         from magbot6d.backends.sim import SimBackend
         from magbot6d.sim import Simulation
 
-        simulation = Simulation(plant, param_set=param_set, seed=seed, timestep=cycle_period)
+        simulation = Simulation(plant, param_set=param_set, seed=seed, timestep=cycle_period, perturbation=perturbation)
         simulation.reset(None if start_pose is None else tuple(start_pose))
-        return SimBackend(simulation, cycle_period=cycle_period)
+        return SimBackend(simulation, cycle_period=cycle_period, wrench_feedforward=wrench_feedforward)
     if name == "ads":
         try:
             from magbot6d.backends.ads import open_ads_backend

@@ -36,8 +36,8 @@ from magbot6d.backends.base import BackendState, SetpointBlock
 from magbot6d.errors import BackendError, ConfigError, SimulationError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.sim import Payload, Simulation
     from magbot6d.sim.dynamics import MagBotDynamics
-    from magbot6d.sim import Simulation
 
 FloatArray = NDArray[np.float64]
 
@@ -170,6 +170,65 @@ class SimBackend:
         if not self._closed:
             self.stop()
             self._closed = True
+
+    # ------------------------------------------------------------------ ControlParameterSets, PayloadPlacement
+    def set_param_set(self, param_set: int) -> None:
+        """:class:`~magbot6d.cell.capabilities.ControlParameterSets`: switch every mover's alpha/beta axes to
+        parameter set 0, 1 or 2 (paper Sec. VII-C; bumpless, :meth:`magbot6d.sim.Simulation.set_param_set`)."""
+        if self._closed:
+            raise BackendError("SimBackend is closed; create a new one")
+        self._sim.set_param_set(param_set)
+
+    def place_payload(self, mass: float, position: tuple[float, float]) -> None:
+        """:class:`~magbot6d.cell.capabilities.PayloadPlacement`, as a scene edit: ``mass`` kg at ``position``
+        (x, y on the platform, m) on this backend's MagBot (replacing a payload put there before).
+
+        The simulation is rebuilt with the payload (the same plant, parameter set, timestep, seed and perturbation)
+        and reset at the platform pose commanded now, where the controllers settle under the new load, as after a
+        person put it on; a simulation with a ``perturbation`` gives the movers its kick again. :attr:`simulation`
+        is the new one from here on. Refused while setpoints are queued, and with an ``on_step`` hook (it refers to
+        the old simulation); a ``scene_edit`` the simulation was built with is not carried over.
+        """
+        from magbot6d.sim import Payload
+
+        self._rebuild(Payload(float(mass), (float(position[0]), float(position[1])), magbot=self._magbot))
+
+    def remove_payload(self) -> None:
+        """Take the payload off this backend's MagBot (a scene edit, as :meth:`place_payload`)."""
+        self._rebuild(None)
+
+    def _rebuild(self, payload: Payload | None) -> None:
+        from magbot6d.kinematics import Kinematics
+        from magbot6d.sim import Simulation
+
+        if self._closed:
+            raise BackendError("SimBackend is closed; create a new one")
+        if self._pending:
+            raise BackendError(f"cannot edit the scene while {self._pending} setpoints are queued; let them run first")
+        if self._on_step is not None:
+            raise ConfigError("a SimBackend with an on_step hook cannot rebuild its scene (the hook holds the old one)")
+        old = self._sim
+        kin = Kinematics(old.plant.platform)
+        poses = [tuple(kin.forward(pair[0], pair[1])) for pair in np.asarray(old.get_state().setpoints)]
+        payloads = [p for p in old.index.payloads if p.magbot != self._magbot]
+        new = Simulation(
+            old.plant,
+            old.magbots,
+            old.param_set,
+            old.timestep,
+            (*payloads, payload) if payload is not None else tuple(payloads),
+            old.seed,
+            perturbation=old.perturbation,
+            table_height=old.index.options.table_height,
+            settle_time=old.settle_time,
+        )
+        new.reset(poses[0] if old.magbots == 1 else poses)
+        self._sim = new
+        self._dynamics = None
+        self._wrench_last = None
+        self._welds = new.index.magbots[self._magbot].welds
+        self._last_setpoint = self._setpoint_now()
+        self._last_coupled = True
 
     # ------------------------------------------------------------------ helpers
     def _latched(self) -> bool:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -183,81 +185,58 @@ def control_params_command(
         typer.Option("--set", help="--backend ads: the parameter set configured in the XPlanar driver (reported)."),
     ] = None,
 ) -> None:
-    """Parameter set 0 vs 2 with 1 kg (and set 1 empty): platform alpha, mover 1 alpha torque, oscillation detector;
-    with --backend ads: a hold on the machine, mover 1 alpha torque and the detector for the configured set."""
+    """Parameter set 0 vs 2 with 1 kg (and set 1 empty): mover 1 alpha torque and the oscillation detector, the
+    platform alpha beside them where the backend knows it; on a machine one hold with the configured set."""
     from magbot6d.experiments.control_params import run_control_params
 
     folder = _prepare(out_dir, "control-params", backend, plc, ip)
-    if backend != "sim":
-        _machine_control_params(folder, backend, plant, plc, ip, param_set, duration, progress, as_json)
-        return
-    if param_set is not None:
-        from magbot6d.errors import ConfigError
-
-        raise ConfigError(
-            "--set names the set configured on a real machine (--backend ads); the simulation runs 0, 1, 2"
-        )
-    metrics = run_control_params(folder, plant=_plant(plant), seed=seed, duration=duration, progress=progress)
-    lines = []
-    if not as_json:
-        table = Table(title="Control parameter sets (after settling)", title_justify="left")
-        for column in ("set", "payload", "α RMS [deg]", "torque RMS [Nm]", "dominant [Hz]", "torque detector"):
-            table.add_column(column, justify="right")
-        for name, s in metrics["sets"].items():
-            table.add_row(
-                name,
-                f"{s['payload_kg']:g} kg",
-                f"{s['alpha_rms_deg']:.4g}",
-                f"{s['torque_rms_nm']:.4g}",
-                f"{s['dominant_hz']:.1f}",
-                "oscillating" if s["torque_detector_oscillating"] else "stable",
-            )
-        out.print(table)
-        lines.append(f"reproduces the paper: {'yes' if metrics['reproduces_paper'] else 'no'}")
-    _emit(metrics, as_json, folder, lines)
-
-
-def _machine_control_params(
-    folder: Path,
-    backend: str,
-    plant: str | None,
-    plc: str | None,
-    ip: str | None,
-    param_set: int | None,
-    duration: float,
-    progress: bool,
-    as_json: bool,
-) -> None:
-    from contextlib import closing
-
-    from magbot6d.experiments.machine import run_machine_control_params
-
+    _refuse_other_backend(backend, machine_only={"--set": param_set})  # the simulation runs sets 0, 1 and 2
     plant_obj = _plant(plant)
-    with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as machine:
-        metrics = run_machine_control_params(
+    with _study_backend(backend, plant, plant_obj, plc, ip) as machine:
+        result = run_control_params(
             folder,
             machine,
             plant=plant_obj,
-            param_set=param_set,
+            seed=seed,
             duration=duration,
+            param_set=param_set,
             progress=progress,
             backend_name=backend,
         )
+    metrics = result.to_json()
     lines = []
     if not as_json:
-        table = Table(title="Control parameter set on the machine (after settling)", title_justify="left")
-        for column in ("set", "torque RMS [Nm]", "dominant [Hz]", "torque detector"):
+        table = Table(title="Control parameter sets (after settling)", title_justify="left")
+        for column in ("set", "payload", "torque RMS [Nm]", "dominant [Hz]", "torque detector", "α RMS [deg]"):
             table.add_column(column, justify="right")
-        for name, s in metrics["sets"].items():
+        for name, s in result.sets.items():
             table.add_row(
                 name,
-                f"{s['torque_rms_nm']:.4g}",
-                f"{s['dominant_hz']:.1f}",
-                "oscillating" if s["torque_detector_oscillating"] else "stable",
+                "–" if s.payload_kg is None else f"{s.payload_kg:g} kg",
+                f"{s.torque_rms_nm:.4g}",
+                f"{s.dominant_hz:.1f}",
+                "oscillating" if s.torque_detector_oscillating else "stable",
+                "–" if s.alpha_rms_deg is None else f"{s.alpha_rms_deg:.4g}",
             )
         out.print(table)
+        if result.reproduces_paper is not None:
+            lines.append(f"reproduces the paper: {'yes' if result.reproduces_paper else 'no'}")
         lines.append(escape(metrics["platform_alpha_note"]))
     _emit(metrics, as_json, folder, lines)
+
+
+@contextmanager
+def _study_backend(backend: str, plant: str | None, plant_obj: Any, plc: str | None, ip: str | None) -> Iterator[Any]:
+    """The machine a study runs on, closed afterwards; None for ``--backend sim`` (the study builds its own
+    simulated plant: its scene, seeds and assumed sensor noise are part of the study)."""
+    if backend == "sim":
+        yield None
+        return
+    machine = _open_machine(backend, plant, plant_obj, plc, ip)
+    try:
+        yield machine
+    finally:
+        machine.close()
 
 
 @experiment_app.command("payload")
@@ -293,7 +272,7 @@ def payload_command(
 ) -> None:
     """0.5 kg on a 3 x 3 grid: Delta_F (Eq. 8), PCA, and a position/mass estimator from the movers' wrenches;
     with --backend ads a person places the payload at each position (prompts on stderr, Enter on stdin)."""
-    from magbot6d.experiments.payload import run_payload
+    from magbot6d.experiments import payload as pl
 
     folder = _prepare(out_dir, "payload", backend, plc, ip)
     _refuse_other_backend(
@@ -301,29 +280,32 @@ def payload_command(
         sim_only={"--train": train, "--quick": quick},
         machine_only={"--mass": mass, "--grid-spacing": grid_spacing, "--hold": hold, "--settle": settle},
     )
-    if backend != "sim":
-        _machine_payload(
-            folder,
-            backend,
-            plant,
-            plc,
-            ip,
-            mass=mass,
-            grid_spacing_mm=grid_spacing,
-            hold=hold,
-            settle=settle,
-            progress=progress,
-            as_json=as_json,
+    # PayloadPlacement: the simulation edits its scene; on a machine a person places it, asked at a prompt
+    place = None if backend == "sim" else _placement_by_hand()
+    plant_obj = _plant(plant)
+    options: dict[str, Any] = {"quick": bool(quick)} | ({} if train is None else {"train": train})
+    options |= {"mass": mass} if mass is not None else {}
+    options |= {"spacing": grid_spacing * 1e-3} if grid_spacing is not None else {}
+    options |= {"hold": hold} if hold is not None else {}
+    options |= {"settle": settle} if settle is not None else {}
+    with _study_backend(backend, plant, plant_obj, plc, ip) as machine:
+        target = None if machine is None or place is None else pl.ManualPlacement(machine, place)
+        result = pl.run_payload(
+            folder, target, plant=plant_obj, seed=seed, progress=progress, backend_name=backend, **options
         )
-        return
-    sizes: dict[str, Any] = {"quick": bool(quick)} | ({} if train is None else {"train": train})
-    metrics = run_payload(folder, plant=_plant(plant), seed=seed, progress=progress, **sizes)
+    if place is not None:
+        err.print("done: take the payload off the platform")
+    metrics = result.to_json()
     e = metrics["estimate"]
+    grid = metrics["pca_grid"]["affine_r_squared"]
     lines = [
         "PCA explained variance: " + ", ".join(f"{v:.4f}" for v in metrics["pca_explained_variance"]),
         "importance: "
         + ", ".join(f"{k} {v:.3f}" for k, v in sorted(metrics["importance"].items(), key=lambda kv: -kv[1])),
-        f"estimate: position error median {e['position_error_mm']['median']:.3f} mm, max "
+        f"grid from (PC1, PC2), affine R²: x {grid['x']:.4f}, y {grid['y']:.4f}",
+        "estimate: not fitted (needs dozens of random placements and several masses)"
+        if e is None
+        else f"estimate: position error median {e['position_error_mm']['median']:.3f} mm, max "
         f"{e['position_error_mm']['max']:.3f} mm; mass error median {e['mass_error_g']['median']:.2f} g, max "
         f"{e['mass_error_g']['max']:.2f} g",
     ]
@@ -355,57 +337,14 @@ def _interactive() -> bool:
     return sys.stdin.isatty()
 
 
-def _machine_payload(
-    folder: Path,
-    backend: str,
-    plant: str | None,
-    plc: str | None,
-    ip: str | None,
-    *,
-    mass: float | None,
-    grid_spacing_mm: float | None,
-    hold: float | None,
-    settle: float | None,
-    progress: bool,
-    as_json: bool,
-) -> None:
-    """``experiment payload --backend ads``; None for an option not given (its default: 0.5 kg, 60 mm, 3 s, 1 s)."""
-    from contextlib import closing
-
+def _placement_by_hand() -> Any:
+    """The prompt a person answers on a machine; refused before the machine is opened when no one is at a terminal."""
     from magbot6d.errors import ConfigError
-    from magbot6d.experiments import machine_payload as mp
-    from magbot6d.experiments.payload import GRID_SPACING, PAPER_MASS
+    from magbot6d.experiments import payload as pl
 
-    mass = PAPER_MASS if mass is None else mass
-    spacing_mm = GRID_SPACING * 1e3 if grid_spacing_mm is None else grid_spacing_mm
-    hold = mp.HOLD_S if hold is None else hold
-    settle = mp.SETTLE_S if settle is None else settle
     if not _interactive():
-        raise ConfigError(mp.NOBODY_TO_PLACE)
-    plant_obj = _plant(plant)
-    with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as machine:
-        metrics = mp.run_machine_payload(
-            folder,
-            machine,
-            mp.placement_prompt(mass),
-            plant=plant_obj,
-            mass=mass,
-            spacing=spacing_mm * 1e-3,
-            hold=hold,
-            settle=settle,
-            progress=progress,
-            backend_name=backend,
-        )
-    err.print("done: take the payload off the platform")
-    grid = metrics["pca_grid"]["affine_r_squared"]
-    lines = [
-        "PCA explained variance: " + ", ".join(f"{v:.4f}" for v in metrics["pca_explained_variance"]),
-        "importance: "
-        + ", ".join(f"{k} {v:.3f}" for k, v in sorted(metrics["importance"].items(), key=lambda kv: -kv[1])),
-        f"grid from (PC1, PC2), affine R²: x {grid['x']:.4f}, y {grid['y']:.4f}",
-        "estimate: not fitted on the machine (needs dozens of random placements and several masses)",
-    ]
-    _emit(metrics, as_json, folder, lines)
+        raise ConfigError(pl.NOBODY_TO_PLACE)
+    return pl.placement_prompt()
 
 
 @experiment_app.command("gear-calibration")

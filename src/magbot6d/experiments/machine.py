@@ -1,4 +1,4 @@
-"""The studies that run on a real machine (``--backend ads``): accuracy from the movers, control-parameter holds.
+"""The studies that run on a real machine (``--backend ads``): accuracy from the movers, and holds for the studies.
 
 On the ADS backend Python sees the movers (actual and set poses) and, where the PLC exposes the driver's scope
 data, the controllers' forces and torques; it does not see the platform. So:
@@ -9,9 +9,9 @@ data, the controllers' forces and torques; it does not see the platform. So:
   "mover_fk"``). That is a mover-based estimate: it leaves out the mechanism's own errors (play, belts, printed
   parts), which the paper's figures include. For those, merge motion-capture columns into the saved
   ``record.csv`` files and run ``magbot6d analyze accuracy``.
-* ``experiment control-params --backend ads`` holds the current pose for ``duration`` s and runs the torque-only
-  oscillation detector on mover 1's alpha torque. The parameter set lives in the XPlanar driver's configuration
-  on the machine; the user says which one is active (``--set``). No platform alpha trace without motion capture.
+* :func:`hold_at` holds a pose through the one execution loop: ``experiment control-params`` and
+  ``experiment payload`` (:mod:`~magbot6d.experiments.control_params`, :mod:`~magbot6d.experiments.payload`)
+  measure with it on every backend.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from magbot6d.backends.base import Backend
+from magbot6d.cell.record import Record
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.run import ProgressCallback, RunRecord, platform_pose_now, run
@@ -265,132 +266,40 @@ def _accuracy_report(out_dir: Path, metrics: dict[str, Any], protocol: Any) -> N
     write_markdown(out_dir / "report.md", "magbot6d experiment accuracy (machine)", sections)
 
 
-# ---------------------------------------------------------------------------------------------- control params
-def run_machine_control_params(
-    out_dir: Path,
+# ---------------------------------------------------------------------------------------------- holds
+def approach(
+    backend: Backend, pose: Any, *, plant: Plant = LAB_PLANT, name: str = "hold", lookahead: int = LOOKAHEAD
+) -> None:
+    """Bring the platform to ``pose`` by a guarded point-to-point transfer through the one execution loop (not
+    recorded); nothing if it is commanded there already."""
+    from magbot6d.motion.motions import transfer
+    from magbot6d.motion.run import run_record
+
+    target = np.asarray(pose, dtype=float)
+    here = platform_pose_now(backend, plant)
+    if not np.allclose(here, target, rtol=0.0, atol=START_TOLERANCE):
+        move = transfer(here, target, plant, period=backend.cycle_period, name=f"approach to {name}")
+        run_record(move, backend, plant=plant, lookahead=lookahead)
+
+
+def hold_at(
     backend: Backend,
+    pose: Any,
+    duration: float,
     *,
     plant: Plant = LAB_PLANT,
-    param_set: int | None = None,
-    duration: float = 4.0,
-    settle: float = 1.0,
-    progress: bool = True,
-    backend_name: str = "ads",
-) -> dict[str, Any]:
-    """Hold the current pose for ``duration`` s on ``backend``; oscillation metrics of mover 1's alpha torque.
+    name: str = "hold",
+    progress: ProgressCallback | None = None,
+    lookahead: int = LOOKAHEAD,
+) -> Record:
+    """Hold the platform at ``pose`` for ``duration`` s on ``backend``; the record of the hold (not the approach).
 
-    ``param_set``: the set the user says is configured in the XPlanar driver (recorded, not applied).
-    Raises ConfigError (before anything moves) if the backend exposes no controller wrenches.
+    The studies that measure at rest (control-params, payload) hold this way on every backend: an
+    :func:`approach` first where the platform is commanded elsewhere, then the hold, a plan of
+    ``duration / cycle + 1`` rows, both through :func:`~magbot6d.motion.run.run_plan` (guarded before they move).
     """
-    from magbot6d.experiments.oscillation import OscillationDetector, features
-    from magbot6d.experiments.runner import ProgressBars, write_json
+    from magbot6d.motion.run import run_record
 
-    check_hold(duration, settle)
-    started = time.perf_counter()
-    if backend.current_state().mover_wrench is None:
-        raise ConfigError(NO_WRENCH_MESSAGE)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    pose = platform_pose_now(backend, plant)
-    hold = PlatformTrajectory.dwell(pose, duration, backend.cycle_period, "hold")
-    bars = ProgressBars(enabled=progress)
-    task = bars.add(f"{backend_name}: hold {duration:g} s", len(hold))
-    with bars:
-        record = run(
-            hold, backend, plant=plant, lookahead=LOOKAHEAD, progress=lambda done, total: bars.update(task, done, total)
-        )
-    record.save(out_dir / "record.csv")
-    torque = record.mover_wrench[:, 0, 3]
-    if not np.isfinite(torque).all():
-        raise ConfigError(NO_WRENCH_MESSAGE + " (some cycles of the hold came without wrenches)")
-    period = backend.cycle_period
-    trace = torque[hold_window(record.time, settle, duration)]
-    detector = OscillationDetector()
-    f = features(trace, period, detector.band)
-    label = "configured" if param_set is None else str(param_set)
-    result = {
-        "param_set": param_set,
-        "payload_kg": None,
-        "alpha_rms_deg": None,
-        "torque_rms_nm": float(np.std(trace)),
-        "dominant_hz": f.dominant_hz,
-        "torque_band_rms_nm": f.band_rms,
-        "torque_growth_per_s": f.growth_per_s,
-        "torque_prominence": f.prominence,
-        "torque_detector_oscillating": detector.is_oscillating(trace, period),
-        "torque_detector_unstable": detector.is_unstable(trace, period),
-    }
-    metrics: dict[str, Any] = {
-        "sets": {label: result},
-        "backend": backend_name,
-        "platform_alpha": None,
-        "platform_alpha_note": "no platform alpha trace: the ADS backend does not measure the platform (no motion "
-        "capture); the verdict comes from mover 1's alpha torque alone",
-        "param_set_note": "the parameter set is configured in the XPlanar driver on the machine, not from Python; "
-        + ("not stated (--set)" if param_set is None else f"the user states set {param_set} is configured"),
-        "detector": {
-            "threshold_nm": detector.threshold,
-            "band_hz": list(detector.band),
-            "min_prominence": detector.min_prominence,
-            "threshold_source": "default (oscillation.DEFAULT_THRESHOLD_NM), not learnt on this machine",
-        },
-        "pose_mm_deg": [v * 1e3 for v in pose[:3]] + [math.degrees(v) for v in pose[3:]],
-        "duration_s": duration,
-        "settle_s": settle,
-        "record": str(out_dir / "record.csv"),
-        "plant": plant.name,
-    }
-    _control_report(out_dir, metrics, record.time, torque)
-    metrics["runtime_s"] = time.perf_counter() - started
-    write_json(out_dir / "metrics.json", metrics)
-    return metrics
-
-
-def _control_report(out_dir: Path, metrics: dict[str, Any], times: np.ndarray, torque: np.ndarray) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from magbot6d.report import markdown_table, write_markdown
-
-    fig = Figure(figsize=(8.0, 3.5), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.subplots()
-    ax.plot(times - times[0], torque, lw=0.9)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("mover 1 α-axis torque [Nm]")
-    ax.grid(True, alpha=0.3)
-    fig.savefig(out_dir / "control_params.png", dpi=90)
-    ((label, s),) = metrics["sets"].items()
-    det = metrics["detector"]
-    verdict = "oscillating" if s["torque_detector_oscillating"] else "stable"
-    rows = [
-        [
-            label,
-            f"{s['torque_rms_nm']:.4g}",
-            f"{s['torque_band_rms_nm']:.4g}",
-            "" if not math.isfinite(s["dominant_hz"]) else f"{s['dominant_hz']:.1f}",
-            verdict,
-            "yes" if s["torque_detector_unstable"] else "no",
-        ]
-    ]
-    sections = [
-        (
-            "Setup",
-            f"Backend `{metrics['backend']}`: the MagBot held its pose {[round(v, 3) for v in metrics['pose_mm_deg']]} "
-            f"(mm, deg) for {metrics['duration_s']:g} s; metrics after {metrics['settle_s']:g} s. "
-            + metrics["param_set_note"]
-            + ". "
-            + metrics["platform_alpha_note"]
-            + ".",
-        ),
-        (
-            "Torque metrics",
-            markdown_table(["set", "torque RMS [Nm]", "band RMS [Nm]", "dominant [Hz]", "detector", "growing"], rows),
-        ),
-        (
-            "Detector",
-            f"Band {det['band_hz'][0]:g}-{det['band_hz'][1]:g} Hz, threshold {det['threshold_nm']:.4g} Nm "
-            f"({det['threshold_source']}), spectral prominence >= {det['min_prominence']:g}.",
-        ),
-        ("Trace", "![torque](control_params.png)"),
-    ]
-    write_markdown(out_dir / "report.md", "magbot6d experiment control-params (machine)", sections)
+    approach(backend, pose, plant=plant, name=name, lookahead=lookahead)
+    dwell = PlatformTrajectory.dwell(pose, duration, backend.cycle_period, name)
+    return run_record(dwell, backend, plant=plant, progress=progress, lookahead=lookahead)

@@ -5,7 +5,7 @@ runs x = 960 + 500 sin(w_k t + p_k), y = y_k + 50 cos(w_k t + p_k) mm (an ellips
 it), z = 240 + 20 sin(1.3 w_k t) mm, alpha and beta +-0.8 deg, so the mover distance changes all along and
 neighbouring MagBots' bounding circles overlap much of the time (the exact footprint test runs on those rows).
 The plan passes the guard; the figures are the median wall and CPU (process) time of ``check_plan`` over
-repeats (CPU time is the steadier figure on a shared machine), the throughput in rows x movers per second, and
+repeats (CPU time is the steadier figure on a busy machine), the throughput in rows x movers per second, and
 the share of one check spent in the pair clearances (``motion.clearance.check_clearance``). Target (issue 12):
 well under 1 s for the full case.
 

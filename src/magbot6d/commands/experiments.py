@@ -206,6 +206,8 @@ def control_params_command(
     metrics = result.to_json()
     lines = []
     if not as_json:
+        from math import isfinite
+
         table = Table(title="Control parameter sets (after settling)", title_justify="left")
         for column in ("set", "payload", "torque RMS [Nm]", "dominant [Hz]", "torque detector", "α RMS [deg]"):
             table.add_column(column, justify="right")
@@ -214,7 +216,7 @@ def control_params_command(
                 name,
                 "–" if s.payload_kg is None else f"{s.payload_kg:g} kg",
                 f"{s.torque_rms_nm:.4g}",
-                f"{s.dominant_hz:.1f}",
+                f"{s.dominant_hz:.1f}" if isfinite(s.dominant_hz) else "–",  # NaN: no peak in a still signal
                 "oscillating" if s.torque_detector_oscillating else "stable",
                 "–" if s.alpha_rms_deg is None else f"{s.alpha_rms_deg:.4g}",
             )

@@ -622,7 +622,8 @@ def _report(out_dir: Path, result: ControlParamsResult) -> None:
     else:
         label, s = next(iter(result.sets.items()))
         text = (
-            f"Set {label}: the torque-only detector finds mover 1's alpha axis "
+            f"{'The configured set' if label == 'configured' else f'Set {label}'}: the torque-only detector finds "
+            "mover 1's alpha axis "
             f"{'oscillating' if s.torque_detector_oscillating else 'still'}"
             + (" and the ring growing" if s.torque_detector_unstable else "")
             + ". The paper's comparison (set 0 against set 2 with 1 kg) needs a backend that switches the sets and "
@@ -661,8 +662,10 @@ def _report(out_dir: Path, result: ControlParamsResult) -> None:
         (
             "Torque-only detector",
             f"Band {det['band_hz'][0]:g}-{det['band_hz'][1]:g} Hz, threshold {det['threshold_nm']:.4g} Nm on the "
-            f"band-limited torque RMS ({result.threshold_source}; the training runs are not the study's runs), "
-            f"spectral prominence >= {det['min_prominence']:g}." + ("\n\n" + training if result.training_runs else ""),
+            f"band-limited torque RMS ({result.threshold_source}"
+            + ("; the training runs are not the study's runs" if result.training_runs else "")
+            + f"), spectral prominence >= {det['min_prominence']:g}."
+            + ("\n\n" + training if result.training_runs else ""),
         ),
         ("Traces", "![control params](control_params.png)"),
     ]

@@ -207,11 +207,6 @@ def test_derived_rates_match_an_analytic_motion(tmp_path: Path) -> None:
     assert np.abs(half.acceleration - acc)[1:-1].max() <= amp * w**4 * dt**2 / 6 * 1.1
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG cell/plan.py: Plan.info() writes 'derived' into the file's info, but Plan.from_arrays "
-    "(line 287) never reads it back, so a plan (or record) whose rates were derived loads with derived == ()",
-)
 def test_derived_survives_a_round_trip(tmp_path: Path) -> None:
     a = _arrays(n=30, k=2, m=0)
     np.savez(tmp_path / "min.npz", time=a["time"], position=a["position"])
@@ -291,11 +286,6 @@ def test_bad_files(tmp_path: Path, cls: type) -> None:
         cls.load(tmp_path / "pickle.npz")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG cell/plan.py load_npz (line 359) catches OSError, ValueError, EOFError but not "
-    "zipfile.BadZipFile: a truncated .npz (zip signature, cut short) escapes as BadZipFile, not ConfigError",
-)
 @pytest.mark.parametrize("cls", [Plan, Record])
 def test_truncated_file(tmp_path: Path, cls: type) -> None:
     truncated = tmp_path / "cut.npz"

@@ -24,6 +24,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
+from magbot6d.footprints import _corners
 from magbot6d.geometry import MoverSpec
 
 FloatArray = NDArray[np.float64]
@@ -45,14 +46,8 @@ def hull_segments() -> IntArray:
 
 
 def rectangle_corners(x: FloatArray, y: FloatArray, gamma: FloatArray, spec: MoverSpec) -> FloatArray:
-    """(N, 4, 2) corners of N mover footprints at (x, y, gamma), counter-clockwise, m."""
-    c, s = np.cos(gamma), np.sin(gamma)
-    hx, hy = 0.5 * spec.size_x, 0.5 * spec.size_y
-    local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
-    out = np.empty((x.shape[0], 4, 2))
-    out[:, :, 0] = x[:, None] + c[:, None] * local[:, 0] - s[:, None] * local[:, 1]
-    out[:, :, 1] = y[:, None] + s[:, None] * local[:, 0] + c[:, None] * local[:, 1]
-    return out
+    """(N, 4, 2) corners of N mover footprints at (x, y, gamma), counter-clockwise, m (the tile checks' own)."""
+    return _corners(x, y, gamma, spec)
 
 
 def _separation(p: FloatArray, q: FloatArray, starts: FloatArray, edges: FloatArray) -> FloatArray:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, NamedTuple
@@ -300,6 +301,8 @@ class Plan:
         coupled = np.asarray(data["coupled"], dtype=bool) if "coupled" in data else np.ones((len(time), m), bool)
         platform = np.asarray(data["platform"], dtype=float) if "platform" in data else None
         info = _info(data, source)
+        said = info.get("derived", [])  # a file this class wrote says which rates it derived when it was made
+        derived = [*(str(d) for d in (said if isinstance(said, list) else []) if str(d) not in derived), *derived]
         phases = tuple(Segment(str(p[0]), int(p[1]), int(p[2])) for p in info.get("phases", []))  # type: ignore[attr-defined]
         try:
             return cls(
@@ -356,7 +359,7 @@ def load_npz(path: str | Path) -> dict[str, NDArray]:
         raw = path.read_bytes()
         with np.load(io.BytesIO(raw), allow_pickle=False) as data:
             return {k: np.array(data[k]) for k in data.files}
-    except (OSError, ValueError, EOFError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise ConfigError(f"{path} is not a readable .npz file: {exc}") from None
 
 

@@ -18,9 +18,9 @@ from numpy.typing import NDArray
 from magbot6d.cell.plan import Plan
 from magbot6d.errors import OutOfWorkspace
 from magbot6d.geometry import Plant, PlatformGeometry
-from magbot6d.kinematics import Kinematics
+from magbot6d.kinematics import Kinematics, check_platform_limits
 from magbot6d.rotations import wrap_angle
-from magbot6d.workspace import _mechanism_mask, check_pose
+from magbot6d.workspace import _mechanism_mask
 
 FloatArray = NDArray[np.float64]
 
@@ -52,10 +52,11 @@ def fail(
     return Finding(row, OutOfWorkspace(limit, message, value=value, bound=bound, hint=hint), movers)
 
 
-def _not_a_pose(m: int, movers: tuple[int, ...], pose: FloatArray) -> OutOfWorkspace:
-    """The mechanism's own error for a platform pose outside its limits, said of the MagBot and its movers."""
+def _not_a_pose(m: int, movers: tuple[int, ...], pose: FloatArray, geometry: PlatformGeometry) -> OutOfWorkspace:
+    """The mechanism's own error (for this plant's geometry) for a platform pose outside its limits, said of the
+    MagBot and its movers."""
     try:
-        check_pose(tuple(float(v) for v in pose), None)
+        check_platform_limits(tuple(float(v) for v in pose), geometry)
     except OutOfWorkspace as exc:
         error = OutOfWorkspace(
             exc.limit,
@@ -63,6 +64,7 @@ def _not_a_pose(m: int, movers: tuple[int, ...], pose: FloatArray) -> OutOfWorks
             value=exc.value,
             bound=exc.bound,
         )
+        error.hint = exc.hint
         return error
     return OutOfWorkspace("workspace", f"MagBot {m}: the pose lies on a workspace bound to within round-off")
 
@@ -130,7 +132,7 @@ def check_coupled(plan: Plan, plant: Plant, kin: Kinematics) -> Finding | None:
         limits_ok = _mechanism_ok(platform, geometry) | ~in_range
         if not limits_ok.all():
             i = int(np.argmin(limits_ok))
-            found.append(Finding(int(rows[i]), _not_a_pose(m, movers, platform[i]), movers))
+            found.append(Finding(int(rows[i]), _not_a_pose(m, movers, platform[i], geometry), movers))
         if plan.platform is not None:
             target = plan.platform[rows, m]
             ok_target = np.isfinite(target).all(axis=1)
@@ -139,26 +141,27 @@ def check_coupled(plan: Plan, plant: Plant, kin: Kinematics) -> Finding | None:
             limits_ok = _mechanism_ok(np.where(ok_target[:, None], target, 0.0), geometry) | ~ok_target
             if not limits_ok.all():
                 i = int(np.argmin(limits_ok))
-                found.append(Finding(int(rows[i]), _not_a_pose(m, movers, target[i]), movers))
-            else:
-                deviation = np.abs(platform - target)
-                deviation[:, 5] = np.abs(wrap_angle(platform[:, 5] - target[:, 5]))
-                worst = np.where(in_range & ok_target, deviation.max(axis=1), 0.0)
-                bad = worst > COUPLING_TOLERANCE * 10  # FK of IK round-trips to 1e-9; 1e-5 flags a wrong pairing
-                if bad.any():
-                    i = int(np.argmax(bad))
-                    found.append(
-                        fail(
-                            int(rows[i]),
-                            f"MagBot {m} platform",
-                            f"MagBot {m}: the movers' forward kinematics is {worst[i] * _MM:.3f} mm or "
-                            "mrad from the plan's platform set pose",
-                            float(worst[i]),
-                            COUPLING_TOLERANCE,
-                            "make the movers' setpoints by the inverse kinematics of the platform pose",
-                            movers,
-                        )
+                found.append(Finding(int(rows[i]), _not_a_pose(m, movers, target[i], geometry), movers))
+            # compared on every row where both poses mean something (each finding stands on its own: the earliest
+            # row of any of them is the one reported)
+            deviation = np.abs(platform - np.where(ok_target[:, None], target, platform))
+            deviation[:, 5] = np.abs(wrap_angle(platform[:, 5] - np.where(ok_target, target[:, 5], platform[:, 5])))
+            worst = np.where(in_range & ok_target & limits_ok, deviation.max(axis=1), 0.0)
+            bad = worst > COUPLING_TOLERANCE * 10  # FK of IK round-trips to 1e-9; 1e-5 flags a wrong pairing
+            if bad.any():
+                i = int(np.argmax(bad))
+                found.append(
+                    fail(
+                        int(rows[i]),
+                        f"MagBot {m} platform",
+                        f"MagBot {m}: the movers' forward kinematics is {worst[i] * _MM:.3f} mm or "
+                        "mrad from the plan's platform set pose",
+                        float(worst[i]),
+                        COUPLING_TOLERANCE,
+                        "make the movers' setpoints by the inverse kinematics of the platform pose",
+                        movers,
                     )
+                )
         if found:
             first = min(found, key=lambda f: f.row)
             if best is None or first.row < best.row:

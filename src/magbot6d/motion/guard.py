@@ -348,14 +348,15 @@ def check_plan(
             f"the plan drives {plan.mover_count} movers but the cell has {cell_obj.movers}",
             hint="make the plan for this cell (one column per mover), or describe the cell it was made for",
         )
+    plan = _with_cell_magbots(plan, cell_obj) if isinstance(cell, Cell) else plan
     limits = MotionLimits.from_plant(plant) if limits is None else limits
     dt = plan.period if len(plan) > 1 else float(period or 0.0)
     prev = None if previous is None else tuple(np.asarray(p, dtype=float) for p in previous)
-    findings = [
+    findings = [  # on a tie (one row breaks several limits) the first here is named: where, then how fast
         _check_movers(plan, plant),
+        check_coupled(plan, plant, Kinematics(plant.platform)),
         _check_rates(plan, limits),
         _check_steps(plan, limits, prev, dt),  # type: ignore[arg-type]
-        check_coupled(plan, plant, Kinematics(plant.platform)),
     ]
     if start is not None or start_actual is not None:
         findings.append(
@@ -394,6 +395,35 @@ def check_plan(
         min_clearance_time=None if closest is None else float(plan.time[closest.row]),
         min_clearance_between=None if closest is None else (closest.first, closest.second),
         derived=plan.derived,
+    )
+
+
+def _with_cell_magbots(plan: Plan, cell: Cell) -> Plan:
+    """The plan with the cell's MagBots: a plan that names none rides them all in every row (the safe reading:
+    their footprints stay clear and their movers keep a MagBot pose); one that names others is refused."""
+    named = {tuple(int(v) for v in pair) for pair in plan.magbots}
+    cells = set(cell.magbots)
+    if named == cells:
+        return plan
+    if not named:
+        magbots = np.array(cell.magbots, dtype=np.intp).reshape(-1, 2)
+        coupled = np.ones((len(plan), magbots.shape[0]), dtype=bool)
+        return Plan(
+            plan.time,
+            plan.position,
+            plan.velocity,
+            plan.acceleration,
+            magbots,
+            coupled,
+            None,
+            plan.phases,
+            plan.name,
+            plan.derived,
+        )
+    raise OutOfWorkspace(
+        "MagBots",
+        f"the plan's MagBots {sorted(named)} are not the cell's {sorted(cells)} (mover index pairs)",
+        hint="make the plan for this cell, or describe the cell the plan was made for",
     )
 
 

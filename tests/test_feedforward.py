@@ -240,3 +240,17 @@ def test_acceleration_encoding_leaves_positions_and_rest_alone(y_sweep: Platform
     assert np.abs(more.acceleration[:, :, 1]).max() > np.abs(encoded.acceleration[:, :, 1]).max()
     with pytest.raises(Exception, match="six positive numbers"):
         encode_in_acceleration(block, dyn, [1.0, 1.0, 1.0, 0.0, 0.0025, 0.005])
+
+
+def test_the_feedforward_works_on_the_mechanisms_bound() -> None:
+    """At z = 205 mm (the paper's lowest height, mover distance at its maximum) the model's central differences
+    step just beyond the bound: the hold runs instead of refusing a pose the guard accepted."""
+    from magbot6d.motion.run import run
+    from magbot6d.motion.trajectory import PlatformTrajectory
+
+    pose = (0.48, 0.36, 0.205, 0.0, 0.0, 0.0)
+    sim = Simulation()
+    sim.reset(pose)
+    record = run(PlatformTrajectory.dwell(pose, 0.05, 0.001, "hold"), SimBackend(sim))
+    assert len(record) == 51
+    assert np.abs(record.platform_actual[-1] - np.array(pose)).max() < 1e-4  # held within 0.1 mm / mrad

@@ -81,7 +81,10 @@ class MagBotDynamics:
         self.data = mujoco.MjData(model)
         self.plant: Plant = index.plant
         self._shapes = index.options.shapes
-        self._kin = Kinematics(self.plant.platform)
+        # The central differences step the movers by _H: at a pose on the mechanism's bound (z = z_min, the mover
+        # distance at its maximum) a step reaches just beyond it, where the FK clamps the links level. The
+        # tolerance lets that step through instead of refusing a pose the guard accepted.
+        self._kin = Kinematics(self.plant.platform, tolerance=10.0 * _H)
         mb = index.magbots[magbot]
         self._qpos_adr = dict(mb.qpos)
         self._mover_qpos = [mv.qpos for mv in mb.movers]

@@ -38,8 +38,8 @@ MACHINE_STUDIES = (
     "application",
     "reconfiguration",
 )
-"""Studies that run on a real machine too (``--backend ads``; :mod:`magbot6d.experiments.machine`,
-:mod:`~magbot6d.experiments.machine_payload`, :mod:`~magbot6d.experiments.machine_gear`)."""
+"""Studies that run on a real machine too (``--backend ads``): one implementation each, on every backend that
+offers what it needs (:mod:`magbot6d.cell.capabilities`)."""
 
 ADS_REFUSALS: dict[str, str] = {}
 """Why a simulation-only study refuses ``--backend ads`` (none of the registered studies does now)."""

@@ -104,9 +104,9 @@ def test_acceleration_encoded_feedforward_over_ads_steadies_the_platform(y_sweep
 
 
 def test_gear_calibration_over_ads_recovers_the_simulated_ratios(tmp_path: Path) -> None:
-    """The machine study with the PLC's IMU on the simulated plant: the fit finds the simulated transmission's
-    s_a, s_b (the plant's), whose values then lie in the fit's 95 % interval."""
-    from magbot6d.experiments.machine_gear import run_machine_gear_calibration
+    """The study with the PLC's IMU on the simulated plant (the same code as on --backend sim): the fit against
+    the measured mover yaw finds the simulated transmission's s_a, s_b (the plant's)."""
+    from magbot6d.experiments.gear_experiment import run_gear_calibration
     from magbot6d.geometry import LAB_PLANT
 
     simulation = Simulation()
@@ -115,7 +115,8 @@ def test_gear_calibration_over_ads_recovers_the_simulated_ratios(tmp_path: Path)
         PlcEmulator(model=plant, imu=True, initial_pose=plant.initial_mover_poses(), lifetime_s=90.0) as emulator,
         AdsBackend(emulator.net_id, emulator.address) as backend,
     ):
-        metrics = run_machine_gear_calibration(tmp_path, backend, imu="plc", quick=True, progress=False)
+        metrics = run_gear_calibration(tmp_path, backend, quick=True, progress=False).to_json()
+    assert metrics["imu"] == "plc" and metrics["mover_source"] == "measured"
     platform = LAB_PLANT.platform
     for key, true in (("s_a", platform.gear_ratio_alpha), ("s_b", platform.gear_ratio_beta)):
         fit = metrics[key]["fit"]

@@ -279,8 +279,10 @@ def test_machine_options_are_refused_on_the_simulation(tmp_path: Path) -> None:
     assert result.exit_code == 2 and "--mass applies to a real machine" in result.output
     result = runner.invoke(app, ["experiment", "gear-calibration", "--imu", "prompt", "--out", str(tmp_path)])
     assert result.exit_code == 2 and "--imu applies to a real machine" in result.output
-    result = runner.invoke(app, ["experiment", "gear-calibration", "--quick", "--out", str(tmp_path)])
-    assert result.exit_code == 2 and "--quick applies to a real machine" in result.output
+    # --quick and --dwell run on every backend (one study); where the tilt comes from is the machine's choice
+    result = runner.invoke(app, ["experiment", "gear-calibration", "--imu", "plc", "--quick", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "--imu applies to a real machine" in result.output
+    assert "--quick" not in result.output
 
 
 def test_simulation_options_are_refused_on_the_machine(make_emulator: MakeEmulator, tmp_path: Path) -> None:
@@ -329,8 +331,7 @@ def test_gear_calibration_reads_the_plc_imu(make_emulator: MakeEmulator, tmp_pat
 
 
 def test_gear_calibration_with_typed_readings(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    from magbot6d.experiments.gear_experiment import sweep_offsets
-    from magbot6d.experiments.machine_gear import QUICK_STEP_DEG
+    from magbot6d.experiments.gear_experiment import QUICK_STEP_DEG, sweep_offsets
 
     model = TiltedImu()
     emulator = make_emulator(model=model, imu=False)  # no IMU on the PLC: a person reads it
@@ -394,37 +395,30 @@ def set_movers(emulator: PlcEmulator) -> np.ndarray:
         return np.asarray(emulator.status["set"], float) * PLC_TO_SI
 
 
-@pytest.mark.parametrize("failure", ["invalid", "stale"])
-def test_an_imu_failing_mid_sweep_levels_the_movers_and_reports(
-    failure: str, make_emulator: MakeEmulator, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+def test_an_invalid_imu_mid_sweep_levels_the_movers_and_reports(
+    make_emulator: MakeEmulator, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """After two readings the PLC's IMU reports itself invalid (the emulator's IMU symbol, valid = 0), or its sample
-    counter stands still (stale): the study's BackendError propagates and the movers are back at level first."""
+    """After two readings the PLC's IMU reports itself invalid (the emulator's IMU symbol, valid = 0): the study's
+    BackendError propagates and the movers are back at level first (a stale IMU, Ctrl-C at a reading, a latched
+    backend and a failed levelling: the same study in simulated time, tests/test_exp_gear.py)."""
     from magbot6d.errors import BackendError
-    from magbot6d.experiments import machine_gear
+    from magbot6d.experiments import gear_experiment
 
     model = FailingImu()
     emulator = make_emulator(model=model, imu=True)
-    real_average = machine_gear.average_imu
+    real_average = gear_experiment.average_tilt
     averaged: list[int] = []
     with AdsBackend(emulator.net_id, emulator.address) as backend:
-        real_read = backend.read_imu
 
-        def average(backend: object, samples: int = 50, stale_s: float = 0.5) -> object:
+        def average(sensor: object, samples: int = 50, stale_s: float = 0.5) -> object:
             if len(averaged) == 2:
-                if failure == "invalid":
-                    model.invalid = True
-                else:
-                    frozen = real_read()  # the counter stands still from here on
-                    monkeypatch.setattr(backend, "read_imu", lambda: frozen)
-                stale_s = 0.1
+                model.invalid = True
             averaged.append(samples)
-            return real_average(backend, samples, stale_s)
+            return real_average(sensor, samples, stale_s)  # type: ignore[arg-type]
 
-        monkeypatch.setattr(machine_gear, "average_imu", average)
-        words = "reports itself invalid" if failure == "invalid" else "IMU is stale"
-        with pytest.raises(BackendError, match=words):
-            machine_gear.run_machine_gear_calibration(tmp_path, backend, quick=True, dwell_s=0.05, progress=False)
+        monkeypatch.setattr(gear_experiment, "average_tilt", average)
+        with pytest.raises(BackendError, match="reports itself invalid"):
+            gear_experiment.run_gear_calibration(tmp_path, backend, quick=True, dwell_s=0.05, progress=False)
         assert backend.faulted is None  # not latched: the study could drive it back
     assert len(averaged) == 3
     executed = np.array([r["pos"] for r in emulator.executed], float) * PLC_TO_SI
@@ -438,108 +432,35 @@ def test_an_imu_failing_mid_sweep_levels_the_movers_and_reports(
     assert not (tmp_path / "metrics.json").exists()
 
 
-def test_ctrl_c_at_a_reading_levels_the_movers(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    from magbot6d.experiments.machine_gear import run_machine_gear_calibration
-
-    emulator = make_emulator(model=TiltedImu(), imu=False)
-    asked: list[float] = []
-
-    def reader(axis: str, mover_deg: float) -> np.ndarray:
-        asked.append(mover_deg)
-        if len(asked) == 2:
-            raise KeyboardInterrupt  # the operator presses Ctrl-C at the prompt
-        return np.zeros(2)
-
-    with AdsBackend(emulator.net_id, emulator.address) as backend, pytest.raises(KeyboardInterrupt):
-        run_machine_gear_calibration(tmp_path, backend, imu=reader, quick=True, dwell_s=0.05, progress=False)
-    assert len(asked) == 2 and asked[1] != 0.0
-    assert set_movers(emulator)[:, 5] == pytest.approx(spot_movers()[:, 5], abs=1e-6)
-
-
-class Latching:
-    """An ADS backend seen through a wrapper whose ``faulted`` the test sets (a latched backend)."""
-
-    def __init__(self, inner: AdsBackend) -> None:
-        self.inner = inner
-        self.faulted: str | None = None
-
-    def __getattr__(self, name: str) -> object:
-        return getattr(self.inner, name)
-
-
-def test_a_latched_backend_is_not_driven_to_level(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    from magbot6d.errors import BackendError
-    from magbot6d.experiments.machine_gear import run_machine_gear_calibration
-
-    emulator = make_emulator(model=TiltedImu(), imu=False)
-    with AdsBackend(emulator.net_id, emulator.address) as inner:
-        backend = Latching(inner)
-
-        def reader(axis: str, mover_deg: float) -> np.ndarray:
-            backend.faulted = "lost the PLC"
-            raise BackendError("lost the PLC")
-
-        with pytest.raises(BackendError, match="lost the PLC"):
-            run_machine_gear_calibration(tmp_path, backend, imu=reader, quick=True, dwell_s=0.05, progress=False)
-        count = len(emulator.executed)
-        time.sleep(0.05)
-        assert len(emulator.executed) == count
-    # left where the first reading was taken: mover 1 turned, not driven back
-    assert abs(set_movers(emulator)[0, 5] - spot_movers()[0, 5]) > math.radians(10.0)
-
-
-def test_a_failed_levelling_is_noted_on_the_original_error(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    from magbot6d.errors import BackendError
-    from magbot6d.experiments import machine_gear
-
-    emulator = make_emulator(model=TiltedImu(), imu=False)
-    real_plan = machine_gear._turn_plan
-
-    def reader(axis: str, mover_deg: float) -> np.ndarray:
-        raise BackendError("the IMU fell off")
-
-    def plan(name: str, *args: object) -> object:
-        if name == "level":
-            raise ConfigError("no levelling plan today")
-        return real_plan(name, *args)  # type: ignore[arg-type]
-
-    with AdsBackend(emulator.net_id, emulator.address) as backend, pytest.MonkeyPatch.context() as patch:
-        patch.setattr(machine_gear, "_turn_plan", plan)
-        with pytest.raises(BackendError, match="the IMU fell off") as caught:
-            machine_gear.run_machine_gear_calibration(
-                tmp_path, backend, imu=reader, quick=True, dwell_s=0.05, progress=False
-            )
-    notes = " ".join(getattr(caught.value, "__notes__", []))
-    assert "not turned back to level" in notes and "no levelling plan today" in notes
-
-
 def test_tilt_prompt_validates_and_gives_up() -> None:
-    from magbot6d.experiments.machine_gear import parse_tilt, prompt_tilt
+    from magbot6d.backends.replay import KinematicBackend
+    from magbot6d.experiments.gear_calibration import OperatorTilt, parse_tilt
 
     assert parse_tilt("-1.25, 0.1") == (-1.25, 0.1)
     for bad, words in (("1", "two numbers"), ("a b", "not two numbers"), ("200 0", "within"), ("nan 0", "finite")):
         with pytest.raises(ConfigError, match=words):
             parse_tilt(bad)
     asked = io.StringIO()
-    read = prompt_tilt(io.StringIO("x\n1\n1 2 3\n"), asked)
+    sensor = OperatorTilt(KinematicBackend(), io.StringIO("x\n1\n1 2 3\n"), asked)
+    sensor.announce_step("alpha", 10.0)
     with pytest.raises(ConfigError, match=r"no usable tilt reading for mover 1 at \+10\.0 deg after 3 tries"):
-        read("alpha", 10.0)
+        sensor.read_tilt()
     assert asked.getvalue().count("not used") == 3
 
 
 def test_a_stale_plc_imu_is_refused(make_emulator: MakeEmulator) -> None:
     from magbot6d.errors import BackendError
-    from magbot6d.experiments.machine_gear import average_imu
+    from magbot6d.experiments.gear_calibration import average_tilt
 
     emulator = make_emulator(model=TiltedImu(), imu=True)
     with AdsBackend(emulator.net_id, emulator.address) as backend:
-        mean, std, n = average_imu(backend, samples=20)
+        mean, std, n = average_tilt(backend, samples=20)
         assert n == 20 and np.all(std > 0.0)  # twenty fresh, noisy samples
         assert mean == pytest.approx(TiltedImu().tilt(mover_poses(START)), abs=math.radians(0.02))
         emulator.freeze()  # the PLC task stops: ADS still answers, the sample counter stands still
         t0 = time.monotonic()
         with pytest.raises(BackendError, match="IMU is stale"):
-            average_imu(backend, samples=5, stale_s=0.2)
+            average_tilt(backend, samples=5, stale_s=0.2)
         assert time.monotonic() - t0 < 1.0
         emulator.resume()
 

@@ -30,7 +30,9 @@ def test_control_params_json_is_one_object(tmp_path) -> None:
 
 
 def test_gear_calibration_json(tmp_path) -> None:
-    result = runner.invoke(app, ["experiment", "gear-calibration", "--out", str(tmp_path), "--json", "--seed", "2"])
+    args = ["experiment", "gear-calibration", "--out", str(tmp_path), "--json", "--seed", "2"]
+    args += ["--quick", "--dwell", "0.2"]  # 6 readings per axis, short dwells: the same study, faster
+    result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert set(data["s_a"]) >= {"fit", "true"} and set(data["s_b"]) >= {"fit", "true"}

@@ -77,6 +77,7 @@ from magbot6d.backends.ads_config import (
     describe_faults,
 )
 from magbot6d.backends.base import BackendState, FloatArray, SetpointBlock
+from magbot6d.cell.capabilities import TiltReading
 from magbot6d.errors import BackendError, ConfigError, GuardViolation, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
@@ -448,6 +449,11 @@ class AdsBackend:
         PLC has no such symbol or its layout is wrong, BackendError when the IMU reports itself invalid.
         """
         return self._guarded("reading the IMU", self._read_imu)
+
+    def read_tilt(self) -> TiltReading:
+        """:class:`~magbot6d.cell.capabilities.TiltSensor`: the newest sample of the PLC's IMU (:meth:`read_imu`)."""
+        reading = self.read_imu()
+        return TiltReading(reading.time, reading.tilt, reading.samples)
 
     def _read_imu(self) -> ImuReading:
         self._check_usable()

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.backends.base import BackendState, SetpointBlock
+from magbot6d.cell.capabilities import TiltReading
 from magbot6d.errors import BackendError, ConfigError, SimulationError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -55,6 +56,9 @@ class SimBackend:
             ``wrench_feedforward`` use theirs); False: the drives' own feed-forward only.
         on_step: called after every physics step (e.g. a docking station's latch state machine,
             :meth:`magbot6d.sim.docking.Latches.update`), or None.
+        imu_offset: mounting offsets of the simulated IMU's alpha, beta readings, rad (:meth:`read_tilt`).
+        imu_noise: standard deviation of one simulated IMU sample, rad (white, seeded by ``imu_seed``).
+        imu_seed: seed of the simulated IMU's noise.
     """
 
     def __init__(
@@ -67,7 +71,16 @@ class SimBackend:
         interpolate: bool = True,
         wrench_feedforward: bool = True,
         on_step: Callable[[], None] | None = None,
+        imu_offset: tuple[float, float] = (0.0, 0.0),
+        imu_noise: float = 0.0,
+        imu_seed: int = 0,
     ) -> None:
+        if not (np.isfinite(imu_noise) and imu_noise >= 0.0 and np.isfinite(imu_offset).all()):
+            raise ConfigError(f"imu_noise must be >= 0 rad and imu_offset finite, got {imu_noise!r}, {imu_offset!r}")
+        self._imu_offset = np.asarray(imu_offset, dtype=float).reshape(2)
+        self._imu_noise = float(imu_noise)
+        self._imu_rng = np.random.default_rng(imu_seed)
+        self._imu_samples = 0
         self._sim = simulation
         self._on_step = on_step
         self._magbot = int(magbot)
@@ -107,6 +120,13 @@ class SimBackend:
     def simulation(self) -> Simulation:
         """The simulation driven."""
         return self._sim
+
+    def platform_truth(self, magbot: int = 0) -> FloatArray:
+        """(6,) the simulated platform's true pose now, m and rad (:class:`~magbot6d.cell.capabilities.PlatformTruth`;
+        ``magbot`` counts the MagBots this backend drives: only 0)."""
+        if magbot != 0:
+            raise ConfigError(f"this SimBackend drives one MagBot (0), not {magbot!r}")
+        return np.array(tuple(self._sim.platform_pose(self._magbot)), dtype=float)
 
     def current_state(self) -> BackendState:
         return BackendState(
@@ -229,6 +249,14 @@ class SimBackend:
         self._welds = new.index.magbots[self._magbot].welds
         self._last_setpoint = self._setpoint_now()
         self._last_coupled = True
+
+    def read_tilt(self) -> TiltReading:
+        """:class:`~magbot6d.cell.capabilities.TiltSensor`: a simulated IMU on the platform, one new sample per call:
+        the true platform alpha, beta now plus the mounting offset and white noise (``imu_offset``, ``imu_noise``)."""
+        pose = np.array(tuple(self._sim.platform_pose(self._magbot)), dtype=float)
+        noise = self._imu_rng.normal(0.0, self._imu_noise, 2) if self._imu_noise > 0.0 else np.zeros(2)
+        self._imu_samples += 1
+        return TiltReading(self._time, pose[3:5] + self._imu_offset + noise, self._imu_samples)
 
     # ------------------------------------------------------------------ helpers
     def _latched(self) -> bool:

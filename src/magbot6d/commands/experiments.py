@@ -378,82 +378,60 @@ def gear_calibration_command(
         ),
     ] = None,
     dwell: Annotated[
-        float | None, typer.Option("--dwell", help="--backend ads: dwell after each turn before reading, s (0.5).")
+        float | None, typer.Option("--dwell", help="Dwell after each turn before reading, s (0.5).")
     ] = None,
     quick: Annotated[
         bool | None,
-        typer.Option(
-            "--quick", help="--backend ads: 26 deg steps (6 readings per axis; a smoke test).", show_default=False
-        ),
+        typer.Option("--quick", help="26 deg steps (6 readings per axis; a smoke test).", show_default=False),
     ] = None,
 ) -> None:
-    """The paper's IMU calibration in the simulation: turn each mover, fit the tilt, recover s_a and s_b;
-    with --backend ads on the machine, the tilt from the PLC's IMU or typed in."""
-    from magbot6d.experiments.gear_experiment import run_gear_calibration
-
-    folder = _prepare(out_dir, "gear-calibration", backend, plc, ip)
-    _refuse_other_backend(
-        backend,
-        sim_only={"--hardware-like": hardware_like},
-        machine_only={"--imu": imu, "--dwell": dwell, "--quick": quick},
-    )
-    if backend != "sim":
-        _machine_gear(folder, backend, plant, plc, ip, imu, dwell, bool(quick), approach, progress, as_json)
-        return
-    metrics = run_gear_calibration(
-        folder,
-        plant=_plant(plant),
-        seed=seed,
-        hardware_like=bool(hardware_like),
-        approach_deg=approach,
-        progress=progress,
-    )
-    lines = [
-        f"{key}: fit {metrics[key]['fit']:.5f} (95 % CI {metrics[key]['ci95'][0]:.5f}-{metrics[key]['ci95'][1]:.5f}), "
-        f"true {metrics[key]['true']:.5f}, R² {metrics[key]['r_squared']:.6f}"
-        for key in ("s_a", "s_b")
-    ]
-    _emit(metrics, as_json, folder, lines)
-
-
-def _machine_gear(
-    folder: Path,
-    backend: str,
-    plant: str | None,
-    plc: str | None,
-    ip: str | None,
-    imu: str | None,
-    dwell: float | None,
-    quick: bool,
-    approach: float,
-    progress: bool,
-    as_json: bool,
-) -> None:
+    """The paper's IMU calibration: turn each mover, read the platform tilt, fit s_a and s_b against the movers'
+    measured yaw; the same study in the simulation (its simulated IMU) and with --backend ads on the machine (the
+    tilt from the PLC's IMU or typed in)."""
     from contextlib import closing
 
-    from magbot6d.experiments.machine_gear import DWELL_S, run_machine_gear_calibration
+    from magbot6d.experiments.gear_calibration import OperatorTilt
+    from magbot6d.experiments.gear_experiment import DWELL_S, IMU_SOURCES, run_gear_calibration, simulated_backend
 
+    folder = _prepare(out_dir, "gear-calibration", backend, plc, ip)
+    _refuse_other_backend(backend, sim_only={"--hardware-like": hardware_like}, machine_only={"--imu": imu})
+    if imu is not None and imu not in IMU_SOURCES:
+        from magbot6d.errors import ConfigError
+
+        raise ConfigError(f"--imu must be one of {', '.join(IMU_SOURCES)}, got {imu!r}")
     plant_obj = _plant(plant)
-    with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as machine:
-        metrics = run_machine_gear_calibration(
+    opened = (
+        simulated_backend(plant_obj, seed=seed, hardware_like=bool(hardware_like))
+        if backend == "sim"
+        else _open_machine(backend, plant, plant_obj, plc, ip)
+    )
+    with closing(opened) as machine:
+        result = run_gear_calibration(
             folder,
-            machine,
-            imu="plc" if imu is None else imu,
+            OperatorTilt(machine) if imu == "prompt" else machine,
             plant=plant_obj,
+            seed=seed,
+            hardware_like=bool(hardware_like),
             approach_deg=approach,
             dwell_s=DWELL_S if dwell is None else dwell,
-            quick=quick,
+            quick=bool(quick),
             progress=progress,
             backend_name=backend,
             plant_path=plant_path(plant),
         )
-    lines = [
-        f"{key}: fit {metrics[key]['fit']:.5f} (95 % CI {metrics[key]['ci95'][0]:.5f}-{metrics[key]['ci95'][1]:.5f}), "
-        f"plant file {metrics[key]['plant']:.5f} ({metrics[key]['difference_percent']:+.2f} %), "
-        f"R² {metrics[key]['r_squared']:.6f}"
-        for key in ("s_a", "s_b")
-    ]
-    lines.append(f"to store them: {escape(metrics['store']['command'])}")
+    metrics = result.to_json()
+    lines = []
+    for key, r in (("s_a", result.s_a), ("s_b", result.s_b)):
+        ci = r.fit.ratio_ci95
+        reference = (
+            f"true {r.true:.5f}"
+            if r.true is not None
+            else f"plant file {r.plant:.5f} ({100.0 * (r.fit.ratio - r.plant) / r.plant:+.2f} %)"
+        )
+        lines.append(
+            f"{key}: fit {r.fit.ratio:.5f} (95 % CI {ci[0]:.5f}-{ci[1]:.5f}), {reference}, R² {r.fit.r_squared:.6f}"
+        )
+    lines.append(f"to store them: {escape(result.store_command)}")
     _emit(metrics, as_json, folder, lines)
 
 

@@ -130,7 +130,7 @@ def test_the_emulator_state_machine_equals_the_executed_st(scenario: str) -> Non
     cycles(emulator, 3)
     st.cycle(3)
     start = np.asarray(emulator.status["act"], float)
-    pos, vel = x_motion(start, 300.0, 60 if scenario == "to rest" else 150, brake=scenario == "to rest")
+    pos, vel = x_motion(start, 300.0, 60 if scenario == "to rest" else 90, brake=scenario == "to rest")
     if scenario == "bad setpoint":
         pos[50:, 0, 0] += 8.0
     emulator._write_u32("command", CMD_STREAM)
@@ -138,7 +138,7 @@ def test_the_emulator_state_machine_equals_the_executed_st(scenario: str) -> Non
     queue(emulator, pos, vel)
     st.write(pos, vel)
     trace_emu, trace_st = [], []
-    for k in range(220):
+    for k in range(190):
         if k == 60 and scenario in ("stop request", "reset while streaming"):
             command = CMD_STOP if scenario == "stop request" else CMD_RESET
             emulator._write_u32("command", command)

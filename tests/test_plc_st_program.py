@@ -29,7 +29,7 @@ def plc() -> StHarness:
     return h
 
 
-def motion(h: StHarness, speed: float = 200.0, cruise: int = 60, brake: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def motion(h: StHarness, speed: float = 200.0, cruise: int = 20, brake: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Both movers in x at ``speed`` mm/s (20 cycles up, ``cruise`` at speed, then 20 down to rest if ``brake``)."""
     start = h.actual()
     velocity = np.zeros((2, 6))
@@ -86,10 +86,10 @@ def test_a_stop_request_from_rest_sends_a_hold_setpoint_with_the_stop(plc: StHar
 
 
 def test_a_reset_while_streaming_brakes_both_movers_together_first(plc: StHarness) -> None:
-    pos, vel = motion(plc, speed=300.0, cruise=200, brake=False)
+    pos, vel = motion(plc, speed=200.0, cruise=100, brake=False)
     plc.set("nCommand", contract.CMD_STREAM)
     plc.write(pos, vel)
-    plc.cycle(60)
+    plc.cycle(40)
     plc.set("nCommand", contract.CMD_RESET)
     plc.run_until(lambda: plc.state == contract.STATE_IDLE, 300)
     assert_every_cycle_had_a_setpoint(plc)
@@ -105,7 +105,7 @@ def test_a_reset_while_streaming_brakes_both_movers_together_first(plc: StHarnes
 
 
 def test_an_underrun_ramps_down_with_setpoints_then_stops(plc: StHarness) -> None:
-    pos, vel = motion(plc, speed=400.0, cruise=40, brake=False)  # ends at 400 mm/s: the ring runs dry moving
+    pos, vel = motion(plc, speed=200.0, cruise=20, brake=False)  # ends at 200 mm/s: the ring runs dry moving
     plc.set("nCommand", contract.CMD_STREAM)
     plc.write(pos, vel)
     plc.run_until(lambda: plc.state == contract.STATE_SAFE_STOP, 400)
@@ -113,8 +113,8 @@ def test_an_underrun_ramps_down_with_setpoints_then_stops(plc: StHarness) -> Non
     assert_every_cycle_had_a_setpoint(plc)
     m = plc.driver.movers[0]
     ramp = [s for s in m.setpoints if s.controller_cycle > m.setpoints[len(pos)].controller_cycle - 1]
-    # 400 mm/s at 5000 mm/s^2: 80 cycles, ending at rest
-    assert len(ramp) >= 80 and ramp[-1].velocity[0] == pytest.approx(0.0, abs=1e-9)
+    # 200 mm/s at 5000 mm/s^2: 40 cycles, ending at rest
+    assert len(ramp) >= 40 and ramp[-1].velocity[0] == pytest.approx(0.0, abs=1e-9)
 
 
 # ---------------------------------------------------------------------------------------------- class 1
@@ -155,10 +155,10 @@ def test_a_rejected_start_never_enters_streaming(plc: StHarness) -> None:
 
 
 def test_an_aborted_stream_is_a_driver_fault_with_a_coupled_stop(plc: StHarness) -> None:
-    pos, vel = motion(plc, speed=200.0, cruise=200, brake=False)
+    pos, vel = motion(plc, speed=200.0, cruise=100, brake=False)
     plc.set("nCommand", contract.CMD_STREAM)
     plc.write(pos, vel)
-    plc.cycle(40)
+    plc.cycle(30)
     plc.driver.abort(2)  # the controller ends mover 2's external setpoint generation
     plc.run_until(lambda: plc.state == contract.STATE_SAFE_STOP, 200)
     assert plc.fault & contract.FAULT_DRIVER

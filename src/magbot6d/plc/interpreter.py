@@ -724,9 +724,8 @@ class _Frame:
     def run_list(self, statements: Any) -> None:
         if statements is None:
             return
-        items = statements.statements if hasattr(statements, "statements") else statements
-        for statement in items:
-            self.execute(statement)
+        for fn in _list_fns(statements):
+            fn(self)
 
     def execute(self, st: Any) -> None:
         kind = type(st).__name__
@@ -1075,6 +1074,89 @@ def _expr_fn(expr: Any) -> Callable[[_Frame], Any]:
         raise StUnsupported(f"expression {kind}")
     _EXPRS[id(expr)] = (expr, fn)
     return fn
+
+
+_LISTS: dict[int, tuple[Any, list[Callable[[_Frame], None]]]] = {}
+
+
+def _list_fns(statements: Any) -> list[Callable[[_Frame], None]]:
+    """A statement list compiled to functions of the frame (cached per node)."""
+    cached = _LISTS.get(id(statements))
+    if cached is not None and cached[0] is statements:
+        return cached[1]
+    items = statements.statements if hasattr(statements, "statements") else statements
+    fns = [_stmt_fn(st) for st in items]
+    _LISTS[id(statements)] = (statements, fns)
+    return fns
+
+
+def _stmt_fn(st: Any) -> Callable[[_Frame], None]:
+    """One statement compiled (assignments, IF and FOR; the rest through :meth:`_Frame.execute`)."""
+    kind = type(st).__name__
+    if kind == "AssignmentStatement" and len(st.variables) == 1:
+        target, value = _ref_fn(st.variables[0]), _expr_fn(st.expression)
+
+        def assign(f: _Frame) -> None:
+            v = value(f)
+            container, key = target(f)
+            if container.__class__ is StructValue:
+                if key not in container.values:
+                    raise StError(f"{container.type.name} has no member {key!r}")
+                container.values[key] = container.type.field_type(key).coerce(v)
+            else:
+                set_item_any(container, key, v)
+
+        return assign
+    if kind == "IfStatement":
+        branches = [(_expr_fn(st.if_expression), st.statements)]
+        branches += [(_expr_fn(c.if_expression), c.statements) for c in st.else_ifs]
+        otherwise = st.else_clause.statements if st.else_clause is not None else None
+
+        def if_(f: _Frame) -> None:
+            for condition, body in branches:
+                value = condition(f)
+                if value is True:
+                    if body is not None:
+                        for fn in _list_fns(body):
+                            fn(f)
+                    return
+                if value is not False:
+                    raise StError(f"condition {value!r} is not a BOOL")
+            if otherwise is not None:
+                for fn in _list_fns(otherwise):
+                    fn(f)
+
+        return if_
+    if kind == "ForStatement":
+        control, start, stop = _ref_fn(st.control), _expr_fn(st.from_), _expr_fn(st.to)
+        step_fn = None if st.step is None else _expr_fn(st.step)
+        body = st.statements
+
+        def for_(f: _Frame) -> None:
+            container, key = control(f)
+            first, last = start(f), stop(f)
+            step = 1 if step_fn is None else step_fn(f)
+            if step == 0:
+                raise StUndefined("FOR with step 0")
+            set_item_any(container, key, first)
+            fns = _list_fns(body)
+            try:
+                while True:
+                    i = get_item_any(container, key)
+                    if (step > 0 and i > last) or (step < 0 and i < last):
+                        break
+                    for fn in fns:
+                        fn(f)
+                    set_item_any(container, key, get_item_any(container, key) + step)
+            except _Exit:
+                pass
+
+        return for_
+
+    def other(f: _Frame) -> None:
+        f.execute(st)
+
+    return other
 
 
 def get_item_any(container: Any, key: Any) -> Any:

@@ -190,18 +190,27 @@ def test_a_cycle_without_a_setpoint_is_a_brake_and_reported() -> None:
     """The emulated driver: left without a setpoint while external setpoint generation runs, the movers brake on
     their own; recorded, and the next stream is refused as a driver fault until a reset."""
     emulator = offline()
-    pos, vel = x_motion(np.asarray(emulator.status["act"], float), 100.0, 100, brake=False)
+    start = np.asarray(emulator.status["act"], float)
+    pos, vel = x_motion(start, 100.0, 100, brake=False)
+    pos[:, 1, 0] = start[1, 0] + (pos[:, 0, 0] - start[0, 0]) * 3.0  # mover 2 three times as fast as mover 1
+    vel[:, 1, 0] = 3.0 * vel[:, 0, 0]
     emulator._write_u32("command", CMD_STREAM)
     queue(emulator, pos, vel)
-    cycles(emulator, 10)
+    cycles(emulator, 40)
     assert emulator.state == STATE_STREAMING
     emulator._hold = lambda: None  # type: ignore[method-assign]  # a twin that forgets its setpoint...
     emulator._stream_step = lambda fill: None  # type: ignore[method-assign]
     cycles(emulator, 1)
     assert len(emulator.brakes) == 1 and emulator.driver_error
+    _, _, (t1, t2) = emulator.brakes[0]
+    assert t2 == pytest.approx(3.0 * t1) and t1 == pytest.approx(0.1 / 10.0)  # each at 10 m/s^2: its own time
+    distance0 = float(emulator.status["act"][1, 0] - emulator.status["act"][0, 0])
     del emulator._hold, emulator._stream_step
-    cycles(emulator, 2)
+    cycles(emulator, 40)
     assert emulator.fault & FAULT_DRIVER
+    # braking on their own, the movers drift apart (the linkage would be stressed): mover 2 brakes 3x as long
+    distance1 = float(emulator.status["act"][1, 0] - emulator.status["act"][0, 0])
+    assert distance1 - distance0 > 0.5
 
 
 def test_the_emulator_refuses_a_non_finite_setpoint() -> None:

@@ -525,9 +525,14 @@ class PlcEmulator:
         self._check_start_step = self._check_step + np.array(
             [PLC_START_TOLERANCE_MM] * 3 + [PLC_START_TOLERANCE_DEG] * 3
         )
-        self.brakes: list[tuple[int, str]] = []
-        """(PLC cycle, why) of every cycle in which a mover was left without a setpoint and braked on its own
-        (TF5430's reaction); the emulated PLC program never does this, the list guards that."""
+        self.brakes: list[tuple[int, str, tuple[float, float]]] = []
+        """(PLC cycle, why, each mover's braking time in s) of every cycle in which the movers were left without a
+        setpoint and braked on their own (TF5430's reaction); the emulated PLC program never does this, the list
+        guards that."""
+        self._braking: list[tuple[np.ndarray, np.ndarray]] = []
+        self._braked_at: np.ndarray | None = None
+        self._brake_decel = LAB_PLANT.mover.acceleration_max * 1e3  # mm/s^2, the movers' own maximum
+        self._brake_decel_rot = math.degrees(LAB_PLANT.mover.yaw_acceleration_max)  # deg/s^2
         self._last_pos = np.array(self.status["act"], float)
         self._last_vel = np.zeros((2, 6))
         self._ramp: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.empty((0, 2, 6)),) * 3
@@ -681,8 +686,31 @@ class PlcEmulator:
 
     def _brake(self, why: str) -> None:
         """TF5430: a cycle without a setpoint while external setpoint generation runs makes each mover brake on
-        its own at maximum dynamics. Reported: :attr:`brakes`, and the driver's error code (FAULT_DRIVER)."""
-        self.brakes.append((int(self.status["cycle"]), why))
+        its own at maximum dynamics: here each mover from its last setpoint along its own ramp at the MoverSpec
+        limits (its own ramp time, so coupled movers drift apart while they brake), driven into the plant in the
+        cycles that follow. Reported: :attr:`brakes` (with each mover's braking time), and the driver's error code
+        (FAULT_DRIVER)."""
+        p0, v0 = self._last_pos.copy(), self._last_vel.copy()
+        times = []
+        for j in range(2):
+            t = max(
+                float(np.hypot(v0[j, 0], v0[j, 1])) / self._brake_decel,
+                abs(float(v0[j, 2])) / self._brake_decel,
+                float(np.abs(v0[j, 3:]).max()) / self._brake_decel_rot,
+            )
+            times.append(t if math.isfinite(t) else 0.0)
+        count = max(1, math.ceil(max(times) / self.cycle_period - 1e-9))
+        samples = []
+        for k in range(1, count + 1):
+            pos, vel = p0.copy(), np.zeros((2, 6))
+            for j, ramp in enumerate(times):
+                if ramp > 0.0:
+                    t = min(k * self.cycle_period, ramp)
+                    pos[j] = p0[j] + v0[j] * (t - t * t / (2.0 * ramp))
+                    vel[j] = v0[j] * (1.0 - t / ramp)
+            samples.append((pos, vel))
+        self._braking = samples
+        self.brakes.append((int(self.status["cycle"]), why, (times[0], times[1])))
         self._external = False
         self.driver_error = DRIVER_ERROR_BRAKED
 
@@ -783,8 +811,14 @@ class PlcEmulator:
             self._external = False  # StopExternalSetpointGeneration, in the cycle of the last setpoint
         if (external_before or self._external) and not self._sent:
             self._brake("a cycle without a setpoint")
-        if not self._sent:  # the driver holds the movers where they are
-            held = np.asarray(self.status["set"], float)
+        if self._sent:
+            self._braked_at = None
+        elif self._braking:  # the movers brake on their own (see _brake)
+            pos, vel = self._braking.pop(0)
+            self._braked_at = pos
+            self._drive(pos, vel, np.zeros((2, 6)))
+        else:  # the driver holds the movers where they are (where they braked to, after a brake)
+            held = np.asarray(self.status["set"] if self._braked_at is None else self._braked_at, float)
             self._drive(held, np.zeros((2, 6)), np.zeros((2, 6)))
         self._write_imu()
 

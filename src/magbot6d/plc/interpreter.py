@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 try:
+    import lark
     from blark import __version__ as blark_version
     from blark.parse import parse_source_code
 except ImportError as _exc:  # pragma: no cover - depends on the installation
@@ -72,9 +73,10 @@ def parse_st(text: str, name: str = "") -> Any:
     """blark's parse tree (``blark.transform.SourceCode``) of an ST source; raises StError if it does not parse.
 
     blark's Earley parser needs about 50 ms a line, so trees are cached: in memory, and on disk (pickled, keyed
-    by the text and blark's version; ``MAGBOT6D_ST_CACHE`` overrides the folder, default ~/.cache/magbot6d/st).
+    by the text and blark's and lark's versions; ``MAGBOT6D_ST_CACHE`` overrides the folder, default
+    ~/.cache/magbot6d/st).
     """
-    key = hashlib.sha256(f"{blark_version}\0{text}".encode()).hexdigest()
+    key = hashlib.sha256(f"{blark_version}\0{lark.__version__}\0{text}".encode()).hexdigest()
     if key in _PARSED:
         return _PARSED[key]
     path = _cache_dir() / f"{key}.pickle"

@@ -8,27 +8,43 @@ Part of the one guard (:func:`magbot6d.motion.guard.check_plan`). For every row 
   :mod:`magbot6d.cell.footprints`) keeps that clearance from every other mover and from every other riding
   MagBot's footprint.
 
-A broad phase on bounding circles leaves only the rows where two bodies come near for the exact polygon test, so
-ten movers over a minute at 1 kHz are checked in a fraction of a second. The smallest clearance between two
-different bodies, where it occurs and between which, is reported for the check's summary.
+The smallest clearance between two different bodies, where it occurs and between which, is reported for the
+check's summary. Every result is the exact polygon gap's (:func:`~magbot6d.cell.footprints.polygon_gap`), but
+that test runs only where a cascade of conservative lower bounds (:mod:`magbot6d.motion.clearance_bodies`)
+cannot decide, so ten movers over a minute at 1 kHz are checked in about a tenth of a second:
+
+1. bounding circles and axis-aligned boxes on every row;
+2. where two riding MagBots' footprints contain two other bodies (one of them, or one mover of each), those
+   bodies are at least as far apart as the footprints: there they start from the MagBots' bound;
+3. the oriented-box separating-axis bound where these come near: within the clearance, or for the summary
+   within the smallest gap known so far (each pair's exact gap at its smallest bound, a cheap upper bound);
+4. the exact test only on the rows whose bound is within the clearance (earliest row first, stopping at the
+   first violation) and, for the summary, in order of increasing bound over all pairs until the next bound
+   exceeds the smallest gap found. On a tie the first pair is named (mover pairs, then each riding MagBot
+   against the movers and the later MagBots), for the summary then the earliest row.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from magbot6d.cell.footprints import RECTANGLE_SEGMENTS, hull_segments, polygon_gap, rectangle_corners
+from magbot6d.cell.footprints import polygon_gap
 from magbot6d.geometry import Plant
+from magbot6d.motion.clearance_bodies import Body, Movers, box_bound, cheap_bound
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.intp]
 
 _EPS = 1e-9
-"""Slack on footprint tests, m (as :mod:`magbot6d.workspace`)."""
+"""Slack on footprint tests, m (as :mod:`magbot6d.workspace`); also the margin between a bound and a gap."""
+_VIOLATION_BLOCK = 1024
+"""Candidate rows per exact block while looking for the first violation."""
+_CLOSEST_BLOCK = 256
+"""Candidates in the first exact block of the closest-approach search (doubling after each)."""
 
 
 @dataclass(frozen=True)
@@ -53,44 +69,190 @@ class ClearanceResult:
     """The smallest gap between two different bodies over the whole plan (None: the cell has one body)."""
 
 
-def _label(k: int) -> str:
-    return f"mover{k + 1}"
+@dataclass(eq=False)
+class _Pair:
+    """Two bodies checked against each other on the rows of ``mask`` (None: every row)."""
+
+    a: Body
+    b: Body
+    need: float
+    distinct: bool
+    """Two different bodies (not the two movers of one MagBot): counted for the closest approach."""
+    mask: BoolArray | None
+    movers: tuple[int, ...]
+    parent: _Pair | None = None
+    """Two riding MagBots whose footprints contain a and b (where both ride), if any."""
+    rows: IntArray = field(init=False)
+    """The rows whose lower bound comes within the gap that matters (the rest need no exact test) ..."""
+    lower: FloatArray = field(init=False)
+    """... and that bound (proving the gap where it is positive)."""
+
+    def limit(self, best: float) -> float:
+        """The largest bound that still needs the exact test: the need, or for the summary the smallest gap
+        known so far (``best``), plus the slack."""
+        return (max(best, self.need) if self.distinct else self.need) + _EPS
+
+    def gaps(self, rows: IntArray) -> FloatArray:
+        """The exact signed gaps at the given rows."""
+        return polygon_gap(self.a.points(rows), self.a.segments, self.b.points(rows), self.b.segments)
+
+    def finding(self, row: int, gap: float) -> ClearanceFinding:
+        return ClearanceFinding(row, gap, self.need, self.a.name, self.b.name, self.movers)
 
 
-class _Bodies:
-    """Footprint polygons and bounding circles of a plan's movers and MagBots (computed once, lazily per body)."""
+def _pairs(fleet: Movers, magbots: IntArray, coupled: BoolArray, clearance: float) -> list[_Pair]:
+    """Every pair to check, in the order that names a finding on a tie (mover pairs, then each riding MagBot
+    against the movers and the later MagBots)."""
+    k = fleet.x.shape[0]
+    movers = [Body(f"mover{j + 1}", (j,), fleet) for j in range(k)]
+    pair_of = [(int(a), int(b)) for a, b in magbots]
+    hulls = [Body(f"MagBot {m}", pair_of[m], fleet) for m in range(len(pair_of))]
+    magbot_of: dict[int, int] = {}
+    for m, (a, b) in enumerate(pair_of):
+        magbot_of.setdefault(a, m)
+        magbot_of.setdefault(b, m)
+    own = {tuple(sorted(p)) for p in pair_of}
+    both: dict[tuple[int, int], _Pair] = {}  # riding MagBots against each other
+    for m in range(len(pair_of)):
+        for m2 in range(m + 1, len(pair_of)):
+            mask = coupled[:, m] & coupled[:, m2]
+            if mask.any():
+                both[m, m2] = _Pair(hulls[m], hulls[m2], clearance, True, mask, (*pair_of[m], *pair_of[m2]))
 
-    def __init__(self, xyg: FloatArray, magbots: IntArray, plant: Plant) -> None:
-        self.xyg = xyg  # (N, K, 3)
-        self.magbots = magbots
-        self.spec = plant.mover
-        self.radius = plant.mover.half_diagonal
-        self._corners: dict[int, FloatArray] = {}
+    def container(m: int | None, m2: int | None) -> _Pair | None:
+        return None if m is None or m2 is None or m == m2 else both.get((min(m, m2), max(m, m2)))
 
-    def corners(self, k: int) -> FloatArray:
-        if k not in self._corners:
-            m = self.xyg[:, k]
-            self._corners[k] = rectangle_corners(m[:, 0], m[:, 1], m[:, 2], self.spec)
-        return self._corners[k]
-
-    def hull_points(self, m: int, rows: IntArray) -> FloatArray:
-        a, b = self.magbots[m]
-        return np.concatenate([self.corners(int(a))[rows], self.corners(int(b))[rows]], axis=1)
-
-    def magbot_circle(self, m: int) -> tuple[FloatArray, FloatArray]:
-        """Centre (N, 2) and radius (N,) of a circle around MagBot m's footprint."""
-        a, b = self.magbots[m]
-        pa, pb = self.xyg[:, a, :2], self.xyg[:, b, :2]
-        centre = 0.5 * (pa + pb)
-        return centre, 0.5 * np.hypot(*(pb - pa).T) + self.radius
+    out: list[_Pair] = []
+    for a in range(k):
+        for b in range(a + 1, k):
+            same = (a, b) in own
+            parent = None if same else container(magbot_of.get(a), magbot_of.get(b))
+            out.append(_Pair(movers[a], movers[b], 0.0 if same else clearance, not same, None, (a, b), parent))
+    for m, pair in enumerate(pair_of):
+        riding = coupled[:, m]
+        if not riding.any():
+            continue
+        for j in range(k):
+            if j not in pair:
+                parent = container(m, magbot_of.get(j))
+                out.append(_Pair(hulls[m], movers[j], clearance, True, riding, (*pair, j), parent))
+        out.extend(both[m, m2] for m2 in range(m + 1, len(pair_of)) if (m, m2) in both)
+    return out
 
 
-def _rows_to_test(lower: FloatArray, need: float, mask: BoolArray | None) -> IntArray:
-    """Rows (where ``mask`` holds) whose lower bound on the gap is within ``need``: they need the exact test."""
-    valid = np.ones(lower.shape[0], dtype=bool) if mask is None else mask
-    if not valid.any():
-        return np.zeros(0, dtype=np.intp)
-    return np.nonzero(valid & (lower <= need + _EPS))[0]
+def _bound_root(pair: _Pair, n: int) -> FloatArray:
+    """(N,) the cheap bound of a pair that inherits none (+inf on rows not checked)."""
+    if pair.mask is None:
+        return cheap_bound(pair.a, pair.b, slice(None))
+    lower = np.full(n, np.inf)
+    rows = np.nonzero(pair.mask)[0]
+    lower[rows] = cheap_bound(pair.a, pair.b, rows)
+    return lower
+
+
+def _bound_child(pair: _Pair, n: int, best: float) -> tuple[IntArray, FloatArray]:
+    """The rows (and bounds) that come within the limit: the parent's near rows where it applies (bounded
+    already), the cheap bound's on the pair's other rows."""
+    parent = pair.parent
+    assert parent is not None
+    limit = pair.limit(best)
+    keep = parent.lower <= limit
+    if pair.mask is not None:
+        keep &= pair.mask[parent.rows]
+    rows, lower = parent.rows[keep], parent.lower[keep]
+    own = np.ones(n, dtype=bool) if pair.mask is None else pair.mask.copy()
+    if parent.mask is not None:
+        own &= ~parent.mask
+        if own.any():
+            others = np.nonzero(own)[0]
+            bound = cheap_bound(pair.a, pair.b, others)
+            near = bound <= limit
+            rows, lower = np.concatenate([rows, others[near]]), np.concatenate([lower, bound[near]])
+    return rows, lower
+
+
+def _refine(pair: _Pair, rows: IntArray, lower: FloatArray, best: float) -> None:
+    """Keep the rows whose bound comes within the limit, with the box bound too (see the module docstring)."""
+    limit = pair.limit(best)
+    near = lower <= limit
+    rows, lower = rows[near], lower[near]
+    if rows.size:
+        lower = np.maximum(lower, box_bound(pair.a, pair.b, rows))
+        near = lower <= limit
+        rows, lower = rows[near], lower[near]
+    pair.rows, pair.lower = rows, lower
+
+
+def _smallest_known(pairs: list[_Pair], bounds: list[FloatArray] | None = None) -> float:
+    """An exact gap at least as small as the closest approach: the smallest of each distinct pair's at its row of
+    smallest bound (a cheap upper bound on the closest approach, to stop the bounds early)."""
+    best = np.inf
+    for i, pair in enumerate(pairs):
+        if pair.distinct:
+            rows, lower = (np.arange(bounds[i].size), bounds[i]) if bounds is not None else (pair.rows, pair.lower)
+            if lower.size and np.isfinite(lower.min()):
+                row = rows[int(np.argmin(lower))]
+                best = min(best, float(pair.gaps(np.array([row]))[0]))
+    return best
+
+
+def _candidates(pairs: list[_Pair], limit: float | None) -> tuple[IntArray, IntArray, FloatArray]:
+    """(pair index, row, bound) of every near row whose bound is within the limit (None: its pair's need plus
+    the slack); a bound <= 0, which proves nothing, as -inf."""
+    index, rows, bounds = [], [], []
+    for i, pair in enumerate(pairs):
+        near = pair.lower <= (pair.need + _EPS if limit is None else limit)
+        index.append(np.full(int(near.sum()), i, dtype=np.intp))
+        rows.append(pair.rows[near])
+        bounds.append(pair.lower[near])
+    if not rows:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0)
+    bound = np.concatenate(bounds)
+    return np.concatenate(index), np.concatenate(rows), np.where(bound > 0.0, bound, -np.inf)
+
+
+def _exact(pairs: list[_Pair], index: IntArray, rows: IntArray) -> FloatArray:
+    """Exact gaps of the (pair index, row) entries, pair by pair."""
+    gaps = np.empty(index.size)
+    for i in np.unique(index):
+        sel = np.nonzero(index == i)[0]
+        gaps[sel] = pairs[int(i)].gaps(rows[sel])
+    return gaps
+
+
+def _first_violation(pairs: list[_Pair]) -> ClearanceFinding | None:
+    """The earliest row (on a tie the first pair) whose exact gap is below its pair's need."""
+    index, rows, _ = _candidates(pairs, None)
+    order = np.lexsort((index, rows))
+    index, rows = index[order], rows[order]
+    for lo in range(0, index.size, _VIOLATION_BLOCK):
+        i, r = index[lo : lo + _VIOLATION_BLOCK], rows[lo : lo + _VIOLATION_BLOCK]
+        gaps = _exact(pairs, i, r)
+        need = np.array([pairs[int(j)].need for j in i])
+        bad = np.nonzero(gaps < need - _EPS)[0]
+        if bad.size:
+            first = int(bad[0])
+            return pairs[int(i[first])].finding(int(r[first]), float(gaps[first]))
+    return None
+
+
+def _closest(pairs: list[_Pair], best: float) -> ClearanceFinding | None:
+    """The smallest exact gap between two different bodies (on a tie the first pair, then the earliest row):
+    candidates in order of increasing bound, until the next bound exceeds the smallest gap found."""
+    distinct = [p for p in pairs if p.distinct]
+    index, rows, bound = _candidates(distinct, best + _EPS)
+    order = np.argsort(bound, kind="stable")
+    index, rows, bound = index[order], rows[order], bound[order]
+    found: tuple[float, int, int] | None = None  # (gap, pair index, row): the lexicographic minimum
+    lo, size = 0, _CLOSEST_BLOCK
+    while lo < index.size and bound[lo] <= (found[0] if found else best) + _EPS:
+        i, r = index[lo : lo + size], rows[lo : lo + size]
+        gaps = _exact(distinct, i, r)
+        j = int(np.lexsort((r, i, gaps))[0])
+        candidate = (float(gaps[j]), int(i[j]), int(r[j]))
+        found = candidate if found is None or candidate < found else found
+        lo, size = lo + size, 2 * size
+    return None if found is None else distinct[found[1]].finding(found[2], found[0])
 
 
 def check_clearance(xyg: FloatArray, magbots: IntArray, coupled: BoolArray, plant: Plant) -> ClearanceResult:
@@ -98,99 +260,20 @@ def check_clearance(xyg: FloatArray, magbots: IntArray, coupled: BoolArray, plan
 
     Returns the earliest violation (or None) and the closest approach of two different bodies.
     """
-    n, k = xyg.shape[0], xyg.shape[1]
-    bodies = _Bodies(xyg, magbots, plant)
-    clearance = plant.mover_clearance
-    own_pair = {tuple(sorted((int(a), int(b)))) for a, b in magbots}
-    violation: ClearanceFinding | None = None
-    closest: ClearanceFinding | None = None
-
-    def consider(
-        row_gaps: FloatArray,
-        rows: IntArray,
-        need: float,
-        first: str,
-        second: str,
-        movers: tuple[int, ...],
-        distinct: bool,
-    ) -> None:
-        nonlocal violation, closest
-        if rows.size == 0:
-            return
-        bad = row_gaps < need - _EPS
-        if bad.any():
-            i = int(np.argmax(bad))
-            row = int(rows[i])
-            if violation is None or row < violation.row:
-                violation = ClearanceFinding(row, float(row_gaps[i]), need, first, second, movers)
-        if distinct:
-            i = int(np.argmin(row_gaps))
-            if closest is None or row_gaps[i] < closest.gap:
-                closest = ClearanceFinding(int(rows[i]), float(row_gaps[i]), need, first, second, movers)
-
-    def exact(
-        lower: FloatArray,
-        need: float,
-        gap_of: object,
-        mask: BoolArray | None,
-        first: str,
-        second: str,
-        movers: tuple[int, ...],
-        distinct: bool,
-    ) -> None:
-        rows = _rows_to_test(lower, need, mask)
-        if distinct:
-            # the closest approach: the exact gap where the lower bound is smallest, then every row that could beat it
-            valid = np.ones(n, dtype=bool) if mask is None else mask
-            if valid.any():
-                r0 = int(np.argmin(np.where(valid, lower, np.inf)))
-                g0 = float(gap_of(np.array([r0]))[0])  # type: ignore[operator]
-                rows = np.union1d(rows, np.nonzero(valid & (lower <= g0 + _EPS))[0])
-        if rows.size:
-            consider(gap_of(rows), rows, need, first, second, movers, distinct)  # type: ignore[operator]
-
-    # movers against movers
-    for a in range(k):
-        for b in range(a + 1, k):
-            same = (a, b) in own_pair
-            need = 0.0 if same else clearance
-            centre = np.hypot(xyg[:, b, 0] - xyg[:, a, 0], xyg[:, b, 1] - xyg[:, a, 1])
-            lower = centre - 2.0 * bodies.radius
-
-            def gap_ab(rows: IntArray, a: int = a, b: int = b) -> FloatArray:
-                return polygon_gap(
-                    bodies.corners(a)[rows], RECTANGLE_SEGMENTS, bodies.corners(b)[rows], RECTANGLE_SEGMENTS
-                )
-
-            exact(lower, need, gap_ab, None, _label(a), _label(b), (a, b), not same)
-    # riding MagBots against the other movers and against each other
-    hull = hull_segments()
-    m_count = magbots.shape[0]
-    for m in range(m_count):
-        riding = coupled[:, m]
-        if not riding.any():
-            continue
-        centre_m, radius_m = bodies.magbot_circle(m)
-        pair = (int(magbots[m, 0]), int(magbots[m, 1]))
-        for j in range(k):
-            if j in pair:
-                continue
-            lower = np.hypot(*(xyg[:, j, :2] - centre_m).T) - radius_m - bodies.radius
-
-            def gap_mj(rows: IntArray, m: int = m, j: int = j) -> FloatArray:
-                return polygon_gap(bodies.hull_points(m, rows), hull, bodies.corners(j)[rows], RECTANGLE_SEGMENTS)
-
-            exact(lower, clearance, gap_mj, riding, f"MagBot {m}", _label(j), (*pair, j), True)
-        for m2 in range(m + 1, m_count):
-            both = riding & coupled[:, m2]
-            if not both.any():
-                continue
-            centre_2, radius_2 = bodies.magbot_circle(m2)
-            lower = np.hypot(*(centre_2 - centre_m).T) - radius_m - radius_2
-
-            def gap_mm(rows: IntArray, m: int = m, m2: int = m2) -> FloatArray:
-                return polygon_gap(bodies.hull_points(m, rows), hull, bodies.hull_points(m2, rows), hull)
-
-            pair2 = (int(magbots[m2, 0]), int(magbots[m2, 1]))
-            exact(lower, clearance, gap_mm, both, f"MagBot {m}", f"MagBot {m2}", (*pair, *pair2), True)
-    return ClearanceResult(violation, closest)
+    n = xyg.shape[0]
+    fleet = Movers(np.asarray(xyg, dtype=float), plant.mover)
+    pairs = _pairs(fleet, np.asarray(magbots, dtype=np.intp).reshape(-1, 2), coupled, plant.mover_clearance)
+    if n == 0 or not pairs:
+        return ClearanceResult(None, None)
+    # bounds: the pairs that contain others (riding MagBots against each other) first, for these to inherit
+    roots = [p for p in pairs if p.parent is None]
+    full = [_bound_root(p, n) for p in roots]
+    best = _smallest_known(roots, full)
+    everywhere = np.arange(n)
+    for p, lower in zip(roots, full, strict=True):
+        _refine(p, everywhere, lower, best)
+    best = min(best, _smallest_known(roots))
+    for p in pairs:
+        if p.parent is not None:
+            _refine(p, *_bound_child(p, n, best), best)
+    return ClearanceResult(_first_violation(pairs), _closest(pairs, best))

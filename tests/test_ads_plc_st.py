@@ -20,9 +20,9 @@ pytest.importorskip("blark")
 from magbot6d import OutOfWorkspace, PlatformGeometry, inverse_kinematics
 from magbot6d.backends import ads_config as contract
 from magbot6d.backends.ads_config import AdsConfig, AdsSymbols
+from magbot6d.backends.plc_runtime import StHarness
 from magbot6d.plc import PLC_DIR, st_sources
 from magbot6d.plc.interpreter import ArrayType, StProgram, StructType, layout, parse_st, type_size
-from magbot6d.plc.runtime import StHarness
 
 
 @cache

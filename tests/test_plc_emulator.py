@@ -1,7 +1,7 @@
 """The emulated PLC follows TF5430 where it used to mask defects, and the backend survives an online change.
 
-* The emulator's Python state machine against the shipped ST executed (magbot6d.plc.runtime): the same setpoints
-  give the same executed setpoints, states and faults.
+* The emulator's Python state machine against the shipped ST executed (magbot6d.backends.plc_runtime): the same
+  setpoints give the same executed setpoints, states and faults.
 * The emulated driver: a start is refused while a mover is not enabled; a cycle without a setpoint during external
   setpoint generation is a brake on the movers' own, recorded and reported as a driver fault.
 * Online change: the emulator moves the variables and counts OnlineChangeCnt up, as TwinCAT does; the backend
@@ -105,7 +105,7 @@ def cycles(emulator: PlcEmulator, count: int) -> list[int]:
 
 
 def x_motion(start: np.ndarray, speed: float, cruise: int, brake: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    from magbot6d.plc.runtime import ramp_move
+    from magbot6d.backends.plc_runtime import ramp_move
 
     velocity = np.zeros((2, 6))
     velocity[:, 0] = speed
@@ -123,7 +123,7 @@ def test_the_emulator_state_machine_equals_the_executed_st(scenario: str) -> Non
     """The same setpoints through the emulator's Python twin and through the shipped ST (executed): the same
     setpoints reach the movers, in the same cycles relative to the start, and the same states and faults."""
     pytest.importorskip("blark")
-    from magbot6d.plc.runtime import StHarness
+    from magbot6d.backends.plc_runtime import StHarness
 
     emulator = offline()
     st = StHarness(initial=np.asarray(emulator.status["act"], float))

@@ -1,5 +1,5 @@
 """The shipped Structured Text executed (magbot6d.plc.interpreter over blark's parse tree), cycle by cycle, against
-stubs of the TF5430 movers that behave as Beckhoff documents them (magbot6d.plc.runtime).
+stubs of the TF5430 movers that behave as Beckhoff documents them (magbot6d.backends.plc_runtime).
 
 Each test pins one class of issue 18 on the code that goes to the machine: the driver's replies are read, a
 setpoint goes out in every cycle of external setpoint generation and the stop in the cycle of the last one, the
@@ -17,7 +17,7 @@ import pytest
 pytest.importorskip("blark")
 
 from magbot6d.backends import ads_config as contract
-from magbot6d.plc.runtime import PLANAR_STATES, StHarness, ramp_move
+from magbot6d.backends.plc_runtime import PLANAR_STATES, StHarness, ramp_move
 
 U32 = 1 << 32
 

@@ -481,7 +481,7 @@ class PlcEmulator:
         self.model: PlantModel = model if model is not None else EchoModel()
         if engine not in ("python", "st"):
             raise ValueError(f"engine must be 'python' or 'st', got {engine!r}")
-        self._engine: Any = None  # magbot6d.plc.runtime.StEngine with engine="st" (set once the image exists)
+        self._engine: Any = None  # magbot6d.backends.plc_runtime.StEngine with engine="st" (set once the image exists)
         self.model_error: str | None = None
         """Why the plant model failed (the emulated driver error), or None."""
         self._imu = np.zeros(1, IMU_DTYPE)[0]
@@ -554,7 +554,7 @@ class PlcEmulator:
         """What to give the backend as its IP address (AdsLib accepts ``ip:port``)."""
         self._write_status()
         if engine == "st":
-            from magbot6d.plc.runtime import StEngine
+            from magbot6d.backends.plc_runtime import StEngine
 
             self._engine = StEngine(self)
 

@@ -20,7 +20,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from magbot6d.cli import analyze_app, calibrate_app, err, experiment_app, out, user_errors
+from magbot6d.commands.app import analyze_app, calibrate_app, err, experiment_app, out, user_errors
 
 OutOption = Annotated[
     Path | None, typer.Option("--out", help="Output folder (default: runs/<study>-<UTC time>/).", show_default=False)

@@ -19,7 +19,6 @@ from magbot6d.cell.plan import Plan
 from magbot6d.errors import OutOfWorkspace
 from magbot6d.geometry import Plant, PlatformGeometry
 from magbot6d.kinematics import Kinematics, check_platform_limits
-from magbot6d.rotations import wrap_angle
 from magbot6d.workspace import _mechanism_mask
 
 FloatArray = NDArray[np.float64]
@@ -145,7 +144,8 @@ def check_coupled(plan: Plan, plant: Plant, kin: Kinematics) -> Finding | None:
             # compared on every row where both poses mean something (each finding stands on its own: the earliest
             # row of any of them is the one reported)
             deviation = np.abs(platform - np.where(ok_target[:, None], target, platform))
-            deviation[:, 5] = np.abs(wrap_angle(platform[:, 5] - np.where(ok_target, target[:, 5], platform[:, 5])))
+            turn = platform[:, 5] - np.where(ok_target, target[:, 5], platform[:, 5])
+            deviation[:, 5] = np.abs((turn + np.pi) % (2.0 * np.pi) - np.pi)  # wrapped to [-pi, pi)
             worst = np.where(in_range & ok_target & limits_ok, deviation.max(axis=1), 0.0)
             bad = worst > COUPLING_TOLERANCE * 10  # FK of IK round-trips to 1e-9; 1e-5 flags a wrong pairing
             if bad.any():

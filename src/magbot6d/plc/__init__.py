@@ -7,7 +7,7 @@ them, and an interpreter that executes them.
   ``python -m magbot6d.plc --check`` says whether they are up to date.
 * :mod:`magbot6d.plc.interpreter` (needs ``blark``, the ``plc`` extra): runs the Structured Text itself, with
   TwinCAT's arithmetic (64-bit intermediates, undefined conversions trapped).
-* :mod:`magbot6d.plc.runtime`: stubs of the Beckhoff interfaces the program uses (TF5430 movers and command
+* :mod:`magbot6d.backends.plc_runtime`: stubs of the Beckhoff interfaces the program uses (TF5430 movers and command
   feedbacks, TF5890 scope data) that behave as Beckhoff documents them, and a harness that runs ``MAIN`` cycle by
   cycle in simulated time.
 """

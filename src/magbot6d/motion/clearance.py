@@ -11,9 +11,10 @@ Part of the one guard (:func:`magbot6d.motion.guard.check_plan`). For every row 
 The smallest clearance between two different bodies, where it occurs and between which, is reported for the
 check's summary. Every result is the exact polygon gap's (:func:`~magbot6d.cell.footprints.polygon_gap`), but
 that test runs only where a cascade of conservative lower bounds (:mod:`magbot6d.motion.clearance_bodies`)
-cannot decide, so ten movers over a minute at 1 kHz are checked in about a tenth of a second:
+cannot decide, so ten movers over a minute at 1 kHz are checked in well under a tenth of a second:
 
-1. bounding circles and axis-aligned boxes on every row;
+1. axis-aligned boxes over blocks of rows, then bounding circles and boxes row by row in the blocks that come
+   near;
 2. where two riding MagBots' footprints contain two other bodies (one of them, or one mover of each), those
    bodies are at least as far apart as the footprints: there they start from the MagBots' bound;
 3. the oriented-box separating-axis bound where these come near: within the clearance, or for the summary
@@ -33,7 +34,7 @@ from numpy.typing import NDArray
 
 from magbot6d.cell.footprints import polygon_gap
 from magbot6d.geometry import Plant
-from magbot6d.motion.clearance_bodies import Body, Movers, box_bound, cheap_bound
+from magbot6d.motion.clearance_bodies import BLOCK, Body, Movers, block_bound, box_bound, cheap_bound
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -140,14 +141,25 @@ def _pairs(fleet: Movers, magbots: IntArray, coupled: BoolArray, clearance: floa
     return out
 
 
-def _bound_root(pair: _Pair, n: int) -> FloatArray:
-    """(N,) the cheap bound of a pair that inherits none (+inf on rows not checked)."""
-    if pair.mask is None:
-        return cheap_bound(pair.a, pair.b, slice(None))
-    lower = np.full(n, np.inf)
-    rows = np.nonzero(pair.mask)[0]
-    lower[rows] = cheap_bound(pair.a, pair.b, rows)
-    return lower
+def _coarse(pair: _Pair, n: int) -> FloatArray:
+    """The block bound of a pair that inherits none (+inf on blocks without a row to check)."""
+    coarse = block_bound(pair.a, pair.b)
+    if pair.mask is not None:
+        coarse[~np.logical_or.reduceat(pair.mask, np.arange(0, n, BLOCK))] = np.inf
+    return coarse
+
+
+def _rows_of(pair: _Pair, blocks: IntArray, n: int) -> IntArray:
+    """The rows to check of the given blocks."""
+    rows = (blocks[:, None] * BLOCK + np.arange(BLOCK)).ravel()
+    rows = rows[rows < n]
+    return rows if pair.mask is None else rows[pair.mask[rows]]
+
+
+def _bound_root(pair: _Pair, n: int, coarse: FloatArray, best: float) -> None:
+    """Bound a pair that inherits none: the cheap bound on the rows of the blocks that come within the limit."""
+    rows = _rows_of(pair, np.nonzero(coarse <= pair.limit(best))[0], n)
+    _refine(pair, rows, cheap_bound(pair.a, pair.b, rows), best)
 
 
 def _bound_child(pair: _Pair, n: int, best: float) -> tuple[IntArray, FloatArray]:
@@ -183,16 +195,22 @@ def _refine(pair: _Pair, rows: IntArray, lower: FloatArray, best: float) -> None
     pair.rows, pair.lower = rows, lower
 
 
-def _smallest_known(pairs: list[_Pair], bounds: list[FloatArray] | None = None) -> float:
-    """An exact gap at least as small as the closest approach: the smallest of each distinct pair's at its row of
-    smallest bound (a cheap upper bound on the closest approach, to stop the bounds early)."""
+def _smallest_known(pairs: list[_Pair], coarse: list[FloatArray] | None = None, n: int = 0) -> float:
+    """An exact gap at least as small as the closest approach, to stop the bounds early: the smallest of each
+    distinct pair's at its row of smallest bound (of its bounded rows, or with ``coarse`` block bounds, of its
+    block of smallest bound)."""
     best = np.inf
     for i, pair in enumerate(pairs):
-        if pair.distinct:
-            rows, lower = (np.arange(bounds[i].size), bounds[i]) if bounds is not None else (pair.rows, pair.lower)
-            if lower.size and np.isfinite(lower.min()):
-                row = rows[int(np.argmin(lower))]
-                best = min(best, float(pair.gaps(np.array([row]))[0]))
+        if not pair.distinct:
+            continue
+        if coarse is None:
+            rows, lower = pair.rows, pair.lower
+        else:
+            block = int(np.argmin(coarse[i]))
+            rows = _rows_of(pair, np.array([block]), n) if np.isfinite(coarse[i][block]) else np.zeros(0, np.intp)
+            lower = cheap_bound(pair.a, pair.b, rows)
+        if lower.size:
+            best = min(best, float(pair.gaps(rows[[int(np.argmin(lower))]])[0]))
     return best
 
 
@@ -267,11 +285,10 @@ def check_clearance(xyg: FloatArray, magbots: IntArray, coupled: BoolArray, plan
         return ClearanceResult(None, None)
     # bounds: the pairs that contain others (riding MagBots against each other) first, for these to inherit
     roots = [p for p in pairs if p.parent is None]
-    full = [_bound_root(p, n) for p in roots]
-    best = _smallest_known(roots, full)
-    everywhere = np.arange(n)
-    for p, lower in zip(roots, full, strict=True):
-        _refine(p, everywhere, lower, best)
+    coarse = [_coarse(p, n) for p in roots]
+    best = _smallest_known(roots, coarse, n)
+    for p, blocks in zip(roots, coarse, strict=True):
+        _bound_root(p, n, blocks, best)
     best = min(best, _smallest_known(roots))
     for p in pairs:
         if p.parent is not None:

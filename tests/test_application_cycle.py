@@ -50,27 +50,32 @@ def test_trials_deliver_the_product_and_report_json(tmp_path) -> None:
     assert data["success"] == 2 and data["trials"] == 2
     assert data["cycle_time_s"]["median"] <= 4.3 and data["cycle_time_s"]["max"] <= 4.3
     assert data["throughput_per_min"] == pytest.approx(60.0 / data["cycle_time_s"]["median"])
+    # home to home: the executed setpoints times the cycle, first to last, i.e. the planned cycle (one study, one
+    # definition on every backend)
+    assert data["cycle_time_s"]["median"] == pytest.approx(cycle_trajectory(LAB_PLANT).duration, abs=1e-9)
+    assert data["verdict_source"] == "simulation_truth"
+    assert data["cycle_time_source"] == "executed setpoints x PLC cycle"
     for run in data["runs"]:
         assert LAYOUT.inside_container(np.array(run["product_final_mm"]) / 1e3)
     assert (tmp_path / "report.md").exists() and (tmp_path / "cycle.png").exists()
 
 
 def test_a_too_low_carry_height_is_detected_as_a_failure() -> None:
-    metrics = run_application(1, plan=replace(CyclePlan(), carry_z=0.245), placement_noise=(0.0, 0.0))
+    metrics = run_application(1, plan=replace(CyclePlan(), carry_z=0.245), placement_noise=(0.0, 0.0)).to_json()
     assert metrics["success"] == 0
     detail = metrics["runs"][0]["detail"]
     assert "container" in detail or "rack" in detail  # named: what the MagBot or product hit
 
 
 def test_placement_noise_is_seeded() -> None:
-    a = run_application(1, seed=7, placement_noise=(0.002, math.radians(2.0)))
-    b = run_application(1, seed=7, placement_noise=(0.002, math.radians(2.0)))
+    a = run_application(1, seed=7, placement_noise=(0.002, math.radians(2.0))).to_json()
+    b = run_application(1, seed=7, placement_noise=(0.002, math.radians(2.0))).to_json()
     assert a["runs"][0]["product_offset_mm_deg"] == b["runs"][0]["product_offset_mm_deg"]
     assert a["runs"][0]["product_final_mm"] == b["runs"][0]["product_final_mm"]
 
 
 @pytest.mark.slow
 def test_ten_cycles_like_the_paper() -> None:
-    metrics = run_application(10, seed=0)
+    metrics = run_application(10, seed=0).to_json()
     assert metrics["success"] == 10
     assert metrics["cycle_time_s"]["max"] <= 3.5  # the stretch target

@@ -14,11 +14,12 @@ from magbot6d.sim.docking import DEFAULT_STATION, DockGeometry, Latches, PinStat
 
 @pytest.fixture(scope="module")
 def docked():
-    """A simulation reset with the MagBot in the forks (pins still in), and its latches."""
-    from magbot6d.experiments.docking import make_simulation
+    """A simulation with the docking station, and its latches (the physics under the docking backend)."""
+    from magbot6d.sim import Simulation
+    from magbot6d.sim.docking import docking_scene_edit
 
-    sim, latches = make_simulation(DEFAULT_STATION)
-    return sim, latches
+    sim = Simulation(scene_edit=docking_scene_edit(stations=(DEFAULT_STATION,)))
+    return sim, Latches(sim, [DEFAULT_STATION])
 
 
 def _settle(sim, latches, seconds: float) -> None:

@@ -61,6 +61,10 @@ def test_drop_off_and_pick_up_succeed_measured() -> None:
     drop, pick = cycle(DEFAULT_STATION, DEFAULT_STATION, seed=3)
     assert drop.success, drop.detail
     assert pick is not None and pick.success, pick.detail
+    # the machine's verdicts (load transfer in the simulated controllers' z forces) agree with the truth
+    for trial in (drop, pick):
+        assert trial.verdict_source == "simulation_truth"
+        assert trial.machine is not None and trial.machine.source == "load_transfer" and trial.agree is True
     assert drop.metrics["rest_position_error_mm"] < 1.5
     assert drop.metrics["rest_speed_mm_s"] < 1.0
     assert drop.metrics["free_move_shift_mm"] < 0.3
@@ -105,20 +109,20 @@ def test_reconfiguration_story_command(tmp_path) -> None:
 
 
 def test_failure_classes_of_the_pose_checks() -> None:
-    from magbot6d.experiments.docking import SuccessCriteria, _fell
+    from magbot6d.experiments.docking import SuccessCriteria, fell
 
     hold = np.array(DEFAULT_STATION.hold_pose)
     criteria = SuccessCriteria()
-    assert _fell(hold - np.array([0, 0, 0.0006, 0, 0, 0]), DEFAULT_STATION, criteria) is None  # resting on the prongs
-    assert "below" in (_fell(hold - np.array([0, 0, 0.02, 0, 0, 0]), DEFAULT_STATION, criteria) or "")
-    assert "tipped" in (_fell(hold + np.array([0, 0, 0, math.radians(5), 0, 0]), DEFAULT_STATION, criteria) or "")
+    assert fell(hold - np.array([0, 0, 0.0006, 0, 0, 0]), DEFAULT_STATION, criteria) is None  # resting on the prongs
+    assert "below" in (fell(hold - np.array([0, 0, 0.02, 0, 0, 0]), DEFAULT_STATION, criteria) or "")
+    assert "tipped" in (fell(hold + np.array([0, 0, 0, math.radians(5), 0, 0]), DEFAULT_STATION, criteria) or "")
 
 
 @pytest.mark.slow
 def test_ten_drop_offs_and_ten_pick_ups_like_the_paper() -> None:
     from magbot6d.experiments.docking import run_docking
 
-    metrics = run_docking(10, seed=0, sweep={})
+    metrics = run_docking(10, seed=0, sweep={}).to_json()
     assert metrics["drop_off"]["success"] == 10 and metrics["drop_off"]["trials"] == 10
     assert metrics["pick_up"]["success"] == 10 and metrics["pick_up"]["trials"] == 10
 

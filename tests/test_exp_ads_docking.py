@@ -3,8 +3,9 @@
 
 A drop-off slides the movers out of the MagBot's rails (568 mm apart, the mechanism allows 454): the plans mark
 those rows as detached (``SetpointBlock.coupled``), and the ADS backend checks them as movers acting alone (every
-other limit applies; the pair check stays on the coupled rows). The emulator runs in real time: a drop-off +
-pick-up trial is ~6.5 s.
+other limit applies; the pair check stays on the coupled rows). The emulator runs in real time (a drop-off +
+pick-up trial is ~7 s), so the verdict cases run the same study in simulated time on :class:`ModelBackend` (the
+emulator's plant model behind the Backend protocol, no ADS, no clock); a few real-time emulator runs remain.
 """
 
 from __future__ import annotations
@@ -26,9 +27,11 @@ pytest.importorskip("pyads")
 
 from magbot6d.backends.ads import AdsBackend
 from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
+from magbot6d.cell.backend import BackendState, SetpointBlock
 from magbot6d.control.gains import STANDARD_GRAVITY
-from magbot6d.experiments.docking import start_pose
-from magbot6d.experiments.machine_docking import run_machine_docking, weight_share
+from magbot6d.errors import BackendError
+from magbot6d.experiments.docking import MachineCell, run_docking, start_pose
+from magbot6d.experiments.docking_verdicts import weight_share
 from magbot6d.geometry import LAB_PLANT
 from magbot6d.motion.docking import DEFAULT_STATION, DOCK, Station, hold_movers
 
@@ -85,6 +88,69 @@ class DockingLoad:
 
     def imu(self) -> None:
         return None
+
+
+class ModelBackend:
+    """The emulator's plant model (``execute(position, velocity, acceleration, period) -> (actual, wrench)``) behind
+    the Backend protocol in simulated time: each queued setpoint is executed when states are read; a model that
+    raises stops the plant (BackendError, as a PLC's driver error does)."""
+
+    def __init__(self, model: Any, initial_pose: Any = None, *, wrench: bool = True, period: float = 0.001) -> None:
+        self.model = model
+        self._period = period
+        self._wrench = wrench
+        start = np.asarray(mover_poses(BEGIN if initial_pose is None else initial_pose), dtype=float)
+        self._set = start.copy()
+        self._actual = start.copy()
+        self._force: np.ndarray | None = None
+        self._queue: deque[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = deque()
+        self._time = 0.0
+        self.executed = 0
+
+    @property
+    def cycle_period(self) -> float:
+        return self._period
+
+    @property
+    def measures_platform(self) -> bool:
+        return False
+
+    def current_state(self) -> BackendState:
+        force = None if not self._wrench or self._force is None else self._force.copy()
+        if self._wrench and force is None:
+            force = np.zeros((2, 6))
+        return BackendState(self._time, self._actual.copy(), self._set.copy(), force, None)
+
+    def write_setpoints(self, block: SetpointBlock) -> None:
+        for i in range(len(block)):
+            self._queue.append(
+                (float(block.time[i]), block.position[i].copy(), block.velocity[i].copy(), block.acceleration[i])
+            )
+
+    def pending(self) -> int:
+        return len(self._queue)
+
+    def read_states(self) -> list[BackendState]:
+        states = []
+        while self._queue:
+            t, position, velocity, acceleration = self._queue.popleft()
+            try:
+                actual, force = self.model.execute(position, velocity, acceleration, self._period)
+            except Exception as exc:
+                self.stop()
+                raise BackendError(f"the PLC reports a driver error: {exc}") from exc
+            self._time, self._set = t, position
+            self._actual = np.asarray(actual, dtype=float)
+            self._force = None if force is None else np.asarray(force, dtype=float)
+            self.executed += 1
+            states.append(self.current_state())
+        return states
+
+    def stop(self) -> None:
+        self._queue.clear()
+
+    def close(self) -> None:
+        self.stop()
 
 
 MakeEmulator = Callable[..., PlcEmulator]
@@ -170,10 +236,12 @@ def test_drop_off_and_pick_up_succeed_by_load_transfer(make_emulator: MakeEmulat
     assert (tmp_path / "load.png").is_file()
 
 
-def test_a_magbot_never_let_go_is_a_missed_drop_off_and_the_run_stops(make_emulator: MakeEmulator) -> None:
-    emulator = make_emulator(model=DockingLoad(releases=False))
-    with AdsBackend(emulator.net_id, emulator.address) as backend:
-        metrics = run_machine_docking(backend, 2)
+def machine_docking(backend: Any, trials: int) -> dict[str, Any]:
+    return run_docking(trials, cell=MachineCell(backend), backend_name="ads").to_json()
+
+
+def test_a_magbot_never_let_go_is_a_missed_drop_off_and_the_run_stops() -> None:
+    metrics = machine_docking(ModelBackend(DockingLoad(releases=False)), 2)
     drop = metrics["drop_off"]
     assert (drop["success"], drop["trials"], drop["failures"]["miss"]) == (0, 1, 1)
     run = drop["runs"][0]
@@ -182,37 +250,30 @@ def test_a_magbot_never_let_go_is_a_missed_drop_off_and_the_run_stops(make_emula
     assert metrics["pick_up"]["trials"] == 0 and "stopped after trial 1" in metrics["stopped"]
 
 
-def test_a_magbot_not_taken_up_is_a_missed_pick_up(make_emulator: MakeEmulator) -> None:
-    emulator = make_emulator(model=DockingLoad(takes_up=False))
-    with AdsBackend(emulator.net_id, emulator.address) as backend:
-        metrics = run_machine_docking(backend, 1)
+def test_a_magbot_not_taken_up_is_a_missed_pick_up() -> None:
+    metrics = machine_docking(ModelBackend(DockingLoad(takes_up=False)), 1)
     assert metrics["drop_off"]["success"] == 1
     pick = metrics["pick_up"]
     assert (pick["success"], pick["failures"]["miss"]) == (0, 1)
     assert "did not take the MagBot up" in pick["runs"][0]["detail"]
 
 
-def test_a_mover_held_back_in_the_forks_is_a_jam(make_emulator: MakeEmulator) -> None:
+def test_a_mover_held_back_in_the_forks_is_a_jam() -> None:
     # 20 cycles behind at the 0.15 m/s insertion: 3 mm following error (limit 1.5 mm)
-    emulator = make_emulator(model=DockingLoad(lag=20))
-    with AdsBackend(emulator.net_id, emulator.address) as backend:
-        metrics = run_machine_docking(backend, 1)
+    metrics = machine_docking(ModelBackend(DockingLoad(lag=20)), 1)
     run = metrics["drop_off"]["runs"][0]
     assert (run["failure"], run["verdict_source"]) == ("jam", "following_error")
     assert "following error" in run["detail"] and run["metrics"]["max_contact_following_error_mm"] > 2.5
 
 
-def test_without_wrenches_nothing_is_verified(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    emulator = make_emulator(model=DockingLoad(), wrench=False)
-    args = ["experiment", "docking", *machine(emulator), "--trials", "1", "--json", "--out", str(tmp_path)]
-    result = runner.invoke(app, args)
-    assert result.exit_code == 0, result.output
-    data = one_json(result.stdout)
-    assert data["verdict_source"] == "none"
+def test_without_wrenches_nothing_is_verified() -> None:
+    data = machine_docking(ModelBackend(DockingLoad(), wrench=False), 1)
+    assert data["verdict_source"] == "none" and data["machine_verdict_source"] == "none"
     for kind in ("drop_off", "pick_up"):
         assert (data[kind]["success"], data[kind]["unverified"], data[kind]["trials"]) == (None, 1, 1)
         run = data[kind]["runs"][0]
         assert run["success"] is None and run["failure"] is None and run["verdict_source"] == "none"
+        assert run["truth"] is None and run["agree"] is None
 
 
 @pytest.fixture
@@ -286,7 +347,7 @@ def test_operator_confirm_reads_y_or_n() -> None:
     import io
 
     from magbot6d.errors import ConfigError
-    from magbot6d.experiments.machine_docking import operator_confirm
+    from magbot6d.experiments.confirm import operator_confirm
 
     asked = io.StringIO()
     ask = operator_confirm(io.StringIO("Y\nno\n?\nyes\n"), asked)
@@ -337,7 +398,7 @@ def test_application_on_the_emulator_reports_the_executed_cycle_time(
     assert data["backend"] == "ads" and data["verdict_source"] == "none"
     assert (data["success"], data["trials"], data["unverified"]) == (None, 1, 1)
     cycle = data["cycle_time_s"]["median"]
-    assert cycle == pytest.approx(planned.duration + 0.001, abs=1e-6)  # every planned setpoint executed once
+    assert cycle == pytest.approx(planned.duration, abs=1e-6)  # every planned setpoint executed once, home to home
     assert data["throughput_per_min"] == pytest.approx(60.0 / cycle)
     run = data["runs"][0]
     assert run["executed_cycles"] == len(planned) and run["max_tracking_error_mm"] < 1e-6
@@ -346,7 +407,7 @@ def test_application_on_the_emulator_reports_the_executed_cycle_time(
     assert "product" in (tmp_path / "report.md").read_text(encoding="utf-8")
     # what the cycle time is: the executed setpoints times the PLC cycle, said so in the JSON and the report
     assert data["cycle_time_source"] == "executed setpoints x PLC cycle"
-    assert run["cycle_time_s"] == pytest.approx(run["executed_cycles"] * 0.001, abs=1e-12)
+    assert run["cycle_time_s"] == pytest.approx((run["executed_cycles"] - 1) * 0.001, abs=1e-12)
     assert "by construction" in data["cycle_time_note"] and "wall_cycle_s" in data["cycle_time_note"]
     report = " ".join((tmp_path / "report.md").read_text(encoding="utf-8").split())
     assert "executed setpoints x PLC cycle" in report and "not a timing measured on the mechanism" in report
@@ -355,19 +416,19 @@ def test_application_on_the_emulator_reports_the_executed_cycle_time(
 def test_application_cycle_time_counts_the_setpoints_the_plc_executed(make_emulator: MakeEmulator) -> None:
     """The executed setpoint count of a cycle is the PLC's: the emulator's own count of executed setpoints over the
     second cycle (home to home, no transfer between) equals the record's and the plan's rows."""
-    from magbot6d.experiments.application import cycle_trajectory
-    from magbot6d.experiments.machine_docking import run_machine_application
+    from magbot6d.experiments.application import cycle_trajectory, run_application
 
     planned = cycle_trajectory(LAB_PLANT)
     emulator = make_emulator(initial_pose=mover_poses(planned.start_pose))
     counts: list[int] = []
     with AdsBackend(emulator.net_id, emulator.address) as backend:
-        metrics = run_machine_application(backend, 2, progress=lambda line: counts.append(len(emulator.executed)))
+        progress = lambda line: counts.append(len(emulator.executed))  # noqa: E731
+        metrics = run_application(2, backend=backend, progress=progress).to_json()
     assert len(counts) == 2 and metrics["stopped"] is None
     executed = counts[1] - counts[0]
     second = metrics["runs"][1]
     assert executed == len(planned) == second["executed_cycles"]
-    assert second["cycle_time_s"] == pytest.approx(executed * backend.cycle_period, abs=1e-12)
+    assert second["cycle_time_s"] == pytest.approx((executed - 1) * backend.cycle_period, abs=1e-12)
 
 
 class BreaksMidCycle:
@@ -389,21 +450,19 @@ class BreaksMidCycle:
         return None
 
 
-def test_a_machine_stop_mid_cycle_gives_no_cycle_time(make_emulator: MakeEmulator) -> None:
-    from magbot6d.experiments.application import cycle_trajectory
-    from magbot6d.experiments.machine_docking import run_machine_application
+def test_a_machine_stop_mid_cycle_gives_no_cycle_time() -> None:
+    from magbot6d.experiments.application import cycle_trajectory, run_application
 
     planned = cycle_trajectory(LAB_PLANT)
     model = BreaksMidCycle(after=len(planned) // 2)
-    emulator = make_emulator(model=model, initial_pose=mover_poses(planned.start_pose))
+    backend = ModelBackend(model, planned.start_pose)
 
     def after_cycle(line: str) -> None:
         model.armed = True  # the second cycle breaks halfway
 
-    with AdsBackend(emulator.net_id, emulator.address) as backend:
-        metrics = run_machine_application(backend, 3, progress=after_cycle)
+    metrics = run_application(3, backend=backend, progress=after_cycle).to_json()
     first, second = metrics["runs"]
-    assert first["cycle_time_s"] == pytest.approx(len(planned) * 0.001, abs=1e-12)
+    assert first["cycle_time_s"] == pytest.approx((len(planned) - 1) * 0.001, abs=1e-12)
     assert second["cycle_time_s"] is None and second["success"] is False
     assert second["verdict_source"] == "backend_fault" and "machine stopped" in second["detail"]
     assert metrics["stopped"].startswith("stopped in cycle 2") and metrics["trials"] == 2
@@ -442,18 +501,17 @@ class DockingLoadThatBreaks(DockingLoad):
         return super().execute(position, velocity, acceleration, period)
 
 
-def test_a_transport_stopped_midway_adds_nothing_to_the_story_time(make_emulator: MakeEmulator) -> None:
-    from magbot6d.experiments.machine_docking import run_machine_reconfiguration
+def test_a_transport_stopped_midway_adds_nothing_to_the_story_time() -> None:
+    from magbot6d.experiments.reconfiguration import run_reconfiguration
 
     model = DockingLoadThatBreaks(after=300)
-    emulator = make_emulator(model=model)
 
     def progress(line: str) -> None:
         if line.startswith("drop-off"):
             model.armed = True  # the transport breaks 0.3 s in
 
-    with AdsBackend(emulator.net_id, emulator.address) as backend:
-        metrics = run_machine_reconfiguration(backend, progress=progress)
+    result = run_reconfiguration(cell=MachineCell(ModelBackend(model)), progress=progress, backend_name="ads")
+    metrics = result.to_json()
     transport = metrics["transport"]
     assert transport["success"] is False and "machine stopped" in transport["detail"]
     assert metrics["success"] is False and metrics["pick_up"]["trials"] == 0

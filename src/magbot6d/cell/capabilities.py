@@ -12,6 +12,9 @@ capability                        simulation backend          machine (ADS)
 :class:`PayloadPlacement`         places a body in the scene  an operator places it at a prompt
 :class:`ControlParameterSets`     switches the drives' set    -- (configured in the driver)
 :class:`Operator`                 --                          a person at a terminal
+:class:`DockingTruth`             pins and station forces     -- (the machine: its z forces)
+:class:`ProductTruth`             the application's product   -- (the operator's word, ``--confirm``)
+:class:`WorkpieceTruth`           a workpiece on a mover      -- (not sensed)
 ================================  ==========================  ============================================
 
 Capabilities are checked structurally (``isinstance`` on :func:`typing.runtime_checkable` protocols), so a
@@ -88,6 +91,70 @@ class Operator(Protocol):
 
     def ask(self, question: str) -> str:
         """The operator's answer to ``question`` (ConfigError when no one is there to answer)."""
+        ...
+
+
+@dataclass(frozen=True)
+class DockingTrace:
+    """What a simulation saw of its docking stations while a plan ran, sampled every few cycles (SI)."""
+
+    cycle: NDArray[np.intp]
+    """(N,) the executed cycle of each sample, counted from the previous :meth:`DockingTruth.docking_trace` (so
+    the row of the plan that ran since)."""
+    time: FloatArray
+    """(N,) sample times, s (the simulation's clock)."""
+    latched: NDArray[np.bool_]
+    """(N, 2) whether each spring pin of the MagBot is in its hole."""
+    station_force: FloatArray
+    """(N,) total normal force of all contacts that involve a station, N."""
+    released: tuple[bool, bool]
+    """Whether a station's counter pin pushed each spring pin out during the run."""
+
+
+@runtime_checkable
+class DockingTruth(Protocol):
+    """The docking station's truth: the spring pins' state and the station's contact forces (a simulation)."""
+
+    def latched(self) -> tuple[bool, bool]:
+        """Whether each of the MagBot's two spring pins is in its hole now."""
+        ...
+
+    def docking_trace(self) -> DockingTrace:
+        """What the pins and the station did since the previous call (which it clears)."""
+        ...
+
+
+@runtime_checkable
+class ProductTruth(Protocol):
+    """The application's product: placed on the rack, and where it is (a simulation)."""
+
+    def place_product(self, offset: tuple[float, float, float]) -> None:
+        """Reset the scene to the cycle's home with the product on the rack, moved by dx, dy (m) and dyaw (rad)."""
+        ...
+
+    def product_state(self) -> tuple[FloatArray, float]:
+        """The product's position (3,) in m and its speed in m/s, now."""
+        ...
+
+    def fixture_contacts(self) -> frozenset[str]:
+        """Names of the geoms that touch the rack or the container now."""
+        ...
+
+
+@runtime_checkable
+class WorkpieceTruth(Protocol):
+    """A workpiece lying on a mover's top (a simulation)."""
+
+    def place_workpiece(self) -> None:
+        """Lay the workpiece on its mover."""
+        ...
+
+    def workpiece_slip(self) -> FloatArray:
+        """(3,) the workpiece's displacement on its mover from where it was laid, m (mover frame)."""
+        ...
+
+    def workpiece_trace(self) -> FloatArray:
+        """(N, 3) :meth:`workpiece_slip` sampled every few cycles since the previous call (which it clears)."""
         ...
 
 

@@ -1,12 +1,15 @@
 """``magbot6d experiment docking | application | reconfiguration``: the reconfigurability studies.
 
-Simulated by default (``--backend sim``); on a real machine with ``--backend ads --plc AMS_NET_ID [--ip ADDRESS]``
-(:mod:`magbot6d.experiments.machine_docking`: verdicts from what the machine reports, docs/docking.md).
+Simulated by default (``--backend sim``); on a real machine with ``--backend ads --plc AMS_NET_ID [--ip ADDRESS]``.
+One study implementation runs on either (:mod:`magbot6d.experiments.docking`, ``.application``,
+``.reconfiguration``): the command only opens where it runs (:func:`_where`), calls the study and prints.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any
@@ -49,7 +52,7 @@ def _prepare(study: str, backend: str, plc: str | None, ip: str | None, plant: s
     """
     from magbot6d.commands import experiments
     from magbot6d.errors import ConfigError
-    from magbot6d.experiments.machine_docking import NOBODY_TO_CONFIRM, operator_confirm
+    from magbot6d.experiments.confirm import NOBODY_TO_CONFIRM, operator_confirm
     from magbot6d.experiments.runner import check_backend
 
     check_backend(backend, study, plc, ip)
@@ -66,37 +69,32 @@ def _prepare(study: str, backend: str, plc: str | None, ip: str | None, plant: s
 
 
 def _station(text: str | None, plant: Any) -> Any:
-    from magbot6d.experiments.machine_docking import parse_station
+    from magbot6d.experiments.confirm import parse_station
     from magbot6d.motion.docking import DEFAULT_STATION
 
     return DEFAULT_STATION if text is None else parse_station(text, plant)
 
 
-def _on_machine(
-    study: Any,
-    write: Any,
-    folder: Path,
-    *,
-    backend: str,
-    plant: str | None,
-    plant_obj: Any,
-    plc: str | None,
-    ip: str | None,
-    quiet: bool,
-    **options: Any,
-) -> Any:
-    """Run ``study(backend, ...)`` on the machine, close it and write the report with ``write(metrics, folder)``.
-
-    ``backend``, ``plant`` (--plant), ``plc``, ``ip``, ``quiet``: the command's options; ``plant_obj`` the loaded
-    plant; ``options`` go to ``study``. Returns the metrics and the report path.
-    """
+@contextmanager
+def _where(backend: str, plant: str | None, plant_obj: Any, plc: str | None, ip: str | None) -> Iterator[Any]:
+    """Where a study runs: None for the simulation (the study builds its scene per trial), else the opened machine
+    (closed afterwards)."""
+    if backend == "sim":
+        yield None
+        return
     from contextlib import closing
 
     from magbot6d.commands.experiments import _open_machine
 
     with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as opened:
-        metrics = study(opened, plant=plant_obj, progress=_progress(not quiet), backend_name=backend, **options)
-    return metrics, write(metrics, folder)
+        yield opened
+
+
+def _docking_cell(machine: Any, plant_obj: Any) -> Any:
+    """The study's :class:`~magbot6d.experiments.docking.DockingCell`: fresh simulations, or the one machine."""
+    from magbot6d.experiments.docking import MachineCell, SimulatedCell
+
+    return SimulatedCell(plant_obj) if machine is None else MachineCell(machine, plant_obj)
 
 
 def _rate_text(rate: dict[str, Any]) -> str:
@@ -157,50 +155,33 @@ def docking(
 
     With --backend ads: drop-offs and pick-ups on the machine, judged by the load transfer (controller z forces),
     the operator (--confirm) or not at all; no sweep."""
-    from magbot6d.errors import ConfigError
+    from magbot6d.experiments.docking import SWEEP_OFFSETS, run_docking
+    from magbot6d.experiments.docking_report import write_docking_report
 
     plant_obj, ask = _prepare("docking", backend, plc, ip, plant, confirm)
     where = _station(station, plant_obj)
     folder = _folder(out_dir, "docking")
-    if backend != "sim":
-        from magbot6d.experiments.machine_docking import run_machine_docking, write_machine_docking_report
+    if backend != "sim" and sweep_trials:  # refused before a machine is opened (the study refuses it too)
+        from magbot6d.errors import ConfigError
+        from magbot6d.experiments.docking import SWEEP_ON_A_MACHINE
 
-        if sweep_trials:
-            raise ConfigError(
-                "--sweep-trials > 0 needs the station moved by known offsets between trials, which on a machine a "
-                "person has to do: drop --sweep-trials (no sweep on --backend ads) and run once per placement with "
-                "--station X_MM,Y_MM,YAW_DEG instead"
-            )
-        metrics, report = _on_machine(
-            run_machine_docking,
-            write_machine_docking_report,
-            folder,
-            backend=backend,
-            plant=plant,
-            plant_obj=plant_obj,
-            plc=plc,
-            ip=ip,
-            quiet=quiet,
-            trials=trials,
-            station=where,
-            ask=ask,
-            seed=seed,
-        )
-    else:
-        from magbot6d.experiments.docking import SWEEP_OFFSETS, run_docking, write_docking_report
-
-        sweep_trials = 1 if sweep_trials is None else sweep_trials
-        sweep = SWEEP_OFFSETS if sweep_trials > 0 else {}
-        metrics = run_docking(
+        raise ConfigError(SWEEP_ON_A_MACHINE)
+    sweep_trials = (1 if backend == "sim" else 0) if sweep_trials is None else sweep_trials
+    with _where(backend, plant, plant_obj, plc, ip) as machine:
+        result = run_docking(
             trials,
+            cell=_docking_cell(machine, plant_obj),
             plant=plant_obj,
             station=where,
             seed=seed,
-            sweep=sweep,
+            sweep=SWEEP_OFFSETS if sweep_trials > 0 else {},
             sweep_trials=max(1, sweep_trials),
+            ask=ask,
             progress=_progress(not quiet),
+            backend_name=backend,
         )
-        report = write_docking_report(metrics, folder)
+    report = write_docking_report(result, folder)
+    metrics = result.to_json()
     if _record(metrics, report, as_json):
         return
     for kind in ("drop_off", "pick_up"):
@@ -210,10 +191,18 @@ def docking(
             f"{kind.replace('_', '-'):9s} {_rate_text(r)} (paper 10/10)  "
             f"jam {f['jam']}, miss {f['miss']}, fall {f['fall']}"
         )
-    if metrics.get("verdict_source"):
-        out.print(
-            f"verdicts from: {metrics['verdict_source']}" + (f"; {metrics['stopped']}" if metrics["stopped"] else "")
+    agree = metrics.get("agreement")
+    out.print(
+        f"verdicts from: {metrics['verdict_source']}"
+        + (f"; {metrics['stopped']}" if metrics["stopped"] else "")
+        + (
+            f"; machine verdicts ({metrics['machine_verdict_source']}) agree with the truth in "
+            f"{agree['drop_off']['agree']}/{agree['drop_off']['compared']} drop-offs, "
+            f"{agree['pick_up']['agree']}/{agree['pick_up']['compared']} pick-ups"
+            if agree
+            else ""
         )
+    )
     for axis, entries in metrics["sweep_summary"].items():
         cells = ", ".join(
             f"{e['offset']:+.2f}: {e['drop_off'][0]}/{e['drop_off'][1]} {e['pick_up'][0]}/{e['pick_up'][1]}"
@@ -242,32 +231,22 @@ def application(
     With --backend ads: the cycles run on the machine; a cycle's time is its executed setpoints times the PLC cycle
     (the plan's duration by construction; the host clock is reported beside it); the PLC does not see the product,
     so delivery is the operator's answer (--confirm) or not verified."""
-    from magbot6d.experiments.application import PAPER_CYCLE_S
+    from magbot6d.experiments.application import PAPER_CYCLE_S, run_application, write_application_report
 
     plant_obj, ask = _prepare("application", backend, plc, ip, plant, confirm)
     folder = _folder(out_dir, "application")
-    if backend != "sim":
-        from magbot6d.experiments.machine_docking import run_machine_application, write_machine_application_report
-
-        metrics, report = _on_machine(
-            run_machine_application,
-            write_machine_application_report,
-            folder,
-            backend=backend,
-            plant=plant,
-            plant_obj=plant_obj,
-            plc=plc,
-            ip=ip,
-            quiet=quiet,
-            trials=trials,
-            ask=ask,
+    with _where(backend, plant, plant_obj, plc, ip) as machine:
+        result = run_application(
+            trials,
+            backend=machine,
+            plant=plant_obj,
             seed=seed,
+            ask=ask,
+            progress=_progress(not quiet),
+            backend_name=backend,
         )
-    else:
-        from magbot6d.experiments.application import run_application, write_application_report
-
-        metrics = run_application(trials, plant=plant_obj, seed=seed, progress=_progress(not quiet))
-        report = write_application_report(metrics, folder)
+    report = write_application_report(result, folder)
+    metrics = result.to_json()
     if _record(metrics, report, as_json):
         return
     c = metrics["cycle_time_s"]
@@ -297,36 +276,24 @@ def reconfiguration(
 
     With --backend ads: on the machine, each docking step judged as in `experiment docking`; the transport by the
     movers' actual poses at their spots (the workpiece is not sensed)."""
+    from magbot6d.experiments.reconfiguration import run_reconfiguration, write_reconfiguration_report
+
     plant_obj, ask = _prepare("reconfiguration", backend, plc, ip, plant, confirm)
     where = _station(station, plant_obj)
     folder = _folder(out_dir, "reconfiguration")
-    if backend != "sim":
-        from magbot6d.experiments.machine_docking import (
-            run_machine_reconfiguration,
-            write_machine_reconfiguration_report,
-        )
-
-        metrics, report = _on_machine(
-            run_machine_reconfiguration,
-            write_machine_reconfiguration_report,
-            folder,
-            backend=backend,
-            plant=plant,
-            plant_obj=plant_obj,
-            plc=plc,
-            ip=ip,
-            quiet=quiet,
+    with _where(backend, plant, plant_obj, plc, ip) as machine:
+        result = run_reconfiguration(
+            cell=_docking_cell(machine, plant_obj),
+            plant=plant_obj,
             station=where,
-            ask=ask,
             seed=seed,
+            ask=ask,
+            progress=_progress(not quiet),
+            backend_name=backend,
         )
-        ran = "executed on the machine"
-    else:
-        from magbot6d.experiments.reconfiguration import run_reconfiguration, write_reconfiguration_report
-
-        metrics, logs = run_reconfiguration(plant=plant_obj, station=where, seed=seed)
-        report = write_reconfiguration_report(metrics, logs, folder)
-        ran = "simulated"
+    report = write_reconfiguration_report(result, folder)
+    metrics = result.to_json()
+    ran = "simulated" if result.truth else "executed on the machine"
     if _record(metrics, report, as_json):
         return
     words = {True: "ok", False: "FAILED", None: "not verified"}

@@ -122,8 +122,8 @@ def _simulated_plant(
         simulation = Simulation(plant, timestep=cycle_period)
         simulation.reset(start)
         return SimulatedPlant(simulation, imu_noise=imu_noise)
+    from magbot6d.experiments.confirm import parse_station
     from magbot6d.experiments.docking import start_pose
-    from magbot6d.experiments.machine_docking import parse_station
     from magbot6d.sim.docking import Latches, docking_scene_edit
 
     where = parse_station(station, plant)

@@ -12,8 +12,14 @@ One cycle, as platform point-to-point moves (ruckig, guarded, run through the si
 
 Moves with the product on the tines keep the movers below ``loaded_acceleration`` (the product is held by
 friction only), the empty ones use the movers' full limits (2 m/s, 10 m/s^2). Success is measured from the
-product's body pose after the cycle (inside the container's interior, at rest), never assumed. The cycle time is
-the duration of the executed cycle from home to home; throughput is 60 s over it.
+product's body pose after the cycle (inside the container's interior, at rest), never assumed, where the backend
+offers :class:`~magbot6d.cell.capabilities.ProductTruth` (the simulation); on a machine the PLC does not see the
+product, so delivery is the operator's answer (``ask``, ``--confirm``) or not verified. One implementation on
+every backend: the cycle, the holds before and after it and the transfer to home are plans through the one
+execution loop.
+
+The cycle time is the executed cycle from home to home: its executed setpoints times the backend's cycle, first
+to last (:data:`CYCLE_TIME_SOURCE`), the same on every backend; throughput is 60 s over it.
 """
 
 from __future__ import annotations
@@ -27,10 +33,13 @@ from typing import Any
 
 import numpy as np
 
+from magbot6d.cell.backend import Backend
+from magbot6d.cell.capabilities import PlatformTruth, ProductTruth, require
+from magbot6d.errors import BackendError, ConfigError, Magbot6dError
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.timing import MotionLimits, point_to_point
 from magbot6d.motion.trajectory import PlatformTrajectory, concatenate
-from magbot6d.sim.application import LAYOUT, ApplicationLayout, ProductHandle, application_scene_edit
+from magbot6d.sim.application import LAYOUT, ApplicationLayout
 
 PAPER_CYCLE_S = 4.298
 """The paper's cycle time on hardware, s."""
@@ -102,164 +111,282 @@ def cycle_trajectory(
     return concatenate(parts, name="application_cycle")
 
 
+APPLICATION_QUESTION = "Did the product land in the container?"
+CYCLE_TIME_SOURCE = "executed setpoints x PLC cycle"
+"""Where ``cycle_time_s`` comes from: the executed setpoints of a cycle times the backend's cycle, first to last."""
+CYCLE_TIME_NOTE = (
+    "the plant executes one setpoint per cycle and any stop (an underrun included) ends the run, so a completed "
+    "cycle takes its executed setpoints times the PLC cycle, first to last (home to home): the plan's duration, by "
+    "construction (deterministic streaming), not a timing measured on the mechanism; wall_cycle_s is the host's "
+    "clock around each cycle (guard, buffer fill and read-back included)"
+)
+"""What ``cycle_time_s`` is, and what ``wall_cycle_s`` is (metrics and report)."""
+SETTLE_BEFORE_S = 0.2
+"""Hold at home after the product is placed (it settles on the ledges), s."""
+SETTLE_AFTER_S = 0.3
+"""Hold at home after the cycle (is the product at rest where it ended?), s."""
+CONTACT_EVERY = 20
+"""Control cycles between two looks at what touches the rack and the container (the simulation's queue depth)."""
+LOOKAHEAD = 500
+"""Setpoints kept queued ahead of a machine (0.5 s at 1 ms)."""
+
+
 @dataclass
 class ApplicationTrial:
-    success: bool
-    detail: str
-    cycle_time_s: float
-    product_final_mm: list[float]
-    product_offset_mm_deg: list[float]
-    """Placement perturbation of the product on the rack (x, y in mm, yaw in deg)."""
-    max_tracking_error_mm: float
-    delivered_at_s: float | None
-    """Time in the cycle at which the product was first at rest inside the container (None: never)."""
+    """One cycle: delivered or not (None: not verified), the cycle time, where the product ended."""
 
-    def as_dict(self) -> dict[str, Any]:
+    success: bool | None
+    detail: str
+    cycle_time_s: float | None
+    """Executed setpoints times the cycle, first to last (None: the plant stopped)."""
+    product_final_mm: list[float] | None
+    product_offset_mm_deg: list[float] | None
+    """Placement perturbation of the product on the rack (x, y in mm, yaw in deg)."""
+    max_tracking_error_mm: float | None
+    """Platform set pose vs the platform's true pose (simulation) or the FK of the actual movers (machine)."""
+    delivered_at_s: float | None
+    """Time in the cycle at which the product was first at rest inside the container (None: never or unknown)."""
+    executed_cycles: int | None = None
+    wall_cycle_s: float | None = None
+    verdict_source: str = "none"
+
+    def to_json(self) -> dict[str, Any]:
         return dict(self.__dict__)
 
+    as_dict = to_json
 
-def _fixture_geoms(sim: Any) -> tuple[set[int], set[int]]:
-    """Geoms of rack and container, and the geoms allowed to touch them (product, tines)."""
-    fixtures, allowed = set(), set()
-    for g in range(sim.model.ngeom):
-        name = sim.model.geom(g).name or ""
-        if name.startswith(("rack/", "container/")):
-            fixtures.add(g)
-        elif name.startswith("product/") or "/tine" in name:
-            allowed.add(g)
-    return fixtures, allowed
+
+def _truth_of_cycle(
+    backend: ProductTruth,
+    layout: ApplicationLayout,
+    collisions: set[str],
+) -> tuple[bool, str, np.ndarray]:
+    final, speed = backend.product_state()
+    inside = layout.inside_container(final)
+    if collisions:
+        return False, f"the MagBot touched the rack or container with: {', '.join(sorted(collisions))}", final
+    if inside and speed < 0.005:
+        return True, "product inside the container", final
+    if inside:
+        return False, f"product inside the container but still moving ({speed * 1e3:.1f} mm/s)", final
+    if final[2] < layout.rack_top - 0.05:
+        return False, f"product dropped (z = {final[2] * 1e3:.0f} mm)", final
+    if abs(final[0] - layout.rack_x) < 0.1 and final[1] > layout.ledge_y[0]:
+        return False, "product left on the rack", final
+    return False, f"product ended outside the container at ({final[0] * 1e3:.0f}, {final[1] * 1e3:.0f}) mm", final
 
 
 def run_trial(
-    sim: Any,
-    product: ProductHandle,
+    backend: Backend,
     trajectory: PlatformTrajectory,
-    layout: ApplicationLayout,
-    offset: tuple[float, float, float],
+    offset: tuple[float, float, float] | None,
+    *,
+    layout: ApplicationLayout = LAYOUT,
     plant: Plant = LAB_PLANT,
+    ask: Callable[[str], bool] | None = None,
 ) -> ApplicationTrial:
-    """Reset, place the product (perturbed by ``offset``), run one cycle, measure where the product ends."""
-    from magbot6d.backends.sim import SimBackend
-    from magbot6d.errors import Magbot6dError
+    """One cycle on ``backend``: where it offers :class:`ProductTruth`, place the product (perturbed by ``offset``),
+    hold, run the cycle watching what touches the rack and the container, hold, and judge by where the product
+    ended; elsewhere run the cycle and ask the operator (or leave it unverified)."""
     from magbot6d.motion.run import run
 
-    sim.reset(trajectory.start_pose)
-    home = layout.product_home + np.array([offset[0], offset[1], 0.0])
-    product.place(sim.data, home, offset[2])
-    sim.step(200)  # the product settles on the ledges; the movers hold home
-    backend = SimBackend(sim)
+    truth = isinstance(backend, ProductTruth)
+    home = trajectory.start_pose
+    lookahead = CONTACT_EVERY if truth else LOOKAHEAD
     inside_since: list[float] = []
     collisions: set[str] = set()
     touched: set[str] = set()
-    fixtures, allowed = _fixture_geoms(sim)
+    if truth:
+        assert isinstance(backend, ProductTruth)
+        backend.place_product(offset or (0.0, 0.0, 0.0))
+        run(PlatformTrajectory.dwell(home, SETTLE_BEFORE_S, name="settle"), backend, plant=plant, lookahead=lookahead)
 
     def progress(done: int, total: int) -> None:
         del total
-        d = sim.data
-        for c in d.contact[: d.ncon]:
-            a, b = int(c.geom1), int(c.geom2)
-            if a in fixtures or b in fixtures:
-                other = b if a in fixtures else a
-                name = sim.model.geom(other).name or f"geom {other}"
-                touched.add(name)
-                if other not in allowed:
-                    collisions.add(name)
-        if not inside_since and product.speed(d) < 0.01 and layout.inside_container(product.position(d)):
+        if not truth:
+            return
+        assert isinstance(backend, ProductTruth)
+        for name in backend.fixture_contacts():
+            touched.add(name)
+            if not (name.startswith("product/") or "/tine" in name):
+                collisions.add(name)
+        position, speed = backend.product_state()
+        if not inside_since and speed < 0.01 and layout.inside_container(position):
             inside_since.append(done * trajectory.period)
 
+    placed = None if offset is None else [offset[0] * 1e3, offset[1] * 1e3, math.degrees(offset[2])]
+    begin = time.perf_counter()
+    caught: type[Exception] = Magbot6dError if truth else BackendError  # a machine's guard refusal raises
     try:
-        record = run(trajectory, backend, plant=plant, lookahead=20, progress=progress)
-    except Magbot6dError as exc:
+        record = run(trajectory, backend, plant=plant, lookahead=lookahead, progress=progress)
+    except caught as exc:
         what = f" (rack or container touched by {', '.join(sorted(touched))})" if touched else ""
+        final = backend.product_state()[0] * 1e3 if isinstance(backend, ProductTruth) else None
+        source = "simulation_truth" if truth else "backend_fault"
         return ApplicationTrial(
             False,
-            f"jam{what}: {exc}",
-            trajectory.duration,
-            (product.position(sim.data) * 1e3).tolist(),
-            [offset[0] * 1e3, offset[1] * 1e3, math.degrees(offset[2])],
-            math.nan,
+            f"jam{what}: the machine stopped: {exc}",
             None,
+            None if final is None else final.tolist(),
+            placed,
+            None,
+            None,
+            verdict_source=source,
         )
-    finally:
-        backend.close()
-    sim.step(300)  # 0.3 s at home: is the product at rest where it ended?
-    final = product.position(sim.data)
-    speed = product.speed(sim.data)
+    wall = time.perf_counter() - begin
+    executed = len(record)
     error = np.linalg.norm(record.platform_actual[:, :3] - record.platform_set[:, :3], axis=1)
-    inside = layout.inside_container(final)
-    if collisions:
+    tracking = float(np.nanmax(error)) * 1e3 if np.isfinite(error).any() else None
+    cycle_time = (executed - 1) * backend.cycle_period
+    if truth:
+        assert isinstance(backend, ProductTruth)
+        run(PlatformTrajectory.dwell(home, SETTLE_AFTER_S, name="settle"), backend, plant=plant, lookahead=lookahead)
+        ok, detail, final = _truth_of_cycle(backend, layout, collisions)
         return ApplicationTrial(
-            False,
-            f"the MagBot touched the rack or container with: {', '.join(sorted(collisions))}",
-            trajectory.duration,
+            ok,
+            detail,
+            cycle_time,
             (final * 1e3).tolist(),
-            [offset[0] * 1e3, offset[1] * 1e3, math.degrees(offset[2])],
-            float(error.max() * 1e3),
+            placed,
+            tracking,
             inside_since[0] if inside_since else None,
+            executed,
+            wall,
+            "simulation_truth",
         )
-    if inside and speed < 0.005:
-        detail = "product inside the container"
-    elif inside:
-        detail = f"product inside the container but still moving ({speed * 1e3:.1f} mm/s)"
-    elif final[2] < layout.rack_top - 0.05:
-        detail = f"product dropped (z = {final[2] * 1e3:.0f} mm)"
-    elif abs(final[0] - layout.rack_x) < 0.1 and final[1] > layout.ledge_y[0]:
-        detail = "product left on the rack"
+    if ask is None:
+        success: bool | None = None
+        detail = "not verified: the PLC does not see the product"
+        source = "none"
     else:
-        detail = f"product ended outside the container at ({final[0] * 1e3:.0f}, {final[1] * 1e3:.0f}) mm"
-    return ApplicationTrial(
-        inside and speed < 0.005,
-        detail,
-        trajectory.duration,
-        (final * 1e3).tolist(),
-        [offset[0] * 1e3, offset[1] * 1e3, math.degrees(offset[2])],
-        float(error.max() * 1e3),
-        inside_since[0] if inside_since else None,
-    )
+        success = ask(APPLICATION_QUESTION)
+        detail = f"operator: {'yes' if success else 'no'} to {APPLICATION_QUESTION!r}"
+        source = "operator"
+    return ApplicationTrial(success, detail, cycle_time, None, placed, tracking, None, executed, wall, source)
+
+
+@dataclass
+class ApplicationResult:
+    """The application study's result (:meth:`to_json`: today's keys)."""
+
+    plant: str
+    seed: int
+    backend: str
+    verdict_source: str
+    runs: list[ApplicationTrial]
+    trajectory: PlatformTrajectory
+    plan: CyclePlan
+    period: float
+    trials_requested: int
+    truth: bool
+    stopped: str | None = None
+    wall_time_s: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        cycles = np.array([r.cycle_time_s for r in self.runs if r.cycle_time_s is not None], dtype=float)
+        walls = [r.wall_cycle_s for r in self.runs if r.wall_cycle_s is not None]
+        unverified = sum(1 for r in self.runs if r.success is None)
+        out: dict[str, Any] = {
+            "experiment": "application",
+            "plant": self.plant,
+            "seed": self.seed,
+            "backend": self.backend,
+            "verdict_source": self.verdict_source,
+            "success": None if unverified else sum(1 for r in self.runs if r.success),
+            "trials": len(self.runs),
+            "trials_requested": self.trials_requested,
+            "unverified": unverified,
+            **cycle_summary(cycles, self.trajectory, self.plan),
+            "planned_cycle_s": self.trajectory.duration,
+            "cycle_time_source": CYCLE_TIME_SOURCE,
+            "cycle_time_note": CYCLE_TIME_NOTE,
+            "wall_cycle_s": {"median": float(np.median(walls)), "max": float(max(walls))} if walls else None,
+            "runs": [r.to_json() for r in self.runs],
+            "stopped": self.stopped,
+            "wall_time_s": self.wall_time_s,
+        }
+        if not self.truth:
+            from magbot6d.experiments.machine import PLATFORM_SOURCE
+
+            out["platform_source"] = PLATFORM_SOURCE
+            out["not_measured"] = [
+                "no platform pose (no motion capture): the tracking error is the set pose against the movers' "
+                "forward kinematics",
+                "no product sensing: its delivery is the operator's word (--confirm) or unknown",
+            ]
+        return out
 
 
 def run_application(
     trials: int = 10,
     *,
+    backend: Backend | None = None,
     plant: Plant = LAB_PLANT,
     layout: ApplicationLayout = LAYOUT,
     plan: CyclePlan = CyclePlan(),
     seed: int = 0,
     placement_noise: tuple[float, float] = (0.002, math.radians(2.0)),
+    ask: Callable[[str], bool] | None = None,
     progress: Callable[[str], None] | None = None,
-) -> dict[str, Any]:
-    """``trials`` cycles, each with a new product placement (uniform +-``placement_noise``: m, rad)."""
-    from magbot6d.sim import Simulation
+    backend_name: str = "sim",
+) -> ApplicationResult:
+    """``trials`` cycles on ``backend`` (default the simulated application scene, each cycle with a new product
+    placement, uniform +-``placement_noise``: m, rad). On a backend without :class:`ProductTruth` (a machine) the
+    platform first goes to the cycle's home (guarded transfer), and a plant stop ends the run."""
+    from magbot6d.experiments.machine import go_to
 
+    if trials < 1:
+        raise ConfigError(f"trials must be at least 1, got {trials}")
+    started = time.perf_counter()
     rng = np.random.default_rng(seed)
     trajectory = cycle_trajectory(plant, layout, plan)
-    sim = Simulation(plant, seed=seed, scene_edit=application_scene_edit(layout), payloads=())
-    product = ProductHandle.of(sim.model)
+    owned = backend is None
+    if backend is None:
+        from magbot6d.backends.sim_scenes import application_backend
+
+        backend = application_backend(trajectory.start_pose, plant, layout, seed=seed)
+        require(backend, "the simulated application", ProductTruth, PlatformTruth)
+    truth = isinstance(backend, ProductTruth)
     results: list[ApplicationTrial] = []
-    started = time.perf_counter()
-    for k in range(trials):
-        offset = (
-            float(rng.uniform(-placement_noise[0], placement_noise[0])),
-            float(rng.uniform(-placement_noise[0], placement_noise[0])),
-            float(rng.uniform(-placement_noise[1], placement_noise[1])),
-        )
-        trial = run_trial(sim, product, trajectory, layout, offset, plant)
-        results.append(trial)
-        if progress:
-            progress(f"trial {k + 1}/{trials}: {'ok' if trial.success else 'FAIL'} ({trial.detail})")
-    cycles = np.array([t.cycle_time_s for t in results])
-    success = sum(1 for t in results if t.success)
-    return {
-        "experiment": "application",
-        "plant": plant.name,
-        "seed": seed,
-        "success": success,
-        "trials": trials,
-        **cycle_summary(cycles, trajectory, plan),
-        "runs": [t.as_dict() for t in results],
-        "wall_time_s": time.perf_counter() - started,
-        "_trajectory": trajectory,
-    }
+    stopped: str | None = None
+    try:
+        if not truth:
+            go_to(backend, trajectory.start_pose, plant, "to the cycle's home", lookahead=LOOKAHEAD)
+        for k in range(trials):
+            offset = None
+            if truth:
+                offset = (
+                    float(rng.uniform(-placement_noise[0], placement_noise[0])),
+                    float(rng.uniform(-placement_noise[0], placement_noise[0])),
+                    float(rng.uniform(-placement_noise[1], placement_noise[1])),
+                )
+            trial = run_trial(backend, trajectory, offset, layout=layout, plant=plant, ask=ask)
+            results.append(trial)
+            if trial.cycle_time_s is None and not truth:
+                stopped = f"stopped in cycle {k + 1}: the machine stopped ({trial.detail.split(': ', 2)[-1]})"
+                break
+            if progress:
+                word = "not verified" if trial.success is None else "ok" if trial.success else "FAIL"
+                cycle = "-" if trial.cycle_time_s is None else f"{trial.cycle_time_s:.3f} s"
+                progress(f"trial {k + 1}/{trials}: {word} ({trial.detail}), {cycle}")
+    finally:
+        if owned:
+            backend.close()
+    source = "simulation_truth" if truth else ("operator" if ask is not None else "none")
+    return ApplicationResult(
+        plant.name,
+        seed,
+        backend_name,
+        source,
+        results,
+        trajectory,
+        plan,
+        backend.cycle_period,
+        trials,
+        truth,
+        stopped,
+        time.perf_counter() - started,
+    )
 
 
 def cycle_summary(cycles: np.ndarray, trajectory: PlatformTrajectory, plan: CyclePlan) -> dict[str, Any]:
@@ -323,32 +450,48 @@ def plot_cycle(trajectory: PlatformTrajectory, path: Path, layout: ApplicationLa
     return path
 
 
-def write_application_report(metrics: dict[str, Any], out_dir: Path) -> Path:
-    """``report.md``, ``cycle.png`` and ``metrics.json`` in ``out_dir``."""
+def write_application_report(result: ApplicationResult | dict[str, Any], out_dir: Path) -> Path:
+    """``report.md``, ``cycle.png`` (the planned cycle) and ``metrics.json`` in ``out_dir``."""
+    from magbot6d.experiments.docking_report import cell, setup_text
     from magbot6d.experiments.runner import write_json
     from magbot6d.report import markdown_table, write_markdown
 
+    if isinstance(result, dict):
+        metrics, trajectory = result, result.pop("_trajectory", None)
+    else:
+        metrics, trajectory = result.to_json(), result.trajectory
     out_dir.mkdir(parents=True, exist_ok=True)
-    trajectory = metrics.pop("_trajectory", None)
     plot = plot_cycle(trajectory, out_dir / "cycle.png") if trajectory is not None else None
     write_json(out_dir / "metrics.json", metrics)
+    truth = metrics["verdict_source"] == "simulation_truth"
     c = metrics["cycle_time_s"]
+    done = "not verified" if metrics["success"] is None else f"{metrics['success']}/{metrics['trials']}"
     headline = markdown_table(
-        ["", "simulated", "paper (hardware)"],
+        ["", "simulated" if truth else "machine", "paper (hardware)"],
         [
-            ["success", f"{metrics['success']}/{metrics['trials']}", "10/10"],
-            ["cycle time [s]", f"{c['median']:.3f} (max {c['max']:.3f})", f"{PAPER_CYCLE_S}"],
-            ["throughput [1/min]", f"{metrics['throughput_per_min']:.1f}", "~14"],
+            ["success", done, "10/10"],
+            [
+                "cycle time [s] (executed setpoints x cycle, home to home)",
+                f"{cell(c['median'], 3)} (max {cell(c['max'], 3)})",
+                f"{PAPER_CYCLE_S}",
+            ],
+            ["throughput [1/min]", cell(metrics["throughput_per_min"], 1), "~14"],
         ],
     )
+
+    def listed(values: Any, digits: int = 1) -> str:
+        return "-" if values is None else ", ".join(f"{v:.{digits}f}" for v in values)
+
     rows = [
         [
             i,
-            "ok" if r["success"] else "FAIL",
+            "not verified" if r["success"] is None else "ok" if r["success"] else "FAIL",
             r["detail"],
-            ", ".join(f"{v:.1f}" for v in r["product_offset_mm_deg"]),
-            ", ".join(f"{v:.1f}" for v in r["product_final_mm"]),
-            f"{r['max_tracking_error_mm']:.3f}",
+            listed(r["product_offset_mm_deg"]),
+            listed(r["product_final_mm"]),
+            cell(r["cycle_time_s"], 3),
+            cell(r.get("wall_cycle_s"), 3),
+            cell(r["max_tracking_error_mm"], 3),
             "-" if r["delivered_at_s"] is None else f"{r['delivered_at_s']:.3f}",
         ]
         for i, r in enumerate(metrics["runs"], start=1)
@@ -360,6 +503,8 @@ def write_application_report(metrics: dict[str, Any], out_dir: Path) -> Path:
             "detail",
             "placement offset x, y [mm], yaw [deg]",
             "product end x, y, z [mm]",
+            "cycle [s]",
+            "host clock [s]",
             "max platform tracking error [mm]",
             "product at rest in container at [s]",
         ],
@@ -367,7 +512,13 @@ def write_application_report(metrics: dict[str, Any], out_dir: Path) -> Path:
     )
     segs = markdown_table(["step", "duration [s]"], [[k, f"{v:.3f}"] for k, v in metrics["segments_s"].items()])
     lim = metrics["limits"]
+    tracking = (
+        "the platform's true pose (simulation)"
+        if truth
+        else "the forward kinematics of the actual movers (mover_fk), not a platform measurement"
+    )
     sections = [
+        ("Setup", setup_text({**metrics, "station": None})),
         ("Result", headline),
         (
             "Cycle",
@@ -377,11 +528,25 @@ def write_application_report(metrics: dict[str, Any], out_dir: Path) -> Path:
         ),
         ("Trials", trials),
         (
-            "Success criterion",
-            "The product's body pose after the cycle and 0.3 s at home: its centre within the container's interior "
-            "(between the walls, above the floor, below the walls' top) and its speed below 5 mm/s. A trial also "
-            "fails if any part of the MagBot other than the tines touches the rack or the container (contacts "
-            "checked every 20 control cycles).",
+            "What the cycle time is",
+            f"`cycle_time_source: {metrics['cycle_time_source']}`. The plant executes one setpoint per cycle and any "
+            "stop (an underrun included) ends the run, so a completed cycle takes its executed setpoints times the "
+            f"PLC cycle, first to last: the plan's {metrics['planned_cycle_s']:.3f} s, by construction "
+            "(deterministic streaming). It is not a timing measured on the mechanism; the paper's hardware figure is "
+            "shown for reference. The host clock column (`wall_cycle_s`) is the host's time around each cycle, guard, "
+            f"buffer fill and read-back included. The platform tracking error is the set pose against {tracking}.",
         ),
     ]
+    if truth:
+        sections.append(
+            (
+                "Success criterion",
+                "The product's body pose after the cycle and 0.3 s at home: its centre within the container's "
+                "interior (between the walls, above the floor, below the walls' top) and its speed below 5 mm/s. A "
+                "trial also fails if any part of the MagBot other than the tines touches the rack or the container "
+                f"(contacts checked every {CONTACT_EVERY} control cycles).",
+            )
+        )
+    else:
+        sections.append(("Not measured", "\n".join(f"- {line}" for line in metrics["not_measured"])))
     return write_markdown(out_dir / "report.md", "Application: rack to container", sections)

@@ -1,106 +1,80 @@
 """Reconfiguration, the whole story: drop the MagBot at the station, transport on the movers alone, pick it up.
 
-One simulation, one continuous timeline:
+One plant, one continuous timeline, one implementation on every backend (plans through the one execution loop):
 
-1. **drop-off** at the station (:func:`magbot6d.experiments.docking.drop_off_trial`, measured as there);
+1. **drop-off** at the station (:func:`magbot6d.experiments.docking.drop_off_trial`, judged as there);
 2. **transport**: the two movers, now free, work alone: mover 2 carries a workpiece (a 0.1 kg box lying on its
    top, held by friction) to a delivery spot near the near tile edge and back, while mover 1 makes its own
-   round trip on the other side. Measured: the workpiece stays on mover 2 (slip), the movers reach their
-   spots, and the docked MagBot does not move;
-3. **pick-up** (:func:`magbot6d.experiments.docking.pick_up_trial`), including its test move.
+   round trip on the other side. Every backend measures whether the movers reached their spots (their actual
+   poses at the end of the way out and back); where the backend offers the truth (a simulation:
+   :class:`~magbot6d.cell.capabilities.WorkpieceTruth`, :class:`~magbot6d.cell.capabilities.PlatformTruth`,
+   :class:`~magbot6d.cell.capabilities.DockingTruth`) also that the workpiece stays on mover 2 (slip) and the
+   docked MagBot does not move;
+3. **pick-up** (:func:`magbot6d.experiments.docking.pick_up_trial`), with its test move where the truth is known.
+
+Each step runs only if the previous one did not fail.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-import mujoco
 import numpy as np
 
+from magbot6d.cell.backend import Backend
+from magbot6d.cell.capabilities import DockingTruth, PlatformTruth, WorkpieceTruth, missing, require
+from magbot6d.cell.record import Record
+from magbot6d.cell.station import DEFAULT_STATION, Station
+from magbot6d.experiments.docking import (
+    NOT_MEASURED,
+    DockingCell,
+    MachineCell,
+    Progress,
+    SimulatedCell,
+    Trial,
+    check_backend_accepts,
+    drop_off_trial,
+    movers_now,
+    pick_up_trial,
+    run_manoeuvre,
+    start_pose,
+    station_mm_deg,
+)
+from magbot6d.experiments.docking_verdicts import (
+    CRITERIA,
+    LOAD_SHARE_TOLERANCE,
+    LOAD_WINDOW_S,
+    SETTLE_S,
+    VERDICT_LOAD,
+    VERDICT_NONE,
+    VERDICT_OPERATOR,
+    VERDICT_TRUTH,
+    Ask,
+    SuccessCriteria,
+    weight_share,
+    with_settle,
+)
 from magbot6d.geometry import LAB_PLANT, Plant
-from magbot6d.sim.docking import DEFAULT_STATION, Latches, Station, docking_scene_edit
+from magbot6d.motion.docking import MoverPlan
 
-if TYPE_CHECKING:
-    from magbot6d.motion.docking import MoverPlan
-
-
-@dataclass(frozen=True, slots=True)
-class Workpiece:
-    """The box mover 2 carries in the transport task (m, kg)."""
-
-    size: tuple[float, float, float] = (0.05, 0.03, 0.01)
-    mass: float = 0.1
-    friction: float = 0.8
-    """On the mover's top (assumed)."""
-    offset: tuple[float, float] = (0.0, -0.052)
-    """Where it lies on mover 2's top, mover frame (clear of the dovetail rail and the MagBot's parts)."""
-
-
-WORKPIECE = Workpiece()
 SLIP_LIMIT = 0.003
 """Largest workpiece displacement on mover 2 during the transport, m (MuJoCo's soft friction lets a held box
 creep ~1.5 mm elastically at 5 m/s^2 and spring back; a real slip would keep growing)."""
 SPOT_TOLERANCE = 0.002
 """Largest distance of a mover from its far spot at the end of the transport's way out, m."""
+SHIFT_LIMIT = 0.0003
+"""Largest displacement of the docked MagBot while the movers work alone, m."""
 TRANSPORT_LIMITS = (1.0, 5.0)
 """Mover speed (m/s) and acceleration (m/s^2) limits of the transport."""
 
 
-def add_workpiece(spec: mujoco.MjSpec, piece: Workpiece = WORKPIECE) -> None:
-    body = spec.worldbody.add_body(name="workpiece", pos=[0.0, 0.0, 0.05])
-    body.add_freejoint(name="workpiece")
-    geom = body.add_geom(
-        name="workpiece/box",
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[0.5 * s for s in piece.size],
-        mass=piece.mass,
-        rgba=[0.85, 0.2, 0.2, 1.0],
-        friction=[piece.friction, 0.005, 0.0001],
-        solref=[0.004, 1.0],
-    )
-    geom.contype, geom.conaffinity = 1, 1  # like a mover: touches movers, tiles, station
-
-
-def _workpiece_adr(sim: Any) -> tuple[int, int]:
-    j = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, "workpiece")
-    return int(sim.model.jnt_qposadr[j]), int(sim.model.jnt_dofadr[j])
-
-
-def place_workpiece(sim: Any, piece: Workpiece = WORKPIECE) -> None:
-    """Lay the workpiece on mover 2's top (an operator loading it before the shift)."""
-    q, v = _workpiece_adr(sim)
-    m2 = sim.mover_poses(0)[1]
-    c, s = math.cos(m2[5]), math.sin(m2[5])
-    dx, dy = piece.offset
-    top = sim.plant.platform.flight_height + sim.plant.mover.height
-    sim.data.qpos[q : q + 3] = (m2[0] + c * dx - s * dy, m2[1] + s * dx + c * dy, top + 0.5 * piece.size[2] + 1e-4)
-    sim.data.qpos[q + 3 : q + 7] = (math.cos(0.5 * m2[5]), 0.0, 0.0, math.sin(0.5 * m2[5]))
-    sim.data.qvel[v : v + 6] = 0.0
-    mujoco.mj_forward(sim.model, sim.data)
-
-
-def workpiece_on_mover(sim: Any, piece: Workpiece = WORKPIECE) -> np.ndarray:
-    """Workpiece position in mover 2's frame minus where it was laid (x, y, z), m."""
-    q, _ = _workpiece_adr(sim)
-    m2 = sim.mover_poses(0)[1]
-    c, s = math.cos(m2[5]), math.sin(m2[5])
-    d = np.array(sim.data.qpos[q : q + 3]) - np.array([m2[0], m2[1], 0.0])
-    local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
-    top = sim.plant.platform.flight_height + sim.plant.mover.height
-    return local - np.array([piece.offset[0], piece.offset[1], top + 0.5 * piece.size[2]])
-
-
-def transport_spots(sim: Any, station: Station) -> tuple[np.ndarray, np.ndarray]:
-    """(2, 3) mover poses: where the transport starts (the pick-up's start) and its far spots."""
-    return spots_for(sim.plant, station)
-
-
 def spots_for(plant: Plant, station: Station) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`transport_spots` for ``plant`` (no simulation needed: a real machine runs the same task)."""
+    """(2, 3) mover poses: where the transport starts (the pick-up's start) and its far spots."""
     from magbot6d.motion.docking import retreat_movers
 
     start = retreat_movers(plant, station)
@@ -123,124 +97,311 @@ def transport_plan(plant: Plant, station: Station, here: Any) -> tuple[MoverPlan
     limits = MotionLimits.from_plant(plant, velocity=velocity, acceleration=acceleration)
     plan = movers_only(here, [far, start], plant, limits=limits)
     plan.phases[0].name, plan.phases[1].name = "transport_out", "transport_back"
+    plan.name = "transport"
     return plan, start, far
 
 
-def transport_task(sim: Any, latches: Latches, logs: list[Any], station: Station) -> dict[str, Any]:
-    """The movers alone: out to their far spots and back, 1 m/s and 5 m/s^2; measured as in the module docstring."""
-    from magbot6d.motion.docking import execute
+@dataclass
+class Transport:
+    """The transport step: the spots reached (every backend) and, where known, the workpiece and the MagBot."""
 
-    here = np.asarray(sim.get_state().setpoints)[0]
-    plan, _start, far = transport_plan(sim.plant, station, here)
-    magbot_before = np.array(tuple(sim.platform_pose(0)))
-    worst = {"slip": 0.0, "magbot": 0.0}
-    reached = {"error": math.inf}
-    n_out = len(plan.phases[0])
-    counter = [0]
+    success: bool
+    detail: str
+    duration_s: float
+    spot_error_mm: float | None = None
+    return_error_mm: float | None = None
+    max_following_error_mm: float | None = None
+    workpiece_sensed: bool = False
+    workpiece_max_slip_mm: float | None = None
+    workpiece_final_slip_mm: float | None = None
+    docked_magbot_max_shift_mm: float | None = None
+    machine: dict[str, Any] | None = None
+    """The machine's verdict (spots reached) where the truth decided ``success``."""
+    executed_s: float = 0.0
 
-    def watch() -> None:
-        counter[0] += 1
-        if counter[0] % 10 == 0:
-            worst["slip"] = max(worst["slip"], float(np.linalg.norm(workpiece_on_mover(sim)[:2])))
-            shift = np.linalg.norm(np.array(tuple(sim.platform_pose(0)))[:3] - magbot_before[:3])
-            worst["magbot"] = max(worst["magbot"], float(shift))
-        if counter[0] == n_out:
-            actual = sim.mover_poses(0)[:, :2]
-            reached["error"] = float(np.max(np.linalg.norm(actual - far[:, :2], axis=1)))
+    def to_json(self) -> dict[str, Any]:
+        out = dict(self.__dict__)
+        if self.machine is not None:
+            out["agree"] = bool(self.machine["success"]) == bool(self.success)
+        return out
 
-    log = execute(sim, latches, plan, on_step=watch)
-    logs.append(log)
-    slip = float(np.linalg.norm(workpiece_on_mover(sim)[:2]))
-    ok = (
-        log.error is None
-        and worst["slip"] < SLIP_LIMIT
-        and reached["error"] < SPOT_TOLERANCE
-        and worst["magbot"] < 0.0003
-        and not any(latches.latched)
+
+def transport_trial(
+    backend: Backend, station: Station, plant: Plant = LAB_PLANT, records: list[tuple[str, Record]] | None = None
+) -> Transport:
+    """The movers alone to their far spots and back (:func:`transport_plan`), judged as in the module docstring."""
+    plan, start, far = transport_plan(plant, station, movers_now(backend))
+    truth = not missing(backend, WorkpieceTruth, PlatformTruth, DockingTruth)
+    before = backend.platform_truth() if isinstance(backend, PlatformTruth) else None
+    if isinstance(backend, WorkpieceTruth):
+        backend.workpiece_trace()
+    ran: list[tuple[str, Record]] = []
+    record, stopped = run_manoeuvre(plan, backend, plant, ran, "transport")
+    if records is not None:
+        records.extend(ran)
+    if record is None:
+        return Transport(False, f"the movers failed: the machine stopped: {stopped}", plan.duration)
+
+    def off(phase: str, target: np.ndarray) -> float:
+        rows = record.plan.phase(phase)
+        actual = record.actual_position[rows][-1, :2, :2]
+        return float(np.max(np.linalg.norm(actual - target[:, :2], axis=1)))
+
+    spot, back = off("transport_out", far), off("transport_back", start)
+    reached = spot < SPOT_TOLERANCE and back < SPOT_TOLERANCE
+    detail = (
+        "both movers reached their spots and came back"
+        if reached
+        else f"a mover missed its spot by {max(spot, back) * 1e3:.1f} mm (limit {SPOT_TOLERANCE * 1e3:.1f} mm)"
     )
-    if log.error is not None:
-        detail = f"the movers failed: {log.error}"
-    elif worst["slip"] >= SLIP_LIMIT:
-        detail = f"the workpiece slipped {worst['slip'] * 1e3:.1f} mm on mover 2"
-    elif reached["error"] >= SPOT_TOLERANCE:
-        detail = f"a mover missed its spot by {reached['error'] * 1e3:.1f} mm"
-    elif worst["magbot"] >= 0.0003:
-        detail = f"the docked MagBot moved {worst['magbot'] * 1e3:.2f} mm"
+    result = Transport(
+        reached,
+        detail + ("" if truth else " (the workpiece is not sensed)"),
+        plan.duration,
+        spot * 1e3,
+        back * 1e3,
+        float(record.following_error().max()) * 1e3,
+        executed_s=len(record) * record.plan.period,
+    )
+    if not truth:
+        return result
+    assert isinstance(backend, WorkpieceTruth) and isinstance(backend, DockingTruth) and before is not None
+    slips = backend.workpiece_trace()
+    slip = float(np.max(np.linalg.norm(slips[:, :2], axis=1))) if slips.size else 0.0
+    final = float(np.linalg.norm(backend.workpiece_slip()[:2]))
+    shift = 0.0
+    if record.platform_actual is not None:
+        shift = float(np.max(np.linalg.norm(record.platform_actual[:, 0, :3] - before[:3], axis=1)))
+    backend.docking_trace()
+    machine = {"success": reached, "detail": detail, "verdict_source": "spots"}
+    if slip >= SLIP_LIMIT:
+        truth_detail = f"the workpiece slipped {slip * 1e3:.1f} mm on mover 2"
+    elif not reached:
+        truth_detail = detail
+    elif shift >= SHIFT_LIMIT:
+        truth_detail = f"the docked MagBot moved {shift * 1e3:.2f} mm"
+    elif any(backend.latched()):
+        truth_detail = "a spring pin is in: the MagBot went with the movers"
     else:
-        detail = "workpiece carried there and back on mover 2, MagBot untouched in the station"
-    return {
-        "success": bool(ok),
-        "detail": detail,
-        "duration_s": plan.duration,
-        "workpiece_max_slip_mm": worst["slip"] * 1e3,
-        "workpiece_final_slip_mm": slip * 1e3,
-        "spot_error_mm": reached["error"] * 1e3,
-        "docked_magbot_max_shift_mm": worst["magbot"] * 1e3,
-        "max_following_error_mm": log.max_following_error * 1e3,
-    }
+        truth_detail = "workpiece carried there and back on mover 2, MagBot untouched in the station"
+    ok = reached and slip < SLIP_LIMIT and shift < SHIFT_LIMIT and not any(backend.latched())
+    result.success, result.detail, result.machine = ok, truth_detail, machine
+    result.workpiece_sensed = True
+    result.workpiece_max_slip_mm = slip * 1e3
+    result.workpiece_final_slip_mm = final * 1e3
+    result.docked_magbot_max_shift_mm = shift * 1e3
+    return result
+
+
+@dataclass
+class ReconfigurationResult:
+    """The story's result (:meth:`to_json`: today's keys)."""
+
+    plant: str
+    seed: int
+    station: Station
+    backend: str
+    truth: bool
+    verdict_source: str
+    machine_verdict_source: str
+    drop: Trial
+    transport: Transport | None
+    pick: Trial | None
+    expected_share: float
+    criteria: SuccessCriteria
+    workpiece_end_slip_mm: float | None
+    story_time_s: float
+    wall_time_s: float
+    records: list[tuple[str, Record]] = field(default_factory=list)
+
+    @property
+    def success(self) -> bool | None:
+        steps = [self.drop.success, None if self.transport is None else self.transport.success]
+        steps.append(None if self.pick is None else self.pick.success)
+        if self.pick is None or False in steps:
+            return False
+        return None if None in steps else True
+
+    def to_json(self) -> dict[str, Any]:
+        def count(success: bool | None) -> int | None:
+            return None if success is None else int(success)
+
+        transport = (
+            self.transport.to_json()
+            if self.transport is not None
+            else {"success": False, "detail": "not run: the drop-off failed"}
+        )
+        out: dict[str, Any] = {
+            "experiment": "reconfiguration",
+            "plant": self.plant,
+            "seed": self.seed,
+            "station": station_mm_deg(self.station),
+            "backend": self.backend,
+            "verdict_source": self.verdict_source,
+            "machine_verdict_source": self.machine_verdict_source,
+            "success": self.success,
+            "drop_off": {"success": count(self.drop.success), "trials": 1, **self.drop.to_json()},
+            "transport": transport,
+            "pick_up": {
+                "success": 0 if self.pick is None else count(self.pick.success),
+                "trials": 0 if self.pick is None else 1,
+                **({} if self.pick is None else self.pick.to_json()),
+            },
+            "expected_share_N": self.expected_share,
+            "criteria": {
+                "jam_following_error": self.criteria.jam_following_error,
+                "load_share_tolerance": LOAD_SHARE_TOLERANCE,
+                "expected_share_N": self.expected_share,
+                "settle_s": SETTLE_S,
+                "load_window_s": LOAD_WINDOW_S,
+            },
+            "workpiece_end_slip_mm": self.workpiece_end_slip_mm,
+            "story_time_s": self.story_time_s,
+            "wall_time_s": self.wall_time_s,
+        }
+        if not self.truth:
+            from magbot6d.experiments.machine import PLATFORM_SOURCE
+
+            out["platform_source"] = PLATFORM_SOURCE
+            out["not_measured"] = list(NOT_MEASURED)
+        return out
 
 
 def run_reconfiguration(
-    *, plant: Plant = LAB_PLANT, station: Station = DEFAULT_STATION, seed: int = 0
-) -> tuple[dict[str, Any], list[Any]]:
-    """Drop-off, transport, pick-up on one simulation; returns the metrics and the execution logs."""
-    from magbot6d.experiments.docking import drop_off_trial, pick_up_trial, start_pose, station_mm_deg
-    from magbot6d.sim import Simulation
-
+    *,
+    cell: DockingCell | None = None,
+    plant: Plant = LAB_PLANT,
+    station: Station = DEFAULT_STATION,
+    seed: int = 0,
+    criteria: SuccessCriteria = CRITERIA,
+    ask: Ask | None = None,
+    progress: Progress | None = None,
+    backend_name: str = "sim",
+) -> ReconfigurationResult:
+    """Drop-off, transport, pick-up on one plant of ``cell`` (default a fresh simulation: the station misplaced by
+    a little noise, a workpiece on mover 2). A plan the guard or the backend refuses stops the study before
+    anything moves."""
     started = time.perf_counter()
+    cell = SimulatedCell(plant) if cell is None else cell
     rng = np.random.default_rng(seed)
-    noise = rng.normal(0.0, 1.0, 3)
-    true = station.offset(noise[0] * 1e-4, noise[1] * 1e-4, noise[2] * math.radians(0.02))
-    sim = Simulation(plant, seed=seed, scene_edit=docking_scene_edit(plant, (true,), extra=add_workpiece))
-    latches = Latches(sim, [true])
-    begin = start_pose(station, rng)
-    sim.reset(begin)
-    latches.reset_states()
-    place_workpiece(sim)
-    sim.step(100)
-    logs: list[Any] = []
-    drop = drop_off_trial(sim, latches, station, true, begin, plant, logs=logs)
-    transport: dict[str, Any] = {"success": False, "detail": "not run: the drop-off failed"}
-    pick = None
-    if drop.success:
-        transport = transport_task(sim, latches, logs, station)
-        pick = pick_up_trial(sim, latches, station, true, plant, logs=logs)
-    workpiece = workpiece_on_mover(sim)
-    metrics = {
-        "experiment": "reconfiguration",
-        "plant": plant.name,
-        "seed": seed,
-        "station": station_mm_deg(true),
-        "success": bool(drop.success and transport["success"] and pick is not None and pick.success),
-        "drop_off": {"success": int(bool(drop.success)), "trials": 1, **drop.as_dict()},
-        "transport": transport,
-        "pick_up": {
-            "success": int(bool(pick is not None and pick.success)),
-            "trials": 1 if pick is not None else 0,
-            **(pick.as_dict() if pick is not None else {}),
-        },
-        "workpiece_end_slip_mm": float(np.linalg.norm(workpiece[:2]) * 1e3),
-        "story_time_s": float(sim.time),
-        "wall_time_s": time.perf_counter() - started,
-    }
-    return metrics, logs
+    if cell.fresh:
+        noise = rng.normal(0.0, 1.0, 3)
+        true = station.offset(noise[0] * 1e-4, noise[1] * 1e-4, noise[2] * math.radians(0.02))
+        begin = start_pose(station, rng)
+    else:
+        true, begin = station, start_pose(station)
+        backend = cell.backend if isinstance(cell, MachineCell) else None
+        if backend is not None:
+            from magbot6d.motion.docking import drop_off, pick_up
+
+            drop_plan = drop_off(begin, station, plant, period=backend.cycle_period)
+            movers, start, _ = transport_plan(plant, station, drop_plan.end)
+            pick_plan = pick_up(start, station, plant, end_pose=begin, period=backend.cycle_period)
+            check_backend_accepts([with_settle(drop_plan), movers, with_settle(pick_plan)], backend, plant)
+    backend = cell.open(true, begin, seed, workpiece=True)
+    records: list[tuple[str, Record]] = []
+    try:
+        truth = cell.fresh
+        if truth:
+            require(backend, "the simulated reconfiguration story", DockingTruth, PlatformTruth, WorkpieceTruth)
+            assert isinstance(backend, WorkpieceTruth)
+            backend.place_workpiece()
+            from magbot6d.experiments.docking import hold
+
+            hold(backend, 0.1, True, plant, records)
+        if backend.current_state().mover_wrench is not None:
+            source = VERDICT_LOAD
+        else:
+            source = VERDICT_OPERATOR if ask is not None else VERDICT_NONE
+        drop = drop_off_trial(
+            backend, station, begin, true=true, plant=plant, criteria=criteria, ask=ask, records=records
+        )
+        if progress:
+            progress(f"drop-off: {_label(drop)}")
+        transport: Transport | None = None
+        pick: Trial | None = None
+        if drop.success is not False:
+            transport = transport_trial(backend, station, plant, records)
+            if progress:
+                progress(f"transport: {'ok' if transport.success else 'FAILED'}: {transport.detail}")
+            if transport.success:
+                pick = pick_up_trial(
+                    backend,
+                    station,
+                    true=true,
+                    end_pose=begin,
+                    plant=plant,
+                    criteria=criteria,
+                    ask=ask,
+                    records=records,
+                )
+                if progress:
+                    progress(f"pick-up: {_label(pick)}")
+        slip = None
+        if isinstance(backend, WorkpieceTruth):
+            slip = float(np.linalg.norm(backend.workpiece_slip()[:2]) * 1e3)
+        story = sum(len(r) * r.plan.period for _, r in records)
+    finally:
+        cell.done(backend)
+    has = drop.truth is not None
+    return ReconfigurationResult(
+        plant=plant.name,
+        seed=seed,
+        station=true if has else station,
+        backend=backend_name,
+        truth=has,
+        verdict_source=VERDICT_TRUTH if has else source,
+        machine_verdict_source=source,
+        drop=drop,
+        transport=transport,
+        pick=pick,
+        expected_share=weight_share(plant),
+        criteria=criteria,
+        workpiece_end_slip_mm=slip,
+        story_time_s=story,
+        wall_time_s=time.perf_counter() - started,
+        records=records,
+    )
 
 
-def plot_story(logs: list[Any], path: Path, station: Station = DEFAULT_STATION) -> Path:
-    """Mover paths seen from above (left) and mover x, y with the latch states over time (right)."""
+def _label(trial: Trial | None) -> str:
+    if trial is None:
+        return "not run"
+    if trial.success is None:
+        return "not verified"
+    return "ok" if trial.success else f"{trial.failure} ({trial.detail})"
+
+
+# ---------------------------------------------------------------------------------------------- report
+def plot_story(records: Sequence[tuple[str, Record]], path: Path, station: Station = DEFAULT_STATION) -> Path:
+    """Mover paths seen from above (left) and mover x, y over the story with the MagBot carried (right)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    arrays = [log.arrays() for log in logs if log.time]
-    t = np.concatenate([a["time"] for a in arrays])
-    movers = np.concatenate([a["mover_actual"] for a in arrays])
-    latched = np.concatenate([a["latched"] for a in arrays])
-    phases = [p for log in logs for p in log.phase]
+    times, movers, carried, marks = [], [], [], []
+    t0 = 0.0
+    for _label, record in records:
+        t = record.time - record.time[0] + t0
+        times.append(t)
+        movers.append(record.actual_position[:, :2])
+        carried.append(record.plan.coupled[:, 0])
+        for seg in record.plan.phases:
+            if seg.start < len(t):
+                marks.append((float(t[seg.start]), seg.name))
+        t0 = float(t[-1]) + record.plan.period
     fig = Figure(figsize=(12.0, 4.2), layout="constrained")
     FigureCanvasAgg(fig)
     left, right = fig.subplots(1, 2, width_ratios=[1.0, 1.6])
-    for i, colour in ((0, "tab:blue"), (1, "tab:red")):
-        left.plot(movers[:, i, 0] * 1e3, movers[:, i, 1] * 1e3, color=colour, lw=1.0, label=f"mover {i + 1}")
+    if times:
+        t_all, m_all, c_all = np.concatenate(times), np.concatenate(movers), np.concatenate(carried)
+        for i, colour in ((0, "tab:blue"), (1, "tab:red")):
+            left.plot(m_all[:, i, 0] * 1e3, m_all[:, i, 1] * 1e3, color=colour, lw=1.0, label=f"mover {i + 1}")
+            right.plot(t_all, m_all[:, i, 0] * 1e3, color=colour, lw=1.0, label=f"mover {i + 1} x")
+            right.plot(t_all, m_all[:, i, 1] * 1e3, color=colour, lw=1.0, ls="--", label=f"mover {i + 1} y")
+        right.fill_between(t_all, 0, 960, where=c_all, color="tab:green", alpha=0.12, label="MagBot carried (plan)")
+        for t, name in marks:
+            right.axvline(t, color="0.85", lw=0.6)
+            right.text(t, 0.99, name, rotation=90, va="top", fontsize=6, transform=right.get_xaxis_transform())
     left.plot([station.x * 1e3], [station.y * 1e3], "k^", label="station (hold)")
     left.set_xlim(0, 960)
     left.set_ylim(0, 720)
@@ -249,18 +410,6 @@ def plot_story(logs: list[Any], path: Path, station: Station = DEFAULT_STATION) 
     left.set_ylabel("y [mm]")
     left.grid(True, alpha=0.3)
     left.legend(fontsize="small", loc="lower center")
-    for i, colour in ((0, "tab:blue"), (1, "tab:red")):
-        right.plot(t, movers[:, i, 0] * 1e3, color=colour, lw=1.0, label=f"mover {i + 1} x")
-        right.plot(t, movers[:, i, 1] * 1e3, color=colour, lw=1.0, ls="--", label=f"mover {i + 1} y")
-    both = latched.all(axis=1)
-    right.fill_between(t, 0, 960, where=both, color="tab:green", alpha=0.12, label="MagBot latched")
-    last = None
-    for k, name in enumerate(phases):
-        base = name.split("[")[0]
-        if base != last:
-            right.axvline(t[k], color="0.85", lw=0.6)
-            right.text(t[k], 0.99, base, rotation=90, va="top", fontsize=6, transform=right.get_xaxis_transform())
-            last = base
     right.set_xlabel("time [s]")
     right.set_ylabel("mover position [mm]")
     right.grid(True, alpha=0.3)
@@ -271,37 +420,61 @@ def plot_story(logs: list[Any], path: Path, station: Station = DEFAULT_STATION) 
     return path
 
 
-def write_reconfiguration_report(metrics: dict[str, Any], logs: list[Any], out_dir: Path) -> Path:
+def write_reconfiguration_report(result: ReconfigurationResult, out_dir: Path) -> Path:
+    """``report.md``, ``story.png`` and ``metrics.json`` in ``out_dir``."""
+    from magbot6d.experiments.docking_report import (
+        TRIAL_HEADERS,
+        cell,
+        criteria_text,
+        not_measured,
+        setup_text,
+        trial_rows,
+    )
     from magbot6d.experiments.runner import write_json
     from magbot6d.report import markdown_table, write_markdown
 
+    metrics = result.to_json()
     out_dir.mkdir(parents=True, exist_ok=True)
-    plot = plot_story(logs, out_dir / "story.png")
+    plot = plot_story(result.records, out_dir / "story.png", result.station)
     write_json(out_dir / "metrics.json", metrics)
     d, tr, p = metrics["drop_off"], metrics["transport"], metrics["pick_up"]
+    words = {True: "ok", False: "FAIL", None: "not verified"}
+
+    def word(step: dict[str, Any]) -> str:
+        if "failure" in step and step.get("success") == 0:
+            return str(step.get("failure") or "FAIL")
+        return words[None if step.get("success") is None else bool(step.get("success"))]
+
     rows = [
-        ["drop-off", "ok" if d["success"] else d.get("failure"), d.get("detail", ""), f"{d.get('duration_s', 0):.2f}"],
-        ["transport (movers alone)", "ok" if tr["success"] else "FAIL", tr["detail"], f"{tr.get('duration_s', 0):.2f}"],
-        [
-            "pick-up",
-            "ok" if p["success"] else p.get("failure", "not run"),
-            p.get("detail", ""),
-            f"{p.get('duration_s', 0):.2f}",
-        ],
+        ["drop-off", word(d), d.get("detail", ""), f"{d.get('duration_s', 0):.2f}"],
+        ["transport (movers alone)", word(tr), tr["detail"], f"{tr.get('duration_s', 0):.2f}"],
+        ["pick-up", word(p) if p.get("trials") else "not run", p.get("detail", ""), f"{p.get('duration_s', 0):.2f}"],
     ]
     measures = []
     for key, value in {**d.get("metrics", {}), **{k: v for k, v in tr.items() if k.endswith("_mm")}}.items():
-        measures.append([key, f"{value:.4f}"])
+        measures.append([key, cell(value, 4)])
     for key, value in p.get("metrics", {}).items():
-        measures.append([f"pick-up {key}", f"{value:.4f}"])
+        measures.append([f"pick-up {key}", cell(value, 4)])
+    story = {True: "success", False: "FAILED", None: "not verified"}[metrics["success"]]
+    ran = "simulated" if result.truth else "executed on the machine"
+    trials = trial_rows("drop_off", [d], numbered=False)
+    if p.get("kind"):
+        trials += trial_rows("pick_up", [p], numbered=False)
     sections = [
+        ("Setup", setup_text(metrics)),
         (
             "Result",
             markdown_table(["step", "result", "detail", "planned duration [s]"], rows)
-            + f"\n\nWhole story: {'success' if metrics['success'] else 'FAILED'}, {metrics['story_time_s']:.2f} s "
-            "simulated (including the checks' test moves and dwells).",
+            + f"\n\nWhole story: **{story}**, {metrics['story_time_s']:.2f} s {ran} (including the checks' test "
+            "moves and dwells where the truth is known).",
         ),
+        ("Machine verdicts (drop-off and pick-up)", markdown_table(TRIAL_HEADERS, trials)),
+        ("Machine verdict criteria", criteria_text(metrics)),
         ("Measurements", markdown_table(["quantity", "value"], measures)),
         ("Timeline", f"![story]({plot.name})"),
     ]
+    if not result.truth:
+        sections.append(
+            ("Not measured", not_measured(metrics, ["whether the docked MagBot moved while the movers worked alone"]))
+        )
     return write_markdown(out_dir / "report.md", "Reconfiguration: drop-off, transport, pick-up", sections)

@@ -5,9 +5,10 @@ velocity and acceleration feed-forward) at the control period. Phases in which t
 are platform point-to-point moves (ruckig, :func:`magbot6d.motion.timing.point_to_point`) sent through the
 IK; phases in which the movers act alone (sliding out of the dovetail, moving away, coming back) are
 straight-line mover moves timed by ruckig on their own path parameter (:func:`mover_move`). Every plan is
-checked by :func:`check_plan` before anything moves (mover limits, footprints on the tiles, no overlap of the
-two movers, continuity), and run by :func:`execute`, which steps the simulation and the latch state machine
-together and records what success is measured from.
+checked by :func:`check_plan` (the one guard) before anything moves, and runs on any backend through the one
+execution loop (:func:`as_plan` lowers it to the cell's :class:`~magbot6d.cell.plan.Plan`;
+:func:`magbot6d.motion.run.run_plan`, or :func:`run_plan` here for the manoeuvre's :class:`PlanRecord` view).
+Holds are plans too (:func:`dwell`): nothing else steps a plant.
 
 Drop-off (station frame: the forks point along -y, the MagBot enters along +y):
 
@@ -23,15 +24,13 @@ Pick-up is the reverse: ``approach`` (movers to their pre-insertion spots beside
 out of the forks along -y; the pins snap in as the counter pins withdraw), ``clear`` (to the post-dock pose).
 
 :class:`Station` and :class:`DockGeometry` (the assumed dimensions) live here, free of MuJoCo, so plans can be
-made for a real machine; :mod:`magbot6d.sim.docking` builds them in MuJoCo and re-exports them. Only
-:func:`execute` needs the simulation (imported when called); :func:`run_plan` runs a plan on any
-:class:`~magbot6d.backends.base.Backend` (a real machine over ADS included) and records what it reports.
+made for a real machine; :mod:`magbot6d.sim.docking` builds them in MuJoCo and re-exports them. Nothing here
+needs MuJoCo: the simulation is one backend among others (:mod:`magbot6d.backends.sim_scenes`).
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
@@ -374,148 +373,6 @@ def check_plan(plan: MoverPlan, plant: Plant = LAB_PLANT, *, limits: MotionLimit
     from magbot6d.motion.guard import check_plan as guard
 
     guard(as_plan(plan, plant), plant, limits=limits)
-
-
-# ---------------------------------------------------------------------------------------------- execution
-
-
-@dataclass
-class ExecutionLog:
-    """What happened during :func:`execute`, sampled every ``stride`` steps (SI)."""
-
-    time: list[float] = field(default_factory=list)
-    phase: list[str] = field(default_factory=list)
-    mover_set: list[FloatArray] = field(default_factory=list)
-    mover_actual: list[FloatArray] = field(default_factory=list)
-    platform: list[FloatArray] = field(default_factory=list)
-    latched: list[tuple[bool, bool]] = field(default_factory=list)
-    station_force: list[float] = field(default_factory=list)
-    max_following_error: float = 0.0
-    """Largest x-y distance of a mover from its setpoint over the whole run, m."""
-    max_station_force: float = 0.0
-    """Largest total normal force between station and anything, N."""
-    phase_following_error: dict[str, float] = field(default_factory=dict)
-    """Largest mover following error per phase name, m."""
-    phase_station_force: dict[str, float] = field(default_factory=dict)
-    """Largest station contact force per phase name, N."""
-    phase_sustained_force: dict[str, float] = field(default_factory=dict)
-    """Largest station contact force held for ``sustain`` seconds per phase name, N (a jam pushes on; the drop
-    onto the prongs when the pins let go is a few-millisecond impact)."""
-    error: str | None = None
-    """The simulation's failure message, if it failed (guard tripped, diverged)."""
-
-    def arrays(self) -> dict[str, FloatArray]:
-        return {
-            "time": np.array(self.time),
-            "mover_set": np.array(self.mover_set),
-            "mover_actual": np.array(self.mover_actual),
-            "platform": np.array(self.platform),
-            "latched": np.array(self.latched, dtype=bool),
-            "station_force": np.array(self.station_force),
-        }
-
-
-def station_contact_force(sim: object, station_geoms: NDArray[np.intp]) -> float:
-    """Total normal force of all contacts that involve a station geom, N."""
-    import mujoco
-
-    m, d = sim.model, sim.data  # type: ignore[attr-defined]
-    total = 0.0
-    wrench = np.zeros(6)
-    ncon = int(d.ncon)
-    if ncon == 0:
-        return 0.0
-    g1 = d.contact.geom1[:ncon]
-    g2 = d.contact.geom2[:ncon]
-    hits = np.nonzero(np.isin(g1, station_geoms) | np.isin(g2, station_geoms))[0]
-    for k in hits:
-        mujoco.mj_contactForce(m, d, int(k), wrench)
-        total += abs(float(wrench[0]))
-    return total
-
-
-def station_geom_ids(sim: object) -> NDArray[np.intp]:
-    import mujoco
-
-    m = sim.model  # type: ignore[attr-defined]
-    ids = []
-    for g in range(m.ngeom):
-        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
-        if name.startswith("station"):
-            ids.append(g)
-    return np.array(ids, dtype=np.intp)
-
-
-def execute(
-    sim: object,
-    latches: object,
-    plan: MoverPlan,
-    *,
-    log: ExecutionLog | None = None,
-    stride: int = 10,
-    on_step: Callable[[], None] | None = None,
-    sustain: float = 0.03,
-) -> ExecutionLog:
-    """Run ``plan`` on the simulation, one setpoint per physics step, updating the latches after each step.
-
-    A simulation failure (guard, divergence) stops the run and is recorded in ``log.error`` (not raised): a
-    jam that drives a mover off its setpoint is a result of the experiment.
-    """
-    from magbot6d.errors import SimulationError
-    from magbot6d.sim import Simulation
-    from magbot6d.sim.docking import Latches
-
-    if not isinstance(sim, Simulation) or not isinstance(latches, Latches):
-        raise ConfigError("execute needs a Simulation and its Latches")
-    if abs(sim.timestep - plan.period) > 1e-12:
-        raise ConfigError(f"plan period {plan.period} s differs from the simulation timestep {sim.timestep} s")
-    log = log or ExecutionLog()
-    station_geoms = station_geom_ids(sim)
-    qadr = [sim.index.magbots[0].movers[i].qpos for i in range(2)]
-    d = sim.data
-    k = 0
-    recent: deque[float] = deque(maxlen=max(1, round(sustain / (stride * sim.timestep))))
-    try:
-        for phase in plan.phases:
-            pos, vel, acc = phase.movers
-            worst_error = log.phase_following_error.get(phase.name, 0.0)
-            worst_force = log.phase_station_force.get(phase.name, 0.0)
-            worst_sustained = log.phase_sustained_force.get(phase.name, 0.0)
-            for i in range(pos.shape[0]):
-                sim.set_mover_targets(0, pos[i, 0], pos[i, 1], vel[i], acc[i], coupled=False)
-                sim.step()
-                latches.update()
-                if on_step is not None:
-                    on_step()
-                err = max(
-                    math.hypot(d.qpos[qadr[j]] - pos[i, j, 0], d.qpos[qadr[j] + 1] - pos[i, j, 1]) for j in range(2)
-                )
-                worst_error = max(worst_error, err)
-                if k % stride == 0:
-                    force = station_contact_force(sim, station_geoms)
-                    worst_force = max(worst_force, force)
-                    recent.append(force)
-                    if len(recent) == recent.maxlen:
-                        worst_sustained = max(worst_sustained, min(recent))
-                    log.time.append(sim.time)
-                    log.phase.append(phase.name)
-                    log.mover_set.append(np.array(pos[i]))
-                    log.mover_actual.append(np.array(sim.mover_poses(0))[:, [0, 1, 5]])
-                    log.platform.append(np.array(tuple(sim.platform_pose(0))))
-                    log.latched.append(latches.latched)
-                    log.station_force.append(force)
-                k += 1
-            log.phase_following_error[phase.name] = worst_error
-            log.phase_station_force[phase.name] = worst_force
-            log.phase_sustained_force[phase.name] = worst_sustained
-            log.max_following_error = max(log.max_following_error, worst_error)
-            log.max_station_force = max(log.max_station_force, worst_force)
-    except SimulationError as exc:
-        log.error = str(exc)
-        log.phase_following_error[phase.name] = worst_error
-        log.phase_station_force[phase.name] = worst_force
-        log.phase_sustained_force[phase.name] = worst_sustained
-    return log
 
 
 # ---------------------------------------------------------------------------------------------- on a backend

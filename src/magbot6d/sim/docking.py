@@ -61,6 +61,8 @@ __all__ = [
     "docking_scene_edit",
     "rail_offsets",
     "seat_height",
+    "station_contact_force",
+    "station_geom_ids",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -514,3 +516,30 @@ class Latches:
             elif state is PinState.GUIDED:
                 self.states[i] = PinState.FREE
                 self.events.append(LatchEvent(time, i + 1, "disengaged"))
+
+
+# ---------------------------------------------------------------------------------------------- contact forces
+
+
+def station_geom_ids(sim: Any) -> NDArray[np.intp]:
+    """Ids of every geom of every station (named ``station*``) in ``sim``'s model."""
+    m = sim.model
+    ids = [g for g in range(m.ngeom) if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith("station")]
+    return np.array(ids, dtype=np.intp)
+
+
+def station_contact_force(sim: Any, station_geoms: NDArray[np.intp]) -> float:
+    """Total normal force of all contacts that involve one of ``station_geoms``, N."""
+    m, d = sim.model, sim.data
+    ncon = int(d.ncon)
+    if ncon == 0:
+        return 0.0
+    g1 = d.contact.geom1[:ncon]
+    g2 = d.contact.geom2[:ncon]
+    hits = np.nonzero(np.isin(g1, station_geoms) | np.isin(g2, station_geoms))[0]
+    total = 0.0
+    wrench = np.zeros(6)
+    for k in hits:
+        mujoco.mj_contactForce(m, d, int(k), wrench)
+        total += abs(float(wrench[0]))
+    return total

@@ -1,0 +1,410 @@
+"""One drop-off or pick-up on any backend: the plans through the one loop, the machine verdict, and the truth.
+
+The protocol and the verdicts are described in :mod:`magbot6d.experiments.docking`; this module holds one trial
+(:func:`drop_off_trial`, :func:`pick_up_trial`) and the manoeuvre runner every docking study uses
+(:func:`run_manoeuvre`: a :class:`~magbot6d.motion.docking.MoverPlan` lowered to the cell's plan and run through
+:func:`magbot6d.motion.run.run_plan`; :func:`hold`: a hold is a plan too).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from magbot6d.cell.backend import Backend
+from magbot6d.cell.capabilities import DockingTruth, PlatformTruth, missing
+from magbot6d.cell.record import Record
+from magbot6d.cell.station import Station
+from magbot6d.errors import BackendError, ConfigError
+from magbot6d.experiments.docking_verdicts import (
+    CONTACT_PHASES,
+    CRITERIA,
+    VERDICT_NONE,
+    VERDICT_TRUTH,
+    Ask,
+    SuccessCriteria,
+    Verdict,
+    agreement,
+    contact_following_error,
+    fell,
+    following_jam,
+    machine_verdict,
+    phase_following_error,
+    station_force_jam,
+    sustained_station_force,
+    with_settle,
+)
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.motion.docking import MoverPlan, Phase, dwell
+
+TEST_MOVE = (0.05, -0.12, -0.03, 0.0, 0.0, math.radians(8.0))
+"""Pick-up test move (platform x, y, z, alpha, beta, gamma; there and back), m and rad."""
+TEST_SPEED = 0.25
+"""Mover speed limit of the test move, m/s: gentle, since the FK ignores the movers' own tilt, which the
+MagBot's inertia causes on the soft tilt axes (parameter set 1) under acceleration: 0.5 deg at 5 m/s^2."""
+TEST_ACCELERATION = 1.0
+SPEED_HOLD_S = 0.1
+"""Hold after the drop-off's free-mover test over which the docked MagBot's speed is measured, s."""
+LOOKAHEAD = 500
+"""Setpoints kept queued ahead of the plant (0.5 s at 1 ms: several hundred on a real network)."""
+Progress = Callable[[str], None]
+
+
+@dataclass
+class Trial:
+    """One drop-off or pick-up: the result (the truth where known, else the machine's verdict) and both verdicts."""
+
+    kind: str
+    success: bool | None
+    """None: not verified (a machine without wrenches and without an operator to tell)."""
+    failure: str | None
+    detail: str
+    offset: tuple[float, float, float] | None = (0.0, 0.0, 0.0)
+    """True station minus believed station: dx, dy (m, world), dyaw (rad); None where unknown (a machine)."""
+    duration_s: float = 0.0
+    """Planned duration of the manoeuvre with its settle dwells, s."""
+    metrics: dict[str, Any] = field(default_factory=dict)
+    verdict_source: str = VERDICT_NONE
+    """Where ``success`` comes from: ``simulation_truth``, or the machine's (``load_transfer``, ``operator``,
+    ``none``, ``following_error``, ``backend_fault``)."""
+    machine: Verdict | None = None
+    truth: Verdict | None = None
+    executed_s: float = 0.0
+    """What the plant executed for this trial, its checks' test moves and holds included, s."""
+
+    @property
+    def agree(self) -> bool | None:
+        """Whether the machine verdict says what the truth says (None without both)."""
+        return None if self.machine is None else agreement(self.truth, self.machine)
+
+    def to_json(self) -> dict[str, Any]:
+        off = (
+            None if self.offset is None else [self.offset[0] * 1e3, self.offset[1] * 1e3, math.degrees(self.offset[2])]
+        )
+        return {
+            "kind": self.kind,
+            "success": self.success,
+            "failure": self.failure,
+            "detail": self.detail,
+            "duration_s": self.duration_s,
+            "executed_s": self.executed_s,
+            "metrics": dict(self.metrics),
+            "offset_mm_deg": off,
+            "verdict_source": self.verdict_source,
+            "machine": None if self.machine is None else self.machine.to_json(),
+            "truth": None if self.truth is None else self.truth.to_json(),
+            "agree": self.agree,
+        }
+
+    as_dict = to_json
+
+
+def has_truth(backend: object) -> bool:
+    """Whether ``backend`` offers the docking ground truth (the pins, the station forces, the platform)."""
+    return not missing(backend, DockingTruth, PlatformTruth)
+
+
+# ---------------------------------------------------------------------------------------------- one manoeuvre
+def run_manoeuvre(
+    plan: MoverPlan,
+    backend: Backend,
+    plant: Plant = LAB_PLANT,
+    records: list[tuple[str, Record]] | None = None,
+    label: str | None = None,
+) -> tuple[Record | None, str | None]:
+    """Run ``plan`` through the one execution loop; (record, None), or (None, why) where the plant stopped.
+
+    The docking truth (where offered) is cleared first, so :meth:`DockingTruth.docking_trace` afterwards covers
+    this plan's rows. ``records`` receives (``label`` or the plan's name, record). A plan the guard refuses raises
+    GuardViolation before anything moves.
+    """
+    from magbot6d.motion.docking import as_plan
+    from magbot6d.motion.run import run_plan
+
+    if isinstance(backend, DockingTruth):
+        backend.docking_trace()
+    try:
+        record = run_plan(as_plan(plan, plant), backend, plant, lookahead=LOOKAHEAD)
+    except BackendError as exc:
+        return None, str(exc)
+    if records is not None:
+        records.append((label or plan.name, record))
+    return record, None
+
+
+def movers_now(backend: Backend) -> np.ndarray:
+    """(2, 3) the movers' commanded x, y, gamma now."""
+    return np.asarray(backend.current_state().mover_setpoint, dtype=float)[:2][:, [0, 1, 5]]
+
+
+def hold(
+    backend: Backend,
+    seconds: float,
+    coupled: bool,
+    plant: Plant = LAB_PLANT,
+    records: list[tuple[str, Record]] | None = None,
+) -> tuple[Record | None, str | None]:
+    """The movers held where they are commanded for ``seconds`` (a plan, like every motion)."""
+    period = backend.cycle_period
+    plan = MoverPlan("hold", [Phase("hold", dwell(movers_now(backend), seconds, period), coupled)], period)
+    return run_manoeuvre(plan, backend, plant, records)
+
+
+def _offset(true: Station, believed: Station) -> tuple[float, float, float]:
+    return (true.x - believed.x, true.y - believed.y, true.yaw - believed.yaw)
+
+
+def _trial(
+    kind: str,
+    plan: MoverPlan,
+    machine: Verdict,
+    truth: Verdict | None,
+    offset: tuple[float, float, float] | None,
+    metrics: dict[str, Any],
+    ran: Sequence[tuple[str, Record]] = (),
+    records: list[tuple[str, Record]] | None = None,
+) -> Trial:
+    shown = truth if truth is not None else machine
+    source = VERDICT_TRUTH if truth is not None else machine.source
+    if records is not None:
+        records.extend(ran)
+    return Trial(
+        kind,
+        shown.success,
+        shown.failure,
+        shown.detail,
+        offset,
+        plan.duration,
+        {**machine.metrics, **metrics, **(truth.metrics if truth is not None else {})},
+        source,
+        machine,
+        truth,
+        sum(len(r) for _, r in ran) * plan.period,
+    )
+
+
+def _contact_truth(backend: Backend, record: Record | None, criteria: SuccessCriteria) -> tuple[str | None, dict]:
+    """The jam the station's forces or the contact-phase following errors show, and the trial's contact metrics."""
+    assert isinstance(backend, DockingTruth)
+    trace = backend.docking_trace()
+    errors = {} if record is None else phase_following_error(record)
+    phases = () if record is None else record.plan.phases
+    sustained = sustained_station_force(trace, phases, criteria)
+    metrics = {
+        "max_station_force_N": float(trace.station_force.max()) if trace.station_force.size else 0.0,
+        "max_contact_following_error_mm": contact_following_error(errors) * 1e3,
+    }
+    jam = None
+    for phase in CONTACT_PHASES:
+        jam = station_force_jam({phase: sustained.get(phase, 0.0)}, criteria) or following_jam(
+            phase, errors.get(phase, 0.0), criteria
+        )
+        if jam:
+            break
+    return jam, {**metrics, "_released": trace.released}
+
+
+def drop_off_trial(
+    backend: Backend,
+    believed: Station,
+    start: Sequence[float] | np.ndarray,
+    *,
+    true: Station | None = None,
+    plant: Plant = LAB_PLANT,
+    criteria: SuccessCriteria = CRITERIA,
+    ask: Ask | None = None,
+    records: list[tuple[str, Record]] | None = None,
+) -> Trial:
+    """Drop the MagBot off (planned for ``believed``); the machine verdict, and the truth against ``true`` (the
+    station's true pose; default ``believed``) where the backend has it. ``records`` receives every record."""
+    from magbot6d.motion.docking import drop_off, movers_only
+    from magbot6d.motion.timing import MotionLimits
+
+    truth_known = has_truth(backend)
+    true = believed if true is None else true
+    offset = _offset(true, believed) if truth_known else None
+    plan = with_settle(drop_off(start, believed, plant, period=backend.cycle_period))
+    ran: list[tuple[str, Record]] = []
+    record, stopped = run_manoeuvre(plan, backend, plant, ran, "drop-off")
+    machine = machine_verdict(
+        "drop_off", record, stopped, plant=plant, criteria=criteria, ask=None if truth_known else ask
+    )
+    if not truth_known:
+        return _trial("drop_off", plan, machine, None, offset, {}, ran, records)
+    assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)
+    jam, metrics = _contact_truth(backend, record, criteria)
+    released = metrics.pop("_released")
+
+    def truth(success: bool, failure: str | None, detail: str) -> Trial:
+        verdict = Verdict(success, failure, detail, VERDICT_TRUTH)
+        return _trial("drop_off", plan, machine, verdict, offset, metrics, ran, records)
+
+    if stopped is not None:
+        if not all(released):
+            missing_pin = ", ".join(str(i + 1) for i in range(2) if not released[i])
+            return truth(
+                False,
+                "miss",
+                f"the counter pin never pushed spring pin {missing_pin} back; the movers then jammed: {stopped}",
+            )
+        return truth(False, "jam", jam or f"simulation guard: {stopped}")
+    pose = backend.platform_truth()
+    why = fell(pose, true, criteria)
+    if why:
+        return truth(False, "fall", why)
+    if any(backend.latched()):
+        return truth(False, "miss", "a spring pin was never pushed back (the MagBot stayed on the movers)")
+    if jam:
+        return truth(False, "jam", jam)
+    # Movers alone: back off further and return; the MagBot must not move.
+    here = movers_now(backend)
+    away = here.copy()
+    away[:, 1] -= 0.08
+    limits = MotionLimits.from_plant(plant, velocity=1.0, acceleration=5.0)
+    test = movers_only(here, [away, here], plant, limits=limits)
+    before = backend.platform_truth()
+    moved, test_stop = run_manoeuvre(test, backend, plant, ran)
+    shift = 0.0
+    if moved is not None and moved.platform_actual is not None:
+        shift = float(np.max(np.linalg.norm(moved.platform_actual[:, 0, :3] - before[:3], axis=1)))
+    speed = math.inf
+    if test_stop is None:
+        rest = backend.platform_truth()
+        test_stop = hold(backend, SPEED_HOLD_S, False, plant, ran)[1]
+        speed = float(np.linalg.norm(backend.platform_truth()[:3] - rest[:3]) / SPEED_HOLD_S)
+    after = backend.platform_truth()
+    hold_pose = np.array(true.hold_pose)
+    position_error = float(np.linalg.norm(after[:3] - hold_pose[:3]))
+    angle_error = float(np.max(np.abs((after[3:] - hold_pose[3:] + math.pi) % (2 * math.pi) - math.pi)))
+    metrics.update(
+        {
+            "rest_position_error_mm": position_error * 1e3,
+            "rest_angle_error_deg": math.degrees(angle_error),
+            "rest_speed_mm_s": speed * 1e3,
+            "free_move_shift_mm": shift * 1e3,
+            "rest_z_below_hold_mm": (hold_pose[2] - after[2]) * 1e3,
+        }
+    )
+    if test_stop is not None:
+        return truth(False, "jam", f"movers could not move away: {test_stop}")
+    why = fell(after, true, criteria)
+    if why:
+        return truth(False, "fall", why)
+    if shift > criteria.free_shift:
+        return truth(False, "miss", f"the MagBot moved {shift * 1e3:.2f} mm with the movers (not free)")
+    if position_error > criteria.rest_position or angle_error > criteria.rest_angle:
+        return truth(
+            False,
+            "miss",
+            f"MagBot rests {position_error * 1e3:.2f} mm / {math.degrees(angle_error):.2f} deg off the hold pose",
+        )
+    if speed > criteria.rest_speed:
+        return truth(False, "miss", f"MagBot still moving at {speed * 1e3:.2f} mm/s")
+    return truth(True, None, "resting on the forks, pins out, movers free")
+
+
+def pick_up_trial(
+    backend: Backend,
+    believed: Station,
+    *,
+    true: Station | None = None,
+    end_pose: Sequence[float] | np.ndarray | None = None,
+    plant: Plant = LAB_PLANT,
+    criteria: SuccessCriteria = CRITERIA,
+    ask: Ask | None = None,
+    records: list[tuple[str, Record]] | None = None,
+) -> Trial:
+    """Pick the docked MagBot up (planned for ``believed``, from where the movers are, ending at ``end_pose``); the
+    machine verdict, and where the backend has the truth a test move that the platform must follow."""
+    from magbot6d.motion.docking import pick_up, platform_phase
+    from magbot6d.motion.run import platform_from_movers
+    from magbot6d.motion.timing import MotionLimits
+
+    truth_known = has_truth(backend)
+    true = believed if true is None else true
+    offset = _offset(true, believed) if truth_known else None
+    plan = with_settle(pick_up(movers_now(backend), believed, plant, end_pose=end_pose, period=backend.cycle_period))
+    ran: list[tuple[str, Record]] = []
+    record, stopped = run_manoeuvre(plan, backend, plant, ran, "pick-up")
+    machine = machine_verdict(
+        "pick_up", record, stopped, plant=plant, criteria=criteria, ask=None if truth_known else ask
+    )
+    if not truth_known:
+        return _trial("pick_up", plan, machine, None, offset, {}, ran, records)
+    assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)
+    jam, metrics = _contact_truth(backend, record, criteria)
+    metrics.pop("_released")
+
+    def truth(success: bool, failure: str | None, detail: str) -> Trial:
+        verdict = Verdict(success, failure, detail, VERDICT_TRUTH)
+        return _trial("pick_up", plan, machine, verdict, offset, metrics, ran, records)
+
+    if stopped is not None:
+        return truth(False, "jam", jam or f"simulation guard: {stopped}")
+    pose = backend.platform_truth()
+    latched = backend.latched()
+    if not all(latched):
+        why = fell(pose, true, criteria)
+        if why and not any(latched):
+            return truth(False, "miss", f"no pin snapped in ({why})")
+        if why:
+            return truth(False, "fall", why)
+        absent = [str(i + 1) for i, on in enumerate(latched) if not on]
+        return truth(False, "miss", f"spring pin(s) {', '.join(absent)} did not snap in")
+    if jam:
+        return truth(False, "jam", jam)
+    # Test move with the MagBot on the movers: down, sideways and turned, and back.
+    last = plan.phases[-2]  # the last manoeuvre phase (before settle_after)
+    pre = np.array(last.platform[-1]) if last.platform is not None else pose
+    target = pre + np.array(TEST_MOVE)
+    limits = MotionLimits.from_plant(plant, velocity=TEST_SPEED, acceleration=TEST_ACCELERATION)
+    period = backend.cycle_period
+    test = MoverPlan("test_move", period=period)
+    test.add(platform_phase("test_out", pre, target, plant, limits, period))
+    test.add(platform_phase("test_back", target, pre, plant, limits, period))
+    moved, test_stop = run_manoeuvre(test, backend, plant, ran)
+    follow_p = follow_a = math.inf
+    if moved is not None and moved.platform_actual is not None:
+        fk = platform_from_movers(moved.actual_position[:, :2], plant)
+        diff = moved.platform_actual[:, 0] - fk
+        diff[:, 3:] = (diff[:, 3:] + math.pi) % (2 * math.pi) - math.pi
+        position = np.linalg.norm(diff[:, :3], axis=1)
+        angle = np.max(np.abs(diff[:, 3:]), axis=1)
+        follow_p = float(np.nanmax(np.where(np.isfinite(position), position, math.inf)))
+        follow_a = float(np.nanmax(np.where(np.isfinite(angle), angle, math.inf)))
+    metrics.update({"follow_position_error_mm": follow_p * 1e3, "follow_angle_error_deg": math.degrees(follow_a)})
+    if test_stop is not None:
+        return truth(False, "jam", f"test move failed: {test_stop}")
+    pose = backend.platform_truth()
+    if fell(pose, Station(true.x, true.y, true.yaw, pre[2]), criteria) or not all(backend.latched()):
+        return truth(False, "fall", "the MagBot came off the movers during the test move")
+    if follow_p > criteria.follow_position or follow_a > criteria.follow_angle:
+        return truth(
+            False,
+            "fall",
+            f"platform {follow_p * 1e3:.2f} mm / {math.degrees(follow_a):.2f} deg off the movers' FK in the test move",
+        )
+    return truth(True, None, "latched, follows the movers")
+
+
+def check_backend_accepts(plans: Sequence[MoverPlan], backend: Backend, plant: Plant = LAB_PLANT) -> None:
+    """Run the backend's own setpoint check (where it has one: ``pack`` and ``check_records``, as the ADS backend)
+    on the whole of every plan before anything moves; ConfigError if it would refuse one (else a refusal would
+    stop the machine halfway through a manoeuvre, the MagBot released in the station)."""
+    from magbot6d.motion.docking import plan_setpoints
+
+    pack = getattr(backend, "pack", None)
+    check = getattr(backend, "check_records", None)
+    if pack is None or check is None:
+        return
+    for plan in plans:
+        try:
+            check(pack(plan_setpoints(plan, plant)))
+        except BackendError as exc:
+            raise ConfigError(
+                f"the backend refuses the {plan.name} plan before anything moves ({exc}); nothing moved"
+            ) from None

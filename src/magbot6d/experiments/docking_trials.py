@@ -187,8 +187,11 @@ def _trial(
     )
 
 
-def _contact_truth(backend: Backend, record: Record | None, criteria: SuccessCriteria) -> tuple[str | None, dict]:
-    """The jam the station's forces or the contact-phase following errors show, and the trial's contact metrics."""
+def _contact_truth(
+    backend: Backend, record: Record | None, criteria: SuccessCriteria
+) -> tuple[str | None, dict[str, Any], tuple[bool, bool]]:
+    """The jam the station's forces or the contact-phase following errors show (or None), the trial's contact
+    metrics, and whether a counter pin pushed each spring pin out (from the docking truth's trace of the plan)."""
     assert isinstance(backend, DockingTruth)
     trace = backend.docking_trace()
     errors = {} if record is None else phase_following_error(record)
@@ -205,7 +208,7 @@ def _contact_truth(backend: Backend, record: Record | None, criteria: SuccessCri
         )
         if jam:
             break
-    return jam, {**metrics, "_released": trace.released}
+    return jam, metrics, trace.released
 
 
 def drop_off_trial(
@@ -236,8 +239,7 @@ def drop_off_trial(
     if not truth_known:
         return _trial("drop_off", plan, machine, None, offset, {}, ran, records)
     assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)
-    jam, metrics = _contact_truth(backend, record, criteria)
-    released = metrics.pop("_released")
+    jam, metrics, released = _contact_truth(backend, record, criteria)
 
     def truth(success: bool, failure: str | None, detail: str) -> Trial:
         verdict = Verdict(success, failure, detail, VERDICT_TRUTH)
@@ -336,8 +338,7 @@ def pick_up_trial(
     if not truth_known:
         return _trial("pick_up", plan, machine, None, offset, {}, ran, records)
     assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)
-    jam, metrics = _contact_truth(backend, record, criteria)
-    metrics.pop("_released")
+    jam, metrics, _ = _contact_truth(backend, record, criteria)
 
     def truth(success: bool, failure: str | None, detail: str) -> Trial:
         verdict = Verdict(success, failure, detail, VERDICT_TRUTH)

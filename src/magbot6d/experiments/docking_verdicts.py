@@ -21,7 +21,7 @@ platform's true pose, with the thresholds of :class:`SuccessCriteria` (see :mod:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.cell.capabilities import DockingTrace
+from magbot6d.cell.plan import Segment
 from magbot6d.cell.record import Record
 from magbot6d.cell.station import Station
 from magbot6d.control.gains import STANDARD_GRAVITY
@@ -235,7 +236,9 @@ def machine_verdict(
 # ---------------------------------------------------------------------------------------------- ground truth
 
 
-def sustained_station_force(trace: DockingTrace, record_phases: Any, criteria: SuccessCriteria = CRITERIA) -> dict:
+def sustained_station_force(
+    trace: DockingTrace, record_phases: Sequence[Segment], criteria: SuccessCriteria = CRITERIA
+) -> dict[str, float]:
     """Largest station contact force held for ``jam_force_duration`` per phase name, N (a jam pushes on; the drop
     onto the prongs when the pins let go is a few-millisecond impact): the rolling minimum over the duration."""
     force = trace.station_force

@@ -16,7 +16,7 @@ from typing import Annotated, Any
 
 import typer
 
-from magbot6d.cli import err, experiment_app, out, user_errors
+from magbot6d.commands.app import err, experiment_app, out, user_errors
 from magbot6d.commands.experiments import BackendOption, IpOption, PlantOpt, PlcOption
 
 OutOption = Annotated[

@@ -65,11 +65,14 @@ def test_quaternion_agrees_with_matrix(alpha: float, beta: float, gamma: float) 
 @settings(max_examples=200, deadline=None)
 @given(angles, betas, st.floats(-4 * math.pi, 4 * math.pi))
 def test_round_trips(alpha: float, beta: float, gamma: float) -> None:
+    # alpha = -pi and +pi are one rotation about x (hypothesis finds the edge): compare alpha modulo a turn
     r = euler_to_matrix(alpha, beta, gamma)
     a, b, g = matrix_to_euler(r, gamma_reference=gamma)
-    assert (a, b, g) == pytest.approx((alpha, beta, gamma), abs=1e-9)
+    assert abs(math.remainder(a - alpha, 2.0 * math.pi)) <= 1e-9
+    assert (b, g) == pytest.approx((beta, gamma), abs=1e-9)
     a, b, g = quat_to_euler(euler_to_quat(alpha, beta, gamma), gamma_reference=gamma)
-    assert (a, b, g) == pytest.approx((alpha, beta, gamma), abs=1e-9)
+    assert abs(math.remainder(a - alpha, 2.0 * math.pi)) <= 1e-9
+    assert (b, g) == pytest.approx((beta, gamma), abs=1e-9)
 
 
 def test_elementary_rotations_turn_the_right_way() -> None:

@@ -23,14 +23,14 @@ Safety, in order of the data flow:
 * Ctrl-C inside a call, or any exception leaving a ``with AdsBackend(...)`` block, requests the safe stop;
 * a heartbeat counter is written at most every ``heartbeat_period_ms`` from the caller's own calls (no thread:
   a hung Python loop must let the PLC's heartbeat watchdog fire).
+
+The connection, raw ADS access and the fault latch are :mod:`magbot6d.backends.ads_transport`, symbol look-up and
+ADS error classification :mod:`magbot6d.backends.ads_symbols`, the setpoint check
+:mod:`magbot6d.backends.ads_guard`; their public names are importable from here too.
 """
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import math
-import sys
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -39,52 +39,38 @@ from typing import Any
 
 import numpy as np
 
-try:
-    import pyads
-    from pyads import constants
-    from pyads.structs import SAdsSumRequest, SAdsSymbolEntry
-except ImportError as _exc:  # pragma: no cover - depends on the installation
-    raise ImportError(
-        f"the ADS backend needs pyads ({_exc}); install it with: pip install 'magbot6d[hardware]'"
-    ) from None
-
 from magbot6d.backends.ads_config import (
-    CMD_RESET,
-    CMD_STOP,
-    CMD_STREAM,
     FEATURE_WRENCH,
     FLAG_DETACHED,
     FLAG_REST,
-    IMU_DTYPE,
-    IMU_SIZE,
-    PLC_CONTRACT_VERSION,
     PLC_TO_SI,
     SETPOINT_DTYPE,
     SETPOINT_SIZE,
     SI_TO_PLC,
     STATE_DTYPE,
-    STATE_IDLE,
     STATE_NAMES,
     STATE_SAFE_STOP,
     STATE_SIZE,
-    STATE_STARTING,
     STATE_STOPPING,
-    STATE_STREAMING,
-    STATUS_DTYPE,
-    STATUS_SIZE,
     AdsConfig,
-    check_net_id,
     describe_faults,
 )
+from magbot6d.backends.ads_guard import check_setpoints as check_setpoints
+from magbot6d.backends.ads_symbols import ADSERR_SYMBOL_NOT_FOUND as ADSERR_SYMBOL_NOT_FOUND
+from magbot6d.backends.ads_symbols import ADSIGRP_SYM_VERSION as ADSIGRP_SYM_VERSION
+from magbot6d.backends.ads_symbols import ImuReading as ImuReading
+from magbot6d.backends.ads_symbols import ResolvedSymbol as ResolvedSymbol
+from magbot6d.backends.ads_symbols import ads_error_text as ads_error_text
+from magbot6d.backends.ads_symbols import is_no_answer as is_no_answer
+from magbot6d.backends.ads_symbols import is_symbol_not_found as is_symbol_not_found
+from magbot6d.backends.ads_symbols import resolve_symbol as resolve_symbol
+from magbot6d.backends.ads_symbols import symbol_problem as symbol_problem
+from magbot6d.backends.ads_transport import _U32
+from magbot6d.backends.ads_transport import AdsTransport as AdsTransport
 from magbot6d.backends.base import BackendState, FloatArray, SetpointBlock
-from magbot6d.cell.capabilities import TiltReading
-from magbot6d.errors import BackendError, ConfigError, GuardViolation, OutOfWorkspace
+from magbot6d.errors import BackendError, ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
-
-_U32 = 1 << 32
-_TIMEOUT_CODES = {0x745, 0x746, 0x747, 0x748, 0x749, 6, 7, 0x18, 0x19}
-"""ADS error codes that mean no answer or no route (client timeout, port not open, target not found ...)."""
 
 
 @dataclass(frozen=True)
@@ -112,96 +98,7 @@ class BufferStatus:
     """Last heartbeat the PLC saw."""
 
 
-@dataclass(frozen=True)
-class ImuReading:
-    """The newest sample of the optional PLC IMU symbol (``[ads.symbols] imu``), SI."""
-
-    time: float
-    """PLC time of the sample, s."""
-    tilt: FloatArray
-    """(2,) platform alpha, beta, rad, as the IMU reads them (its mounting offset included)."""
-    samples: int
-    """Running sample count (a reading whose count did not advance is stale)."""
-
-
-@dataclass(frozen=True)
-class ResolvedSymbol:
-    """A PLC symbol as the PLC reports it."""
-
-    key: str
-    name: str
-    index_group: int
-    index_offset: int
-    size: int
-    type_name: str
-
-
-def ads_error_text(exc: BaseException) -> str:
-    """A short text for a pyads error."""
-    return str(exc).removeprefix("ADSError: ").strip()
-
-
-def is_no_answer(exc: BaseException) -> bool:
-    """Whether a pyads error means the PLC did not answer (timeout, no route, port closed)."""
-    code = getattr(exc, "err_code", None)
-    return code in _TIMEOUT_CODES
-
-
-ADSIGRP_SYM_VERSION = 0xF008
-"""ADS index group of the PLC's symbol version (offset 0, 1 byte): +1 with every download of a new program.
-An online change does not change it, but increments ``TwinCAT_SystemInfoVarList._AppInfo.OnlineChangeCnt``;
-Beckhoff's ADS maintainers recommend watching both and resolving symbols again when either changes."""
-
-ADSERR_SYMBOL_NOT_FOUND = 0x710
-"""TwinCAT's ADS error code for an unknown symbol name."""
-
-
-def is_symbol_not_found(exc: BaseException) -> bool:
-    """Whether a pyads error says the PLC has no symbol of that name."""
-    return getattr(exc, "err_code", None) == ADSERR_SYMBOL_NOT_FOUND
-
-
-def resolve_symbol(conn: pyads.Connection, key: str, name: str) -> ResolvedSymbol:
-    """Symbol info of ``name`` (ADSIGRP_SYM_INFOBYNAMEEX); raises pyads.ADSError as pyads does."""
-    entry = conn.read_write(
-        constants.ADSIGRP_SYM_INFOBYNAMEEX, 0, SAdsSymbolEntry, name, constants.PLCTYPE_STRING, return_ctypes=True
-    )
-    return ResolvedSymbol(key, entry.name, int(entry.iGroup), int(entry.iOffs), int(entry.size), entry.symbol_type)
-
-
-def symbol_problem(config: AdsConfig, key: str, symbol: ResolvedSymbol) -> str | None:
-    """What is wrong with a resolved symbol against the contract, in words (None if nothing)."""
-    name, size, type_name = {**config.expected_symbols(), **config.optional_symbols()}[key]
-    if symbol.size != size:
-        hint = {
-            "setpoints": f" (buffer_size = {config.buffer_size} setpoints of {SETPOINT_SIZE} bytes; set "
-            "[ads] buffer_size to the PLC's GVL_MagBot.cBufferSize)",
-            "state_log": f" (log_size = {config.log_size} entries of {STATE_SIZE} bytes; set [ads] log_size to "
-            "the PLC's GVL_MagBot.cLogSize)",
-        }.get(key, "")
-        return (
-            f"PLC symbol {name} ([ads.symbols] {key}) has {symbol.size} bytes, the contract needs {size}"
-            f"{hint}; PLC type {symbol.type_name!r}, expected {type_name!r}"
-        )
-    if not _same_type(symbol.type_name, type_name):
-        return f"PLC symbol {name} ([ads.symbols] {key}) has type {symbol.type_name!r}, expected {type_name!r}"
-    return None
-
-
-def _same_type(actual: str, expected: str) -> bool:
-    """Type names equal up to spaces, case and a namespace prefix; arrays compare their element type only
-    (the size check already fixes the element count, and TwinCAT may report bounds as written or resolved)."""
-
-    def norm(text: str) -> str:
-        return " ".join(text.split()).lower()
-
-    a, e = norm(actual), norm(expected)
-    if e.startswith("array"):
-        return a.startswith("array") and a.rsplit(" of ", 1)[-1].split(".")[-1] == e.rsplit(" of ", 1)[-1]
-    return a == e or a.split(".")[-1] == e
-
-
-class AdsBackend:
+class AdsBackend(AdsTransport):
     """A real MagBot: two XPlanar movers fed by a TwinCAT PLC over ADS (see the module docstring).
 
     Args:
@@ -222,20 +119,11 @@ class AdsBackend:
         plant: Plant = LAB_PLANT,
         config: AdsConfig | None = None,
     ) -> None:
-        self.config = config or AdsConfig()
-        net_id = plc if plc is not None else self.config.ams_net_id
-        if net_id is None:
-            raise ConfigError("no PLC given: pass --plc AMS_NET_ID or set [ads] ams_net_id in the plant TOML")
-        self.net_id = check_net_id(net_id, "--plc")
-        self.ip = ip if ip is not None else self.config.ip
+        super().__init__(plc, ip, config)
         self.plant = plant
         self._kin = Kinematics(plant.platform)
         self._dt = self.config.cycle_period
-        self._conn = pyads.Connection(self.net_id, self.config.port, self.ip)
-        self._where = f"PLC {self.net_id} port {self.config.port}" + (f" at {self.ip}" if self.ip else "")
-        self._fault: str | None = None
-        self._closed = False
-        self._queue: deque[np.ndarray] = deque()
+        self._queue = deque()
         self._queued = 0
         self._tail: np.void | None = None  # last setpoint accepted (PLC units)
         self._write_count = 0
@@ -246,12 +134,10 @@ class AdsBackend:
         self._t_progress = time.monotonic()
         self._heartbeat = 0
         self._t_heartbeat = 0.0
-        self._status: np.void | None = None
+        self._status = None
         self._armed = False
-        self._last_seq: int | None = None
+        self._last_seq = None
         self._executed0 = 0
-        self._sym: dict[str, ResolvedSymbol] = {}
-        self._program_id: tuple[int, int] | None = None  # (online change count, symbol version) at resolution
         self._dynamics: Any = None  # MagBotDynamics, built on the first prepared block
         self._force_limits: FloatArray | None = None
         self.fault_states: list[BackendState] = []
@@ -272,349 +158,6 @@ class AdsBackend:
     @property
     def measures_platform(self) -> bool:
         return False
-
-    @property
-    def faulted(self) -> str | None:
-        """Why the backend latched (None while healthy)."""
-        return self._fault
-
-    @property
-    def symbols(self) -> dict[str, ResolvedSymbol]:
-        """The resolved symbol map."""
-        return dict(self._sym)
-
-    # ------------------------------------------------------------------ connecting
-    def _open(self) -> None:
-        cfg = self.config
-        try:
-            if cfg.local_net_id is not None and sys.platform.startswith("linux"):
-                pyads.set_local_address(cfg.local_net_id)
-            self._conn.open()
-            self._conn.set_timeout(cfg.timeout_ms)
-            ads_state, _device_state = self._conn.read_state()
-        except pyads.ADSError as exc:
-            raise BackendError(
-                f"no answer from {self._where}: {ads_error_text(exc)}; check that the PLC is on, the net id and "
-                "IP are right and that an AMS route to this computer exists (run `magbot6d doctor --backend ads`)"
-            ) from None
-        if ads_state != constants.ADSSTATE_RUN:
-            raise BackendError(
-                f"{self._where} is in ADS state {ads_state}, not RUN ({constants.ADSSTATE_RUN}); "
-                "activate the configuration and start the PLC program"
-            )
-        self._resolve_symbols()
-        self._program_id = self._read_program_id()
-        self._arm()
-
-    def _resolve_symbols(self) -> None:
-        """Look every contract symbol up (index group, offset, size, type), check it and the contract version."""
-        cfg = self.config
-        resolved: dict[str, ResolvedSymbol] = {}
-        for key, (name, _size, _type) in cfg.expected_symbols().items():
-            try:
-                symbol = resolve_symbol(self._conn, key, name)
-            except pyads.ADSError as exc:
-                if is_symbol_not_found(exc):
-                    raise BackendError(
-                        f"PLC symbol {name!r} not found on {self._where}; fix [ads.symbols] {key} in the plant "
-                        f"TOML (or download the magbot6d PLC project from plc/)"
-                    ) from None
-                raise BackendError(
-                    f"cannot look up PLC symbol {name!r} ([ads.symbols] {key}): {ads_error_text(exc)}"
-                ) from None
-            problem = symbol_problem(cfg, key, symbol)
-            if problem:
-                raise BackendError(problem)
-            resolved[key] = symbol
-        # the PLC's symbol version: +1 with every download of a program (ADSIGRP_SYM_VERSION, 1 byte)
-        resolved["symbol_version"] = ResolvedSymbol(
-            "symbol_version", "<ADS symbol version>", ADSIGRP_SYM_VERSION, 0, 1, "USINT"
-        )
-        self._sym = resolved  # the optional IMU symbol is looked up again on its next use
-        version = self._read_u32("version")
-        if version != PLC_CONTRACT_VERSION:
-            raise BackendError(
-                f"the PLC program speaks contract version {version}, this magbot6d speaks "
-                f"{PLC_CONTRACT_VERSION}; download the PLC project shipped with this magbot6d (plc/)"
-            )
-
-    def _read_program_id(self) -> tuple[int, int]:
-        """(online change count, symbol version): what changes when the PLC program is changed or replaced."""
-        raw = self._sum_read([("online_change", 0, 4), ("symbol_version", 0, 1)], "reading the program's counters")
-        return int.from_bytes(raw[:4], "little"), int(raw[4])
-
-    def _program_changed(self, now: tuple[int, int]) -> None:
-        """The PLC program changed since the symbols were resolved (online change or download): the offsets may
-        point elsewhere now. Look the symbols up again; while a motion is queued or streaming, latch (the safe stop
-        goes to the re-resolved command symbol), else carry on with the new offsets."""
-        before = self._program_id or (-1, -1)
-        what = (
-            f"online change count {before[0]} -> {now[0]}"
-            if now[0] != before[0]
-            else f"symbol version {before[1]} -> {now[1]}"
-        )
-        busy = bool(self._queued) or self._write_count != self._read_count
-        try:
-            self._resolve_symbols()
-        except BackendError as exc:
-            # the old offsets are not to be trusted: the stop goes to nCommand looked up again, or nowhere
-            self._sym.pop("command", None)
-            with contextlib.suppress(pyads.ADSError, RuntimeError):
-                command = resolve_symbol(self._conn, "command", self.config.symbols.command)
-                if symbol_problem(self.config, "command", command) is None:
-                    self._sym["command"] = command
-            self._program_id = now
-            raise self._latch(f"the PLC program changed ({what}) and no longer fits this backend: {exc}") from None
-        self._program_id = now
-        if busy:
-            raise self._latch(
-                f"the PLC program changed while a motion was streaming ({what}): the backend's symbol offsets were "
-                "stale, so nothing more was written except the safe stop (to the command symbol looked up again); "
-                "open a new backend"
-            )
-
-    def _arm(self) -> None:
-        """Reset the PLC (drop its buffer, acknowledge a latched safe stop) and allow streaming.
-
-        A PLC that is streaming someone else's motion is not reset: wait until that ends (at rest, or by the PLC's
-        heartbeat watchdog if its client died), else refuse.
-        """
-        deadline = time.monotonic() + self.config.ready_timeout_ms * 1e-3
-        while (state := int(self._read_status_raw()["state"])) in (STATE_STREAMING, STATE_STOPPING, STATE_STARTING):
-            if time.monotonic() > deadline:
-                if state == STATE_STOPPING:
-                    raise BackendError(f"{self._where} is still braking after a safe stop; try again")
-                raise BackendError(
-                    f"{self._where} is streaming a motion from another client; stop that client first (this "
-                    "backend resets the PLC's buffer when it opens)"
-                )
-            time.sleep(0.005)
-        base = self._read_u32("write_count")
-        cycle0 = int(self._read_status_raw()["cycle"])
-        self._write_u32("command", CMD_RESET)
-        deadline = time.monotonic() + self.config.ready_timeout_ms * 1e-3
-        while True:
-            st = self._read_status_raw()
-            # the cycle must move twice: once to be sure a whole cycle ran after the reset was written
-            ran = (int(st["cycle"]) - cycle0) % _U32 >= 2
-            if ran and int(st["state"]) == STATE_IDLE and int(st["read_count"]) == base and int(st["fault"]) == 0:
-                break
-            if time.monotonic() > deadline:
-                raise BackendError(
-                    f"{self._where} did not acknowledge the reset within {self.config.ready_timeout_ms:.0f} ms "
-                    f"(state {STATE_NAMES.get(int(st['state']), st['state'])}, cycle {int(st['cycle'])}); "
-                    "is the PLC task running and MAIN calling FB_MagBotStream?"
-                )
-            time.sleep(0.002)
-        self._write_count = self._read_count = base
-        self._executed0 = base
-        self._last_seq = None
-        self._log_count = self._log_read = int(st["log_count"])
-        self._cycle = int(st["cycle"])
-        self._status = st
-        self._t_progress = time.monotonic()
-        self._write_u32("command", CMD_STREAM)
-        self._armed = True
-
-    # ------------------------------------------------------------------ raw ADS access
-    def _ads(self, what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except pyads.ADSError as exc:
-            if is_no_answer(exc):
-                raise self._latch(
-                    f"lost the ADS connection to {self._where} while {what}: {ads_error_text(exc)}; "
-                    "the PLC's heartbeat watchdog stops the movers"
-                ) from None
-            raise self._latch(f"ADS error while {what}: {ads_error_text(exc)}") from None
-        except RuntimeError as exc:
-            raise self._latch(f"bad ADS answer while {what}: {exc}") from None
-
-    def _read_bytes(self, key: str, offset: int, size: int) -> bytes:
-        s = self._sym[key]
-        data = self._ads(
-            f"reading {s.name}",
-            self._conn.read,
-            s.index_group,
-            s.index_offset + offset,
-            ctypes.c_ubyte * size,
-            return_ctypes=True,
-        )
-        return bytes(data)
-
-    def read_imu(self) -> ImuReading:
-        """The platform tilt from the PLC's IMU symbol (``[ads.symbols] imu``, ST_MagBotImu).
-
-        The symbol is optional in the contract: it is looked up on the first call. Raises ConfigError when the
-        PLC has no such symbol or its layout is wrong, BackendError when the IMU reports itself invalid.
-        """
-        return self._guarded("reading the IMU", self._read_imu)
-
-    def read_tilt(self) -> TiltReading:
-        """:class:`~magbot6d.cell.capabilities.TiltSensor`: the newest sample of the PLC's IMU (:meth:`read_imu`)."""
-        reading = self.read_imu()
-        return TiltReading(reading.time, reading.tilt, reading.samples)
-
-    def _read_imu(self) -> ImuReading:
-        self._check_usable()
-        if "imu" not in self._sym:
-            name, _size, _type = self.config.optional_symbols()["imu"]
-            try:
-                symbol = resolve_symbol(self._conn, "imu", name)
-            except pyads.ADSError as exc:
-                if is_symbol_not_found(exc):
-                    raise ConfigError(
-                        f"the PLC has no IMU symbol {name!r} ([ads.symbols] imu): wire the platform IMU to the PLC "
-                        "and copy its tilt into GVL_MagBot.stImu (plc/CONTRACT.md, 'IMU'), set [ads.symbols] imu to "
-                        "where it is, or type the readings in (experiment gear-calibration --imu prompt)"
-                    ) from None
-                raise self._latch(f"cannot look up PLC symbol {name!r}: {ads_error_text(exc)}") from None
-            problem = symbol_problem(self.config, "imu", symbol)
-            if problem:
-                raise ConfigError(problem)
-            self._sym["imu"] = symbol
-        raw = np.frombuffer(self._read_bytes("imu", 0, IMU_SIZE), IMU_DTYPE, 1)[0]
-        if int(raw["valid"]) != 1:
-            raise BackendError(
-                f"the PLC's IMU ({self._sym['imu'].name}) reports itself invalid (valid = {int(raw['valid'])}); "
-                "check its wiring and EtherCAT state"
-            )
-        return ImuReading(float(raw["time"]), np.radians(np.asarray(raw["tilt"], float)), int(raw["samples"]))
-
-    def _read_u32(self, key: str) -> int:
-        s = self._sym[key]
-        return int(
-            self._ads(f"reading {s.name}", self._conn.read, s.index_group, s.index_offset, constants.PLCTYPE_UDINT)
-        )
-
-    def _write_u32(self, key: str, value: int) -> None:
-        s = self._sym[key]
-        self._ads(
-            f"writing {s.name}", self._conn.write, s.index_group, s.index_offset, value % _U32, constants.PLCTYPE_UDINT
-        )
-
-    def _sum_read(self, parts: list[tuple[str, int, int]], what: str) -> bytes:
-        """Read (key, byte offset, size) ranges in one request; returns their bytes concatenated."""
-        if len(parts) == 1:
-            key, offset, size = parts[0]
-            return self._read_bytes(key, offset, size)
-        requests = (SAdsSumRequest * len(parts))()
-        for i, (key, offset, size) in enumerate(parts):
-            s = self._sym[key]
-            requests[i].iGroup, requests[i].iOffset, requests[i].size = s.index_group, s.index_offset + offset, size
-        raw = self._sum_request(constants.ADSIGRP_SUMUP_READ, requests, [key for key, _, _ in parts], what)
-        return raw[4 * len(parts) :]
-
-    def _sum_write(self, parts: list[tuple[str, int, bytes]], what: str) -> None:
-        """Write (key, byte offset, data) ranges in one request, in order."""
-        header = bytearray()
-        body = bytearray()
-        for key, offset, data in parts:
-            s = self._sym[key]
-            header += np.array([s.index_group, s.index_offset + offset, len(data)], "<u4").tobytes()
-            body += data
-        buffer = header + body
-        self._sum_request(constants.ADSIGRP_SUMUP_WRITE, buffer, [key for key, _, _ in parts], what)
-
-    def _sum_request(self, group: int, payload: Any, keys: list[str], what: str) -> bytes:
-        """One ADS sum request over the symbols ``keys``; raises (latched) on the first part's error.
-
-        Returns the raw reply: one u4 error code per part, then the data (for reads).
-        """
-        raw = bytes(
-            self._ads(
-                what,
-                self._conn.read_write,
-                group,
-                len(keys),
-                None,
-                payload,
-                None,
-                check_length=False,
-            )
-        )
-        errors = np.frombuffer(raw, "<u4", len(keys))
-        if errors.any():
-            bad = int(np.argmax(errors != 0))
-            raise self._latch(f"ADS error 0x{int(errors[bad]):x} while {what} ({self._sym[keys[bad]].name})")
-        return raw
-
-    def _read_status_raw(self) -> np.void:
-        """The PLC's status, read together with the program's counters (one request); a changed program is
-        handled (:meth:`_program_changed`) before anything else is read or written, and before an error of the
-        status read itself is taken for more than a stale offset."""
-        parts = (("online_change", 4), ("symbol_version", 1), ("status", STATUS_SIZE))
-        requests = (SAdsSumRequest * len(parts))()
-        for i, (key, size) in enumerate(parts):
-            sym = self._sym[key]
-            requests[i].iGroup, requests[i].iOffset, requests[i].size = sym.index_group, sym.index_offset, size
-        raw = bytes(
-            self._ads(
-                "reading the status",
-                self._conn.read_write,
-                constants.ADSIGRP_SUMUP_READ,
-                len(parts),
-                None,
-                requests,
-                None,
-                check_length=False,
-            )
-        )
-        errors = np.frombuffer(raw, "<u4", len(parts))
-        data = raw[4 * len(parts) :]
-        if not errors[0] and not errors[1]:
-            now = (int.from_bytes(data[:4], "little"), int(data[4]))
-            if now != self._program_id:
-                self._program_changed(now)
-                return self._read_status_raw()  # with the offsets looked up again
-        if errors.any():
-            bad = int(np.argmax(errors != 0))
-            raise self._latch(
-                f"ADS error 0x{int(errors[bad]):x} while reading the status ({self._sym[parts[bad][0]].name})"
-            )
-        return np.frombuffer(data[5 : 5 + STATUS_SIZE], STATUS_DTYPE, 1)[0]
-
-    # ------------------------------------------------------------------ faults
-    def _latch(self, message: str) -> BackendError:
-        """Latch a fault: drop the queue, request the safe stop (best effort) and return the error to raise."""
-        if self._fault is None:
-            self._fault = message
-            self._queue.clear()
-            self._queued = 0
-            self._request_safe_stop()
-        return BackendError(message)
-
-    def _request_safe_stop(self) -> None:
-        if "command" not in self._sym or self._closed:
-            return
-        if self._program_id is not None:
-            # an online change may have moved nCommand: write the stop where it is now
-            with contextlib.suppress(pyads.ADSError, RuntimeError, BackendError):
-                if self._read_program_id_quietly() != self._program_id:
-                    self._sym["command"] = resolve_symbol(self._conn, "command", self.config.symbols.command)
-        s = self._sym["command"]
-        # If the connection is gone, the PLC's own heartbeat watchdog stops the movers.
-        with contextlib.suppress(pyads.ADSError, RuntimeError):
-            self._conn.write(s.index_group, s.index_offset, CMD_STOP, constants.PLCTYPE_UDINT)
-        self._armed = False
-
-    def _read_program_id_quietly(self) -> tuple[int, int]:
-        """:meth:`_read_program_id` without latching on an ADS error (for the safe-stop path)."""
-        requests = (SAdsSumRequest * 2)()
-        for i, (key, size) in enumerate((("online_change", 4), ("symbol_version", 1))):
-            sym = self._sym[key]
-            requests[i].iGroup, requests[i].iOffset, requests[i].size = sym.index_group, sym.index_offset, size
-        raw = bytes(self._conn.read_write(constants.ADSIGRP_SUMUP_READ, 2, None, requests, None, check_length=False))
-        return int.from_bytes(raw[8:12], "little"), int(raw[12])
-
-    def _check_usable(self) -> None:
-        if self._closed:
-            raise BackendError("the ADS backend is closed; open a new one")
-        if self._fault is not None:
-            raise BackendError(
-                f"the ADS backend stopped after an error and writes nothing more: {self._fault}; "
-                "close it, fix the cause and open a new one"
-            )
 
     # ------------------------------------------------------------------ polling
     def _poll(self) -> np.void:
@@ -702,19 +245,6 @@ class AdsBackend:
             filled += k
         self._queued -= count
         return out
-
-    def _guarded(self, what: str, fn: Any, *args: Any) -> Any:
-        """Run a public operation; Ctrl-C requests the safe stop before it propagates."""
-        try:
-            return fn(*args)
-        except KeyboardInterrupt:
-            self._interrupt()
-            raise
-
-    def _interrupt(self) -> None:
-        self._queue.clear()
-        self._queued = 0
-        self._request_safe_stop()
 
     # ------------------------------------------------------------------ the Backend protocol
     def current_state(self) -> BackendState:
@@ -877,11 +407,6 @@ class AdsBackend:
             self._interrupt()
         self._close_connection()
 
-    def _close_connection(self) -> None:
-        self._closed = True
-        with contextlib.suppress(pyads.ADSError, RuntimeError, OSError):
-            self._conn.close()
-
     def __enter__(self) -> AdsBackend:
         return self
 
@@ -956,63 +481,6 @@ class AdsBackend:
     ) -> None:
         """Raise BackendError if the setpoints break a mover limit (see the module docstring); PLC units in."""
         check_setpoints(records, self.plant, self.config, self._kin, previous=previous, actual=actual)
-
-
-def check_setpoints(
-    records: np.ndarray,
-    plant: Plant,
-    config: AdsConfig,
-    kin: Kinematics | None = None,
-    *,
-    previous: np.void | None = None,
-    actual: FloatArray | None = None,
-) -> None:
-    """The one guard (:func:`magbot6d.motion.guard.check_plan`) on packed records (PLC units: mm, deg), as
-    :class:`AdsBackend` runs it on every chunk before it is queued: every row, joined to the ``previous`` record
-    queued, and the first row against the movers' ``actual`` pose when the ring is empty. Rows flagged
-    :data:`FLAG_DETACHED` are movers without the MagBot (docking): checked as movers alone, not as a MagBot pose.
-
-    Raises BackendError naming the row (``setpoint i``), its time and the guard's message; nothing is sent.
-    """
-    from magbot6d.cell.plan import Plan
-    from magbot6d.motion.guard import check_plan
-
-    del kin  # the guard builds its own kinematics of the plant
-    if len(records) == 0:
-        return
-    pos = np.asarray(records["pos"], float) * PLC_TO_SI
-    vel = np.asarray(records["vel"], float) * PLC_TO_SI
-    acc = np.asarray(records["acc"], float) * PLC_TO_SI
-    # the PLC executes one record per cycle whatever time it carries: the guard checks that timing
-    t = np.asarray(float(records["time"][0]) + config.cycle_period * np.arange(len(records)), dtype=np.float64)
-    coupled = ((records["flags"] & FLAG_DETACHED) == 0).reshape(-1, 1)
-
-    def fail(message: str, when: float | None) -> BackendError:
-        index = 0 if when is None else round((when - float(t[0])) / config.cycle_period)
-        index = min(max(index, 0), len(t) - 1)
-        return BackendError(
-            f"setpoint {index} (t = {float(records['time'][index]):.4f} s) refused, nothing was sent: {message}"
-        )
-
-    try:
-        plan = Plan(t, pos, vel, acc, np.array([[0, 1]]), coupled, name="ADS chunk")
-        prev = None
-        if previous is not None:
-            prev = tuple(np.asarray(previous[key], float) * PLC_TO_SI for key in ("pos", "vel", "acc"))
-        check_plan(
-            plan,
-            plant,
-            previous=prev,  # type: ignore[arg-type]
-            period=config.cycle_period,
-            start_actual=None if actual is None else np.asarray(actual, float) * PLC_TO_SI,
-            start_tolerance=config.start_tolerance_mm * 1e-3 + plant.mover.velocity_max * config.cycle_period,
-            start_yaw_tolerance=math.radians(config.start_tolerance_deg)
-            + plant.mover.yaw_velocity_max * config.cycle_period,
-        )
-    except GuardViolation as exc:
-        raise fail(str(exc.cause), exc.time) from None
-    except (OutOfWorkspace, ConfigError) as exc:
-        raise fail(str(exc), None) from None
 
 
 def open_ads_backend(

@@ -113,7 +113,7 @@ def _run_motion(
     from magbot6d.commands.experiments import plant_path as plant_file
     from magbot6d.experiments.runner import resolve_out_dir, write_json
     from magbot6d.experiments.tracking import record_errors
-    from magbot6d.motion.run import RunRecord, run_record, trajectory_to_plan, with_approach
+    from magbot6d.motion.run import MACHINE_LOOKAHEAD, RunRecord, run_record, trajectory_to_plan, with_approach
 
     trajectory = build_motion(motion, plant_obj)
     folder = resolve_out_dir(out_dir, f"run-{motion}")
@@ -133,7 +133,7 @@ def _run_motion(
         trajectory_to_plan(planned, plant_obj).save(folder / "plan.npz")
         progress, callback = _progress_run(f"{motion} on {backend}", len(planned))
         with progress:
-            record = run_record(planned, plant_backend, plant=plant_obj, progress=callback)
+            record = run_record(planned, plant_backend, plant=plant_obj, progress=callback, lookahead=MACHINE_LOOKAHEAD)
         measures = plant_backend.measures_platform
     record.save(folder / "record.npz")
     run_view = RunRecord.from_record(record, planned, plant_obj)
@@ -169,7 +169,7 @@ def _run_plan_file(
     from magbot6d.commands.experiments import plant_path as plant_file
     from magbot6d.experiments.runner import resolve_out_dir, write_json
     from magbot6d.motion.guard import check_plan
-    from magbot6d.motion.run import run_plan
+    from magbot6d.motion.run import MACHINE_LOOKAHEAD, run_plan
 
     plan = Plan.load(path)
     cell = Cell(plant_obj, plan.mover_count, tuple((int(a), int(b)) for a, b in plan.magbots), name=plant_obj.name)
@@ -196,7 +196,7 @@ def _run_plan_file(
         approach_s = _approach_plan_start(plan, plant_backend, plant_obj)
         progress, callback = _progress_run(f"{path.name} on {backend}", len(plan))
         with progress:
-            record = run_plan(plan, plant_backend, cell, progress=callback)
+            record = run_plan(plan, plant_backend, cell, progress=callback, lookahead=MACHINE_LOOKAHEAD)
     record.save(folder / "record.npz")
     error = record.following_error()
     metrics: dict[str, Any] = {
@@ -216,7 +216,7 @@ def _approach_plan_start(plan: Any, backend: Any, plant: Any) -> float:
     """Bring one MagBot on two movers to where ``plan`` starts by a guarded approach (its own run, checked before
     it moves); returns its duration, s (0 when the plan starts where the machine stands, or cannot be approached
     as a MagBot pose: the plan's own start check then says where the movers are)."""
-    from magbot6d.motion.run import run_record, with_approach
+    from magbot6d.motion.run import MACHINE_LOOKAHEAD, run_record, with_approach
     from magbot6d.motion.trajectory import PlatformTrajectory
 
     pose = _plan_start_pose(plan, plant)
@@ -227,7 +227,7 @@ def _approach_plan_start(plan: Any, backend: Any, plant: Any) -> float:
     approach = with_approach(target, backend, plant)
     if len(approach) == len(target):
         return 0.0
-    run_record(approach, backend, plant=plant)
+    run_record(approach, backend, plant=plant, lookahead=MACHINE_LOOKAHEAD)
     return (len(approach) - len(target)) * period
 
 

@@ -28,7 +28,7 @@ from magbot6d.backends.base import Backend
 from magbot6d.cell.record import Record
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
-from magbot6d.motion.run import ProgressCallback, RunRecord, platform_pose_now, run
+from magbot6d.motion.run import MACHINE_LOOKAHEAD, ProgressCallback, RunRecord, platform_pose_now, run
 from magbot6d.motion.trajectory import PlatformTrajectory
 
 PLATFORM_SOURCE = "mover_fk"
@@ -53,9 +53,8 @@ def no_wrench_message(need: str) -> str:
 
 NO_WRENCH_MESSAGE = no_wrench_message("the control-params study needs mover 1's alpha torque")
 
-LOOKAHEAD = 500
-"""Setpoints the machine studies keep queued ahead of the PLC: 0.5 s at 1 ms (docs/hardware.md: several hundred on
-a real network; 100 underruns when the host stalls for 0.1 s)."""
+LOOKAHEAD = MACHINE_LOOKAHEAD
+"""Setpoints the machine studies keep queued ahead of the PLC (:data:`magbot6d.motion.run.MACHINE_LOOKAHEAD`)."""
 
 START_TOLERANCE = 1e-6
 """Platform pose difference (m, rad) below which a trajectory starts where the machine is (no transfer)."""

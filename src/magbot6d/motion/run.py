@@ -283,6 +283,10 @@ def platform_from_movers(movers: ArrayLike, plant: Plant = LAB_PLANT) -> FloatAr
         return out
 
 
+MACHINE_LOOKAHEAD = 500
+"""Setpoints kept queued ahead of a machine's PLC by the commands and studies: 0.5 s at 1 ms (a host that stalls
+for 0.1 s underruns a PLC fed 100 ahead; docs/hardware.md)."""
+
 APPROACH_TOLERANCE = 1e-6
 """Platform pose difference (m, rad) below which a motion starts where the plant is (no approach)."""
 

@@ -624,9 +624,9 @@ def test_wrench_feedforward_goes_out_in_the_acceleration_setpoints(
     from dataclasses import replace
 
     from magbot6d.motion.feedforward import encode_in_acceleration
-    from magbot6d.sim.dynamics import MagBotDynamics
     from magbot6d.motion.run import run
     from magbot6d.motion.trajectory import PlatformTrajectory
+    from magbot6d.sim.dynamics import MagBotDynamics
 
     kffa = (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
     config = replace(AdsConfig(), wrench_feedforward=True, drive_kffa=kffa)

@@ -107,10 +107,10 @@ def test_no_import_cycles_between_subpackages() -> None:
     for room in list(graph):
         if room not in index:
             visit(room)
-    described = [
-        " <-> ".join(c) + ": " + "; ".join(f"{a} -> {b} in {sorted(graph[a][b])}" for a in c for b in c if b in graph[a])
-        for c in cycles
-    ]
+    described = []
+    for component in cycles:
+        edges = [f"{a} -> {b} in {sorted(graph[a][b])}" for a in component for b in component if b in graph[a]]
+        described.append(" <-> ".join(component) + ": " + "; ".join(edges))
     assert not cycles, described
 
 

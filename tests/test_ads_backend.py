@@ -323,6 +323,26 @@ def test_a_step_beyond_the_mover_limits_is_refused_before_sending(
     assert len(drain(backend, len(plan))) == len(plan)
 
 
+def test_chunks_of_a_prepared_motion_are_compared_and_any_other_is_checked(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    """prepare() runs the guard on the whole motion; its next chunks are only compared with what was checked, and a
+    chunk that differs from it (here: a 5 mm jump slipped in) gets the full check and is refused."""
+    backend = connect(make_emulator(), backends)
+    plan = backend.prepare(smooth_move_block(START, DELTA * 0.3, 0.3))
+    backend.write_setpoints(plan.slice(0, 100))
+    backend.write_setpoints(plan.slice(100, 150))  # the checked rows: accepted
+    position = np.array(plan.position)
+    position[150:, 0, 0] += 0.005
+    tampered = SetpointBlock(plan.time, position, plan.velocity, plan.acceleration)
+    with pytest.raises(BackendError, match=r"setpoint 0 .*position step"):
+        backend.write_setpoints(tampered.slice(150, 200))
+    backend.stop()
+    with pytest.raises(BackendError, match="refused, nothing was sent"):  # prepare refuses a motion beyond limits
+        fast = SetpointBlock(plan.time, plan.position, plan.velocity * 100.0, plan.acceleration)
+        backend.prepare(fast)
+
+
 def test_a_jump_between_blocks_is_refused(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
     backend = connect(make_emulator(), backends)
     plan = smooth_move_block(START, DELTA, 1.0)

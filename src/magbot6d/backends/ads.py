@@ -126,6 +126,10 @@ class AdsBackend(AdsTransport):
         self._queue = deque()
         self._queued = 0
         self._tail: np.void | None = None  # last setpoint accepted (PLC units)
+        # The whole motion prepare() checked with the one guard (packed, as planned) and how far it was sent: its
+        # chunks are then only compared with it, not checked again (the loop writes many small chunks a second).
+        self._checked: np.ndarray | None = None
+        self._checked_sent = 0
         self._write_count = 0
         self._read_count = 0
         self._log_count = 0
@@ -284,7 +288,8 @@ class AdsBackend(AdsTransport):
         empty = self._queued == 0 and self._write_count == self._read_count
         previous = self._tail if not empty else None
         actual = None if not empty else np.asarray(st["act"], float)
-        self.check_records(records, previous=previous, actual=actual)  # the planned motion, before any encoding
+        if not self._continues_checked(records, empty):
+            self.check_records(records, previous=previous, actual=actual)  # the planned motion, before any encoding
         planned_tail = records[-1].copy()  # the next chunk's steps are checked against the plan, not the encoding
         if block.wrench_feedforward is not None:
             records["acc"] = self._encode(block, block.wrench_feedforward) * SI_TO_PLC
@@ -293,6 +298,7 @@ class AdsBackend(AdsTransport):
         self._queue.append(records)
         self._queued += len(records)
         self._tail = planned_tail
+        self._advance_checked(planned_tail, len(records))
         self._pump()
 
     def buffer_status(self) -> BufferStatus:
@@ -399,6 +405,7 @@ class AdsBackend(AdsTransport):
         """Drop the queue and request the PLC's safe stop (the driver brakes the movers); never raises."""
         self._interrupt()
         self._tail = None
+        self._checked = None
 
     def close(self) -> None:
         if self._closed:
@@ -419,13 +426,19 @@ class AdsBackend(AdsTransport):
 
     # ------------------------------------------------------------------ packing and checks
     def prepare(self, block: SetpointBlock) -> SetpointBlock:
-        """A whole motion before it is streamed (:func:`magbot6d.motion.run.stream` calls it once): with
-        ``[ads] wrench_feedforward``, fill ``wrench_feedforward`` with the MagBot's dynamic load on the rows with the
-        MagBot on (:func:`magbot6d.motion.feedforward.dynamic_load`, the simulation's model of this plant), which
+        """A whole motion before it is streamed (:func:`magbot6d.motion.run.stream` calls it once): every row goes
+        through the one guard here, so :meth:`write_setpoints` checks its first chunk in full (where it joins the
+        machine) and only compares the following ones with the checked rows (any other chunk is checked in full).
+        With ``[ads] wrench_feedforward``, fill ``wrench_feedforward`` with the MagBot's dynamic load on the rows with
+        the MagBot on (:func:`magbot6d.motion.feedforward.dynamic_load`, the simulation's model of this plant), which
         :meth:`write_setpoints` then sends through the acceleration setpoints. Otherwise, or when the block carries
         a wrench already, the block as it is. Callers of :meth:`write_setpoints` who stream by hand call it first.
         """
-        if not self.config.wrench_feedforward or block.wrench_feedforward is not None or len(block) == 0:
+        self._checked = None
+        if len(block) == 0:
+            return block
+        self._check_whole(block)
+        if not self.config.wrench_feedforward or block.wrench_feedforward is not None:
             return block
         if not block.is_coupled().any():
             return block
@@ -443,6 +456,33 @@ class AdsBackend(AdsTransport):
 
         assert self.config.drive_kffa is not None  # AdsConfig refuses wrench_feedforward without it
         return replace(block, wrench_feedforward=dynamic_load(block, self._dynamics, self.config.drive_kffa))
+
+    def _check_whole(self, block: SetpointBlock) -> None:
+        """The one guard on every row of the planned block before anything of it is sent; remembers it as checked.
+        Where it joins the machine (the queued tail, or the movers' actual pose) is checked with its first chunk."""
+        self._check_usable()
+        records = self.pack(block)
+        self.check_records(records)
+        self._checked, self._checked_sent = records, 0
+
+    def _advance_checked(self, tail: np.void, count: int) -> None:
+        """After queueing ``count`` rows ending in ``tail``: move on in the checked motion, or forget it when the
+        rows were not its next ones."""
+        checked, start = self._checked, self._checked_sent
+        if checked is not None and start + count <= len(checked) and np.array_equal(checked[start + count - 1], tail):
+            self._checked_sent = start + count
+        else:
+            self._checked = None
+
+    def _continues_checked(self, records: np.ndarray, empty: bool) -> bool:
+        """Whether ``records`` are the next rows of the motion :meth:`prepare` checked, exactly as checked (then
+        they need no second check); its first chunk is checked again against the state at the moment of sending."""
+        checked, start = self._checked, self._checked_sent
+        if checked is None or start == 0 or empty or start + len(records) > len(checked):
+            return False
+        rows = checked[start : start + len(records)]
+        same = all(np.array_equal(rows[key], records[key]) for key in ("time", "pos", "vel", "acc", "flags"))
+        return bool(same)
 
     def _encode(self, block: SetpointBlock, wrench: FloatArray) -> FloatArray:
         """The acceleration setpoints that carry ``wrench`` (SI); BackendError if the wrench is more than the

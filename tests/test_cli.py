@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -151,6 +152,13 @@ def test_run_streams_a_motion_and_records_it(tmp_path: Path) -> None:
     rows = [line for line in (tmp_path / "record.csv").read_text().splitlines() if not line.startswith("#")][1:]
     last = float(rows[-1].split(",")[0])
     assert len(rows) == round(last / 0.001) + 1 and last == pytest.approx(data["duration_s"], abs=0.01)
+    # the same run as the plan and record files (docs/files.md): what was planned is what ran, row for row
+    from magbot6d.cell import Plan, Record
+
+    plan, record = Plan.load(tmp_path / "plan.npz"), Record.load(tmp_path / "record.npz")
+    assert len(record) == len(plan) == len(rows) and plan.mover_count == 2
+    assert np.abs(record.plan.position - plan.position).max() < 1e-12
+    assert record.metadata["backend"] == "SimBackend" and record.platform_actual is not None
 
 
 def test_run_rejects_unknown_motion_and_sim_with_plc(tmp_path: Path) -> None:

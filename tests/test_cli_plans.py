@@ -168,7 +168,17 @@ def test_check_reports_a_bad_file_clearly(tmp_path: Path) -> None:
 
 
 def test_run_plan_executes_a_plan_file_on_the_simulation(tmp_path: Path) -> None:
-    plan = trajectory_to_plan(multi_axis_motion("tilt_cos_sin", LAB_PLANT), LAB_PLANT)
+    whole = trajectory_to_plan(multi_axis_motion("tilt_cos_sin", LAB_PLANT), LAB_PLANT)
+    rows = slice(0, 1500)  # its first 1.5 s: a plan file need not end at rest
+    plan = Plan(
+        whole.time[rows],
+        whole.position[rows],
+        whole.velocity[rows],
+        whole.acceleration[rows],
+        whole.magbots,
+        whole.coupled[rows],
+        None if whole.platform is None else whole.platform[rows],
+    )
     path = plan.save(tmp_path / "tilt.npz")
     out = tmp_path / "out"
     result = runner.invoke(app, ["run", "--plan", str(path), "--out", str(out), "--json"])
@@ -180,16 +190,6 @@ def test_run_plan_executes_a_plan_file_on_the_simulation(tmp_path: Path) -> None
     # the simulated movers follow their setpoints to a few micrometres on the ideal plant
     assert metrics["max_following_error_mm"] < 0.05
     assert record.platform_actual is not None  # the simulation knows the platform's true pose
-
-
-def test_run_motion_writes_plan_and_record_files(tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    result = runner.invoke(app, ["run", "tilt_cos_sin", "--out", str(out), "--json"])
-    assert result.exit_code == 0, result.output
-    plan = Plan.load(out / "plan.npz")
-    record = Record.load(out / "record.npz")
-    assert len(record) == len(plan) and plan.mover_count == 2
-    assert record.metadata["backend"] == "SimBackend"
 
 
 def test_a_motion_starts_wherever_the_machine_stands() -> None:

@@ -24,7 +24,7 @@ driver takes them; the MagBot drives only x, y, gamma, so z is the flight height
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -176,3 +176,43 @@ class Backend(Protocol):
     def close(self) -> None:
         """Release the plant (connections, viewers); idempotent."""
         ...
+
+
+class BackendWrapper:
+    """A backend that forwards the :class:`Backend` protocol, and every other attribute (``prepare``, ``faulted``,
+    ...), to the ``backend`` it wraps; a subclass adds a capability the plant itself lacks (a person who places a
+    payload or reads an IMU at a machine)."""
+
+    def __init__(self, backend: Backend) -> None:
+        self.backend = backend
+
+    @property
+    def cycle_period(self) -> float:
+        return self.backend.cycle_period
+
+    @property
+    def measures_platform(self) -> bool:
+        return self.backend.measures_platform
+
+    def current_state(self) -> BackendState:
+        return self.backend.current_state()
+
+    def write_setpoints(self, block: SetpointBlock) -> None:
+        self.backend.write_setpoints(block)
+
+    def pending(self) -> int:
+        return self.backend.pending()
+
+    def read_states(self) -> list[BackendState]:
+        return self.backend.read_states()
+
+    def stop(self) -> None:
+        self.backend.stop()
+
+    def close(self) -> None:
+        self.backend.close()
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "backend":  # not set yet (copying, unpickling): no recursion
+            raise AttributeError(name)
+        return getattr(self.backend, name)

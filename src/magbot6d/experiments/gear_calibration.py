@@ -41,11 +41,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import stats
 
+from magbot6d.cell.backend import BackendWrapper
 from magbot6d.cell.capabilities import TiltReading, TiltSensor
 from magbot6d.errors import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from magbot6d.cell.backend import Backend, BackendState, SetpointBlock
+    from magbot6d.cell.backend import Backend
 
 FloatArray = NDArray[np.float64]
 
@@ -259,7 +260,7 @@ class StepAware(Protocol):
         ...
 
 
-class OperatorTilt:
+class OperatorTilt(BackendWrapper):
     """``backend`` plus a :class:`~magbot6d.cell.capabilities.TiltSensor` that is a person: after each step the
     operator reads the IMU and types "alpha beta" in degrees (``--imu prompt``).
 
@@ -275,46 +276,14 @@ class OperatorTilt:
         writer: TextIO | None = None,
         attempts: int = PROMPT_ATTEMPTS,
     ) -> None:
-        self.backend = backend
+        super().__init__(backend)
         self._reader = reader
         self._writer = writer
         self._attempts = int(attempts)
         self._step: tuple[str, float] = ("alpha", 0.0)
         self._count = 0
 
-    # the Backend protocol, delegated
-    @property
-    def cycle_period(self) -> float:
-        return self.backend.cycle_period
-
-    @property
-    def measures_platform(self) -> bool:
-        return self.backend.measures_platform
-
-    def current_state(self) -> BackendState:
-        return self.backend.current_state()
-
-    def write_setpoints(self, block: SetpointBlock) -> None:
-        self.backend.write_setpoints(block)
-
-    def pending(self) -> int:
-        return self.backend.pending()
-
-    def read_states(self) -> list[BackendState]:
-        return self.backend.read_states()
-
-    def stop(self) -> None:
-        self.backend.stop()
-
-    def close(self) -> None:
-        self.backend.close()
-
-    def __getattr__(self, name: str) -> object:  # prepare, faulted, ...: the machine's own
-        if name == "backend":
-            raise AttributeError(name)
-        return getattr(self.backend, name)
-
-    # the person
+    # the person (the Backend protocol is the wrapped backend's: BackendWrapper)
     def announce_step(self, axis: str, mover_deg: float) -> None:
         self._step = (axis, float(mover_deg))
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
-from typing import Any, TextIO
+from typing import TextIO
 
-from magbot6d.cell.backend import Backend, BackendState, SetpointBlock
+from magbot6d.cell.backend import Backend, BackendWrapper
 from magbot6d.experiments.payload_protocol import NOBODY_TO_PLACE
 
 Place = Callable[[float, tuple[float, float] | None], None]
@@ -39,12 +39,12 @@ def placement_prompt(reader: TextIO | None = None, writer: TextIO | None = None)
     return place
 
 
-class ManualPlacement:
+class ManualPlacement(BackendWrapper):
     """``backend`` with someone who places the payload (``place``): offers PayloadPlacement where the plant itself
     cannot (a machine: :func:`placement_prompt`). Everything else is the backend's."""
 
     def __init__(self, backend: Backend, place: Place) -> None:
-        self.backend = backend
+        super().__init__(backend)
         self._place = place
 
     def place_payload(self, mass: float, position: tuple[float, float]) -> None:
@@ -52,34 +52,3 @@ class ManualPlacement:
 
     def remove_payload(self) -> None:
         self._place(0.0, None)
-
-    @property
-    def cycle_period(self) -> float:
-        return self.backend.cycle_period
-
-    @property
-    def measures_platform(self) -> bool:
-        return self.backend.measures_platform
-
-    def current_state(self) -> BackendState:
-        return self.backend.current_state()
-
-    def write_setpoints(self, block: SetpointBlock) -> None:
-        self.backend.write_setpoints(block)
-
-    def pending(self) -> int:
-        return self.backend.pending()
-
-    def read_states(self) -> list[BackendState]:
-        return self.backend.read_states()
-
-    def stop(self) -> None:
-        self.backend.stop()
-
-    def close(self) -> None:
-        self.backend.close()
-
-    def __getattr__(self, name: str) -> Any:  # the backend's extras (prepare, faulted, ...)
-        if name == "backend":
-            raise AttributeError(name)
-        return getattr(self.backend, name)

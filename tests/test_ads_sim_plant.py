@@ -103,6 +103,7 @@ def test_acceleration_encoded_feedforward_over_ads_steadies_the_platform(y_sweep
     assert roll_plain >= 5.0 * roll_fed, (math.degrees(roll_plain), math.degrees(roll_fed))
 
 
+@pytest.mark.slow  # a long study in real time (20 s here); the emulator smoke tests of the gear study stay fast
 def test_gear_calibration_over_ads_recovers_the_simulated_ratios(tmp_path: Path) -> None:
     """The study with the PLC's IMU on the simulated plant (the same code as on --backend sim): the fit against
     the measured mover yaw finds the simulated transmission's s_a, s_b (the plant's)."""

@@ -39,8 +39,17 @@ def test_demo_writes_report_and_metrics(tmp_path, monkeypatch, capsys) -> None: 
     assert "Paper, hardware" in out and "Helix" in out
 
 
+def _still(plant=None):  # type: ignore[no-untyped-def]
+    """Each motion's start held for 0.1 s: enough to see where the report goes."""
+    from magbot6d.motion.trajectory import PlatformTrajectory
+
+    return {
+        name: PlatformTrajectory.dwell(traj.start_pose, 0.1, traj.period, name) for name, traj in _short(plant).items()
+    }
+
+
 def test_demo_default_out_dir(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    monkeypatch.setattr(demo, "demo_trajectories", _short)
+    monkeypatch.setattr(demo, "demo_trajectories", _still)
     monkeypatch.chdir(tmp_path)
     result = demo.run_demo(None, progress=True, echo=False)
     out = tmp_path / result["out_dir"]

@@ -211,6 +211,23 @@ def _contact_truth(
     return jam, metrics, trace.released
 
 
+def _run_and_judge(
+    kind: str,
+    plan: MoverPlan,
+    backend: Backend,
+    plant: Plant,
+    criteria: SuccessCriteria,
+    ask: Ask | None,
+    truth_known: bool,
+) -> tuple[Record | None, str | None, Verdict, list[tuple[str, Record]]]:
+    """Run one manoeuvre (``kind``: drop_off or pick_up) and give the machine's verdict on it; the operator is asked
+    only where the backend has no truth. Returns (record, why it stopped, verdict, the records that ran)."""
+    ran: list[tuple[str, Record]] = []
+    record, stopped = run_manoeuvre(plan, backend, plant, ran, kind.replace("_", "-"))
+    machine = machine_verdict(kind, record, stopped, plant=plant, criteria=criteria, ask=None if truth_known else ask)
+    return record, stopped, machine, ran
+
+
 def drop_off_trial(
     backend: Backend,
     believed: Station,
@@ -231,11 +248,7 @@ def drop_off_trial(
     true = believed if true is None else true
     offset = _offset(true, believed) if truth_known else None
     plan = with_settle(drop_off(start, believed, plant, period=backend.cycle_period))
-    ran: list[tuple[str, Record]] = []
-    record, stopped = run_manoeuvre(plan, backend, plant, ran, "drop-off")
-    machine = machine_verdict(
-        "drop_off", record, stopped, plant=plant, criteria=criteria, ask=None if truth_known else ask
-    )
+    record, stopped, machine, ran = _run_and_judge("drop_off", plan, backend, plant, criteria, ask, truth_known)
     if not truth_known:
         return _trial("drop_off", plan, machine, None, offset, {}, ran, records)
     assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)
@@ -330,11 +343,7 @@ def pick_up_trial(
     true = believed if true is None else true
     offset = _offset(true, believed) if truth_known else None
     plan = with_settle(pick_up(movers_now(backend), believed, plant, end_pose=end_pose, period=backend.cycle_period))
-    ran: list[tuple[str, Record]] = []
-    record, stopped = run_manoeuvre(plan, backend, plant, ran, "pick-up")
-    machine = machine_verdict(
-        "pick_up", record, stopped, plant=plant, criteria=criteria, ask=None if truth_known else ask
-    )
+    record, stopped, machine, ran = _run_and_judge("pick_up", plan, backend, plant, criteria, ask, truth_known)
     if not truth_known:
         return _trial("pick_up", plan, machine, None, offset, {}, ran, records)
     assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)

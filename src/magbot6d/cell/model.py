@@ -15,6 +15,7 @@ The default cell of the paper's lab is :meth:`Cell.single`: two movers carrying 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +23,9 @@ from numpy.typing import NDArray
 from magbot6d.cell.station import Station
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.cell.plan import Plan
 
 IntArray = NDArray[np.intp]
 
@@ -68,6 +72,12 @@ class Cell:
     def single(cls, plant: Plant = LAB_PLANT) -> Cell:
         """The paper's set-up: two movers carrying one MagBot on ``plant``."""
         return cls(plant=plant, movers=2, magbots=((0, 1),), name=plant.name)
+
+    @classmethod
+    def for_plan(cls, plan: Plan, plant: Plant = LAB_PLANT) -> Cell:
+        """The cell a plan describes (its movers, its MagBots) on ``plant``: a plan file is all the CLI knows."""
+        pairs = tuple((int(a), int(b)) for a, b in plan.magbots)
+        return cls(plant=plant, movers=plan.mover_count, magbots=pairs, name=plant.name)
 
     @property
     def magbot_count(self) -> int:

@@ -31,7 +31,7 @@ def check_command(
 
     plant_obj = load_plant(plant or "lab")
     plan = Plan.load(plan_file)
-    cell = Cell(plant_obj, plan.mover_count, tuple((int(a), int(b)) for a, b in plan.magbots), name=plant_obj.name)
+    cell = Cell.for_plan(plan, plant_obj)
     try:
         summary = check_plan(plan, cell)
     except GuardViolation as exc:

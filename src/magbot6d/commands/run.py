@@ -172,7 +172,7 @@ def _run_plan_file(
     from magbot6d.motion.run import MACHINE_LOOKAHEAD, run_plan
 
     plan = Plan.load(path)
-    cell = Cell(plant_obj, plan.mover_count, tuple((int(a), int(b)) for a, b in plan.magbots), name=plant_obj.name)
+    cell = Cell.for_plan(plan, plant_obj)
     check_plan(plan, cell)  # before any backend is opened: a bad plan never reaches a machine
     start_pose = _plan_start_pose(plan, plant_obj)
     folder = resolve_out_dir(out_dir, f"run-{path.stem}")

@@ -390,7 +390,7 @@ def run_plan(
         )
     plant = cell.plant if isinstance(cell, Cell) else (cell or LAB_PLANT)
     if guard:
-        checked = cell if isinstance(cell, Cell) else Cell(plant, plan.mover_count, _pairs(plan), name=plant.name)
+        checked = cell if isinstance(cell, Cell) else Cell.for_plan(plan, plant)
         check_plan(plan, checked, limits=limits, start=state, period=period)
     states = stream(plan.to_block(), backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
     info = {
@@ -401,10 +401,6 @@ def run_plan(
         **(metadata or {}),
     }
     return Record.from_states(plan, states, info)
-
-
-def _pairs(plan: Plan) -> tuple[tuple[int, int], ...]:
-    return tuple((int(a), int(b)) for a, b in plan.magbots)
 
 
 def run(

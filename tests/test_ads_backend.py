@@ -305,6 +305,22 @@ def test_lost_heartbeat_stops_the_plc(make_emulator: MakeEmulator, backends: lis
         backend.read_states()
 
 
+def test_a_host_stall_slows_the_emulated_clock_instead_of_faulting(
+    make_emulator: MakeEmulator, backends: list[AdsBackend]
+) -> None:
+    """A PLC task never stalls; the emulator's thread does (the GIL, a loaded machine). Held off for 0.4 s (twice
+    the heartbeat timeout) it must not run the missed cycles back to back, which would fire the watchdog although
+    the client was never late."""
+    emulator = make_emulator(heartbeat_timeout_s=0.2)
+    backend = connect(emulator, backends)
+    backend.write_setpoints(smooth_move_block(START, DELTA, 1.0).slice(0, 450))
+    with emulator.memory.lock:  # the PLC task cannot cycle while this thread holds its memory
+        time.sleep(0.4)
+    backend.read_states()  # the heartbeat follows at once, as from any client call
+    time.sleep(0.05)
+    assert emulator.fault == 0 and emulator.stalled_cycles > 300
+
+
 def test_a_step_beyond_the_mover_limits_is_refused_before_sending(
     make_emulator: MakeEmulator, backends: list[AdsBackend]
 ) -> None:

@@ -221,7 +221,7 @@ def test_drop_off_and_pick_up_succeed_by_load_transfer(make_emulator: MakeEmulat
     assert data["sweep"] == [] and data["stopped"] is None
     for kind, sign in (("drop_off", 1.0), ("pick_up", -1.0)):
         r = data[kind]
-        assert (r["success"], r["trials"], r["unverified"]) == (1, 1, 0), r
+        assert (r["success"], r["trials"], r["unverified"]) == (1, 1, 0), [run.get("detail") for run in r["runs"]]
         assert r["failures"] == {"jam": 0, "miss": 0, "fall": 0}
         m = r["runs"][0]["metrics"]
         assert r["runs"][0]["verdict_source"] == "load_transfer"

@@ -161,6 +161,8 @@ __all__ = [
 ]
 
 _net_ids = itertools.count(1)
+MAX_CATCH_UP_CYCLES = 20
+"""The most cycles the emulated PLC task runs back to back after the host stalled it (20 ms at 1 kHz)."""
 
 
 class PlcEmulator(StreamStateMachine):
@@ -202,6 +204,8 @@ class PlcEmulator(StreamStateMachine):
         self.cycle_period = self.config.cycle_period
         self.heartbeat_timeout_cycles = max(1, round(heartbeat_timeout_s / self.cycle_period))
         self.lifetime_s = lifetime_s
+        self.stalled_cycles = 0
+        """Cycles the emulated clock dropped because the host stalled the PLC task (see ``MAX_CATCH_UP_CYCLES``)."""
         self.wrench = wrench
         self.memory = PlcMemory()
         self.handler = EmulatedPlcHandler(self.memory)
@@ -391,6 +395,13 @@ class PlcEmulator(StreamStateMachine):
             if now > self.lifetime_s:
                 break
             due = int(now / self.cycle_period) - done
+            if due > MAX_CATCH_UP_CYCLES:
+                # The host stalled this thread (another thread held the GIL, a loaded machine): a real PLC task
+                # never stalls, so the emulated clock slows down instead of running a burst of cycles in which the
+                # client had no chance to write (a false heartbeat loss or underrun that no machine would show).
+                self.stalled_cycles += due - MAX_CATCH_UP_CYCLES
+                done += due - MAX_CATCH_UP_CYCLES
+                due = MAX_CATCH_UP_CYCLES
             if self._engine is not None and due > 0:
                 due = 1  # the executed ST is slower than real time: one cycle at a time, the client in between
                 done = int(now / self.cycle_period) - 1

@@ -66,7 +66,11 @@ def plot_set_vs_actual(
     set_pose = np.asarray(record.platform_set)[window]
     actual = np.asarray(record.platform_actual)[window]
     chosen = [AXES.index(a) for a in axes]
-    fig = Figure(figsize=(11.0, 1.9 * len(chosen) + 0.8), layout="constrained")
+    height = 1.9 * len(chosen) + 0.8
+    fig = Figure(figsize=(11.0, height))
+    # fixed margins (inches -> figure fractions): matplotlib's layout engines measure every tick label and cost
+    # more than drawing the figure (seconds per plot in a study that writes a dozen)
+    fig.subplots_adjust(left=0.075, right=0.99, wspace=0.22, bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.12)
     FigureCanvasAgg(fig)
     grid = fig.subplots(len(chosen), 2, sharex=True, squeeze=False)
     for row, i in enumerate(chosen):

@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from magbot6d.errors import ConfigError
 from magbot6d.experiments.accuracy import ORDERING_MARGIN, orderings, paper_row
 
 pytest.importorskip("mujoco")
@@ -23,6 +24,7 @@ def test_paper_rows_and_orderings() -> None:
     assert tie == {"y_worse_than_x": {"ratio": pytest.approx(0.99 * ORDERING_MARGIN), "holds": False}}
 
 
+@pytest.mark.slow
 def test_quick_accuracy_run(tmp_path) -> None:
     from magbot6d.experiments.accuracy import run_accuracy
 
@@ -41,6 +43,50 @@ def test_quick_accuracy_run(tmp_path) -> None:
     assert saved["rows"]["x"]["paper"]["mae"] == pytest.approx(0.44625)
     report = (tmp_path / "report.md").read_text()
     assert "Hardware-like" in report and "0.446" in report and "hardware_like_x.png" in report
+
+
+def test_accuracy_rows_on_both_simulated_arms(tmp_path) -> None:
+    """Three rows of the quick protocol: the same study code as on a machine, with the simulation's two arms."""
+    from magbot6d.cell.record import Record
+    from magbot6d.experiments.accuracy import run_accuracy
+
+    metrics = run_accuracy(tmp_path, quick=True, progress=False, rows=("x", "y", "helix"))
+    rows = metrics["rows"]
+    assert set(rows) == {"x", "y", "helix"}
+    assert rows["x"]["ideal"]["mae"] < 0.1 < rows["x"]["hardware_like"]["mae"]
+    assert "ideal_over_paper" not in rows["x"] and rows["x"]["hardware_like_over_paper"] > 0.2
+    assert metrics["orderings"]["hardware_like"]["y_worse_than_x"]["holds"]
+    assert set(metrics["multi_axis_prediction"]) == {"helix"}
+    assert metrics["platform_source"] == "simulation" and metrics["backend"] == "sim"
+    assert set(metrics["arms"]) == {"ideal", "hardware_like"}
+    # every row's cell files: the executed plan and its record, reloadable, as long as the row
+    assert set(metrics["records"]) == {f"{arm}/{row}" for arm in ("ideal", "hardware_like") for row in rows}
+    record = Record.load(metrics["records"]["hardware_like/helix"])
+    assert (tmp_path / "hardware_like" / "helix" / "plan.npz").is_file()
+    assert record.actual_position.shape[1:] == (2, 6) and len(record) > 1000
+    report = (tmp_path / "report.md").read_text()
+    assert "Hardware-like sim" in report and "hardware_like_helix.png" in report and "record.npz" in report
+    with pytest.raises(ConfigError, match="no accuracy row beta"):
+        run_accuracy(tmp_path / "bad", quick=True, progress=False, rows=("beta",))
+
+
+def test_a_machine_arm_on_a_simulation_gives_the_fresh_simulations_figure() -> None:
+    """The machine arm (rows in sequence, each reached by a guarded transfer) on a simulation backend gives the
+    simulated arm's figure for a row that starts where the simulation stands: the two paths run one loop."""
+    from magbot6d.backends.factory import open_backend
+    from magbot6d.experiments.accuracy import evaluate, quick_protocol
+    from magbot6d.experiments.accuracy_arms import machine_arm, simulated_arm
+    from magbot6d.experiments.hardware_like import HardwareLikeProfile
+
+    protocol = quick_protocol(real_time=True).only(("x",))
+    fresh = evaluate(protocol, simulated_arm("ideal", HardwareLikeProfile()))["x"]
+    start = tuple(protocol.single["x"].start_pose)
+    backend = open_backend("sim", start_pose=start, wrench_feedforward=False)
+    try:
+        machine = evaluate(protocol, machine_arm(backend, "sim"))["x"]
+    finally:
+        backend.close()
+    assert machine["mae"] == pytest.approx(fresh["mae"], rel=1e-6, abs=1e-9)
 
 
 @pytest.mark.slow

@@ -91,81 +91,52 @@ def accuracy_command(
     """Positioning accuracy (single-axis protocol + three multi-axis motions): ideal and hardware-like sim vs paper;
     with --backend ads the protocol runs on the machine (platform pose from the movers' FK)."""
     from magbot6d.experiments.accuracy import ROW_TITLES, run_accuracy
+    from magbot6d.experiments.machine import PLATFORM_SOURCE
 
     folder = _prepare(out_dir, "accuracy", backend, plc, ip)
-    if backend != "sim":
-        if identify:
-            from magbot6d.errors import ConfigError
+    if identify and backend != "sim":
+        from magbot6d.errors import ConfigError
 
-            raise ConfigError("--identify fits the hardware-like simulation; it does not apply to --backend ads")
-        _machine_accuracy(folder, backend, plant, plc, ip, seed=seed, quick=quick, progress=progress, as_json=as_json)
-        return
-    metrics = run_accuracy(folder, plant=_plant(plant), seed=seed, identify=identify, quick=quick, progress=progress)
-    if not as_json:
-        table = Table(title="Positioning accuracy: mean abs. error ± std", title_justify="left")
-        for column in ("row", "ideal sim", "hardware-like sim", "paper (hardware)"):
-            table.add_column(column, justify="right" if column != "row" else "left")
-        for name, row in metrics["rows"].items():
-            table.add_row(
-                ROW_TITLES[name],
-                *(
-                    f"{row[k]['mae']:.4f} ± {row[k]['std']:.4f} {row[k]['unit']}"
-                    for k in ("ideal", "hardware_like", "paper")
-                ),
-            )
-        out.print(table)
-        order = metrics["orderings"]["hardware_like"]
-        out.print(
-            "hardware-like orderings: "
-            + ", ".join(f"{k} {'yes' if v['holds'] else 'no'} ({v['ratio']:.2f})" for k, v in order.items())
-        )
-    _emit(metrics, as_json, folder, [])
-
-
-def _machine_accuracy(
-    folder: Path,
-    backend: str,
-    plant: str | None,
-    plc: str | None,
-    ip: str | None,
-    *,
-    seed: int,
-    quick: bool,
-    progress: bool,
-    as_json: bool,
-) -> None:
-    from contextlib import closing
-
-    from magbot6d.experiments.accuracy import ROW_TITLES
-    from magbot6d.experiments.machine import PLATFORM_SOURCE, run_machine_accuracy
-
+        raise ConfigError("--identify fits the hardware-like simulation; it does not apply to --backend ads")
     plant_obj = _plant(plant)
-    with closing(_open_machine(backend, plant, plant_obj, plc, ip)) as machine:
-        metrics = run_machine_accuracy(
-            folder, machine, plant=plant_obj, seed=seed, quick=quick, progress=progress, backend_name=backend
+    with _study_backend(backend, plant, plant_obj, plc, ip) as machine:
+        metrics = run_accuracy(
+            folder,
+            machine,
+            plant=plant_obj,
+            seed=seed,
+            identify=identify,
+            quick=quick,
+            progress=progress,
+            backend_name=backend,
         )
+    lines = []
     if not as_json:
+        arms = metrics["arms"]
         mover_fk = metrics["platform_source"] == PLATFORM_SOURCE
-        table = Table(
-            title="Positioning accuracy on the machine: mean abs. error ± std"
-            + (" (platform from the movers' FK)" if mover_fk else ""),
-            title_justify="left",
-        )
-        for column in ("row", "machine", "paper (hardware)", "record"):
+        title = "Positioning accuracy: mean abs. error ± std" + (" (platform from the movers' FK)" if mover_fk else "")
+        table = Table(title=title, title_justify="left")
+        for column in ("row", *(a["title"] for a in arms.values()), "paper (hardware)"):
             table.add_column(column, justify="right" if column != "row" else "left")
         for name, row in metrics["rows"].items():
             table.add_row(
                 ROW_TITLES[name],
-                *(f"{row[k]['mae']:.4f} ± {row[k]['std']:.4f} {row[k]['unit']}" for k in ("machine", "paper")),
-                f"{name}/record.csv",
+                *(f"{row[k]['mae']:.4f} ± {row[k]['std']:.4f} {row[k]['unit']}" for k in (*arms, "paper")),
             )
         out.print(table)
+        for label, arm in arms.items():
+            if arm["kind"] == "prediction":
+                order = metrics["orderings"][label]
+                lines.append(
+                    f"{label.replace('_', '-')} orderings: "
+                    + ", ".join(f"{k} {'yes' if v['holds'] else 'no'} ({v['ratio']:.2f})" for k, v in order.items())
+                )
         if mover_fk:
-            out.print(
+            lines.append(
                 "note: a mover-based estimate, without the mechanism's own errors (play, belts, print); for the "
                 "paper's figures merge motion capture into each record.csv and run `magbot6d analyze accuracy`"
             )
-    _emit(metrics, as_json, folder, [])
+    _emit(metrics, as_json, folder, lines)
 
 
 @experiment_app.command("control-params")

@@ -24,6 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from magbot6d.backends.base import Backend
+from magbot6d.errors import ConfigError
+from magbot6d.experiments.accuracy_arms import Arm, RowProgress, machine_arm, run_rows, simulated_arm, simulated_arms
 from magbot6d.experiments.hardware_like import (
     FIT_PARAMETERS,
     IDENTIFIED,
@@ -61,8 +64,6 @@ FIT_START = (1.0, 0.05, 0.15, 0.6)
 FIT_UPPER = (10.0, 1.0, 1.0, 3.0)
 """Upper bounds of the identification, readable units."""
 
-Runner = Callable[[PlatformTrajectory, HardwareLikeProfile, int, ProgressCallback | None], RunRecord]
-
 
 @dataclass(frozen=True)
 class Protocol:
@@ -74,6 +75,15 @@ class Protocol:
     def all(self) -> dict[str, PlatformTrajectory]:
         """Every trajectory by row name."""
         return {**self.single, **self.multi}
+
+    def only(self, rows: tuple[str, ...]) -> Protocol:
+        """The protocol cut to ``rows``; ConfigError naming any row it does not have."""
+        unknown = sorted(set(rows) - set(self.all()))
+        if unknown:
+            raise ConfigError(f"no accuracy row {', '.join(unknown)}; the protocol has {', '.join(self.all())}")
+        return Protocol(
+            {n: t for n, t in self.single.items() if n in rows}, {n: t for n, t in self.multi.items() if n in rows}
+        )
 
     @property
     def cycles(self) -> int:
@@ -138,29 +148,17 @@ def paper_row(name: str) -> dict[str, Any]:
 
 def evaluate(
     protocol: Protocol,
-    profile: HardwareLikeProfile,
+    arm: Arm,
     *,
     plant: Plant = LAB_PLANT,
-    seed: int = 0,
-    progress: Callable[[str, int, int], None] | None = None,
+    progress: RowProgress | None = None,
     keep: dict[str, RunRecord] | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Run every row of ``protocol`` on ``profile``; returns ``{row: {"mae", "std", "unit", "axes"}}``."""
-    rows: dict[str, dict[str, Any]] = {}
-    for name, trajectory in protocol.all().items():
-        callback: ProgressCallback | None = None
-        if progress is not None:
-
-            def callback(
-                done: int, total: int, _name: str = name, _report: Callable[[str, int, int], None] = progress
-            ) -> None:
-                _report(_name, done, total)
-
-        record = run_profile(trajectory, profile, seed, callback, plant=plant)
-        rows[name] = row_metrics(name, record)
-        if keep is not None:
-            keep[name] = record
-    return rows
+    """Run every row of ``protocol`` on ``arm``; returns ``{row: {"mae", "std", "unit", "axes"}}``."""
+    records = run_rows(arm, protocol.all(), plant=plant, progress=progress)
+    if keep is not None:
+        keep.update(records)
+    return {name: row_metrics(name, record) for name, record in records.items()}
 
 
 # ---------------------------------------------------------------------------------------------- identification
@@ -222,7 +220,7 @@ def identify_profile(
 
     def simulate(profile: HardwareLikeProfile, axes: tuple[str, ...]) -> dict[str, float]:
         protocol = accuracy_protocol(plant, count=1, repeats=1, multi=False, axes=axes)
-        rows = evaluate(protocol, profile, plant=plant, seed=seed)
+        rows = evaluate(protocol, simulated_arm("fit", profile, plant=plant, seed=seed), plant=plant)
         count[0] += 1
         return {a: float(rows[a]["mae"]) for a in axes}
 
@@ -289,8 +287,22 @@ def orderings(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def quick_protocol(plant: Plant = LAB_PLANT, *, real_time: bool = False) -> Protocol:
+    """The smoke-test protocol: x, y and alpha sweeps at reduced range and half-turn motions (seconds of
+    simulation); on a real-time backend (a machine, where a motion takes as long as it moves) the x sweep and
+    0.1-turn motions."""
+    if real_time:
+        return accuracy_protocol(plant, count=1, repeats=1, turns=0.1, axes=("x",))
+    return accuracy_protocol(plant, count=1, repeats=1, turns=0.5, axes=("x", "y", "alpha"), tilt_margin=TILT_MARGIN)
+
+
+TILT_MARGIN = math.radians(11.0)
+"""Margin to the tilt limits of the quick protocol's alpha sweep (the reduced range)."""
+
+
 def run_accuracy(
     out_dir: Path,
+    backend: Backend | None = None,
     *,
     plant: Plant = LAB_PLANT,
     seed: int = 0,
@@ -298,15 +310,27 @@ def run_accuracy(
     identify: bool = False,
     quick: bool = False,
     progress: bool = True,
+    backend_name: str = "sim",
+    rows: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:
-    """Run the accuracy study (ideal and hardware-like), write ``report.md``, plots and ``metrics.json``.
+    """The accuracy study on ``backend``; writes each row's records, ``report.md``, plots and ``metrics.json``.
 
-    ``identify``: re-identify the hardware-like parameters first (minutes) instead of using ``profile``.
-    ``quick``: a tiny protocol (for tests): x, y, alpha sweeps at reduced range, half-turn motions.
-    Returns ``{"rows": {ROW: {"ideal", "hardware_like", "paper"}}, "orderings": .., "profile": .., ...}``.
+    ``backend`` None: the simulation's two arms side by side, the ideal plant and the hardware-like ``profile``
+    (:func:`~magbot6d.experiments.accuracy_arms.simulated_arms`); a backend: the machine behind it
+    (:func:`~magbot6d.experiments.accuracy_arms.machine_arm`). Protocol, execution, analysis and report are the
+    same for both. ``identify``: re-identify the hardware-like parameters first (minutes; simulation only).
+    ``quick``: :func:`quick_protocol`. ``rows``: only these rows of the protocol (None: all).
+
+    Returns ``{"rows": {ROW: {ARM: {"mae", "std", "unit"}, "paper", "ARM_over_paper"}}, "orderings": {"paper",
+    ARM...}, "arms", "records", "platform_source", ...}`` with ARM ``ideal`` and ``hardware_like`` (simulation;
+    plus ``multi_axis_prediction``, ``profile``, ``identification``) or ``machine``.
     """
+    from magbot6d.experiments.accuracy_report import write_report
+    from magbot6d.experiments.machine import PLATFORM_SOURCE, PLATFORM_SOURCE_NOTE
     from magbot6d.experiments.runner import ProgressBars, write_json
 
+    if backend is not None and identify:
+        raise ConfigError("--identify fits the hardware-like simulation; it does not apply to --backend ads")
     started = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
     identification: Identification | None = None
@@ -318,59 +342,82 @@ def run_accuracy(
                 plant, seed=seed, base=profile, progress=lambda n, cost: bars.update(task, n)
             )
         profile = identification.profile
-    if quick:
-        protocol = accuracy_protocol(
-            plant, count=1, repeats=1, turns=0.5, axes=("x", "y", "alpha"), tilt_margin=math.radians(11.0)
-        )
-    else:
-        protocol = accuracy_protocol(plant)
-    plants = {"ideal": HardwareLikeProfile(), "hardware_like": profile}
-    records: dict[str, dict[str, RunRecord]] = {k: {} for k in plants}
+    arms: tuple[Arm, ...] = (
+        simulated_arms(plant, profile=profile, seed=seed) if backend is None else (machine_arm(backend, backend_name),)
+    )
+    real_time = any(arm.real_time for arm in arms)
+    protocol = quick_protocol(plant, real_time=real_time) if quick else accuracy_protocol(plant)
+    if rows is not None:
+        protocol = protocol.only(rows)
+    records: dict[str, dict[str, RunRecord]] = {arm.label: {} for arm in arms}
     results: dict[str, dict[str, dict[str, Any]]] = {}
     bars = ProgressBars(enabled=progress)
-    tasks = {(p, n): bars.add(f"{p}: {ROW_TITLES[n]}", len(t)) for p in plants for n, t in protocol.all().items()}
+    rows_to_run = protocol.all().items()
+    tasks = {(a.label, n): bars.add(f"{a.label}: {ROW_TITLES[n]}", len(t)) for a in arms for n, t in rows_to_run}
     with bars:
-        for label, prof in plants.items():
+        for arm in arms:
 
-            def report(name: str, done: int, total: int, _label: str = label) -> None:
+            def report(name: str, done: int, total: int, _label: str = arm.label) -> None:
                 bars.update(tasks[(_label, name)], done)
 
-            results[label] = evaluate(protocol, prof, plant=plant, seed=seed, progress=report, keep=records[label])
-    rows = {
-        name: {
-            "ideal": _brief(results["ideal"][name]),
-            "hardware_like": _brief(results["hardware_like"][name]),
-            "paper": paper_row(name),
-        }
-        for name in protocol.all()
-    }
-    for row in rows.values():
-        hw, paper = row["hardware_like"], row["paper"]
-        row["hardware_like_over_paper"] = hw["mae"] / paper["mae"]
+            results[arm.label] = evaluate(protocol, arm, plant=plant, progress=report, keep=records[arm.label])
+    table: dict[str, dict[str, Any]] = {}
+    for name in protocol.all():
+        row: dict[str, Any] = {arm.label: _brief(results[arm.label][name]) for arm in arms}
+        row["paper"] = paper_row(name)
+        for arm in arms:
+            if arm.kind != "model":  # the ideal plant is the floor, not a figure to compare with the hardware
+                row[f"{arm.label}_over_paper"] = row[arm.label]["mae"] / row["paper"]["mae"]
+        table[name] = row
+    paths = {}
+    for arm in arms:
+        for name, record in records[arm.label].items():
+            folder = name if len(arms) == 1 else f"{arm.label}/{name}"
+            # a machine's rows as CSV too: motion capture is merged into them (`magbot6d analyze accuracy`)
+            files = record.save_files(out_dir / folder, csv=arm.kind == "measurement")
+            paths[folder] = files.get("record", files["record_npz"])
+    if backend is None:
+        source, note = "simulation", "platform pose from the simulation (the platform body's true pose)"
+    elif all(r.measures_platform for r in records["machine"].values()):
+        source, note = "measured", "platform pose measured by the backend"
+    else:
+        source, note = PLATFORM_SOURCE, PLATFORM_SOURCE_NOTE
     metrics: dict[str, Any] = {
-        "rows": rows,
+        "rows": table,
         "orderings": {
-            "paper": orderings({n: r["paper"] for n, r in rows.items()}),
-            "ideal": orderings({n: r["ideal"] for n, r in rows.items()}),
-            "hardware_like": orderings({n: r["hardware_like"] for n, r in rows.items()}),
+            "paper": orderings({n: r["paper"] for n, r in table.items()}),
+            **{a.label: orderings({n: r[a.label] for n, r in table.items()}) for a in arms},
         },
-        "multi_axis_prediction": {
+        "arms": {a.label: {"title": a.title, "kind": a.kind, "setup": a.setup} for a in arms},
+    }
+    predictions = [a.label for a in arms if a.kind == "prediction"]
+    if predictions:
+        label = predictions[0]
+        metrics["multi_axis_prediction"] = {
             n: {
-                "predicted": rows[n]["hardware_like"]["mae"],
-                "measured": rows[n]["paper"]["mae"],
-                "ratio": rows[n]["hardware_like_over_paper"],
-                "unit": rows[n]["paper"]["unit"],
+                "predicted": table[n][label]["mae"],
+                "measured": table[n]["paper"]["mae"],
+                "ratio": table[n][f"{label}_over_paper"],
+                "unit": table[n]["paper"]["unit"],
             }
             for n in protocol.multi
-        },
-        "profile": profile.to_dict(),
-        "identification": identification.to_dict() if identification is not None else None,
-        "plant": plant.name,
-        "seed": seed,
-        "param_set": 1,
-        "quick": quick,
-    }
-    _write_report(out_dir, metrics, records, protocol)
+        }
+    if backend is None:
+        metrics["profile"] = profile.to_dict()
+        metrics["identification"] = identification.to_dict() if identification is not None else None
+    metrics.update(
+        {
+            "backend": backend_name,
+            "platform_source": source,
+            "platform_source_note": note,
+            "records": paths,
+            "plant": plant.name,
+            "seed": seed,
+            "param_set": 1 if backend is None else None,
+            "quick": quick,
+        }
+    )
+    write_report(out_dir, metrics, records, protocol, arms)
     metrics["runtime_s"] = time.perf_counter() - started
     write_json(out_dir / "metrics.json", metrics)
     return metrics
@@ -378,90 +425,3 @@ def run_accuracy(
 
 def _brief(row: dict[str, Any]) -> dict[str, Any]:
     return {"mae": row["mae"], "std": row["std"], "unit": row["unit"]}
-
-
-def _write_report(
-    out_dir: Path, metrics: dict[str, Any], records: dict[str, dict[str, RunRecord]], protocol: Protocol
-) -> None:
-    from magbot6d.report import markdown_table, plot_set_vs_actual, write_markdown
-
-    def fmt(r: dict[str, Any]) -> str:
-        return f"{r['mae']:.4f} ± {r['std']:.4f} {r['unit']}"
-
-    table = []
-    for name, row in metrics["rows"].items():
-        kind = "single" if name in protocol.single else "multi (not fitted)"
-        table.append(
-            [
-                ROW_TITLES[name],
-                kind,
-                fmt(row["ideal"]),
-                fmt(row["hardware_like"]),
-                fmt(row["paper"]),
-                f"{row['hardware_like_over_paper']:.2f}",
-            ]
-        )
-    plots = []
-    for label in ("ideal", "hardware_like"):
-        for name, record in records[label].items():
-            file = f"{label}_{name}.png"
-            axes = [name] if name in AXIS_KEY else list(AXES[:3] if name != "tilt_cos_sin" else AXES[3:5])
-            plot_set_vs_actual(record, out_dir / file, title=f"{ROW_TITLES[name]} ({label})", axes=axes)
-            plots.append(f"![{label} {name}]({file})")
-    prof = metrics["profile"]["readable"]
-    order_rows = []
-    for key in metrics["orderings"]["paper"]:
-        cells = []
-        for p in ("paper", "ideal", "hardware_like"):
-            o = metrics["orderings"][p].get(key)
-            cells.append("" if o is None else f"{'yes' if o['holds'] else 'no'} ({o['ratio']:.2f})")
-        order_rows.append([key, *cells])
-    ident = metrics["identification"]
-    ident_text = (
-        "Parameters as stored in `magbot6d.experiments.hardware_like.IDENTIFIED` (identified earlier with "
-        "`magbot6d experiment accuracy --identify`; docs/experiments.md)."
-        if ident is None
-        else (
-            f"Identified in this run: {ident['evaluations']} evaluations, {ident['seconds']:.0f} s, cost "
-            f"{ident['cost']:.4f}.\n\n"
-            + markdown_table(
-                ["axis", "fit (shortened protocol)", "paper", "ratio"],
-                [
-                    [a, f"{v['fit']:.4f}", f"{v['paper']:.4f}", f"{v['ratio']:.2f}"]
-                    for a, v in ident["single_axis"].items()
-                ],
-            )
-        )
-    )
-    sections = [
-        (
-            "Setup",
-            f"Plant `{metrics['plant']}`, control parameter set 1, seed {metrics['seed']}, 1 ms cycle; the movers get "
-            "position, velocity and acceleration setpoints as from the paper's PLC (no MagBot wrench "
-            "feed-forward). Single-axis "
-            "rows: the swept axis' mean absolute error ± std over the sweeps (mover set velocity 0.5 m/s, "
-            "20 deg/s); multi-axis rows: the 3D position error norm (circle, helix) or the angle error norm "
-            "(tilt). *Ideal*: the nominal simulation. *Hardware-like*: the same with the imperfections of "
-            "`magbot6d.experiments.hardware_like` (tilt play per belt stage, two belts for α and one for β, "
-            "end-stop compliance, mover lag, mover position and flight-height noise).",
-        ),
-        (
-            "Hardware-like profile",
-            f"mover lag {prof['mover_lag_ms']:.3f} ms, mover x-y noise {prof['mover_noise_mm']:.4f} mm, flight-height "
-            f"noise {prof['mover_z_noise_mm']:.4f} mm, play {prof['belt_play_deg']:.3f} deg per belt "
-            f"(α {prof['alpha_play_deg']:.3f} deg, β {prof['beta_play_deg']:.3f} deg).\n\n" + ident_text,
-        ),
-        (
-            "Accuracy (mean abs. error ± std)",
-            markdown_table(
-                ["Row", "kind", "Ideal sim", "Hardware-like sim", "Paper (hardware)", "HW-like / paper"], table
-            ),
-        ),
-        (
-            "Orderings",
-            f"Holds when the worse row's MAE is at least {ORDERING_MARGIN:.2f} times the better one's (ratio in "
-            "brackets).\n\n" + markdown_table(["ordering", "paper", "ideal sim", "hardware-like sim"], order_rows),
-        ),
-        ("Set vs actual", "\n\n".join(plots)),
-    ]
-    write_markdown(out_dir / "report.md", "magbot6d experiment accuracy", sections)

@@ -310,6 +310,30 @@ class HardwareLikeBackend:
         return first[0], np.zeros_like(first[1]), np.zeros_like(first[2])
 
 
+def hardware_like_backend(
+    profile: HardwareLikeProfile,
+    plant: Plant = LAB_PLANT,
+    *,
+    start_pose: Sequence[float],
+    period: float = 0.001,
+    seed: int = 0,
+    param_set: int = 1,
+    wrench_feedforward: bool = False,
+) -> HardwareLikeBackend:
+    """A fresh hardware-like (or, with the ideal profile, nominal) simulation at rest at ``start_pose``, behind the
+    Backend protocol (1 physics step a cycle of ``period`` s); the caller closes it.
+
+    ``wrench_feedforward`` (default False, the paper's setup: the PLC sends position, velocity and acceleration
+    setpoints only) switches on the library's MagBot inverse-dynamics feed-forward in the movers' controllers.
+    """
+    from magbot6d.backends.sim import SimBackend
+
+    simulation = hardware_like_simulation(profile, plant, param_set=param_set, timestep=period, seed=seed)
+    simulation.reset(tuple(start_pose))
+    inner = SimBackend(simulation, cycle_period=period, wrench_feedforward=wrench_feedforward)
+    return HardwareLikeBackend(inner, profile, seed=seed)
+
+
 def run_hardware_like(
     trajectory: PlatformTrajectory,
     profile: HardwareLikeProfile,
@@ -325,13 +349,17 @@ def run_hardware_like(
     ``wrench_feedforward`` (default False, the paper's setup: the PLC sends position, velocity and acceleration
     setpoints only) switches on the library's MagBot inverse-dynamics feed-forward in the movers' controllers.
     """
-    from magbot6d.backends.sim import SimBackend
     from magbot6d.motion.run import run
 
-    simulation = hardware_like_simulation(profile, plant, param_set=param_set, timestep=trajectory.period, seed=seed)
-    simulation.reset(trajectory.start_pose)
-    inner = SimBackend(simulation, cycle_period=trajectory.period, wrench_feedforward=wrench_feedforward)
-    backend = HardwareLikeBackend(inner, profile, seed=seed)
+    backend = hardware_like_backend(
+        profile,
+        plant,
+        start_pose=tuple(float(v) for v in trajectory.start_pose),
+        period=trajectory.period,
+        seed=seed,
+        param_set=param_set,
+        wrench_feedforward=wrench_feedforward,
+    )
     try:
         record = run(trajectory, backend, plant=plant, progress=progress)
     finally:

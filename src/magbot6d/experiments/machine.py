@@ -1,14 +1,14 @@
-"""The studies that run on a real machine (``--backend ads``): accuracy from the movers, and holds for the studies.
+"""What every study needs to run on a machine as on a simulation: sequences, holds, the platform pose source.
 
 On the ADS backend Python sees the movers (actual and set poses) and, where the PLC exposes the driver's scope
 data, the controllers' forces and torques; it does not see the platform. So:
 
-* ``experiment accuracy --backend ads`` runs the protocol's trajectories one after another on the machine (each
-  reached from where the last ended by a guarded point-to-point transfer, :func:`run_in_sequence`) and reports
-  the accuracy of the platform pose by forward kinematics of the *measured movers* (``platform_source:
-  "mover_fk"``). That is a mover-based estimate: it leaves out the mechanism's own errors (play, belts, printed
-  parts), which the paper's figures include. For those, merge motion-capture columns into the saved
-  ``record.csv`` files and run ``magbot6d analyze accuracy``.
+* :func:`run_in_sequence` runs trajectories one after another, each reached from where the last ended by a guarded
+  point-to-point transfer (``experiment accuracy`` on a machine, :mod:`~magbot6d.experiments.accuracy_arms`);
+  where the backend does not measure the platform, its pose is the forward kinematics of the *measured movers*
+  (``platform_source: "mover_fk"``): a mover-based estimate that leaves out the mechanism's own errors (play,
+  belts, printed parts), which the paper's figures include. For those, merge motion-capture columns into the
+  saved ``record.csv`` files and run ``magbot6d analyze accuracy``.
 * :func:`hold_at` holds a pose through the one execution loop: ``experiment control-params`` and
   ``experiment payload`` (:mod:`~magbot6d.experiments.control_params`, :mod:`~magbot6d.experiments.payload`)
   measure with it on every backend.
@@ -17,9 +17,7 @@ data, the controllers' forces and torques; it does not see the platform. So:
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
@@ -143,126 +141,6 @@ def go_to(
     run_in_sequence(
         backend, {name: PlatformTrajectory.dwell(pose, period, period, name)}, plant=plant, lookahead=lookahead
     )
-
-
-# ---------------------------------------------------------------------------------------------- accuracy
-def machine_protocol(plant: Plant, quick: bool) -> Any:
-    """The accuracy protocol on a machine: the study's own (``quick``: the x sweep and short motions)."""
-    from magbot6d.experiments.accuracy import accuracy_protocol
-
-    if quick:
-        return accuracy_protocol(plant, count=1, repeats=1, turns=0.1, axes=("x",))
-    return accuracy_protocol(plant)
-
-
-def run_machine_accuracy(
-    out_dir: Path,
-    backend: Backend,
-    *,
-    plant: Plant = LAB_PLANT,
-    seed: int = 0,
-    quick: bool = False,
-    progress: bool = True,
-    backend_name: str = "ads",
-) -> dict[str, Any]:
-    """The accuracy study on ``backend`` (a real machine); writes records, ``report.md`` and ``metrics.json``.
-
-    Returns ``{"rows": {ROW: {"machine", "paper", "machine_over_paper"}}, "orderings": {"paper", "machine"},
-    "platform_source": "mover_fk", "records": {ROW: path}, ...}``.
-    """
-    from magbot6d.experiments.accuracy import ROW_TITLES, _brief, orderings, paper_row, row_metrics
-    from magbot6d.experiments.runner import ProgressBars, write_json
-
-    started = time.perf_counter()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    protocol = machine_protocol(plant, quick)
-    bars = ProgressBars(enabled=progress)
-    tasks = {n: bars.add(f"{backend_name}: {ROW_TITLES[n]}", len(t)) for n, t in protocol.all().items()}
-    with bars:
-        records = run_in_sequence(
-            backend, protocol.all(), plant=plant, progress=lambda n, done, total: bars.update(tasks[n], done, total)
-        )
-    paths: dict[str, str] = {}
-    rows: dict[str, dict[str, Any]] = {}
-    for name, record in records.items():
-        path = record.save(out_dir / name / "record.csv")
-        paths[name] = str(path)
-        measured = _brief(row_metrics(name, record))
-        paper = paper_row(name)
-        rows[name] = {"machine": measured, "paper": paper, "machine_over_paper": measured["mae"] / paper["mae"]}
-    measured_platform = all(r.measures_platform for r in records.values())
-    metrics: dict[str, Any] = {
-        "rows": rows,
-        "orderings": {
-            "paper": orderings({n: r["paper"] for n, r in rows.items()}),
-            "machine": orderings({n: r["machine"] for n, r in rows.items()}),
-        },
-        "backend": backend_name,
-        "platform_source": "measured" if measured_platform else PLATFORM_SOURCE,
-        "platform_source_note": "platform pose measured by the backend" if measured_platform else PLATFORM_SOURCE_NOTE,
-        "records": paths,
-        "plant": plant.name,
-        "seed": seed,
-        "param_set": None,
-        "quick": quick,
-    }
-    _accuracy_report(out_dir, metrics, protocol)
-    metrics["runtime_s"] = time.perf_counter() - started
-    write_json(out_dir / "metrics.json", metrics)
-    return metrics
-
-
-def _accuracy_report(out_dir: Path, metrics: dict[str, Any], protocol: Any) -> None:
-    from magbot6d.experiments.accuracy import ROW_TITLES
-    from magbot6d.report import markdown_table, write_markdown
-
-    def fmt(r: dict[str, Any]) -> str:
-        return f"{r['mae']:.4f} ± {r['std']:.4f} {r['unit']}"
-
-    table = [
-        [
-            ROW_TITLES[name],
-            "single" if name in protocol.single else "multi",
-            fmt(row["machine"]),
-            fmt(row["paper"]),
-            f"{row['machine_over_paper']:.3g}",
-            f"`{name}/record.csv`",
-        ]
-        for name, row in metrics["rows"].items()
-    ]
-    mover_fk = metrics["platform_source"] == PLATFORM_SOURCE
-    source = (
-        "**Platform pose: forward kinematics of the measured movers (`platform_source: mover_fk`).** "
-        + PLATFORM_SOURCE_NOTE
-        + ". These figures show how well the movers follow their setpoints, seen through the kinematics."
-        if mover_fk
-        else "Platform pose measured by the backend."
-    )
-    sections = [
-        (
-            "Setup",
-            f"Backend `{metrics['backend']}`, plant `{metrics['plant']}`"
-            + (" (quick protocol)" if metrics["quick"] else "")
-            + ". "
-            "The trajectories ran one after another on the machine, each reached from where the previous one "
-            "ended by a guarded point-to-point transfer (not recorded). The control parameter set is the one "
-            "configured in the XPlanar driver (the paper used set 1).",
-        ),
-        ("Platform pose source", source),
-        (
-            "Accuracy (mean abs. error ± std)",
-            markdown_table(
-                ["Row", "kind", "Machine (mover FK)" if mover_fk else "Machine", "Paper", "ratio", "record"], table
-            ),
-        ),
-        (
-            "The paper's figures",
-            "Record the platform with motion capture during the runs, add its poses as `<axis>_meas_<unit>` columns "
-            "(x, y, z in mm; alpha, beta, gamma in deg) to each `record.csv` by time, and run "
-            "`magbot6d analyze accuracy ROW/record.csv` (docs/experiments.md, File formats).",
-        ),
-    ]
-    write_markdown(out_dir / "report.md", "magbot6d experiment accuracy (machine)", sections)
 
 
 # ---------------------------------------------------------------------------------------------- holds

@@ -107,6 +107,8 @@ class RunRecord:
     name: str = "run"
     segments: tuple[Segment, ...] = ()
     metadata: dict[str, str] = field(default_factory=dict)
+    source: Record | None = field(default=None, repr=False)
+    """The cell :class:`~magbot6d.cell.record.Record` this view was made from (None: loaded from a file)."""
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
@@ -148,9 +150,24 @@ class RunRecord:
             name=trajectory.name,
             segments=trajectory.segments,
             metadata=dict(record.metadata),
+            source=record,
         )
 
     # ------------------------------------------------------------------ files
+    def save_files(self, folder: str | Path, *, csv: bool = True) -> dict[str, str]:
+        """The run's files in ``folder`` (docs/files.md): ``plan.npz`` and ``record.npz`` (the cell files, where
+        this view has its :attr:`source`) and, if ``csv``, ``record.csv`` (the one a person opens or merges motion
+        capture into); ``{"plan", "record_npz", "record"}`` -> path."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = {}
+        if self.source is not None:
+            paths["plan"] = str(self.source.plan.save(folder / "plan.npz"))
+            paths["record_npz"] = str(self.source.save(folder / "record.npz"))
+        if csv:
+            paths["record"] = str(self.save(folder / "record.csv"))
+        return paths
+
     def save(self, path: str | Path) -> Path:
         """Write to ``path``: ``.csv`` (mm, deg, N, Nm; see :data:`CSV_COLUMNS`) or ``.npz`` (SI)."""
         path = Path(path)

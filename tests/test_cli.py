@@ -138,7 +138,13 @@ def test_demo_json_has_the_issue_keys(tmp_path: Path, monkeypatch: pytest.Monkey
             # The ideal plant (no play, wrench feed-forward on) tracks within the 0.05 mm / 0.05 deg target of
             # docs/motion.md; losing the feed-forward costs 0.5 mm on the helix, so this bound catches it.
             assert axes[axis]["mae"] <= 0.05 and axes[axis]["std"] <= 0.05, (axis, axes[axis])
-    assert (tmp_path / "report.md").is_file() and (tmp_path / "metrics.json").is_file()
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["motions"] == data["motions"]
+    for name in MULTI_AXIS_MOTIONS:
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000
+        assert (tmp_path / f"{name}.npz").exists()
+    report = (tmp_path / "report.md").read_text()
+    assert "0.64346" in report and "Helix" in report and "![helix](helix.png)" in report
 
 
 def test_run_streams_a_motion_and_records_it(tmp_path: Path) -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import time
 
 import pytest
@@ -19,26 +18,6 @@ def _short(plant):  # type: ignore[no-untyped-def]
     return {name: multi_axis_motion(name, plant, turns=0.5) for name in MULTI_AXIS_MOTIONS}
 
 
-def test_demo_writes_report_and_metrics(tmp_path, monkeypatch, capsys) -> None:  # type: ignore[no-untyped-def]
-    monkeypatch.setattr(demo, "demo_trajectories", _short)
-    result = demo.run_demo(tmp_path, progress=False)
-    assert set(result["motions"]) == set(MULTI_AXIS_MOTIONS)
-    for metrics in result["motions"].values():
-        for axis in TRACKING_AXES:
-            assert set(metrics[axis]) >= {"mae", "std"}
-            # Ideal plant: within the 0.05 mm / 0.05 deg target of docs/motion.md (0.5 mm without feed-forward).
-            assert metrics[axis]["mae"] <= 0.05, (axis, metrics[axis])
-    saved = json.loads((tmp_path / "metrics.json").read_text())
-    assert saved["motions"] == json.loads(json.dumps(result["motions"]))
-    for name in MULTI_AXIS_MOTIONS:
-        assert (tmp_path / f"{name}.png").stat().st_size > 10_000
-        assert (tmp_path / f"{name}.npz").exists()
-    report = (tmp_path / "report.md").read_text()
-    assert "0.64346" in report and "Helix" in report and "![helix](helix.png)" in report
-    out = capsys.readouterr().out
-    assert "Paper, hardware" in out and "Helix" in out
-
-
 def _still(plant=None):  # type: ignore[no-untyped-def]
     """Each motion's start held for 0.1 s: enough to see where the report goes."""
     from magbot6d.motion.trajectory import PlatformTrajectory
@@ -48,12 +27,14 @@ def _still(plant=None):  # type: ignore[no-untyped-def]
     }
 
 
-def test_demo_default_out_dir(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+def test_demo_default_out_dir_and_table(tmp_path, monkeypatch, capsys) -> None:  # type: ignore[no-untyped-def]
     monkeypatch.setattr(demo, "demo_trajectories", _still)
     monkeypatch.chdir(tmp_path)
-    result = demo.run_demo(None, progress=True, echo=False)
+    result = demo.run_demo(None, progress=True)
     out = tmp_path / result["out_dir"]
     assert out.parent.name == "runs" and (out / "report.md").exists()
+    printed = capsys.readouterr().out
+    assert "Paper, hardware" in printed and "Helix" in printed
 
 
 @pytest.mark.slow

@@ -149,10 +149,10 @@ def test_demo_json_has_the_issue_keys(tmp_path: Path, monkeypatch: pytest.Monkey
 
 def test_run_streams_a_motion_and_records_it(tmp_path: Path) -> None:
     pytest.importorskip("mujoco")
-    code, out, err = run("run", "circle_sine_z", "--out", str(tmp_path), "--json")
+    code, out, err = run("run", "helix", "--out", str(tmp_path), "--json")  # the shortest motion (4 s)
     assert code == 0, err
     data = json.loads(out)
-    assert data["motion"] == "circle_sine_z" and data["backend"] == "sim"
+    assert data["motion"] == "helix" and data["backend"] == "sim"
     assert data["errors"]["position_norm_mm"]["mae"] < 0.05
     # One row per 1 ms cycle from t = 0 to the end of the motion, both ends included (after comment and header).
     rows = [line for line in (tmp_path / "record.csv").read_text().splitlines() if not line.startswith("#")][1:]

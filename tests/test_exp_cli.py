@@ -14,21 +14,6 @@ runner = CliRunner()
 pytest.importorskip("mujoco")
 
 
-def test_control_params_json_is_one_object(tmp_path) -> None:
-    result = runner.invoke(
-        app,
-        ["experiment", "control-params", "--out", str(tmp_path), "--json", "--duration", "2", "--no-progress"],
-    )
-    assert result.exit_code == 0, result.output
-    lines = [line for line in result.stdout.splitlines() if line.strip()]
-    assert len(lines) == 1
-    data = json.loads(lines[0])
-    # The paper's finding (Sec. VII-C), already clear in 2 s: with 1 kg set 0 oscillates and set 2 is stable.
-    assert set(data["sets"]) == {"0", "1", "2"} and data["reproduces_paper"] is True
-    assert data["sets"]["0"]["platform_oscillates"] and not data["sets"]["2"]["platform_oscillates"]
-    assert (tmp_path / "metrics.json").exists() and (tmp_path / "report.md").exists()
-
-
 def test_gear_calibration_json(tmp_path) -> None:
     args = ["experiment", "gear-calibration", "--out", str(tmp_path), "--json", "--seed", "2"]
     args += ["--quick", "--dwell", "0.2"]  # 6 readings per axis, short dwells: the same study, faster

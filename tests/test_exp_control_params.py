@@ -13,7 +13,19 @@ from magbot6d.experiments import control_params
 
 
 def test_control_params_reproduces_the_paper(tmp_path) -> None:
-    metrics = control_params.run_control_params(tmp_path, duration=2.0, progress=False).to_json()
+    """The command's one JSON object; the paper's finding (Sec. VII-C), already clear in 2 s: with 1 kg set 0
+    oscillates and set 2 is stable."""
+    from typer.testing import CliRunner
+
+    from magbot6d.cli import app
+
+    args = ["experiment", "control-params", "--out", str(tmp_path), "--json", "--duration", "2", "--no-progress"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    lines = [line for line in result.stdout.splitlines() if line.strip()]
+    assert len(lines) == 1
+    metrics = json.loads(lines[0])
+    assert metrics["sets"]["0"]["platform_oscillates"] and not metrics["sets"]["2"]["platform_oscillates"]
     assert set(metrics["sets"]) == {"0", "1", "2"}
     for values in metrics["sets"].values():
         assert {"alpha_rms_deg", "torque_rms_nm", "dominant_hz"} <= set(values)

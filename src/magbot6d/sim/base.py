@@ -70,11 +70,14 @@ class SimulationBase:
     _guard_scale: FloatArray
     _guard_buffer: FloatArray
     _guard_mocap: IndexArray
+    _guard_bodies: list[int]
     _node_dofs: list[list[list[int]]]
     _pid_actuators: list[NDArray[Any]]
     _pid_all: list[int]
     _platform_body: list[int]
     _body_names: list[str]
+    _free_setpoints: FloatArray
+    """Free movers' setpoints (F, 3): x, y, gamma (gamma unwrapped), m and rad (:mod:`magbot6d.sim.free_commands`)."""
 
     @property
     def time(self) -> float:

@@ -8,7 +8,7 @@ continues the simulation bit for bit, the active alpha/beta parameter set includ
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -38,6 +38,8 @@ class SimState:
     """Active alpha/beta parameter set."""
     eq_active: FloatArray
     """Active flags of all equality constraints (docking latches)."""
+    free_setpoints: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    """Free movers' setpoints (F, 3): x, y, gamma (gamma unwrapped), m and rad."""
 
 
 class Readouts(Stepping):
@@ -134,23 +136,25 @@ class Readouts(Stepping):
         new = parameter_set(param_set)
         check_filter_resolved(new.t1, self.timestep, param_set)
         m, d = self.model, self.data
-        for b, mb in enumerate(self.index.magbots):
-            for i, mover in enumerate(mb.movers):
-                for axis in ("alpha", "beta"):
-                    old = self.mover_params(axis, b, i)
-                    act_id = int(mover.actuators[AXES.index(axis)])
-                    adr = int(m.actuator_actadr[act_id])
-                    d.act[adr] *= old.ki / new.ki
-                    m.actuator_gainprm[act_id, 0] = new.ki
-                    m.actuator_biasprm[act_id, 1] = -new.kp
-                    if axis in mover.node_joints:
-                        m.actuator_biasprm[act_id, 2] = 0.0
-                        if new.t1 <= 0.0:
-                            raise ConfigError("parameter sets with T1 = 0 need a scene built without filter nodes")
-                        m.jnt_stiffness[mover.node_joints[axis]] = new.kd / new.t1
-                        m.actuator_biasprm[mover.node_actuators[axis], 2] = -new.kd
-                    else:
-                        m.actuator_biasprm[act_id, 2] = -new.kd
+        drives = [(mv, self.index.gains[b][i]) for b, mb in enumerate(self.index.magbots) for i, mv in enumerate(mb.movers)]
+        drives += [(free.mover, free.gains) for free in self.index.free_movers]
+        for mover, gains in drives:
+            for axis in ("alpha", "beta"):
+                base = gains.axis(axis)
+                old = replace(parameter_set(self._param_set), kffa=base.kffa, force_limit=base.force_limit)
+                act_id = int(mover.actuators[AXES.index(axis)])
+                adr = int(m.actuator_actadr[act_id])
+                d.act[adr] *= old.ki / new.ki
+                m.actuator_gainprm[act_id, 0] = new.ki
+                m.actuator_biasprm[act_id, 1] = -new.kp
+                if axis in mover.node_joints:
+                    m.actuator_biasprm[act_id, 2] = 0.0
+                    if new.t1 <= 0.0:
+                        raise ConfigError("parameter sets with T1 = 0 need a scene built without filter nodes")
+                    m.jnt_stiffness[mover.node_joints[axis]] = new.kd / new.t1
+                    m.actuator_biasprm[mover.node_actuators[axis], 2] = -new.kd
+                else:
+                    m.actuator_biasprm[act_id, 2] = -new.kd
         self._param_set = param_set
 
     # ------------------------------------------------------------------ state
@@ -165,6 +169,7 @@ class Readouts(Stepping):
             set_velocity=self._set_velocity.copy(),
             param_set=self._param_set,
             eq_active=np.array(d.eq_active, dtype=float),
+            free_setpoints=np.array(self._free_setpoints),
         )
 
     def set_state(self, state: SimState) -> None:
@@ -175,6 +180,7 @@ class Readouts(Stepping):
         if (
             state.physics.shape != (mujoco.mj_stateSize(m, _STATE_SPEC),)
             or state.setpoints.shape != self._setpoints.shape
+            or state.free_setpoints.shape != self._free_setpoints.shape
         ):
             raise ConfigError("this state belongs to a different scene (sizes differ)")
         if state.param_set != self._param_set:
@@ -183,6 +189,7 @@ class Readouts(Stepping):
         d.eq_active[:] = state.eq_active
         self._setpoints[:] = state.setpoints
         self._set_velocity[:] = state.set_velocity
+        self._free_setpoints[:] = state.free_setpoints
         for b in range(self.magbots):
             for i in range(2):
                 self._gamma_set[b][i] = float(state.setpoints[b, i, 2])

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import mujoco
 
 from magbot6d.control.gains import STANDARD_GRAVITY, AxisGains, MoverGains, mover_gains, parameter_set
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant
+from magbot6d.sim.free_movers import FreeMover, FreeMoverIndex, add_free_movers, index_free_movers
 from magbot6d.sim.magbot import link_angle, magbot_joint_positions, magbot_spec
 from magbot6d.sim.mover import MoverIndex, index_mover, mover_spec
 from magbot6d.sim.options import TIMESTEP_MAX, TIMESTEP_MIN, Payload, SceneOptions
@@ -67,6 +68,8 @@ class SceneIndex:
     payloads: tuple[Payload, ...]
     spec: mujoco.MjSpec
     """The spec the model was compiled from."""
+    free_movers: list[FreeMoverIndex] = field(default_factory=list)
+    """Movers without a MagBot (a cell's; :mod:`magbot6d.sim.free_movers`), after the MagBots' in the model."""
 
 
 _COLOURS = [
@@ -97,11 +100,14 @@ def check_filter_resolved(t1: float, timestep: float, param_set: int) -> None:
         )
 
 
-def _check_inputs(plant: Plant, magbots: int, payloads: Sequence[Payload], options: SceneOptions) -> None:
+def _check_inputs(
+    plant: Plant, magbots: int, payloads: Sequence[Payload], options: SceneOptions, free_movers: int = 0
+) -> None:
     if not isinstance(plant, Plant):
         raise ConfigError(f"plant must be a magbot6d.Plant, got {type(plant).__name__}")
-    if isinstance(magbots, bool) or not isinstance(magbots, int) or magbots < 1:
-        raise ConfigError(f"magbots must be an integer >= 1, got {magbots!r}")
+    fewest = 0 if free_movers > 0 else 1  # a scene of free movers alone needs no MagBot
+    if isinstance(magbots, bool) or not isinstance(magbots, int) or magbots < fewest:
+        raise ConfigError(f"magbots must be an integer >= {fewest}, got {magbots!r}")
     if not (TIMESTEP_MIN <= options.timestep <= TIMESTEP_MAX):
         raise ConfigError(
             f"timestep {options.timestep!r} s is outside {TIMESTEP_MIN}-{TIMESTEP_MAX} s; the controllers "
@@ -127,12 +133,18 @@ class _Pending:
     plant: Plant
     options: SceneOptions
     payloads: tuple[Payload, ...]
+    free_movers: tuple[FreeMover, ...] = ()
+    free_gains: list[MoverGains] = field(default_factory=list)
 
 
 def _assemble(
-    plant: Plant, magbots: int, payloads: Sequence[Payload], options: SceneOptions
+    plant: Plant,
+    magbots: int,
+    payloads: Sequence[Payload],
+    options: SceneOptions,
+    free_movers: Sequence[FreeMover] = (),
 ) -> tuple[mujoco.MjSpec, _Pending]:
-    _check_inputs(plant, magbots, payloads, options)
+    _check_inputs(plant, magbots, payloads, options, len(free_movers))
     payloads = tuple(payloads)
     spec = mujoco.MjSpec()
     spec.compiler.degree = False  # every angle in this package is in radians
@@ -174,6 +186,8 @@ def _assemble(
             )
             weld.solref = [options.equality_timeconst_steps * options.timestep, 1.0]
             weld.solimp = list(options.equality_solimp)
+    free_movers = tuple(free_movers)
+    free_gains = add_free_movers(spec, plant, options, free_movers)
     pending = _Pending(
         magbots=magbots,
         gains=gains_all,
@@ -181,6 +195,8 @@ def _assemble(
         plant=plant,
         options=options,
         payloads=payloads,
+        free_movers=free_movers,
+        free_gains=free_gains,
     )
     return spec, pending
 
@@ -231,14 +247,18 @@ def build_scene(
     payloads: Sequence[Payload] = (),
     options: SceneOptions | None = None,
     edit: Callable[[mujoco.MjSpec], None] | None = None,
+    free_movers: Sequence[FreeMover] = (),
 ) -> tuple[mujoco.MjModel, SceneIndex]:
     """Build and compile the world; returns the model and the index of everything in it.
+
+    ``free_movers``: movers without a MagBot (a cell's), each optionally carrying a product
+    (:mod:`magbot6d.sim.free_movers`); none by default, which leaves the model exactly as without them.
 
     ``edit`` may change the spec before it is compiled (add a docking station, a camera, ...); the index is
     resolved by name afterwards, so added elements do not disturb it. The spec stays available as
     ``index.spec``.
     """
-    spec, pending = _assemble(plant, magbots, payloads, options or SceneOptions())
+    spec, pending = _assemble(plant, magbots, payloads, options or SceneOptions(), free_movers)
     if edit is not None:
         edit(spec)
     model = spec.compile()
@@ -302,6 +322,7 @@ def _index(model: mujoco.MjModel, pending: _Pending, spec: mujoco.MjSpec) -> Sce
         options=pending.options,
         payloads=pending.payloads,
         spec=spec,
+        free_movers=index_free_movers(model, pending.free_movers, pending.free_gains),
     )
 
 

@@ -25,6 +25,8 @@ from magbot6d.errors import ConfigError, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics, PlatformPose
 from magbot6d.sim.base import FloatArray as FloatArray
+from magbot6d.sim.free_commands import FreeMovers
+from magbot6d.sim.free_movers import FreeMover
 from magbot6d.sim.readouts import Readouts
 from magbot6d.sim.readouts import SimState as SimState
 from magbot6d.sim.scene import (
@@ -49,8 +51,8 @@ SETTLE_HANDOVERS = 2
 """Integrator handovers during the settle time (each splits it)."""
 
 
-class Simulation(Readouts, Setpoints):
-    """One plant with ``magbots`` MagBots, each on two controlled movers.
+class Simulation(Readouts, Setpoints, FreeMovers):
+    """One plant with ``magbots`` MagBots, each on two controlled movers, and optionally free movers.
 
     Args:
         plant: the machine (default: the lab's 4 x 3 tiles).
@@ -63,6 +65,8 @@ class Simulation(Readouts, Setpoints):
         table_height: table under the tiles, m (visual; the tile surface stays at z = 0).
         settle_time: time given to the controllers after a reset, s.
         scene_edit: optional function that edits the MjSpec before it is compiled.
+        free_movers: movers without a MagBot, each with its start pose and optionally a product on it
+            (:mod:`magbot6d.sim.free_movers`); with some, ``magbots`` may be 0.
     """
 
     def __init__(
@@ -78,13 +82,15 @@ class Simulation(Readouts, Setpoints):
         table_height: float = 0.0,
         settle_time: float = SETTLE_TIME,
         scene_edit: Callable[[mujoco.MjSpec], None] | None = None,
+        free_movers: Sequence[FreeMover] = (),
     ) -> None:
         if not (math.isfinite(perturbation) and perturbation >= 0.0):
             raise ConfigError(f"perturbation must be >= 0 m/s, got {perturbation!r}")
         if not (math.isfinite(settle_time) and settle_time >= 0.0):
             raise ConfigError(f"settle_time must be >= 0 s, got {settle_time!r}")
         options = SceneOptions(timestep=timestep, param_set=param_set, table_height=table_height)
-        self.model, self.index = build_scene(plant, magbots, payloads, options, scene_edit)
+        self.free_movers = tuple(free_movers)
+        self.model, self.index = build_scene(plant, magbots, payloads, options, scene_edit, self.free_movers)
         self.data = mujoco.MjData(self.model)
         self.plant = plant
         self.magbots = magbots
@@ -99,6 +105,8 @@ class Simulation(Readouts, Setpoints):
         self._setpoints = np.zeros((magbots, 2, 3))
         self._set_velocity = np.zeros((magbots, 2, 3))
         self._gamma_set = [[0.0, 0.0] for _ in range(magbots)]
+        self._free = list(self.index.free_movers)
+        self._free_setpoints = np.zeros((len(self._free), 3))
         self._d_min = plant.platform.mover_distance_min
         self._d_max = plant.platform.mover_distance_max
         self._yaw_offset_max = (
@@ -130,26 +138,23 @@ class Simulation(Readouts, Setpoints):
         self._kff_zab = [[(g.z.kffa, g.alpha.kffa, g.beta.kffa) for g in pair] for pair in idx.gains]
         self._mover_qpos = [[mv.qpos for mv in mb.movers] for mb in idx.magbots]
         self._mover_dof = [[mv.dof for mv in mb.movers] for mb in idx.magbots]
-        # Guard: mover centre positions (all movers) against their setpoint positions.
-        self._guard_qpos = np.array(
-            [mv.qpos + k for mb in idx.magbots for mv in mb.movers for k in range(3)], dtype=np.intp
-        )
-        self._guard_quat = np.array(
-            [mv.qpos + 3 + k for mb in idx.magbots for mv in mb.movers for k in range(4)], dtype=np.intp
-        )
+        # Guard: mover centre positions (all movers: the MagBots' pairs, then the free ones) against their setpoints.
+        guarded = [mv for mb in idx.magbots for mv in mb.movers] + [free.mover for free in idx.free_movers]
+        self._guard_qpos = np.array([mv.qpos + k for mv in guarded for k in range(3)], dtype=np.intp)
+        self._guard_quat = np.array([mv.qpos + 3 + k for mv in guarded for k in range(4)], dtype=np.intp)
         scale = np.zeros(m.nactuator)
-        for mb in idx.magbots:
-            for mv in mb.movers:
-                scale[mv.actuators[:3]] = 1.0 / DIVERGENCE_LIMIT
-                scale[mv.actuators[3:]] = 1.0 / DIVERGENCE_ANGLE
+        for mv in guarded:
+            scale[mv.actuators[:3]] = 1.0 / DIVERGENCE_LIMIT
+            scale[mv.actuators[3:]] = 1.0 / DIVERGENCE_ANGLE
         self._guard_scale = scale
         self._guard_buffer = np.empty(m.nactuator)
-        self._guard_mocap = np.array([mv.mocap for mb in idx.magbots for mv in mb.movers], dtype=np.intp)
+        self._guard_mocap = np.array([mv.mocap for mv in guarded], dtype=np.intp)
+        self._guard_bodies = [mv.body for mv in guarded]
         self._node_dofs = [
             [[mv.node_dofs.get(axis, -1) for axis in ("alpha", "beta")] for mv in mb.movers] for mb in idx.magbots
         ]
         self._pid_actuators = [np.stack([mv.actuators for mv in mb.movers]) for mb in idx.magbots]
-        self._pid_all = [int(a) for mb in idx.magbots for mv in mb.movers for a in mv.actuators]
+        self._pid_all = [int(a) for mv in guarded for a in mv.actuators]
         self._platform_body = [mb.platform_body for mb in idx.magbots]
         self._body_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i) or f"body{i}" for i in range(m.nbody)]
 
@@ -157,6 +162,8 @@ class Simulation(Readouts, Setpoints):
     def default_poses(self) -> list[PlatformPose]:
         """Default reset pose of each MagBot: a grid over the layout, z = 0.24 m, level, gamma 0."""
         n = self.magbots
+        if n == 0:
+            return []
         cols = math.ceil(math.sqrt(n))
         rows = math.ceil(n / cols)
         poses = []
@@ -167,10 +174,13 @@ class Simulation(Readouts, Setpoints):
             )
         return poses
 
-    def reset(self, platform_pose: ArrayLike | Sequence[ArrayLike] | None = None) -> None:
+    def reset(
+        self, platform_pose: ArrayLike | Sequence[ArrayLike] | None = None, free_poses: ArrayLike | None = None
+    ) -> None:
         """Place every MagBot at a pose (movers at its IK, mechanism assembled), let the controllers settle.
 
         ``platform_pose``: one pose (for MagBot 0; others keep their defaults), one pose per MagBot, or None.
+        ``free_poses``: (F, 3) x, y, gamma of the free movers (their products on top), or None: their start poses.
         Time restarts at 0 after settling.
         """
         poses: list[PlatformPose] = self.default_poses()
@@ -202,6 +212,7 @@ class Simulation(Readouts, Setpoints):
                 else:
                     d.qpos[adr] = value
             self._preload(b)
+        self._place_free(None if free_poses is None else np.asarray(free_poses, dtype=float).reshape(-1, 3))
         mujoco.mj_forward(m, d)
         self._reset_warnings()
         self._settle()
@@ -211,6 +222,9 @@ class Simulation(Readouts, Setpoints):
                 for i in range(2):
                     dof = self._mover_dof[b][i]
                     d.qvel[dof : dof + 3] += self._rng.normal(0.0, self.perturbation, 3)
+            for free in self._free:
+                dof = free.mover.dof
+                d.qvel[dof : dof + 3] += self._rng.normal(0.0, self.perturbation, 3)
         mujoco.mj_forward(m, d)
 
     def _settle(self) -> None:

@@ -139,8 +139,7 @@ class Stepping(SimulationBase):
             angle = 2.0 * np.arccos(np.clip(dots, -1.0, 1.0))
             score = np.maximum(err / DIVERGENCE_LIMIT, angle / DIVERGENCE_ANGLE)
             worst = int(np.argmax(np.where(np.isfinite(score), score, np.inf)))
-            b, i = divmod(worst, 2)
-            body = self.index.magbots[b].movers[i].body
+            body = self._guard_bodies[worst]
             cause = (
                 f"mover is {err[worst] * 1e3:.1f} mm and {math.degrees(angle[worst]):.1f} deg from its setpoint "
                 f"(following-error limits {DIVERGENCE_LIMIT * 1e3:.0f} mm, {math.degrees(DIVERGENCE_ANGLE):.0f} deg): "

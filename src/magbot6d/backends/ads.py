@@ -524,9 +524,18 @@ class AdsBackend(AdsTransport):
 
 
 def open_ads_backend(
-    plc: str | None = None, ip: str | None = None, plant: Plant | None = None, plant_path: str | None = None
+    plc: str | None = None,
+    ip: str | None = None,
+    plant: Plant | None = None,
+    plant_path: str | None = None,
+    movers: int = 2,
 ) -> AdsBackend:
-    """The CLI's ``--backend ads --plc AMS_NET_ID [--ip ADDRESS] [--plant FILE]``: config from the plant TOML."""
-    from magbot6d.backends.ads_config import load_ads_config
+    """The CLI's ``--backend ads --plc AMS_NET_ID [--ip ADDRESS] [--plant FILE]``: config from the plant TOML.
+
+    ``movers``: the cell's K, which the PLC program must drive."""
+    from magbot6d.backends.ads_config import PLC_MOVERS, load_ads_config
+
+    if movers != PLC_MOVERS:
+        raise ConfigError(f"the ADS backend drives {PLC_MOVERS} movers, not a cell of {movers}")
 
     return AdsBackend(plc, ip, plant=plant or LAB_PLANT, config=load_ads_config(plant_path))

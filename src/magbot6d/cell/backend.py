@@ -49,7 +49,7 @@ class SetpointBlock:
             the MagBot's load from :mod:`magbot6d.motion.feedforward`, or None (none).
         coupled: (N,) bool, whether the (one) MagBot rides on its movers in each row (False: the movers act
             alone, e.g. sliding out of its rails at a docking station, so the pair need not be a MagBot pose), or
-            None (every row coupled: a platform motion).
+            (N, M) bool, the same for each of a cell's M MagBots, or None (every row coupled: a platform motion).
     """
 
     time: FloatArray
@@ -86,10 +86,11 @@ class SetpointBlock:
                 )
             if not np.isfinite(wrench).all():
                 raise BackendError("SetpointBlock.wrench_feedforward holds NaN or inf")
-        if self.coupled is not None and (self.coupled.shape != (n,) or self.coupled.dtype != np.bool_):
+        coupled = self.coupled
+        if coupled is not None and (coupled.ndim not in (1, 2) or coupled.shape[0] != n or coupled.dtype != np.bool_):
             raise BackendError(
-                f"SetpointBlock.coupled must be a boolean array of shape ({n},), got {self.coupled.dtype} "
-                f"{self.coupled.shape}"
+                f"SetpointBlock.coupled must be a boolean array of shape ({n},) or ({n}, M), got {coupled.dtype} "
+                f"{coupled.shape}"
             )
 
     def __len__(self) -> int:
@@ -113,9 +114,23 @@ class SetpointBlock:
         )
 
     def is_coupled(self) -> NDArray[np.bool_]:
-        """(N,) whether the MagBot rides on the movers in each row (all True when :attr:`coupled` is None)."""
+        """(N,) whether the MagBot rides on the movers in each row (all True when :attr:`coupled` is None; with
+        (N, M) coupling, whether every MagBot does)."""
         if self.coupled is None:
             return np.ones(len(self), dtype=bool)
+        if self.coupled.ndim == 2:
+            return np.asarray(self.coupled.all(axis=1), dtype=bool)
+        return self.coupled
+
+    def coupled_magbots(self, magbots: int) -> NDArray[np.bool_]:
+        """(N, M) whether each of ``magbots`` MagBots rides on its movers in each row (a (N,) coupling holds for
+        every MagBot; None: all True)."""
+        if self.coupled is None:
+            return np.ones((len(self), magbots), dtype=bool)
+        if self.coupled.ndim == 1:
+            return np.repeat(self.coupled[:, None], magbots, axis=1)
+        if self.coupled.shape[1] != magbots:
+            raise BackendError(f"SetpointBlock.coupled has {self.coupled.shape[1]} MagBots, not {magbots}")
         return self.coupled
 
 
@@ -129,7 +144,8 @@ class BackendState:
         mover_setpoint: (K, 6) the setpoint the plant executed in this cycle (as the machine reports it).
         mover_wrench: (K, 6) forces and torques the low-level controllers applied (N, Nm), or None if the
             plant does not expose them.
-        platform_pose: (6,) measured platform pose (simulation truth or motion capture), or None.
+        platform_pose: (6,) measured platform pose (simulation truth or motion capture), (M, 6) one per MagBot of
+            a cell, or None.
     """
 
     time: float

@@ -207,7 +207,8 @@ class Plan:
         )
 
     def to_block(self) -> SetpointBlock:
-        """The plan as a backend block (K movers; ``coupled`` and ``platform`` as one MagBot's where M == 1)."""
+        """The plan as a backend block (K movers; ``coupled`` (N,) and ``platform`` as one MagBot's where M == 1,
+        ``coupled`` (N, M) where M > 1)."""
         coupled = None
         platform = None
         if self.magbot_count == 1:
@@ -215,7 +216,7 @@ class Plan:
             if self.platform is not None and np.isfinite(self.platform).all():
                 platform = np.array(self.platform[:, 0])
         elif self.magbot_count > 1:
-            coupled = np.array(self.coupled.all(axis=1))
+            coupled = np.array(self.coupled)  # (N, M): each MagBot's own rows
         return SetpointBlock(
             np.array(self.time),
             np.array(self.position),

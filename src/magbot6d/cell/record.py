@@ -84,8 +84,9 @@ class Record:
         wrench = None if any(w is None for w in wrenches) else np.array(wrenches, dtype=float)
         platforms = [s.platform_pose for s in states]
         platform_actual = None
-        if plan.magbot_count == 1 and not any(p is None for p in platforms):
-            platform_actual = np.array(platforms, dtype=float).reshape(n, 1, 6)
+        m = plan.magbot_count
+        if m and all(p is not None and np.size(p) == 6 * m for p in platforms):
+            platform_actual = np.array(platforms, dtype=float).reshape(n, m, 6)
         ran = Plan(
             np.array([s.time for s in states], dtype=float),
             executed,

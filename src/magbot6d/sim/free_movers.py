@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
+
 from magbot6d.control.gains import MoverGains, mover_gains, mover_yaw_inertia
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant
@@ -87,7 +88,7 @@ def add_free_movers(
     gains_all: list[MoverGains] = []
     for j, free in enumerate(movers):
         if not isinstance(free, FreeMover):
-            raise ConfigError(f"free movers must be magbot6d.sim.free_movers.FreeMover objects, got {type(free).__name__}")
+            raise ConfigError(f"free movers must be magbot6d.sim.free_movers.FreeMover, got {type(free).__name__}")
         gains = mover_gains(plant, options.param_set, plant.mover.mass, mover_yaw_inertia(plant.mover))
         gains_all.append(gains)
         frame = spec.worldbody.add_frame()

@@ -136,7 +136,8 @@ class Readouts(Stepping):
         new = parameter_set(param_set)
         check_filter_resolved(new.t1, self.timestep, param_set)
         m, d = self.model, self.data
-        drives = [(mv, self.index.gains[b][i]) for b, mb in enumerate(self.index.magbots) for i, mv in enumerate(mb.movers)]
+        gains_of = self.index.gains
+        drives = [(mv, gains_of[b][i]) for b, mb in enumerate(self.index.magbots) for i, mv in enumerate(mb.movers)]
         drives += [(free.mover, free.gains) for free in self.index.free_movers]
         for mover, gains in drives:
             for axis in ("alpha", "beta"):

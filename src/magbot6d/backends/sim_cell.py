@@ -1,0 +1,353 @@
+"""The simulation backend of a whole cell: K movers, M MagBots on pairs of them, free movers with products.
+
+:class:`CellSimBackend` runs the :class:`~magbot6d.cell.backend.Backend` protocol on one
+:class:`~magbot6d.sim.Simulation` of a :class:`~magbot6d.cell.Cell`: every MagBot is built and driven exactly as
+the single-MagBot :class:`~magbot6d.backends.sim.SimBackend` builds and drives its one (the modelled XPlanar
+controllers, the MagBot's wrench feed-forward from the simulation's own model while its rails are latched, no
+gravity compensation), and the movers that carry no MagBot are free movers of the same scene
+(:mod:`magbot6d.sim.free_movers`), optionally with a product resting on them; contacts are on between movers,
+products and tiles.
+
+Column k of a block is mover k of the cell: the columns of MagBot m's pair go to the simulation's MagBot m, the
+others to its free movers in increasing mover order. Per cycle (one setpoint, ``round(cycle_period / timestep)``
+physics steps) the state is read before the setpoint is applied, as :mod:`magbot6d.backends.sim` explains.
+
+The default cell (:meth:`~magbot6d.cell.Cell.single`) keeps using :class:`~magbot6d.backends.sim.SimBackend`
+(:func:`magbot6d.backends.factory.open_backend`), so every figure of the single-MagBot studies stays as it is.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from magbot6d.cell.backend import BackendState, SetpointBlock
+from magbot6d.cell.model import Cell
+from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace, SimulationError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.sim import Simulation
+    from magbot6d.sim.dynamics import MagBotDynamics
+    from magbot6d.sim.free_movers import Product
+
+FloatArray = NDArray[np.float64]
+_XYG = [0, 1, 5]
+
+
+def cell_start_poses(cell: Cell, start: ArrayLike) -> FloatArray:
+    """(K, 6) mover start poses from ``start`` ((K, 6) or (K, 3) x, y, gamma; m, rad), checked for the cell."""
+    arr = np.asarray(start, dtype=float)
+    k = cell.movers
+    if arr.ndim != 2 or arr.shape[0] != k or arr.shape[1] not in (3, 6):
+        raise ConfigError(f"a cell of {k} movers needs ({k}, 6) or ({k}, 3) start poses, got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ConfigError("mover start poses must be finite")
+    if arr.shape[1] == 6:
+        return np.array(arr)
+    six = np.zeros((k, 6))
+    six[:, _XYG] = arr
+    six[:, 2] = cell.plant.platform.flight_height
+    return six
+
+
+def cell_simulation(
+    cell: Cell,
+    start: ArrayLike,
+    products: Mapping[int, Product] | None = None,
+    *,
+    param_set: int = 1,
+    seed: int = 0,
+    timestep: float = 0.001,
+    perturbation: float = 0.0,
+) -> Simulation:
+    """A simulation of ``cell`` with its movers at ``start`` (the MagBots at their movers' forward kinematics) and
+    ``products`` (mover index -> product) on free movers; reset and settled."""
+    from magbot6d.kinematics import Kinematics
+    from magbot6d.sim import Simulation
+    from magbot6d.sim.free_movers import FreeMover
+
+    poses = cell_start_poses(cell, start)
+    free = free_mover_indices(cell)
+    products = dict(products or {})
+    for k in products:
+        if k not in free:
+            raise ConfigError(
+                f"a product is on mover {k}, but only free movers carry products (free: {list(free) or 'none'})"
+            )
+    kin = Kinematics(cell.plant.platform)
+    platforms = []
+    for m, (a, b) in enumerate(cell.magbots):
+        try:
+            platforms.append(tuple(kin.forward(poses[a, _XYG].tolist(), poses[b, _XYG].tolist())))
+        except OutOfWorkspace as exc:
+            raise ConfigError(f"MagBot {m} on movers {a} and {b} does not start in a MagBot pose: {exc}") from None
+    sim = Simulation(
+        cell.plant,
+        cell.magbot_count,
+        param_set,
+        timestep,
+        seed=seed,
+        perturbation=perturbation,
+        free_movers=[FreeMover(tuple(poses[k, _XYG]), products.get(k)) for k in free],
+    )
+    if platforms:
+        sim.reset(platforms[0] if len(platforms) == 1 else platforms)
+    return sim
+
+
+def free_mover_indices(cell: Cell) -> tuple[int, ...]:
+    """The cell's movers that carry no MagBot, in increasing order (the simulation's free movers 0, 1, ...)."""
+    riding = {k for pair in cell.magbots for k in pair}
+    return tuple(k for k in range(cell.movers) if k not in riding)
+
+
+class CellSimBackend:
+    """Run queued setpoints of all K movers of ``cell`` on ``simulation`` (built by :func:`cell_simulation`).
+
+    Args:
+        simulation: the simulation of the cell (its MagBots in the cell's order, one free mover per free mover).
+        cell: the cell.
+        cycle_period: seconds per setpoint; a whole number of physics steps.
+        wrench_feedforward: feed each latched MagBot's inverse dynamics forward (as ``SimBackend``); blocks that
+            carry their own ``wrench_feedforward`` use theirs.
+    """
+
+    def __init__(
+        self, simulation: Simulation, cell: Cell, *, cycle_period: float = 0.001, wrench_feedforward: bool = True
+    ) -> None:
+        self._sim = simulation
+        self._cell = cell
+        self._pairs = [tuple(p) for p in cell.magbots]
+        self._free = list(free_mover_indices(cell))
+        if simulation.magbots != cell.magbot_count or simulation.free_count != len(self._free):
+            raise ConfigError(
+                f"the simulation has {simulation.magbots} MagBots and {simulation.free_count} free movers, the cell "
+                f"{cell.magbot_count} and {len(self._free)}; build it with cell_simulation(cell, ...)"
+            )
+        timestep = simulation.timestep
+        steps = round(cycle_period / timestep)
+        if steps < 1 or abs(steps * timestep - cycle_period) > 1e-9 * max(cycle_period, 1e-3):
+            raise ConfigError(
+                f"cycle period {cycle_period * 1e3:.4g} ms is not a whole number of simulation timesteps "
+                f"({timestep * 1e3:.4g} ms)"
+            )
+        self._steps = int(steps)
+        self._timestep = timestep
+        self._period = float(cycle_period)
+        self._wrench_ff = bool(wrench_feedforward)
+        self._dynamics: dict[int, MagBotDynamics] = {}
+        self._wrench_last: list[FloatArray | None] = [None] * cell.magbot_count
+        self._queue: deque[SetpointBlock] = deque()
+        self._pending = 0
+        self._closed = False
+        self._last_setpoint = self._setpoint_now()
+        self._last_coupled = np.ones(cell.magbot_count, dtype=bool)
+        self._time = 0.0
+
+    # ------------------------------------------------------------------ protocol
+    @property
+    def cycle_period(self) -> float:
+        return self._period
+
+    @property
+    def measures_platform(self) -> bool:
+        return self._cell.magbot_count > 0
+
+    @property
+    def simulation(self) -> Simulation:
+        return self._sim
+
+    @property
+    def cell(self) -> Cell:
+        return self._cell
+
+    def platform_truth(self, magbot: int = 0) -> FloatArray:
+        """(6,) MagBot ``magbot``'s simulated platform pose now (:class:`~magbot6d.cell.capabilities.PlatformTruth`)."""
+        if not (isinstance(magbot, int) and 0 <= magbot < self._cell.magbot_count):
+            raise ConfigError(f"this cell has MagBots 0..{self._cell.magbot_count - 1}, not {magbot!r}")
+        return np.array(tuple(self._sim.platform_pose(magbot)), dtype=float)
+
+    def product_offsets(self) -> FloatArray:
+        """(F, 3) each free mover's product relative to its mover's top centre, m (NaN rows without a product)."""
+        return self._sim.product_offsets()
+
+    def current_state(self) -> BackendState:
+        poses, wrenches, platforms = self._read()
+        return BackendState(self._time, poses, self._last_setpoint.copy(), wrenches, platforms)
+
+    def write_setpoints(self, block: SetpointBlock) -> None:
+        if self._closed:
+            raise BackendError("CellSimBackend is closed; create a new one")
+        if block.mover_count != self._cell.movers:
+            raise BackendError(f"a block of {block.mover_count} movers for a cell of {self._cell.movers}")
+        if not len(block):
+            return
+        if self._wrench_ff and block.wrench_feedforward is None and self._cell.magbot_count:
+            block = replace(block, wrench_feedforward=self._model_feedforward(block))
+        self._queue.append(block)
+        self._pending += len(block)
+
+    def pending(self) -> int:
+        return self._pending
+
+    def read_states(self) -> list[BackendState]:
+        states: list[BackendState] = []
+        try:
+            while self._queue:
+                block = self._queue[0]
+                coupled = block.coupled_magbots(self._cell.magbot_count)
+                for i in range(len(block)):
+                    poses, _, platforms = self._read()
+                    wrench = self._execute(block, i, coupled[i])
+                    self._last_setpoint = np.array(block.position[i])
+                    self._last_coupled = np.array(coupled[i])
+                    self._time = float(block.time[i])
+                    states.append(BackendState(self._time, poses, self._last_setpoint.copy(), wrench, platforms))
+                    self._pending -= 1
+                self._queue.popleft()
+        except SimulationError as exc:
+            self.stop()
+            raise BackendError(f"the simulated cell stopped: {exc}") from exc
+        except BaseException:
+            self.stop()
+            raise
+        return states
+
+    def stop(self) -> None:
+        """Drop the queue and hold every mover at its last setpoint (zero feed-forward)."""
+        self._queue.clear()
+        self._pending = 0
+        if self._closed:
+            return
+        sim, sp = self._sim, self._last_setpoint
+        for m, (a, b) in enumerate(self._pairs):
+            self._hand_over(m, None)
+            sim.set_mover_targets(m, sp[a, _XYG].tolist(), sp[b, _XYG].tolist(), coupled=bool(self._last_coupled[m]))
+        for j, k in enumerate(self._free):
+            sim.set_free_mover_target(j, sp[k, _XYG])
+
+    def close(self) -> None:
+        if not self._closed:
+            self.stop()
+            self._closed = True
+
+    # ------------------------------------------------------------------ helpers
+    def _read(self) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+        sim, k = self._sim, self._cell.movers
+        poses, wrenches = np.empty((k, 6)), np.empty((k, 6))
+        platforms = np.empty((self._cell.magbot_count, 6))
+        for m, pair in enumerate(self._pairs):
+            poses[list(pair)] = sim.mover_poses(m)
+            wrenches[list(pair)] = sim.mover_wrenches(m)
+            platforms[m] = tuple(sim.platform_pose(m))
+        if self._free:
+            poses[self._free] = sim.free_mover_poses()
+            wrenches[self._free] = sim.free_mover_wrenches()
+        return poses, wrenches, platforms if self._pairs else None
+
+    def _latched(self, m: int) -> bool:
+        w1, w2 = self._sim.index.magbots[m].welds
+        active = self._sim.data.eq_active
+        return bool(active[w1] and active[w2])
+
+    def _model_feedforward(self, block: SetpointBlock) -> FloatArray:
+        """(N, K, 6): each latched MagBot's inverse dynamics on its pair's columns, zero elsewhere."""
+        from magbot6d.sim.dynamics import MagBotDynamics
+
+        out = np.zeros_like(block.position)
+        coupled = block.coupled_magbots(self._cell.magbot_count)
+        for m, (a, b) in enumerate(self._pairs):
+            if not self._latched(m):
+                continue
+            if m not in self._dynamics:
+                self._dynamics[m] = MagBotDynamics.from_simulation(self._sim, m)
+            cols = [a, b]
+            pair = SetpointBlock(
+                block.time,
+                block.position[:, cols],
+                block.velocity[:, cols],
+                block.acceleration[:, cols],
+                coupled=np.array(coupled[:, m]),
+            )
+            out[:, cols] = self._dynamics[m].feedforward(pair)
+        return out
+
+    def _hand_over(self, m: int, wrench: FloatArray | None) -> None:
+        """Bumpless switch of MagBot ``m``'s wrench feed-forward on or off (as ``SimBackend._hand_over``)."""
+        last = self._wrench_last[m]
+        if (wrench is None) == (last is None):
+            return
+        if wrench is not None:
+            self._sim.hand_over_feedforward(m, wrench)
+            self._wrench_last[m] = np.array(wrench)
+        else:
+            assert last is not None
+            self._sim.hand_over_feedforward(m, -last)
+            self._wrench_last[m] = None
+
+    def _execute(self, block: SetpointBlock, i: int, coupled: NDArray[np.bool_]) -> FloatArray:
+        sim = self._sim
+        pos, vel, acc6 = block.position[i], block.velocity[i], block.acceleration[i]
+        ff = block.wrench_feedforward
+        extras: list[FloatArray | None] = []
+        for m, (a, b) in enumerate(self._pairs):
+            extra = None
+            if ff is not None and self._latched(m):
+                extra = np.array(ff[i][[a, b]])
+            self._hand_over(m, extra)
+            if extra is not None:
+                self._wrench_last[m] = extra
+            extras.append(extra)
+        free_ff = None if ff is None else ff[i][self._free]
+        wrench = np.empty((self._cell.movers, 6))
+        for step in range(self._steps):
+            dt = step * self._timestep  # within a cycle: the setpoint extrapolated along its own rates
+            p = pos[:, _XYG] + vel[:, _XYG] * dt + 0.5 * acc6[:, _XYG] * dt * dt
+            v = vel[:, _XYG] + acc6[:, _XYG] * dt
+            for m, (a, b) in enumerate(self._pairs):
+                sim.set_mover_targets(
+                    m, p[a], p[b], v[[a, b]], acc6[[a, b]], wrench=extras[m], coupled=bool(coupled[m])
+                )
+            for j, k in enumerate(self._free):
+                sim.set_free_mover_target(j, p[k], v[k], acc6[k], None if free_ff is None else free_ff[j])
+            sim.step(1)
+            if step == 0:
+                for m, pair in enumerate(self._pairs):
+                    wrench[list(pair)] = sim.mover_wrenches(m)
+                if self._free:
+                    wrench[self._free] = sim.free_mover_wrenches()
+        return wrench
+
+    def _setpoint_now(self) -> FloatArray:
+        sim = self._sim
+        six = np.zeros((self._cell.movers, 6))
+        state = sim.get_state()
+        for m, (a, b) in enumerate(self._pairs):
+            six[a, _XYG], six[b, _XYG] = state.setpoints[m, 0], state.setpoints[m, 1]
+        for j, k in enumerate(self._free):
+            six[k, _XYG] = state.free_setpoints[j]
+        six[:, 2] = sim.plant.platform.flight_height
+        return six
+
+
+def open_cell_sim(
+    cell: Cell,
+    start: ArrayLike,
+    products: Mapping[int, Product] | None = None,
+    *,
+    cycle_period: float = 0.001,
+    seed: int = 0,
+    param_set: int = 1,
+    perturbation: float = 0.0,
+    wrench_feedforward: bool = True,
+) -> CellSimBackend:
+    """A :class:`CellSimBackend` of a fresh simulation of ``cell`` (:func:`cell_simulation`)."""
+    sim = cell_simulation(
+        cell, start, products, param_set=param_set, seed=seed, timestep=cycle_period, perturbation=perturbation
+    )
+    return CellSimBackend(sim, cell, cycle_period=cycle_period, wrench_feedforward=wrench_feedforward)

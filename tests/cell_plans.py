@@ -1,0 +1,61 @@
+"""Small whole-cell plans for the K-mover backend tests: MagBot transfers and free-mover lines, padded to one plan."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from magbot6d.cell.plan import Plan
+from magbot6d.geometry import Plant
+from magbot6d.motion.motions import transfer
+from magbot6d.motion.timing import sample_unit_profile, unit_profile
+
+FloatArray = NDArray[np.float64]
+Columns = tuple[FloatArray, FloatArray, FloatArray]
+
+
+def mover_line(
+    start: Sequence[float],
+    end: Sequence[float],
+    plant: Plant,
+    *,
+    period: float = 0.001,
+    speed: float = 0.5,
+    accel: float = 3.0,
+    jerk: float = 50.0,
+) -> Columns:
+    """(n, 1, 6) position, velocity, acceleration of one free mover moving straight from x-y ``start`` to ``end``,
+    rest to rest, jerk-limited (ruckig)."""
+    p0 = np.array([start[0], start[1], plant.platform.flight_height, 0.0, 0.0, 0.0])
+    p1 = np.array([end[0], end[1], plant.platform.flight_height, 0.0, 0.0, 0.0])
+    length = float(np.hypot(*(p1[:2] - p0[:2])))
+    _, profile = unit_profile(speed / length, accel / length, jerk / length, period, "mover line")
+    _, s, ds, dds = sample_unit_profile(profile, period)
+    d = p1 - p0
+    return (p0 + s[:, None] * d)[:, None], (ds[:, None] * d)[:, None], (dds[:, None] * d)[:, None]
+
+
+def magbot_move(start: Sequence[float], end: Sequence[float], plant: Plant, period: float = 0.001) -> Columns:
+    """(n, 2, 6) setpoints of a MagBot's two movers for a platform transfer ``start`` -> ``end`` (m, rad)."""
+    block = transfer(start, end, plant, period=period).to_setpoints(plant)
+    return block.position, block.velocity, block.acceleration
+
+
+def cell_plan(columns: Sequence[Columns], magbots: Sequence[tuple[int, int]], period: float = 0.001) -> Plan:
+    """One plan of the movers' columns side by side (in mover order), each held at rest after its own end."""
+    n = max(len(c[0]) for c in columns)
+
+    def pad(values: FloatArray, rate: bool) -> FloatArray:
+        out = np.repeat(values[-1:], n, axis=0)
+        out[: len(values)] = values
+        if rate:
+            out[len(values) :] = 0.0
+        return out
+
+    pos = np.concatenate([pad(c[0], False) for c in columns], axis=1)
+    vel = np.concatenate([pad(c[1], True) for c in columns], axis=1)
+    acc = np.concatenate([pad(c[2], True) for c in columns], axis=1)
+    pairs = np.array(magbots, dtype=np.intp).reshape(-1, 2)
+    return Plan(np.arange(n) * period, pos, vel, acc, pairs, np.ones((n, len(pairs)), bool), name="cell")

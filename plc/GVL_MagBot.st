@@ -4,7 +4,8 @@
 // src/magbot6d/backends/ads_config.py together.
 {attribute 'qualified_only'}
 VAR_GLOBAL CONSTANT
-    cMovers                 : INT := 2;         // movers driven by one FB_MagBotStream (array bound of the structs)
+    cMovers                 : INT := 2;         // movers per ring row, all driven by one FB_MagBotStream (array bound
+                                                // of the structs); a cell of K movers: K, and K indices in MAIN.aXpuMover
     cBufferSize             : UDINT := 1024;    // setpoints in the ring, a power of two (1 s at 1 ms); [ads] buffer_size
     cLogSize                : UDINT := 1024;    // executed cycles in the state log, a power of two; [ads] log_size
     cHeartbeatTimeoutCycles : UDINT := 200;     // no new heartbeat for this many cycles while streaming -> safe stop
@@ -52,7 +53,8 @@ VAR_GLOBAL CONSTANT
     cFeatureWrench          : UDINT := 1;       // wrench fields are filled
 END_VAR
 VAR_GLOBAL
-    nContractVersion        : UDINT := 2;       // read by Python and `magbot6d doctor`
+    nContractVersion        : UDINT := 3;       // read by Python and `magbot6d doctor`
+    nMovers                 : UDINT := cMovers; // read by Python at connect: must be the cell's number of movers
     aSetpoints              : ARRAY [0..cBufferSize - 1] OF ST_MagBotSetpoint;  // slot = count MOD cBufferSize
     nWriteCount             : UDINT;            // setpoints written in total (Python owns it; wraps at 2^32)
     nHeartbeat              : UDINT;            // Python increments it while it streams

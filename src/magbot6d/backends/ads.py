@@ -33,24 +33,21 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import TracebackType
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from magbot6d.backends.ads_config import (
     FEATURE_WRENCH,
     FLAG_DETACHED,
     FLAG_REST,
     PLC_TO_SI,
-    SETPOINT_DTYPE,
-    SETPOINT_SIZE,
     SI_TO_PLC,
-    STATE_DTYPE,
     STATE_NAMES,
     STATE_SAFE_STOP,
-    STATE_SIZE,
     STATE_STOPPING,
     AdsConfig,
     describe_faults,
@@ -68,6 +65,7 @@ from magbot6d.backends.ads_symbols import symbol_problem as symbol_problem
 from magbot6d.backends.ads_transport import _U32
 from magbot6d.backends.ads_transport import AdsTransport as AdsTransport
 from magbot6d.backends.base import BackendState, FloatArray, SetpointBlock
+from magbot6d.cell.model import Cell
 from magbot6d.errors import BackendError, ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
@@ -118,8 +116,16 @@ class AdsBackend(AdsTransport):
         *,
         plant: Plant = LAB_PLANT,
         config: AdsConfig | None = None,
+        cell: Cell | None = None,
     ) -> None:
+        config = config or AdsConfig()
+        if cell is not None and cell.movers != config.movers:
+            config = replace(config, movers=cell.movers)  # the cell's K is what the PLC must drive
         super().__init__(plc, ip, config)
+        self.cell = cell if cell is not None else Cell(plant, config.movers, ((0, 1),) if config.movers >= 2 else ())
+        """The cell driven: its K movers (one ring row each cycle) and the MagBots the guard checks."""
+        plant = self.cell.plant if cell is not None else plant
+        self._layout = self.config.layout
         self.plant = plant
         self._kin = Kinematics(plant.platform)
         self._dt = self.config.cycle_period
@@ -224,7 +230,7 @@ class AdsBackend(AdsTransport):
             parts: list[tuple[str, int, bytes]] = []
             slot = self._write_count % n
             first = min(take, n - slot)
-            parts.append(("setpoints", slot * SETPOINT_SIZE, records[:first].tobytes()))
+            parts.append(("setpoints", slot * self._layout.setpoint_size, records[:first].tobytes()))
             if first < take:
                 parts.append(("setpoints", 0, records[first:].tobytes()))
             self._write_count += take
@@ -236,7 +242,7 @@ class AdsBackend(AdsTransport):
             self._sum_write(beat, "writing the heartbeat")
 
     def _take(self, count: int) -> np.ndarray:
-        out = np.empty(count, SETPOINT_DTYPE)
+        out = np.empty(count, self._layout.setpoint)
         filled = 0
         while filled < count:
             head = self._queue[0]
@@ -289,7 +295,8 @@ class AdsBackend(AdsTransport):
         previous = self._tail if not empty else None
         actual = None if not empty else np.asarray(st["act"], float)
         if not self._continues_checked(records, empty):
-            self.check_records(records, previous=previous, actual=actual)  # the planned motion, before any encoding
+            coupled = block.coupled_magbots(self.cell.magbot_count)
+            self.check_records(records, previous=previous, actual=actual, coupled=coupled)  # before any encoding
         planned_tail = records[-1].copy()  # the next chunk's steps are checked against the plan, not the encoding
         if block.wrench_feedforward is not None:
             records["acc"] = self._encode(block, block.wrench_feedforward) * SI_TO_PLC
@@ -374,12 +381,13 @@ class AdsBackend(AdsTransport):
             take = min(per_request, self._log_count - start)
             slot = start % m
             first = min(take, m - slot)
-            parts = [("state_log", slot * STATE_SIZE, first * STATE_SIZE)]
+            size = self._layout.state_size
+            parts = [("state_log", slot * size, first * size)]
             if first < take:
-                parts.append(("state_log", 0, (take - first) * STATE_SIZE))
+                parts.append(("state_log", 0, (take - first) * size))
             raw += self._sum_read(parts, "reading the state log")
             start += take
-        entries = np.frombuffer(bytes(raw), STATE_DTYPE)
+        entries = np.frombuffer(bytes(raw), self._layout.state)
         first_seq = int(entries["seq"][0]) if self._last_seq is None else (self._last_seq + 1) % _U32
         expected = (np.arange(len(entries)) + first_seq) % _U32
         if not np.array_equal(entries["seq"].astype(np.int64), expected):
@@ -450,8 +458,6 @@ class AdsBackend(AdsTransport):
                     f"[ads] wrench_feedforward needs the MagBot model (MuJoCo): pip install 'magbot6d[sim]' ({exc})"
                 ) from None
             self._dynamics = MagBotDynamics.from_plant(self.plant)
-        from dataclasses import replace
-
         from magbot6d.motion.feedforward import dynamic_load
 
         assert self.config.drive_kffa is not None  # AdsConfig refuses wrench_feedforward without it
@@ -462,7 +468,7 @@ class AdsBackend(AdsTransport):
         Where it joins the machine (the queued tail, or the movers' actual pose) is checked with its first chunk."""
         self._check_usable()
         records = self.pack(block)
-        self.check_records(records)
+        self.check_records(records, coupled=block.coupled_magbots(self.cell.magbot_count))
         self._checked, self._checked_sent = records, 0
 
     def _advance_checked(self, tail: np.void, count: int) -> None:
@@ -506,7 +512,11 @@ class AdsBackend(AdsTransport):
 
     def pack(self, block: SetpointBlock) -> np.ndarray:
         """Setpoint records in PLC units (mm, deg), seq not yet set."""
-        records = np.zeros(len(block), SETPOINT_DTYPE)
+        if block.mover_count != self.config.movers:
+            raise BackendError(
+                f"a block of {block.mover_count} movers for a PLC that drives {self.config.movers}; nothing was sent"
+            )
+        records = np.zeros(len(block), self._layout.setpoint)
         records["time"] = block.time
         records["pos"] = block.position * SI_TO_PLC
         records["vel"] = block.velocity * SI_TO_PLC
@@ -517,10 +527,25 @@ class AdsBackend(AdsTransport):
         return records
 
     def check_records(
-        self, records: np.ndarray, *, previous: np.void | None = None, actual: FloatArray | None = None
+        self,
+        records: np.ndarray,
+        *,
+        previous: np.void | None = None,
+        actual: FloatArray | None = None,
+        coupled: NDArray[np.bool_] | None = None,
     ) -> None:
-        """Raise BackendError if the setpoints break a mover limit (see the module docstring); PLC units in."""
-        check_setpoints(records, self.plant, self.config, self._kin, previous=previous, actual=actual)
+        """Raise BackendError if the setpoints break a mover limit (see the module docstring); PLC units in.
+        ``coupled``: (N, M) which MagBots ride in each row (None: from the records' FLAG_DETACHED)."""
+        check_setpoints(
+            records,
+            self.plant,
+            self.config,
+            self._kin,
+            previous=previous,
+            actual=actual,
+            magbots=self.cell.magbot_array(),
+            coupled=coupled,
+        )
 
 
 def open_ads_backend(
@@ -529,13 +554,15 @@ def open_ads_backend(
     plant: Plant | None = None,
     plant_path: str | None = None,
     movers: int = 2,
+    cell: Cell | None = None,
 ) -> AdsBackend:
     """The CLI's ``--backend ads --plc AMS_NET_ID [--ip ADDRESS] [--plant FILE]``: config from the plant TOML.
 
-    ``movers``: the cell's K, which the PLC program must drive."""
-    from magbot6d.backends.ads_config import PLC_MOVERS, load_ads_config
+    ``movers``: the cell's K, which the PLC program must drive (its ``GVL_MagBot.nMovers``, checked at connect);
+    ``cell``: the whole cell (its movers and MagBots for the guard; overrides ``movers`` and ``plant``)."""
+    from magbot6d.backends.ads_config import load_ads_config
 
-    if movers != PLC_MOVERS:
-        raise ConfigError(f"the ADS backend drives {PLC_MOVERS} movers, not a cell of {movers}")
-
-    return AdsBackend(plc, ip, plant=plant or LAB_PLANT, config=load_ads_config(plant_path))
+    config = load_ads_config(plant_path)
+    if cell is None and movers != config.movers:
+        config = replace(config, movers=movers)
+    return AdsBackend(plc, ip, plant=plant or LAB_PLANT, config=config, cell=cell)

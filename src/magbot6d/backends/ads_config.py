@@ -14,6 +14,7 @@ The ``[ads]`` table (every key optional; the defaults below match the shipped PL
     cycle_time_ms = 1.0                # PLC task cycle = one setpoint; must equal the task's cycle time
     buffer_size = 1024                 # setpoints in the PLC ring (a power of two); = GVL_MagBot.cBufferSize
     log_size = 1024                    # states in the PLC state log (a power of two); = GVL_MagBot.cLogSize
+    movers = 2                         # movers per ring row (the cell's K); = GVL_MagBot.cMovers
     max_request_bytes = 65536          # largest payload of one ADS request
     watchdog_ms = 200                  # no fresh PLC state for this long: stop, request safe stop, raise
     heartbeat_period_ms = 20           # how often Python increments the heartbeat (PLC times out at 200 ms)
@@ -34,6 +35,7 @@ The ``[ads]`` table (every key optional; the defaults below match the shipped PL
     status = "GVL_MagBot.stStatus"             # ST_MagBotStatus, PLC writes
     state_log = "GVL_MagBot.aStateLog"         # ARRAY [0..log_size-1] OF ST_MagBotState, PLC writes
     version = "GVL_MagBot.nContractVersion"    # UDINT, the PLC program's contract version
+    movers = "GVL_MagBot.nMovers"              # UDINT, the PLC program's movers per ring row (cMovers)
     online_change = "TwinCAT_SystemInfoVarList._AppInfo.OnlineChangeCnt"   # UDINT, TwinCAT's online change count
     imu = "GVL_MagBot.stImu"                   # ST_MagBotImu, optional: platform tilt from an IMU (calibration)
 """
@@ -51,42 +53,101 @@ import numpy as np
 
 from magbot6d.errors import ConfigError
 
-PLC_CONTRACT_VERSION = 2
-"""Version of the Python/PLC contract (layouts, symbols, commands); ``GVL_MagBot.nContractVersion`` must equal it."""
+PLC_CONTRACT_VERSION = 3
+"""Version of the Python/PLC contract (layouts, symbols, commands); ``GVL_MagBot.nContractVersion`` must equal it.
+Version 3: K movers per ring row (``GVL_MagBot.cMovers``, served as ``nMovers``)."""
 
 # ---------------------------------------------------------------------------------------------- binary layout
 # All structs hold 8-byte fields first, then an even number of 4-byte fields, so their layout is the same under
-# every TwinCAT pack mode (no padding anywhere). ARRAY [1..2, 1..6] OF LREAL is row-major: mover, then axis.
+# every TwinCAT pack mode (no padding anywhere). ARRAY [1..K, 1..6] OF LREAL is row-major: mover, then axis.
 
-_POSE = ("<f8", (2, 6))
 
-SETPOINT_DTYPE = np.dtype(
-    [("time", "<f8"), ("pos", *_POSE), ("vel", *_POSE), ("acc", *_POSE), ("seq", "<u4"), ("flags", "<u4")]
-)
-"""ST_MagBotSetpoint: time s; pos mm/deg; vel mm/s, deg/s; acc mm/s^2, deg/s^2; seq = running number from 1."""
+def _pose(movers: int) -> tuple[str, tuple[int, int]]:
+    return ("<f8", (movers, 6))
 
-STATE_DTYPE = np.dtype(
-    [("time", "<f8"), ("act", *_POSE), ("set", *_POSE), ("wrench", *_POSE), ("cycle", "<u4"), ("seq", "<u4")]
-)
-"""ST_MagBotState: one executed cycle; act/set mm/deg; wrench N, Nm; cycle = PLC cycle; seq of the setpoint."""
 
-STATUS_DTYPE = np.dtype(
-    [
-        ("time", "<f8"),
-        ("act", *_POSE),
-        ("set", *_POSE),
-        ("wrench", *_POSE),
-        ("cycle", "<u4"),
-        ("read_count", "<u4"),
-        ("log_count", "<u4"),
-        ("state", "<u4"),
-        ("fault", "<u4"),
-        ("underruns", "<u4"),
-        ("heartbeat_echo", "<u4"),
-        ("features", "<u4"),
-    ]
-)
-"""ST_MagBotStatus: the PLC's live status, read by Python each poll."""
+def _layout_dtypes(movers: int) -> tuple[np.dtype, np.dtype, np.dtype]:
+    pose = _pose(movers)
+    setpoint = np.dtype(
+        [("time", "<f8"), ("pos", *pose), ("vel", *pose), ("acc", *pose), ("seq", "<u4"), ("flags", "<u4")]
+    )
+    state = np.dtype(
+        [("time", "<f8"), ("act", *pose), ("set", *pose), ("wrench", *pose), ("cycle", "<u4"), ("seq", "<u4")]
+    )
+    status = np.dtype(
+        [
+            ("time", "<f8"),
+            ("act", *pose),
+            ("set", *pose),
+            ("wrench", *pose),
+            ("cycle", "<u4"),
+            ("read_count", "<u4"),
+            ("log_count", "<u4"),
+            ("state", "<u4"),
+            ("fault", "<u4"),
+            ("underruns", "<u4"),
+            ("heartbeat_echo", "<u4"),
+            ("features", "<u4"),
+        ]
+    )
+    return setpoint, state, status
+
+
+MAX_MOVERS = 64
+"""Most movers one PLC stream may drive (GVL_MagBot.cMovers; a Planar group has at most a few dozen)."""
+
+
+@dataclass(frozen=True)
+class PlcLayout:
+    """The binary layout of the contract's structs for a PLC program of ``movers`` movers (GVL_MagBot.cMovers).
+
+    Every ``[1..cMovers, 1..6]`` field is ``movers`` x 6 LREAL, row-major (mover, then axis): one ring row holds
+    all movers' setpoints of one cycle.
+    """
+
+    movers: int
+    setpoint: np.dtype
+    """ST_MagBotSetpoint: time s; pos mm/deg; vel mm/s, deg/s; acc mm/s^2, deg/s^2; seq = running number from 1."""
+    state: np.dtype
+    """ST_MagBotState: one executed cycle; act/set mm/deg; wrench N, Nm; cycle = PLC cycle; seq of the setpoint."""
+    status: np.dtype
+    """ST_MagBotStatus: the PLC's live status, read by Python each poll."""
+
+    @property
+    def setpoint_size(self) -> int:
+        return int(self.setpoint.itemsize)  # 8 + 3 * 48 K + 8 bytes
+
+    @property
+    def state_size(self) -> int:
+        return int(self.state.itemsize)  # 8 + 3 * 48 K + 8 bytes
+
+    @property
+    def status_size(self) -> int:
+        return int(self.status.itemsize)  # 8 + 3 * 48 K + 32 bytes
+
+
+_LAYOUTS: dict[int, PlcLayout] = {}
+
+
+def plc_layout(movers: int) -> PlcLayout:
+    """The contract's layout for ``movers`` movers (1 .. :data:`MAX_MOVERS`)."""
+    if isinstance(movers, bool) or not isinstance(movers, int | np.integer) or not 1 <= int(movers) <= MAX_MOVERS:
+        raise ConfigError(f"a PLC stream drives 1..{MAX_MOVERS} movers ([ads] movers), got {movers!r}")
+    k = int(movers)
+    if k not in _LAYOUTS:
+        _LAYOUTS[k] = PlcLayout(k, *_layout_dtypes(k))
+    return _LAYOUTS[k]
+
+
+PLC_MOVERS = 2
+"""GVL_MagBot.cMovers as shipped: the paper's MagBot on two movers (``[ads] movers`` for another cell)."""
+_DEFAULT = plc_layout(PLC_MOVERS)
+SETPOINT_DTYPE = _DEFAULT.setpoint
+"""ST_MagBotSetpoint of the shipped two-mover program (:func:`plc_layout` for K movers)."""
+STATE_DTYPE = _DEFAULT.state
+"""ST_MagBotState of the shipped two-mover program."""
+STATUS_DTYPE = _DEFAULT.status
+"""ST_MagBotStatus of the shipped two-mover program."""
 
 SETPOINT_SIZE = SETPOINT_DTYPE.itemsize  # 304 bytes
 STATE_SIZE = STATE_DTYPE.itemsize  # 304 bytes
@@ -131,8 +192,6 @@ FAULT_TEXT = {
 
 # The PLC's own setpoint check (FB_MagBotStream.M_SetpointOk), the last line of defence behind Python's check;
 # GVL_MagBot's constants of the same meaning (tests/test_ads_plc_st.py compares them).
-PLC_MOVERS = 2
-"""GVL_MagBot.cMovers: movers per stream (the array bound of every (movers, 6) field)."""
 PLC_MAX_VELOCITY_MM_S = 2000.0
 """GVL_MagBot.cMaxVelocity: x-y speed limit of the PLC's check (x, y, z per axis for the step), mm/s."""
 PLC_MAX_VELOCITY_DEG_S = 360.0
@@ -193,6 +252,8 @@ class AdsSymbols:
     """ARRAY [0..log_size-1] OF ST_MagBotState, one entry per executed setpoint."""
     version: str = "GVL_MagBot.nContractVersion"
     """UDINT: the PLC program's contract version."""
+    movers: str = "GVL_MagBot.nMovers"
+    """UDINT: the PLC program's number of movers per ring row (GVL_MagBot.cMovers), checked against ``[ads] movers``."""
     imu: str = "GVL_MagBot.stImu"
     """ST_MagBotImu, optional: the platform tilt from an IMU wired to the PLC (gear-ratio calibration). Only looked
     up when a study asks for it; a PLC without an IMU leaves it out."""
@@ -221,6 +282,8 @@ class AdsConfig:
     """Setpoint ring size (GVL_MagBot.cBufferSize); a power of two, see :func:`check_ring_size`."""
     log_size: int = 1024
     """State log size (GVL_MagBot.cLogSize); a power of two."""
+    movers: int = PLC_MOVERS
+    """Movers per ring row (GVL_MagBot.cMovers): the cell's K; the PLC's ``nMovers`` must equal it."""
     max_request_bytes: int = 65536
     """Largest payload of one ADS request, bytes."""
     watchdog_ms: float = 200.0
@@ -251,7 +314,7 @@ class AdsConfig:
     """PLC symbol names."""
 
     def __post_init__(self) -> None:
-        for name in ("timeout_ms", "buffer_size", "log_size", "max_request_bytes", "port"):
+        for name in ("timeout_ms", "buffer_size", "log_size", "max_request_bytes", "port", "movers"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
                 raise ConfigError(f"[ads] {name} must be a positive integer, got {value!r}")
@@ -272,8 +335,9 @@ class AdsConfig:
         check_ring_size(self.log_size, "log_size")
         if self.limit_margin < 1.0:
             raise ConfigError(f"[ads] limit_margin must be >= 1 (a factor on the limits), got {self.limit_margin}")
-        if self.max_request_bytes < SETPOINT_SIZE + 64:
-            raise ConfigError(f"[ads] max_request_bytes must hold one setpoint ({SETPOINT_SIZE} bytes) and headers")
+        size = self.layout.setpoint_size  # also checks movers
+        if self.max_request_bytes < size + 64:
+            raise ConfigError(f"[ads] max_request_bytes must hold one setpoint ({size} bytes) and headers")
         if self.ams_net_id is not None:
             check_net_id(self.ams_net_id, "[ads] ams_net_id")
         if self.local_net_id is not None:
@@ -309,30 +373,41 @@ class AdsConfig:
         return self.cycle_time_ms * 1e-3
 
     @property
+    def layout(self) -> PlcLayout:
+        """The structs' layout for :attr:`movers` movers."""
+        return plc_layout(self.movers)
+
+    @property
     def setpoints_per_request(self) -> int:
         """Setpoints that fit in one ADS request (room left for the sum-write headers)."""
-        return max(1, (self.max_request_bytes - 64) // SETPOINT_SIZE)
+        return max(1, (self.max_request_bytes - 64) // self.layout.setpoint_size)
 
     @property
     def states_per_request(self) -> int:
         """Log entries that fit in one ADS read."""
-        return max(1, (self.max_request_bytes - 64) // STATE_SIZE)
+        return max(1, (self.max_request_bytes - 64) // self.layout.state_size)
 
     def expected_symbols(self) -> dict[str, tuple[str, int, str]]:
         """TOML key -> (symbol name, size in bytes, expected PLC type name)."""
         s = self.symbols
+        layout = self.layout
         return {
             "setpoints": (
                 s.setpoints,
-                self.buffer_size * SETPOINT_SIZE,
+                self.buffer_size * layout.setpoint_size,
                 f"ARRAY [0..{self.buffer_size - 1}] OF ST_MagBotSetpoint",
             ),
             "write_count": (s.write_count, 4, "UDINT"),
             "heartbeat": (s.heartbeat, 4, "UDINT"),
             "command": (s.command, 4, "UDINT"),
-            "status": (s.status, STATUS_SIZE, "ST_MagBotStatus"),
-            "state_log": (s.state_log, self.log_size * STATE_SIZE, f"ARRAY [0..{self.log_size - 1}] OF ST_MagBotState"),
+            "status": (s.status, layout.status_size, "ST_MagBotStatus"),
+            "state_log": (
+                s.state_log,
+                self.log_size * layout.state_size,
+                f"ARRAY [0..{self.log_size - 1}] OF ST_MagBotState",
+            ),
             "version": (s.version, 4, "UDINT"),
+            "movers": (s.movers, 4, "UDINT"),
             "online_change": (s.online_change, 4, "UDINT"),
         }
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from magbot6d.backends.ads_config import FLAG_DETACHED, PLC_TO_SI, AdsConfig
 from magbot6d.backends.base import FloatArray
@@ -25,11 +26,15 @@ def check_setpoints(
     *,
     previous: np.void | None = None,
     actual: FloatArray | None = None,
+    magbots: NDArray[np.intp] | None = None,
+    coupled: NDArray[np.bool_] | None = None,
 ) -> None:
     """The one guard (:func:`magbot6d.motion.guard.check_plan`) on packed records (PLC units: mm, deg), as
     :class:`AdsBackend` runs it on every chunk before it is queued: every row, joined to the ``previous`` record
     queued, and the first row against the movers' ``actual`` pose when the ring is empty. Rows flagged
     :data:`FLAG_DETACHED` are movers without the MagBot (docking): checked as movers alone, not as a MagBot pose.
+    ``magbots``: (M, 2) the cell's MagBots (default the one MagBot on movers 0 and 1); ``coupled``: (N, M) which of
+    them ride in each row (default: all but in rows flagged :data:`FLAG_DETACHED`).
 
     Raises BackendError naming the row (``setpoint i``), its time and the guard's message; nothing is sent.
     """
@@ -44,7 +49,10 @@ def check_setpoints(
     acc = np.asarray(records["acc"], float) * PLC_TO_SI
     # the PLC executes one record per cycle whatever time it carries: the guard checks that timing
     t = np.asarray(float(records["time"][0]) + config.cycle_period * np.arange(len(records)), dtype=np.float64)
-    coupled = ((records["flags"] & FLAG_DETACHED) == 0).reshape(-1, 1)
+    pairs = np.array([[0, 1]], dtype=np.intp) if magbots is None else np.asarray(magbots, np.intp).reshape(-1, 2)
+    if coupled is None:
+        attached = (records["flags"] & FLAG_DETACHED) == 0
+        coupled = np.repeat(attached.reshape(-1, 1), len(pairs), axis=1)
 
     def fail(message: str, when: float | None) -> BackendError:
         index = 0 if when is None else round((when - float(t[0])) / config.cycle_period)
@@ -54,7 +62,7 @@ def check_setpoints(
         )
 
     try:
-        plan = Plan(t, pos, vel, acc, np.array([[0, 1]]), coupled, name="ADS chunk")
+        plan = Plan(t, pos, vel, acc, pairs, coupled, name="ADS chunk")
         prev = None
         if previous is not None:
             prev = tuple(np.asarray(previous[key], float) * PLC_TO_SI for key in ("pos", "vel", "acc"))

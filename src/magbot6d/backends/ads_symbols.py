@@ -19,7 +19,7 @@ except ImportError as _exc:  # pragma: no cover - depends on the installation
         f"the ADS backend needs pyads ({_exc}); install it with: pip install 'magbot6d[hardware]'"
     ) from None
 
-from magbot6d.backends.ads_config import SETPOINT_SIZE, STATE_SIZE, AdsConfig
+from magbot6d.backends.ads_config import AdsConfig
 from magbot6d.backends.base import FloatArray
 
 _TIMEOUT_CODES = {0x745, 0x746, 0x747, 0x748, 0x749, 6, 7, 0x18, 0x19}
@@ -87,11 +87,12 @@ def symbol_problem(config: AdsConfig, key: str, symbol: ResolvedSymbol) -> str |
     """What is wrong with a resolved symbol against the contract, in words (None if nothing)."""
     name, size, type_name = {**config.expected_symbols(), **config.optional_symbols()}[key]
     if symbol.size != size:
+        layout = config.layout
         hint = {
-            "setpoints": f" (buffer_size = {config.buffer_size} setpoints of {SETPOINT_SIZE} bytes; set "
-            "[ads] buffer_size to the PLC's GVL_MagBot.cBufferSize)",
-            "state_log": f" (log_size = {config.log_size} entries of {STATE_SIZE} bytes; set [ads] log_size to "
-            "the PLC's GVL_MagBot.cLogSize)",
+            "setpoints": f" (buffer_size = {config.buffer_size} setpoints of {layout.setpoint_size} bytes for "
+            f"{config.movers} movers; set [ads] buffer_size to the PLC's GVL_MagBot.cBufferSize)",
+            "state_log": f" (log_size = {config.log_size} entries of {layout.state_size} bytes for "
+            f"{config.movers} movers; set [ads] log_size to the PLC's GVL_MagBot.cLogSize)",
         }.get(key, "")
         return (
             f"PLC symbol {name} ([ads.symbols] {key}) has {symbol.size} bytes, the contract needs {size}"

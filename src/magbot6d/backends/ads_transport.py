@@ -40,8 +40,6 @@ from magbot6d.backends.ads_config import (
     STATE_STARTING,
     STATE_STOPPING,
     STATE_STREAMING,
-    STATUS_DTYPE,
-    STATUS_SIZE,
     AdsConfig,
     check_net_id,
 )
@@ -133,10 +131,14 @@ class AdsTransport:
         self._arm()
 
     def _resolve_symbols(self) -> None:
-        """Look every contract symbol up (index group, offset, size, type), check it and the contract version."""
+        """Look every contract symbol up (index group, offset, size, type), check it, the contract version and the
+        PLC's number of movers (before the sizes that depend on it)."""
         cfg = self.config
         resolved: dict[str, ResolvedSymbol] = {}
-        for key, (name, _size, _type) in cfg.expected_symbols().items():
+        self._sym = resolved  # filled as the symbols resolve: the version and the movers are read on the way
+        expected = cfg.expected_symbols()
+        for key in ("version", "movers", *(k for k in expected if k not in ("version", "movers"))):
+            name = expected[key][0]
             try:
                 symbol = resolve_symbol(self._conn, key, name)
             except pyads.ADSError as exc:
@@ -152,17 +154,25 @@ class AdsTransport:
             if problem:
                 raise BackendError(problem)
             resolved[key] = symbol
+            if key == "version":
+                version = self._read_u32("version")
+                if version != PLC_CONTRACT_VERSION:
+                    raise BackendError(
+                        f"the PLC program speaks contract version {version}, this magbot6d speaks "
+                        f"{PLC_CONTRACT_VERSION}; download the PLC project shipped with this magbot6d (plc/)"
+                    )
+            elif key == "movers":
+                movers = self._read_u32("movers")
+                if movers != cfg.movers:
+                    raise BackendError(
+                        f"the PLC program drives {movers} movers per cycle (GVL_MagBot.cMovers), this cell has "
+                        f"{cfg.movers}; set cMovers to {cfg.movers} in plc/GVL_MagBot.st (and MAIN.aXpuMover) and "
+                        f"download it, or open the backend for a cell of {movers} movers ([ads] movers)"
+                    )
         # the PLC's symbol version: +1 with every download of a program (ADSIGRP_SYM_VERSION, 1 byte)
         resolved["symbol_version"] = ResolvedSymbol(
             "symbol_version", "<ADS symbol version>", ADSIGRP_SYM_VERSION, 0, 1, "USINT"
         )
-        self._sym = resolved  # the optional IMU symbol is looked up again on its next use
-        version = self._read_u32("version")
-        if version != PLC_CONTRACT_VERSION:
-            raise BackendError(
-                f"the PLC program speaks contract version {version}, this magbot6d speaks "
-                f"{PLC_CONTRACT_VERSION}; download the PLC project shipped with this magbot6d (plc/)"
-            )
 
     def _read_program_id(self) -> tuple[int, int]:
         """(online change count, symbol version): what changes when the PLC program is changed or replaced."""
@@ -374,7 +384,7 @@ class AdsTransport:
         """The PLC's status, read together with the program's counters (one request); a changed program is
         handled (:meth:`_program_changed`) before anything else is read or written, and before an error of the
         status read itself is taken for more than a stale offset."""
-        parts = (("online_change", 4), ("symbol_version", 1), ("status", STATUS_SIZE))
+        parts = (("online_change", 4), ("symbol_version", 1), ("status", self.config.layout.status_size))
         requests = (SAdsSumRequest * len(parts))()
         for i, (key, size) in enumerate(parts):
             sym = self._sym[key]
@@ -403,7 +413,8 @@ class AdsTransport:
             raise self._latch(
                 f"ADS error 0x{int(errors[bad]):x} while reading the status ({self._sym[parts[bad][0]].name})"
             )
-        return np.frombuffer(data[5 : 5 + STATUS_SIZE], STATUS_DTYPE, 1)[0]
+        layout = self.config.layout
+        return np.frombuffer(data[5 : 5 + layout.status_size], layout.status, 1)[0]
 
     # ------------------------------------------------------------------ faults
     def _latch(self, message: str) -> BackendError:

@@ -34,8 +34,9 @@ class PlantModel(Protocol):
     def execute(
         self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
     ) -> tuple[FloatArray, FloatArray | None]:
-        """Apply one cycle's setpoints ((2, 6) each) for ``period`` s; return the actual mover poses (2, 6) and the
-        controllers' wrenches (2, 6) (N, Nm; None where the model has none) that the PLC reads in this cycle (a
+        """Apply one cycle's setpoints ((K, 6) each, K the PLC's movers) for ``period`` s; return the actual mover poses
+        (K, 6) and the controllers' wrenches (K, 6) (N, Nm; None where the model has none) that the PLC reads in this
+        cycle (a
         physical plant: its state at the start of the cycle). Called every cycle, also while the movers hold (the
         last setpoint with zero rates)."""
         ...
@@ -55,7 +56,7 @@ class EchoModel:
     def execute(
         self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
     ) -> tuple[FloatArray, FloatArray | None]:
-        wrench = np.zeros((2, 6))
+        wrench = np.zeros(np.shape(position))
         wrench[:, 2] = self.load_z
         return np.array(position, dtype=float), wrench
 
@@ -76,7 +77,7 @@ class EmulatedDriver:
     reject_start: bool
     mover_enabled: list[bool]
     driver_error: int
-    brakes: list[tuple[int, str, tuple[float, float]]]
+    brakes: list[tuple[int, str, tuple[float, ...]]]
     _sym: dict[str, PlcSymbol]
     _imu: Any
     _sent: bool
@@ -100,7 +101,7 @@ class EmulatedDriver:
         (FAULT_DRIVER)."""
         p0, v0 = self._last_pos.copy(), self._last_vel.copy()
         times = []
-        for j in range(2):
+        for j in range(len(p0)):
             t = max(
                 float(np.hypot(v0[j, 0], v0[j, 1])) / self._brake_decel,
                 abs(float(v0[j, 2])) / self._brake_decel,
@@ -110,7 +111,7 @@ class EmulatedDriver:
         count = max(1, math.ceil(max(times) / self.cycle_period - 1e-9))
         samples = []
         for k in range(1, count + 1):
-            pos, vel = p0.copy(), np.zeros((2, 6))
+            pos, vel = p0.copy(), np.zeros_like(p0)
             for j, ramp in enumerate(times):
                 if ramp > 0.0:
                     t = min(k * self.cycle_period, ramp)
@@ -118,7 +119,7 @@ class EmulatedDriver:
                     vel[j] = v0[j] * (1.0 - t / ramp)
             samples.append((pos, vel))
         self._braking = samples
-        self.brakes.append((int(self.status["cycle"]), why, (times[0], times[1])))
+        self.brakes.append((int(self.status["cycle"]), why, tuple(times)))
         self._external = False
         self.driver_error = DRIVER_ERROR_BRAKED
 

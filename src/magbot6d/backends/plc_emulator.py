@@ -170,7 +170,8 @@ class PlcEmulator(StreamStateMachine):
 
     Args:
         config: the contract to serve (symbol names, buffer and log sizes, cycle time).
-        initial_pose: (2, 6) initial actual mover poses, m and rad (default: movers 300 mm apart, 1 mm high).
+        initial_pose: (K, 6) initial actual mover poses, m and rad (K = ``config.movers``, the PLC program's
+            GVL_MagBot.cMovers; default for the paper's two: movers 300 mm apart, 1 mm high).
         heartbeat_timeout_s: PLC-side heartbeat timeout while streaming (GVL_MagBot.cHeartbeatTimeout).
         version: the contract version the emulated program reports.
         wrench: whether the PLC exposes controller wrenches (what ``model`` returns; the stock model: a constant
@@ -234,14 +235,21 @@ class PlcEmulator(StreamStateMachine):
         self._imu = np.zeros(1, IMU_DTYPE)[0]
         self._sent = False
         n = self.config.buffer_size
-        self.setpoints = np.zeros(n, SETPOINT_DTYPE)
+        self.movers = int(self.config.movers)
+        """K, the movers the emulated program drives per ring row (GVL_MagBot.cMovers, served as nMovers)."""
+        self._layout = self.config.layout
+        self.setpoints = np.zeros(n, self._layout.setpoint)
         self._version_value = version
         self._write_u32("version", version)
-        pose = np.zeros((2, 6)) if initial_pose is None else np.asarray(initial_pose, float).reshape(2, 6)
+        self._write_u32("movers", self.movers)
+        k = self.movers
+        if initial_pose is None and k != 2:
+            raise ValueError(f"an emulator of {k} movers needs their initial_pose, ({k}, 6)")
+        pose = np.zeros((2, 6)) if initial_pose is None else np.asarray(initial_pose, float).reshape(k, 6)
         if initial_pose is None:
             pose[0, :3] = (0.33, 0.36, 0.001)
             pose[1, :3] = (0.63, 0.36, 0.001)
-        self.status = np.zeros(1, STATUS_DTYPE)[0]
+        self.status = np.zeros(1, self._layout.status)[0]
         self.status["act"] = pose * SI_TO_PLC
         self.status["set"] = self.status["act"]
         self.status["features"] = FEATURE_WRENCH if wrench else 0
@@ -255,7 +263,7 @@ class PlcEmulator(StreamStateMachine):
         self._out: tuple[Any, Any, Any] | None = None
         self._stop_after = False
         self._pending_log: np.void | None = None
-        self.mover_enabled = [True, True]
+        self.mover_enabled = [True] * k
         """The emulated movers' Planar state is Enabled (False: a start is refused before it is sent)."""
         self.reject_start = False
         """The emulated driver rejects StartExternalSetpointGeneration (e.g. another command still active)."""
@@ -272,7 +280,7 @@ class PlcEmulator(StreamStateMachine):
         self._check_start_step = self._check_step + np.array(
             [PLC_START_TOLERANCE_MM] * 3 + [PLC_START_TOLERANCE_DEG] * 3
         )
-        self.brakes: list[tuple[int, str, tuple[float, float]]] = []
+        self.brakes: list[tuple[int, str, tuple[float, ...]]] = []
         """(PLC cycle, why, each mover's braking time in s) of every cycle in which the movers were left without a
         setpoint and braked on their own (TF5430's reaction); the emulated PLC program never does this, the list
         guards that."""
@@ -281,8 +289,8 @@ class PlcEmulator(StreamStateMachine):
         self._brake_decel = LAB_PLANT.mover.acceleration_max * 1e3  # mm/s^2, the movers' own maximum
         self._brake_decel_rot = math.degrees(LAB_PLANT.mover.yaw_acceleration_max)  # deg/s^2
         self._last_pos = np.array(self.status["act"], float)
-        self._last_vel = np.zeros((2, 6))
-        self._ramp: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.empty((0, 2, 6)),) * 3
+        self._last_vel = np.zeros((k, 6))
+        self._ramp: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.empty((0, k, 6)),) * 3
         self._ramp_step = 0
         self.stop_ramps: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
         """Each safe stop's ramp: (pos, vel, acc) per cycle in PLC units (mm, deg)."""

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from magbot6d.plc import st_sources
+from magbot6d.plc import st_sources, st_sources_for_movers
 from magbot6d.plc.interpreter import Elementary, Pointer, StProgram, StructType, StructValue, to_plain
 
 COMMAND_MODE_IDLE = 0
@@ -271,9 +271,13 @@ class StHarness:
     Args:
         plc: the folder with the ``.st`` sources (default: the repository's ``plc/``).
         initial: (movers, 6) initial mover poses, mm and deg.
+        movers: run the program configured for this many movers per ring row
+            (:func:`magbot6d.plc.st_sources_for_movers`); None: the sources as they are.
     """
 
-    def __init__(self, plc: str | Path | None = None, *, initial: Any = None, xpu_every: int = 10) -> None:
+    def __init__(
+        self, plc: str | Path | None = None, *, initial: Any = None, xpu_every: int = 10, movers: int | None = None
+    ) -> None:
         self.driver = XPlanarDriver()
         self.xpu = XpuStub()
         self.environments: list[EnvironmentStub] = []
@@ -287,7 +291,7 @@ class StHarness:
             return env
 
         self.program = StProgram(
-            st_sources(plc),
+            st_sources(plc) if movers is None else st_sources_for_movers(movers, plc),
             natives={
                 "MC_PlanarMover": lambda: Mover(self.driver),
                 "MC_PlanarFeedback": Feedback,
@@ -448,25 +452,22 @@ class StEngine:
     time: the functional path of the code that goes to the machine, over real ADS."""
 
     def __init__(self, emulator: Any, plc: str | Path | None = None) -> None:
-        from magbot6d.backends.ads_config import SETPOINT_DTYPE
-
         self.emulator = emulator
-        self.harness = StHarness(plc, initial=np.asarray(emulator.status["act"], float))
-        self._setpoint_dtype = SETPOINT_DTYPE
+        movers = int(emulator.config.movers)
+        self.harness = StHarness(
+            plc, initial=np.asarray(emulator.status["act"], float), movers=None if movers == 2 else movers
+        )
+        self._layout = emulator.config.layout
         self._imu_counter = 0
         gvl = self.harness.gvl
         gvl["nContractVersion"] = emulator.read_u32("version") if "version" in emulator._sym else 0
+        emulator._write_u32("movers", int(gvl["nMovers"]))  # the program's own count, as a PLC serves it
 
     def cycle(self) -> None:
-        from magbot6d.backends.ads_config import (
-            PLC_TO_SI,
-            SETPOINT_SIZE,
-            SI_TO_PLC,
-            STATE_DTYPE,
-            STATE_SIZE,
-            STATUS_DTYPE,
-            STATUS_SIZE,
-        )
+        from magbot6d.backends.ads_config import PLC_TO_SI, SI_TO_PLC
+
+        layout = self._layout
+        setpoint_size, state_size, status_size = layout.setpoint_size, layout.state_size, layout.status_size
 
         emu, h, gvl = self.emulator, self.harness, self.harness.gvl
         image, sym = emu.memory.image, emu._sym
@@ -476,8 +477,8 @@ class StEngine:
         read_count = int(status["nReadCount"])
         size = int(gvl["cBufferSize"])
         slot = read_count % size
-        base = sym["setpoints"].offset + slot * SETPOINT_SIZE
-        record = np.frombuffer(image, self._setpoint_dtype, 1, base)[0].copy()
+        base = sym["setpoints"].offset + slot * setpoint_size
+        record = np.frombuffer(image, layout.setpoint, 1, base)[0].copy()
         from_record(gvl["aSetpoints"].data[slot], record)
         if "imu" in sym:
             tilt = emu.model.imu()
@@ -513,15 +514,15 @@ class StEngine:
         if int(status["nReadCount"]) != read_count and len(emu.executed) < emu.max_executed:
             emu.executed.append(record)
         # back into the image: the status, the new log entries, the IMU
-        emu.status = to_record(status, STATUS_DTYPE)
+        emu.status = to_record(status, layout.status)
         base = sym["status"].offset
-        image[base : base + STATUS_SIZE] = emu.status.tobytes()
+        image[base : base + status_size] = emu.status.tobytes()
         log_size = int(gvl["cLogSize"])
         log = gvl["aStateLog"].data
         for k in range(log_before, log_before + (int(status["nLogCount"]) - log_before) % (1 << 32)):
-            entry = to_record(log[k % log_size], STATE_DTYPE)
-            base = sym["state_log"].offset + (k % log_size) * STATE_SIZE
-            image[base : base + STATE_SIZE] = entry.tobytes()
+            entry = to_record(log[k % log_size], layout.state)
+            base = sym["state_log"].offset + (k % log_size) * state_size
+            image[base : base + state_size] = entry.tobytes()
         if "imu" in sym:
             from magbot6d.backends.ads_config import IMU_DTYPE, IMU_SIZE
 

@@ -28,19 +28,15 @@ from magbot6d.backends.ads_config import (
     FLAG_REST,
     PLC_FINITE_LIMIT,
     PLC_MAX_RAMP_TIME,
-    SETPOINT_DTYPE,
-    SETPOINT_SIZE,
-    STATE_DTYPE,
     STATE_IDLE,
     STATE_SAFE_STOP,
-    STATE_SIZE,
     STATE_STARTING,
     STATE_STOPPING,
     STATE_STREAMING,
-    STATUS_SIZE,
     STOP_DECEL_DEG_S2,
     STOP_DECEL_MM_S2,
     AdsConfig,
+    PlcLayout,
 )
 from magbot6d.backends.plc_driver import _U32, EmulatedDriver
 
@@ -50,6 +46,8 @@ class StreamStateMachine(EmulatedDriver):
     holds the state declared here)."""
 
     config: AdsConfig
+    movers: int
+    _layout: PlcLayout
     heartbeat_timeout_cycles: int
     executed: list[np.void]
     max_executed: int
@@ -85,9 +83,8 @@ class StreamStateMachine(EmulatedDriver):
 
     def _write_status(self) -> None:
         if "status" in self._sym:
-            self.memory.image[self._sym["status"].offset : self._sym["status"].offset + STATUS_SIZE] = (
-                self.status.tobytes()
-            )
+            base = self._sym["status"].offset
+            self.memory.image[base : base + self._layout.status_size] = self.status.tobytes()
 
     # ------------------------------------------------------------------ the stream state machine
     def _safe_stop(self, fault: int) -> None:
@@ -119,7 +116,8 @@ class StreamStateMachine(EmulatedDriver):
             self.status["state"] = STATE_SAFE_STOP
 
     def _hold(self) -> None:
-        self._out = (self._last_pos.copy(), np.zeros((2, 6)), np.zeros((2, 6)))
+        zero = np.zeros((self.movers, 6))
+        self._out = (self._last_pos.copy(), zero, zero.copy())
 
     def _cycle(self) -> None:
         """One PLC cycle (MAIN): the stream state machine, its setpoint and stop (M_Output), then the driver."""
@@ -147,19 +145,20 @@ class StreamStateMachine(EmulatedDriver):
         elif self._braking:  # the movers brake on their own (see _brake)
             pos, vel = self._braking.pop(0)
             self._braked_at = pos
-            self._drive(pos, vel, np.zeros((2, 6)))
+            self._drive(pos, vel, np.zeros((self.movers, 6)))
         else:  # the driver holds the movers where they are (where they braked to, after a brake)
             held = np.asarray(self.status["set"] if self._braked_at is None else self._braked_at, float)
-            self._drive(held, np.zeros((2, 6)), np.zeros((2, 6)))
+            self._drive(held, np.zeros((self.movers, 6)), np.zeros((self.movers, 6)))
         self._write_imu()
 
     def _setpoint_ok(self, record: np.void) -> bool:
         """FB_MagBotStream.M_SetpointOk: finite, within the PLC's velocity limits, no step beyond one cycle's
         worth from the last setpoint sent (or, for a stream's first, from the actual pose)."""
-        values = np.frombuffer(record.tobytes(), "<f8", 37)  # fTime, aPos, aVel, aAcc
+        k = self.movers
+        values = np.frombuffer(record.tobytes(), "<f8", 1 + 18 * k)  # fTime, aPos, aVel, aAcc: every mover's
         if not np.abs(values).max() < PLC_FINITE_LIMIT:  # NaN fails the comparison too
             return False
-        pos, vel = values[1:13].reshape(2, 6), values[13:25].reshape(2, 6)
+        pos, vel = values[1 : 1 + 6 * k].reshape(k, 6), values[1 + 6 * k : 1 + 12 * k].reshape(k, 6)
         speed = np.abs(vel)
         if (vel[:, 0] ** 2 + vel[:, 1] ** 2).max() > self._check_speed_xy or (speed > self._check_speed).any():
             return False
@@ -206,7 +205,7 @@ class StreamStateMachine(EmulatedDriver):
                     self._external = True  # StartExternalSetpointGeneration on every mover
                     self._first_setpoint = True
                     self._last_pos = np.asarray(st["act"], float).copy()
-                    self._last_vel = np.zeros((2, 6))
+                    self._last_vel = np.zeros((self.movers, 6))
                     self._heartbeat_age = 0
                     self._start_pending = self._start_rejected()
                     self._start_wait = 2
@@ -238,8 +237,8 @@ class StreamStateMachine(EmulatedDriver):
             self._safe_stop(FAULT_HEARTBEAT)
         elif fill > 0:
             read_count = int(st["read_count"])
-            base = self._sym["setpoints"].offset + (read_count % n) * SETPOINT_SIZE
-            record = np.frombuffer(self.memory.image, SETPOINT_DTYPE, 1, base)[0].copy()
+            base = self._sym["setpoints"].offset + (read_count % n) * self._layout.setpoint_size
+            record = np.frombuffer(self.memory.image, self._layout.setpoint, 1, base)[0].copy()
             seq_expected = (read_count + 1) % _U32  # nSeqExpected := nReadCount + 1 (a UDINT)
             if int(record["seq"]) != seq_expected:
                 self._safe_stop(FAULT_SEQUENCE)
@@ -273,7 +272,7 @@ class StreamStateMachine(EmulatedDriver):
     def _log(self, record: np.void) -> None:
         st = self.status
         log_count = int(st["log_count"])
-        entry = np.zeros(1, STATE_DTYPE)[0]
+        entry = np.zeros(1, self._layout.state)[0]
         entry["time"] = record["time"]
         entry["act"] = st["act"]
         entry["set"] = record["pos"]
@@ -281,8 +280,9 @@ class StreamStateMachine(EmulatedDriver):
         entry["cycle"] = st["cycle"]
         entry["seq"] = record["seq"]
         slot = log_count % self.config.log_size
-        base = self._sym["state_log"].offset + slot * STATE_SIZE
-        self.memory.image[base : base + STATE_SIZE] = entry.tobytes()
+        size = self._layout.state_size
+        base = self._sym["state_log"].offset + slot * size
+        self.memory.image[base : base + size] = entry.tobytes()
         st["log_count"] = (log_count + 1) % _U32
 
 
@@ -295,20 +295,20 @@ def stop_ramp(
     than ``decel`` (x-y as a vector, z) or ``decel_rot`` (angles): p(t) = p0 + v0 (t - t^2 / 2T),
     v(t) = v0 (1 - t/T), t = dt, 2 dt, ..., T. Sharing T keeps the pair's relative motion a straight extrapolation,
     so the linkage is not pulled apart by two different braking profiles. A ramp has at least one sample: from
-    rest (T = 0) it is one hold sample, so the stop still comes in the cycle of a setpoint. Returns
-    (pos, vel, acc), each (n, 2, 6).
+    rest (T = 0) it is one hold sample, so the stop still comes in the cycle of a setpoint. Every mover of the
+    stream (K of them) shares the ramp. Returns (pos, vel, acc), each (n, K, 6).
     """
-    p0 = np.asarray(position, float).reshape(2, 6)
-    v0 = np.asarray(velocity, float).reshape(2, 6)
+    p0 = np.asarray(position, float).reshape(-1, 6)
+    v0 = np.asarray(velocity, float).reshape(-1, 6)
     ramp_time = max(
         float(np.linalg.norm(v0[:, :2], axis=1).max()) / decel,
         float(np.abs(v0[:, 2]).max()) / decel,
         float(np.abs(v0[:, 3:]).max()) / decel_rot,
     )
     if not 0.0 <= ramp_time <= PLC_MAX_RAMP_TIME:  # not finite: hold where the last setpoint was
-        ramp_time, v0 = 0.0, np.zeros((2, 6))
+        ramp_time, v0 = 0.0, np.zeros_like(p0)
     if ramp_time <= 0.0:
-        return p0[None].copy(), np.zeros((1, 2, 6)), np.zeros((1, 2, 6))
+        return p0[None].copy(), np.zeros((1, *p0.shape)), np.zeros((1, *p0.shape))
     cycles = ramp_time / period
     count = math.floor(cycles + 0.5)  # LREAL_TO_UDINT rounds; then the ceiling, as the ST does
     if count * period < ramp_time - 1e-9:

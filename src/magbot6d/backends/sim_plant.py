@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from magbot6d.errors import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.cell.model import Cell
     from magbot6d.sim import Simulation
 
 FloatArray = NDArray[np.float64]
@@ -112,3 +113,73 @@ class SimulatedPlant:
         if self._noise > 0.0:
             tilt += self._rng.normal(0.0, self._noise, 2)
         return tilt
+
+
+class SimulatedCellPlant:
+    """A whole cell's simulation (:func:`magbot6d.backends.sim_cell.cell_simulation`) as the emulated PLC's plant:
+    all K movers of one ring row per cycle, column k to mover k of the cell (the MagBots' pairs to the simulation's
+    MagBots, the other movers to its free movers), in the pairing :class:`SimulatedPlant` uses (poses at the
+    start of the cycle, the wrench of the cycle's first step, the mechanism's checks left to the physics). No IMU.
+
+    Args:
+        simulation: the cell's simulation, reset where the movers start; its timestep must divide the PLC cycle.
+        cell: the cell (its movers and MagBots).
+    """
+
+    def __init__(self, simulation: Simulation, cell: Cell) -> None:
+        from magbot6d.backends.sim_cell import free_mover_indices
+
+        self.simulation = simulation
+        self.cell = cell
+        self._pairs = [list(pair) for pair in cell.magbots]
+        self._free = list(free_mover_indices(cell))
+        if simulation.magbots != len(self._pairs) or simulation.free_count != len(self._free):
+            raise ConfigError("the simulation is not this cell's; build it with cell_simulation(cell, ...)")
+        self._steps: dict[float, int] = {}
+
+    def initial_mover_poses(self) -> FloatArray:
+        """(K, 6) the simulated movers' poses now (give them to the emulator as ``initial_pose``)."""
+        return self._read()[0]
+
+    def _read(self) -> tuple[FloatArray, FloatArray]:
+        sim, k = self.simulation, self.cell.movers
+        poses, wrenches = np.empty((k, 6)), np.empty((k, 6))
+        for m, pair in enumerate(self._pairs):
+            poses[pair] = sim.mover_poses(m)
+            wrenches[pair] = sim.mover_wrenches(m)
+        if self._free:
+            poses[self._free] = sim.free_mover_poses()
+            wrenches[self._free] = sim.free_mover_wrenches()
+        return poses, wrenches
+
+    def execute(
+        self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
+    ) -> tuple[FloatArray, FloatArray | None]:
+        sim = self.simulation
+        steps = self._steps.get(period)
+        if steps is None:
+            steps = round(period / sim.timestep)
+            if steps < 1 or abs(steps * sim.timestep - period) > 1e-9:
+                raise ConfigError(
+                    f"the PLC cycle {period * 1e3:.4g} ms is not a whole number of simulation steps "
+                    f"({sim.timestep * 1e3:.4g} ms)"
+                )
+            self._steps[period] = steps
+        pos = np.asarray(position, dtype=float)
+        vel = np.asarray(velocity, dtype=float)
+        fed = np.asarray(acceleration, dtype=float)
+        actual, _ = self._read()
+        xyg = [0, 1, 5]
+        for m, (a, b) in enumerate(self._pairs):
+            sim.set_mover_targets(m, pos[a, xyg], pos[b, xyg], vel[[a, b]][:, xyg], fed[[a, b]], coupled=False)
+        for j, k in enumerate(self._free):
+            sim.set_free_mover_target(j, pos[k, xyg], vel[k, xyg], fed[k])
+        wrench: FloatArray | None = None
+        for _ in range(steps):
+            sim.step(1)
+            if wrench is None:
+                wrench = self._read()[1]
+        return actual, wrench
+
+    def imu(self) -> FloatArray | None:
+        return None

@@ -14,6 +14,7 @@ them, and an interpreter that executes them.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 PLC_DIR = Path(__file__).resolve().parents[3] / "plc"
@@ -33,3 +34,33 @@ def plc_dir(path: str | Path | None = None) -> Path:
 def st_sources(path: str | Path | None = None) -> list[Path]:
     """The ``.st`` files of the PLC program, sorted by name."""
     return sorted(plc_dir(path).glob("*.st"))
+
+
+MOVERS_DECLARATION = re.compile(r"(\bcMovers\s*:\s*INT\s*:=\s*)\d+(\s*;)")
+"""``GVL_MagBot.cMovers : INT := K;``, the number of movers per ring row."""
+XPU_DECLARATION = re.compile(r"(\baXpuMover\s*:\s*ARRAY\s*\[1\.\.GVL_MagBot\.cMovers\]\s*OF\s*INT\s*:=\s*)\[[^\]]*\]")
+"""``MAIN.aXpuMover ... := [1, 2];``, each mover's index in the processing unit."""
+
+
+def st_sources_for_movers(movers: int, path: str | Path | None = None) -> list[tuple[str, str]]:
+    """The PLC program's sources as (name, text) configured for ``movers`` movers per ring row: what an engineer
+    edits for a cell of K movers (``GVL_MagBot.cMovers := K``, ``MAIN.aXpuMover := [1, ..., K]``, the movers in
+    the processing unit's order). Raises ValueError when the sources do not have those two declarations."""
+    if isinstance(movers, bool) or not isinstance(movers, int) or movers < 1:
+        raise ValueError(f"movers must be a positive integer, got {movers!r}")
+    out: list[tuple[str, str]] = []
+    found = {"GVL_MagBot": False, "MAIN": False}
+    for source in st_sources(path):
+        text = source.read_text(encoding="utf-8")
+        if source.stem == "GVL_MagBot":
+            text, count = MOVERS_DECLARATION.subn(rf"\g<1>{movers}\g<2>", text)
+            found["GVL_MagBot"] = count == 1
+        elif source.stem == "MAIN":
+            indices = ", ".join(str(k) for k in range(1, movers + 1))
+            text, count = XPU_DECLARATION.subn(rf"\g<1>[{indices}]", text)
+            found["MAIN"] = count == 1
+        out.append((source.stem, text))
+    missing = [name for name, ok in found.items() if not ok]
+    if missing:
+        raise ValueError(f"the PLC sources lack the mover-count declarations in {', '.join(missing)}")
+    return out

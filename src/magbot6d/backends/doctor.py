@@ -21,8 +21,6 @@ from magbot6d.backends.ads_config import (
     FEATURE_WRENCH,
     PLC_CONTRACT_VERSION,
     STATE_NAMES,
-    STATUS_DTYPE,
-    STATUS_SIZE,
     AdsConfig,
     check_net_id,
     describe_faults,
@@ -198,12 +196,30 @@ def _diagnose(report: dict[str, Any], cfg: AdsConfig, net_id: str, ip: str | Non
                 f"contract v{version_value}"
                 + ("" if ok else f", this magbot6d needs v{PLC_CONTRACT_VERSION}: download the PLC project in plc/"),
             )
+        if "movers" in resolved:
+            s = resolved["movers"]
+            movers = int(conn.read(s.index_group, s.index_offset, constants.PLCTYPE_UDINT))
+            ok = movers == cfg.movers
+            _check(
+                report,
+                "movers",
+                ok,
+                f"{movers} movers per ring row (GVL_MagBot.cMovers)"
+                + (
+                    ""
+                    if ok
+                    else f"; this cell has {cfg.movers} ([ads] movers): set cMovers to {cfg.movers} in "
+                    f"plc/GVL_MagBot.st (and MAIN.aXpuMover) and download it, or set [ads] movers = {movers}"
+                ),
+            )
         if "status" in resolved:
             s = resolved["status"]
+            layout = cfg.layout
 
             def status() -> np.void:
-                raw = conn.read(s.index_group, s.index_offset, pyads.PLCTYPE_BYTE * STATUS_SIZE, return_ctypes=True)
-                return np.frombuffer(bytes(raw), STATUS_DTYPE, 1)[0]
+                size = layout.status_size
+                raw = conn.read(s.index_group, s.index_offset, pyads.PLCTYPE_BYTE * size, return_ctypes=True)
+                return np.frombuffer(bytes(raw), layout.status, 1)[0]
 
             first = status()
             time.sleep(max(0.05, 20 * cfg.cycle_period))

@@ -245,9 +245,20 @@ class StProgram:
         frame = _Frame(self, None, StructValue(StructType("<init>"), {}), scope)
         if isinstance(t, ArrayType):
             flat: list[Any] = []
-            for element in value.elements:
-                count = 1 if element.count is None else int(str(element.count.value))
-                flat.extend([frame.eval(element.element)] * count)
+
+            def add(elements: Any, times: int) -> None:
+                for element in elements:
+                    count = times * (1 if element.count is None else int(str(element.count.value)))
+                    inner = element.element
+                    if type(inner).__name__ == "ArrayInitialization":
+                        # blark groups a long list [1, 2, 3, 4] as nested lists [[1, 2], [3, 4]] (an ambiguity
+                        # of its grammar); the initial values are the flat sequence either way
+                        for _ in range(count):
+                            add(inner.elements, 1)
+                    else:
+                        flat.extend([frame.eval(inner)] * count)
+
+            add(value.elements, 1)
             if len(flat) != t.count:
                 raise StError(f"{len(flat)} initial values for an {t}")
             return ArrayValue(t, [t.element.coerce(v) for v in flat])

@@ -38,6 +38,7 @@ def check_setpoints(
 
     Raises BackendError naming the row (``setpoint i``), its time and the guard's message; nothing is sent.
     """
+    from magbot6d.cell.model import Cell
     from magbot6d.cell.plan import Plan
     from magbot6d.motion.guard import check_plan
 
@@ -68,7 +69,7 @@ def check_setpoints(
             prev = tuple(np.asarray(previous[key], float) * PLC_TO_SI for key in ("pos", "vel", "acc"))
         check_plan(
             plan,
-            plant,
+            Cell.for_plan(plan, plant),  # the chunk's movers and MagBots on the plant
             previous=prev,  # type: ignore[arg-type]
             period=config.cycle_period,
             start_actual=None if actual is None else np.asarray(actual, float) * PLC_TO_SI,

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cell_plans import cell_plan, magbot_move, mover_line
 from magbot6d.backends.ads import AdsBackend
 from magbot6d.backends.ads_config import AdsConfig
 from magbot6d.backends.doctor import doctor
@@ -16,6 +15,7 @@ from magbot6d.backends.sim_plant import SimulatedCellPlant
 from magbot6d.cell import Cell
 from magbot6d.errors import BackendError
 from magbot6d.geometry import LAB_PLANT
+from magbot6d.motion.cell_moves import magbot_move, mover_line, side_by_side
 from magbot6d.motion.run import run_plan
 from magbot6d.sim.free_movers import Product
 
@@ -49,7 +49,7 @@ def test_the_backend_refuses_a_plc_that_drives_another_number_of_movers() -> Non
 
 
 def test_a_four_mover_cell_runs_on_the_plc_emulator_with_the_simulated_cell() -> None:
-    plan = cell_plan(
+    plan = side_by_side(
         [
             magbot_move(START, END, LAB_PLANT),
             mover_line((0.84, 0.12), (0.84, 0.25), LAB_PLANT),

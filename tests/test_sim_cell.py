@@ -7,13 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from cell_plans import cell_plan, magbot_move, mover_line
 from magbot6d.backends.factory import open_backend
 from magbot6d.backends.sim import SimBackend
 from magbot6d.backends.sim_cell import CellSimBackend
 from magbot6d.cell import Cell
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT
+from magbot6d.motion.cell_moves import magbot_move, mover_line, side_by_side
 from magbot6d.motion.run import run_plan
 from magbot6d.sim.free_movers import Product
 
@@ -23,7 +23,7 @@ END = (0.36, 0.40, 0.26, 0.0, 0.0, 0.0)
 
 def four_mover_plan():
     """One MagBot (movers 0, 1) moving up and sideways while free movers 2 and 3 carry products past it."""
-    return cell_plan(
+    return side_by_side(
         [
             magbot_move(START, END, LAB_PLANT),
             mover_line((0.84, 0.12), (0.84, 0.25), LAB_PLANT),
@@ -89,7 +89,7 @@ def test_two_magbots_on_four_movers_follow_their_plans() -> None:
         ((0.36, 0.30, 0.24, 0.0, 0.0, 0.0), (0.40, 0.30, 0.25, 0.0, 0.0, 0.0)),
         ((1.08, 0.66, 0.24, 0.0, 0.0, 0.0), (1.05, 0.64, 0.23, 0.0, 0.0, 0.0)),
     ]
-    plan = cell_plan([magbot_move(a, b, plant) for a, b in moves], [(0, 1), (2, 3)])
+    plan = side_by_side([magbot_move(a, b, plant) for a, b in moves], [(0, 1), (2, 3)])
     cell = Cell(plant=plant, movers=4, magbots=((0, 1), (2, 3)))
     backend = open_backend("sim", cell=cell, start_movers=plan.position[0])
     assert isinstance(backend, CellSimBackend)

@@ -1,4 +1,11 @@
-"""Small whole-cell plans for the K-mover backend tests: MagBot transfers and free-mover lines, padded to one plan."""
+"""Simple whole-cell plans made of independent moves: a MagBot's platform transfer, a free mover's straight line,
+side by side in one :class:`~magbot6d.cell.plan.Plan` (each column held at rest after its own end).
+
+For exercising a cell's backends (tests, ``benchmarks/bench_cell_backends.py``) and for hand-made cell motions whose
+movers stay apart by construction; nothing here avoids collisions: the one guard
+(:func:`magbot6d.motion.guard.check_plan`) checks every plan before it runs; tasks, timing around each other and
+collision avoidance are a cell planner's job.
+"""
 
 from __future__ import annotations
 
@@ -43,8 +50,9 @@ def magbot_move(start: Sequence[float], end: Sequence[float], plant: Plant, peri
     return block.position, block.velocity, block.acceleration
 
 
-def cell_plan(columns: Sequence[Columns], magbots: Sequence[tuple[int, int]], period: float = 0.001) -> Plan:
-    """One plan of the movers' columns side by side (in mover order), each held at rest after its own end."""
+def side_by_side(columns: Sequence[Columns], magbots: Sequence[tuple[int, int]], period: float = 0.001) -> Plan:
+    """One plan of the movers' columns side by side (in mover order), each held at rest after its own end;
+    ``magbots`` names the MagBots' mover pairs (coupled in every row)."""
     n = max(len(c[0]) for c in columns)
 
     def pad(values: FloatArray, rate: bool) -> FloatArray:
@@ -58,4 +66,4 @@ def cell_plan(columns: Sequence[Columns], magbots: Sequence[tuple[int, int]], pe
     vel = np.concatenate([pad(c[1], True) for c in columns], axis=1)
     acc = np.concatenate([pad(c[2], True) for c in columns], axis=1)
     pairs = np.array(magbots, dtype=np.intp).reshape(-1, 2)
-    return Plan(np.arange(n) * period, pos, vel, acc, pairs, np.ones((n, len(pairs)), bool), name="cell")
+    return Plan(np.arange(n) * period, pos, vel, acc, pairs, np.ones((n, len(pairs)), bool), name="side by side")

@@ -9,9 +9,9 @@ import pytest
 from magbot6d.backends.ads import AdsBackend
 from magbot6d.backends.ads_config import AdsConfig
 from magbot6d.backends.doctor import doctor
+from magbot6d.backends.factory import open_backend
 from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
-from magbot6d.backends.sim_cell import cell_simulation
-from magbot6d.backends.sim_plant import SimulatedCellPlant
+from magbot6d.backends.sim_plant import SimulatedCellPlant, open_cell_emulator
 from magbot6d.cell import Cell
 from magbot6d.errors import BackendError
 from magbot6d.geometry import LAB_PLANT
@@ -45,7 +45,7 @@ def test_the_backend_refuses_a_plc_that_drives_another_number_of_movers() -> Non
         PlcEmulator(initial_pose=mover_poses(START), lifetime_s=20.0) as two,
         pytest.raises(BackendError, match=r"drives 2 movers per cycle .* this cell has 4"),
     ):
-        AdsBackend(two.net_id, two.address, cell=cell)
+        open_backend("ads", cell=cell, plc=two.net_id, ip=two.address)
 
 
 def test_a_four_mover_cell_runs_on_the_plc_emulator_with_the_simulated_cell() -> None:
@@ -58,14 +58,17 @@ def test_a_four_mover_cell_runs_on_the_plc_emulator_with_the_simulated_cell() ->
         [(0, 1)],
     )
     cell = Cell(plant=LAB_PLANT, movers=4, magbots=((0, 1),))
-    simulation = cell_simulation(cell, plan.position[0], {2: Product(), 3: Product(mass=0.5)})
-    plant = SimulatedCellPlant(simulation, cell)
-    config = AdsConfig(movers=4)
-    with (
-        PlcEmulator(config, model=plant, initial_pose=plant.initial_mover_poses(), lifetime_s=30.0) as emulator,
-        AdsBackend(emulator.net_id, emulator.address, config=config, cell=cell) as backend,
-    ):
-        record = run_plan(plan, backend, cell, lookahead=500)
+    # real time on a shared machine: ADS answers and fresh states may be late by more than a real PLC's
+    config = AdsConfig(movers=4, timeout_ms=2000, watchdog_ms=1000)
+    products = {2: Product(), 3: Product(mass=0.5)}
+    emulator = open_cell_emulator(cell, plan.position[0], products, lifetime_s=30.0, config=config)
+    try:
+        with AdsBackend(emulator.net_id, emulator.address, config=config, cell=cell) as backend:
+            record = run_plan(plan, backend, cell, lookahead=500)
+    finally:
+        emulator.close()
+    assert isinstance(emulator.model, SimulatedCellPlant)
+    simulation = emulator.model.simulation
     assert record.actual_position.shape == (len(plan), 4, 6)
     assert record.wrench is not None and record.wrench.shape == (len(plan), 4, 6)
     # what the PLC executed is the plan, row for row, for all four movers

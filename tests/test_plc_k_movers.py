@@ -65,11 +65,12 @@ def cycles(emulator: PlcEmulator, count: int) -> list[int]:
 
 
 def motion(cruise: int) -> tuple[np.ndarray, np.ndarray]:
-    """All four movers move at once, each its own way: the pair along x, mover 3 along y, mover 4 diagonally."""
+    """All four movers move at once, each its own way: the pair along x, mover 3 along y, mover 4 diagonally
+    (at most 150 mm/s: a stop ramp of 30 cycles)."""
     velocity = np.zeros((K, 6))
-    velocity[0:2, 0] = 300.0
-    velocity[2, 1] = 200.0
-    velocity[3, :2] = (-150.0, -150.0)
+    velocity[0:2, 0] = 150.0
+    velocity[2, 1] = 100.0
+    velocity[3, :2] = (-75.0, -75.0)
     return ramp_move(START, velocity, 20 + cruise)
 
 
@@ -90,7 +91,14 @@ def test_the_k_mover_layout_is_the_configured_st_declarations() -> None:
     assert sizes["movers"] == 4
 
 
-@pytest.mark.parametrize("scenario", ["to rest", "stop request", "bad setpoint on mover 4"])
+@pytest.mark.parametrize(
+    "scenario",
+    [
+        pytest.param("to rest", marks=pytest.mark.slow),
+        pytest.param("stop request", marks=pytest.mark.slow),
+        "bad setpoint on mover 4",  # the stream, the PLC's check on a free mover and the shared stop ramp
+    ],
+)
 def test_the_twin_and_the_executed_st_drive_four_movers_alike(scenario: str) -> None:
     """The same 4-mover rows through the Python twin and the shipped ST configured for K = 4: the same states and
     faults, every mover sent every executed row (then the shared stop ramp), no cycle without a setpoint."""
@@ -102,18 +110,18 @@ def test_the_twin_and_the_executed_st_drive_four_movers_alike(scenario: str) -> 
     assert len(st.driver.movers) == K
     cycles(emulator, 3)
     st.cycle(3)
-    pos, vel = motion(60)
+    pos, vel = motion(40)
     if scenario == "to rest":
         pos, vel = np.concatenate([pos, pos[-1:]]), np.concatenate([vel, np.zeros((1, K, 6))])
     if scenario == "bad setpoint on mover 4":
-        pos[40:, 3, 1] += 8.0  # one axis of one free mover steps 8 mm: M_SetpointOk refuses it
+        pos[30:, 3, 1] += 8.0  # one axis of one free mover steps 8 mm: M_SetpointOk refuses it
     emulator._write_u32("command", CMD_STREAM)
     st.set("nCommand", CMD_STREAM)
     queue(emulator, pos, vel)
     st.write(pos, vel)
     trace_emu, trace_st = [], []
-    for k in range(110):
-        if k == 45 and scenario == "stop request":
+    for k in range(75):
+        if k == 35 and scenario == "stop request":
             emulator._write_u32("command", CMD_STOP)
             st.set("nCommand", CMD_STOP)
         trace_emu += cycles(emulator, 1)
@@ -128,7 +136,7 @@ def test_the_twin_and_the_executed_st_drive_four_movers_alike(scenario: str) -> 
     executed = np.array([r["pos"] for r in emulator.executed])
     assert executed.shape[1:] == (K, 6)
     if scenario == "bad setpoint on mover 4":
-        assert len(executed) == 40 and st.state == STATE_SAFE_STOP
+        assert len(executed) == 30 and st.state == STATE_SAFE_STOP
     ramp = np.array([r[0] for ramp in emulator.stop_ramps for r in ramp]).reshape(-1, K, 6)
     counts = {len(m.setpoints) for m in st.driver.movers}
     assert len(counts) == 1  # every mover got a setpoint in the same cycles

@@ -111,5 +111,6 @@ def open_backend(
             plant=plant,
             plant_path=None if plant_path is None else str(plant_path),
             movers=2 if cell is None else cell.movers,
+            cell=None if single else cell,
         )
     raise ConfigError(f"unknown backend {name!r}; choose one of {', '.join(BACKEND_NAMES)}")

@@ -17,17 +17,20 @@ extrapolation inside a cycle.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from magbot6d.errors import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.backends.ads_config import AdsConfig
+    from magbot6d.backends.plc_emulator import PlcEmulator
     from magbot6d.cell.model import Cell
     from magbot6d.sim import Simulation
+    from magbot6d.sim.free_movers import Product
 
 FloatArray = NDArray[np.float64]
 
@@ -183,3 +186,48 @@ class SimulatedCellPlant:
 
     def imu(self) -> FloatArray | None:
         return None
+
+
+def open_cell_emulator(
+    cell: Cell,
+    start_movers: ArrayLike,
+    products: Mapping[int, Product] | None = None,
+    *,
+    engine: str = "python",
+    lifetime_s: float = 600.0,
+    settle_s: float = 0.0,
+    config: AdsConfig | None = None,
+) -> PlcEmulator:
+    """A started PLC emulator of a K-mover PLC program (``[ads] movers = cell.movers``) with the cell's simulation
+    behind it (:class:`SimulatedCellPlant`): the machine path of a whole cell without a machine. Open the backend
+    with ``open_backend("ads", cell=cell, plc=emulator.net_id, ip=emulator.address)`` (or ``AdsBackend(...,
+    config=emulator.config, cell=cell)``) and close the emulator afterwards.
+
+    Args:
+        cell: the cell; its plant is simulated.
+        start_movers: (K, 6) or (K, 3) mover start poses (the MagBots start at their movers' forward kinematics).
+        products: mover index -> product on a free mover.
+        engine: the emulated PLC program: ``"python"`` (the twin, real time) or ``"st"`` (the shipped ST
+            configured for K movers, slower than real time).
+        lifetime_s: the emulator stops by itself after this long.
+        settle_s: simulated seconds the plant settles before the PLC starts (0: as reset).
+        config: the contract served (its ``movers`` becomes the cell's); None: the defaults.
+    """
+    from dataclasses import replace
+
+    from magbot6d.backends.ads_config import AdsConfig
+    from magbot6d.backends.plc_emulator import PlcEmulator
+    from magbot6d.backends.sim_cell import cell_simulation
+
+    simulation = cell_simulation(cell, start_movers, products)
+    if settle_s > 0.0:
+        simulation.step(max(1, round(settle_s / simulation.timestep)))
+    plant = SimulatedCellPlant(simulation, cell)
+    emulator = PlcEmulator(
+        replace(config or AdsConfig(), movers=cell.movers),
+        model=plant,
+        initial_pose=plant.initial_mover_poses(),
+        lifetime_s=lifetime_s,
+        engine=engine,
+    )
+    return emulator.start()

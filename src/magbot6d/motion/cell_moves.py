@@ -66,4 +66,12 @@ def side_by_side(columns: Sequence[Columns], magbots: Sequence[tuple[int, int]],
     vel = np.concatenate([pad(c[1], True) for c in columns], axis=1)
     acc = np.concatenate([pad(c[2], True) for c in columns], axis=1)
     pairs = np.array(magbots, dtype=np.intp).reshape(-1, 2)
-    return Plan(np.arange(n) * period, pos, vel, acc, pairs, np.ones((n, len(pairs)), bool), name="side by side")
+    return Plan(
+        np.arange(n, dtype=np.float64) * period,
+        pos,
+        vel,
+        acc,
+        pairs,
+        np.ones((n, len(pairs)), bool),
+        name="side by side",
+    )

@@ -111,7 +111,8 @@ def on_ads(cell: Cell, plan: Plan, products: dict[int, Product]) -> dict[str, An
 
     simulation = cell_simulation(cell, plan.position[0], products)
     plant = SimulatedCellPlant(simulation, cell)
-    config = AdsConfig(movers=cell.movers)
+    # ADS timeouts above the defaults: the emulator keeps real time only as well as the host lets it
+    config = AdsConfig(movers=cell.movers, timeout_ms=2000, watchdog_ms=1000)
     with (
         PlcEmulator(config, model=plant, initial_pose=plant.initial_mover_poses(), lifetime_s=120.0) as emulator,
         AdsBackend(emulator.net_id, emulator.address, config=config, cell=cell) as backend,

@@ -121,3 +121,22 @@ def test_default_cell_opens_the_single_magbot_backend() -> None:
     backend = open_backend("sim", cell=Cell.single(), start_pose=START)
     assert isinstance(backend, SimBackend)
     backend.close()
+
+
+def test_free_movers_are_in_the_snapshots_and_the_divergence_guard() -> None:
+    from magbot6d.errors import SimulationError
+    from magbot6d.sim import Simulation
+    from magbot6d.sim.free_movers import FreeMover
+
+    sim = Simulation(LAB_PLANT, free_movers=[FreeMover((0.84, 0.36, 0.0), Product())], settle_time=0.1)
+    sim.reset(START)
+    sim.set_free_mover_target(0, (0.84, 0.37, 0.0), (0.1, 0.0, 0.0))
+    state = sim.get_state()
+    sim.step(50)
+    after = (sim.free_mover_poses().copy(), sim.product_positions().copy())
+    sim.set_state(state)
+    sim.step(50)
+    assert np.array_equal(sim.free_mover_poses(), after[0]) and np.array_equal(sim.product_positions(), after[1])
+    sim.set_free_mover_target(0, (0.60, 0.36, 0.0))  # a 240 mm jump of the setpoint: the mover cannot follow
+    with pytest.raises(SimulationError, match="free0/mover"):
+        sim.step(20)

@@ -450,6 +450,11 @@ class AdsBackend(AdsTransport):
             return block
         if not block.is_coupled().any():
             return block
+        if self.cell.movers != 2 or self.cell.magbots != ((0, 1),):
+            raise ConfigError(
+                "[ads] wrench_feedforward encodes one MagBot's load on movers 0 and 1; this cell has "
+                f"{self.cell.movers} movers and MagBots {list(self.cell.magbots)}: set it to false for a whole cell"
+            )
         if self._dynamics is None:
             try:
                 from magbot6d.sim.dynamics import MagBotDynamics

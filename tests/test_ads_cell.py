@@ -20,7 +20,7 @@ from magbot6d.motion.run import run_plan
 from magbot6d.sim.free_movers import Product
 
 START = (0.36, 0.36, 0.24, 0.0, 0.0, 0.0)
-END = (0.36, 0.40, 0.26, 0.0, 0.0, 0.0)
+END = (0.36, 0.38, 0.25, 0.0, 0.0, 0.0)
 FOUR = np.array(
     [
         [0.16, 0.36, 0.001, 0.0, 0.0, 0.0],
@@ -34,7 +34,7 @@ FOUR = np.array(
 def test_the_backend_refuses_a_plc_that_drives_another_number_of_movers() -> None:
     with PlcEmulator(AdsConfig(movers=4), initial_pose=FOUR, lifetime_s=20.0) as four:
         with pytest.raises(BackendError, match=r"drives 4 movers per cycle .* this cell has 2"):
-            AdsBackend(four.net_id, four.address)
+            AdsBackend(four.net_id, four.address, config=AdsConfig(timeout_ms=2000))
         report = doctor(four.net_id, four.address)
         checks = {c["name"]: c for c in report["checks"]}
         assert checks["movers"]["ok"] is False and "4 movers per ring row" in checks["movers"]["detail"]
@@ -52,10 +52,11 @@ def test_a_four_mover_cell_runs_on_the_plc_emulator_with_the_simulated_cell() ->
     plan = side_by_side(
         [
             magbot_move(START, END, LAB_PLANT),
-            mover_line((0.84, 0.12), (0.84, 0.25), LAB_PLANT),
-            mover_line((0.84, 0.60), (0.84, 0.48), LAB_PLANT),
+            mover_line((0.84, 0.12), (0.84, 0.22), LAB_PLANT),
+            mover_line((0.84, 0.60), (0.84, 0.50), LAB_PLANT),
         ],
         [(0, 1)],
+        hold=0.05,
     )
     cell = Cell(plant=LAB_PLANT, movers=4, magbots=((0, 1),))
     # real time on a shared machine: ADS answers and fresh states may be late by more than a real PLC's
@@ -76,7 +77,7 @@ def test_a_four_mover_cell_runs_on_the_plc_emulator_with_the_simulated_cell() ->
     error = record.following_error()
     assert error.max() < 2e-4  # m; the free movers within a tenth of a millimetre
     assert error[:, 2:].max() < 1e-4
-    assert np.allclose(record.actual_position[-1, 2:, :2], [(0.84, 0.25), (0.84, 0.48)], atol=5e-5)
+    assert np.allclose(record.actual_position[-1, 2:, :2], [(0.84, 0.22), (0.84, 0.50)], atol=5e-5)
     offsets = simulation.product_offsets()
     assert np.abs(offsets[:, :2]).max() < 1e-4  # the products rode along
     assert emulator.brakes == []

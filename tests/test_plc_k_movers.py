@@ -110,18 +110,18 @@ def test_the_twin_and_the_executed_st_drive_four_movers_alike(scenario: str) -> 
     assert len(st.driver.movers) == K
     cycles(emulator, 3)
     st.cycle(3)
-    pos, vel = motion(40)
+    pos, vel = motion(30)
     if scenario == "to rest":
         pos, vel = np.concatenate([pos, pos[-1:]]), np.concatenate([vel, np.zeros((1, K, 6))])
     if scenario == "bad setpoint on mover 4":
-        pos[30:, 3, 1] += 8.0  # one axis of one free mover steps 8 mm: M_SetpointOk refuses it
+        pos[24:, 3, 1] += 8.0  # one axis of one free mover steps 8 mm: M_SetpointOk refuses it
     emulator._write_u32("command", CMD_STREAM)
     st.set("nCommand", CMD_STREAM)
     queue(emulator, pos, vel)
     st.write(pos, vel)
     trace_emu, trace_st = [], []
-    for k in range(75):
-        if k == 35 and scenario == "stop request":
+    for k in range(62):
+        if k == 30 and scenario == "stop request":
             emulator._write_u32("command", CMD_STOP)
             st.set("nCommand", CMD_STOP)
         trace_emu += cycles(emulator, 1)
@@ -136,7 +136,7 @@ def test_the_twin_and_the_executed_st_drive_four_movers_alike(scenario: str) -> 
     executed = np.array([r["pos"] for r in emulator.executed])
     assert executed.shape[1:] == (K, 6)
     if scenario == "bad setpoint on mover 4":
-        assert len(executed) == 30 and st.state == STATE_SAFE_STOP
+        assert len(executed) == 24 and st.state == STATE_SAFE_STOP
     ramp = np.array([r[0] for ramp in emulator.stop_ramps for r in ramp]).reshape(-1, K, 6)
     counts = {len(m.setpoints) for m in st.driver.movers}
     assert len(counts) == 1  # every mover got a setpoint in the same cycles

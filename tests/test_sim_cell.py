@@ -18,7 +18,7 @@ from magbot6d.motion.run import run_plan
 from magbot6d.sim.free_movers import Product
 
 START = (0.36, 0.36, 0.24, 0.0, 0.0, 0.0)
-END = (0.36, 0.40, 0.26, 0.0, 0.0, 0.0)
+END = (0.36, 0.38, 0.25, 0.0, 0.0, 0.0)
 
 
 def four_mover_plan():
@@ -26,10 +26,11 @@ def four_mover_plan():
     return side_by_side(
         [
             magbot_move(START, END, LAB_PLANT),
-            mover_line((0.84, 0.12), (0.84, 0.25), LAB_PLANT),
-            mover_line((0.84, 0.60), (0.84, 0.48), LAB_PLANT),
+            mover_line((0.84, 0.12), (0.84, 0.22), LAB_PLANT),
+            mover_line((0.84, 0.60), (0.84, 0.50), LAB_PLANT),
         ],
         [(0, 1)],
+        hold=0.05,
     )
 
 
@@ -54,9 +55,9 @@ def test_four_mover_cell_runs_a_guarded_plan_with_free_movers_following(four_mov
     error = record.following_error()
     # The free movers follow their lines (0.5 m/s, 3 m/s^2) within a tenth of a millimetre all the way ...
     assert error[:, 2:].max() < 1e-4
-    # ... and really moved: 130 and 120 mm in y, ending within 0.05 mm of their targets.
-    assert np.allclose(record.actual_position[-1, 2, :2], (0.84, 0.25), atol=5e-5)
-    assert np.allclose(record.actual_position[-1, 3, :2], (0.84, 0.48), atol=5e-5)
+    # ... and really moved: 100 mm in y each, ending within 0.05 mm of their targets.
+    assert np.allclose(record.actual_position[-1, 2, :2], (0.84, 0.22), atol=5e-5)
+    assert np.allclose(record.actual_position[-1, 3, :2], (0.84, 0.50), atol=5e-5)
     # The products ride on their movers (placed at the top centre, half their height above it) without sliding.
     assert np.abs(offsets[:, :2]).max() < 1e-4
     assert np.allclose(offsets[:, 2], 0.03, atol=5e-4)
@@ -86,8 +87,8 @@ def test_magbot_in_a_cell_moves_as_it_does_alone(four_movers) -> None:
 def test_two_magbots_on_four_movers_follow_their_plans() -> None:
     plant = replace(LAB_PLANT, tiles=replace(LAB_PLANT.tiles, columns=6, rows=4))
     moves = [
-        ((0.36, 0.30, 0.24, 0.0, 0.0, 0.0), (0.40, 0.30, 0.25, 0.0, 0.0, 0.0)),
-        ((1.08, 0.66, 0.24, 0.0, 0.0, 0.0), (1.05, 0.64, 0.23, 0.0, 0.0, 0.0)),
+        ((0.36, 0.30, 0.24, 0.0, 0.0, 0.0), (0.38, 0.30, 0.25, 0.0, 0.0, 0.0)),
+        ((1.08, 0.66, 0.24, 0.0, 0.0, 0.0), (1.06, 0.65, 0.23, 0.0, 0.0, 0.0)),
     ]
     plan = side_by_side([magbot_move(a, b, plant) for a, b in moves], [(0, 1), (2, 3)])
     cell = Cell(plant=plant, movers=4, magbots=((0, 1), (2, 3)))

@@ -50,10 +50,13 @@ def magbot_move(start: Sequence[float], end: Sequence[float], plant: Plant, peri
     return block.position, block.velocity, block.acceleration
 
 
-def side_by_side(columns: Sequence[Columns], magbots: Sequence[tuple[int, int]], period: float = 0.001) -> Plan:
-    """One plan of the movers' columns side by side (in mover order), each held at rest after its own end;
-    ``magbots`` names the MagBots' mover pairs (coupled in every row)."""
-    n = max(len(c[0]) for c in columns)
+def side_by_side(
+    columns: Sequence[Columns], magbots: Sequence[tuple[int, int]], period: float = 0.001, hold: float = 0.0
+) -> Plan:
+    """One plan of the movers' columns side by side (in mover order), each held at rest after its own end, and all
+    for ``hold`` seconds more after the last one ends; ``magbots`` names the MagBots' mover pairs (coupled in every
+    row)."""
+    n = max(len(c[0]) for c in columns) + max(0, round(hold / period))
 
     def pad(values: FloatArray, rate: bool) -> FloatArray:
         out = np.repeat(values[-1:], n, axis=0)

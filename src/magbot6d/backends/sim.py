@@ -39,6 +39,7 @@ from magbot6d.errors import BackendError, ConfigError, SimulationError
 if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.sim import Payload, Simulation
     from magbot6d.sim.dynamics import MagBotDynamics
+    from magbot6d.sim.rollout import BlockRollout
 
 FloatArray = NDArray[np.float64]
 
@@ -59,6 +60,8 @@ class SimBackend:
         imu_offset: mounting offsets of the simulated IMU's alpha, beta readings, rad (:meth:`read_tilt`).
         imu_noise: standard deviation of one simulated IMU sample, rad (white, seeded by ``imu_seed``).
         imu_seed: seed of the simulated IMU's noise.
+        rollout: run the rows that need no Python between steps inside MuJoCo (``mujoco.rollout``; same records,
+            :mod:`magbot6d.backends.sim_rollout`); False: every physics step from Python.
     """
 
     def __init__(
@@ -74,6 +77,7 @@ class SimBackend:
         imu_offset: tuple[float, float] = (0.0, 0.0),
         imu_noise: float = 0.0,
         imu_seed: int = 0,
+        rollout: bool = True,
     ) -> None:
         if not (np.isfinite(imu_noise) and imu_noise >= 0.0 and np.isfinite(imu_offset).all()):
             raise ConfigError(f"imu_noise must be >= 0 rad and imu_offset finite, got {imu_noise!r}, {imu_offset!r}")
@@ -106,6 +110,8 @@ class SimBackend:
         self._last_setpoint = self._setpoint_now()
         self._last_coupled = True  # whether the last executed row had the MagBot on the movers
         self._time = 0.0
+        self._use_rollout = bool(rollout)
+        self._block_rollout: BlockRollout | None = None
 
     # ------------------------------------------------------------------ protocol
     @property
@@ -155,7 +161,7 @@ class SimBackend:
         try:
             while self._queue:
                 block = self._queue[0]
-                for i in range(len(block)):
+                for i in range(self._in_c(block, states), len(block)):
                     movers = np.array(sim.mover_poses(b))
                     platform = np.array(tuple(sim.platform_pose(b)), dtype=float)
                     wrench = self._execute(block, i)
@@ -245,6 +251,7 @@ class SimBackend:
         new.reset(poses[0] if old.magbots == 1 else poses)
         self._sim = new
         self._dynamics = None
+        self._block_rollout = None
         self._wrench_last = None
         self._welds = new.index.magbots[self._magbot].welds
         self._last_setpoint = self._setpoint_now()
@@ -314,6 +321,42 @@ class SimBackend:
             else:
                 self._step(self._steps - 1)
         return wrench
+
+    def _in_c(self, block: SetpointBlock, states: list[BackendState]) -> int:
+        """Run the leading rows of ``block`` that need no Python between steps in one rollout; how many ran."""
+        if not self._use_rollout or self._on_step is not None:
+            return 0
+        from magbot6d.backends.sim_rollout import block_inputs, rows_for_rollout
+        from magbot6d.sim.rollout import BlockRollout
+
+        rows = rows_for_rollout(self._sim, block, self._feed_forward, self._steps, self._interpolate)
+        if rows == 0:
+            return 0
+        extra = None
+        if block.wrench_feedforward is not None and self._feed_forward and self._latched():
+            extra = block.wrench_feedforward[:rows]
+        self._hand_over(None if extra is None else extra[0])  # as the first row would; constant presence after
+        if self._block_rollout is None:
+            self._block_rollout = BlockRollout(self._sim, self._magbot)
+        out = self._block_rollout.run(
+            block_inputs(block, rows, extra, self._feed_forward, self._steps, self._interpolate)
+        )
+        if out.failed:
+            return 0  # the Python loop replays the block from its start and reports where it failed
+        if extra is not None:
+            self._wrench_last = np.array(extra[-1])
+        position, time = block.position, block.time
+        for i in range(rows):
+            states.append(
+                BackendState(
+                    float(time[i]), out.mover_pose[i], np.array(position[i]), out.mover_wrench[i], out.platform_pose[i]
+                )
+            )
+        self._last_setpoint = np.array(position[rows - 1])
+        self._last_coupled = block.coupled is None or bool(block.coupled[rows - 1])
+        self._time = float(time[rows - 1])
+        self._pending -= rows
+        return rows
 
     def _step(self, count: int) -> None:
         """``count`` physics steps, ``on_step`` after each."""

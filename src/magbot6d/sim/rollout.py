@@ -1,0 +1,344 @@
+"""Whole setpoint blocks executed inside MuJoCo: ``mujoco.rollout`` instead of one Python call per physics step.
+
+The movers' controllers already run inside MuJoCo (native PID actuators and filter nodes,
+:mod:`magbot6d.sim.mover`); per step Python only writes the setpoint: the mocap pose and the PID actuators'
+velocity and feed-forward inputs (:meth:`magbot6d.sim.setpoints.Setpoints._write_setpoints`). Those inputs
+depend on the block's setpoints alone, never on the simulated state, so a block's inputs for every physics step
+are computed up front here, with the same arithmetic in the same order, and the block runs in one
+``mujoco.rollout`` call (control inputs: ``ctrl``, ``mocap_pos``, ``mocap_quat``, ``eq_active``; initial state:
+the simulation's own, warm start included). The physics is the same model stepped by the same ``mj_step``.
+
+What a cycle records is read from sensors of a *recording model*: the simulation's own spec compiled once more
+with sensors added (sensors are outputs only; they feed nothing back): the PID actuators' lengths (the
+divergence guard's following errors) and forces (the controllers' wrench), and the platform body's frame (the
+platform truth). MuJoCo computes sensors in the forward pass at the start of each step, i.e. at the instant the
+Python loop reads them. The filter nodes' spring torques come from the pre-step joint angles.
+
+After the rollout the simulation's ``MjData`` is set to the rollout's final integration state (warm start,
+controls, mocap included), so stepping on in Python continues exactly where the block ended; quantities MuJoCo
+derives inside a step (``actuator_force``, body frames) are those of the block's start until the next step, so the
+caller runs a block's last cycle in Python (:class:`magbot6d.backends.sim.SimBackend` does). A MuJoCo warning or a
+following error beyond the divergence limits is not reported from here: the caller replays the block in Python
+from its start, which raises the usual :class:`~magbot6d.sim.stepping.SimulationFailure` at the first failing
+instant.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from magbot6d.sim.base import FloatArray, SimulationBase
+from magbot6d.sim.stepping import _STATE_SPEC
+
+__all__ = ["BlockInputs", "BlockOutputs", "BlockRollout", "CONTROL_SPEC"]
+
+CONTROL_SPEC = int(
+    mujoco.mjtState.mjSTATE_CTRL
+    | mujoco.mjtState.mjSTATE_EQ_ACTIVE
+    | mujoco.mjtState.mjSTATE_MOCAP_POS
+    | mujoco.mjtState.mjSTATE_MOCAP_QUAT
+)
+"""What Python sets between steps, as MuJoCo's state bits (their order in a control vector: ctrl, eq_active,
+mocap_pos, mocap_quat)."""
+_FULL = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+
+
+@dataclass(frozen=True)
+class BlockInputs:
+    """One MagBot's mover setpoints for a block of cycles (what ``set_mover_targets`` receives per cycle).
+
+    Attributes:
+        position: (N, 2, 3) mover x, y, gamma, m and rad.
+        velocity: (N, 2, 3) their rates (world frame), or None (no feed-forward: zero).
+        acceleration: (N, 2, 6) all six axes' acceleration setpoints, or None.
+        wrench: (N, 2, 6) extra feed-forward per mover, or None.
+        steps: physics steps per cycle.
+        interpolate: extrapolate the setpoint inside a cycle along its velocity and acceleration.
+    """
+
+    position: FloatArray
+    velocity: FloatArray | None
+    acceleration: FloatArray | None
+    wrench: FloatArray | None
+    steps: int = 1
+    interpolate: bool = False
+
+
+@dataclass(frozen=True)
+class BlockOutputs:
+    """What each cycle of a block recorded (at its start, before its setpoint acted), or a failure.
+
+    Attributes:
+        mover_pose: (N, 2, 6) mover poses (as :meth:`Readouts.mover_poses`).
+        platform_pose: (N, 6) platform poses (as :meth:`Readouts.platform_pose`).
+        mover_wrench: (N, 2, 6) the controllers' wrench in the cycle's first physics step.
+        failed: True when MuJoCo warned or a mover left the divergence limits: nothing of the block counts,
+            the simulation is back at the block's start (replay it in Python for the report).
+    """
+
+    mover_pose: FloatArray
+    platform_pose: FloatArray
+    mover_wrench: FloatArray
+    failed: bool = False
+
+
+class BlockRollout:
+    """Run blocks of one MagBot's mover setpoints on a :class:`~magbot6d.sim.Simulation` with ``mujoco.rollout``.
+
+    Args:
+        simulation: the simulation (its model, data and setpoint caches are used and updated).
+        magbot: the MagBot whose movers the blocks command.
+    """
+
+    def __init__(self, simulation: SimulationBase, magbot: int = 0) -> None:
+        sim = self._sim = simulation
+        sim._check_magbot(magbot)
+        self._b = b = magbot
+        m = sim.model
+        spec = sim.index.spec.copy()
+        pid = [int(a) for a in np.asarray(sim._pid_actuators[b]).ravel()]
+        guarded = [int(a) for a in np.flatnonzero(sim._guard_scale)]
+        act = mujoco.mjtObj.mjOBJ_ACTUATOR
+        for a in guarded:
+            spec.add_sensor(
+                type=mujoco.mjtSensor.mjSENS_ACTUATORPOS, objtype=act, objname=mujoco.mj_id2name(m, act, a)
+            )
+        for a in pid:
+            spec.add_sensor(
+                type=mujoco.mjtSensor.mjSENS_ACTUATORFRC, objtype=act, objname=mujoco.mj_id2name(m, act, a)
+            )
+        platform = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, sim._platform_body[b])
+        body = mujoco.mjtObj.mjOBJ_XBODY
+        spec.add_sensor(type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=body, objname=platform)
+        spec.add_sensor(type=mujoco.mjtSensor.mjSENS_FRAMEQUAT, objtype=body, objname=platform)
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self._n_guard = len(guarded)
+        self._guard_scale = np.asarray(sim._guard_scale)[guarded]
+        self._n_pid = len(pid)
+        nu, neq, nmocap = m.nu, m.neq, m.nmocap
+        self._ncontrol = mujoco.mj_stateSize(m, CONTROL_SPEC)
+        mocap_pos0 = nu + neq
+        mocap_quat0 = mocap_pos0 + 3 * nmocap
+        self._mocap_pos = [mocap_pos0 + 3 * sim._mocap[b][i] for i in range(2)]
+        self._mocap_quat = [mocap_quat0 + 4 * sim._mocap[b][i] for i in range(2)]
+        self._ctrl = {
+            axis: [getattr(sim, f"_ctrl_{axis}")[b][i] for i in range(2)] for axis in ("x", "y", "z", "g", "a", "b")
+        }
+        # Filter nodes: (mover, wrench column, qpos address, joint id) of each node spring.
+        self._nodes: list[tuple[int, int, int, int]] = []
+        for i in range(2):
+            for k, dof in enumerate(sim._node_dofs[b][i]):
+                if dof >= 0:
+                    joint = int(m.dof_jntid[dof])
+                    self._nodes.append((i, 3 + k, int(m.jnt_qposadr[joint]), joint))
+        self._mover_qpos = [sim._mover_qpos[b][i] for i in range(2)]
+        self._qpos0 = 1  # qpos starts after time in a FULLPHYSICS state vector
+        self._state0 = np.empty(mujoco.mj_stateSize(m, _FULL))
+        self._integration = np.empty(mujoco.mj_stateSize(m, _STATE_SPEC))
+        self._base_control = np.empty(self._ncontrol)
+
+    # ------------------------------------------------------------------ one block
+    def run(self, inputs: BlockInputs) -> BlockOutputs:
+        """Execute ``inputs`` (checked by the caller: finite, on the tiles, within the mechanism) in one rollout."""
+        sim, b, m = self._sim, self._b, self.model
+        steps = int(inputs.steps)
+        n = inputs.position.shape[0]
+        control = self._controls(inputs)
+        state0 = self._state0
+        d0 = sim.data
+        mujoco.mj_getState(sim.model, d0, state0, _FULL)
+        mujoco.mj_getState(sim.model, d0, self._integration, _STATE_SPEC)
+        self._sync_parameters()
+        gamma_ref = np.empty((n, 2))
+        gamma_ref[0] = sim._setpoints[b, :, 2]
+        start_setpoints = sim._setpoints[b].copy()
+        state, sensors = mujoco.rollout.rollout(
+            m,
+            self.data,
+            state0[None],
+            control[None],
+            control_spec=CONTROL_SPEC,
+            initial_warmstart=np.array(d0.qacc_warmstart)[None],
+        )
+        state, sensors = state[0], sensors[0]
+        first = sensors[::steps]  # every cycle's first physics step
+        guard = np.abs(sensors[:, : self._n_guard]) * self._guard_scale
+        warned = bool(np.asarray(self.data.warning.number).any())
+        if warned or not bool(np.all(guard < 1.0)):
+            return BlockOutputs(np.empty((0, 2, 6)), np.empty((0, 6)), np.empty((0, 2, 6)), failed=True)
+        # The state each cycle starts from: the initial one, then the state after each cycle's last step.
+        before = np.empty((n, state.shape[1]))
+        before[0] = state0
+        before[1:] = state[steps - 1 : -1 : steps]
+        qpos = before[:, self._qpos0 : self._qpos0 + m.nq]
+        # Setpoints at the start of each cycle: the previous cycle's last (extrapolated) setpoint.
+        last = self._last_setpoints(inputs)
+        if n > 1:
+            gamma_ref[1:] = last[:-1, :, 2]
+        reference = np.vstack([start_setpoints[None], last[:-1]]) if n > 1 else start_setpoints[None]
+        movers = self._mover_poses(qpos, gamma_ref)
+        platform = self._platform_poses(first, reference)
+        wrench = self._wrenches(first, qpos)
+        # Continue the simulation where the rollout ended: its integration state and the setpoint caches.
+        final = self._integration.copy()
+        mujoco.mj_getState(m, self.data, final, _STATE_SPEC)
+        mujoco.mj_setState(sim.model, d0, final, _STATE_SPEC)
+        end = last[-1]
+        sim._setpoints[b] = end
+        for i in range(2):
+            sim._gamma_set[b][i] = float(end[i, 2])
+        sim._set_velocity[b] = self._last_velocity(inputs)
+        return BlockOutputs(movers, platform, wrench)
+
+    # ------------------------------------------------------------------ inputs
+    def _sync_parameters(self) -> None:
+        """Copy what a simulation edits in its model after compiling (the alpha/beta parameter sets)."""
+        src, dst = self._sim.model, self.model
+        dst.actuator_gainprm[:] = src.actuator_gainprm
+        dst.actuator_biasprm[:] = src.actuator_biasprm
+        dst.jnt_stiffness[:] = src.jnt_stiffness
+
+    def _substep_setpoints(self, inputs: BlockInputs) -> tuple[FloatArray, FloatArray | None]:
+        """(N * steps, 2, 3) setpoints and velocities of every physics step (extrapolated inside a cycle)."""
+        pos = inputs.position
+        steps = int(inputs.steps)
+        if steps == 1 or not inputs.interpolate or inputs.velocity is None:
+            sp = np.repeat(pos, steps, axis=0)
+            vel = None if inputs.velocity is None else np.repeat(inputs.velocity, steps, axis=0)
+            return sp, vel
+        assert inputs.acceleration is not None
+        vel0, acc = inputs.velocity, inputs.acceleration[:, :, [0, 1, 5]]
+        sp = np.empty((pos.shape[0], steps, 2, 3))
+        sv = np.empty_like(sp)
+        dt_step = float(self._sim.timestep)
+        sp[:, 0], sv[:, 0] = pos, vel0
+        for k in range(1, steps):
+            dt = k * dt_step
+            sp[:, k] = pos + vel0 * dt + 0.5 * acc * dt * dt
+            sv[:, k] = vel0 + acc * dt
+        return sp.reshape(-1, 2, 3), sv.reshape(-1, 2, 3)
+
+    def _last_setpoints(self, inputs: BlockInputs) -> FloatArray:
+        sp, _ = self._substep_setpoints(inputs)
+        out: FloatArray = sp[int(inputs.steps) - 1 :: int(inputs.steps)]
+        return out
+
+    def _last_velocity(self, inputs: BlockInputs) -> FloatArray:
+        _, sv = self._substep_setpoints(inputs)
+        if sv is None:
+            return np.zeros((2, 3))
+        out: FloatArray = np.array(sv[-1])
+        return out
+
+    def _controls(self, inputs: BlockInputs) -> FloatArray:
+        """(N * steps, ncontrol) MuJoCo inputs of every physics step, as ``_write_setpoints`` writes them."""
+        sim, b = self._sim, self._b
+        mujoco.mj_getState(sim.model, sim.data, self._base_control, CONTROL_SPEC)
+        sp, sv = self._substep_setpoints(inputs)
+        steps = int(inputs.steps)
+        total = sp.shape[0]
+        control = np.repeat(self._base_control[None], total, axis=0)
+        acc = None if inputs.acceleration is None else np.repeat(inputs.acceleration, steps, axis=0)
+        wrench = None if inputs.wrench is None else np.repeat(inputs.wrench, steps, axis=0)
+        weight = sim.index.mover_weight_ff
+        z_centre = sim._z_centre
+        for i in range(2):
+            x, y, g = sp[:, i, 0], sp[:, i, 1], sp[:, i, 2]
+            # math.cos/sin per value: the scalar loop's libm results exactly (NumPy's vector routines may differ
+            # in the last bit).
+            c = np.fromiter(map(math.cos, g), float, total)
+            s = np.fromiter(map(math.sin, g), float, total)
+            ch = np.fromiter(map(math.cos, 0.5 * g), float, total)
+            sh = np.fromiter(map(math.sin, 0.5 * g), float, total)
+            p0, q0 = self._mocap_pos[i], self._mocap_quat[i]
+            control[:, p0], control[:, p0 + 1], control[:, p0 + 2] = x, y, z_centre
+            control[:, q0], control[:, q0 + 1], control[:, q0 + 2], control[:, q0 + 3] = ch, 0.0, 0.0, sh
+            zero = np.zeros(total)
+            vx, vy, vg = (zero, zero, zero) if sv is None else (sv[:, i, 0], sv[:, i, 1], sv[:, i, 2])
+            ax, ay, ag = (zero, zero, zero) if acc is None else (acc[:, i, 0], acc[:, i, 1], acc[:, i, 5])
+            vfx, vfy = c * vx + s * vy, c * vy - s * vx
+            afx, afy = c * ax + s * ay, c * ay - s * ax
+            kxa, kxv, kya, kyv, kga, kgv = sim._kff[b][i]
+            cx, cy, cz = self._ctrl["x"][i], self._ctrl["y"][i], self._ctrl["z"][i]
+            cg, ca, cb = self._ctrl["g"][i], self._ctrl["a"][i], self._ctrl["b"][i]
+            control[:, cx + 1] = vfx
+            control[:, cx + 2] = kxa * afx + kxv * vfx
+            control[:, cy + 1] = vfy
+            control[:, cy + 2] = kya * afy + kyv * vfy
+            control[:, cg + 1] = vg
+            control[:, cg + 2] = kga * ag + kgv * vg
+            control[:, cz + 2] = weight
+            if wrench is None:
+                control[:, ca + 2] = 0.0
+                control[:, cb + 2] = 0.0
+            else:
+                w = wrench[:, i]
+                control[:, cx + 2] += w[:, 0]
+                control[:, cy + 2] += w[:, 1]
+                control[:, cz + 2] += w[:, 2]
+                control[:, ca + 2] = w[:, 3]
+                control[:, cb + 2] = w[:, 4]
+                control[:, cg + 2] += w[:, 5]
+            if acc is not None:
+                kza, kaa, kba = sim._kff_zab[b][i]
+                control[:, cz + 2] += kza * acc[:, i, 2]
+                control[:, ca + 2] += kaa * acc[:, i, 3]
+                control[:, cb + 2] += kba * acc[:, i, 4]
+        return control
+
+    # ------------------------------------------------------------------ readings
+    def _mover_poses(self, qpos: FloatArray, gamma_ref: FloatArray) -> FloatArray:
+        n = qpos.shape[0]
+        out = np.empty((n, 2, 6))
+        half = self._sim._half_height
+        for i, adr in enumerate(self._mover_qpos):
+            out[:, i, 0] = qpos[:, adr]
+            out[:, i, 1] = qpos[:, adr + 1]
+            out[:, i, 2] = qpos[:, adr + 2] - half
+            out[:, i, 3:] = _quat_euler(qpos[:, adr + 3 : adr + 7], gamma_ref[:, i])
+        return out
+
+    def _platform_poses(self, sensors: FloatArray, setpoints: FloatArray) -> FloatArray:
+        start = self._n_guard + self._n_pid
+        pos = sensors[:, start : start + 3]
+        quat = sensors[:, start + 3 : start + 7]
+        heading = np.arctan2(setpoints[:, 1, 1] - setpoints[:, 0, 1], setpoints[:, 1, 0] - setpoints[:, 0, 0])
+        g1 = setpoints[:, 0, 2]
+        reference = heading + 2.0 * np.pi * np.round((g1 - heading) / (2.0 * np.pi))
+        out = np.empty((pos.shape[0], 6))
+        out[:, :3] = pos
+        out[:, 3:] = _quat_euler(quat, reference)
+        return out
+
+    def _wrenches(self, sensors: FloatArray, qpos: FloatArray) -> FloatArray:
+        m = self._sim.model
+        force = sensors[:, self._n_guard : self._n_guard + self._n_pid].reshape(-1, 2, 6).copy()
+        for i, column, adr, joint in self._nodes:
+            spring = -float(m.jnt_stiffness[joint]) * (qpos[:, adr] - float(m.qpos_spring[adr]))
+            force[:, i, column] -= spring
+        return force
+
+
+def _quat_euler(quat: FloatArray, gamma_reference: FloatArray) -> FloatArray:
+    """(N, 3) alpha, beta, gamma of (N, 4) quaternions (w, x, y, z), gamma unwrapped nearest the references
+    (:func:`magbot6d.rotations.quat_to_euler`, vectorised)."""
+    q = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    r20 = 2 * (x * z - w * y)
+    r21 = 2 * (y * z + w * x)
+    r22 = 1 - 2 * (x * x + y * y)
+    r10 = 2 * (x * y + w * z)
+    r00 = 1 - 2 * (y * y + z * z)
+    out = np.empty((q.shape[0], 3))
+    out[:, 1] = np.arcsin(np.clip(-r20, -1.0, 1.0))
+    out[:, 0] = np.arctan2(r21, r22)
+    gamma = np.arctan2(r10, r00)
+    out[:, 2] = gamma + 2.0 * np.pi * np.round((gamma_reference - gamma) / (2.0 * np.pi))
+    return out
+

@@ -1,0 +1,94 @@
+"""Whole setpoint blocks in one mujoco.rollout call give the same records as the per-step Python loop.
+
+Tolerance: 1e-12 (m, rad, N, Nm) on every recorded sample and on the final MuJoCo state. Measured: mover poses,
+wrenches and the state agree bit for bit; the platform pose differs by ~1e-19 (its rotation is read from the body
+quaternion instead of the matrix).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+sim_module = pytest.importorskip("magbot6d.sim")
+
+from magbot6d.backends.sim import SimBackend  # noqa: E402
+from magbot6d.backends.sim_rollout import rows_for_rollout  # noqa: E402
+from magbot6d.cell.backend import SetpointBlock  # noqa: E402
+from magbot6d.errors import BackendError  # noqa: E402
+from magbot6d.motion.motions import circle_sine_z  # noqa: E402
+from magbot6d.motion.run import run  # noqa: E402
+
+TOL = 1e-12
+FIELDS = ("mover_actual", "mover_set", "mover_wrench", "platform_actual", "platform_set")
+
+
+def _pair(traj, timestep=0.001, param_set=1, **kw):  # type: ignore[no-untyped-def]
+    """The same run through the Python loop and through rollouts; both records and both simulations."""
+    out = []
+    for rollout in (False, True):
+        sim = sim_module.Simulation(timestep=timestep, param_set=param_set)
+        sim.reset(traj.start_pose)
+        backend = SimBackend(sim, rollout=rollout, **kw)
+        out.append((run(traj, backend), backend.simulation))
+    return out
+
+
+def _same(pair) -> None:  # type: ignore[no-untyped-def]
+    (slow, sim_a), (fast, sim_b) = pair
+    assert len(slow.time) == len(fast.time)
+    for name in FIELDS:
+        a, b = getattr(slow, name), getattr(fast, name)
+        assert np.abs(a - b).max() <= TOL, name
+    state_a, state_b = sim_a.get_state(), sim_b.get_state()
+    assert np.abs(state_a.physics - state_b.physics).max() <= TOL
+    assert np.array_equal(state_a.setpoints, state_b.setpoints)
+    assert np.array_equal(state_a.set_velocity, state_b.set_velocity)
+    assert np.array_equal(sim_a.mover_wrenches(), sim_b.mover_wrenches())  # what the last step left in MjData
+
+
+def test_rollout_matches_the_python_loop_sample_by_sample() -> None:
+    """Feed-forward of velocity, acceleration and the MagBot's inverse dynamics (a wrench per row)."""
+    traj = circle_sine_z(turns=0.03)
+    _same(_pair(traj))
+
+
+def test_rollout_matches_with_several_steps_per_cycle_and_without_feed_forward() -> None:
+    traj = circle_sine_z(turns=0.02)
+    _same(_pair(traj, timestep=0.0005))  # two physics steps per cycle, setpoint extrapolated inside it
+    _same(_pair(traj, feed_forward=False, param_set=2))
+
+
+def test_rows_off_the_checks_are_left_to_the_python_loop() -> None:
+    sim = sim_module.Simulation()
+    traj = circle_sine_z(turns=0.02)
+    block = traj.to_setpoints()
+    n = len(block)
+    assert rows_for_rollout(sim, block, True) == n - 1  # the last row always runs in Python
+    position = block.position.copy()
+    position[40, 0, 0] = -0.01  # off the tiles
+    bad = SetpointBlock(block.time, position, block.velocity, block.acceleration)
+    assert rows_for_rollout(sim, bad, True) == 40
+    far = position.copy()
+    far[30, 1, 0] += 0.2  # movers beyond the mechanism's distance
+    assert rows_for_rollout(sim, SetpointBlock(block.time, far, block.velocity, block.acceleration), True) == 30
+
+
+def test_a_diverging_block_fails_at_the_same_instant_either_way() -> None:
+    """A setpoint jump: the rollout's divergence is replayed in Python, which names the first failing instant."""
+    traj = circle_sine_z(turns=0.02)
+    block = traj.to_setpoints()
+    position = block.position.copy()
+    position[20:, :, 1] += 0.06  # 60 mm jump of both movers along y: beyond the 50 mm following-error limit
+    jump = SetpointBlock(block.time, position, block.velocity, block.acceleration)
+    messages = []
+    for rollout in (False, True):
+        sim = sim_module.Simulation()
+        sim.reset(traj.start_pose)
+        backend = SimBackend(sim, rollout=rollout, wrench_feedforward=False)
+        backend.write_setpoints(jump)
+        with pytest.raises(BackendError) as err:
+            backend.read_states()
+        messages.append(str(err.value))
+    assert messages[0] == messages[1] and "t = 0.02" in messages[0]

@@ -43,6 +43,7 @@ from magbot6d.cell.capabilities import DockingTruth, PlatformTruth, require
 from magbot6d.cell.record import Record
 from magbot6d.cell.station import DEFAULT_STATION, Station
 from magbot6d.errors import ConfigError
+from magbot6d.experiments.parallel import Execution
 from magbot6d.experiments.docking_trials import (
     LOOKAHEAD,
     TEST_ACCELERATION,
@@ -371,12 +372,15 @@ def run_docking(
     ask: Ask | None = None,
     progress: Progress | None = None,
     backend_name: str = "sim",
+    execution: Execution | None = None,
 ) -> DockingResult:
     """The docking study on ``cell`` (default a fresh simulation per trial; module docstring). No files written.
 
     On a fresh cell each trial's station is misplaced by ``placement_noise`` (one standard deviation: m, rad) and
     ``sweep`` (default :data:`SWEEP_OFFSETS`) runs; on one machine (:class:`MachineCell`) the station is where it
     is, the trials run back to back from :func:`start_pose` and the first failure stops them; a sweep is refused.
+    Fresh trials without an operator run on ``execution``'s workers (default: local processes, one per core;
+    :mod:`magbot6d.experiments.docking_sweep`), with the same results on any number of them.
     """
     if trials < 1:
         raise ConfigError(f"trials must be at least 1, got {trials}")
@@ -385,6 +389,7 @@ def run_docking(
     if not cell.fresh and sweep:
         raise ConfigError(SWEEP_ON_A_MACHINE)
     rng = np.random.default_rng(seed)
+    requested = trials
     started = time.perf_counter()
     drops: list[Trial] = []
     picks: list[Trial] = []
@@ -401,6 +406,15 @@ def run_docking(
         drop_plan = drop_off(begin, station, plant, period=backend.cycle_period)
         pick_plan = pick_up(drop_plan.end, station, plant, end_pose=begin, period=backend.cycle_period)
         check_backend_accepts([with_settle(p) for p in (drop_plan, pick_plan)], backend, plant)
+    sweep_rows: list[dict[str, Any]] = []
+    if cell.fresh and ask is None:
+        from magbot6d.experiments.docking_sweep import run_fresh_trials
+
+        fresh = run_fresh_trials(
+            cell, trials, station, plant, seed, placement_noise, offsets, sweep_trials, criteria, execution, progress
+        )
+        drops, picks, records, sweep_rows = fresh.drops, fresh.picks, fresh.records, fresh.sweep_rows
+        trials, offsets = 0, {}  # done: the loops below run only for a machine or with an operator
     for k in range(trials):
         if cell.fresh:
             noise = rng.normal(0.0, 1.0, 3)
@@ -436,7 +450,6 @@ def run_docking(
                     "MagBot's state is unknown, look at the machine before running again"
                 )
             break
-    sweep_rows: list[dict[str, Any]] = []
     for axis, values in offsets.items():
         for value in values:
             for j in range(max(1, sweep_trials)):
@@ -481,7 +494,7 @@ def run_docking(
         verdict_source=VERDICT_TRUTH if truth else source,
         machine_verdict_source=source,
         placement_noise=placement_noise if cell.fresh else None,
-        trials_requested=trials,
+        trials_requested=requested,
         stopped=stopped,
         wall_time_s=time.perf_counter() - started,
         records=records,

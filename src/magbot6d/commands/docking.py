@@ -18,6 +18,7 @@ import typer
 
 from magbot6d.commands.app import err, experiment_app, out, user_errors
 from magbot6d.commands.experiments import BackendOption, IpOption, PlantOpt, PlcOption
+from magbot6d.commands.workers import RayOption, WorkersOption, execution
 
 OutOption = Annotated[
     Path | None,
@@ -150,6 +151,8 @@ def docking(
     plant: PlantOpt = None,
     station: StationOption = None,
     confirm: ConfirmFlag = False,
+    workers: WorkersOption = None,
+    ray: RayOption = None,
 ) -> None:
     """Drop the MagBot off at the station and pick it up again (10/10 in the paper), then sweep misplacements (sim).
 
@@ -159,6 +162,7 @@ def docking(
     from magbot6d.experiments.docking_report import write_docking_report
 
     plant_obj, ask = _prepare("docking", backend, plc, ip, plant, confirm)
+    run_on = execution(workers, ray)
     where = _station(station, plant_obj)
     folder = _folder(out_dir, "docking")
     if backend != "sim" and sweep_trials:  # refused before a machine is opened (the study refuses it too)
@@ -179,6 +183,7 @@ def docking(
             ask=ask,
             progress=_progress(not quiet),
             backend_name=backend,
+            execution=run_on,
         )
     report = write_docking_report(result, folder)
     metrics = result.to_json()

@@ -196,6 +196,36 @@ class BlockRollout:
         sim._set_velocity[b] = self._last_velocity(inputs)
         return BlockOutputs(movers, platform, wrench)
 
+    def run_controls(self, control: FloatArray) -> bool:
+        """Step the simulation through (nstep, ncontrol) inputs of :data:`CONTROL_SPEC`, one row per physics step.
+
+        True: done, the simulation continues from the end (its setpoint caches are the caller's; what MuJoCo
+        derives inside a step, e.g. ``actuator_force``, is stale until the next step: read ``qpos``/``qvel``). False: MuJoCo
+        warned or a mover left the divergence limits; the simulation is unchanged (replay in Python to report).
+        Releases the GIL while MuJoCo steps, so several simulations run at once on threads
+        (:class:`magbot6d.sim.batch.SimulationBatch`).
+        """
+        sim, m = self._sim, self.model
+        state0 = np.empty(mujoco.mj_stateSize(m, _FULL))
+        mujoco.mj_getState(sim.model, sim.data, state0, _FULL)
+        self._sync_parameters()
+        data = self.data
+        _, sensors = mujoco.rollout.rollout(
+            m,
+            data,
+            state0[None],
+            np.asarray(control, dtype=float)[None],
+            control_spec=CONTROL_SPEC,
+            initial_warmstart=np.array(sim.data.qacc_warmstart)[None],
+        )
+        guard = np.abs(sensors[0, :, : self._n_guard]) * self._guard_scale
+        if bool(np.asarray(data.warning.number).any()) or not bool(np.all(guard < 1.0)):
+            return False
+        final = np.empty(mujoco.mj_stateSize(m, _STATE_SPEC))
+        mujoco.mj_getState(m, data, final, _STATE_SPEC)
+        mujoco.mj_setState(sim.model, sim.data, final, _STATE_SPEC)
+        return True
+
     # ------------------------------------------------------------------ inputs
     def _sync_parameters(self) -> None:
         """Copy what a simulation edits in its model after compiling (the alpha/beta parameter sets)."""

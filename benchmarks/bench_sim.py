@@ -5,6 +5,12 @@ around its default pose, at a 1 ms step; every step writes the platform setpoint
 acceleration feed-forward) through the public API, ``Simulation.set_platform_target``, then ``step()``.
 Real-time factor = simulated seconds per wall second on one core, median of repeats.
 
+Side by side in the same run: one MagBot following a *planned* motion (``circle_sine_z``, the motion's plan through
+the simulation backend and the one execution loop, ``magbot6d.motion.run.run``), with the backend stepping MuJoCo
+from Python once per 1 ms (``rollout=False``) and running each setpoint block in one ``mujoco.rollout`` call
+(``rollout=True``, the default), each with and without the MagBot inverse-dynamics wrench feed-forward (computed
+in Python per 20 ms knot when a block is queued); and MuJoCo's own ``mj_step`` rate on the same scene.
+
     python benchmarks/bench_sim.py            # table
     python benchmarks/bench_sim.py --json     # one JSON object on stdout
 """
@@ -81,6 +87,23 @@ def mj_step_rate(seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def plan_rtf(rollout: bool, wrench_feedforward: bool, seconds: float) -> float:
+    """Simulated seconds per wall second of ``run(circle_sine_z, SimBackend)`` over about ``seconds`` of motion."""
+    from magbot6d.backends.sim import SimBackend
+    from magbot6d.motion.motions import circle_sine_z
+    from magbot6d.motion.run import run
+    from magbot6d.sim import Simulation
+
+    traj = circle_sine_z(turns=max(0.05, seconds / (2.0 * math.pi)))
+    sim = Simulation()
+    sim.reset(traj.start_pose)
+    backend = SimBackend(sim, rollout=rollout, wrench_feedforward=wrench_feedforward)
+    start = time.perf_counter()
+    record = run(traj, backend)
+    wall = time.perf_counter() - start
+    return len(record.time) * backend.cycle_period / wall
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
@@ -95,14 +118,40 @@ def main() -> None:
         str(n): statistics.median(real_time_factor(n, args.seconds) for _ in range(args.repeats)) for n in args.magbots
     }
     rate = statistics.median(mj_step_rate(args.seconds) for _ in range(args.repeats))
+    plan = {
+        f"{'rollout' if fast else 'python_loop'}{'' if ff else '_no_wrench_ff'}": statistics.median(
+            plan_rtf(fast, ff, args.seconds) for _ in range(args.repeats)
+        )
+        for ff in (True, False)
+        for fast in (False, True)
+    }
+    mj_rtf = rate * 0.001  # MuJoCo's own rate as a real-time factor at the 1 ms step
     if args.json:
-        print(json.dumps({"rtf": {k: round(v, 2) for k, v in rtf.items()}, "mj_step_per_s": round(rate, 1)}))
+        print(
+            json.dumps(
+                {
+                    "rtf": {k: round(v, 2) for k, v in rtf.items()},
+                    "mj_step_per_s": round(rate, 1),
+                    "plan_rtf_1_magbot": {k: round(v, 2) for k, v in plan.items()},
+                    "plan_rtf_over_mj_step": {k: round(v / mj_rtf, 3) for k, v in plan.items()},
+                    "rollout_speedup": round(plan["rollout"] / plan["python_loop"], 2),
+                    "rollout_speedup_no_wrench_ff": round(
+                        plan["rollout_no_wrench_ff"] / plan["python_loop_no_wrench_ff"], 2
+                    ),
+                    "load_average_1min": round(os.getloadavg()[0], 2),
+                }
+            )
+        )
         return
     print(f"simulation speed, 1 ms step, {args.seconds:g} s simulated, median of {args.repeats}")
     print(f"{'MagBots':>8} {'RTF (sim s / wall s)':>22} {'us per step':>12}")
     for n, value in rtf.items():
         print(f"{n:>8} {value:>22.1f} {1e3 / value:>12.1f}")
     print(f"raw mj_step, 1 MagBot: {rate:,.0f} steps/s ({1e6 / rate:.1f} us per step)")
+    print("one MagBot following a planned motion (simulation backend + run):")
+    for name, value in plan.items():
+        print(f"  {name:<28} RTF {value:6.1f}  ({value / mj_rtf:.2f} x mj_step)")
+    print(f"load average (1 min) {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

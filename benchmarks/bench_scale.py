@@ -82,7 +82,10 @@ def main() -> None:
     out: dict[str, Any] = {"cores": len(os.sched_getaffinity(0)), "load_average_1min_start": os.getloadavg()[0]}
     single = env_steps_per_second(0, 1, args.env_steps)
     vector = env_steps_per_second(args.num_envs, 2, args.env_steps)
-    out["reach_env_steps_per_s"] = {"one_env": round(single, 1), f"vector_{args.num_envs}_envs_2_threads": round(vector, 1)}
+    out["reach_env_steps_per_s"] = {
+        "one_env": round(single, 1),
+        f"vector_{args.num_envs}_envs_2_threads": round(vector, 1),
+    }
     out["reach_vector_speedup"] = round(vector / single, 2)
     if args.docking_trials > 0:
         runs: dict[str, tuple[float, Any]] = {}

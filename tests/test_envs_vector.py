@@ -8,8 +8,8 @@ import pytest
 pytest.importorskip("mujoco")
 pytest.importorskip("gymnasium")
 
-from magbot6d.envs.reach import PlatformReachEnv  # noqa: E402
-from magbot6d.envs.vector import ReachVectorEnv  # noqa: E402
+from magbot6d.envs.reach import PlatformReachEnv
+from magbot6d.envs.vector import ReachVectorEnv
 
 STEPS = 19
 

@@ -55,7 +55,7 @@ def test_a_dead_worker_is_retried_and_reported(tmp_path: Path) -> None:
 
 def test_a_failing_trial_is_reported_never_lost() -> None:
     for workers in (1, 2):
-        with pytest.raises(TrialsFailed, match="1 of 4 trials failed.*task 1: ValueError: bad trial") as err:
+        with pytest.raises(TrialsFailed, match=r"1 of 4 trials failed.*task 1: ValueError: bad trial") as err:
             run_tasks(always_raises, list(range(4)), Execution(workers=workers, retries=1), progress=lambda d, t: None)
         assert set(err.value.failed) == {1}
 

@@ -41,8 +41,6 @@ class ReachVectorEnv(VectorEnv[Any, Any, Any]):
         **kwargs: :class:`PlatformReachEnv` arguments (the same for every sub-environment).
     """
 
-    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP}
-
     def __init__(self, num_envs: int = 8, threads: int | None = None, **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ConfigError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -50,7 +48,9 @@ class ReachVectorEnv(VectorEnv[Any, Any, Any]):
             raise ConfigError("ReachVectorEnv does not render; render one PlatformReachEnv instead")
         from magbot6d.sim.batch import SimulationBatch
 
+        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
         self.envs = [PlatformReachEnv(**kwargs) for _ in range(num_envs)]
+        self._obs_shape: tuple[int, ...] = tuple(self.envs[0].observation_space.shape or ())
         self.num_envs = num_envs
         self.single_observation_space = self.envs[0].observation_space
         self.single_action_space = self.envs[0].action_space
@@ -65,7 +65,7 @@ class ReachVectorEnv(VectorEnv[Any, Any, Any]):
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[FloatArray, dict[str, Any]]:
         seeds = _seeds(seed, self.num_envs)
-        obs = np.empty((self.num_envs, *self.single_observation_space.shape))
+        obs = np.empty((self.num_envs, *self._obs_shape))
         infos: dict[str, Any] = {}
         for i, env in enumerate(self.envs):
             obs[i], info = env.reset(seed=seeds[i], options=options)
@@ -76,7 +76,7 @@ class ReachVectorEnv(VectorEnv[Any, Any, Any]):
     def step(self, actions: Any) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         n = self.num_envs
         acts = np.asarray(actions, dtype=np.float64).reshape(n, 6)
-        obs = np.empty((n, *self.single_observation_space.shape))
+        obs = np.empty((n, *self._obs_shape))
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
@@ -180,4 +180,3 @@ def _finish(
     truncated = not terminated and env._steps >= env.max_steps
     env._done = terminated or truncated
     return env._obs.copy(), float(reward), terminated, truncated, env._info(terms, success, failure, clipped, extra)
-

@@ -43,7 +43,6 @@ from magbot6d.cell.capabilities import DockingTruth, PlatformTruth, require
 from magbot6d.cell.record import Record
 from magbot6d.cell.station import DEFAULT_STATION, Station
 from magbot6d.errors import ConfigError
-from magbot6d.experiments.parallel import Execution
 from magbot6d.experiments.docking_trials import (
     LOOKAHEAD,
     TEST_ACCELERATION,
@@ -77,6 +76,7 @@ from magbot6d.experiments.docking_verdicts import (
     weight_share,
     with_settle,
 )
+from magbot6d.experiments.parallel import Execution
 from magbot6d.geometry import LAB_PLANT, Plant
 
 __all__ = [

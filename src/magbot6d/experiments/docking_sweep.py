@@ -96,8 +96,12 @@ def run_fresh_trials(
     tasks: list[DockingTask] = []
     for k in range(trials):
         noise = rng.normal(0.0, 1.0, 3)
-        true = station.offset(noise[0] * placement_noise[0], noise[1] * placement_noise[0], noise[2] * placement_noise[1])
-        tasks.append(DockingTask(cell, station, true, plant, seed * 1000 + k, criteria, sweep=False, keep_records=k == 0))
+        true = station.offset(
+            noise[0] * placement_noise[0], noise[1] * placement_noise[0], noise[2] * placement_noise[1]
+        )
+        tasks.append(
+            DockingTask(cell, station, true, plant, seed * 1000 + k, criteria, sweep=False, keep_records=k == 0)
+        )
     where: list[tuple[str, float]] = []
     for axis, values in offsets.items():
         for value in values:
@@ -105,7 +109,9 @@ def run_fresh_trials(
                 kwargs = {"dx": 0.0, "dy": 0.0, "dyaw": 0.0}
                 kwargs["dx" if axis == "x" else "dy" if axis == "y" else "dyaw"] = float(value)
                 tasks.append(
-                    DockingTask(cell, station, station.offset(**kwargs), plant, seed * 1000 + 500 + j, criteria, sweep=True)
+                    DockingTask(
+                        cell, station, station.offset(**kwargs), plant, seed * 1000 + 500 + j, criteria, sweep=True
+                    )
                 )
                 where.append((axis, float(value)))
     done = run_tasks(docking_task, tasks, execution, label="docking trials")

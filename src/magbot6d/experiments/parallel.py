@@ -247,7 +247,6 @@ def _run_ray(fn: Callable[[T], R], tasks: Sequence[T], execution: Execution, upd
         import ray
     except ImportError:
         raise ConfigError(RAY_MISSING) from None
-    started_here = False
     if not ray.is_initialized():
         if execution.ray == "local":
             ray.init(
@@ -265,28 +264,25 @@ def _run_ray(fn: Callable[[T], R], tasks: Sequence[T], execution: Execution, upd
                     f"cannot reach the Ray cluster at {execution.ray!r} ({exc}); start one (ray start --head, "
                     "docs/scaling.md) or use --ray local"
                 ) from None
-        started_here = True
     results: dict[int, Any] = {}
     tally = _Tally(execution.retries)
+    # The connection stays for the next call of this process (a fit evaluates many times and a head takes seconds
+    # to start); Ray shuts it down when the process exits.
     remote = ray.remote(max_retries=0, num_cpus=1)(fn)
-    try:
-        todo = list(range(len(tasks)))
-        while todo:
-            running = {remote.remote(tasks[k]): k for k in todo}
-            todo = []
-            while running:
-                done, _ = ray.wait(list(running), num_returns=1)
-                for ref in done:
-                    k = running.pop(ref)
-                    try:
-                        results[k] = ray.get(ref)
-                    except Exception as exc:  # RayTaskError (the task raised) or a dead worker/node
-                        if tally.strike(k, f"{type(exc).__name__}: {exc}"):
-                            todo.append(k)
-                    update(len(results) + len(tally.failed), len(tasks))
-    finally:
-        if started_here:
-            ray.shutdown()
+    todo = list(range(len(tasks)))
+    while todo:
+        running = {remote.remote(tasks[k]): k for k in todo}
+        todo = []
+        while running:
+            done, _ = ray.wait(list(running), num_returns=1)
+            for ref in done:
+                k = running.pop(ref)
+                try:
+                    results[k] = ray.get(ref)
+                except Exception as exc:  # RayTaskError (the task raised) or a dead worker/node
+                    if tally.strike(k, f"{type(exc).__name__}: {exc}"):
+                        todo.append(k)
+                update(len(results) + len(tally.failed), len(tasks))
     return results, dict(tally.runs), tally.failed
 
 

@@ -35,7 +35,7 @@ import numpy as np
 from magbot6d.sim.base import FloatArray, SimulationBase
 from magbot6d.sim.stepping import _STATE_SPEC
 
-__all__ = ["BlockInputs", "BlockOutputs", "BlockRollout", "CONTROL_SPEC"]
+__all__ = ["CONTROL_SPEC", "BlockInputs", "BlockOutputs", "BlockRollout"]
 
 CONTROL_SPEC = int(
     mujoco.mjtState.mjSTATE_CTRL
@@ -105,13 +105,9 @@ class BlockRollout:
         guarded = [int(a) for a in np.flatnonzero(sim._guard_scale)]
         act = mujoco.mjtObj.mjOBJ_ACTUATOR
         for a in guarded:
-            spec.add_sensor(
-                type=mujoco.mjtSensor.mjSENS_ACTUATORPOS, objtype=act, objname=mujoco.mj_id2name(m, act, a)
-            )
+            spec.add_sensor(type=mujoco.mjtSensor.mjSENS_ACTUATORPOS, objtype=act, objname=mujoco.mj_id2name(m, act, a))
         for a in pid:
-            spec.add_sensor(
-                type=mujoco.mjtSensor.mjSENS_ACTUATORFRC, objtype=act, objname=mujoco.mj_id2name(m, act, a)
-            )
+            spec.add_sensor(type=mujoco.mjtSensor.mjSENS_ACTUATORFRC, objtype=act, objname=mujoco.mj_id2name(m, act, a))
         platform = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, sim._platform_body[b])
         body = mujoco.mjtObj.mjOBJ_XBODY
         spec.add_sensor(type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=body, objname=platform)
@@ -200,8 +196,9 @@ class BlockRollout:
         """Step the simulation through (nstep, ncontrol) inputs of :data:`CONTROL_SPEC`, one row per physics step.
 
         True: done, the simulation continues from the end (its setpoint caches are the caller's; what MuJoCo
-        derives inside a step, e.g. ``actuator_force``, is stale until the next step: read ``qpos``/``qvel``). False: MuJoCo
-        warned or a mover left the divergence limits; the simulation is unchanged (replay in Python to report).
+        derives inside a step, e.g. ``actuator_force``, is stale until the next step: read ``qpos``/``qvel``).
+        False: MuJoCo warned or a mover left the divergence limits; the simulation is unchanged (replay it in
+        Python to report).
         Releases the GIL while MuJoCo steps, so several simulations run at once on threads
         (:class:`magbot6d.sim.batch.SimulationBatch`).
         """
@@ -371,4 +368,3 @@ def _quat_euler(quat: FloatArray, gamma_reference: FloatArray) -> FloatArray:
     gamma = np.arctan2(r10, r00)
     out[:, 2] = gamma + 2.0 * np.pi * np.round((gamma_reference - gamma) / (2.0 * np.pi))
     return out
-

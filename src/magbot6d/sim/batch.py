@@ -7,6 +7,7 @@ processes instead (:mod:`magbot6d.experiments.parallel`), since a trial is mostl
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
@@ -30,9 +31,8 @@ class SimulationBatch:
     def __init__(self, simulations: Sequence[SimulationBase], threads: int | None = None) -> None:
         if not simulations:
             raise ConfigError("a SimulationBatch needs at least one simulation")
-        from magbot6d.experiments.parallel import default_workers
-
-        count = min(len(simulations), default_workers()) if threads is None else int(threads)
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        count = min(len(simulations), cores) if threads is None else int(threads)
         if count < 1:
             raise ConfigError(f"threads must be at least 1, got {threads!r}")
         self._runners = [BlockRollout(sim) for sim in simulations]

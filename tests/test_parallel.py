@@ -76,3 +76,18 @@ def test_a_local_ray_head_gives_the_same_results() -> None:
     local = run_tasks(seeded_trial, TASKS, Execution(workers=1), progress=lambda d, t: None)
     on_ray = run_tasks(seeded_trial, TASKS, Execution(workers=2, ray="local"), progress=lambda d, t: None)
     assert on_ray.results == local.results
+
+
+@pytest.mark.slow
+def test_docking_trials_are_identical_on_one_and_two_workers() -> None:
+    """The docking study's placement-noise trials and sweep on 1 and 2 workers: the same metrics (minutes)."""
+    pytest.importorskip("mujoco")
+    from magbot6d.experiments.docking import run_docking
+
+    metrics = []
+    for workers in (1, 2):
+        result = run_docking(2, sweep={"x": (0.002,)}, execution=Execution(workers=workers))
+        m = result.to_json()
+        m.pop("wall_time_s")
+        metrics.append(m)
+    assert metrics[0] == metrics[1]

@@ -56,6 +56,7 @@ VAR
     aOutVel         : ARRAY [1..GVL_MagBot.cMovers, 1..6] OF LREAL;
     aOutAcc         : ARRAY [1..GVL_MagBot.cMovers, 1..6] OF LREAL;
     aLastPos        : ARRAY [1..GVL_MagBot.cMovers, 1..6] OF LREAL;    // last setpoint sent
+    bSetpointSent   : BOOL;                         // a setpoint has been sent since the PLC started
     aLastVel        : ARRAY [1..GVL_MagBot.cMovers, 1..6] OF LREAL;
     aRampPos0       : ARRAY [1..GVL_MagBot.cMovers, 1..6] OF LREAL;    // stop ramp start
     aRampVel0       : ARRAY [1..GVL_MagBot.cMovers, 1..6] OF LREAL;
@@ -447,6 +448,7 @@ METHOD PRIVATE M_Output
         aLastPos := aOutPos;
         aLastVel := aOutVel;
         GVL_MagBot.stStatus.aSet := aOutPos;
+        bSetpointSent := TRUE;
     END_IF
     IF bStopAfterSend AND bExternalActive THEN
         FOR i := 1 TO GVL_MagBot.cMovers DO
@@ -474,6 +476,10 @@ END_METHOD
 METHOD PRIVATE M_UpdateStatus
     // Actual poses and, if the project maps them, the controllers' wrenches.
     M_ActualPose();
+    IF NOT bSetpointSent THEN
+        // Nothing commanded yet: the movers hold where they stand (a client plans its first move from aSet).
+        GVL_MagBot.stStatus.aSet := GVL_MagBot.stStatus.aAct;
+    END_IF
     IF bWrenchValid THEN
         GVL_MagBot.stStatus.aWrench := aWrench;
         GVL_MagBot.stStatus.nFeatures := GVL_MagBot.stStatus.nFeatures OR GVL_MagBot.cFeatureWrench;

@@ -293,6 +293,10 @@ def test_a_motion_over_ads_on_the_executed_st(emulators: list[PlcEmulator]) -> N
     pytest.importorskip("blark")
     emulator = running(emulators, engine="st")
     with AdsBackend(emulator.net_id, emulator.address, config=emulator.config) as backend:
+        # before its first setpoint the PLC reports the movers' own pose as commanded (not zeros): a client plans
+        # its first move, and run_plan checks a plan's start, against it
+        fresh = backend.current_state()
+        np.testing.assert_allclose(fresh.mover_setpoint, mover_poses(START), atol=1e-9)
         plan = smooth_move_block(START, 0.1 * DELTA, 0.1)
         backend.write_setpoints(plan)
         states: list[object] = []

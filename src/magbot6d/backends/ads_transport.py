@@ -109,6 +109,12 @@ class AdsTransport:
 
     # ------------------------------------------------------------------ connecting
     def _open(self) -> None:
+        self._connect()
+        self._arm()
+
+    def _connect(self) -> None:
+        """Connect, check the PLC runs, resolve the symbols and read the program's counters: reads only (a
+        read-only client such as the viewer's mirror stops here; :meth:`_open` then arms streaming)."""
         cfg = self.config
         try:
             if cfg.local_net_id is not None and sys.platform.startswith("linux"):
@@ -128,7 +134,6 @@ class AdsTransport:
             )
         self._resolve_symbols()
         self._program_id = self._read_program_id()
-        self._arm()
 
     def _resolve_symbols(self) -> None:
         """Look every contract symbol up (index group, offset, size, type), check it, the contract version and the

@@ -1,0 +1,94 @@
+"""``magbot6d view``: the cell in the browser (explore, replay a file, watch a simulation or a machine)."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from magbot6d.commands.app import app, err, user_errors
+from magbot6d.errors import ConfigError
+
+VIEW_EXTRA_HINT = "pip install 'magbot6d[view]'"
+
+
+def require_viser() -> None:
+    """Refuse with the install command when the ``view`` extra is missing."""
+    try:
+        import viser  # noqa: F401
+    except ImportError as exc:
+        raise ConfigError(f"magbot6d view needs the view extra (viser): {VIEW_EXTRA_HINT} ({exc})") from None
+
+
+@app.command("view")
+@user_errors
+def view_command(
+    file: Annotated[
+        Path | None, typer.Argument(help="A record or plan file (.npz, docs/files.md) to replay; none: explore.")
+    ] = None,
+    plant: Annotated[str | None, typer.Option("--plant", help="Plant TOML file, or 'lab' (default).")] = None,
+    host: Annotated[
+        str, typer.Option("--host", help="Address to serve on (default only this computer: 127.0.0.1).")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", help="TCP port; 0 picks a free one.")] = 8080,
+    backend: Annotated[
+        str | None, typer.Option("--backend", help="Live: sim (run --motion) or ads (mirror a machine read-only).")
+    ] = None,
+    motion: Annotated[str | None, typer.Option("--motion", help="Motion of --backend sim (default helix).")] = None,
+    plc: Annotated[str | None, typer.Option("--plc", help="AMS net id of the PLC (--backend ads).")] = None,
+    ip: Annotated[str | None, typer.Option("--ip", help="PLC address, optionally ip:port (--backend ads).")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Simulation seed (--backend sim).")] = 0,
+) -> None:
+    """A live 3D view in the browser; prints its URL as the first line and serves until Ctrl-C.
+
+    No FILE: move the platform with six sliders (the IK moves the movers; the workspace check of `magbot6d ik`).
+    FILE: replay a record or plan. --backend sim: watch a simulated motion. --backend ads: mirror a machine.
+    """
+    if not 0 <= port <= 65535:
+        raise ConfigError(f"--port must be 0..65535 (0 picks a free port), got {port}")
+    if backend is not None and backend not in ("sim", "ads"):
+        raise ConfigError(f"unknown backend {backend!r}; choose sim or ads")
+    if file is not None and backend is not None:
+        raise ConfigError("give a FILE to replay or --backend to watch live, not both")
+    if motion is not None and backend != "sim":
+        raise ConfigError("--motion runs on the simulation: add --backend sim")
+    if (plc is not None or ip is not None) and backend != "ads":
+        raise ConfigError("--plc and --ip address a machine: add --backend ads")
+    require_viser()
+    from magbot6d.commands.experiments import plant_path
+    from magbot6d.config import load_plant
+    from magbot6d.view import app as sessions
+
+    plant_obj = load_plant(plant or "lab")
+    session: Any
+    try:
+        if file is not None:
+            session = sessions.replay_session(file, plant_obj, host=host, port=port)
+        elif backend == "sim":
+            from magbot6d.commands.run import build_motion
+
+            trajectory = build_motion(motion or "helix", plant_obj)
+            session = sessions.live_sim_session(trajectory, plant_obj, host=host, port=port, seed=seed)
+        elif backend == "ads":
+            session = sessions.live_ads_session(plc, ip, plant_obj, plant_path=plant_path(plant), host=host, port=port)
+        else:
+            session = sessions.explore_session(plant_obj, host=host, port=port, plant_arg=plant)
+    except OSError as exc:  # the port is taken, the address is not this computer's
+        raise ConfigError(f"cannot serve on {host}:{port}: {exc}; pick another --port (0: any free one)") from None
+    print(session.viewer.url, flush=True)
+    err.print(f"magbot6d view ({session.mode}) at {session.viewer.url}; Ctrl-C stops it")
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    try:
+        while True:
+            time.sleep(0.5)
+            live = session.live_sim or session.live_ads
+            if live is not None and live.error is not None:
+                raise ConfigError(f"the live view stopped: {live.error}")
+    except KeyboardInterrupt:
+        pass
+    finally:
+        session.close()

@@ -1,0 +1,87 @@
+"""One viewer session: the viewer plus the mode it runs (explore, replay, live sim, live ADS mirror).
+
+``magbot6d view`` builds a :class:`Session` and blocks; tests and the benchmark build one in-process.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from magbot6d.cell import Cell
+from magbot6d.geometry import Plant
+from magbot6d.view.viewer import Viewer
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.motion.trajectory import PlatformTrajectory
+    from magbot6d.view.explore import ExplorePanel
+    from magbot6d.view.live import LiveMirror, LiveSim
+    from magbot6d.view.replay import ReplayPanel
+
+
+@dataclass
+class Session:
+    """A running viewer and its mode's panel or loop (the others None)."""
+
+    viewer: Viewer
+    mode: str
+    explore: ExplorePanel | None = None
+    replay: ReplayPanel | None = None
+    live_sim: LiveSim | None = None
+    live_ads: LiveMirror | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def close(self) -> None:
+        if self.replay is not None:
+            self.replay.close()
+        if self.live_sim is not None:
+            self.live_sim.stop()
+        if self.live_ads is not None:
+            self.live_ads.stop()
+        self.viewer.stop()
+
+
+def explore_session(plant: Plant, *, host: str = "127.0.0.1", port: int = 0, plant_arg: str | None = None,
+                    cell: Cell | None = None) -> Session:
+    """Explore the workspace of ``plant`` (or of ``cell``, e.g. with several MagBots) with six sliders."""
+    from magbot6d.view.explore import ExplorePanel
+
+    viewer = Viewer(cell or Cell.single(plant), host, port, title="magbot6d: explore")
+    return Session(viewer, "explore", explore=ExplorePanel(viewer, plant_arg))
+
+
+def replay_session(path: str | Path, plant: Plant, *, host: str = "127.0.0.1", port: int = 0) -> Session:
+    """Replay a record or plan file on ``plant``."""
+    from magbot6d.view.replay import ReplayPanel, load_replay
+
+    data = load_replay(path, plant)
+    viewer = Viewer(data.cell, host, port, title=f"magbot6d: {data.name}")
+    return Session(viewer, "replay", replay=ReplayPanel(viewer, data))
+
+
+def live_sim_session(
+    trajectory: PlatformTrajectory, plant: Plant, *, host: str = "127.0.0.1", port: int = 0, seed: int = 0
+) -> Session:
+    """Simulate ``trajectory`` through the one loop, again and again, and stream it."""
+    from magbot6d.view.live import LiveSim
+
+    viewer = Viewer(Cell.single(plant), host, port, title="magbot6d: live simulation")
+    return Session(viewer, "live-sim", live_sim=LiveSim(viewer, trajectory, plant, seed).start())
+
+
+def live_ads_session(
+    plc: str | None, ip: str | None, plant: Plant, *, plant_path: str | None = None, host: str = "127.0.0.1",
+    port: int = 0
+) -> Session:
+    """Mirror the machine at ``plc``/``ip`` read-only."""
+    from magbot6d.view.live import LiveMirror
+    from magbot6d.view.mirror import open_mirror
+
+    mirror = open_mirror(plc, ip, plant_path)  # connect first: a wrong address fails before a server starts
+    try:
+        viewer = Viewer(Cell.single(plant), host, port, title="magbot6d: machine (read-only)")
+    except BaseException:
+        mirror.close()
+        raise
+    return Session(viewer, "live-ads", live_ads=LiveMirror(viewer, mirror, plant).start())

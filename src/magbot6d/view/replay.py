@@ -136,7 +136,7 @@ class ReplayPanel:
             self.show_ghost = gui.add_checkbox("set pose as ghost", initial_value=data.kind == "record")
             self.readout = gui.add_markdown("")
             if m:
-                self.plot_magbot = gui.add_dropdown("error of", tuple(f"magbot{b}" for b in range(m)), "magbot0")
+                self.plot_magbot = gui.add_dropdown("error of", tuple(f"magbot{b}" for b in range(m)), initial_value="magbot0")
                 self.span = gui.add_multi_slider(
                     "span [s]", min=t0, max=max(t1, t0 + step), step=step, initial_value=(t0, max(t1, t0 + step))
                 )

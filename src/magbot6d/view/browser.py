@@ -1,0 +1,112 @@
+"""Drive the system's Chromium against a viewer: the browser tests, benchmarks/bench_view.py, docs screenshots.
+
+The browser is the Debian package's ``/usr/bin/chromium``, driven by playwright's Python client; nothing is
+downloaded. The flags keep it quiet on a closed network and headless without a GPU (WebGL in software).
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser")
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+)
+
+
+def chromium_path() -> str | None:
+    """The system's Chromium, or None."""
+    for candidate in CHROMIUM_CANDIDATES:
+        if Path(candidate).exists():
+            return candidate
+    found = shutil.which("chromium")
+    return found
+
+
+def missing() -> str | None:
+    """What is missing to run a browser test (None: nothing)."""
+    if chromium_path() is None:
+        return "the system's Chromium (/usr/bin/chromium; Debian: apt-get install chromium chromium-driver)"
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "the playwright Python package (pip install 'magbot6d[dev]')"
+    try:
+        import viser  # noqa: F401
+    except ImportError:
+        return "viser (pip install 'magbot6d[view]')"
+    return None
+
+
+class Browser:
+    """One headless Chromium with a fresh profile; ``page()`` opens a tab."""
+
+    def __init__(self) -> None:
+        from playwright.sync_api import sync_playwright
+
+        self._profile = tempfile.mkdtemp(prefix="magbot6d-chromium-")
+        self._pw = sync_playwright().start()
+        path = chromium_path()
+        assert path is not None
+        # a persistent context is how playwright passes --user-data-dir (a fresh folder per run)
+        self.context = self._pw.chromium.launch_persistent_context(
+            self._profile,
+            executable_path=path,
+            args=list(CHROMIUM_FLAGS),
+            headless=True,
+            viewport={"width": 900, "height": 600},
+        )
+
+    def page(self, url: str) -> Any:
+        page = self.context.new_page()
+        page.goto(url)
+        return page
+
+    def close(self) -> None:
+        self.context.close()
+        self._pw.stop()
+        shutil.rmtree(self._profile, ignore_errors=True)
+
+
+def slider_row(page: Any, label: str) -> Any:
+    """The GUI row of the slider labelled ``label`` (its track and its number box)."""
+    target = page.locator("label", has_text=label).first.get_attribute("for")
+    return page.locator(f'[id="{target}"]').locator("xpath=..")
+
+
+def drag_slider(page: Any, label: str, fraction: float) -> float:
+    """Drag the slider's thumb with the mouse to ``fraction`` of its track; returns the value the page shows."""
+    row = slider_row(page, label)
+    track = row.locator(".mantine-Slider-track").first
+    thumb = row.locator("[role=slider]").first
+    box = track.bounding_box()
+    tbox = thumb.bounding_box()
+    assert box is not None and tbox is not None
+    page.mouse.move(tbox["x"] + 0.5 * tbox["width"], tbox["y"] + 0.5 * tbox["height"])
+    page.mouse.down()
+    y = box["y"] + 0.5 * box["height"]
+    for f in (0.25, 0.5, 0.75, 1.0):  # a person drags through the track, not in one jump
+        start = tbox["x"] + 0.5 * tbox["width"]
+        page.mouse.move(start + f * (box["x"] + fraction * box["width"] - start), y)
+    page.mouse.up()
+    return float(thumb.get_attribute("aria-valuenow"))
+
+
+def type_number(page: Any, label: str, value: float) -> None:
+    """Type ``value`` into the number box beside the slider ``label`` and press Enter."""
+    box = slider_row(page, label).locator("input:not([type=hidden])").first
+    box.click()
+    box.press("Control+A")
+    box.type(f"{value:g}")
+    box.press("Enter")

@@ -1,0 +1,177 @@
+"""The viewer in a real headless browser (the system's Chromium): what a person sees and does on the page.
+
+One browser for the module; each test starts its own viewer in-process on a free port, opens a tab and works
+the page with the mouse and keyboard. Skipped (naming what is missing) only without Chromium or playwright.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from magbot6d.view.browser import missing
+
+_MISSING = missing()
+pytestmark = pytest.mark.skipif(_MISSING is not None, reason=f"browser test needs {_MISSING}")
+
+MM, DEG = 1e3, 180.0 / math.pi
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    from magbot6d.view.browser import Browser
+
+    b = Browser()
+    yield b
+    b.close()
+
+
+def wait_for(condition: Callable[[], bool], timeout: float = 20.0, what: str = "condition") -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def screenshot(page: Any) -> np.ndarray:
+    import imageio.v2 as imageio
+
+    return np.asarray(imageio.imread(io.BytesIO(page.locator("canvas").first.screenshot())))[..., :3].astype(int)
+
+
+def settle(page: Any, ms: int = 400) -> None:
+    page.wait_for_timeout(ms)  # the renderer draws on its next animation frames
+
+
+def test_explore_a_dragged_slider_moves_the_movers_to_the_ik_and_leaving_the_workspace_shows_the_guard(
+    browser: Any,
+) -> None:
+    from typer.testing import CliRunner
+
+    from magbot6d.cli import app
+    from magbot6d.geometry import LAB_PLANT
+    from magbot6d.view.app import explore_session
+    from magbot6d.view.browser import drag_slider, type_number
+    from magbot6d.workspace import check_pose
+
+    session = explore_session(LAB_PLANT)
+    try:
+        viewer, panel = session.viewer, session.explore
+        assert panel is not None
+        page = browser.page(viewer.url)
+        wait_for(lambda: bool(viewer.server.get_clients()), what="the page to connect")
+        page.locator("canvas").first.wait_for()
+        settle(page, 1500)
+        shown = screenshot(page)
+        assert shown.std() > 10.0, "the scene is blank"
+        # Drag the x slider as a person would; the movers go where the IK (the CLI's check) puts them.
+        before = viewer.movers.copy()
+        value = drag_slider(page, "x [mm]", 0.62)
+        wait_for(lambda: abs(panel.sliders[0].value - value) < 1e-6, what="the server to get the slider")
+        pose = tuple(float(s.value) for s in panel.sliders)
+        assert pose[0] == pytest.approx(value)
+        m1, m2 = check_pose(
+            (pose[0] / MM, pose[1] / MM, pose[2] / MM, pose[3] / DEG, pose[4] / DEG, pose[5] / DEG), LAB_PLANT
+        )
+        wait_for(lambda: abs(viewer.movers[0, 0] - m1.x) < 1e-9, what="the movers to move")
+        np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
+        assert abs(viewer.movers[0, 0] - before[0, 0]) > 0.01
+        # what was sent to the browser: mover bodies at the IK's x, y; the page lists the same numbers
+        for k, mover in enumerate((m1, m2)):
+            body = viewer.scene.index.magbots[0].movers[k].body
+            position, _ = viewer.drawing.body_pose(body)
+            assert position[:2] == pytest.approx((mover.x, mover.y), abs=1e-9)
+        text = page.get_by_text("mover1: x =").inner_text()
+        assert f"x = {m1.x * MM:.3f} mm" in text
+        assert page.get_by_text(f"magbot6d ik {pose[0]:g}").count() + page.locator(
+            f'input[value^="magbot6d ik {pose[0]:g}"]'
+        ).count() >= 1
+
+        # Leave the workspace by typing a z above the mechanism's range: the page shows the CLI's message.
+        movers = viewer.movers.copy()
+        z_high = LAB_PLANT.platform.z_max * MM + 10.0
+        type_number(page, "z [mm]", z_high)
+        wait_for(lambda: panel.state.error is not None, what="the guard's verdict")
+        cli = CliRunner().invoke(app, ["ik", *(f"{v:g}" for v in panel.state.pose_mm_deg)])
+        assert cli.exit_code == 2
+        assert " ".join(panel.state.error.split()) == " ".join(cli.output.split())  # the words the CLI prints
+        assert "platform z" in panel.state.error
+        page.get_by_text("outside the workspace").wait_for(timeout=10000)
+        shown = " ".join(page.get_by_text("error: ").first.inner_text().split())
+        assert shown == " ".join(panel.state.error.split())
+        np.testing.assert_allclose(viewer.movers, movers)  # nothing moved to an unreachable pose
+        page.close()
+    finally:
+        session.close()
+
+
+@pytest.mark.slow
+def test_the_platform_is_on_the_screen(browser: Any) -> None:
+    from magbot6d.geometry import LAB_PLANT
+    from magbot6d.view.app import explore_session
+
+    session = explore_session(LAB_PLANT)
+    try:
+        viewer = session.viewer
+        page = browser.page(viewer.url)
+        wait_for(lambda: bool(viewer.server.get_clients()), what="the page to connect")
+        page.locator("canvas").first.wait_for()
+        settle(page, 1500)
+        shown = screenshot(page)
+        # hiding only the platform's body changes the picture where the platform is
+        platform = viewer.drawing.frames[viewer.scene.platform_bodies[0]]
+        platform.visible = False
+        viewer.server.flush()
+        settle(page)
+        without = screenshot(page)
+        changed = np.abs(shown - without).sum(axis=2) > 60
+        assert changed.sum() > 500, f"the platform covers only {changed.sum()} pixels"
+        page.close()
+    finally:
+        session.close()
+
+
+@pytest.mark.slow
+def test_replaying_a_record_at_time_t_shows_the_records_poses(browser: Any, tmp_path: Path) -> None:
+    from magbot6d.cell import Record
+    from magbot6d.geometry import LAB_PLANT
+    from magbot6d.motion.run import platform_from_movers, trajectory_to_plan
+    from magbot6d.motion.motions import multi_axis_motion
+    from magbot6d.view.app import replay_session
+    from magbot6d.view.browser import type_number
+
+    trajectory = multi_axis_motion("helix", LAB_PLANT).slice(0, 3000)  # 3 s of the paper's helix
+    plan = trajectory_to_plan(trajectory, LAB_PLANT)
+    rng = np.random.default_rng(0)
+    actual = plan.position + rng.normal(0.0, 2e-4, plan.position.shape) * np.array([1, 1, 0, 0, 0, 1])
+    path = Record(plan, actual).save(tmp_path / "record.npz")
+    session = replay_session(path, LAB_PLANT)
+    try:
+        viewer, panel = session.viewer, session.replay
+        assert panel is not None
+        page = browser.page(viewer.url)
+        wait_for(lambda: bool(viewer.server.get_clients()), what="the page to connect")
+        t = round(0.4 * float(plan.time[-1]), 2)
+        type_number(page, "time [s]", t)
+        wait_for(lambda: abs(float(panel.timeline.value) - t) < 1e-6, what="the timeline to move")
+        row = panel.data.row(t)
+        expected = platform_from_movers(actual[row : row + 1], LAB_PLANT)[0]
+        wait_for(lambda: np.allclose(viewer.movers, actual[row]), what="the record's movers")
+        np.testing.assert_allclose(viewer.platforms[0], expected, atol=1e-9)
+        position, _ = viewer.drawing.body_pose(viewer.scene.platform_bodies[0])
+        np.testing.assert_allclose(position, expected[:3], atol=1e-6)  # the simulation's platform body is there
+        readout = page.get_by_text(f"row {row} of").inner_text()
+        assert f"x = {expected[0] * MM:.2f} mm" in readout and f"z = {expected[2] * MM:.2f} mm" in readout
+        assert viewer.ghost.frames[viewer.scene.platform_bodies[0]].visible
+        page.close()
+    finally:
+        session.close()

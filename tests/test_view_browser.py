@@ -87,9 +87,9 @@ def test_explore_a_dragged_slider_moves_the_movers_to_the_ik_and_leaving_the_wor
         assert abs(viewer.movers[0, 0] - before[0, 0]) > 0.01
         # what was sent to the browser: mover bodies at the IK's x, y; the page lists the same numbers
         for k, mover in enumerate((m1, m2)):
-            body = viewer.scene.index.magbots[0].movers[k].body
-            position, _ = viewer.drawing.body_pose(body)
-            assert position[:2] == pytest.approx((mover.x, mover.y), abs=1e-9)
+            (box,) = viewer.scene.geoms_of(viewer.scene.index.magbots[0].movers[k].body)
+            position, _ = viewer.drawing.geom_pose(box)
+            assert position[:2] == pytest.approx((mover.x, mover.y), abs=1e-6)  # float32 on the wire
         text = page.get_by_text("mover1: x =").inner_text()
         assert f"x = {m1.x * MM:.3f} mm" in text
         assert page.get_by_text(f"magbot6d ik {pose[0]:g}").count() + page.locator(
@@ -127,14 +127,15 @@ def test_the_platform_is_on_the_screen(browser: Any) -> None:
         page.locator("canvas").first.wait_for()
         settle(page, 1500)
         shown = screenshot(page)
-        # hiding only the platform's body changes the picture where the platform is
-        platform = viewer.drawing.frames[viewer.scene.platform_bodies[0]]
-        platform.visible = False
+        # painting only the platform's geoms green changes the picture where the platform is, to green
+        plate = set(viewer.scene.geoms_of(viewer.scene.platform_bodies[0]))
+        viewer.drawing.paint(lambda _owner, gid: (0, 255, 0) if gid in plate else None)
         viewer.server.flush()
         settle(page)
-        without = screenshot(page)
-        changed = np.abs(shown - without).sum(axis=2) > 60
-        assert changed.sum() > 500, f"the platform covers only {changed.sum()} pixels"
+        painted = screenshot(page)
+        changed = np.abs(shown - painted).sum(axis=2) > 60
+        green = (painted[..., 1] > painted[..., 0] + 30) & (painted[..., 1] > painted[..., 2] + 60)  # lit green
+        assert changed.sum() > 500 and (changed & green).sum() > 0.8 * changed.sum(), changed.sum()
         page.close()
     finally:
         session.close()
@@ -167,11 +168,13 @@ def test_replaying_a_record_at_time_t_shows_the_records_poses(browser: Any, tmp_
         expected = platform_from_movers(actual[row : row + 1], LAB_PLANT)[0]
         wait_for(lambda: np.allclose(viewer.movers, actual[row]), what="the record's movers")
         np.testing.assert_allclose(viewer.platforms[0], expected, atol=1e-9)
-        position, _ = viewer.drawing.body_pose(viewer.scene.platform_bodies[0])
-        np.testing.assert_allclose(position, expected[:3], atol=1e-6)  # the simulation's platform body is there
+        body = viewer.scene.platform_bodies[0]
+        np.testing.assert_allclose(viewer.scene.data.xpos[body], expected[:3], atol=1e-9)  # the simulation's body
+        for gid in viewer.scene.geoms_of(body):  # and what the browser got: its geoms where the model has them
+            np.testing.assert_allclose(viewer.drawing.geom_pose(gid)[0], viewer.scene.data.geom_xpos[gid], atol=1e-6)
         readout = page.get_by_text(f"row {row} of").inner_text()
         assert f"x = {expected[0] * MM:.2f} mm" in readout and f"z = {expected[2] * MM:.2f} mm" in readout
-        assert viewer.ghost.frames[viewer.scene.platform_bodies[0]].visible
+        assert viewer.ghost.visible
         page.close()
     finally:
         session.close()

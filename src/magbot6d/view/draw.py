@@ -1,21 +1,25 @@
-"""Draw a :class:`~magbot6d.view.scene.CellScene` in viser: one scene frame per body, its geoms as children.
+"""Draw a :class:`~magbot6d.view.scene.CellScene` in viser.
 
-Each body becomes a viser frame node; its geoms hang below it at their place in the body (MuJoCo's
-``geom_pos``/``geom_quat``), so a state update only moves the body frames that moved. Boxes and spheres are
-viser's own primitives; capsules and cylinders are trimesh meshes of MuJoCo's sizes (half-length ``size[1]``,
-radius ``size[0]``, axis z); mesh geoms send the compiled mesh.
+The static bodies (the tiles, stations) are drawn once as viser primitives at their place. The moving geoms (the
+movers, the MagBots' parts) are drawn as a few *batched* meshes, one per shape: a unit box and a unit sphere
+scaled per instance to MuJoCo's sizes, and one exact trimesh mesh per capsule/cylinder size (MuJoCo's radius
+``size[0]`` and half-length ``size[1]``, axis z; scaling would squash their caps). A state update then sends one
+array of positions and one of orientations per batch (the geoms' world poses from ``mj_kinematics``), instead of a
+message per body: 16 movers and 2 MagBots are 5 batches.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 import viser
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
-from magbot6d.view.scene import Body, CellScene, Geom
+from magbot6d.view.scene import CellScene, Geom
 
 FloatArray = NDArray[np.float64]
 
@@ -23,110 +27,180 @@ WARNING_RGB = (230, 40, 40)
 """Colour of a MagBot whose pose is outside its workspace."""
 GHOST_RGB = (90, 200, 255)
 """Colour of the set-pose ghost."""
-
-_MOVED = 1e-7
-"""A body frame is re-sent when it moved more than this (m, or quaternion components)."""
+GHOST_OPACITY = 0.35
 
 
 def _rgb(rgba: tuple[float, float, float, float]) -> tuple[int, int, int]:
     return (round(255 * rgba[0]), round(255 * rgba[1]), round(255 * rgba[2]))
 
 
+@dataclass
+class _Batch:
+    """One batched mesh: the geoms it draws (model ids), their owners and own colours."""
+
+    handle: viser.BatchedMeshHandle
+    geom_ids: NDArray[np.intp]
+    owners: tuple[str, ...]
+    colours: NDArray[np.uint8]
+    """(N, 3) each instance's own colour."""
+
+
+def _unit_mesh(kind: int, geom: Geom) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(vertices, faces, scaled) of the mesh drawing ``geom``: unit shapes are scaled per instance."""
+    import trimesh
+
+    creation = trimesh.creation
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        mesh = creation.box(extents=(2.0, 2.0, 2.0))  # half-sizes 1: scaled by MuJoCo's size
+        return np.asarray(mesh.vertices), np.asarray(mesh.faces), True
+    if kind in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID):
+        mesh = creation.icosphere(subdivisions=2, radius=1.0)
+        return np.asarray(mesh.vertices), np.asarray(mesh.faces), True
+    radius, half = geom.size[0], geom.size[1]
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        mesh = creation.capsule(height=2.0 * half, radius=radius, count=[12, 12])
+    else:
+        mesh = creation.cylinder(radius=radius, height=2.0 * half, sections=16)
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces), False
+
+
+def _shape_key(geom: Geom) -> tuple[object, ...] | None:
+    kind = geom.kind
+    if kind in (mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID):
+        return (kind,)
+    if kind in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
+        return (kind, round(geom.size[0], 9), round(geom.size[1], 9))
+    return None  # mesh geoms are drawn one by one (none move in the cell's scenes today)
+
+
+def _scales(kind: int, geom: Geom) -> tuple[float, float, float]:
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return (geom.size[0],) * 3
+    if kind in (mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_ELLIPSOID):
+        return geom.size
+    return (1.0, 1.0, 1.0)
+
+
 class SceneDrawing:
-    """The bodies of ``scene`` under ``root`` in ``server``'s scene.
+    """The geoms of ``scene`` under ``root`` in ``server``'s scene.
 
     Args:
-        ghost: draw only the moving bodies, translucent, in one colour (the set pose beside the actual one).
+        ghost: draw only the moving geoms, translucent, in one colour (the set pose beside the actual one).
     """
 
     def __init__(self, server: viser.ViserServer, scene: CellScene, root: str, *, ghost: bool = False) -> None:
-        import trimesh
-
         self._server = server
-        self._trimesh = trimesh
         self.scene = scene
         self.ghost = ghost
-        self.frames: dict[int, viser.FrameHandle] = {}
-        self._geoms: dict[str, list[viser.SceneNodeHandle]] = {}
-        self._colours: dict[int, tuple[int, int, int]] = {}
-        self._sent_pos: dict[int, FloatArray] = {}
-        self._sent_quat: dict[int, FloatArray] = {}
+        self.batches: list[_Batch] = []
+        self._visible = True
+        self._tinted: dict[str, tuple[int, int, int] | None] = {}
+        groups: dict[tuple[object, ...], list[tuple[Geom, str]]] = {}
+        mujoco.mj_kinematics(scene.model, scene.data)
         for body in scene.bodies:
-            if ghost and not body.moving:
-                continue
-            self._add_body(root, body)
+            for geom in body.geoms:
+                key = _shape_key(geom) if body.moving else None
+                if body.moving and key is not None:
+                    groups.setdefault(key, []).append((geom, body.owner))
+                elif not ghost:
+                    self._add_static(f"{root}/{body.owner}/g{geom.geom_id}", geom)
+        xpos, xquat = self._geom_poses()
+        for n, members in enumerate(groups.values()):
+            self._add_batch(f"{root}/batch{n}", members, xpos, xquat)
 
-    def _add_body(self, root: str, body: Body) -> None:
-        frame = self._server.scene.add_frame(f"{root}/{body.owner}/b{body.body_id}", show_axes=False)
-        self.frames[body.body_id] = frame
-        for geom in body.geoms:
-            handle = self._add_geom(f"{root}/{body.owner}/b{body.body_id}/g{geom.geom_id}", geom)
-            if handle is not None:
-                self._geoms.setdefault(body.owner, []).append(handle)
-                self._colours[id(handle)] = _rgb(geom.rgba)
+    # ------------------------------------------------------------------ building
+    def _geom_poses(self) -> tuple[FloatArray, FloatArray]:
+        data = self.scene.data
+        quat = Rotation.from_matrix(np.asarray(data.geom_xmat).reshape(-1, 3, 3)).as_quat(scalar_first=True)
+        return np.asarray(data.geom_xpos, dtype=float), quat
 
-    def _add_geom(self, name: str, geom: Geom) -> viser.SceneNodeHandle | None:
+    def _add_batch(self, name: str, members: list[tuple[Geom, str]], xpos: FloatArray, xquat: FloatArray) -> None:
+        first = members[0][0]
+        vertices, faces, scaled = _unit_mesh(first.kind, first)
+        ids = np.array([g.geom_id for g, _ in members], dtype=np.intp)
+        colours = np.array([GHOST_RGB if self.ghost else _rgb(g.rgba) for g, _ in members], dtype=np.uint8)
+        scales = np.array([_scales(g.kind, g) for g, _ in members], dtype=float) if scaled else None
+        handle = self._server.scene.add_batched_meshes_simple(
+            name,
+            vertices,
+            faces,
+            batched_wxyzs=xquat[ids],
+            batched_positions=xpos[ids],
+            batched_scales=scales,
+            batched_colors=colours,
+            opacity=GHOST_OPACITY if self.ghost else None,
+            flat_shading=first.kind == mujoco.mjtGeom.mjGEOM_BOX,
+            cast_shadow=False,
+            receive_shadow=False,
+            lod="off",
+        )
+        self.batches.append(_Batch(handle, ids, tuple(o for _, o in members), colours))
+
+    def _add_static(self, name: str, geom: Geom) -> None:
+        """A geom drawn once at its world pose now (the tiles, a station's parts; a moving mesh geom, none today)."""
         scene = self._server.scene
-        colour = GHOST_RGB if self.ghost else _rgb(geom.rgba)
-        opacity = 0.35 if self.ghost else (None if geom.rgba[3] >= 1.0 else geom.rgba[3])
-        common = {"position": geom.position, "wxyz": geom.wxyz, "opacity": opacity}
-        shadow = {"cast_shadow": not self.ghost, "receive_shadow": not self.ghost}
+        colour = _rgb(geom.rgba)
+        opacity = None if geom.rgba[3] >= 1.0 else geom.rgba[3]
+        data = self.scene.data
+        wxyz = Rotation.from_matrix(np.asarray(data.geom_xmat[geom.geom_id]).reshape(3, 3)).as_quat(scalar_first=True)
+        pose = {"position": tuple(data.geom_xpos[geom.geom_id]), "wxyz": tuple(wxyz)}
         sx, sy, sz = geom.size
-        kind = geom.kind
-        if kind == mujoco.mjtGeom.mjGEOM_BOX:
-            return scene.add_box(name, color=colour, dimensions=(2 * sx, 2 * sy, 2 * sz), **common, **shadow)
-        if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-            return scene.add_icosphere(name, radius=sx, color=colour, subdivisions=2, **common, **shadow)
-        if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-            return scene.add_icosphere(name, radius=1.0, color=colour, scale=(sx, sy, sz), **common, **shadow)
-        if kind in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
-            creation = self._trimesh.creation
-            if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-                mesh = creation.capsule(height=2 * sy, radius=sx, count=[12, 12])
-            else:
-                mesh = creation.cylinder(radius=sx, height=2 * sy, sections=16)
-            return scene.add_mesh_simple(
-                name, np.asarray(mesh.vertices), np.asarray(mesh.faces), color=colour, **common, **shadow
-            )
-        if kind == mujoco.mjtGeom.mjGEOM_MESH and geom.mesh is not None:
-            vertices, faces = geom.mesh
-            return scene.add_mesh_simple(name, vertices, faces, color=colour, flat_shading=True, **common, **shadow)
-        return None  # planes, height fields: not part of the cell's bodies
+        if geom.kind == mujoco.mjtGeom.mjGEOM_BOX:
+            scene.add_box(name, color=colour, dimensions=(2 * sx, 2 * sy, 2 * sz), opacity=opacity, **pose)
+        elif geom.kind == mujoco.mjtGeom.mjGEOM_MESH and geom.mesh is not None:
+            scene.add_mesh_simple(name, geom.mesh[0], geom.mesh[1], color=colour, opacity=opacity, **pose)
+        else:
+            vertices, faces, scaled = _unit_mesh(geom.kind, geom)
+            if scaled:
+                vertices = vertices * np.asarray(_scales(geom.kind, geom))
+            scene.add_mesh_simple(name, vertices, faces, color=colour, opacity=opacity, **pose)
 
-    def update(self, xpos: FloatArray, xquat: FloatArray) -> int:
-        """Move the body frames to the bodies' world poses; returns how many frames were sent."""
-        sent = 0
-        for body_id, frame in self.frames.items():
-            pos, quat = xpos[body_id], xquat[body_id]
-            last_pos, last_quat = self._sent_pos.get(body_id), self._sent_quat.get(body_id)
-            if (
-                last_pos is not None
-                and last_quat is not None
-                and np.abs(pos - last_pos).max() < _MOVED
-                and np.abs(quat - last_quat).max() < _MOVED
-            ):
-                continue
-            frame.position = pos
-            frame.wxyz = quat
-            self._sent_pos[body_id] = pos.copy()
-            self._sent_quat[body_id] = quat.copy()
-            sent += 1
-        return sent
+    # ------------------------------------------------------------------ updating
+    def update(self) -> None:
+        """Send the geoms' world poses as the scene's data holds them now (after :meth:`CellScene.pose`)."""
+        xpos, xquat = self._geom_poses()
+        for batch in self.batches:
+            batch.handle.batched_positions = xpos[batch.geom_ids]
+            batch.handle.batched_wxyzs = xquat[batch.geom_ids]
 
-    def body_pose(self, body_id: int) -> tuple[FloatArray, FloatArray]:
-        """The pose last sent to the browser for a body: position (3,) and quaternion (4,)."""
-        frame = self.frames[body_id]
-        return np.asarray(frame.position, dtype=float), np.asarray(frame.wxyz, dtype=float)
+    def geom_pose(self, geom_id: int) -> tuple[FloatArray, FloatArray]:
+        """The pose last sent to the browser for a moving geom: position (3,) and quaternion (4,)."""
+        for batch in self.batches:
+            hits = np.nonzero(batch.geom_ids == geom_id)[0]
+            if hits.size:
+                i = int(hits[0])
+                return (
+                    np.asarray(batch.handle.batched_positions[i], dtype=float),
+                    np.asarray(batch.handle.batched_wxyzs[i], dtype=float),
+                )
+        raise KeyError(f"geom {geom_id} is not a moving geom of this drawing")
 
     def tint(self, owners: Iterable[str], colour: tuple[int, int, int] | None) -> None:
-        """Paint every geom of ``owners`` in ``colour``, or back in its own colour (None)."""
-        for owner in owners:
-            for handle in self._geoms.get(owner, []):
-                own = GHOST_RGB if self.ghost else self._colours[id(handle)]
-                target = own if colour is None else colour
-                if tuple(getattr(handle, "color", target)) != target:
-                    handle.color = target  # type: ignore[attr-defined]
+        """Paint every geom of ``owners`` in ``colour``, or back in its own colour (None); sends only changes."""
+        wanted = {o: colour for o in owners if self._tinted.get(o) != colour}
+        if not wanted:
+            return
+        self._tinted.update(wanted)
+        self.paint(lambda owner, _geom: self._tinted.get(owner))
+
+    def paint(self, colour_of: object) -> None:
+        """Colour each instance by ``colour_of(owner, geom_id)`` (None: its own colour)."""
+        for batch in self.batches:
+            colours = batch.colours.copy()
+            for i, (owner, gid) in enumerate(zip(batch.owners, batch.geom_ids, strict=True)):
+                c = colour_of(owner, int(gid))  # type: ignore[operator]
+                if c is not None:
+                    colours[i] = c
+            if not np.array_equal(colours, np.asarray(batch.handle.batched_colors).reshape(colours.shape)):
+                batch.handle.batched_colors = colours
+
+    @property
+    def visible(self) -> bool:
+        return self._visible
 
     def set_visible(self, visible: bool) -> None:
-        for frame in self.frames.values():
-            frame.visible = visible
+        if visible == self._visible:
+            return
+        self._visible = visible
+        for batch in self.batches:
+            batch.handle.visible = visible

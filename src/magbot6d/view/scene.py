@@ -82,6 +82,10 @@ class CellScene:
         self.bodies = self._drawable_bodies()
         self.platform_bodies = [self.index.magbots[m].platform_body for m in range(cell.magbot_count)]
 
+    def geoms_of(self, body_id: int) -> list[int]:
+        """Ids of the drawn geoms of a body."""
+        return [g.geom_id for b in self.bodies if b.body_id == body_id for g in b.geoms]
+
     def _owner(self, name: str) -> str:
         if name.startswith("magbot"):
             head, _, rest = name.partition("/")

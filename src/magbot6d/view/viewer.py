@@ -63,9 +63,9 @@ class Viewer:
             position=(0.5 * tiles.width, 0.5 * tiles.depth, -0.021),
         )
         self.drawing = SceneDrawing(self.server, self.scene, "/cell")
-        self.ghost = SceneDrawing(self.server, self.scene, "/ghost", ghost=True)
+        self._ghost_scene = CellScene(cell)
+        self.ghost = SceneDrawing(self.server, self._ghost_scene, "/ghost", ghost=True)
         self.ghost.set_visible(False)
-        self._ghost_scene = CellScene(cell) if cell.magbot_count else self.scene
         self.movers = parked_movers(cell)
         self.platforms = np.zeros((cell.magbot_count, 6))
         self.updates = 0
@@ -93,15 +93,15 @@ class Viewer:
         with self._lock:
             self.movers = np.array(movers, dtype=float).reshape(self.cell.movers, 6)
             self.platforms = np.array(platforms, dtype=float).reshape(self.cell.magbot_count, 6)
-            xpos, xquat = self.scene.pose(self.movers, self.platforms)
+            self.scene.pose(self.movers, self.platforms)
             with self.server.atomic():
-                self.drawing.update(xpos, xquat)
+                self.drawing.update()
                 owners = [f"magbot{m}" for m in range(self.cell.magbot_count)]
                 self.drawing.tint([o for m, o in enumerate(owners) if m not in warn], None)
                 self.drawing.tint([owners[m] for m in warn], WARNING_RGB)
                 if set_movers is not None and set_platforms is not None:
-                    gpos, gquat = self._ghost_scene.pose(set_movers, set_platforms)
-                    self.ghost.update(gpos, gquat)
+                    self._ghost_scene.pose(set_movers, set_platforms)
+                    self.ghost.update()
                     self.ghost.set_visible(True)
                 else:
                     self.ghost.set_visible(False)

@@ -1,0 +1,252 @@
+"""The browser viewer's speed, measured in the system's headless Chromium (``magbot6d view``).
+
+Three figures (issue 15's targets):
+
+* **scene updates/s** with 16 movers and 2 MagBots: a cell of 16 movers, two of the pairs carrying a MagBot, all
+  moving every update (movers on circles, the MagBots' platforms on their IK). The server pushes states as fast
+  as :meth:`Viewer.show` goes for ``--seconds``; the page counts what it receives (websocket frames carrying
+  scene updates) and how often it draws (``requestAnimationFrame``). Received updates/s is the figure; the
+  drawn frames/s say whether the browser keeps up (software WebGL here: no GPU). Target >= 30/s.
+* **first frame latency**: from starting the command ``magbot6d view --port 0`` (a fresh process) until the
+  already open browser shows the scene (a screenshot of the canvas that is not blank and shows the MagBot's
+  blue). Target <= 3 s. The time until the URL is printed is given beside it.
+* **server idle CPU**: the command's process CPU time over ``--idle`` seconds with a browser connected and
+  nobody touching it, in % of one core. Target < 5 %.
+
+    python benchmarks/bench_view.py            # readable lines with units
+    python benchmarks/bench_view.py --json     # one JSON object on stdout, progress on stderr
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from magbot6d.cell import Cell
+from magbot6d.geometry import Plant, TileLayout
+from magbot6d.kinematics import Kinematics
+from magbot6d.view.browser import Browser, missing
+from magbot6d.view.viewer import Viewer
+
+PLANT = Plant(tiles=TileLayout(6, 4), name="bench 6 x 4")
+"""Room for 16 movers and 2 MagBots: 6 x 4 tiles of 240 mm (1.44 m x 0.96 m)."""
+TARGET_UPDATES, TARGET_FIRST_FRAME_S, TARGET_IDLE_CPU = 30.0, 3.0, 5.0
+
+_COUNTER_JS = """
+() => {
+  window.__frames = 0;
+  const tick = () => { window.__frames++; requestAnimationFrame(tick); };
+  requestAnimationFrame(tick);
+}
+"""
+
+
+def _log(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _cpu_seconds(pid: int) -> float:
+    with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
+        fields = handle.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _states(cell: Cell, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``count`` states of the bench cell: every free mover on its own circle, the MagBots moving along x."""
+    from magbot6d.view.scene import parked_movers
+
+    kin = Kinematics(cell.plant.platform)
+    base = parked_movers(cell)
+    out = []
+    for i in range(count):
+        phase = 2.0 * math.pi * i / count
+        movers = base.copy()
+        movers[:, 0] += 0.02 * np.cos(phase + np.arange(cell.movers))
+        movers[:, 1] += 0.02 * np.sin(phase + np.arange(cell.movers))
+        movers[:, 5] = 0.3 * np.sin(phase)
+        platforms = np.array(
+            [[0.40 + 0.08 * math.sin(phase), 0.62, 0.24, 0.1 * math.sin(phase), 0.0, 0.0],
+             [1.04 - 0.08 * math.sin(phase), 0.62, 0.22, 0.0, 0.1 * math.cos(phase), 0.2]]
+        )
+        for m, (a, b) in enumerate(cell.magbots):
+            m1, m2 = kin.inverse(platforms[m])
+            movers[a, [0, 1, 5]], movers[b, [0, 1, 5]] = tuple(m1), tuple(m2)
+        out.append((movers, platforms))
+    return out
+
+
+def _is_scene(image: np.ndarray) -> bool:
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    return bool(image.std() > 10.0 and ((b > r + 60) & (b > g + 20)).sum() > 300)
+
+
+def _screenshot(page: Any) -> np.ndarray:
+    import imageio.v2 as imageio
+
+    data = page.locator("canvas").first.screenshot(timeout=5000)
+    return np.asarray(imageio.imread(io.BytesIO(data)))[..., :3].astype(int)
+
+
+def bench_updates(browser: Browser, seconds: float) -> dict[str, Any]:
+    """Scene updates/s received by the page, and frames it drew, with 16 movers and 2 MagBots moving."""
+    cell = Cell(PLANT, movers=16, magbots=((0, 1), (2, 3)), name=PLANT.name)
+    viewer = Viewer(cell, port=0)
+    received = [0]
+    try:
+        page = browser.context.new_page()
+        page.on("websocket", lambda ws: ws.on("framereceived", lambda _payload: received.__setitem__(0, received[0] + 1)))
+        page.goto(viewer.url)
+        viewer.wait_for_client(60.0)
+        page.locator("canvas").first.wait_for(timeout=60000)
+        page.wait_for_timeout(1500)  # the initial scene is in
+        page.evaluate(_COUNTER_JS)
+        states = _states(cell, 240)
+        stop = threading.Event()
+        sent = [0]
+
+        def push() -> None:
+            i = 0
+            while not stop.is_set():
+                movers, platforms = states[i % len(states)]
+                viewer.show(movers, platforms)
+                sent[0] += 1
+                i += 1
+
+        page.wait_for_timeout(200)
+        frames0, received0, t0 = page.evaluate("window.__frames"), received[0], time.monotonic()
+        sender = threading.Thread(target=push, daemon=True)
+        sender.start()
+        page.wait_for_timeout(int(seconds * 1000))
+        frames1, received1, t1 = page.evaluate("window.__frames"), received[0], time.monotonic()
+        stop.set()
+        sender.join()
+        page.close()
+    finally:
+        viewer.stop()
+    wall = t1 - t0
+    return {
+        "movers": cell.movers,
+        "magbots": cell.magbot_count,
+        "bodies_moving": sum(b.moving for b in viewer.scene.bodies),
+        "seconds": wall,
+        "updates_sent_per_s": sent[0] / wall,
+        "updates_received_per_s": (received1 - received0) / wall,
+        "frames_drawn_per_s": (frames1 - frames0) / wall,
+    }
+
+
+def bench_first_frame(browser: Browser, idle_s: float) -> dict[str, Any]:
+    """Seconds from the command's start to the URL and to the first frame; the server's idle CPU."""
+    command = [sys.executable, "-c", "from magbot6d.cli import main; main()", "view", "--port", "0"]
+    page = browser.context.new_page()
+    t0 = time.monotonic()
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert proc.stdout is not None
+        url = proc.stdout.readline().strip()
+        t_url = time.monotonic() - t0
+        page.goto(url)
+        while True:
+            try:
+                if _is_scene(_screenshot(page)):
+                    break
+            except Exception:  # the canvas is not there yet
+                pass
+            if time.monotonic() - t0 > 120.0:
+                raise RuntimeError("no first frame within 120 s")
+        t_frame = time.monotonic() - t0
+        page.wait_for_timeout(1000)
+        cpu0, w0 = _cpu_seconds(proc.pid), time.monotonic()
+        page.wait_for_timeout(int(idle_s * 1000))
+        cpu1, w1 = _cpu_seconds(proc.pid), time.monotonic()
+    finally:
+        page.close()
+        proc.terminate()
+        proc.wait(timeout=30)
+    return {"url_s": t_url, "first_frame_s": t_frame, "idle_cpu_percent": 100.0 * (cpu1 - cpu0) / (w1 - w0)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--seconds", type=float, default=5.0, help="length of one update measurement, s")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats of each measurement (medians)")
+    parser.add_argument("--idle", type=float, default=5.0, help="idle CPU measurement, s")
+    args = parser.parse_args(argv)
+    if not (args.seconds > 0 and args.idle > 0 and args.repeats >= 1):
+        print("error: --seconds and --idle must be > 0 and --repeats >= 1", file=sys.stderr)
+        return 2
+    absent = missing()
+    if absent is not None:
+        print(f"error: bench_view needs {absent}", file=sys.stderr)
+        return 2
+    browser = Browser()
+    try:
+        updates, starts = [], []
+        for r in range(args.repeats):
+            _log(f"updates, run {r + 1}/{args.repeats} ...")
+            updates.append(bench_updates(browser, args.seconds))
+            _log(f"  {updates[-1]['updates_received_per_s']:.1f} updates/s received")
+            _log(f"first frame and idle CPU, run {r + 1}/{args.repeats} ...")
+            starts.append(bench_first_frame(browser, args.idle))
+            _log(f"  first frame {starts[-1]['first_frame_s']:.2f} s, idle {starts[-1]['idle_cpu_percent']:.2f} %")
+    finally:
+        browser.close()
+
+    def median(rows: list[dict[str, Any]], key: str) -> float:
+        return float(statistics.median(row[key] for row in rows))
+
+    result = {
+        "benchmark": "view",
+        "browser": "system chromium, headless, software WebGL",
+        "cpus": os.cpu_count(),
+        "machine": platform.machine(),
+        "load_average_1min": os.getloadavg()[0],
+        "movers": updates[0]["movers"],
+        "magbots": updates[0]["magbots"],
+        "bodies_moving": updates[0]["bodies_moving"],
+        "repeats": args.repeats,
+        "updates_received_per_s": median(updates, "updates_received_per_s"),
+        "updates_sent_per_s": median(updates, "updates_sent_per_s"),
+        "frames_drawn_per_s": median(updates, "frames_drawn_per_s"),
+        "first_frame_s": median(starts, "first_frame_s"),
+        "url_printed_s": median(starts, "url_s"),
+        "idle_cpu_percent": median(starts, "idle_cpu_percent"),
+        "targets": {
+            "updates_per_s_min": TARGET_UPDATES,
+            "first_frame_s_max": TARGET_FIRST_FRAME_S,
+            "idle_cpu_percent_max": TARGET_IDLE_CPU,
+        },
+    }
+    result["meets_targets"] = bool(
+        result["updates_received_per_s"] >= TARGET_UPDATES
+        and result["first_frame_s"] <= TARGET_FIRST_FRAME_S
+        and result["idle_cpu_percent"] < TARGET_IDLE_CPU
+    )
+    if args.json:
+        print(json.dumps(result, allow_nan=False))
+    else:
+        print(
+            f"{result['movers']} movers, {result['magbots']} MagBots: {result['updates_received_per_s']:.1f} scene "
+            f"updates/s received by the browser (sent {result['updates_sent_per_s']:.1f}/s, drawn "
+            f"{result['frames_drawn_per_s']:.1f} frames/s); first frame {result['first_frame_s']:.2f} s after the "
+            f"command (URL at {result['url_printed_s']:.2f} s); idle server {result['idle_cpu_percent']:.2f} % of a "
+            f"core; load average {result['load_average_1min']:.1f}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

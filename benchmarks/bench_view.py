@@ -3,10 +3,12 @@
 Three figures (issue 15's targets):
 
 * **scene updates/s** with 16 movers and 2 MagBots: a cell of 16 movers, two of the pairs carrying a MagBot, all
-  moving every update (movers on circles, the MagBots' platforms on their IK). The server pushes states as fast
-  as :meth:`Viewer.show` goes for ``--seconds``; the page counts what it receives (websocket frames carrying
-  scene updates) and how often it draws (``requestAnimationFrame``). Received updates/s is the figure; the
-  drawn frames/s say whether the browser keeps up (software WebGL here: no GPU). Target >= 30/s.
+  moving every update (movers on circles, the MagBots' platforms on their IK). The server offers 60 states a
+  second (what the live modes send at most) for ``--seconds``. The browser counts the websocket frames the page
+  receives (playwright's ``framereceived``, viser's socket lives in a web worker) and the frames it draws
+  (``requestAnimationFrame`` in the page). Each drawn frame shows the newest state received, so the page shows
+  new states at the lesser of the two rates: ``updates_shown_per_s``, the figure (software WebGL here, no GPU).
+  The frames drawn with nothing changing are given beside it. Target >= 30/s.
 * **first frame latency**: from starting the command ``magbot6d view --port 0`` (a fresh process) until the
   already open browser shows the scene (a screenshot of the canvas that is not blank and shows the MagBot's
   blue). Target <= 3 s. The time until the URL is printed is given beside it.
@@ -51,6 +53,8 @@ _COUNTER_JS = """
   requestAnimationFrame(tick);
 }
 """
+RATE = 60.0
+"""Updates a second the server offers (what the live modes send at most)."""
 
 
 def _log(message: str) -> None:
@@ -77,8 +81,10 @@ def _states(cell: Cell, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
         movers[:, 1] += 0.02 * np.sin(phase + np.arange(cell.movers))
         movers[:, 5] = 0.3 * np.sin(phase)
         platforms = np.array(
-            [[0.40 + 0.08 * math.sin(phase), 0.62, 0.24, 0.1 * math.sin(phase), 0.0, 0.0],
-             [1.04 - 0.08 * math.sin(phase), 0.62, 0.22, 0.0, 0.1 * math.cos(phase), 0.2]]
+            [
+                [0.40 + 0.08 * math.sin(phase), 0.62, 0.24, 0.1 * math.sin(phase), 0.0, 0.0],
+                [1.04 - 0.08 * math.sin(phase), 0.62, 0.22, 0.0, 0.1 * math.cos(phase), 0.2],
+            ]
         )
         for m, (a, b) in enumerate(cell.magbots):
             m1, m2 = kin.inverse(platforms[m])
@@ -106,7 +112,9 @@ def bench_updates(browser: Browser, seconds: float) -> dict[str, Any]:
     received = [0]
     try:
         page = browser.context.new_page()
-        page.on("websocket", lambda ws: ws.on("framereceived", lambda _payload: received.__setitem__(0, received[0] + 1)))
+        page.on(
+            "websocket", lambda ws: ws.on("framereceived", lambda _payload: received.__setitem__(0, received[0] + 1))
+        )
         page.goto(viewer.url)
         viewer.wait_for_client(60.0)
         page.locator("canvas").first.wait_for(timeout=60000)
@@ -118,13 +126,19 @@ def bench_updates(browser: Browser, seconds: float) -> dict[str, Any]:
 
         def push() -> None:
             i = 0
+            next_t = time.monotonic()
             while not stop.is_set():
                 movers, platforms = states[i % len(states)]
                 viewer.show(movers, platforms)
                 sent[0] += 1
                 i += 1
+                next_t += 1.0 / RATE
+                stop.wait(max(0.0, next_t - time.monotonic()))
 
         page.wait_for_timeout(200)
+        idle0, ti0 = page.evaluate("window.__frames"), time.monotonic()
+        page.wait_for_timeout(2000)  # frames the page draws with nothing changing
+        idle1, ti1 = page.evaluate("window.__frames"), time.monotonic()
         frames0, received0, t0 = page.evaluate("window.__frames"), received[0], time.monotonic()
         sender = threading.Thread(target=push, daemon=True)
         sender.start()
@@ -144,6 +158,9 @@ def bench_updates(browser: Browser, seconds: float) -> dict[str, Any]:
         "updates_sent_per_s": sent[0] / wall,
         "updates_received_per_s": (received1 - received0) / wall,
         "frames_drawn_per_s": (frames1 - frames0) / wall,
+        "frames_drawn_idle_per_s": (idle1 - idle0) / (ti1 - ti0),
+        # every drawn frame shows the newest state received, so the page shows new states at the lesser rate
+        "updates_shown_per_s": min(received1 - received0, frames1 - frames0) / wall,
     }
 
 
@@ -198,7 +215,11 @@ def main(argv: list[str] | None = None) -> int:
         for r in range(args.repeats):
             _log(f"updates, run {r + 1}/{args.repeats} ...")
             updates.append(bench_updates(browser, args.seconds))
-            _log(f"  {updates[-1]['updates_received_per_s']:.1f} updates/s received")
+            u = updates[-1]
+            _log(
+                f"  {u['updates_shown_per_s']:.1f} updates/s shown, {u['updates_received_per_s']:.1f}/s received, "
+                f"{u['frames_drawn_per_s']:.1f} frames/s drawn ({u['frames_drawn_idle_per_s']:.1f} idle)"
+            )
             _log(f"first frame and idle CPU, run {r + 1}/{args.repeats} ...")
             starts.append(bench_first_frame(browser, args.idle))
             _log(f"  first frame {starts[-1]['first_frame_s']:.2f} s, idle {starts[-1]['idle_cpu_percent']:.2f} %")
@@ -218,7 +239,10 @@ def main(argv: list[str] | None = None) -> int:
         "magbots": updates[0]["magbots"],
         "bodies_moving": updates[0]["bodies_moving"],
         "repeats": args.repeats,
+        "updates_offered_per_s": RATE,
+        "updates_shown_per_s": median(updates, "updates_shown_per_s"),
         "updates_received_per_s": median(updates, "updates_received_per_s"),
+        "frames_drawn_idle_per_s": median(updates, "frames_drawn_idle_per_s"),
         "updates_sent_per_s": median(updates, "updates_sent_per_s"),
         "frames_drawn_per_s": median(updates, "frames_drawn_per_s"),
         "first_frame_s": median(starts, "first_frame_s"),
@@ -231,19 +255,20 @@ def main(argv: list[str] | None = None) -> int:
         },
     }
     result["meets_targets"] = bool(
-        result["updates_received_per_s"] >= TARGET_UPDATES
+        result["updates_shown_per_s"] >= TARGET_UPDATES
         and result["first_frame_s"] <= TARGET_FIRST_FRAME_S
         and result["idle_cpu_percent"] < TARGET_IDLE_CPU
     )
     if args.json:
         print(json.dumps(result, allow_nan=False))
     else:
+        r = result
         print(
-            f"{result['movers']} movers, {result['magbots']} MagBots: {result['updates_received_per_s']:.1f} scene "
-            f"updates/s received by the browser (sent {result['updates_sent_per_s']:.1f}/s, drawn "
-            f"{result['frames_drawn_per_s']:.1f} frames/s); first frame {result['first_frame_s']:.2f} s after the "
-            f"command (URL at {result['url_printed_s']:.2f} s); idle server {result['idle_cpu_percent']:.2f} % of a "
-            f"core; load average {result['load_average_1min']:.1f}"
+            f"{r['movers']} movers, {r['magbots']} MagBots: {r['updates_shown_per_s']:.1f} scene updates/s shown "
+            f"by the browser (offered {RATE:.0f}/s, sent {r['updates_sent_per_s']:.1f}/s, received "
+            f"{r['updates_received_per_s']:.1f}/s, {r['frames_drawn_per_s']:.1f} frames/s drawn); first frame "
+            f"{r['first_frame_s']:.2f} s after the command (URL at {r['url_printed_s']:.2f} s); idle server "
+            f"{r['idle_cpu_percent']:.2f} % of a core; load average {r['load_average_1min']:.1f}"
         )
     return 0
 

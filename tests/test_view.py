@@ -15,10 +15,10 @@ import pytest
 pytest.importorskip("viser")
 pytest.importorskip("mujoco")
 
-from magbot6d.cell import Cell, Plan, Record  # noqa: E402
-from magbot6d.geometry import LAB_PLANT  # noqa: E402
-from magbot6d.kinematics import Kinematics  # noqa: E402
-from magbot6d.rotations import euler_to_matrix, quat_to_matrix  # noqa: E402
+from magbot6d.cell import Cell, Plan, Record
+from magbot6d.geometry import LAB_PLANT
+from magbot6d.kinematics import Kinematics
+from magbot6d.rotations import euler_to_matrix, quat_to_matrix
 
 
 def _movers_for(cell: Cell, platforms: np.ndarray) -> np.ndarray:

@@ -92,9 +92,11 @@ def test_explore_a_dragged_slider_moves_the_movers_to_the_ik_and_leaving_the_wor
             assert position[:2] == pytest.approx((mover.x, mover.y), abs=1e-6)  # float32 on the wire
         text = page.get_by_text("mover1: x =").inner_text()
         assert f"x = {m1.x * MM:.3f} mm" in text
-        assert page.get_by_text(f"magbot6d ik {pose[0]:g}").count() + page.locator(
-            f'input[value^="magbot6d ik {pose[0]:g}"]'
-        ).count() >= 1
+        assert (
+            page.get_by_text(f"magbot6d ik {pose[0]:g}").count()
+            + page.locator(f'input[value^="magbot6d ik {pose[0]:g}"]').count()
+            >= 1
+        )
 
         # Leave the workspace by typing a z above the mechanism's range: the page shows the CLI's message.
         movers = viewer.movers.copy()
@@ -145,8 +147,8 @@ def test_the_platform_is_on_the_screen(browser: Any) -> None:
 def test_replaying_a_record_at_time_t_shows_the_records_poses(browser: Any, tmp_path: Path) -> None:
     from magbot6d.cell import Record
     from magbot6d.geometry import LAB_PLANT
-    from magbot6d.motion.run import platform_from_movers, trajectory_to_plan
     from magbot6d.motion.motions import multi_axis_motion
+    from magbot6d.motion.run import platform_from_movers, trajectory_to_plan
     from magbot6d.view.app import replay_session
     from magbot6d.view.browser import type_number
 

@@ -42,8 +42,9 @@ class Session:
         self.viewer.stop()
 
 
-def explore_session(plant: Plant, *, host: str = "127.0.0.1", port: int = 0, plant_arg: str | None = None,
-                    cell: Cell | None = None) -> Session:
+def explore_session(
+    plant: Plant, *, host: str = "127.0.0.1", port: int = 0, plant_arg: str | None = None, cell: Cell | None = None
+) -> Session:
     """Explore the workspace of ``plant`` (or of ``cell``, e.g. with several MagBots) with six sliders."""
     from magbot6d.view.explore import ExplorePanel
 
@@ -71,8 +72,13 @@ def live_sim_session(
 
 
 def live_ads_session(
-    plc: str | None, ip: str | None, plant: Plant, *, plant_path: str | None = None, host: str = "127.0.0.1",
-    port: int = 0
+    plc: str | None,
+    ip: str | None,
+    plant: Plant,
+    *,
+    plant_path: str | None = None,
+    host: str = "127.0.0.1",
+    port: int = 0,
 ) -> Session:
     """Mirror the machine at ``plc``/``ip`` read-only."""
     from magbot6d.view.live import LiveMirror

@@ -143,25 +143,29 @@ class SceneDrawing:
         opacity = None if geom.rgba[3] >= 1.0 else geom.rgba[3]
         data = self.scene.data
         wxyz = Rotation.from_matrix(np.asarray(data.geom_xmat[geom.geom_id]).reshape(3, 3)).as_quat(scalar_first=True)
-        pose = {"position": tuple(data.geom_xpos[geom.geom_id]), "wxyz": tuple(wxyz)}
+        position, quat = np.asarray(data.geom_xpos[geom.geom_id], dtype=float), np.asarray(wxyz, dtype=float)
         sx, sy, sz = geom.size
         if geom.kind == mujoco.mjtGeom.mjGEOM_BOX:
-            scene.add_box(name, color=colour, dimensions=(2 * sx, 2 * sy, 2 * sz), opacity=opacity, **pose)
+            scene.add_box(
+                name, color=colour, dimensions=(2 * sx, 2 * sy, 2 * sz), opacity=opacity, position=position, wxyz=quat
+            )
         elif geom.kind == mujoco.mjtGeom.mjGEOM_MESH and geom.mesh is not None:
-            scene.add_mesh_simple(name, geom.mesh[0], geom.mesh[1], color=colour, opacity=opacity, **pose)
+            scene.add_mesh_simple(
+                name, geom.mesh[0], geom.mesh[1], color=colour, opacity=opacity, position=position, wxyz=quat
+            )
         else:
             vertices, faces, scaled = _unit_mesh(geom.kind, geom)
             if scaled:
                 vertices = vertices * np.asarray(_scales(geom.kind, geom))
-            scene.add_mesh_simple(name, vertices, faces, color=colour, opacity=opacity, **pose)
+            scene.add_mesh_simple(name, vertices, faces, color=colour, opacity=opacity, position=position, wxyz=quat)
 
     # ------------------------------------------------------------------ updating
     def update(self) -> None:
         """Send the geoms' world poses as the scene's data holds them now (after :meth:`CellScene.pose`)."""
         xpos, xquat = self._geom_poses()
         for batch in self.batches:
-            batch.handle.batched_positions = xpos[batch.geom_ids]
-            batch.handle.batched_wxyzs = xquat[batch.geom_ids]
+            batch.handle.batched_positions = xpos[batch.geom_ids].astype(np.float32)
+            batch.handle.batched_wxyzs = xquat[batch.geom_ids].astype(np.float32)
 
     def geom_pose(self, geom_id: int) -> tuple[FloatArray, FloatArray]:
         """The pose last sent to the browser for a moving geom: position (3,) and quaternion (4,)."""

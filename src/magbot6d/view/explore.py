@@ -100,7 +100,7 @@ class ExplorePanel:
         self.magbot = int(self.selector.value.removeprefix("magbot"))
         with self.viewer.server.atomic():
             for slider, value in zip(self.sliders, self._poses[self.magbot], strict=True):
-                slider.value = value
+                slider.value = value  # type: ignore[misc]  # viser types the setter apart
         self._changed()
 
     def command(self, pose_mm_deg: tuple[float, ...]) -> str:
@@ -123,7 +123,7 @@ class ExplorePanel:
         except OutOfWorkspace as exc:
             error = f"error: {exc}"
         self.state = ExploreState(pose, error, self.command(pose))
-        self.command_text.value = self.state.command
+        self.command_text.value = self.state.command  # type: ignore[misc]  # viser types the setter apart
         self.status.content = (
             f"**outside the workspace**\n\n`{error}`" if error else "inside the workspace (checked as `magbot6d ik`)"
         )

@@ -108,6 +108,7 @@ class LiveSim:
 
         from magbot6d.backends.factory import open_backend
         from magbot6d.motion.run import MACHINE_LOOKAHEAD, run_record, with_approach
+
         trajectory = self.trajectory
         try:
             with closing(

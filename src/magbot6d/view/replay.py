@@ -136,13 +136,13 @@ class ReplayPanel:
             self.show_ghost = gui.add_checkbox("set pose as ghost", initial_value=data.kind == "record")
             self.readout = gui.add_markdown("")
             if m:
-                self.plot_magbot = gui.add_dropdown("error of", tuple(f"magbot{b}" for b in range(m)), initial_value="magbot0")
+                self.plot_magbot = gui.add_dropdown(
+                    "error of", tuple(f"magbot{b}" for b in range(m)), initial_value="magbot0"
+                )
                 self.span = gui.add_multi_slider(
                     "span [s]", min=t0, max=max(t1, t0 + step), step=step, initial_value=(t0, max(t1, t0 + step))
                 )
-                self.plot = gui.add_uplot(
-                    self._plot_data(), self._series(), title="actual - set (mm, deg)", aspect=1.4
-                )
+                self.plot = gui.add_uplot(self._plot_data(), self._series(), title="actual - set (mm, deg)", aspect=1.4)
                 self.span.on_update(lambda _e: self._replot())
                 self.plot_magbot.on_update(lambda _e: self._replot())
         self.timeline.on_update(lambda _e: self.seek(float(self.timeline.value)))
@@ -210,7 +210,7 @@ class ReplayPanel:
             t = float(self.timeline.value) + elapsed * float(self.speed.value)
             if t >= float(self.data.time[-1]):
                 t = float(self.data.time[0])  # loop
-            self.timeline.value = t
+            self.timeline.value = t  # type: ignore[misc]  # viser types the setter apart
 
     def close(self) -> None:
         self._stop.set()

@@ -12,6 +12,8 @@ Three figures (issue 15's targets):
 * **first frame latency**: from starting the command ``magbot6d view --port 0`` (a fresh process) until the
   already open browser shows the scene (a screenshot of the canvas that is not blank and shows the MagBot's
   blue). Target <= 3 s. The time until the URL is printed is given beside it.
+* **machine mirror**: ``view --backend ads`` against the PLC emulator over ADS: scene updates/s the read-only
+  mirror pushes (server side) and the number of PLC writes it made (must be 0). Target >= 30/s.
 * **server idle CPU**: the command's process CPU time over ``--idle`` seconds with a browser connected and
   nobody touching it, in % of one core. Target < 5 %.
 
@@ -195,6 +197,35 @@ def bench_first_frame(browser: Browser, idle_s: float) -> dict[str, Any]:
     return {"url_s": t_url, "first_frame_s": t_frame, "idle_cpu_percent": 100.0 * (cpu1 - cpu0) / (w1 - w0)}
 
 
+def bench_mirror(seconds: float) -> dict[str, Any]:
+    """Scene updates/s of the read-only machine mirror against the PLC emulator (over ADS on 127.0.0.1), and
+    whether it wrote anything to the PLC."""
+    from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
+    from magbot6d.geometry import LAB_PLANT
+    from magbot6d.view.live import LiveMirror
+    from magbot6d.view.mirror import AdsMirror
+
+    emulator = PlcEmulator(initial_pose=mover_poses(np.array([0.48, 0.36, 0.24, 0.0, 0.0, 0.0])), lifetime_s=60.0)
+    emulator.start()
+    try:
+        since = time.monotonic()
+        viewer = Viewer(Cell.single(LAB_PLANT), port=0)
+        live = LiveMirror(viewer, AdsMirror(emulator.net_id, emulator.address, emulator.config), LAB_PLANT)
+        try:
+            live.start()
+            time.sleep(0.5)
+            f0, t0 = live.frames, time.monotonic()
+            time.sleep(seconds)
+            f1, t1 = live.frames, time.monotonic()
+        finally:
+            live.stop()
+            viewer.stop()
+        writes = len(emulator.writes_since(since))
+    finally:
+        emulator.close()
+    return {"mirror_updates_per_s": (f1 - f0) / (t1 - t0), "mirror_plc_writes": writes, "mirror_error": live.error}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -223,6 +254,9 @@ def main(argv: list[str] | None = None) -> int:
             _log(f"first frame and idle CPU, run {r + 1}/{args.repeats} ...")
             starts.append(bench_first_frame(browser, args.idle))
             _log(f"  first frame {starts[-1]['first_frame_s']:.2f} s, idle {starts[-1]['idle_cpu_percent']:.2f} %")
+        _log("machine mirror (PLC emulator) ...")
+        mirror = bench_mirror(args.seconds)
+        _log(f"  {mirror['mirror_updates_per_s']:.1f} updates/s, {mirror['mirror_plc_writes']} PLC writes")
     finally:
         browser.close()
 
@@ -245,11 +279,14 @@ def main(argv: list[str] | None = None) -> int:
         "frames_drawn_idle_per_s": median(updates, "frames_drawn_idle_per_s"),
         "updates_sent_per_s": median(updates, "updates_sent_per_s"),
         "frames_drawn_per_s": median(updates, "frames_drawn_per_s"),
+        "mirror_updates_per_s": mirror["mirror_updates_per_s"],
+        "mirror_plc_writes": mirror["mirror_plc_writes"],
         "first_frame_s": median(starts, "first_frame_s"),
         "url_printed_s": median(starts, "url_s"),
         "idle_cpu_percent": median(starts, "idle_cpu_percent"),
         "targets": {
             "updates_per_s_min": TARGET_UPDATES,
+            "mirror_plc_writes": 0,
             "first_frame_s_max": TARGET_FIRST_FRAME_S,
             "idle_cpu_percent_max": TARGET_IDLE_CPU,
         },
@@ -258,6 +295,8 @@ def main(argv: list[str] | None = None) -> int:
         result["updates_shown_per_s"] >= TARGET_UPDATES
         and result["first_frame_s"] <= TARGET_FIRST_FRAME_S
         and result["idle_cpu_percent"] < TARGET_IDLE_CPU
+        and result["mirror_updates_per_s"] >= TARGET_UPDATES
+        and result["mirror_plc_writes"] == 0
     )
     if args.json:
         print(json.dumps(result, allow_nan=False))
@@ -268,7 +307,8 @@ def main(argv: list[str] | None = None) -> int:
             f"by the browser (offered {RATE:.0f}/s, sent {r['updates_sent_per_s']:.1f}/s, received "
             f"{r['updates_received_per_s']:.1f}/s, {r['frames_drawn_per_s']:.1f} frames/s drawn); first frame "
             f"{r['first_frame_s']:.2f} s after the command (URL at {r['url_printed_s']:.2f} s); idle server "
-            f"{r['idle_cpu_percent']:.2f} % of a core; load average {r['load_average_1min']:.1f}"
+            f"{r['idle_cpu_percent']:.2f} % of a core; machine mirror {r['mirror_updates_per_s']:.1f} updates/s with "
+            f"{r['mirror_plc_writes']} PLC writes; load average {r['load_average_1min']:.1f}"
         )
     return 0
 

@@ -8,6 +8,7 @@ import sys
 import time
 import urllib.request
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -163,8 +164,9 @@ def test_the_machine_mirror_shows_the_movers_and_writes_nothing(make_emulator) -
     from magbot6d.view.live import LiveMirror
     from magbot6d.view.mirror import AdsMirror
 
-    class Shown:  # what the viewer was asked to show (the scene itself is tested above)
+    class Shown:  # what the viewer was asked to show (the scene itself is tested above), and a GUI stand-in
         platforms = np.zeros((1, 6))
+        server = SimpleNamespace(gui=SimpleNamespace(add_markdown=lambda _text: SimpleNamespace(content="")))
 
         def show(self, movers: np.ndarray, platforms: np.ndarray) -> None:
             self.movers, self.platforms = np.array(movers), np.array(platforms)
@@ -185,3 +187,25 @@ def test_the_machine_mirror_shows_the_movers_and_writes_nothing(make_emulator) -
     finally:
         live.stop()
     assert emulator.writes_since(since) == [], "the mirror wrote to the PLC"
+
+
+@pytest.mark.slow
+def test_the_live_simulation_streams_the_motion_through_the_one_loop() -> None:
+    from magbot6d.motion.motions import multi_axis_motion
+    from magbot6d.view.app import live_sim_session
+
+    trajectory = multi_axis_motion("helix", LAB_PLANT)
+    session = live_sim_session(trajectory, LAB_PLANT)
+    try:
+        live = session.live_sim
+        assert live is not None
+        deadline = time.monotonic() + 30.0
+        while session.viewer.updates < 20 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert live.error is None and session.viewer.updates >= 20
+        first = session.viewer.platforms.copy()
+        time.sleep(1.0)
+        assert np.abs(session.viewer.platforms - first)[0, :3].max() > 1e-3  # it moves
+        assert session.viewer.ghost.visible  # the setpoint beside the actual pose
+    finally:
+        session.close()

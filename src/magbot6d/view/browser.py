@@ -52,7 +52,7 @@ def missing() -> str | None:
 class Browser:
     """One headless Chromium with a fresh profile; ``page()`` opens a tab."""
 
-    def __init__(self) -> None:
+    def __init__(self, width: int = 900, height: int = 600) -> None:
         from playwright.sync_api import sync_playwright
 
         self._profile = tempfile.mkdtemp(prefix="magbot6d-chromium-")
@@ -65,7 +65,7 @@ class Browser:
             executable_path=path,
             args=list(CHROMIUM_FLAGS),
             headless=True,
-            viewport={"width": 900, "height": 600},
+            viewport={"width": width, "height": height},
         )
 
     def page(self, url: str) -> Any:

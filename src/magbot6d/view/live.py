@@ -32,6 +32,9 @@ FloatArray = NDArray[np.float64]
 
 FRAME_RATE = 60.0
 """Most scene updates a second the live modes send."""
+LIVE_LOOKAHEAD = 10
+"""Setpoints queued ahead in the live simulation: the simulation backend executes the queue when the loop reads
+its states, so a short queue hands the viewer a state every 10 ms of simulated time."""
 
 
 class _Stopped(Exception):
@@ -75,6 +78,11 @@ class LiveSim:
         self.error: str | None = None
         self.runs = 0
         self._last_sent = 0.0
+        self._status = viewer.server.gui.add_markdown(
+            f"**live simulation**: {trajectory.name} through the one loop (guard included), real time; "
+            "the ghost is the setpoint"
+        )
+        self._clock = viewer.server.gui.add_markdown("")
         self._thread = threading.Thread(target=self._loop, name="magbot6d-live-sim", daemon=True)
 
     def start(self) -> LiveSim:
@@ -93,6 +101,7 @@ class LiveSim:
             from magbot6d.motion.run import platform_from_movers
 
             platform = platform_from_movers(movers[None, :2], self.plant)
+        self._clock.content = f"run {self.runs + 1}, t = {state.time:.2f} s"
         if np.isfinite(platform).all():
             setpoint = np.asarray(state.mover_setpoint, dtype=float).reshape(-1, 6)
             self.viewer.show(movers, platform, set_movers=setpoint, set_platforms=self._set_platform(setpoint))
@@ -107,7 +116,7 @@ class LiveSim:
         from contextlib import closing
 
         from magbot6d.backends.factory import open_backend
-        from magbot6d.motion.run import MACHINE_LOOKAHEAD, run_record, with_approach
+        from magbot6d.motion.run import run_record, with_approach
 
         trajectory = self.trajectory
         try:
@@ -123,7 +132,7 @@ class LiveSim:
                 publisher = _Publisher(backend, self)
                 while not self.stopping.is_set():
                     planned = with_approach(trajectory, backend, self.plant)
-                    run_record(planned, publisher, plant=self.plant, lookahead=MACHINE_LOOKAHEAD)
+                    run_record(planned, publisher, plant=self.plant, lookahead=LIVE_LOOKAHEAD)
                     self.runs += 1
         except _Stopped:
             pass
@@ -146,6 +155,11 @@ class LiveMirror:
         self.stopping = threading.Event()
         self.error: str | None = None
         self.frames = 0
+        viewer.server.gui.add_markdown(
+            f"**machine, read-only**: {getattr(mirror, 'net_id', '?')}; the movers as the PLC reports them, the "
+            "MagBot by forward kinematics; this view never writes to the PLC"
+        )
+        self._clock = viewer.server.gui.add_markdown("")
         self._thread = threading.Thread(target=self._loop, name="magbot6d-live-ads", daemon=True)
 
     def start(self) -> LiveMirror:
@@ -158,12 +172,14 @@ class LiveMirror:
         next_t = time.monotonic()
         try:
             while not self.stopping.is_set():
-                _t, movers = self.mirror.read()
+                plc_time, movers = self.mirror.read()
                 platform = platform_from_movers(movers[None, :2], self.plant)
                 if not np.isfinite(platform).all():
                     platform = np.asarray(self.viewer.platforms)
                 self.viewer.show(movers, platform)
                 self.frames += 1
+                if self.frames % 15 == 1:
+                    self._clock.content = f"PLC time {plc_time:.2f} s"
                 next_t += self.period
                 delay = next_t - time.monotonic()
                 if delay > 0:

@@ -177,7 +177,7 @@ def _add_extras(spec: mujoco.MjSpec, cell: Cell, free: list[int]) -> None:
     gains = mover_gains(plant, options.param_set, plant.mover.mass, mover_yaw_inertia(plant.mover))
     for k in free:
         frame = spec.worldbody.add_frame()
-        spec.attach(mover_spec(plant, gains, options, (0.35, 0.35, 0.40, 1.0)), prefix=f"mover{k}/", frame=frame)
+        spec.attach(mover_spec(plant, gains, options, (0.12, 0.12, 0.15, 1.0)), prefix=f"mover{k}/", frame=frame)
     for i, station in enumerate(cell.stations):
         add_station(spec, plant, station, name=f"station{i}")
 

@@ -49,9 +49,9 @@ class Viewer:
         self.server.scene.set_up_direction("+z")
         # No image-based lighting: its HDRI would be fetched from the internet, which lab networks often block.
         self.server.scene.configure_environment_map(None)
-        self.server.scene.configure_default_lights(True, cast_shadow=False)
-        self.server.scene.add_light_ambient("/light/ambient", intensity=0.8)
-        self.server.scene.add_light_directional("/light/key", intensity=2.0, position=(0.3, -1.0, 2.0))
+        self.server.scene.configure_default_lights(False)
+        self.server.scene.add_light_ambient("/light/ambient", intensity=1.2)
+        self.server.scene.add_light_directional("/light/key", intensity=2.2, position=(0.3, -1.0, 2.0))
         self.server.gui.configure_theme(show_share_button=False, control_width="medium")
         tiles = cell.plant.tiles
         self.server.scene.add_grid(

@@ -14,6 +14,11 @@ Three figures (issue 15's targets):
   blue). Target <= 3 s. The time until the URL is printed is given beside it.
 * **machine mirror**: ``view --backend ads`` against the PLC emulator over ADS: scene updates/s the read-only
   mirror pushes (server side) and the number of PLC writes it made (must be 0). Target >= 30/s.
+* **estimates for an idle 2-core machine**: this machine is shared, so beside each wall-clock figure the
+  benchmark gives the CPU seconds behind it and an estimate from them (``*_on_2_free_cores_estimate``): frames
+  a second from the browser's CPU per drawn frame (its busiest process alone, and all of them over two cores),
+  and the first frame from the command's CPU time to its URL (one thread) plus the page's load over two cores.
+  ``meets_targets`` judges the measured figures only.
 * **server idle CPU**: the command's process CPU time over ``--idle`` seconds with a browser connected and
   nobody touching it, in % of one core. Target < 5 %.
 
@@ -142,16 +147,34 @@ def bench_updates(browser: Browser, seconds: float) -> dict[str, Any]:
         page.wait_for_timeout(2000)  # frames the page draws with nothing changing
         idle1, ti1 = page.evaluate("window.__frames"), time.monotonic()
         frames0, received0, t0 = page.evaluate("window.__frames"), received[0], time.monotonic()
+        cpu0, server0 = browser.cpu_seconds(), time.process_time()
         sender = threading.Thread(target=push, daemon=True)
         sender.start()
         page.wait_for_timeout(int(seconds * 1000))
         frames1, received1, t1 = page.evaluate("window.__frames"), received[0], time.monotonic()
+        cpu1, server1 = browser.cpu_seconds(), time.process_time()
         stop.set()
         sender.join()
         page.close()
     finally:
         viewer.stop()
     wall = t1 - t0
+    drawn = max(1, frames1 - frames0)
+    total = sum(v for k, v in cpu1.items() if k != "renderer_max") - sum(
+        v for k, v in cpu0.items() if k != "renderer_max"
+    )
+    # The page's busiest process (its renderer: JS and three.js) and all of the browser's processes together,
+    # in CPU seconds per drawn frame. On two cores nobody else uses, the browser could draw at most
+    # min(1 / busiest, 2 / total) frames a second: an estimate from CPU time, beside the figure measured here.
+    busiest = (
+        max(
+            cpu1.get("renderer_max", 0.0) - cpu0.get("renderer_max", 0.0),
+            cpu1.get("gpu-process", 0.0) - cpu0.get("gpu-process", 0.0),
+        )
+        / drawn
+    )
+    per_frame = total / drawn
+    free_cores = min(1.0 / busiest if busiest > 0 else math.inf, 2.0 / per_frame if per_frame > 0 else math.inf)
     return {
         "movers": cell.movers,
         "magbots": cell.magbot_count,
@@ -163,6 +186,11 @@ def bench_updates(browser: Browser, seconds: float) -> dict[str, Any]:
         "frames_drawn_idle_per_s": (idle1 - idle0) / (ti1 - ti0),
         # every drawn frame shows the newest state received, so the page shows new states at the lesser rate
         "updates_shown_per_s": min(received1 - received0, frames1 - frames0) / wall,
+        "browser_cpu_s_per_frame": per_frame,
+        "browser_busiest_process_cpu_s_per_frame": busiest,
+        "updates_shown_per_s_on_2_free_cores_estimate": min(free_cores, (received1 - received0) / wall),
+        "server_cpu_percent_updating": 100.0 * (server1 - server0) / wall,
+        "browser_cpu_s_by_process": {k: cpu1.get(k, 0.0) - cpu0.get(k, 0.0) for k in cpu1},
     }
 
 
@@ -176,6 +204,8 @@ def bench_first_frame(browser: Browser, idle_s: float) -> dict[str, Any]:
         assert proc.stdout is not None
         url = proc.stdout.readline().strip()
         t_url = time.monotonic() - t0
+        cpu_url = _cpu_seconds(proc.pid)
+        browser0 = browser.cpu_seconds()
         page.goto(url)
         while True:
             try:
@@ -186,6 +216,8 @@ def bench_first_frame(browser: Browser, idle_s: float) -> dict[str, Any]:
             if time.monotonic() - t0 > 120.0:
                 raise RuntimeError("no first frame within 120 s")
         t_frame = time.monotonic() - t0
+        cpu_frame = _cpu_seconds(proc.pid)
+        browser1 = browser.cpu_seconds()
         page.wait_for_timeout(1000)
         cpu0, w0 = _cpu_seconds(proc.pid), time.monotonic()
         page.wait_for_timeout(int(idle_s * 1000))
@@ -194,7 +226,19 @@ def bench_first_frame(browser: Browser, idle_s: float) -> dict[str, Any]:
         page.close()
         proc.terminate()
         proc.wait(timeout=30)
-    return {"url_s": t_url, "first_frame_s": t_frame, "idle_cpu_percent": 100.0 * (cpu1 - cpu0) / (w1 - w0)}
+    page_cpu = sum(v for k, v in browser1.items() if k != "renderer_max") - sum(
+        v for k, v in browser0.items() if k != "renderer_max"
+    )
+    return {
+        "url_s": t_url,
+        "first_frame_s": t_frame,
+        "idle_cpu_percent": 100.0 * (cpu1 - cpu0) / (w1 - w0),
+        "command_cpu_s_to_url": cpu_url,
+        "command_cpu_s_to_first_frame": cpu_frame,
+        "browser_cpu_s_to_first_frame": page_cpu,
+        # the command's start is one thread (imports, the scene); the page then loads on up to two cores
+        "first_frame_s_on_2_free_cores_estimate": cpu_url + max(cpu_frame - cpu_url, 0.5 * page_cpu),
+    }
 
 
 def bench_mirror(seconds: float) -> dict[str, Any]:
@@ -275,6 +319,10 @@ def main(argv: list[str] | None = None) -> int:
         "repeats": args.repeats,
         "updates_offered_per_s": RATE,
         "updates_shown_per_s": median(updates, "updates_shown_per_s"),
+        "updates_shown_per_s_on_2_free_cores_estimate": median(updates, "updates_shown_per_s_on_2_free_cores_estimate"),
+        "browser_cpu_s_per_frame": median(updates, "browser_cpu_s_per_frame"),
+        "browser_busiest_process_cpu_s_per_frame": median(updates, "browser_busiest_process_cpu_s_per_frame"),
+        "server_cpu_percent_updating": median(updates, "server_cpu_percent_updating"),
         "updates_received_per_s": median(updates, "updates_received_per_s"),
         "frames_drawn_idle_per_s": median(updates, "frames_drawn_idle_per_s"),
         "updates_sent_per_s": median(updates, "updates_sent_per_s"),
@@ -282,6 +330,10 @@ def main(argv: list[str] | None = None) -> int:
         "mirror_updates_per_s": mirror["mirror_updates_per_s"],
         "mirror_plc_writes": mirror["mirror_plc_writes"],
         "first_frame_s": median(starts, "first_frame_s"),
+        "first_frame_s_on_2_free_cores_estimate": median(starts, "first_frame_s_on_2_free_cores_estimate"),
+        "command_cpu_s_to_url": median(starts, "command_cpu_s_to_url"),
+        "command_cpu_s_to_first_frame": median(starts, "command_cpu_s_to_first_frame"),
+        "browser_cpu_s_to_first_frame": median(starts, "browser_cpu_s_to_first_frame"),
         "url_printed_s": median(starts, "url_s"),
         "idle_cpu_percent": median(starts, "idle_cpu_percent"),
         "targets": {

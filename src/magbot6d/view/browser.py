@@ -68,6 +68,33 @@ class Browser:
             viewport={"width": width, "height": height},
         )
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """CPU seconds (user + system) the browser's live processes used so far, by process type (``browser``,
+        ``renderer``, ``gpu-process``, ``utility``, ``zygote``); ``renderer_max``: the busiest renderer."""
+        import os
+
+        tick = os.sysconf("SC_CLK_TCK")
+        totals: dict[str, float] = {"renderer_max": 0.0}
+        for pid in os.listdir("/proc"):
+            if not pid.isdigit():
+                continue
+            try:
+                with open(f"/proc/{pid}/cmdline", "rb") as handle:
+                    args = handle.read().replace(b"\0", b" ").split()  # renderers rewrite argv as one string
+                with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
+                    fields = handle.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if not any(self._profile.encode() in a for a in args):
+                continue
+            kinds = [a.decode().removeprefix("--type=") for a in args if a.startswith(b"--type=")]
+            kind = kinds[0] if kinds else "browser"
+            cpu = (int(fields[11]) + int(fields[12])) / tick
+            totals[kind] = totals.get(kind, 0.0) + cpu
+            if kind == "renderer":
+                totals["renderer_max"] = max(totals["renderer_max"], cpu)
+        return totals
+
     def page(self, url: str) -> Any:
         page = self.context.new_page()
         page.goto(url)

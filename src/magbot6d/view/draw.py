@@ -1,11 +1,12 @@
 """Draw a :class:`~magbot6d.view.scene.CellScene` in viser.
 
-The static bodies (the tiles, stations) are drawn once as viser primitives at their place. The moving geoms (the
-movers, the MagBots' parts) are drawn as a few *batched* meshes, one per shape: a unit box and a unit sphere
-scaled per instance to MuJoCo's sizes, and one exact trimesh mesh per capsule/cylinder size (MuJoCo's radius
-``size[0]`` and half-length ``size[1]``, axis z; scaling would squash their caps). A state update then sends one
-array of positions and one of orientations per batch (the geoms' world poses from ``mj_kinematics``), instead of a
-message per body: 16 movers and 2 MagBots are 5 batches.
+Every geom is drawn as an instance of a few *batched* meshes, one per shape: a unit box and a unit sphere scaled
+per instance to MuJoCo's sizes, and one exact trimesh mesh per capsule/cylinder size (MuJoCo's radius ``size[0]``
+and half-length ``size[1]``, axis z; scaling would squash their caps). The static bodies (tiles, stations) are
+their own batches, drawn once. A state update sends one array of positions and one of orientations per moving
+batch (the geoms' world poses from ``mj_kinematics``), instead of a message per body: 16 movers and 2 MagBots
+are 3 moving batches, and the browser draws the whole cell in a handful of draw calls. Mesh geoms (none in
+today's scenes) are drawn one by one at their pose when the drawing is made.
 """
 
 from __future__ import annotations
@@ -96,17 +97,22 @@ class SceneDrawing:
         self._visible = True
         self._tinted: dict[str, tuple[int, int, int] | None] = {}
         groups: dict[tuple[object, ...], list[tuple[Geom, str]]] = {}
+        fixed: dict[tuple[object, ...], list[tuple[Geom, str]]] = {}
         mujoco.mj_kinematics(scene.model, scene.data)
         for body in scene.bodies:
             for geom in body.geoms:
-                key = _shape_key(geom) if body.moving else None
-                if body.moving and key is not None:
-                    groups.setdefault(key, []).append((geom, body.owner))
+                key = _shape_key(geom)
+                if key is not None and (body.moving or not ghost):
+                    (groups if body.moving else fixed).setdefault(key, []).append((geom, body.owner))
                 elif not ghost:
                     self._add_static(f"{root}/{body.owner}/g{geom.geom_id}", geom)
         xpos, xquat = self._geom_poses()
         for n, members in enumerate(groups.values()):
-            self._add_batch(f"{root}/batch{n}", members, xpos, xquat)
+            self.batches.append(self._add_batch(f"{root}/batch{n}", members, xpos, xquat))
+        # the tiles and stations: batched too (one draw call per shape), drawn once and never updated
+        self.fixed = [
+            self._add_batch(f"{root}/fixed{n}", members, xpos, xquat) for n, members in enumerate(fixed.values())
+        ]
 
     # ------------------------------------------------------------------ building
     def _geom_poses(self) -> tuple[FloatArray, FloatArray]:
@@ -114,7 +120,7 @@ class SceneDrawing:
         quat = Rotation.from_matrix(np.asarray(data.geom_xmat).reshape(-1, 3, 3)).as_quat(scalar_first=True)
         return np.asarray(data.geom_xpos, dtype=float), quat
 
-    def _add_batch(self, name: str, members: list[tuple[Geom, str]], xpos: FloatArray, xquat: FloatArray) -> None:
+    def _add_batch(self, name: str, members: list[tuple[Geom, str]], xpos: FloatArray, xquat: FloatArray) -> _Batch:
         first = members[0][0]
         vertices, faces, scaled = _unit_mesh(first.kind, first)
         ids = np.array([g.geom_id for g, _ in members], dtype=np.intp)
@@ -134,7 +140,7 @@ class SceneDrawing:
             receive_shadow=False,
             lod="off",
         )
-        self.batches.append(_Batch(handle, ids, tuple(o for _, o in members), colours))
+        return _Batch(handle, ids, tuple(o for _, o in members), colours)
 
     def _add_static(self, name: str, geom: Geom) -> None:
         """A geom drawn once at its world pose now (the tiles, a station's parts; a moving mesh geom, none today)."""

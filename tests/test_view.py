@@ -3,7 +3,6 @@ contract (URL first, missing extra), and the machine mirror never writes a PLC v
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import time
 import urllib.request
@@ -145,18 +144,36 @@ def test_view_refuses_bad_input(args: list[str], words: str) -> None:
     assert "Traceback" not in result.output
 
 
-def test_view_prints_its_url_first_and_serves_the_page_on_localhost() -> None:
-    command = [sys.executable, "-c", "from magbot6d.cli import main; main()", "view", "--port", "0"]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    try:
-        assert proc.stdout is not None
-        url = proc.stdout.readline().strip()
-        assert url.startswith("http://127.0.0.1:"), url
+def test_view_prints_its_url_first_and_serves_the_page_on_localhost(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The command in-process: its first stdout line is the URL, the page is served there, Ctrl-C ends it."""
+    from typer.testing import CliRunner
+
+    import magbot6d.commands.view as view_module
+    from magbot6d.cli import app
+    from magbot6d.view import app as sessions
+
+    opened: list[object] = []
+    served: list[bytes] = []
+    make = sessions.explore_session
+
+    def explore(*args: object, **kwargs: object) -> object:
+        opened.append(make(*args, **kwargs))  # type: ignore[arg-type]
+        return opened[-1]
+
+    def sleep(_seconds: float) -> None:  # the command's wait: fetch the page, then stop it as Ctrl-C would
+        url = opened[0].viewer.url  # type: ignore[attr-defined]
         with urllib.request.urlopen(url, timeout=20) as page:
-            assert page.status == 200 and b"<html" in page.read(2000).lower()
-    finally:
-        proc.terminate()
-        proc.wait(timeout=20)
+            served.append(page.read(2000))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sessions, "explore_session", explore)
+    monkeypatch.setattr(view_module, "_idle", sleep)
+    monkeypatch.setattr(view_module.signal, "signal", lambda *_args: None)  # not in the main thread's way
+    result = CliRunner().invoke(app, ["view", "--port", "0"])
+    assert result.exit_code == 0, result.output
+    first = result.stdout.splitlines()[0]
+    assert first == opened[0].viewer.url and first.startswith("http://127.0.0.1:")  # type: ignore[attr-defined]
+    assert served and b"<html" in served[0].lower()
 
 
 def test_the_machine_mirror_shows_the_movers_and_writes_nothing(make_emulator) -> None:  # type: ignore[no-untyped-def]

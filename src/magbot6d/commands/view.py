@@ -16,6 +16,11 @@ from magbot6d.errors import ConfigError
 VIEW_EXTRA_HINT = "pip install 'magbot6d[view]'"
 
 
+def _idle(seconds: float) -> None:
+    """The command's wait between checks of the live loop (a test replaces it)."""
+    time.sleep(seconds)
+
+
 def require_viser() -> None:
     """Refuse with the install command when the ``view`` extra is missing."""
     try:
@@ -84,7 +89,7 @@ def view_command(
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     try:
         while True:
-            time.sleep(0.5)
+            _idle(0.5)
             live = session.live_sim or session.live_ads
             if live is not None and live.error is not None:
                 raise ConfigError(f"the live view stopped: {live.error}")

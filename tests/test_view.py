@@ -3,6 +3,7 @@ contract (URL first, missing extra), and the machine mirror never writes a PLC v
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 import urllib.request
@@ -55,6 +56,19 @@ def test_the_scene_puts_the_simulations_bodies_where_the_poses_say() -> None:
     for body in scene.bodies:
         for geom in body.geoms:
             np.testing.assert_array_equal(scene.model.geom_size[geom.geom_id], geom.size)
+
+
+def test_stations_are_drawn_from_the_docking_scenes_builder() -> None:
+    from magbot6d.cell.station import Station
+    from magbot6d.commands.view import parse_station
+    from magbot6d.view.scene import CellScene
+
+    station = parse_station("480,600,90")
+    assert station == Station(0.48, 0.60, math.pi / 2)
+    scene = CellScene(Cell(stations=(station,)))
+    (body,) = [b for b in scene.bodies if b.name == "station0"]
+    assert not body.moving and len(body.geoms) > 4
+    np.testing.assert_allclose(scene.model.body_pos[body.body_id][:2], (0.48, 0.60))  # placed where asked
 
 
 def test_the_scene_matches_a_settled_simulation() -> None:
@@ -131,6 +145,7 @@ def test_view_without_the_extra_names_the_install(monkeypatch: pytest.MonkeyPatc
         (["--port", "70000"], "--port"),
         (["--backend", "tcp"], "unknown backend"),
         (["missing.npz", "--port", "0"], "no such file"),
+        (["--station", "480,600,0,1", "--port", "0"], "X,Y or X,Y,YAW"),
     ],
 )
 def test_view_refuses_bad_input(args: list[str], words: str) -> None:

@@ -29,6 +29,22 @@ def require_viser() -> None:
         raise ConfigError(f"magbot6d view needs the view extra (viser): {VIEW_EXTRA_HINT} ({exc})") from None
 
 
+def parse_station(text: str) -> Any:
+    """``X,Y[,YAW]`` (mm, deg) as a :class:`~magbot6d.cell.station.Station`."""
+    import math
+
+    from magbot6d.cell.station import Station
+
+    try:
+        numbers = [float(part) for part in text.split(",")]
+    except ValueError:
+        numbers = []
+    if len(numbers) not in (2, 3) or not all(math.isfinite(v) for v in numbers):
+        raise ConfigError(f"--station {text!r}: give X,Y or X,Y,YAW in mm and degrees, e.g. --station 480,600,0")
+    yaw = math.radians(numbers[2]) if len(numbers) == 3 else 0.0
+    return Station(numbers[0] / 1e3, numbers[1] / 1e3, yaw)
+
+
 @app.command("view")
 @user_errors
 def view_command(
@@ -47,6 +63,10 @@ def view_command(
     plc: Annotated[str | None, typer.Option("--plc", help="AMS net id of the PLC (--backend ads).")] = None,
     ip: Annotated[str | None, typer.Option("--ip", help="PLC address, optionally ip:port (--backend ads).")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Simulation seed (--backend sim).")] = 0,
+    station: Annotated[
+        list[str] | None,
+        typer.Option("--station", help="A docking station to draw, X,Y[,YAW] in mm and deg (repeat for more)."),
+    ] = None,
 ) -> None:
     """A live 3D view in the browser; prints its URL as the first line and serves until Ctrl-C.
 
@@ -64,15 +84,17 @@ def view_command(
     if (plc is not None or ip is not None) and backend != "ads":
         raise ConfigError("--plc and --ip address a machine: add --backend ads")
     require_viser()
+    from magbot6d.cell import Cell
     from magbot6d.commands.experiments import plant_path
     from magbot6d.config import load_plant
     from magbot6d.view import app as sessions
 
     plant_obj = load_plant(plant or "lab")
+    stations = tuple(parse_station(text) for text in station or ())
     session: Any
     try:
         if file is not None:
-            session = sessions.replay_session(file, plant_obj, host=host, port=port)
+            session = sessions.replay_session(file, plant_obj, host=host, port=port, stations=stations)
         elif backend == "sim":
             from magbot6d.commands.run import build_motion
 
@@ -81,7 +103,8 @@ def view_command(
         elif backend == "ads":
             session = sessions.live_ads_session(plc, ip, plant_obj, plant_path=plant_path(plant), host=host, port=port)
         else:
-            session = sessions.explore_session(plant_obj, host=host, port=port, plant_arg=plant)
+            cell = Cell(plant_obj, stations=stations, name=plant_obj.name)
+            session = sessions.explore_session(plant_obj, host=host, port=port, plant_arg=plant, cell=cell)
     except OSError as exc:  # the port is taken, the address is not this computer's
         raise ConfigError(f"cannot serve on {host}:{port}: {exc}; pick another --port (0: any free one)") from None
     print(session.viewer.url, flush=True)

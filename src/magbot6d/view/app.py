@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from magbot6d.cell import Cell
+from magbot6d.cell.station import Station
 from magbot6d.geometry import Plant
 from magbot6d.view.viewer import Viewer
 
@@ -52,11 +53,17 @@ def explore_session(
     return Session(viewer, "explore", explore=ExplorePanel(viewer, plant_arg))
 
 
-def replay_session(path: str | Path, plant: Plant, *, host: str = "127.0.0.1", port: int = 0) -> Session:
-    """Replay a record or plan file on ``plant``."""
+def replay_session(
+    path: str | Path, plant: Plant, *, host: str = "127.0.0.1", port: int = 0, stations: tuple[Station, ...] = ()
+) -> Session:
+    """Replay a record or plan file on ``plant`` (with ``stations`` drawn: a plan file does not carry them)."""
+    from dataclasses import replace
+
     from magbot6d.view.replay import ReplayPanel, load_replay
 
     data = load_replay(path, plant)
+    if stations:
+        data = replace(data, cell=replace(data.cell, stations=stations))
     viewer = Viewer(data.cell, host, port, title=f"magbot6d: {data.name}")
     return Session(viewer, "replay", replay=ReplayPanel(viewer, data))
 

@@ -11,7 +11,7 @@ today's scenes) are drawn one by one at their pose when the drawing is made.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import mujoco
@@ -193,12 +193,12 @@ class SceneDrawing:
         self._tinted.update(wanted)
         self.paint(lambda owner, _geom: self._tinted.get(owner))
 
-    def paint(self, colour_of: object) -> None:
+    def paint(self, colour_of: Callable[[str, int], tuple[int, int, int] | None]) -> None:
         """Colour each instance by ``colour_of(owner, geom_id)`` (None: its own colour)."""
         for batch in self.batches:
             colours = batch.colours.copy()
             for i, (owner, gid) in enumerate(zip(batch.owners, batch.geom_ids, strict=True)):
-                c = colour_of(owner, int(gid))  # type: ignore[operator]
+                c = colour_of(owner, int(gid))
                 if c is not None:
                     colours[i] = c
             if not np.array_equal(colours, np.asarray(batch.handle.batched_colors).reshape(colours.shape)):

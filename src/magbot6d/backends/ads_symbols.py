@@ -22,6 +22,28 @@ except ImportError as _exc:  # pragma: no cover - depends on the installation
 from magbot6d.backends.ads_config import AdsConfig
 from magbot6d.backends.base import FloatArray
 
+ADSLIB_LOG_LEVEL = 2
+"""The native AdsLib's log threshold (0 verbose, 1 info, 2 warning, 3 error): its info lines ("Info: connection
+closed by remote" after every command, on stderr) say nothing a user acts on; warnings and errors still print."""
+
+
+def quiet_adslib_info(level: int = ADSLIB_LOG_LEVEL) -> bool:
+    """Set the threshold of the AdsLib that pyads bundles on Linux (``Logger::logLevel``, a ``size_t``); returns
+    whether it was set (False with Beckhoff's TcAdsDll on Windows, which logs nothing to stderr)."""
+    import ctypes
+
+    library = getattr(getattr(pyads, "pyads_ex", None), "_adsDLL", None)
+    if library is None:
+        return False
+    try:
+        ctypes.c_size_t.in_dll(library, "_ZN6Logger8logLevelE").value = level
+    except (ValueError, AttributeError):  # a build without that symbol
+        return False
+    return True
+
+
+quiet_adslib_info()
+
 _TIMEOUT_CODES = {0x745, 0x746, 0x747, 0x748, 0x749, 6, 7, 0x18, 0x19}
 """ADS error codes that mean no answer or no route (client timeout, port not open, target not found ...)."""
 

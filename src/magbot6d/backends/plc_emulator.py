@@ -200,6 +200,7 @@ class PlcEmulator(StreamStateMachine):
         model: PlantModel | None = None,
         imu: bool = False,
         engine: str = "python",
+        port: int = 0,
     ) -> None:
         self.config = config or AdsConfig()
         self.cycle_period = self.config.cycle_period
@@ -300,7 +301,7 @@ class PlcEmulator(StreamStateMachine):
         self._frozen = False
         self._run = False
         self._thread: threading.Thread | None = None
-        self.server = _FramedServer(handler=self.handler, ip_address="127.0.0.1", port=0, logging=False)
+        self.server = _FramedServer(handler=self.handler, ip_address="127.0.0.1", port=port, logging=False)
         self.port = self.server.server.getsockname()[1]
         n_id = next(_net_ids)
         self.net_id = f"127.{(n_id >> 8) & 255}.{n_id & 255}.{(self.port >> 8) & 255}.1.1"

@@ -55,6 +55,9 @@ def plc_emulator(
     imu_noise: Annotated[float, typer.Option("--imu-noise", help="IMU noise per sample, deg.")] = 0.01,
     wrench: Annotated[bool, typer.Option("--wrench/--no-wrench", help="Expose the controllers' wrenches.")] = True,
     seconds: Annotated[float, typer.Option("--seconds", help="Serve this long, then stop (s).")] = 3600.0,
+    port: Annotated[
+        int, typer.Option("--port", help="TCP port on 127.0.0.1 (0: any free one); a fixed port fixes the net id too.")
+    ] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the connection as one JSON line, then serve.")] = False,
 ) -> None:
     """Serve an emulated PLC (the magbot6d contract over ADS on 127.0.0.1) until Ctrl-C or --seconds."""
@@ -67,12 +70,14 @@ def plc_emulator(
         raise ConfigError(f"--model {model!r}: choose one of {', '.join(MODELS)}")
     if not (math.isfinite(seconds) and seconds > 0.0):
         raise ConfigError(f"--seconds must be > 0, got {seconds!r}")
+    if not 0 <= port <= 65535:
+        raise ConfigError(f"--port must be in 0..65535, got {port}")
     if not (math.isfinite(imu_noise) and imu_noise >= 0.0):
         raise ConfigError(f"--imu-noise must be >= 0 deg, got {imu_noise!r}")
     plant_obj = load_plant(plant or "lab")
     config = load_ads_config(plant_path(plant))
     start = _pose(pose)
-    kwargs: dict[str, Any] = {"wrench": wrench, "lifetime_s": seconds}
+    kwargs: dict[str, Any] = {"wrench": wrench, "lifetime_s": seconds, "port": port}
     if model == "sim":
         plant_model = _simulated_plant(plant_obj, config.cycle_period, start, station, math.radians(imu_noise))
         kwargs.update(model=plant_model, imu=imu, initial_pose=plant_model.initial_mover_poses())
@@ -80,7 +85,10 @@ def plc_emulator(
         if station is not None:
             raise ConfigError("--station needs --model sim (the echo model has no physics to dock with)")
         kwargs["initial_pose"] = mover_poses(start if start is not None else (0.48, 0.36, 0.240, 0.0, 0.0, 0.0))
-    emulator = PlcEmulator(config, **kwargs).start()
+    try:
+        emulator = PlcEmulator(config, **kwargs).start()
+    except OSError as exc:  # the port is taken (another emulator, a TwinCAT router)
+        raise ConfigError(f"cannot serve on 127.0.0.1:{port}: {exc.strerror}; choose another --port, or 0") from None
     info = {
         "net_id": emulator.net_id,
         "address": emulator.address,

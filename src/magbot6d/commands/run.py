@@ -56,7 +56,11 @@ def run_command(
     ip: IpOption = None,
     plant: PlantOption = None,
     out_dir: Annotated[
-        Path | None, typer.Option("--out", help="Folder for plan.npz, record.npz, record.csv, metrics.json.")
+        Path | None,
+        typer.Option(
+            "--out",
+            help="Folder for plan.npz, record.npz, record.csv, metrics.json (default runs/run-<MOTION>-<UTC time>/).",
+        ),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Simulation seed.")] = 0,
     as_json: JsonOption = False,
@@ -64,6 +68,9 @@ def run_command(
     """Run a motion or a plan file on a backend through the guard; record set and actual values of every cycle.
 
     A motion starts wherever the machine stands: the plan begins with a guarded approach from the measured pose.
+    The whole plan passes the one guard before anything moves; setpoints are then kept 500 cycles ahead of the
+    machine (0.5 s at 1 ms). Prints the accuracy where the backend measures the platform (sim), else where the
+    record is: analyse it with motion capture (magbot6d analyze accuracy) or load it in Python.
     """
     from magbot6d.config import load_plant
 

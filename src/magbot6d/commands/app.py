@@ -21,6 +21,20 @@ EXIT_USER_ERROR = 2
 """Exit code for out-of-workspace input and bad plant files (the same as a usage error)."""
 
 
+EXIT_INCOMPLETE = 2
+"""Exit code for a study that could not complete (a machine fault, a plant failure stopped it): the same as bad
+input, because neither measured what was asked. A study that ran to its end exits 0, failures it measured
+included (its output says how many)."""
+
+
+def exit_incomplete(reason: str, report: object | None = None) -> None:
+    """End a study that could not complete: ``error: ...`` with the reason on stderr, exit :data:`EXIT_INCOMPLETE`
+    (what it measured up to there is in its report and JSON, already written)."""
+    where = f"; what ran is in {report}" if report is not None else ""
+    err.print(f"[bold red]error:[/] the study could not complete: {escape(reason)}{escape(where)}")
+    raise typer.Exit(EXIT_INCOMPLETE)
+
+
 app = typer.Typer(
     name="magbot6d",
     help="Kinematics, motion, simulation and experiments of the 6D-Platform MagBot. Units: mm and degrees.",

@@ -8,6 +8,7 @@ One study implementation runs on either (:mod:`magbot6d.experiments.docking`, ``
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import UTC, datetime
@@ -16,7 +17,7 @@ from typing import Annotated, Any
 
 import typer
 
-from magbot6d.commands.app import err, experiment_app, out, user_errors
+from magbot6d.commands.app import err, exit_incomplete, experiment_app, out, user_errors
 from magbot6d.commands.experiments import BackendOption, IpOption, PlantOpt, PlcOption
 from magbot6d.commands.workers import RayOption, WorkersOption, execution
 
@@ -187,8 +188,13 @@ def docking(
         )
     report = write_docking_report(result, folder)
     metrics = result.to_json()
-    if _record(metrics, report, as_json):
-        return
+    if not _record(metrics, report, as_json):
+        _print_docking(metrics, report)
+    if metrics["stopped"]:  # the machine study ended before its trials: the MagBot's state is unknown
+        exit_incomplete(metrics["stopped"], report)
+
+
+def _print_docking(metrics: dict[str, Any], report: Path) -> None:
     for kind in ("drop_off", "pick_up"):
         r = metrics[kind]
         f = r["failures"]
@@ -252,15 +258,22 @@ def application(
         )
     report = write_application_report(result, folder)
     metrics = result.to_json()
-    if _record(metrics, report, as_json):
-        return
-    c = metrics["cycle_time_s"]
-    out.print(
-        f"success {_rate_text(metrics)} (paper 10/10), cycle {c['median']:.3f} s median, "
-        f"{c['max']:.3f} s max (paper {PAPER_CYCLE_S} s), throughput {metrics['throughput_per_min']:.1f} per minute "
-        "(paper ~14)"
-    )
-    out.print(f"report: {report}")
+    if not _record(metrics, report, as_json):
+        c = metrics["cycle_time_s"]
+        if math.isfinite(c["median"]):
+            timing = (
+                f"cycle {c['median']:.3f} s median, {c['max']:.3f} s max (paper {PAPER_CYCLE_S} s), throughput "
+                f"{metrics['throughput_per_min']:.1f} per minute (paper ~14)"
+            )
+        else:
+            timing = "no cycle completed"
+        out.print(f"success {_rate_text(metrics)} (paper 10/10), {timing}")
+        failed = sum(1 for r in metrics["runs"] if r["success"] is False)
+        if failed and not metrics["stopped"]:
+            out.print(f"{failed} of {metrics['trials']} cycles failed (measured; the study ran to its end)")
+        out.print(f"report: {report}")
+    if metrics["stopped"]:  # a machine fault or a plant failure ended the cycles early
+        exit_incomplete(metrics["stopped"], report)
 
 
 @experiment_app.command("reconfiguration")

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import typer.main
 
@@ -136,7 +136,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from magbot6d.files import atomic_write
 
-    atomic_write(args.out, lambda f: f.write(text.encode("utf-8")))
+    def write(file: IO[bytes]) -> None:
+        file.write(text.encode("utf-8"))
+
+    atomic_write(args.out, write)
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
 

@@ -93,7 +93,18 @@ def run_command(
 
         out.print(format_accuracy(metrics["errors"]))
     elif plan_file is None:
-        out.print("the backend measures no platform pose: analyse a motion-capture log with `magbot6d analyze`")
+        position, rotation = (
+            metrics["mover_fk_errors"]["position_norm_mm"],
+            metrics["mover_fk_errors"]["rotation_norm_deg"],
+        )
+        out.print(
+            f"platform by forward kinematics of the measured movers: {position['mae']:.4f} ± {position['std']:.4f} mm "
+            f"(max {position['max']:.4f}), {rotation['mae']:.4f} ± {rotation['std']:.4f} deg"
+        )
+        out.print(
+            "the backend measures no platform pose: for the mechanism's own errors record it (motion capture) and "
+            "run `magbot6d analyze accuracy`"
+        )
     else:
         out.print(f"largest following error {metrics['max_following_error_mm']:.4f} mm")
 
@@ -154,6 +165,8 @@ def _run_motion(
     }
     if measures:
         metrics["errors"] = record_errors(run_view)
+    else:  # how well the movers followed, seen through the mechanism's kinematics (not the platform itself)
+        metrics["mover_fk_errors"] = record_errors(run_view)
     metrics["plan"] = str(folder / "plan.npz")
     metrics["record"] = str(folder / "record.csv")
     metrics["record_npz"] = str(folder / "record.npz")

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import ast
 import importlib.util
+import itertools
 import os
 import re
 import shlex
@@ -393,15 +394,43 @@ def run_through(page: str, index: int) -> None:
 
 
 # ---------------------------------------------------------------------------------------------- the tests
+FILE_LIKE = re.compile(r"^[\w.-]+(/[\w.<>-]*)*\.(npz|csv|json|toml|png|md|mp4|gif)$|/")
+ADDRESS = re.compile(r"127\.0\.0\.1:\d+")
+
+
+def resources(block: Block) -> set[str]:
+    """What a block makes or uses outside its namespace: files and folders (by their first path component) and
+    emulator addresses. A block that shares one with an earlier slow block depends on it."""
+    found = set(ADDRESS.findall(block.text))
+    words: list[str] = []
+    if block.lang in PYTHON_LANGS:
+        words = re.findall(r"[\"']([^\"'\s]+)[\"']", block.text)
+    elif block.lang in SHELL_LANGS:
+        for command in parse_commands(block.text):
+            argv = command.argv
+            found |= {v.split("/")[0] for k, v in itertools.pairwise(argv) if k in ("--out", "--plan", "--runs")}
+            words += [a for a in argv[1:] if not a.startswith("-")]
+    found |= {w.split("/")[0] for w in words if FILE_LIKE.search(w) and not w.startswith(("http", "<"))}
+    return found
+
+
 def _block_params() -> list[Any]:
+    """One test per runnable block. A block is slow if it is, or if it needs an earlier slow block of its page:
+    an earlier slow python block (the namespace), or one that shares a file or an emulator address with it; the
+    test of a block runs the page's earlier blocks first either way."""
     params = []
     for page in doc_pages():
-        slow_so_far = False
+        slow: list[Block] = []
         for block in page_blocks(page):
             if not block.runs:
                 continue
-            slow_so_far = slow_so_far or block.own_cost_is_slow
-            marks = [pytest.mark.slow] if slow_so_far else []
+            mine = resources(block)
+            needs_slow = any(
+                (a.lang in PYTHON_LANGS and block.lang in PYTHON_LANGS) or (resources(a) & mine) for a in slow
+            )
+            if block.own_cost_is_slow or needs_slow:
+                slow.append(block)
+            marks = [pytest.mark.slow] if block in slow else []
             params.append(pytest.param(page, block.index, id=f"{page}:{block.line}", marks=marks))
     return params
 
@@ -426,7 +455,7 @@ def test_every_block_is_fenced_with_a_language_and_every_marker_has_a_reason() -
         source = (ROOT / page).read_text(encoding="utf-8").splitlines()
         fences = {b.line - 1 for b in page_blocks(page)}
         for number, line in enumerate(source):
-            if NOT_RUN.search(line) and not any(f > number and f - number <= 3 for f in fences):
+            if NOT_RUN.fullmatch(line.strip()) and not any(f > number and f - number <= 3 for f in fences):
                 problems.append(f"{page}:{number + 1}: a not-run marker that is not just before a fence")
     assert not problems, "\n".join(problems)
 
@@ -480,3 +509,12 @@ def test_example_runs(name: str, tmp_path: Path) -> None:
         pytest.skip(f"{name} needs {', '.join(missing)}, which magbot6d does not install (see its docstring)")
     done = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, timeout=900, cwd=tmp_path)
     assert done.returncode == 0, f"{name} exited {done.returncode}\n{done.stdout}\n{done.stderr}"
+
+
+def test_a_block_that_needs_a_slow_block_is_slow_and_others_stay_fast() -> None:
+    run = Block("p.md", 0, 1, "console", "$ magbot6d run helix --out helix\n", None, None)
+    uses = Block("p.md", 1, 5, "python", 'Record.load("helix/record.npz")\n', None, None)
+    other = Block("p.md", 2, 9, "python", 'load_plant("lab")\n', None, None)
+    assert run.own_cost_is_slow and not uses.own_cost_is_slow
+    assert resources(run) & resources(uses) == {"helix"}
+    assert not resources(run) & resources(other)

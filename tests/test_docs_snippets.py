@@ -24,6 +24,7 @@ default set.
 from __future__ import annotations
 
 import ast
+import functools
 import importlib.util
 import itertools
 import os
@@ -117,7 +118,8 @@ def _comments_above(lines: list[str], fence_line: int) -> list[str]:
     return found
 
 
-def page_blocks(page: str) -> list[Block]:
+@functools.cache
+def page_blocks(page: str) -> tuple[Block, ...]:
     source = (ROOT / page).read_text(encoding="utf-8")
     lines = source.splitlines()
     blocks = []
@@ -135,7 +137,7 @@ def page_blocks(page: str) -> list[Block]:
             elif (t := TOLERANCE.fullmatch(comment)) is not None:
                 tolerance = (float(t.group("value")) / (100.0 if t.group("percent") else 1.0), bool(t.group("percent")))
         blocks.append(Block(page, len(blocks), first + 1, lang, token.content, not_run, tolerance))
-    return blocks
+    return tuple(blocks)
 
 
 # ---------------------------------------------------------------------------------------------- shell blocks
@@ -256,6 +258,7 @@ class PageSession:
     folder: Path = field(default_factory=lambda: Path(tempfile.mkdtemp(prefix="magbot6d-docs-")))
     namespace: dict[str, Any] = field(default_factory=lambda: {"__name__": "__docs__"})
     done: int = -1
+    left_out: bool = False  # whether slow blocks were left out before a fast one
     background: list[subprocess.Popen[str]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -377,13 +380,17 @@ def _close_sessions() -> Any:
 def run_through(page: str, index: int) -> None:
     """Run block ``index`` of ``page`` after the page's earlier blocks (reusing what this process already ran)."""
     blocks = page_blocks(page)
+    slow = slow_blocks(page)
+    leave_out = frozenset() if index in slow else slow  # a fast block needs none of the slow ones before it
     session = _SESSIONS.get(page)
-    if session is None or session.done >= index:
+    if session is None or session.done >= index or (session.left_out and index in slow):
         if session is not None:
             session.close()
         session = _SESSIONS[page] = PageSession(page)
     for block in blocks[session.done + 1 : index]:
-        if block.runs:
+        if block.index in leave_out:
+            session.left_out = True
+        elif block.runs:
             try:
                 session.run(block)
             except Exception as exc:
@@ -414,24 +421,31 @@ def resources(block: Block) -> set[str]:
     return found
 
 
+@functools.cache
+def slow_blocks(page: str) -> frozenset[int]:
+    """Indices of the page's slow blocks: slow themselves, or needing an earlier slow block (an earlier slow python
+    block, for the namespace, or one that shares a file, folder or emulator address with it)."""
+    slow: list[Block] = []
+    for block in page_blocks(page):
+        if not block.runs:
+            continue
+        mine = resources(block)
+        needs_slow = any((a.lang in PYTHON_LANGS and block.lang in PYTHON_LANGS) or (resources(a) & mine) for a in slow)
+        if block.own_cost_is_slow or needs_slow:
+            slow.append(block)
+    return frozenset(b.index for b in slow)
+
+
 def _block_params() -> list[Any]:
-    """One test per runnable block. A block is slow if it is, or if it needs an earlier slow block of its page:
-    an earlier slow python block (the namespace), or one that shares a file or an emulator address with it; the
-    test of a block runs the page's earlier blocks first either way."""
+    """One test per runnable block; its test runs the page's earlier blocks first (a fast block's test leaves out
+    the earlier slow ones, which it does not need)."""
     params = []
     for page in doc_pages():
-        slow: list[Block] = []
+        slow = slow_blocks(page)
         for block in page_blocks(page):
-            if not block.runs:
-                continue
-            mine = resources(block)
-            needs_slow = any(
-                (a.lang in PYTHON_LANGS and block.lang in PYTHON_LANGS) or (resources(a) & mine) for a in slow
-            )
-            if block.own_cost_is_slow or needs_slow:
-                slow.append(block)
-            marks = [pytest.mark.slow] if block in slow else []
-            params.append(pytest.param(page, block.index, id=f"{page}:{block.line}", marks=marks))
+            if block.runs:
+                marks = [pytest.mark.slow] if block.index in slow else []
+                params.append(pytest.param(page, block.index, id=f"{page}:{block.line}", marks=marks))
     return params
 
 

@@ -91,3 +91,17 @@ def test_an_ads_command_leaves_stderr_empty(tmp_path: Path) -> None:
     assert done.returncode in (0, 1), done.stdout + done.stderr  # 1: a check failed (a busy host can stall the task)
     assert "PLC" in done.stdout and "symbol setpoints" in done.stdout
     assert "connection closed by remote" not in done.stderr and done.stderr == ""
+
+
+@pytest.mark.slow
+def test_reconfiguration_stopped_by_a_plant_failure_exits_2(tmp_path: Path) -> None:
+    from magbot6d.experiments.docking import start_pose
+    from magbot6d.motion.docking import DEFAULT_STATION
+
+    begin = start_pose(DEFAULT_STATION)
+    with PlcEmulator(initial_pose=mover_poses(begin), model=FailsOnceMoving(), lifetime_s=30.0) as emulator:
+        args = ["experiment", "reconfiguration", "--backend", "ads", "--plc", emulator.net_id, "--ip", emulator.address]
+        result = runner.invoke(app, [*args, "--out", str(tmp_path)])
+    assert result.exit_code == 2, result.output
+    assert "could not complete" in result.stderr and "drop-off stopped" in result.stderr
+    assert "drop-off" in result.stdout  # what ran is still printed

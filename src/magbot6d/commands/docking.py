@@ -312,7 +312,10 @@ def reconfiguration(
     report = write_reconfiguration_report(result, folder)
     metrics = result.to_json()
     ran = "simulated" if result.truth else "executed on the machine"
+    fault = None if result.truth else _machine_fault(metrics)
     if _record(metrics, report, as_json):
+        if fault:
+            exit_incomplete(fault, report)
         return
     words = {True: "ok", False: "FAILED", None: "not verified"}
     for key, label in (("drop_off", "drop-off"), ("transport", "transport"), ("pick_up", "pick-up")):
@@ -322,3 +325,16 @@ def reconfiguration(
     story = {True: "succeeded", False: "FAILED", None: "not verified"}[metrics["success"]]
     out.print(f"story {story} in {metrics['story_time_s']:.2f} s {ran}")
     out.print(f"report: {report}")
+    if fault:
+        exit_incomplete(fault, report)
+
+
+def _machine_fault(metrics: dict[str, Any]) -> str | None:
+    """Why the machine stopped during the story (a fault, not a verdict on the docking), or None."""
+    from magbot6d.experiments.docking_verdicts import VERDICT_FAULT
+
+    for key, label in (("drop_off", "drop-off"), ("pick_up", "pick-up")):
+        if metrics[key].get("verdict_source") == VERDICT_FAULT:
+            return f"the {label} stopped: {metrics[key].get('detail', '')}"
+    detail = str(metrics["transport"].get("detail", ""))
+    return f"the transport stopped: {detail}" if "the machine stopped" in detail else None

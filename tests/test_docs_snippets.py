@@ -9,7 +9,7 @@ The convention a page follows (docs/conventions.md, "Docs under test"):
   any prompt every line is a command and no output is compared. ``magbot6d ...`` runs through the CLI (in this
   process), ``magbot6d plc-emulator ...`` in a background process for the rest of the page, ``python FILE ...``
   with this interpreter (``examples/``, ``benchmarks/`` and ``src/`` are reachable from the working folder).
-- `````toml`` blocks are loaded as a plant file (and its ``[ads]`` table), `````json`` blocks parsed.
+- `````toml`` blocks are loaded as a plant file (and its ``[ads]`` table), `````json`` and `````yaml`` blocks parsed.
 - `````text`` blocks (diagrams, layouts) are not code and not run.
 - A block that cannot run as written carries ``<!-- not-run: REASON -->`` on the line just before its fence; the
   reason is required.
@@ -46,7 +46,7 @@ from markdown_it import MarkdownIt
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON_LANGS = {"python", "py"}
 SHELL_LANGS = {"console", "bash", "sh", "shell"}
-DATA_LANGS = {"toml", "json"}
+DATA_LANGS = {"toml", "json", "yaml"}
 NOT_CODE_LANGS = {"text"}
 LINKED_DIRS = ("examples", "benchmarks", "src", "plc")
 """Folders of the repository the working folder of a page links to, so ``python examples/...`` runs as written."""
@@ -292,6 +292,9 @@ class PageSession:
                 import json
 
                 json.loads(block.text)
+            elif block.lang == "yaml":
+                yaml = pytest.importorskip("yaml", reason="PyYAML parses the docs' yaml blocks (it comes with ray)")
+                yaml.safe_load(block.text)
         finally:
             os.chdir(previous)
 

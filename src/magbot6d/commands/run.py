@@ -56,7 +56,11 @@ def run_command(
     ip: IpOption = None,
     plant: PlantOption = None,
     out_dir: Annotated[
-        Path | None, typer.Option("--out", help="Folder for plan.npz, record.npz, record.csv, metrics.json.")
+        Path | None,
+        typer.Option(
+            "--out",
+            help="Folder for plan.npz, record.npz, record.csv, metrics.json (default runs/run-<MOTION>-<UTC time>/).",
+        ),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Simulation seed.")] = 0,
     as_json: JsonOption = False,
@@ -64,6 +68,9 @@ def run_command(
     """Run a motion or a plan file on a backend through the guard; record set and actual values of every cycle.
 
     A motion starts wherever the machine stands: the plan begins with a guarded approach from the measured pose.
+    The whole plan passes the one guard before anything moves; setpoints are then kept 500 cycles ahead of the
+    machine (0.5 s at 1 ms). Prints the accuracy where the backend measures the platform (sim), else where the
+    record is: analyse it with motion capture (magbot6d analyze accuracy) or load it in Python.
     """
     from magbot6d.config import load_plant
 
@@ -86,7 +93,18 @@ def run_command(
 
         out.print(format_accuracy(metrics["errors"]))
     elif plan_file is None:
-        out.print("the backend measures no platform pose: analyse a motion-capture log with `magbot6d analyze`")
+        position, rotation = (
+            metrics["mover_fk_errors"]["position_norm_mm"],
+            metrics["mover_fk_errors"]["rotation_norm_deg"],
+        )
+        out.print(
+            f"platform by forward kinematics of the measured movers: {position['mae']:.4f} ± {position['std']:.4f} mm "
+            f"(max {position['max']:.4f}), {rotation['mae']:.4f} ± {rotation['std']:.4f} deg"
+        )
+        out.print(
+            "the backend measures no platform pose: for the mechanism's own errors record it (motion capture) and "
+            "run `magbot6d analyze accuracy`"
+        )
     else:
         out.print(f"largest following error {metrics['max_following_error_mm']:.4f} mm")
 
@@ -147,6 +165,8 @@ def _run_motion(
     }
     if measures:
         metrics["errors"] = record_errors(run_view)
+    else:  # how well the movers followed, seen through the mechanism's kinematics (not the platform itself)
+        metrics["mover_fk_errors"] = record_errors(run_view)
     metrics["plan"] = str(folder / "plan.npz")
     metrics["record"] = str(folder / "record.csv")
     metrics["record_npz"] = str(folder / "record.npz")

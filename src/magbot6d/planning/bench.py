@@ -1,0 +1,183 @@
+"""Random feasible cells and online streams of random tasks, and what the planner made of them.
+
+``cell bench`` and ``benchmarks/bench_cell.py`` run :func:`run_stream`: a random cell (K movers, M MagBots on
+C x R tiles, seeded), T random tasks arriving one after another while the cell moves (every
+``arrival_gap`` s), each planned online at its arrival; then the same tasks, in the same order and at the same
+arrivals, by the sequential planner (each task only after all earlier ones ended), and the one guard on the
+final plan. A random task moves a random agent to a random spot that no other agent is parked on (so it is
+feasible: parked agents are moved aside where they block); with MagBots, a share of the tasks are platform
+motions.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import statistics
+import time
+from dataclasses import dataclass
+
+from magbot6d.cell import Cell, Plan
+from magbot6d.errors import ConfigError
+from magbot6d.geometry import Plant, TileLayout
+from magbot6d.motion.guard import PlanCheck
+from magbot6d.planning.grid import Grid, Tile, magbot_shape
+from magbot6d.planning.planner import CellPlanner, TaskOutcome, guard_verdict
+from magbot6d.planning.tasks import MoveMagBot, MoveMover, PlatformMotion, Task
+
+PLATFORM_SHARE = 0.1
+"""Share of a MagBot's random tasks that are platform motions."""
+
+
+def random_cell(
+    movers: int, magbots: int, columns: int, rows: int, seed: int
+) -> tuple[Cell, dict[int, Tile], dict[int, Tile]]:
+    """A cell of ``movers`` movers, the first ``2 magbots`` of them paired into MagBots, placed at random."""
+    if movers < 1 or magbots < 0 or 2 * magbots > movers:
+        raise ConfigError(f"--movers {movers} --magbots {magbots}: need at least one mover and two per MagBot")
+    plant = Plant(tiles=TileLayout(columns, rows), name=f"{columns} x {rows} tiles")
+    if movers - magbots > 0.75 * columns * rows:
+        raise ConfigError(
+            f"{movers} movers ({magbots} MagBots) on {columns} x {rows} tiles leave too little room to move; "
+            f"use at most {int(0.75 * columns * rows) + magbots} movers or more tiles"
+        )
+    rng = random.Random(seed)
+    grid = Grid(plant)
+    taken: set[Tile] = set()
+    magbots_at: dict[int, Tile] = {}
+    shape = magbot_shape(plant)
+    for m in range(magbots):
+        spots = [a for a in grid.anchors(shape) if not set(grid.covered(a, shape)) & taken]
+        if not spots:
+            raise ConfigError(f"no room for MagBot {m + 1} on {columns} x {rows} tiles")
+        a = rng.choice(spots)
+        magbots_at[m] = a
+        taken.update(grid.covered(a, shape))
+    movers_at: dict[int, Tile] = {}
+    free = [t for t in sorted(grid.tiles) if t not in taken]
+    rng.shuffle(free)
+    for k in range(2 * magbots, movers):
+        movers_at[k] = free.pop()
+    pairs = tuple((2 * m, 2 * m + 1) for m in range(magbots))
+    return Cell(plant, movers, pairs, name=plant.name), movers_at, magbots_at
+
+
+def random_task(planner: CellPlanner, rng: random.Random) -> Task:
+    """A feasible random task for the planner's current state (see the module docstring)."""
+    agent = rng.choice(planner.agents)
+    grid = planner.grid
+    taken = {t for a in planner.agents if a is not agent for t in grid.covered(a.anchor, a.shape)}
+    if agent.magbot is not None and rng.random() < PLATFORM_SHARE:
+        motion = rng.choice(("circle_sine_z", "helix", None))
+        pose = None if motion is not None else (0.02, -0.01, 0.25, 0.01, -0.01, 0.0)
+        return PlatformMotion(agent.magbot, motion, pose)
+    spots = [
+        a for a in grid.anchors(agent.shape) if a != agent.anchor and not set(grid.covered(a, agent.shape)) & taken
+    ]
+    goal = rng.choice(spots) if spots else agent.anchor
+    if agent.magbot is not None:
+        return MoveMagBot(agent.magbot, goal)
+    return MoveMover(agent.movers[0], goal)
+
+
+@dataclass
+class StreamResult:
+    """The measures of one stream (see :meth:`to_json`)."""
+
+    cell: Cell
+    outcomes: list[TaskOutcome]
+    sequential: list[TaskOutcome]
+    plan: Plan
+    check: PlanCheck | None
+    violation: str | None
+    makespan: float
+    sequential_makespan: float
+    lower_bound: float
+    guard_s: float
+    arrival_gap: float
+
+    def to_json(self) -> dict[str, object]:
+        times = [o.plan_ms for o in self.outcomes]
+        done = sum(o.done for o in self.outcomes)
+        return {
+            "movers": self.cell.movers,
+            "magbots": self.cell.magbot_count,
+            "tiles": [self.cell.plant.tiles.columns, self.cell.plant.tiles.rows],
+            "tasks": len(self.outcomes),
+            "tasks_done": done,
+            "tasks_refused": [o.to_json() for o in self.outcomes if not o.done][:20],
+            "collisions": 0 if self.violation is None else 1,
+            "guard": {"ok": self.violation is None, "violation": self.violation, "seconds": self.guard_s},
+            "min_clearance_mm": None if self.check is None or self.check.min_clearance is None
+            else self.check.min_clearance * 1e3,
+            "plan_time_ms": {
+                "median": statistics.median(times) if times else None,
+                "p99": _quantile(times, 0.99),
+                "max": max(times) if times else None,
+            },
+            "makespan_s": self.makespan,
+            "sequential_makespan_s": self.sequential_makespan,
+            "sequential_tasks_done": sum(o.done for o in self.sequential),
+            "throughput_vs_sequential": self.sequential_makespan / self.makespan if self.makespan > 0 else None,
+            "lower_bound_s": self.lower_bound,
+            "makespan_vs_lower_bound": self.makespan / self.lower_bound if self.lower_bound > 0 else None,
+            "arrival_gap_s": self.arrival_gap,
+            "plan_rows": len(self.plan),
+            "plan_period_s": self.plan.period,
+        }  # fmt: skip
+
+
+def _quantile(values: list[float], q: float) -> float | None:
+    if not values:
+        return None
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, math.ceil(q * len(ordered)) - 1)]
+
+
+def run_stream(
+    movers: int,
+    magbots: int,
+    columns: int,
+    rows: int,
+    tasks: int,
+    seed: int,
+    *,
+    period: float = 0.01,
+    arrival_gap: float | None = None,
+    sequential: bool = True,
+) -> StreamResult:
+    """Plan ``tasks`` random tasks online in a random cell; the sequential baseline and the guard on the plan.
+
+    ``arrival_gap``: seconds between arrivals (default 0.6 s over the number of agents: more work arrives than
+    the cell can do, so the makespan measures throughput); 0 gives them all at once.
+    """
+    cell, movers_at, magbots_at = random_cell(movers, magbots, columns, rows, seed)
+    online = CellPlanner(cell, movers_at, magbots_at, period=period)
+    gap = 0.6 / len(online.agents) if arrival_gap is None else arrival_gap
+    rng = random.Random(seed + 1)
+    stream: list[tuple[Task, float]] = []
+    for i in range(tasks):
+        task = random_task(online, rng)
+        stream.append((task, i * gap))
+        online.submit(task, i * gap)
+    plan, _ = online.plan(f"bench K{movers} M{magbots} {columns}x{rows} seed {seed}", guard=False)
+    began = time.perf_counter()
+    check, violation = guard_verdict(plan, cell)
+    guard_s = time.perf_counter() - began
+    seq_outcomes: list[TaskOutcome] = []
+    seq_makespan = math.nan
+    if sequential:
+        base = CellPlanner(cell, movers_at, magbots_at, period=period, sequential=True)
+        for task, at in stream:
+            base.submit(task, at)
+        seq_outcomes = base.outcomes
+        seq_makespan = base.end_tick * period
+    done = [o for o in online.outcomes if o.done]
+    per_agent: dict[str, float] = {}
+    for o in done:
+        per_agent[o.agent or ""] = per_agent.get(o.agent or "", 0.0) + o.alone
+    lower = max([o.alone for o in done] + list(per_agent.values()) + [o.arrival + o.alone for o in done], default=0.0)
+    return StreamResult(
+        cell, online.outcomes, seq_outcomes, plan, check, None if violation is None else str(violation),
+        online.end_tick * period, seq_makespan, lower, guard_s, gap,
+    )  # fmt: skip

@@ -35,7 +35,7 @@ MOVE_ASIDE_ROUNDS = 6
 """Rounds of moving idle agents out of a blocked route before a task is refused."""
 ASIDE_TARGETS = 8
 """Parking spots tried per agent asked to move aside (nearest first)."""
-ASIDE_DEPTH = 1
+ASIDE_DEPTH = 2
 """How deep an agent asked to move aside may itself ask others to (bounded: no livelock)."""
 PARKED_COST = 4
 """Cost of a tile held by a parked agent on the corridor that moving aside clears (free tiles cost 1)."""
@@ -319,14 +319,19 @@ class CellPlanner:
         corridor = self._corridor(agent, start, goal, stuck)
         if corridor is None:
             return False
+        return self.clear(agent, corridor, now, stuck, depth)
+
+    def clear(self, agent: Agent, tiles: set[Tile], now: int, stuck: set[str], depth: int = 0) -> bool:
+        """Move every other agent parked on ``tiles`` to the nearest free spot off them (once it is idle); True
+        if any moved. Those that cannot move join ``stuck``."""
         moved = False
         for other in self.agents:
-            if other is agent or not set(self.grid.covered(other.anchor, other.shape)) & corridor:
+            if other is agent or not set(self.grid.covered(other.anchor, other.shape)) & tiles:
                 continue
             taken = {t for a in self.agents for t in self.grid.covered(a.anchor, a.shape)}
             spots = [
                 a for a in self._by_distance(other.shape, other.anchor)
-                if not set(self.grid.covered(a, other.shape)) & (corridor | taken)
+                if not set(self.grid.covered(a, other.shape)) & (tiles | taken)
             ]  # fmt: skip
             for spot in spots[:ASIDE_TARGETS]:
                 route = self._route(other, other.anchor, self._start_tick(other, now), spot, FOREVER)

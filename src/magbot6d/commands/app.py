@@ -83,6 +83,8 @@ def _main(
 experiment_app = typer.Typer(help="The paper's studies, run on a backend (default: the simulated lab plant).")
 calibrate_app = typer.Typer(help="Calibrate the plant description from measured data.")
 analyze_app = typer.Typer(help="Analyse measured logs (motion capture, PLC traces).")
+cell_app = typer.Typer(help="A whole cell: many movers and MagBots planned together online (docs/cell.md).")
 app.add_typer(experiment_app, name="experiment", no_args_is_help=True)
 app.add_typer(calibrate_app, name="calibrate", no_args_is_help=True)
 app.add_typer(analyze_app, name="analyze", no_args_is_help=True)
+app.add_typer(cell_app, name="cell", no_args_is_help=True)

@@ -37,11 +37,13 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from magbot6d.cell import Cell
+from magbot6d.cell import Cell, Plan
 from magbot6d.config import load_plant
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant, TileLayout
+from magbot6d.motion.guard import PlanCheck
 from magbot6d.planning.grid import Grid, Tile
+from magbot6d.planning.planner import CellPlanner
 from magbot6d.planning.tasks import PLATFORM_MOTIONS, MoveMagBot, MoveMover, PlatformMotion, Task, Transport
 
 _TOP = {"name", "plant", "period_ms", "tiles", "mover", "magbot", "station", "product", "task"}
@@ -270,3 +272,19 @@ def resolve(spec: Task | TransportSpec, sc: Scenario) -> Task:
         return spec
     source = sc.stations[sc.products[spec.product]]
     return Transport(spec.product, source, sc.stations[spec.to], spec.dwell)
+
+
+def plan_scenario(
+    sc: Scenario, period: float | None = None, *, guard: bool = True
+) -> tuple[CellPlanner, Plan, PlanCheck | None]:
+    """Plan the scenario's tasks online in arrival order (a product moves when its transport is done); the
+    whole plan, checked by the one guard (GuardViolation: never returned unchecked)."""
+    planner = CellPlanner(sc.cell, sc.movers_at, sc.magbots_at, period=sc.period if period is None else period)
+    products = dict(sc.products)
+    current = Scenario(sc.name, sc.cell, sc.movers_at, sc.magbots_at, sc.stations, products, [], sc.period)
+    for at, spec in sorted(sc.tasks, key=lambda item: item[0]):
+        outcome = planner.submit(resolve(spec, current), at)
+        if outcome.done and isinstance(spec, TransportSpec):
+            products[spec.product] = spec.to
+    plan, check = planner.plan(sc.name, guard=guard)
+    return planner, plan, check

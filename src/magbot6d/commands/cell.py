@@ -1,0 +1,197 @@
+"""``magbot6d cell plan|run|bench``: scenarios of many movers and MagBots, planned online and checked by the guard."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from contextlib import closing
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from magbot6d.commands.app import cell_app, err, out, user_errors
+from magbot6d.errors import ConfigError
+
+ScenarioArg = Annotated[Path, typer.Argument(help="Scenario file (TOML, mm and degrees; docs/cell.md).")]
+OutOption = Annotated[Path, typer.Option("--out", help="Folder for plan.npz, plant.toml and the report.")]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object with the figures on stdout.")]
+
+
+def _write_plan(folder: Path, plan: Any, plant: Any) -> dict[str, str]:
+    from magbot6d.config import save_plant
+    from magbot6d.files import atomic_path
+
+    folder.mkdir(parents=True, exist_ok=True)
+    plan.save(folder / "plan.npz")
+    with atomic_path(folder / "plant.toml") as tmp:
+        save_plant(plant, tmp)
+    return {"plan": str(folder / "plan.npz"), "plant": str(folder / "plant.toml")}
+
+
+def _summary(planner: Any, plan: Any, check: Any) -> dict[str, Any]:
+    outcomes = planner.outcomes
+    times = sorted(o.plan_ms for o in outcomes)
+    return {
+        "tasks": len(outcomes),
+        "tasks_done": sum(o.done for o in outcomes),
+        "refused": [o.to_json() for o in outcomes if not o.done],
+        "collisions": 0,  # the guard passed on every sample (a violation raises before anything is written)
+        "plan_time_ms": {
+            "median": times[len(times) // 2] if times else None,
+            "p99": times[min(len(times) - 1, math.ceil(0.99 * len(times)) - 1)] if times else None,
+        },
+        "makespan_s": plan.duration,
+        "rows": len(plan),
+        "period_s": plan.period,
+        "min_clearance_mm": None if check.min_clearance is None else check.min_clearance * 1e3,
+        "task_outcomes": [o.to_json() for o in outcomes],
+    }
+
+
+@cell_app.command("plan")
+@user_errors
+def plan_command(scenario: ScenarioArg, out_dir: OutOption, as_json: JsonOption = False) -> None:
+    """Plan a scenario's tasks online (in arrival order, from the state each finds) and write the one plan that
+    passed the guard, with the plant it is for; refused tasks are listed with the reason."""
+    from magbot6d.planning.scenario import load_scenario, plan_scenario
+
+    sc = load_scenario(scenario)
+    planner, plan, check = plan_scenario(sc)
+    summary = {"scenario": str(scenario), **_summary(planner, plan, check), **_write_plan(out_dir, plan, sc.cell.plant)}
+    if as_json:
+        typer.echo(json.dumps(summary, allow_nan=False))
+        return
+    _print(summary)
+
+
+def _print(summary: dict[str, Any]) -> None:
+    from rich.markup import escape
+
+    out.print(
+        f"{summary['tasks_done']} of {summary['tasks']} tasks planned, makespan {summary['makespan_s']:.2f} s; "
+        f"the guard passed every sample (smallest clearance {summary['min_clearance_mm'] or math.nan:.1f} mm)"
+    )
+    for o in summary["refused"]:
+        out.print(f"refused: {escape(o['task'])}: {escape(o['reason'])}")
+    out.print(f"plan {escape(summary['plan'])}, plant {escape(summary['plant'])}")
+
+
+@cell_app.command("run")
+@user_errors
+def run_command(
+    scenario: ScenarioArg,
+    backend: Annotated[str, typer.Option("--backend", help="sim (simulated plant) or ads (TwinCAT machine).")] = "sim",
+    plc: Annotated[str | None, typer.Option("--plc", help="AMS net id of the PLC (--backend ads).")] = None,
+    ip: Annotated[str | None, typer.Option("--ip", help="PLC address, optionally ip:port (--backend ads).")] = None,
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Folder for plan.npz, plant.toml, record.npz.")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Simulation seed.")] = 0,
+    as_json: JsonOption = False,
+) -> None:
+    """Plan a scenario and run the plan on a backend through the one execution loop (the guard checks every
+    sample, and the start against the machine, before anything moves)."""
+    from magbot6d.experiments.runner import resolve_out_dir, write_json
+    from magbot6d.motion.run import MACHINE_LOOKAHEAD, run_plan
+    from magbot6d.planning.scenario import load_scenario, plan_scenario
+
+    sc = load_scenario(scenario)
+    planner, plan, check = plan_scenario(sc)
+    folder = resolve_out_dir(out_dir, f"cell-{scenario.stem}")
+    summary = {"scenario": str(scenario), **_summary(planner, plan, check), **_write_plan(folder, plan, sc.cell.plant)}
+    with closing(_open(backend, sc, plan, plc, ip, seed, folder)) as machine:
+        record = run_plan(plan, machine, sc.cell, lookahead=MACHINE_LOOKAHEAD)
+    record.save(folder / "record.npz")
+    error = record.following_error()
+    summary.update(backend=backend, record=str(folder / "record.npz"), max_following_error_mm=float(error.max()) * 1e3)
+    write_json(folder / "metrics.json", {k: v for k, v in summary.items() if k != "task_outcomes"})
+    if as_json:
+        typer.echo(json.dumps(summary, allow_nan=False))
+        return
+    _print(summary)
+    out.print(f"ran on {backend}: largest following error {summary['max_following_error_mm']:.3f} mm")
+
+
+def _open(backend: str, sc: Any, plan: Any, plc: str | None, ip: str | None, seed: int, folder: Path) -> Any:
+    """The backend for the scenario's cell; one that drives fewer movers than the cell is refused first."""
+    import inspect
+
+    from magbot6d.backends.factory import open_backend
+    from magbot6d.config import save_plant
+
+    cell = sc.cell
+    extra: dict[str, Any] = {}
+    if "cell" in inspect.signature(open_backend).parameters:  # a factory that builds a whole cell's plant
+        extra["cell"] = cell
+        extra["start_movers"] = plan.position[0]
+    elif (cell.movers, cell.magbots) != (2, ((0, 1),)):
+        raise ConfigError(
+            f"--backend {backend} drives one MagBot on two movers; this cell has {cell.movers} movers and "
+            f"{cell.magbot_count} MagBots. Plan it with `magbot6d cell plan` (the plan passed the guard) and run "
+            "it on a backend that drives every mover of the cell"
+        )
+    else:
+        from magbot6d.kinematics import Kinematics
+
+        movers = plan.position[0][:, [0, 1, 5]]
+        extra["start_pose"] = tuple(Kinematics(cell.plant.platform).forward(tuple(movers[0]), tuple(movers[1])))
+    plant_path = folder / "plant.toml"
+    if not plant_path.exists():
+        save_plant(cell.plant, plant_path)
+    return open_backend(
+        backend, plant=cell.plant, plant_path=plant_path, cycle_period=plan.period, seed=seed, plc=plc, ip=ip, **extra
+    )
+
+
+def _tiles(text: str) -> tuple[int, int]:
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not match:
+        raise ConfigError(f"--tiles must be COLUMNSxROWS such as 6x4, got {text!r}")
+    return int(match.group(1)), int(match.group(2))
+
+
+@cell_app.command("bench")
+@user_errors
+def bench_command(
+    movers: Annotated[int, typer.Option("--movers", help="K, movers in the cell (MagBot movers included).")],
+    magbots: Annotated[int, typer.Option("--magbots", help="M, MagBots (each rides on two of the movers).")],
+    tiles: Annotated[str, typer.Option("--tiles", help="Tile layout COLUMNSxROWS, e.g. 6x4.")],
+    tasks: Annotated[int, typer.Option("--tasks", help="T, random tasks in the online stream.")],
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the cell and the tasks.")] = 0,
+    out_dir: OutOption = Path("cell-bench"),
+    period_ms: Annotated[float, typer.Option("--period-ms", help="Plan sample period, ms.")] = 10.0,
+    report: Annotated[bool, typer.Option("--report/--no-report", help="Write report.md and the figures.")] = True,
+    as_json: JsonOption = False,
+) -> None:
+    """A random feasible cell and an online stream of random tasks, planned like `cell plan`, against the
+    sequential planner on the same tasks; the guard on the final plan."""
+    from magbot6d.planning.bench import run_stream
+    from magbot6d.planning.report import write_cell_report
+
+    columns, rows = _tiles(tiles)
+    if tasks < 1:
+        raise ConfigError(f"--tasks must be at least 1, got {tasks}")
+    if not 0.1 <= period_ms <= 100.0:
+        raise ConfigError(f"--period-ms must be within 0.1-100 ms, got {period_ms}")
+    err.print(f"planning {tasks} tasks for {movers} movers ({magbots} MagBots) on {columns} x {rows} tiles ...")
+    result = run_stream(movers, magbots, columns, rows, tasks, seed, period=period_ms / 1e3)
+    measures = {**result.to_json(), **_write_plan(out_dir, result.plan, result.cell.plant)}
+    if report:
+        err.print("drawing the report ...")
+        measures["report"] = str(write_cell_report(out_dir, f"cell bench: {result.cell.name}", result.plan,
+                                                   result.cell, result.outcomes, measures))  # fmt: skip
+    from magbot6d.files import atomic_path
+
+    with atomic_path(out_dir / "bench.json") as tmp:
+        tmp.write_text(json.dumps(measures, allow_nan=False, indent=1))
+    if as_json:
+        typer.echo(json.dumps(measures, allow_nan=False))
+        return
+    t = measures["plan_time_ms"]
+    assert isinstance(t, dict)
+    out.print(
+        f"{measures['tasks_done']} of {measures['tasks']} tasks done, {measures['collisions']} collisions (guard), "
+        f"planning median {t['median']:.1f} ms p99 {t['p99']:.1f} ms per task, makespan {measures['makespan_s']:.1f} s, "
+        f"{measures['throughput_vs_sequential']:.2f} x the sequential throughput, "
+        f"{measures['makespan_vs_lower_bound']:.2f} x the lower bound; {out_dir}"
+    )

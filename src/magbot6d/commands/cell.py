@@ -69,9 +69,11 @@ def plan_command(scenario: ScenarioArg, out_dir: OutOption, as_json: JsonOption 
 def _print(summary: dict[str, Any]) -> None:
     from rich.markup import escape
 
+    gap = summary["min_clearance_mm"]
     out.print(
         f"{summary['tasks_done']} of {summary['tasks']} tasks planned, makespan {summary['makespan_s']:.2f} s; "
-        f"the guard passed every sample (smallest clearance {summary['min_clearance_mm'] or math.nan:.1f} mm)"
+        "the guard passed every sample"
+        + ("" if gap is None else f" (smallest clearance between two bodies {gap:.1f} mm)")
     )
     for o in summary["refused"]:
         out.print(f"refused: {escape(o['task'])}: {escape(o['reason'])}")

@@ -15,6 +15,7 @@ import math
 import random
 import statistics
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from magbot6d.cell import Cell, Plan
@@ -22,7 +23,7 @@ from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant, TileLayout
 from magbot6d.motion.guard import PlanCheck
 from magbot6d.planning.grid import Grid, Tile, magbot_shape
-from magbot6d.planning.planner import CellPlanner, TaskOutcome, guard_verdict
+from magbot6d.planning.planner import Agent, CellPlanner, TaskOutcome, guard_verdict
 from magbot6d.planning.tasks import MoveMagBot, MoveMover, PlatformMotion, Task
 
 PLATFORM_SHARE = 0.1
@@ -62,12 +63,24 @@ def random_cell(
     return Cell(plant, movers, pairs, name=plant.name), movers_at, magbots_at
 
 
-def random_task(planner: CellPlanner, rng: random.Random) -> Task:
-    """A feasible random task for the planner's current state (see the module docstring)."""
-    agent = rng.choice(planner.agents)
+def random_task(
+    planner: CellPlanner,
+    rng: random.Random,
+    agent: Agent | None = None,
+    batch: Sequence[Task] = (),
+    platform_share: float = PLATFORM_SHARE,
+) -> Task:
+    """A feasible random task for the planner's current state (see the module docstring), for ``agent`` (default
+    a random one); its goal is not where another agent stands nor the goal of a task in ``batch``."""
+    agent = rng.choice(planner.agents) if agent is None else agent
     grid = planner.grid
     taken = {t for a in planner.agents if a is not agent for t in grid.covered(a.anchor, a.shape)}
-    if agent.magbot is not None and rng.random() < PLATFORM_SHARE:
+    for other in batch:
+        if isinstance(other, MoveMover):
+            taken.add(other.tile)
+        elif isinstance(other, MoveMagBot):
+            taken.update(grid.covered(other.tile, magbot_shape(planner.cell.plant)))
+    if agent.magbot is not None and rng.random() < platform_share:
         motion = rng.choice(("circle_sine_z", "helix", None))
         pose = None if motion is not None else (0.02, -0.01, 0.25, 0.01, -0.01, 0.0)
         return PlatformMotion(agent.magbot, motion, pose)
@@ -145,9 +158,11 @@ def run_stream(
     period: float = 0.01,
     arrival_gap: float | None = None,
     sequential: bool = True,
+    platform_share: float = PLATFORM_SHARE,
 ) -> StreamResult:
     """Plan ``tasks`` random tasks online in a random cell; the sequential baseline and the guard on the plan.
 
+    ``platform_share``: the share of a MagBot's tasks that are platform motions.
     ``arrival_gap``: seconds between arrivals (default 0.6 s over the number of agents: more work arrives than
     the cell can do, so the makespan measures throughput); 0 gives them all at once.
     """
@@ -156,8 +171,14 @@ def run_stream(
     gap = 0.6 / len(online.agents) if arrival_gap is None else arrival_gap
     rng = random.Random(seed + 1)
     stream: list[tuple[Task, float]] = []
-    for i in range(tasks):
-        task = random_task(online, rng)
+    if gap == 0.0:  # all at once: one task per agent at most, planned longest first
+        batch = []
+        for agent in rng.sample(online.agents, min(tasks, len(online.agents))):
+            batch.append(random_task(online, rng, agent, batch, platform_share))
+        stream = [(task, 0.0) for task in batch]
+        online.submit_many(batch, 0.0)
+    for i in range(tasks if gap > 0.0 else 0):
+        task = random_task(online, rng, platform_share=platform_share)
         stream.append((task, i * gap))
         online.submit(task, i * gap)
     plan, _ = online.plan(f"bench K{movers} M{magbots} {columns}x{rows} seed {seed}", guard=False)

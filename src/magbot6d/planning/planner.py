@@ -189,6 +189,26 @@ class CellPlanner:
         self.outcomes.append(outcome)
         return outcome
 
+    def submit_many(self, tasks: list[Task], now: float = 0.0) -> list[TaskOutcome]:
+        """Plan tasks that arrive together, the longest first (it gets the free routes: prioritised planning's
+        usual order for a short makespan); outcomes in the given order."""
+        order = sorted(range(len(tasks)), key=lambda i: -self.estimate(tasks[i]))
+        done = {i: self.submit(tasks[i], now) for i in order}
+        return [done[i] for i in range(len(tasks))]
+
+    def estimate(self, task: Task) -> int:
+        """Ticks the task takes in an empty cell from its agent's current spot (transports: from the source;
+        platform motions: 0, not known before they are built)."""
+        if isinstance(task, MoveMover | MoveMagBot):
+            name = f"mover{task.mover + 1}" if isinstance(task, MoveMover) else f"MagBot {task.magbot + 1}"
+            try:
+                return self.search.heuristic(self.agent(name).anchor, task.tile)
+            except KeyError:
+                return 0
+        if isinstance(task, Transport):
+            return self.search.heuristic(task.source, task.target)
+        return 0
+
     def _start_tick(self, agent: Agent, now: int) -> int:
         if self.sequential:
             return max(now, self.end_tick)

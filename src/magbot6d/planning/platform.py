@@ -76,7 +76,7 @@ def plan_platform_motion(
         trajectory = motion_trajectory(planner, agent, task)
         movers = check_trajectory(trajectory, planner.cell.plant)
     except (OutOfWorkspace, ConfigError) as exc:
-        raise Refused(f"{task.describe()} is not a motion this MagBot can make here: {exc}") from None
+        raise Refused(f"not a motion this MagBot can make here: {exc}") from None
     grid, spec = planner.grid, planner.cell.plant.mover
     n = movers.position.shape[0]
     xyg = movers.position.reshape(-1, 3)
@@ -84,7 +84,7 @@ def plan_platform_motion(
     tiles = grid.tiles_touched(corners, planner.cell.plant.mover_clearance + TILE_MARGIN)
     off = sorted(t for t in tiles if not grid.has(t))
     if off:
-        raise Refused(f"{task.describe()} needs tiles {off} that the plant does not have")
+        raise Refused(f"it needs tiles {off} that the plant does not have")
     home_tiles = grid.covered(agent.anchor, agent.shape)
     windows = [(t, 0, n + 1) for t in sorted(tiles)]
     stuck: set[str] = set()
@@ -96,7 +96,7 @@ def plan_platform_motion(
         if start is not None or not planner.clear(agent, set(tiles), now, stuck):
             break
     if start is None:
-        raise Refused(f"{task.describe()}: the {len(tiles)} tiles it sweeps are not free (held by agents that "
+        raise Refused(f"the {len(tiles)} tiles it sweeps are not free (held by agents that "
                       "cannot move aside)")  # fmt: skip
     table = planner.table
     table.release(agent.name, home_tiles, start)

@@ -1,0 +1,112 @@
+"""The online cell planner on random streams of tasks, in several cell sizes up to 16 movers on 8 x 6 tiles.
+
+For each size a random feasible cell (seeded) gets an online stream of random tasks (moves of free movers and
+MagBots, 10 % of a MagBot's tasks platform motions: the paper's circle_sine_z and helix, or a pose), arriving
+every 0.6 s / agents (more than the cell can do); each task is planned at its arrival from the state it finds.
+Measured: tasks done, collisions (the one guard on every sample of the final plan), planning time per task
+(median, p99), the makespan against the sequential planner on the same tasks (throughput) and against a lower
+bound (the longest task alone, the busiest agent's tasks alone back to back, any task's arrival plus its time
+alone). The lower bound is attainable only where no two tasks interfere; the ``attainable`` runs give every
+agent one move at once (no platform motions), planned longest first, five seeds per size.
+
+    python benchmarks/bench_cell.py                # readable lines; 2,500 tasks per size (10,000 in all)
+    python benchmarks/bench_cell.py --json         # one JSON object on stdout, progress on stderr
+    python benchmarks/bench_cell.py --quick        # 100 tasks per size
+
+Targets (docs/cell.md): 0 collisions; every feasible task done; with 12 movers and 2 MagBots on 6 x 4 tiles a
+median planning time <= 50 ms and p99 <= 500 ms; throughput >= 3 x sequential with 12 movers; makespan within
+1.5 x the lower bound where it is attainable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import time
+from typing import Any
+
+from magbot6d.planning.bench import run_stream
+
+SIZES = ((4, 0, 4, 3), (8, 1, 6, 4), (12, 2, 6, 4), (16, 2, 8, 6))
+"""(movers, MagBots, columns, rows) of the benchmark's cells."""
+ATTAINABLE_SEEDS = 5
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--quick", action="store_true", help="100 tasks per size")
+    parser.add_argument("--tasks", type=int, default=None, help="tasks per size (default 2500, quick 100)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    tasks = args.tasks or (100 if args.quick else 2500)
+    began = time.perf_counter()
+    sizes: list[dict[str, Any]] = []
+    for movers, magbots, columns, rows in SIZES:
+        print(f"{movers} movers, {magbots} MagBots, {columns} x {rows} tiles: {tasks} tasks ...", file=sys.stderr)
+        result = run_stream(movers, magbots, columns, rows, tasks, args.seed)
+        entry = result.to_json()
+        ratios = []
+        for s in range(ATTAINABLE_SEEDS):
+            agents = magbots + movers - 2 * magbots
+            one = run_stream(movers, magbots, columns, rows, agents, args.seed + 100 + s, arrival_gap=0.0,
+                             sequential=False, platform_share=0.0)  # fmt: skip
+            ratio = one.to_json()["makespan_vs_lower_bound"]
+            if isinstance(ratio, float):
+                ratios.append(ratio)
+        entry["attainable"] = {
+            "runs": ATTAINABLE_SEEDS,
+            "makespan_vs_lower_bound_median": statistics.median(ratios) if ratios else None,
+            "makespan_vs_lower_bound_max": max(ratios) if ratios else None,
+        }
+        sizes.append(entry)
+        print(_line(entry), file=sys.stderr)
+    total = sum(int(e["tasks"]) for e in sizes)
+    main_size = next(e for e in sizes if e["movers"] == 12)
+    t = main_size["plan_time_ms"]
+    targets = {
+        "collisions_zero": all(e["collisions"] == 0 for e in sizes),
+        "all_tasks_done": all(e["tasks_done"] == e["tasks"] for e in sizes),
+        "median_plan_ms_le_50": t["median"] <= 50.0,
+        "p99_plan_ms_le_500": t["p99"] <= 500.0,
+        "throughput_ge_3x": main_size["throughput_vs_sequential"] >= 3.0,
+        "attainable_makespan_le_1_5x": all(
+            (e["attainable"]["makespan_vs_lower_bound_median"] or 99.0) <= 1.5 for e in sizes
+        ),
+    }
+    report = {
+        "benchmark": "bench_cell",
+        "tasks": total,
+        "tasks_done": sum(int(e["tasks_done"]) for e in sizes),
+        "collisions": sum(int(e["collisions"]) for e in sizes),
+        "sizes": sizes,
+        "targets": targets,
+        "seconds": time.perf_counter() - began,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+    }
+    if args.json:
+        print(json.dumps(report, allow_nan=False))
+    else:
+        for e in sizes:
+            print(_line(e))
+        print(f"{report['tasks_done']} of {total} tasks done, {report['collisions']} collisions; targets {targets}")
+    return 0
+
+
+def _line(e: dict[str, Any]) -> str:
+    t = e["plan_time_ms"]
+    return (
+        f"K={e['movers']:2d} M={e['magbots']} {e['tiles'][0]}x{e['tiles'][1]}: {e['tasks_done']}/{e['tasks']} done, "
+        f"{e['collisions']} collisions, plan {t['median']:.1f} ms median / {t['p99']:.1f} ms p99, makespan "
+        f"{e['makespan_s']:.1f} s = {e['throughput_vs_sequential']:.2f} x sequential throughput, "
+        f"{e['makespan_vs_lower_bound']:.2f} x lower bound (attainable runs: "
+        f"{e['attainable']['makespan_vs_lower_bound_median']:.2f} x median)"
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

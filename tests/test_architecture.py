@@ -33,6 +33,8 @@ print('ok')
         ("magbot6d.motion.guard", ("mujoco", "pyads")),
         ("magbot6d.motion.run", ("mujoco", "pyads")),
         ("magbot6d.motion.docking", ("mujoco", "pyads")),
+        ("magbot6d.planning.scenario", ("mujoco", "pyads")),
+        ("magbot6d.planning.platform", ("mujoco", "pyads")),
         ("magbot6d.backends.base", ("mujoco", "pyads")),
         ("magbot6d.backends.ads", ("mujoco",)),
     ],

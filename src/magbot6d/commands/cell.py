@@ -193,7 +193,8 @@ def bench_command(
     assert isinstance(t, dict)
     out.print(
         f"{measures['tasks_done']} of {measures['tasks']} tasks done, {measures['collisions']} collisions (guard), "
-        f"planning median {t['median']:.1f} ms p99 {t['p99']:.1f} ms per task, makespan {measures['makespan_s']:.1f} s, "
+        f"planning median {t['median']:.1f} ms p99 {t['p99']:.1f} ms per task, "
+        f"makespan {measures['makespan_s']:.1f} s, "
         f"{measures['throughput_vs_sequential']:.2f} x the sequential throughput, "
         f"{measures['makespan_vs_lower_bound']:.2f} x the lower bound; {out_dir}"
     )

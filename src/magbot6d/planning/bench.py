@@ -172,7 +172,7 @@ def run_stream(
     rng = random.Random(seed + 1)
     stream: list[tuple[Task, float]] = []
     if gap == 0.0:  # all at once: one task per agent at most, planned longest first
-        batch = []
+        batch: list[Task] = []
         for agent in rng.sample(online.agents, min(tasks, len(online.agents))):
             batch.append(random_task(online, rng, agent, batch, platform_share))
         stream = [(task, 0.0) for task in batch]

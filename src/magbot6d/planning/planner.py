@@ -282,8 +282,9 @@ class CellPlanner:
                 return agent, start, end, alone
             if not self._move_aside(agent, *blocked, now, stuck, depth):
                 break
+        where = blocked or (agent.anchor, legs[-1][0])
         raise Refused(
-            f"no collision-free route for {agent.name} from tile {list(blocked[0])} to {list(blocked[1])}: "
+            f"no collision-free route for {agent.name} from tile {list(where[0])} to {list(where[1])}: "
             "held by agents that cannot move aside (a MagBot left at a station, or no free parking)"
         )
 
@@ -390,10 +391,10 @@ class CellPlanner:
         ``stuck`` is not taken); None if there is no such path."""
         shape = agent.shape
         parked: dict[Tile, int] = {}
-        for a in self.agents:
-            if a is not agent:
-                weight = -1 if a.name in stuck else PARKED_COST * len(a.shape.tiles)
-                parked.update({t: weight for t in self.grid.covered(a.anchor, a.shape)})
+        for other in self.agents:
+            if other is not agent:
+                weight = -1 if other.name in stuck else PARKED_COST * len(other.shape.tiles)
+                parked.update({t: weight for t in self.grid.covered(other.anchor, other.shape)})
         cost: dict[Tile, int] = {start: 0}
         prev: dict[Tile, Tile | None] = {start: None}
         heap = [(0, start)]

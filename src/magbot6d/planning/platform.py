@@ -53,8 +53,11 @@ def motion_trajectory(planner: CellPlanner, agent: Agent, task: PlatformMotion) 
         parts = [there, PlatformTrajectory.dwell(target, task.hold, period, "hold"),
                  point_to_point(target, home, plant, period=period, name="back")]  # fmt: skip
     else:
-        build = {"circle_sine_z": circle_sine_z, "helix": helix}[task.motion]
-        motion = build(plant, centre=(float(home[0]), float(home[1])), period=period)
+        centre = (float(home[0]), float(home[1]))
+        if task.motion == "helix":
+            motion = helix(plant, centre=centre, period=period)
+        else:
+            motion = circle_sine_z(plant, centre=centre, period=period)
         parts = [
             point_to_point(home, motion.start_pose, plant, period=period, name="to start"),
             motion,

@@ -78,4 +78,4 @@ class Timelines:
                 coupled[lo:hi, m] = False
         phases = tuple(Segment(s.name, min(s.start, n), min(s.stop, n)) for s in self.phases)
         pairs = np.array(magbots, dtype=np.intp).reshape(-1, 2)
-        return Plan(np.arange(n) * period, six[0], six[1], six[2], pairs, coupled, None, phases, name)
+        return Plan(np.arange(n, dtype=float) * period, six[0], six[1], six[2], pairs, coupled, None, phases, name)

@@ -2,11 +2,11 @@
 
 For each size a random feasible cell (seeded) gets an online stream of random tasks (moves of free movers and
 MagBots, 10 % of a MagBot's tasks platform motions: the paper's circle_sine_z and helix, or a pose), arriving
-every 0.6 s / agents (more than the cell can do); each task is planned at its arrival from the state it finds.
+in a closed loop (two tasks per agent in flight: a new task whenever one of the last 2 x agents is done, so the
+cell always has work and the queue stays short); each task is planned at its arrival from the state it finds.
 Measured: tasks done, collisions (the one guard on every sample of the final plan), planning time per task
 (median, p99), the makespan against the sequential planner on the same tasks (throughput) and against a lower
-bound (the longest task alone, the busiest agent's tasks alone back to back, any task's arrival plus its time
-alone). The lower bound is attainable only where no two tasks interfere; the ``attainable`` runs give every
+bound (the longest task alone, the busiest agent's tasks alone back to back). The lower bound is attainable only where no two tasks interfere; the ``attainable`` runs give every
 agent one move at once (no platform motions), planned longest first, five seeds per size.
 
     python benchmarks/bench_cell.py                # readable lines; 2,500 tasks per size (10,000 in all)
@@ -57,6 +57,11 @@ def main(argv: list[str] | None = None) -> int:
             ratio = one.to_json()["makespan_vs_lower_bound"]
             if isinstance(ratio, float):
                 ratios.append(ratio)
+        if movers == 12:  # the same without platform motions: the work spreads evenly over the agents
+            even = run_stream(movers, magbots, columns, rows, tasks, args.seed, platform_share=0.0).to_json()
+            entry["moves_only"] = {k: even[k] for k in ("tasks", "tasks_done", "collisions", "plan_time_ms",
+                                   "makespan_s", "throughput_vs_sequential", "makespan_vs_lower_bound")}  # fmt: skip
+            print(f"  moves only: {entry['moves_only']}", file=sys.stderr)
         entry["attainable"] = {
             "runs": ATTAINABLE_SEEDS,
             "makespan_vs_lower_bound_median": statistics.median(ratios) if ratios else None,
@@ -73,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         "median_plan_ms_le_50": t["median"] <= 50.0,
         "p99_plan_ms_le_500": t["p99"] <= 500.0,
         "throughput_ge_3x": main_size["throughput_vs_sequential"] >= 3.0,
+        "throughput_ge_3x_moves_only": main_size["moves_only"]["throughput_vs_sequential"] >= 3.0,
         "attainable_makespan_le_1_5x": all(
             (e["attainable"]["makespan_vs_lower_bound_median"] or 99.0) <= 1.5 for e in sizes
         ),

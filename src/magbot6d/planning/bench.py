@@ -1,9 +1,10 @@
 """Random feasible cells and online streams of random tasks, and what the planner made of them.
 
 ``cell bench`` and ``benchmarks/bench_cell.py`` run :func:`run_stream`: a random cell (K movers, M MagBots on
-C x R tiles, seeded), T random tasks arriving one after another while the cell moves (every
-``arrival_gap`` s), each planned online at its arrival; then the same tasks, in the same order and at the same
-arrivals, by the sequential planner (each task only after all earlier ones ended), and the one guard on the
+C x R tiles, seeded), T random tasks arriving one after another while the cell moves (a closed
+loop: a new task whenever one of the last ones is done, see :func:`run_stream`), each planned online at its
+arrival; then the same tasks, in the same order, by the sequential planner (each task only after all earlier
+ones ended), and the one guard on the
 final plan. A random task moves a random agent to a random spot that no other agent is parked on (so it is
 feasible: parked agents are moved aside where they block); with MagBots, a share of the tasks are platform
 motions.
@@ -26,6 +27,8 @@ from magbot6d.planning.grid import Grid, Tile, magbot_shape
 from magbot6d.planning.planner import Agent, CellPlanner, TaskOutcome, guard_verdict
 from magbot6d.planning.tasks import MoveMagBot, MoveMover, PlatformMotion, Task
 
+IN_FLIGHT = 2
+"""Tasks per agent the closed-loop stream keeps ahead of the cell."""
 PLATFORM_SHARE = 0.1
 """Share of a MagBot's random tasks that are platform motions."""
 
@@ -99,6 +102,9 @@ class StreamResult:
 
     cell: Cell
     outcomes: list[TaskOutcome]
+    """The last attempt at each task of the stream."""
+    attempts: list[TaskOutcome]
+    """Every planning attempt (a deferred task is tried again), in order: the planning times."""
     sequential: list[TaskOutcome]
     plan: Plan
     check: PlanCheck | None
@@ -108,9 +114,11 @@ class StreamResult:
     lower_bound: float
     guard_s: float
     arrival_gap: float
+    refused_first: int = 0
+    """Tasks refused at their arrival (then offered once more at the end of the stream)."""
 
     def to_json(self) -> dict[str, object]:
-        times = [o.plan_ms for o in self.outcomes]
+        times = [o.plan_ms for o in self.attempts]
         done = sum(o.done for o in self.outcomes)
         return {
             "movers": self.cell.movers,
@@ -118,6 +126,7 @@ class StreamResult:
             "tiles": [self.cell.plant.tiles.columns, self.cell.plant.tiles.rows],
             "tasks": len(self.outcomes),
             "tasks_done": done,
+            "tasks_refused_at_arrival": self.refused_first,
             "tasks_refused": [o.to_json() for o in self.outcomes if not o.done][:20],
             "collisions": 0 if self.violation is None else 1,
             "guard": {"ok": self.violation is None, "violation": self.violation, "seconds": self.guard_s},
@@ -163,12 +172,15 @@ def run_stream(
     """Plan ``tasks`` random tasks online in a random cell; the sequential baseline and the guard on the plan.
 
     ``platform_share``: the share of a MagBot's tasks that are platform motions.
-    ``arrival_gap``: seconds between arrivals (default 0.6 s over the number of agents: more work arrives than
-    the cell can do, so the makespan measures throughput); 0 gives them all at once.
+    ``arrival_gap``: seconds between arrivals; the default is a closed loop: tasks arrive quickly (0.1 s over
+    the number of agents apart) but never more than :data:`IN_FLIGHT` per agent ahead of the cell (task i arrives once
+    task i - IN_FLIGHT x agents is done), so the makespan measures throughput and the queue stays short; 0 gives one task per
+    agent all at once. The sequential baseline gets every task at time 0 (the most favourable case for it).
     """
     cell, movers_at, magbots_at = random_cell(movers, magbots, columns, rows, seed)
     online = CellPlanner(cell, movers_at, magbots_at, period=period)
-    gap = 0.6 / len(online.agents) if arrival_gap is None else arrival_gap
+    in_flight = IN_FLIGHT * len(online.agents)
+    gap = 0.1 / in_flight if arrival_gap is None else arrival_gap
     rng = random.Random(seed + 1)
     stream: list[tuple[Task, float]] = []
     if gap == 0.0:  # all at once: one task per agent at most, planned longest first
@@ -177,10 +189,35 @@ def run_stream(
             batch.append(random_task(online, rng, agent, batch, platform_share))
         stream = [(task, 0.0) for task in batch]
         online.submit_many(batch, 0.0)
+    # a task refused at its arrival (no route through the cell as it was then) waits and is offered again, one
+    # at each later arrival (the oldest first) and all once more at the end
+    outcomes: dict[int, TaskOutcome] = {}
+    deferred: list[int] = []
+    refused_first = 0
+    at = 0.0
     for i in range(tasks if gap > 0.0 else 0):
+        at = i * gap
+        if arrival_gap is None and i >= in_flight:  # closed loop: a new task when one of the last ones is done
+            earlier = outcomes.get(i - in_flight)
+            at = max(at, earlier.end if earlier is not None and earlier.done else at)
         task = random_task(online, rng, platform_share=platform_share)
-        stream.append((task, i * gap))
-        online.submit(task, i * gap)
+        stream.append((task, at))
+        outcomes[i] = online.submit(task, at)
+        if not outcomes[i].done:
+            refused_first += 1
+        if deferred:
+            j = deferred.pop(0)
+            outcomes[j] = online.submit(stream[j][0], at)
+            if not outcomes[j].done:
+                deferred.append(j)
+        if not outcomes[i].done:
+            deferred.append(i)
+    for j in deferred:
+        outcomes[j] = online.submit(stream[j][0], at)
+    if gap == 0.0:
+        outcomes = dict(enumerate(online.outcomes))
+    final = [outcomes[i] for i in sorted(outcomes)]
+    attempts = list(online.outcomes)
     plan, _ = online.plan(f"bench K{movers} M{magbots} {columns}x{rows} seed {seed}", guard=False)
     began = time.perf_counter()
     check, violation = guard_verdict(plan, cell)
@@ -189,16 +226,16 @@ def run_stream(
     seq_makespan = math.nan
     if sequential:
         base = CellPlanner(cell, movers_at, magbots_at, period=period, sequential=True)
-        for task, at in stream:
-            base.submit(task, at)
+        for task, _ in stream:
+            base.submit(task, 0.0)  # all known from the start: the most favourable case for the baseline
         seq_outcomes = base.outcomes
         seq_makespan = base.end_tick * period
-    done = [o for o in online.outcomes if o.done]
+    done = [o for o in final if o.done]
     per_agent: dict[str, float] = {}
     for o in done:
         per_agent[o.agent or ""] = per_agent.get(o.agent or "", 0.0) + o.alone
     lower = max([o.alone for o in done] + list(per_agent.values()) + [o.arrival + o.alone for o in done], default=0.0)
     return StreamResult(
-        cell, online.outcomes, seq_outcomes, plan, check, None if violation is None else str(violation),
-        online.end_tick * period, seq_makespan, lower, guard_s, gap,
+        cell, final, attempts, seq_outcomes, plan, check, None if violation is None else str(violation),
+        online.end_tick * period, seq_makespan, lower, guard_s, gap, refused_first,
     )  # fmt: skip

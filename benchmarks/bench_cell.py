@@ -6,12 +6,14 @@ in a closed loop (two tasks per agent in flight: a new task whenever one of the 
 cell always has work and the queue stays short); each task is planned at its arrival from the state it finds.
 Measured: tasks done, collisions (the one guard on every sample of the final plan), planning time per task
 (median, p99), the makespan against the sequential planner on the same tasks (throughput) and against a lower
-bound (the longest task alone, the busiest agent's tasks alone back to back). The lower bound is attainable only where no two tasks interfere; the ``attainable`` runs give every
-agent one move at once (no platform motions), planned longest first, five seeds per size.
+bound (the longest task alone, the busiest agent's tasks alone back to back). The lower bound is attainable only
+where no two tasks interfere; the ``attainable`` runs give every agent one move at once (no platform motions),
+planned longest first, five seeds per size, in the benchmark's cells and in sparser ones (8 x 6 tiles).
 
     python benchmarks/bench_cell.py                # readable lines; 2,500 tasks per size (10,000 in all)
     python benchmarks/bench_cell.py --json         # one JSON object on stdout, progress on stderr
     python benchmarks/bench_cell.py --quick        # 100 tasks per size
+    python benchmarks/bench_cell.py --attainable-only   # only the one-move-per-agent runs (seconds)
 
 Targets (docs/cell.md): 0 collisions; every feasible task done; with 12 movers and 2 MagBots on 6 x 4 tiles a
 median planning time <= 50 ms and p99 <= 500 ms; throughput >= 3 x sequential with 12 movers; makespan within
@@ -33,6 +35,30 @@ from magbot6d.planning.bench import run_stream
 SIZES = ((4, 0, 4, 3), (8, 1, 6, 4), (12, 2, 6, 4), (16, 2, 8, 6))
 """(movers, MagBots, columns, rows) of the benchmark's cells."""
 ATTAINABLE_SEEDS = 5
+SPARSE = ((4, 0, 8, 6), (6, 1, 8, 6), (8, 1, 8, 6))
+"""Sparser cells for the attainable runs: there an agent's fastest route is rarely blocked by another's spot."""
+
+
+def attainable(movers: int, magbots: int, columns: int, rows: int, seed: int) -> dict[str, Any]:
+    """One move per agent, all at once, planned longest first; makespan over the lower bound, five seeds."""
+    ratios = []
+    for s in range(ATTAINABLE_SEEDS):
+        one = run_stream(movers, magbots, columns, rows, movers - magbots, seed + 100 + s, arrival_gap=0.0,
+                         sequential=False, platform_share=0.0)  # fmt: skip
+        ratio = one.to_json()["makespan_vs_lower_bound"]
+        if one.violation is not None:
+            raise SystemExit(f"the guard refused an attainable run: {one.violation}")
+        if isinstance(ratio, float):
+            ratios.append(ratio)
+    return {
+        "movers": movers,
+        "magbots": magbots,
+        "tiles": [columns, rows],
+        "runs": ATTAINABLE_SEEDS,
+        "makespan_vs_lower_bound": ratios,
+        "makespan_vs_lower_bound_median": statistics.median(ratios) if ratios else None,
+        "makespan_vs_lower_bound_max": max(ratios) if ratios else None,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,7 +67,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="100 tasks per size")
     parser.add_argument("--tasks", type=int, default=None, help="tasks per size (default 2500, quick 100)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--attainable-only", action="store_true", help="only the attainable runs (seconds)")
     args = parser.parse_args(argv)
+    if args.attainable_only:
+        runs = [attainable(*size, args.seed) for size in (*SIZES, *SPARSE)]
+        if args.json:
+            print(json.dumps({"benchmark": "bench_cell attainable", "attainable": runs}, allow_nan=False))
+        else:
+            for r in runs:
+                print(
+                    f"K={r['movers']} M={r['magbots']} {r['tiles'][0]}x{r['tiles'][1]}: makespan / lower bound "
+                    f"median {r['makespan_vs_lower_bound_median']:.2f}, max {r['makespan_vs_lower_bound_max']:.2f}"
+                )
+        return 0
     tasks = args.tasks or (100 if args.quick else 2500)
     began = time.perf_counter()
     sizes: list[dict[str, Any]] = []
@@ -49,24 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{movers} movers, {magbots} MagBots, {columns} x {rows} tiles: {tasks} tasks ...", file=sys.stderr)
         result = run_stream(movers, magbots, columns, rows, tasks, args.seed)
         entry = result.to_json()
-        ratios = []
-        for s in range(ATTAINABLE_SEEDS):
-            agents = magbots + movers - 2 * magbots
-            one = run_stream(movers, magbots, columns, rows, agents, args.seed + 100 + s, arrival_gap=0.0,
-                             sequential=False, platform_share=0.0)  # fmt: skip
-            ratio = one.to_json()["makespan_vs_lower_bound"]
-            if isinstance(ratio, float):
-                ratios.append(ratio)
-        if movers == 12:  # the same without platform motions: the work spreads evenly over the agents
-            even = run_stream(movers, magbots, columns, rows, tasks, args.seed, platform_share=0.0).to_json()
-            entry["moves_only"] = {k: even[k] for k in ("tasks", "tasks_done", "collisions", "plan_time_ms",
-                                   "makespan_s", "throughput_vs_sequential", "makespan_vs_lower_bound")}  # fmt: skip
-            print(f"  moves only: {entry['moves_only']}", file=sys.stderr)
-        entry["attainable"] = {
-            "runs": ATTAINABLE_SEEDS,
-            "makespan_vs_lower_bound_median": statistics.median(ratios) if ratios else None,
-            "makespan_vs_lower_bound_max": max(ratios) if ratios else None,
-        }
+        entry["attainable"] = attainable(movers, magbots, columns, rows, args.seed)
         sizes.append(entry)
         print(_line(entry), file=sys.stderr)
     total = sum(int(e["tasks"]) for e in sizes)
@@ -83,8 +104,13 @@ def main(argv: list[str] | None = None) -> int:
             (e["attainable"]["makespan_vs_lower_bound_median"] or 99.0) <= 1.5 for e in sizes
         ),
     }
+    sparse = [attainable(*size, args.seed) for size in SPARSE]
+    targets["attainable_makespan_le_1_5x_sparse"] = all(
+        (r["makespan_vs_lower_bound_median"] or 99.0) <= 1.5 for r in sparse
+    )
     report = {
         "benchmark": "bench_cell",
+        "attainable_sparse": sparse,
         "tasks": total,
         "tasks_done": sum(int(e["tasks_done"]) for e in sizes),
         "collisions": sum(int(e["collisions"]) for e in sizes),

@@ -173,9 +173,10 @@ def run_stream(
 
     ``platform_share``: the share of a MagBot's tasks that are platform motions.
     ``arrival_gap``: seconds between arrivals; the default is a closed loop: tasks arrive quickly (0.1 s over
-    the number of agents apart) but never more than :data:`IN_FLIGHT` per agent ahead of the cell (task i arrives once
-    task i - IN_FLIGHT x agents is done), so the makespan measures throughput and the queue stays short; 0 gives one task per
-    agent all at once. The sequential baseline gets every task at time 0 (the most favourable case for it).
+    the number of agents apart) but never more than :data:`IN_FLIGHT` per agent ahead of the cell (task i
+    arrives once task i - IN_FLIGHT x agents is done), so the makespan measures throughput and the queue stays
+    short; 0 gives one task per agent all at once. The sequential baseline gets every task at time 0
+    (the most favourable case for it).
     """
     cell, movers_at, magbots_at = random_cell(movers, magbots, columns, rows, seed)
     online = CellPlanner(cell, movers_at, magbots_at, period=period)

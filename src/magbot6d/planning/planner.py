@@ -190,11 +190,37 @@ class CellPlanner:
         return outcome
 
     def submit_many(self, tasks: list[Task], now: float = 0.0) -> list[TaskOutcome]:
-        """Plan tasks that arrive together, the longest first (it gets the free routes: prioritised planning's
-        usual order for a short makespan); outcomes in the given order."""
-        order = sorted(range(len(tasks)), key=lambda i: -self.estimate(tasks[i]))
-        done = {i: self.submit(tasks[i], now) for i in order}
+        """Plan tasks that arrive together (outcomes in the given order) in an order that lets them pass: an
+        agent standing on another's way goes first, one whose goal is on another's way goes after it (priority
+        inheritance on the cheapest corridors); otherwise, and to break cycles, the longest first."""
+        done = {i: self.submit(tasks[i], now) for i in self._batch_order(tasks)}
         return [done[i] for i in range(len(tasks))]
+
+    def _batch_order(self, tasks: list[Task]) -> list[int]:
+        ways: dict[int, tuple[set[Tile], set[Tile], set[Tile]]] = {}  # task -> (its way, start tiles, goal tiles)
+        for i, task in enumerate(tasks):
+            if isinstance(task, MoveMover | MoveMagBot):
+                name = f"mover{task.mover + 1}" if isinstance(task, MoveMover) else f"MagBot {task.magbot + 1}"
+                agent = next((a for a in self.agents if a.name == name), None)
+                if agent is not None and self.grid.fits(task.tile, agent.shape):
+                    way = self._corridor(agent, agent.anchor, task.tile, set()) or set()
+                    ways[i] = (way, set(self.grid.covered(agent.anchor, agent.shape)),
+                               set(self.grid.covered(task.tile, agent.shape)))  # fmt: skip
+        before: dict[int, set[int]] = {i: set() for i in range(len(tasks))}  # i must wait for these
+        for a, (way_a, _, _) in ways.items():
+            for b, (_, start_b, goal_b) in ways.items():
+                if a != b and start_b & way_a:
+                    before[a].add(b)  # b stands on a's way: b first
+                if a != b and goal_b & way_a:
+                    before[b].add(a)  # b parks on a's way: a first
+        order: list[int] = []
+        left = set(range(len(tasks)))
+        while left:
+            ready = [i for i in left if not before[i] & left] or list(left)  # a cycle: the longest goes first
+            pick = max(ready, key=lambda i: (self.estimate(tasks[i]), -i))
+            order.append(pick)
+            left.remove(pick)
+        return order
 
     def estimate(self, task: Task) -> int:
         """Ticks the task takes in an empty cell from its agent's current spot (transports: from the source;

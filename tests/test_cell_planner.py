@@ -99,3 +99,21 @@ def test_a_random_online_stream_is_done_without_a_collision() -> None:
     assert measures["throughput_vs_sequential"] > 1.0
     assert measures["makespan_vs_lower_bound"] >= 1.0  # a lower bound is never beaten
     check_plan(result.plan, result.cell)
+
+
+def test_a_magbot_is_dropped_at_a_station_and_picked_up_by_its_movers() -> None:
+    from magbot6d.planning import DropMagBot, PickUpMagBot
+
+    cell = Cell(PLANT, 4, ((0, 1),), name=PLANT.name)
+    planner = CellPlanner(cell, {2: (0, 0), 3: (5, 3)}, {0: (2, 0)}, period=PERIOD)
+    drop = planner.submit(DropMagBot(0, (2, 2)))
+    blocked = planner.submit(MoveMover(2, (2, 2)))  # the docked MagBot holds the station's tiles
+    free = planner.submit(MoveMover(0, (0, 3)))  # its movers are free movers now
+    pick = planner.submit(PickUpMagBot(0))
+    assert drop.done and free.done and pick.done, (drop.reason, free.reason, pick.reason)
+    assert not blocked.done
+    plan, _ = planner.plan()
+    check_plan(plan, cell)
+    rows = np.nonzero(~plan.coupled[:, 0])[0]
+    assert rows.size and round(drop.end / PERIOD) >= rows[0] and rows[-1] < round(pick.end / PERIOD)
+    assert plan.coupled[-1, 0] and planner.agent("MagBot 1").anchor == (2, 1)

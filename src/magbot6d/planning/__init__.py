@@ -10,11 +10,23 @@ MuJoCo-free. The layers, bottom up:
 * :mod:`~magbot6d.planning.planner` -- the online planner: tasks from the current state, prioritised in arrival
   order, idle agents moved aside, infeasible tasks refused with the reason, every emitted plan checked by the
   one guard (:func:`magbot6d.motion.guard.check_plan`);
+* :mod:`~magbot6d.planning.platform`, :mod:`~magbot6d.planning.docking` -- a MagBot's platform motions, its
+  drop-off at a station and pick-up;
 * :mod:`~magbot6d.planning.scenario` -- scenario files (TOML); :mod:`~magbot6d.planning.bench` -- random
   streams of tasks and their measures.
 """
 
 from magbot6d.planning.planner import CellPlanner, TaskOutcome
-from magbot6d.planning.tasks import MoveMagBot, MoveMover, PlatformMotion, Task, Transport
+from magbot6d.planning.tasks import DropMagBot, MoveMagBot, MoveMover, PickUpMagBot, PlatformMotion, Task, Transport
 
-__all__ = ["CellPlanner", "MoveMagBot", "MoveMover", "PlatformMotion", "Task", "TaskOutcome", "Transport"]
+__all__ = [
+    "CellPlanner",
+    "DropMagBot",
+    "MoveMagBot",
+    "MoveMover",
+    "PickUpMagBot",
+    "PlatformMotion",
+    "Task",
+    "TaskOutcome",
+    "Transport",
+]

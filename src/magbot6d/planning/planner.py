@@ -28,7 +28,7 @@ from magbot6d.motion.timing import MotionLimits
 from magbot6d.planning.grid import Grid, Shape, Tile, magbot_shape, single_shape
 from magbot6d.planning.reservations import FOREVER, Reservations
 from magbot6d.planning.sipp import Route, Searcher
-from magbot6d.planning.tasks import MoveMagBot, MoveMover, PlatformMotion, Task, Transport
+from magbot6d.planning.tasks import DropMagBot, MoveMagBot, MoveMover, PickUpMagBot, PlatformMotion, Task, Transport
 from magbot6d.planning.timeline import Piece, Timelines
 
 MOVE_ASIDE_ROUNDS = 6
@@ -52,6 +52,8 @@ class Agent:
     free: int
     """The tick from which it stands idle at ``anchor`` (after all it was given)."""
     magbot: int | None = None
+    docked: bool = False
+    """A MagBot left at a station: a static obstacle until it is picked up."""
 
 
 @dataclass(frozen=True)
@@ -245,11 +247,11 @@ class CellPlanner:
             agent = self._mover_agent(task.mover)
             return self._legs(agent, [(task.tile, 0)], now, index, "move")
         if isinstance(task, MoveMagBot):
-            agent = self._magbot_agent(task.magbot)
+            agent = self._magbot_agent(task.magbot, riding=True)
             return self._legs(agent, [(task.tile, 0)], now, index, "move")
         if isinstance(task, Transport):
             dwell = max(1, round(task.dwell / self.period))
-            free = [a for a in self.agents if a.magbot is None]
+            free = [a for a in self.agents if a.magbot is None]  # a docked MagBot's movers too
             if not free:
                 raise Refused("no free mover in the cell to carry the product")
             ranked = sorted(free, key=lambda a: self._start_tick(a, now) + self.search.heuristic(a.anchor, task.source))
@@ -263,22 +265,34 @@ class CellPlanner:
         if isinstance(task, PlatformMotion):
             from magbot6d.planning.platform import plan_platform_motion
 
-            agent = self._magbot_agent(task.magbot)
+            agent = self._magbot_agent(task.magbot, riding=True)
             return plan_platform_motion(self, agent, task, now, index)
+        if isinstance(task, DropMagBot):
+            from magbot6d.planning.docking import plan_drop
+
+            return plan_drop(self, self._magbot_agent(task.magbot, riding=True), task, now, index)
+        if isinstance(task, PickUpMagBot):
+            from magbot6d.planning.docking import plan_pick_up
+
+            return plan_pick_up(self, self._magbot_agent(task.magbot), task, now, index)
         raise Refused(f"unknown task {task!r}")  # pragma: no cover
 
     def _mover_agent(self, mover: int) -> Agent:
         if not 0 <= mover < self.cell.movers:
             raise Refused(f"there is no mover{mover + 1} (the cell has {self.cell.movers})")
+        for agent in self.agents:
+            if agent.name == f"mover{mover + 1}":
+                return agent
         m = self.cell.magbot_of(mover)
-        if m is not None:
-            raise Refused(f"mover{mover + 1} carries MagBot {m + 1}; give the MagBot a task instead")
-        return self.agent(f"mover{mover + 1}")
+        raise Refused(f"mover{mover + 1} carries MagBot {(m or 0) + 1}; give the MagBot a task instead")
 
-    def _magbot_agent(self, magbot: int) -> Agent:
+    def _magbot_agent(self, magbot: int, *, riding: bool = False) -> Agent:
         if not 0 <= magbot < self.cell.magbot_count:
             raise Refused(f"there is no MagBot {magbot + 1} (the cell has {self.cell.magbot_count})")
-        return self.agent(f"MagBot {magbot + 1}")
+        agent = self.agent(f"MagBot {magbot + 1}")
+        if riding and agent.docked:
+            raise Refused(f"MagBot {magbot + 1} is left at a station; pick it up first")
+        return agent
 
     # ------------------------------------------------------------------ routes
     def _legs(
@@ -368,12 +382,23 @@ class CellPlanner:
             return False
         return self.clear(agent, corridor, now, stuck, depth)
 
-    def clear(self, agent: Agent, tiles: set[Tile], now: int, stuck: set[str], depth: int = 0) -> bool:
-        """Move every other agent parked on ``tiles`` to the nearest free spot off them (once it is idle); True
-        if any moved. Those that cannot move join ``stuck``."""
+    def clear(
+        self,
+        agent: Agent,
+        tiles: set[Tile],
+        now: int,
+        stuck: set[str],
+        depth: int = 0,
+        exclude: frozenset[str] = frozenset(),
+    ) -> bool:
+        """Move every other agent (not in ``exclude``) parked on ``tiles`` to the nearest free spot off them (once
+        it is idle); True if any moved. Those that cannot move (a docked MagBot) join ``stuck``."""
         moved = False
-        for other in self.agents:
-            if other is agent or not set(self.grid.covered(other.anchor, other.shape)) & tiles:
+        for other in list(self.agents):
+            if other is agent or other.name in exclude or not set(self.grid.covered(other.anchor, other.shape)) & tiles:
+                continue
+            if other.docked:
+                stuck.add(other.name)
                 continue
             taken = {t for a in self.agents for t in self.grid.covered(a.anchor, a.shape)}
             spots = [
@@ -419,7 +444,7 @@ class CellPlanner:
         parked: dict[Tile, int] = {}
         for other in self.agents:
             if other is not agent:
-                weight = -1 if other.name in stuck else PARKED_COST * len(other.shape.tiles)
+                weight = -1 if other.name in stuck or other.docked else PARKED_COST * len(other.shape.tiles)
                 parked.update({t: weight for t in self.grid.covered(other.anchor, other.shape)})
         cost: dict[Tile, int] = {start: 0}
         prev: dict[Tile, Tile | None] = {start: None}

@@ -39,20 +39,21 @@ class Reservations:
                     kept.append((lo, hi, who))
             self.table[tile] = kept
 
-    def conflict_end(self, tile: Tile, lo: int, hi: int, owner: str) -> int | None:
-        """The latest end of another owner's intervals overlapping ``[lo, hi)`` on ``tile``, or None."""
+    def conflict_end(self, tile: Tile, lo: int, hi: int, owner: str | frozenset[str]) -> int | None:
+        """The latest end of another owner's intervals overlapping ``[lo, hi)`` on ``tile``, or None (``owner``:
+        one name, or a set of names planned together, as two movers picking up their MagBot)."""
         end: int | None = None
         for a, b, who in self.table.get(tile, ()):
-            if a < hi and lo < b and who != owner:
+            if a < hi and lo < b and (who != owner if isinstance(owner, str) else who not in owner):
                 end = b if end is None else max(end, b)
         return end
 
-    def free_until(self, tiles: Iterable[Tile], t: int, owner: str) -> int:
+    def free_until(self, tiles: Iterable[Tile], t: int, owner: str | frozenset[str]) -> int:
         """The first tick after ``t`` at which another owner holds one of ``tiles`` (FOREVER: none)."""
         end = FOREVER
         for tile in tiles:
             for a, _, who in self.table.get(tile, ()):
-                if who != owner and t < a < end:
+                if (who != owner if isinstance(owner, str) else who not in owner) and t < a < end:
                     end = a
         return end
 
@@ -65,7 +66,7 @@ class Reservations:
 
 
 def earliest_start(
-    table: Reservations, windows: list[tuple[Tile, int, int]], t_min: int, t_max: int, owner: str
+    table: Reservations, windows: list[tuple[Tile, int, int]], t_min: int, t_max: int, owner: str | frozenset[str]
 ) -> int | None:
     """The first tick ``t`` in ``[t_min, t_max]`` at which every ``(tile, lo, hi)`` window, shifted by ``t``, is
     free of other owners; None if there is none (a hold without end in the way, or past ``t_max``)."""

@@ -21,7 +21,7 @@ docs/cell.md describes the format; in short::
     station = "in"
     [[task]]
     at_s = 0.0                    # when it arrives (default 0)
-    kind = "transport"            # move | move_magbot | transport | platform
+    kind = "transport"            # move | move_magbot | transport | platform | drop | pick_up
     product = "P1"
     to = "out"
 
@@ -44,15 +44,26 @@ from magbot6d.geometry import Plant, TileLayout
 from magbot6d.motion.guard import PlanCheck
 from magbot6d.planning.grid import Grid, Tile
 from magbot6d.planning.planner import CellPlanner
-from magbot6d.planning.tasks import PLATFORM_MOTIONS, MoveMagBot, MoveMover, PlatformMotion, Task, Transport
+from magbot6d.planning.tasks import (
+    PLATFORM_MOTIONS,
+    DropMagBot,
+    MoveMagBot,
+    MoveMover,
+    PickUpMagBot,
+    PlatformMotion,
+    Task,
+    Transport,
+)
 
 _TOP = {"name", "plant", "period_ms", "tiles", "mover", "magbot", "station", "product", "task"}
-_KINDS = ("move", "move_magbot", "transport", "platform")
+_KINDS = ("move", "move_magbot", "transport", "platform", "drop", "pick_up")
 _TASK_KEYS = {
     "move": {"at_s", "kind", "mover", "tile"},
     "move_magbot": {"at_s", "kind", "magbot", "tile"},
     "transport": {"at_s", "kind", "product", "to", "dwell_s"},
     "platform": {"at_s", "kind", "magbot", "motion", "pose", "tile", "hold_s"},
+    "drop": {"at_s", "kind", "magbot", "station"},
+    "pick_up": {"at_s", "kind", "magbot"},
 }
 _POSE_KEYS = ("dx_mm", "dy_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg")
 
@@ -215,7 +226,8 @@ def _task(w: _Where, where: str, entry: Any, sc: Scenario, grid: Grid) -> tuple[
         got = entry.get("kind") if isinstance(entry, Mapping) else entry
         raise w.error(where, f"kind must be one of {', '.join(_KINDS)}, got {got!r}")
     kind = str(entry["kind"])
-    required = {"move": {"mover", "tile"}, "move_magbot": {"magbot", "tile"}, "transport": {"product", "to"}}
+    required = {"move": {"mover", "tile"}, "move_magbot": {"magbot", "tile"}, "transport": {"product", "to"},
+                "drop": {"magbot", "station"}}  # fmt: skip
     entry = _keys(w, where, entry, _TASK_KEYS[kind], {"kind", *required.get(kind, {"magbot"})})
     at = _number(w, where, "at_s", entry.get("at_s", 0.0))
     if at < 0:
@@ -239,6 +251,12 @@ def _task(w: _Where, where: str, entry: Any, sc: Scenario, grid: Grid) -> tuple[
     if m == 0:
         raise w.error(where, "the scenario has no [[magbot]]")
     magbot = _int(w, where, "magbot", entry["magbot"], 1, m) - 1
+    if kind == "drop":
+        if entry["station"] not in sc.stations:
+            raise w.error(where, f"station {entry['station']!r} is not a [[station]] (have: {sorted(sc.stations)})")
+        return at, DropMagBot(magbot, sc.stations[str(entry["station"])])
+    if kind == "pick_up":
+        return at, PickUpMagBot(magbot)
     motion, pose = entry.get("motion"), entry.get("pose")
     if (motion is None) == (pose is None):
         raise w.error(where, f"give either motion (one of {', '.join(PLATFORM_MOTIONS)}) or pose = {{...}}")

@@ -6,7 +6,8 @@
   (it waits ``dwell`` at each for loading and unloading);
 * :class:`PlatformMotion` -- a MagBot performs one of the paper's motions (``circle_sine_z``, ``helix``) centred
   on it, or moves its platform to a pose relative to its transport pose and back, where it stands (or first at
-  ``tile``).
+  ``tile``);
+* :class:`DropMagBot`, :class:`PickUpMagBot` -- leave a MagBot at a docking station and pick it up again.
 """
 
 from __future__ import annotations
@@ -60,7 +61,30 @@ class PlatformMotion:
         return f"MagBot {self.magbot + 1}: {what}"
 
 
-Task = MoveMover | MoveMagBot | Transport | PlatformMotion
+@dataclass(frozen=True)
+class DropMagBot:
+    """Leave a MagBot at a docking station whose hold pose is over ``station`` and the tile to its right; it
+    arrives from the row in front (-y) and its movers go free there, at the tiles left and right of the
+    station's (docs/cell.md)."""
+
+    magbot: int
+    station: Tile
+
+    def describe(self) -> str:
+        return f"drop MagBot {self.magbot + 1} at the station on tile {list(self.station)}"
+
+
+@dataclass(frozen=True)
+class PickUpMagBot:
+    """Pick a docked MagBot up again with its two movers (the plan file's pairing is fixed, docs/cell.md)."""
+
+    magbot: int
+
+    def describe(self) -> str:
+        return f"pick up MagBot {self.magbot + 1}"
+
+
+Task = MoveMover | MoveMagBot | Transport | PlatformMotion | DropMagBot | PickUpMagBot
 
 PLATFORM_MOTIONS = ("circle_sine_z", "helix")
 """The paper's motions a MagBot can perform in a cell (tilt_cos_sin needs full-rotation spots: not yet)."""

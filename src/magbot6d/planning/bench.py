@@ -7,7 +7,7 @@ arrival; then the same tasks, in the same order, by the sequential planner (each
 ones ended), and the one guard on the
 final plan. A random task moves a random agent to a random spot that no other agent is parked on (so it is
 feasible: parked agents are moved aside where they block); with MagBots, a share of the tasks are platform
-motions.
+motions, at a spot away from the edges where the motion stays on the tiles.
 """
 
 from __future__ import annotations
@@ -83,13 +83,17 @@ def random_task(
             taken.add(other.tile)
         elif isinstance(other, MoveMagBot):
             taken.update(grid.covered(other.tile, magbot_shape(planner.cell.plant)))
-    if agent.magbot is not None and rng.random() < platform_share:
-        motion = rng.choice(("circle_sine_z", "helix", None))
-        pose = None if motion is not None else (0.02, -0.01, 0.25, 0.01, -0.01, 0.0)
-        return PlatformMotion(agent.magbot, motion, pose)
     spots = [
         a for a in grid.anchors(agent.shape) if a != agent.anchor and not set(grid.covered(a, agent.shape)) & taken
     ]
+    if agent.magbot is not None and rng.random() < platform_share:
+        # the paper's motions reach 420 mm along x and 200 mm along y from the MagBot's centre: away from the edge
+        columns, rows = planner.cell.plant.tiles.columns, planner.cell.plant.tiles.rows
+        inner = [a for a in [agent.anchor, *spots] if 1 <= a[0] <= columns - 3 and 1 <= a[1] <= rows - 2]
+        if inner:
+            motion = rng.choice(("circle_sine_z", "helix", None))
+            pose = None if motion is not None else (0.02, -0.01, 0.25, 0.01, -0.01, 0.0)
+            return PlatformMotion(agent.magbot, motion, pose, tile=rng.choice(inner))
     goal = rng.choice(spots) if spots else agent.anchor
     if agent.magbot is not None:
         return MoveMagBot(agent.magbot, goal)
@@ -119,6 +123,7 @@ class StreamResult:
 
     def to_json(self) -> dict[str, object]:
         times = [o.plan_ms for o in self.attempts]
+        cpu = [o.plan_cpu_ms for o in self.attempts]
         done = sum(o.done for o in self.outcomes)
         return {
             "movers": self.cell.movers,
@@ -137,6 +142,7 @@ class StreamResult:
                 "p99": _quantile(times, 0.99),
                 "max": max(times) if times else None,
             },
+            "plan_cpu_ms": {"median": statistics.median(cpu) if cpu else None, "p99": _quantile(cpu, 0.99)},
             "makespan_s": self.makespan,
             "sequential_makespan_s": self.sequential_makespan,
             "sequential_tasks_done": sum(o.done for o in self.sequential),

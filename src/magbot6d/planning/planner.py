@@ -72,6 +72,8 @@ class TaskOutcome:
     """Wall time spent planning it, ms."""
     alone: float
     """Its duration in an empty cell from the same start (s): the fastest it could be done."""
+    plan_cpu_ms: float = math.nan
+    """CPU time spent planning it, ms (steadier than the wall time on a busy machine)."""
 
     def to_json(self) -> dict[str, object]:
         return {
@@ -84,6 +86,7 @@ class TaskOutcome:
             "start_s": self.start if self.done else None,
             "end_s": self.end if self.done else None,
             "plan_ms": self.plan_ms,
+            "plan_cpu_ms": self.plan_cpu_ms,
         }
 
 
@@ -175,18 +178,19 @@ class CellPlanner:
         t_arrive = max(self._now, math.ceil(now / self.period - 1e-9))
         self._now = t_arrive
         self.table.forget_before(t_arrive)
-        began = time.perf_counter()
+        began, began_cpu = time.perf_counter(), time.process_time()
         index = len(self.outcomes)
         try:
             agent, start, end, alone = self._plan(task, t_arrive, index)
             outcome = TaskOutcome(
                 index, task, True, "", agent.name, t_arrive * self.period, start * self.period,
                 end * self.period, (time.perf_counter() - began) * 1e3, alone * self.period,
+                (time.process_time() - began_cpu) * 1e3,
             )  # fmt: skip
         except Refused as exc:
             outcome = TaskOutcome(
                 index, task, False, str(exc), None, t_arrive * self.period, math.nan, math.nan,
-                (time.perf_counter() - began) * 1e3, math.nan,
+                (time.perf_counter() - began) * 1e3, math.nan, (time.process_time() - began_cpu) * 1e3,
             )  # fmt: skip
         self.outcomes.append(outcome)
         return outcome

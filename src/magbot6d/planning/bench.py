@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from magbot6d.cell import Cell, Plan
+from magbot6d.cell.plan import nan_to_none
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant, TileLayout
 from magbot6d.motion.guard import PlanCheck
@@ -144,9 +145,9 @@ class StreamResult:
             },
             "plan_cpu_ms": {"median": statistics.median(cpu) if cpu else None, "p99": _quantile(cpu, 0.99)},
             "makespan_s": self.makespan,
-            "sequential_makespan_s": self.sequential_makespan,
+            "sequential_makespan_s": nan_to_none(self.sequential_makespan),
             "sequential_tasks_done": sum(o.done for o in self.sequential),
-            "throughput_vs_sequential": self.sequential_makespan / self.makespan if self.makespan > 0 else None,
+            "throughput_vs_sequential": nan_to_none(self.sequential_makespan / self.makespan) if self.makespan > 0 else None,
             "lower_bound_s": self.lower_bound,
             "makespan_vs_lower_bound": self.makespan / self.lower_bound if self.lower_bound > 0 else None,
             "arrival_gap_s": self.arrival_gap,

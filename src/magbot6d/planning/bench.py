@@ -147,7 +147,8 @@ class StreamResult:
             "makespan_s": self.makespan,
             "sequential_makespan_s": nan_to_none(self.sequential_makespan),
             "sequential_tasks_done": sum(o.done for o in self.sequential),
-            "throughput_vs_sequential": nan_to_none(self.sequential_makespan / self.makespan) if self.makespan > 0 else None,
+            "throughput_vs_sequential": nan_to_none(self.sequential_makespan / self.makespan)
+            if self.makespan > 0 else None,
             "lower_bound_s": self.lower_bound,
             "makespan_vs_lower_bound": self.makespan / self.lower_bound if self.lower_bound > 0 else None,
             "arrival_gap_s": self.arrival_gap,

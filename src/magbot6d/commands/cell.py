@@ -123,9 +123,11 @@ def _open(backend: str, sc: Any, plan: Any, plc: str | None, ip: str | None, see
 
     cell = sc.cell
     extra: dict[str, Any] = {}
-    if "cell" in inspect.signature(open_backend).parameters:  # a factory that builds a whole cell's plant
+    accepted = inspect.signature(open_backend).parameters
+    if "cell" in accepted:  # a factory that builds a whole cell's plant, its movers where the plan starts them
         extra["cell"] = cell
-        extra["start_movers"] = plan.position[0]
+        if "start_movers" in accepted:
+            extra["start_movers"] = plan.position[0]
     elif (cell.movers, cell.magbots) != (2, ((0, 1),)):
         raise ConfigError(
             f"--backend {backend} drives one MagBot on two movers; this cell has {cell.movers} movers and "

@@ -30,6 +30,11 @@ def _write_plan(folder: Path, plan: Any, plant: Any) -> dict[str, str]:
     return {"plan": str(folder / "plan.npz"), "plant": str(folder / "plant.toml")}
 
 
+def plan_clearance(planner: Any) -> float:
+    """The clearance two bodies must keep, m (less a nanometre of round-off)."""
+    return float(planner.cell.plant.mover_clearance) - 1e-9
+
+
 def _summary(planner: Any, plan: Any, check: Any) -> dict[str, Any]:
     outcomes = planner.outcomes
     times = sorted(o.plan_ms for o in outcomes)
@@ -37,7 +42,9 @@ def _summary(planner: Any, plan: Any, check: Any) -> dict[str, Any]:
         "tasks": len(outcomes),
         "tasks_done": sum(o.done for o in outcomes),
         "refused": [o.to_json() for o in outcomes if not o.done],
-        "collisions": 0,  # the guard passed on every sample (a violation raises before anything is written)
+        # the guard passed (a violation raises before anything is written); its smallest gap between two bodies
+        "collisions": int(check.min_clearance is not None and check.min_clearance < plan_clearance(planner)),
+        "guard": check.to_json(),
         "plan_time_ms": {
             "median": times[len(times) // 2] if times else None,
             "p99": times[min(len(times) - 1, math.ceil(0.99 * len(times)) - 1)] if times else None,

@@ -243,7 +243,8 @@ def run_stream(
     per_agent: dict[str, float] = {}
     for o in done:
         per_agent[o.agent or ""] = per_agent.get(o.agent or "", 0.0) + o.alone
-    lower = max([o.alone for o in done] + list(per_agent.values()) + [o.arrival + o.alone for o in done], default=0.0)
+    # arrivals are not part of the bound: in the closed loop they follow the planner's own progress
+    lower = max([o.alone for o in done] + list(per_agent.values()), default=0.0)
     return StreamResult(
         cell, final, attempts, seq_outcomes, plan, check, None if violation is None else str(violation),
         online.end_tick * period, seq_makespan, lower, guard_s, gap, refused_first,

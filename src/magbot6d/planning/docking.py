@@ -90,6 +90,7 @@ def plan_drop(
         raise Refused(f"a station on tile {list(task.station)} needs the tiles from {list(left)} to "
                       f"{[right[0], task.station[1]]} (one row in front, one column each side)")  # fmt: skip
     first = None
+    planner._planning.add(agent.name)
     if agent.anchor != front:
         _, first, _, _ = planner._legs(agent, [(front, 0)], now, index, "to the station")
     station = station_of(planner, task.station)
@@ -134,6 +135,7 @@ def plan_pick_up(
         raise Refused(f"{agent.name} is not at a station (it rides on its movers)")
     front, left, right = _spots(agent.anchor)
     movers = [planner.agent(f"mover{k + 1}") for k in agent.movers]
+    planner._planning.update({agent.name, *(m.name for m in movers)})
     first = None
     for mover, tile in zip(movers, (left, right), strict=True):
         if mover.anchor != tile:

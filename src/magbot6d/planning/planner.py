@@ -126,6 +126,7 @@ class CellPlanner:
         self.table = Reservations()
         self.outcomes = []
         self._now = 0
+        self._planning: set[str] = set()  # agents whose plan is being made now: never moved aside meanwhile
         agents: list[Agent] = []
         for m, pair in enumerate(self.cell.magbots):
             if m not in self.magbots_at:
@@ -181,6 +182,7 @@ class CellPlanner:
         began, began_cpu = time.perf_counter(), time.process_time()
         index = len(self.outcomes)
         try:
+            self._planning = set()
             agent, start, end, alone = self._plan(task, t_arrive, index)
             outcome = TaskOutcome(
                 index, task, True, "", agent.name, t_arrive * self.period, start * self.period,
@@ -303,6 +305,7 @@ class CellPlanner:
         self, agent: Agent, legs: list[tuple[Tile, int]], now: int, index: int, kind: str, depth: int = 0
     ) -> tuple[Agent, int, int, int]:
         """Route ``agent`` through the goals of ``legs`` (tile, ticks to stay; the last one parks), commit."""
+        self._planning.add(agent.name)
         for goal, _ in legs:
             if not self.grid.fits(goal, agent.shape):
                 raise Refused(f"tile {list(goal)} is off the tiles or over a hole for {agent.name}")
@@ -401,7 +404,7 @@ class CellPlanner:
         for other in list(self.agents):
             if other is agent or other.name in exclude or not set(self.grid.covered(other.anchor, other.shape)) & tiles:
                 continue
-            if other.docked:
+            if other.docked or other.name in self._planning:  # it cannot move, or its plan is being made
                 stuck.add(other.name)
                 continue
             taken = {t for a in self.agents for t in self.grid.covered(a.anchor, a.shape)}

@@ -73,6 +73,7 @@ def plan_platform_motion(
     from magbot6d.planning.planner import MOVE_ASIDE_ROUNDS, Refused
 
     first_start = None
+    planner._planning.add(agent.name)
     if task.tile is not None and task.tile != agent.anchor:
         _, first_start, _, _ = planner._legs(agent, [(task.tile, 0)], now, index, "move")
     try:

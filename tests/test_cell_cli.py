@@ -128,15 +128,16 @@ def test_cell_bench_prints_the_contract_keys(tmp_path: Path) -> None:
     assert bad.exit_code == 2 and "--tiles must be COLUMNSxROWS" in bad.output
 
 
-def test_cell_run_refuses_a_cell_the_backend_cannot_drive(tmp_path: Path) -> None:
-    import inspect
-
-    from magbot6d.backends.factory import open_backend
-
-    if "cell" in inspect.signature(open_backend).parameters:
-        pytest.skip("this backend factory drives whole cells")
-    result = runner.invoke(app, ["cell", "run", str(_write(tmp_path, SMALL)), "--out", str(tmp_path / "r")])
-    assert result.exit_code == 2 and "drives one MagBot on two movers; this cell has 4 movers" in result.output
+@pytest.mark.slow
+def test_cell_run_drives_every_mover_of_a_cell_in_simulation(tmp_path: Path) -> None:
+    text = SMALL.replace("period_ms = 10", "period_ms = 1").split("[[task]]")[0]
+    text += (
+        '[[task]]\nkind = "move"\nmover = 3\ntile = [4, 0]\n[[task]]\nkind = "move_magbot"\nmagbot = 1\ntile = [2, 0]\n'
+    )
+    result = runner.invoke(app, ["cell", "run", str(_write(tmp_path, text)), "--out", str(tmp_path / "r"), "--json"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["tasks_done"] == data["tasks"] == 2 and data["max_following_error_mm"] < 1.0
 
 
 def test_the_examples_plan() -> None:

@@ -12,6 +12,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -312,7 +313,9 @@ def test_a_host_stall_slows_the_emulated_clock_instead_of_faulting(
     the heartbeat timeout) it must not run the missed cycles back to back, which would fire the watchdog although
     the client was never late."""
     emulator = make_emulator(heartbeat_timeout_s=0.2)
-    backend = connect(emulator, backends)
+    # the client's own watchdog (no progress for watchdog_ms) would rightly fire on a PLC held for 0.4 s: this
+    # test is about the PLC's side, so the client waits longer
+    backend = connect(emulator, backends, replace(emulator.config, watchdog_ms=5000.0))
     backend.write_setpoints(smooth_move_block(START, DELTA, 1.0).slice(0, 450))
     with emulator.memory.lock:  # the PLC task cannot cycle while this thread holds its memory
         time.sleep(0.4)

@@ -55,7 +55,7 @@ NOT_RUN = re.compile(r"<!--\s*not-run\s*(?::\s*(?P<reason>.*?))?\s*-->")
 TOLERANCE = re.compile(r"<!--\s*tolerance:\s*(?P<value>[0-9.eE+-]+)\s*(?P<percent>%?)\s*-->")
 NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
-SLOW_COMMANDS = {"demo", "experiment", "run", "render", "plc-emulator", "calibrate", "workspace"}
+SLOW_COMMANDS = {"demo", "experiment", "run", "render", "plc-emulator", "calibrate", "workspace", "cell", "view"}
 """``magbot6d`` sub-commands that simulate, study or serve for seconds: slow set."""
 SLOW_PYTHON = re.compile(
     r"Simulation\(|SimBackend|run_demo|run_study|PlcEmulator|open_ads_backend|AdsBackend|\.learn\(|"
@@ -63,7 +63,9 @@ SLOW_PYTHON = re.compile(
 )
 """Python that builds a MuJoCo model, an environment or an emulator, or runs a study: slow set (each takes
 seconds; the default set's budget is a few seconds for every page together)."""
-SLOW_EXAMPLES = {"02_simulate_circle.py", "03_train_ppo_reach.py"}
+FAST_EXAMPLES = {"01_inverse_kinematics.py"}
+"""Examples cheap enough for the default set; every other one (simulations, training, a browser) runs in the slow
+set, so a new example cannot blow the default set's time."""
 
 
 @dataclass(frozen=True)
@@ -513,7 +515,7 @@ def _missing_imports(path: Path) -> list[str]:
 
 def _example_params() -> list[Any]:
     return [
-        pytest.param(p.name, id=p.name, marks=[pytest.mark.slow] if p.name in SLOW_EXAMPLES else [])
+        pytest.param(p.name, id=p.name, marks=[] if p.name in FAST_EXAMPLES else [pytest.mark.slow])
         for p in sorted((ROOT / "examples").glob("*.py"))
     ]
 

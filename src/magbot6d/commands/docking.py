@@ -37,6 +37,15 @@ StationOption = Annotated[
         show_default=False,
     ),
 ]
+StationErrorOption = Annotated[
+    str | None,
+    typer.Option(
+        "--station-error",
+        help="Simulation: the TRUE station stands DX_MM,DY_MM,DYAW_DEG from where the plant file (or --station) says; "
+        "the plans keep the nominal pose; no sweep.",
+        show_default=False,
+    ),
+]
 ConfirmFlag = Annotated[
     bool,
     typer.Option(
@@ -154,6 +163,7 @@ def docking(
     confirm: ConfirmFlag = False,
     workers: WorkersOption = None,
     ray: RayOption = None,
+    station_error: StationErrorOption = None,
 ) -> None:
     """Drop the MagBot off at the station and pick it up again (10/10 in the paper), then sweep misplacements (sim).
 
@@ -162,16 +172,25 @@ def docking(
     from magbot6d.experiments.docking import SWEEP_OFFSETS, run_docking
     from magbot6d.experiments.docking_report import write_docking_report
 
+    from magbot6d.errors import ConfigError
+    from magbot6d.experiments.confirm import parse_station_error
+
     plant_obj, ask = _prepare("docking", backend, plc, ip, plant, confirm)
     run_on = execution(workers, ray)
     where = _station(station, plant_obj)
+    error = None if station_error is None else parse_station_error(station_error)
     folder = _folder(out_dir, "docking")
+    if error is not None and backend != "sim":
+        from magbot6d.experiments.docking import STATION_ERROR_ON_A_MACHINE
+
+        raise ConfigError(STATION_ERROR_ON_A_MACHINE)
+    if error is not None and sweep_trials:
+        raise ConfigError("--station-error runs the trials at one misplacement, without a sweep; drop --sweep-trials")
     if backend != "sim" and sweep_trials:  # refused before a machine is opened (the study refuses it too)
-        from magbot6d.errors import ConfigError
         from magbot6d.experiments.docking import SWEEP_ON_A_MACHINE
 
         raise ConfigError(SWEEP_ON_A_MACHINE)
-    sweep_trials = (1 if backend == "sim" else 0) if sweep_trials is None else sweep_trials
+    sweep_trials = (1 if backend == "sim" and error is None else 0) if sweep_trials is None else sweep_trials
     with _where(backend, plant, plant_obj, plc, ip) as machine:
         result = run_docking(
             trials,
@@ -185,6 +204,7 @@ def docking(
             progress=_progress(not quiet),
             backend_name=backend,
             execution=run_on,
+            station_error=error,
         )
     report = write_docking_report(result, folder)
     metrics = result.to_json()

@@ -80,3 +80,31 @@ def parse_station(text: str, plant: Plant = LAB_PLANT, z_hold: float = DEFAULT_S
             f"(0-{width:g} x 0-{depth:g} mm); give the point where the MagBot's centre is held"
         )
     return Station(x_mm * 1e-3, y_mm * 1e-3, math.radians(yaw_deg), z_hold)
+
+
+def parse_station_error(text: str) -> tuple[float, float, float]:
+    """The true station's offset from the believed one from ``"DX_MM,DY_MM,DYAW_DEG"`` (``--station-error``), in
+    m, m, rad; ConfigError for anything else (up to :data:`STATION_ERROR_LIMIT_MM` and ``_DEG``: beyond them the
+    manoeuvres' clearances, not the docking, decide)."""
+    parts = [p.strip() for p in text.split(",")]
+    how = "give --station-error DX_MM,DY_MM,DYAW_DEG, e.g. --station-error 2,-1.5,0.5"
+    if len(parts) != 3:
+        raise ConfigError(f"--station-error {text!r} has {len(parts)} value(s), not 3; {how}")
+    try:
+        dx, dy, dyaw = (float(p) for p in parts)
+    except ValueError:
+        raise ConfigError(f"--station-error {text!r} is not three numbers; {how}") from None
+    if not all(math.isfinite(v) for v in (dx, dy, dyaw)):
+        raise ConfigError(f"--station-error {text!r} must be finite numbers; {how}")
+    if max(abs(dx), abs(dy)) > STATION_ERROR_LIMIT_MM or abs(dyaw) > STATION_ERROR_LIMIT_DEG:
+        raise ConfigError(
+            f"--station-error {text!r} is beyond +-{STATION_ERROR_LIMIT_MM:g} mm / +-{STATION_ERROR_LIMIT_DEG:g} deg "
+            f"(the prongs' lead-in is 8 mm wide); {how}"
+        )
+    return dx * 1e-3, dy * 1e-3, math.radians(dyaw)
+
+
+STATION_ERROR_LIMIT_MM = 20.0
+"""Largest station misplacement ``--station-error`` takes in x and y, mm."""
+STATION_ERROR_LIMIT_DEG = 5.0
+"""Largest station misplacement ``--station-error`` takes in yaw, deg."""

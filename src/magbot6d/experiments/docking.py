@@ -253,6 +253,17 @@ SWEEP_OFFSETS: dict[str, tuple[float, ...]] = {
 }
 """Station misplacements of the sweep (m, m, rad)."""
 
+STATION_ERROR_ON_A_MACHINE = (
+    "--station-error misplaces the simulated station; on a machine the station stands where it is mounted: drop "
+    "--station-error there (give where it is with --station, or calibrate it: magbot6d calibrate station)"
+)
+
+
+def cell_is_fresh(cell: DockingCell | None) -> bool:
+    """Whether trials on ``cell`` (None: the default simulation) get a fresh plant each."""
+    return cell is None or cell.fresh
+
+
 SWEEP_ON_A_MACHINE = (
     "--sweep-trials > 0 needs the station moved by known offsets between trials, which on a machine a person has "
     "to do: drop --sweep-trials (no sweep on --backend ads) and run once per placement with --station "
@@ -285,6 +296,8 @@ class DockingResult:
     """The first trial's records (drop-off, pick-up) for the report's load plot."""
     expected_share: float = 0.0
     """The MagBot's weight share per mover, N (:func:`~magbot6d.experiments.docking_verdicts.weight_share`)."""
+    station_error: tuple[float, float, float] | None = None
+    """The true station's offset from ``station`` in every trial (m, m, rad; ``--station-error``), or None."""
 
     def to_json(self) -> dict[str, Any]:
         from magbot6d.experiments.docking_report import sweep_summary
@@ -301,8 +314,23 @@ class DockingResult:
             "verdict_source": self.verdict_source,
             "machine_verdict_source": self.machine_verdict_source,
             "trials_requested": self.trials_requested,
-            "drop_off": {**rate(self.drops), "runs": [t.to_json() for t in self.drops]},
-            "pick_up": {**rate(self.picks), "runs": [t.to_json() for t in self.picks]},
+            "station_error": None
+            if self.station_error is None
+            else {
+                "dx_mm": self.station_error[0] * 1e3,
+                "dy_mm": self.station_error[1] * 1e3,
+                "dyaw_deg": math.degrees(self.station_error[2]),
+            },
+            "drop_off": {
+                **rate(self.drops),
+                "peak_contact_force_N": [t.peak_contact_force for t in self.drops],
+                "runs": [t.to_json() for t in self.drops],
+            },
+            "pick_up": {
+                **rate(self.picks),
+                "peak_contact_force_N": [t.peak_contact_force for t in self.picks],
+                "runs": [t.to_json() for t in self.picks],
+            },
             "agreement": {
                 "drop_off": agreement_counts(
                     self.drops + [t for r in self.sweep for t in r["_trials"] if t.kind == "drop_off"]
@@ -373,6 +401,7 @@ def run_docking(
     progress: Progress | None = None,
     backend_name: str = "sim",
     execution: Execution | None = None,
+    station_error: tuple[float, float, float] | None = None,
 ) -> DockingResult:
     """The docking study on ``cell`` (default a fresh simulation per trial; module docstring). No files written.
 
@@ -381,11 +410,21 @@ def run_docking(
     is, the trials run back to back from :func:`start_pose` and the first failure stops them; a sweep is refused.
     Fresh trials without an operator run on ``execution``'s workers (default: local processes, one per core;
     :mod:`magbot6d.experiments.docking_sweep`), with the same results on any number of them.
+
+    ``station_error`` (dx, dy in m, world; dyaw in rad; a fresh cell only): every trial's *true* station stands that
+    far from ``station`` (placement noise on top), while the plans keep believing ``station``; no sweep runs.
     """
     if trials < 1:
         raise ConfigError(f"trials must be at least 1, got {trials}")
+    if station_error is not None and not cell_is_fresh(cell):
+        raise ConfigError(STATION_ERROR_ON_A_MACHINE)
+    if station_error is not None and sweep:
+        raise ConfigError("--station-error runs the trials at one misplacement, without a sweep; drop --sweep-trials")
+    error = (0.0, 0.0, 0.0) if station_error is None else tuple(float(v) for v in station_error)
     cell = SimulatedCell(plant) if cell is None else cell
     offsets: Mapping[str, Sequence[float]] = (SWEEP_OFFSETS if sweep is None else sweep) if cell.fresh else {}
+    if station_error is not None:
+        offsets = {}
     if not cell.fresh and sweep:
         raise ConfigError(SWEEP_ON_A_MACHINE)
     rng = np.random.default_rng(seed)
@@ -407,7 +446,7 @@ def run_docking(
         pick_plan = pick_up(drop_plan.end, station, plant, end_pose=begin, period=backend.cycle_period)
         check_backend_accepts([with_settle(p) for p in (drop_plan, pick_plan)], backend, plant)
     sweep_rows: list[dict[str, Any]] = []
-    if cell.fresh and ask is None:
+    if cell.fresh and ask is None and station_error is None:  # (--station-error: the trials below, in this process)
         from magbot6d.experiments.docking_sweep import run_fresh_trials
 
         fresh = run_fresh_trials(
@@ -419,7 +458,9 @@ def run_docking(
         if cell.fresh:
             noise = rng.normal(0.0, 1.0, 3)
             true = station.offset(
-                noise[0] * placement_noise[0], noise[1] * placement_noise[0], noise[2] * placement_noise[1]
+                error[0] + noise[0] * placement_noise[0],
+                error[1] + noise[1] * placement_noise[0],
+                error[2] + noise[2] * placement_noise[1],
             )
         else:
             true = station
@@ -499,4 +540,5 @@ def run_docking(
         wall_time_s=time.perf_counter() - started,
         records=records,
         expected_share=weight_share(plant),
+        station_error=None if station_error is None else (error[0], error[1], error[2]),
     )

@@ -77,6 +77,13 @@ class Trial:
     """What the plant executed for this trial, its checks' test moves and holds included, s."""
 
     @property
+    def peak_contact_force(self) -> float | None:
+        """The largest contact force between the station and the MagBot or movers in this trial, N (the
+        simulation's contact truth, sampled every 10 ms); None where unknown (a machine)."""
+        value = self.metrics.get("max_station_force_N")
+        return None if value is None else float(value)
+
+    @property
     def agree(self) -> bool | None:
         """Whether the machine verdict says what the truth says (None without both)."""
         return None if self.machine is None else agreement(self.truth, self.machine)
@@ -93,6 +100,7 @@ class Trial:
             "duration_s": self.duration_s,
             "executed_s": self.executed_s,
             "metrics": dict(self.metrics),
+            "peak_contact_force_N": self.peak_contact_force,
             "offset_mm_deg": off,
             "verdict_source": self.verdict_source,
             "machine": None if self.machine is None else self.machine.to_json(),

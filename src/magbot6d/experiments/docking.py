@@ -196,11 +196,14 @@ def cycle(
     ask: Ask | None = None,
     records: list[tuple[str, Record]] | None = None,
     start: np.ndarray | None = None,
+    insertion: str = "planned",
 ) -> tuple[Trial, Trial | None]:
     """A drop-off and, unless it failed, a pick-up ending where the drop-off began, on a trial of ``cell``
     (default a fresh simulation).
 
     ``informed_drop_off``: plan the drop-off for the true station (to test a pick-up under misplacement).
+    ``insertion``: ``planned`` or ``guarded`` (:data:`~magbot6d.experiments.docking_trials.INSERTIONS`; an
+    informed drop-off is always planned).
     ``start``: where the drop-off begins (default :func:`start_pose` perturbed by the seed's generator).
     """
     cell = SimulatedCell(plant) if cell is None else cell
@@ -219,13 +222,22 @@ def cycle(
             criteria=criteria,
             ask=ask,
             records=records,
+            insertion="planned" if informed_drop_off else insertion,
         )
         if informed_drop_off and drop.offset is not None:
             drop.offset = _offset(true, believed)
         if drop.success is False:
             return drop, None
         pick = pick_up_trial(
-            backend, believed, true=true, end_pose=begin, plant=plant, criteria=criteria, ask=ask, records=records
+            backend,
+            believed,
+            true=true,
+            end_pose=begin,
+            plant=plant,
+            criteria=criteria,
+            ask=ask,
+            records=records,
+            insertion=insertion,
         )
         return drop, pick
     finally:
@@ -298,6 +310,8 @@ class DockingResult:
     """The MagBot's weight share per mover, N (:func:`~magbot6d.experiments.docking_verdicts.weight_share`)."""
     station_error: tuple[float, float, float] | None = None
     """The true station's offset from ``station`` in every trial (m, m, rad; ``--station-error``), or None."""
+    insertion: str = "planned"
+    """How the trials inserted: ``planned`` or ``guarded``."""
 
     def to_json(self) -> dict[str, Any]:
         from magbot6d.experiments.docking_report import sweep_summary
@@ -314,6 +328,7 @@ class DockingResult:
             "verdict_source": self.verdict_source,
             "machine_verdict_source": self.machine_verdict_source,
             "trials_requested": self.trials_requested,
+            "insertion": self.insertion,
             "station_error": None
             if self.station_error is None
             else {
@@ -402,6 +417,7 @@ def run_docking(
     backend_name: str = "sim",
     execution: Execution | None = None,
     station_error: tuple[float, float, float] | None = None,
+    insertion: str = "planned",
 ) -> DockingResult:
     """The docking study on ``cell`` (default a fresh simulation per trial; module docstring). No files written.
 
@@ -413,6 +429,7 @@ def run_docking(
 
     ``station_error`` (dx, dy in m, world; dyaw in rad; a fresh cell only): every trial's *true* station stands that
     far from ``station`` (placement noise on top), while the plans keep believing ``station``; no sweep runs.
+    ``insertion``: ``planned`` (position-controlled) or ``guarded`` (by feel, the movers' controller forces).
     """
     if trials < 1:
         raise ConfigError(f"trials must be at least 1, got {trials}")
@@ -444,9 +461,10 @@ def run_docking(
         source = machine_source(backend, ask)
         drop_plan = drop_off(begin, station, plant, period=backend.cycle_period)
         pick_plan = pick_up(drop_plan.end, station, plant, end_pose=begin, period=backend.cycle_period)
-        check_backend_accepts([with_settle(p) for p in (drop_plan, pick_plan)], backend, plant)
+        if insertion == "planned":  # a guarded insertion's rest is planned online, each piece guarded before it is sent
+            check_backend_accepts([with_settle(p) for p in (drop_plan, pick_plan)], backend, plant)
     sweep_rows: list[dict[str, Any]] = []
-    if cell.fresh and ask is None and station_error is None:  # (--station-error: the trials below, in this process)
+    if cell.fresh and ask is None and station_error is None and insertion == "planned":  # else: below, in-process
         from magbot6d.experiments.docking_sweep import run_fresh_trials
 
         fresh = run_fresh_trials(
@@ -475,10 +493,19 @@ def run_docking(
             ask=ask,
             records=first,
             start=begin,
+            insertion=insertion,
         )
         drops.append(drop)
         if pick is None and cell.fresh:  # the drop-off failed: pick up from a MagBot docked by an informed drop-off
-            _, pick = cycle(station, true, cell=cell, plant=plant, seed=seed * 1000 + k, informed_drop_off=True)
+            _, pick = cycle(
+                station,
+                true,
+                cell=cell,
+                plant=plant,
+                seed=seed * 1000 + k,
+                informed_drop_off=True,
+                insertion=insertion,
+            )
         if pick is not None:
             picks.append(pick)
         if progress:
@@ -498,9 +525,16 @@ def run_docking(
                 kwargs["dx" if axis == "x" else "dy" if axis == "y" else "dyaw"] = float(value)
                 true = station.offset(**kwargs)
                 s = seed * 1000 + 500 + j
-                drop, _ = cycle(station, true, cell=cell, plant=plant, seed=s, criteria=criteria)
+                drop, _ = cycle(station, true, cell=cell, plant=plant, seed=s, criteria=criteria, insertion=insertion)
                 _, pick = cycle(
-                    station, true, cell=cell, plant=plant, seed=s, informed_drop_off=True, criteria=criteria
+                    station,
+                    true,
+                    cell=cell,
+                    plant=plant,
+                    seed=s,
+                    informed_drop_off=True,
+                    criteria=criteria,
+                    insertion=insertion,
                 )
                 row = {
                     "axis": axis,
@@ -541,4 +575,5 @@ def run_docking(
         records=records,
         expected_share=weight_share(plant),
         station_error=None if station_error is None else (error[0], error[1], error[2]),
+        insertion=insertion,
     )

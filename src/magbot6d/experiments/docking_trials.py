@@ -40,6 +40,12 @@ from magbot6d.experiments.docking_verdicts import (
 )
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.docking import MoverPlan, Phase, dwell
+from magbot6d.motion.insertion import GuardedInsertion
+
+INSERTIONS = ("planned", "guarded")
+"""How a trial inserts: ``planned`` (position-controlled, the plans as made) or ``guarded`` (by feel,
+:mod:`magbot6d.motion.guarded_docking`)."""
+VERDICT_INSERTION = "guarded_insertion"
 
 TEST_MOVE = (0.05, -0.12, -0.03, 0.0, 0.0, math.radians(8.0))
 """Pick-up test move (platform x, y, z, alpha, beta, gamma; there and back), m and rad."""
@@ -123,12 +129,14 @@ def run_manoeuvre(
     plant: Plant = LAB_PLANT,
     records: list[tuple[str, Record]] | None = None,
     label: str | None = None,
+    policy: GuardedInsertion | None = None,
 ) -> tuple[Record | None, str | None]:
     """Run ``plan`` through the one execution loop; (record, None), or (None, why) where the plant stopped.
 
     The docking truth (where offered) is cleared first, so :meth:`DockingTruth.docking_trace` afterwards covers
     this plan's rows. ``records`` receives (``label`` or the plan's name, record). A plan the guard refuses raises
-    GuardViolation before anything moves.
+    GuardViolation before anything moves. ``policy``: a force-guarded insertion deciding the contact phase online
+    (one decision per chunk, with only one chunk queued ahead, so it acts on what the movers felt one chunk ago).
     """
     from magbot6d.motion.docking import as_plan
     from magbot6d.motion.run import run_plan
@@ -136,7 +144,11 @@ def run_manoeuvre(
     if isinstance(backend, DockingTruth):
         backend.docking_trace()
     try:
-        record = run_plan(as_plan(plan, plant), backend, plant, lookahead=LOOKAHEAD)
+        if policy is None:
+            record = run_plan(as_plan(plan, plant), backend, plant, lookahead=LOOKAHEAD)
+        else:
+            chunk = policy.chunk_rows
+            record = run_plan(as_plan(plan, plant), backend, plant, lookahead=chunk, policy=policy, chunk=chunk)
     except BackendError as exc:
         return None, str(exc)
     if records is not None:
@@ -227,13 +239,70 @@ def _run_and_judge(
     criteria: SuccessCriteria,
     ask: Ask | None,
     truth_known: bool,
+    policy: GuardedInsertion | None = None,
 ) -> tuple[Record | None, str | None, Verdict, list[tuple[str, Record]]]:
     """Run one manoeuvre (``kind``: drop_off or pick_up) and give the machine's verdict on it; the operator is asked
-    only where the backend has no truth. Returns (record, why it stopped, verdict, the records that ran)."""
+    only where the backend has no truth. Returns (record, why it stopped, verdict, the records that ran).
+
+    With a guarded insertion (``policy``) that did not seat, the verdict is its outcome (the station out of reach,
+    or the force limit: never a success); a seated one adds what it felt to the verdict's metrics."""
     ran: list[tuple[str, Record]] = []
-    record, stopped = run_manoeuvre(plan, backend, plant, ran, kind.replace("_", "-"))
+    record, stopped = run_manoeuvre(plan, backend, plant, ran, kind.replace("_", "-"), policy)
     machine = machine_verdict(kind, record, stopped, plant=plant, criteria=criteria, ask=None if truth_known else ask)
+    if policy is not None:
+        outcome = policy.outcome
+        felt = None if outcome is None or outcome.station is None else outcome.station
+        extra: dict[str, Any] = {
+            "insertion": "guarded" if outcome is None else outcome.kind,
+            "felt_peak_force_N": policy.peak_force,
+            "guarded_s": None if outcome is None else outcome.guarded_s,
+            "felt_station_mm_deg": None
+            if felt is None
+            else [felt.x * 1e3, felt.y * 1e3, math.degrees(felt.yaw)],
+        }
+        if stopped is None and outcome is not None and outcome.kind != "seated":
+            failure = "jam" if outcome.kind == "force_limit" else "miss"
+            machine = Verdict(False, failure, outcome.detail, VERDICT_INSERTION, {**machine.metrics, **extra})
+        else:
+            machine = Verdict(machine.success, machine.failure, machine.detail, machine.source, {**machine.metrics, **extra})
     return record, stopped, machine, ran
+
+
+def plan_manoeuvre(
+    kind: str,
+    backend: Backend,
+    believed: Station,
+    plant: Plant,
+    insertion: str,
+    *,
+    start: Sequence[float] | np.ndarray | None = None,
+    end_pose: Sequence[float] | np.ndarray | None = None,
+) -> tuple[MoverPlan, GuardedInsertion | None]:
+    """The drop-off (from platform pose ``start``) or pick-up (from where the movers are, to ``end_pose``) with its
+    settle dwells, planned (no policy) or with a guarded insertion (its policy)."""
+    from magbot6d.experiments.docking_verdicts import SETTLE_S
+    from magbot6d.motion.docking import drop_off, pick_up
+    from magbot6d.motion.guarded_docking import guarded_drop_off, guarded_pick_up
+
+    if insertion not in INSERTIONS:
+        raise ConfigError(f"insertion {insertion!r} is not one of {', '.join(INSERTIONS)}")
+    period = backend.cycle_period
+    if insertion == "planned":
+        if kind == "drop_off":
+            assert start is not None
+            return with_settle(drop_off(start, believed, plant, period=period)), None
+        return with_settle(pick_up(movers_now(backend), believed, plant, end_pose=end_pose, period=period)), None
+    settle = round(SETTLE_S / period)
+    policy: GuardedInsertion
+    if kind == "drop_off":
+        assert start is not None
+        plan, policy = guarded_drop_off(start, believed, plant, period=period, settle_rows=settle)
+    else:
+        plan, policy = guarded_pick_up(
+            movers_now(backend), believed, plant, end_pose=end_pose, period=period, settle_rows=settle
+        )
+    policy.settle_after = SETTLE_S
+    return with_settle(plan), policy
 
 
 def drop_off_trial(
@@ -246,17 +315,21 @@ def drop_off_trial(
     criteria: SuccessCriteria = CRITERIA,
     ask: Ask | None = None,
     records: list[tuple[str, Record]] | None = None,
+    insertion: str = "planned",
 ) -> Trial:
     """Drop the MagBot off (planned for ``believed``); the machine verdict, and the truth against ``true`` (the
-    station's true pose; default ``believed``) where the backend has it. ``records`` receives every record."""
-    from magbot6d.motion.docking import drop_off, movers_only
+    station's true pose; default ``believed``) where the backend has it. ``records`` receives every record.
+    ``insertion``: one of :data:`INSERTIONS`."""
+    from magbot6d.motion.docking import movers_only
     from magbot6d.motion.timing import MotionLimits
 
     truth_known = has_truth(backend)
     true = believed if true is None else true
     offset = _offset(true, believed) if truth_known else None
-    plan = with_settle(drop_off(start, believed, plant, period=backend.cycle_period))
-    record, stopped, machine, ran = _run_and_judge("drop_off", plan, backend, plant, criteria, ask, truth_known)
+    plan, policy = plan_manoeuvre("drop_off", backend, believed, plant, insertion, start=start)
+    record, stopped, machine, ran = _run_and_judge(
+        "drop_off", plan, backend, plant, criteria, ask, truth_known, policy
+    )
     if not truth_known:
         return _trial("drop_off", plan, machine, None, offset, {}, ran, records)
     assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)
@@ -340,18 +413,19 @@ def pick_up_trial(
     criteria: SuccessCriteria = CRITERIA,
     ask: Ask | None = None,
     records: list[tuple[str, Record]] | None = None,
+    insertion: str = "planned",
 ) -> Trial:
     """Pick the docked MagBot up (planned for ``believed``, from where the movers are, ending at ``end_pose``); the
     machine verdict, and where the backend has the truth a test move that the platform must follow."""
-    from magbot6d.motion.docking import pick_up, platform_phase
+    from magbot6d.motion.docking import platform_phase
     from magbot6d.motion.run import platform_from_movers
     from magbot6d.motion.timing import MotionLimits
 
     truth_known = has_truth(backend)
     true = believed if true is None else true
     offset = _offset(true, believed) if truth_known else None
-    plan = with_settle(pick_up(movers_now(backend), believed, plant, end_pose=end_pose, period=backend.cycle_period))
-    record, stopped, machine, ran = _run_and_judge("pick_up", plan, backend, plant, criteria, ask, truth_known)
+    plan, policy = plan_manoeuvre("pick_up", backend, believed, plant, insertion, end_pose=end_pose)
+    record, stopped, machine, ran = _run_and_judge("pick_up", plan, backend, plant, criteria, ask, truth_known, policy)
     if not truth_known:
         return _trial("pick_up", plan, machine, None, offset, {}, ran, records)
     assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)

@@ -29,6 +29,7 @@ from magbot6d.cell.record import Record
 from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import AXES, MEASUREMENT_TOLERANCE, Kinematics
+from magbot6d.motion.chunks import PlanPolicy, stream_with_policy
 from magbot6d.motion.guard import check_plan, check_trajectory
 from magbot6d.motion.timing import MotionLimits
 from magbot6d.motion.trajectory import PlatformTrajectory, Segment
@@ -369,6 +370,8 @@ def run_plan(
     guard: bool = True,
     stall_timeout: float = 5.0,
     metadata: dict[str, str] | None = None,
+    policy: PlanPolicy | None = None,
+    chunk: int = 10,
 ) -> Record:
     """The one execution loop: check ``plan`` (every row, and its start against the backend's state), stream it
     into ``backend`` and record every executed cycle.
@@ -387,9 +390,14 @@ def run_plan(
         guard: False only for a caller that checked the plan itself (with more than the plan knows).
         stall_timeout: seconds without a new executed cycle after which the run is stopped as failed.
         metadata: extra strings for the record.
+        policy: online decisions (:mod:`magbot6d.motion.chunks`): called every ``chunk`` executed cycles with the
+            record so far, it may replace the rows not yet sent; each replacement passes the one guard first. The
+            record's plan is then the plan as it ran.
+        chunk: cycles between two calls of ``policy``.
 
     Raises:
-        GuardViolation: before anything moves, for the first offending row.
+        GuardViolation: before anything moves, for the first offending row (of the plan, or of a replacement:
+            the backend is then stopped).
         BackendError: the backend refused setpoints or stopped executing them; the backend is stopped.
     """
     period = backend.cycle_period
@@ -406,10 +414,23 @@ def run_plan(
             "make the plan for the backend's movers"
         )
     plant = cell.plant if isinstance(cell, Cell) else (cell or LAB_PLANT)
+    checked = cell if isinstance(cell, Cell) else Cell.for_plan(plan, plant)
     if guard:
-        checked = cell if isinstance(cell, Cell) else Cell.for_plan(plan, plant)
         check_plan(plan, checked, limits=limits, start=state, period=period)
-    states = stream(plan.to_block(), backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
+    if policy is None:
+        states = stream(plan.to_block(), backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
+    else:
+        plan, states = stream_with_policy(
+            plan,
+            backend,
+            checked,
+            policy,
+            chunk=chunk,
+            limits=limits,
+            lookahead=lookahead,
+            progress=progress,
+            stall_timeout=stall_timeout,
+        )
     info = {
         "backend": type(backend).__name__,
         "plant": plant.name,

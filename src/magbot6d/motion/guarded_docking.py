@@ -1,0 +1,360 @@
+"""Drop-off and pick-up by feel: the planned manoeuvres with a force-guarded insertion (:mod:`.insertion`).
+
+:func:`guarded_drop_off` and :func:`guarded_pick_up` return the manoeuvre's plan up to the contact phase (which
+begins as a hold) and the :class:`~magbot6d.motion.chunks.PlanPolicy` that, run in the one loop
+(:func:`magbot6d.motion.run.run_plan` with ``policy=``), feels the station, slides in and replaces the rest of the
+plan with the remaining phases planned for the station as felt (or backs out: :class:`~.insertion.Outcome`).
+
+Drop-off: the platform goes straight towards the believed stop; across the insertion it gives way to the prong
+tips' chamfers (lateral admittance), near the stop it searches slowly; a fork that meets its stop first becomes
+the pivot (the platform turns about it until the other fork meets its stop too). Pick-up: each mover slides its
+rail inward on its own, giving way across the rail and in yaw to the groove's lead-in and walls, until it feels
+its end stop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from magbot6d.cell.plan import Plan
+from magbot6d.cell.station import DOCK, DockGeometry, Station
+from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.motion.docking import (
+    DockingParameters,
+    MoverPlan,
+    Phase,
+    as_plan,
+    dock_pose,
+    dwell,
+    mover_phase,
+    platform_phase,
+    pre_dock_pose,
+    retreat_movers,
+    slid_out_movers,
+)
+from magbot6d.motion.insertion import (
+    GuardedInsertion,
+    InsertionParameters,
+    Outcome,
+    _rot,
+    fk_pose,
+    movers_chunk,
+    platform_chunk,
+    station_from_pose,
+)
+from magbot6d.motion.trajectory import DEFAULT_PERIOD, MoverTrajectory
+
+LEAD_IN_START = 0.064
+"""Drop-off: distance before the believed stop from which the prong tips may meet the saddles' cheeks, m (the
+saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement, braking)."""
+LEAD_IN_END = 0.042
+"""Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
+DROP_SEARCH_FROM = LEAD_IN_START + 0.006
+"""Drop-off: the guarded phase starts this far before the believed stop, m (before any contact)."""
+PICK_LEAD_IN = 0.012
+"""Pick-up: the groove mouths are met within this much of the start of the inward slide, m (slide margin)."""
+
+
+def _mover_plan(name: str, phases: list[Phase], period: float, settle: float = 0.0) -> MoverPlan:
+    """A manoeuvre piece; with ``settle`` > 0 ending in the caller's settle dwell (``settle_after``)."""
+    if settle > 0.0:
+        last = phases[-1]
+        end = np.array(last.movers.position[-1])
+        phases = [*phases, Phase("settle_after", dwell(end, settle, period), last.coupled)]
+    return MoverPlan(name, phases, period)
+
+
+class GuardedDropOff(GuardedInsertion):
+    """The drop-off's contact phase (module docstring); dofs: the platform's world x, y, yaw."""
+
+    def __init__(
+        self,
+        believed: Station,
+        plant: Plant,
+        parameters: InsertionParameters,
+        docking: DockingParameters,
+        period: float,
+        start_row: int,
+        start_pose: ArrayLike,
+        geometry: DockGeometry = DOCK,
+    ) -> None:
+        pose = np.asarray(start_pose, dtype=float)
+        super().__init__(believed, plant, 3, parameters, period, start_row, pose[[0, 1, 5]], geometry)
+        self.docking = docking
+        self.lever = 0.5 * plant.platform.mover_distance(believed.z_hold)
+        self._felt = np.zeros(2, dtype=bool)
+
+    def _lead_in_zones(self) -> tuple[tuple[float, float], ...]:
+        return ((LEAD_IN_END, LEAD_IN_START),)
+
+    def _lower(self, piece: tuple[np.ndarray, np.ndarray, np.ndarray], name: str) -> Plan:
+        from magbot6d.motion.guard import trajectory_plan
+
+        traj = platform_chunk(piece, self.believed, self.period)
+        _, _, movers = trajectory_plan(traj, self.plant)
+        phase = Phase(name, movers, True, np.array(traj.pose))
+        return as_plan(_mover_plan("drop_off", [phase], self.period), self.plant)
+
+    def _decide(self, force: np.ndarray, torque: np.ndarray, actual: np.ndarray, here: np.ndarray) -> np.ndarray | None:
+        del torque
+        p = self.p
+        r = _rot(self.believed.yaw)
+        local = force @ r  # (2, 2): each mover's (across, along) controller force in the believed station frame
+        togo = float((r.T @ (np.array([self.believed.x, self.believed.y]) - here[:2]))[1])
+        if togo < -p.search_beyond:
+            self.outcome = Outcome(
+                "out_of_reach",
+                f"no stop felt {p.search_beyond * 1e3:.1f} mm beyond the believed one: the station is out of reach",
+            )
+            return None
+        lateral = float(local[:, 0].sum())
+        along = local[:, 1]
+        speeds = self._along(np.array([togo, togo]), along, np.array([lateral, lateral]), self._felt)
+        pressing = bool(self._felt.all()) and bool((np.abs(along - p.press_force) < p.press_tolerance).all())
+        if self._count_seated(pressing, abs(lateral) < p.aligned_force):
+            self.outcome = Outcome("seated", "both forks' stops felt")
+            return None
+        v_lat = float(np.clip(-self._noise(lateral) / p.lateral_damping, -p.max_lateral_speed, p.max_lateral_speed))
+        v_along = 0.5 * float(speeds[0] + speeds[1])
+        omega = float(speeds[1] - speeds[0]) / (2.0 * self.lever)  # mover 2 sits at +x of the station frame
+        v = r @ np.array([v_lat, v_along])
+        return np.array([v[0], v[1], omega])
+
+    def _finish(self, sent: int) -> Plan:
+        """Release, slide out and retreat, planned for the station as felt (the actual movers' FK)."""
+        movers = self._recent_actual.mean(axis=0)
+        d, g = self.docking, self.geometry
+        pose = fk_pose(movers, self.plant)
+        # pressing on the stops takes up the dovetail's play across the rails: the MagBot sits that much behind
+        pose[:2] -= g.side_clearance * _rot(float(pose[5]))[:, 1]
+        felt = station_from_pose(pose, self.believed.z_hold)
+        assert self.outcome is not None
+        self.outcome.station = felt
+        stop = self._at_rest_piece(sent)
+        lead = self._lower(stop, "insert")
+        assert lead.platform is not None
+        pressed = np.asarray(lead.platform[-1, 0], dtype=float)
+        fine = d.limits(self.plant, True)
+        # off the stops to where the planned insertion ends (insert_short before them): no press while sliding out
+        back = platform_phase("insert", pressed, dock_pose(felt, d), self.plant, fine, self.period)
+        held = np.array(back.movers.position[-1])
+        out = g.engagement_length + d.slide_margin
+        axis = _rot(felt.yaw)[:, 0]
+        slid = held.copy()
+        slid[0, :2] -= out * axis
+        slid[1, :2] += out * axis
+        away = slid.copy()
+        away[:, :2] -= d.retreat_distance * _rot(felt.yaw)[:, 1]
+        travel = d.limits(self.plant, False)
+        rest = _mover_plan(
+            "drop_off",
+            [
+                back,
+                Phase("release", dwell(held, d.release_dwell, self.period), False),
+                mover_phase("slide_out", held, slid, fine, self.period),
+                mover_phase("retreat", slid, away, travel, self.period),
+            ],
+            self.period,
+            self.settle_after,
+        )
+        return _join(lead, as_plan(rest, self.plant))
+
+    def _back_out(self, sent: int) -> Plan:
+        stop = self._at_rest_piece(sent)
+        lead = self._lower(stop, "insert")
+        here = np.asarray(lead.platform[-1, 0], dtype=float) if lead.platform is not None else None
+        assert here is not None
+        out = pre_dock_pose(self.believed, self.docking)
+        back = platform_phase("back_out", here, out, self.plant, self.docking.limits(self.plant, True), self.period)
+        return _join(lead, as_plan(_mover_plan("drop_off", [back], self.period, self.settle_after), self.plant))
+
+
+class GuardedPickUp(GuardedInsertion):
+    """The pick-up's contact phase (module docstring); dofs: each mover's world x, y, gamma."""
+
+    def __init__(
+        self,
+        believed: Station,
+        plant: Plant,
+        parameters: InsertionParameters,
+        docking: DockingParameters,
+        period: float,
+        start_row: int,
+        start_movers: ArrayLike,
+        end_pose: ArrayLike | None,
+        geometry: DockGeometry = DOCK,
+    ) -> None:
+        start = np.asarray(start_movers, dtype=float).reshape(2, 3)
+        super().__init__(believed, plant, 6, parameters, period, start_row, start.ravel(), geometry)
+        self.docking, self.end_pose = docking, end_pose
+        self.seat = start.copy()  # where each rail is believed seated (computed below)
+        from magbot6d.motion.docking import hold_movers
+
+        self.seat = hold_movers(plant, believed, docking)
+        self._stopped = np.zeros(2, dtype=bool)
+
+    def _lead_in_zones(self) -> tuple[tuple[float, float], ...]:
+        far = self.geometry.engagement_length + self.docking.slide_margin + 0.001
+        return ((far - PICK_LEAD_IN - 0.004, far),)
+
+    def _lower(self, piece: tuple[np.ndarray, np.ndarray, np.ndarray], name: str) -> Plan:
+        phase = Phase(name, movers_chunk(piece), False)
+        return as_plan(_mover_plan("pick_up", [phase], self.period), self.plant)
+
+    def _decide(self, force: np.ndarray, torque: np.ndarray, actual: np.ndarray, here: np.ndarray) -> np.ndarray | None:
+        del actual
+        p = self.p
+        r = _rot(self.believed.yaw)
+        local = force @ r  # (2, 2): (along station x, along station y) per mover
+        here = here.reshape(2, 3)
+        inward = np.array([1.0, -1.0])  # mover 1 slides +x, mover 2 -x (station frame)
+        togo = np.array([inward[i] * float((r.T @ (self.seat[i, :2] - here[i, :2]))[0]) for i in range(2)])
+        along = inward * local[:, 0]  # the controller pushes inward against a stop
+        lateral = local[:, 1]
+        if (togo < -p.search_beyond).any():
+            self.outcome = Outcome(
+                "out_of_reach",
+                f"no end stop felt {p.search_beyond * 1e3:.1f} mm beyond the believed one: the station (the docked "
+                "MagBot) is out of reach",
+            )
+            return None
+        speeds = self._along(togo, along, lateral, self._stopped)
+        pressing = bool(self._stopped.all()) and bool((np.abs(along - p.press_force) < p.press_tolerance).all())
+        if self._count_seated(pressing, bool((np.abs(lateral) < p.aligned_force).all())):
+            self.outcome = Outcome("seated", "both rails' end stops felt")
+            return None
+        target = np.zeros(6)
+        give = self._noise(lateral)
+        twist = self._noise(torque / 0.05) * 0.05  # deadband on the torque as a force at 50 mm
+        for i in range(2):
+            v_lat = float(np.clip(-give[i] / p.lateral_damping, -p.max_lateral_speed, p.max_lateral_speed))
+            v = r @ np.array([inward[i] * speeds[i], v_lat])
+            omega = float(np.clip(-twist[i] / p.yaw_damping, -p.max_yaw_rate, p.max_yaw_rate))
+            target[3 * i : 3 * i + 3] = (v[0], v[1], omega)
+        return target
+
+    def _finish(self, sent: int) -> Plan:
+        """Seat, extract the platform out of the forks of the station as felt, clear to the end pose."""
+        movers = self._recent_actual.mean(axis=0)
+        d, g = self.docking, self.geometry
+        r = _rot(self.believed.yaw)
+        seated = movers.copy()  # pressing on the end stops: the seat is the stop clearance outward
+        seated[0, :2] -= g.stop_clearance * r[:, 0]
+        seated[1, :2] += g.stop_clearance * r[:, 0]
+        assert self.outcome is not None
+        self.outcome.station = station_from_pose(fk_pose(seated, self.plant), self.believed.z_hold)
+        felt = self.outcome.station
+        stop = self._at_rest_piece(sent)
+        lead = self._lower(stop, "insert")
+        pressed = np.asarray(lead.position[-1, :2][:, [0, 1, 5]], dtype=float)
+        fine, travel = d.limits(self.plant, True), d.limits(self.plant, False)
+        back = mover_phase("insert", pressed, seated, fine, self.period)
+        held = seated
+        here = fk_pose(held, self.plant)
+        pre = here.copy()
+        pre[:2] -= d.approach_distance * _rot(felt.yaw)[:, 1]
+        phases = [
+            back,
+            Phase("seat", dwell(held, d.seat_dwell, self.period), False),
+            platform_phase("extract", here, pre, self.plant, fine, self.period),
+        ]
+        if self.end_pose is not None:
+            phases.append(platform_phase("clear", pre, self.end_pose, self.plant, travel, self.period))
+        return _join(lead, as_plan(_mover_plan("pick_up", phases, self.period, self.settle_after), self.plant))
+
+    def _back_out(self, sent: int) -> Plan:
+        stop = self._at_rest_piece(sent)
+        lead = self._lower(stop, "insert")
+        held = np.asarray(lead.position[-1, :2][:, [0, 1, 5]], dtype=float)
+        back = slid_out_movers(self.plant, self.believed, self.geometry, self.docking)
+        away = retreat_movers(self.plant, self.believed, self.geometry, self.docking)
+        fine, travel = self.docking.limits(self.plant, True), self.docking.limits(self.plant, False)
+        rest = _mover_plan(
+            "pick_up",
+            [
+                mover_phase("back_out", held, back, fine, self.period),
+                mover_phase("retreat", back, away, travel, self.period),
+            ],
+            self.period,
+            self.settle_after,
+        )
+        return _join(lead, as_plan(rest, self.plant))
+
+
+def _join(first: Plan, second: Plan) -> Plan:
+    """``second`` after ``first`` (both lowered manoeuvre pieces of one MagBot)."""
+    from magbot6d.motion.chunks import splice
+
+    return splice(first, len(first), second)
+
+
+def guarded_drop_off(
+    start_pose: ArrayLike,
+    believed: Station,
+    plant: Plant = LAB_PLANT,
+    *,
+    geometry: DockGeometry = DOCK,
+    parameters: DockingParameters = DockingParameters(),
+    insertion: InsertionParameters = InsertionParameters(),
+    period: float = DEFAULT_PERIOD,
+    settle_rows: int = 0,
+) -> tuple[MoverPlan, GuardedDropOff]:
+    """The drop-off up to its guarded insertion (approach, the fast part of the insert, a hold) and its policy.
+
+    ``settle_rows``: rows the caller puts before the plan (a settle dwell), so the policy knows where its phase
+    starts in the plan that runs.
+    """
+    p = parameters
+    fine, travel = p.limits(plant, True), p.limits(plant, False)
+    pre = pre_dock_pose(believed, p)
+    search = np.array(believed.hold_pose)
+    search[:2] += _rot(believed.yaw) @ np.array([0.0, -DROP_SEARCH_FROM])
+    plan = MoverPlan("drop_off", period=period)
+    if not np.allclose(np.asarray(start_pose, dtype=float), pre, atol=1e-9):
+        plan.add(platform_phase("approach", start_pose, pre, plant, travel, period))
+    plan.add(platform_phase("insert", pre, search, plant, fine, period))
+    policy = GuardedDropOff(believed, plant, insertion, p, period, settle_rows + len(plan), search, geometry)
+    hold = policy._piece
+    traj = platform_chunk(hold, believed, period)
+    from magbot6d.motion.guard import trajectory_plan
+
+    _, _, movers = trajectory_plan(traj, plant)
+    plan.add(Phase("insert", movers, True, np.array(traj.pose)))
+    return plan, policy
+
+
+def guarded_pick_up(
+    start_movers: ArrayLike,
+    believed: Station,
+    plant: Plant = LAB_PLANT,
+    *,
+    end_pose: ArrayLike | None = None,
+    geometry: DockGeometry = DOCK,
+    parameters: DockingParameters = DockingParameters(),
+    insertion: InsertionParameters = InsertionParameters(),
+    period: float = DEFAULT_PERIOD,
+    settle_rows: int = 0,
+) -> tuple[MoverPlan, GuardedPickUp]:
+    """The pick-up up to its guarded insertion (approach, under the forks, a hold) and its policy."""
+    p = parameters
+    travel = p.limits(plant, False)
+    plan = MoverPlan("pick_up", period=period)
+    start = np.asarray(start_movers, dtype=float).reshape(2, 3)
+    back = retreat_movers(plant, believed, geometry, p)
+    if not np.allclose(start, back, atol=1e-9):
+        plan.add(mover_phase("approach", start, back, travel, period))
+    slid = slid_out_movers(plant, believed, geometry, p)
+    plan.add(mover_phase("under_forks", back, slid, travel, period))
+    policy = GuardedPickUp(believed, plant, insertion, p, period, settle_rows + len(plan), slid, end_pose, geometry)
+    plan.add(Phase("insert", movers_chunk(policy._piece), False))
+    return plan, policy
+
+
+def _unused(_: MoverTrajectory) -> None:  # pragma: no cover - keeps the import for type readers
+    del _
+
+
+__all__ = ["GuardedDropOff", "GuardedPickUp", "guarded_drop_off", "guarded_pick_up", "math"]

@@ -228,9 +228,10 @@ def cycle(
             drop.offset = _offset(true, believed)
         if drop.success is False:
             return drop, None
-        pick = pick_up_trial(
+        felt = drop.felt_station
+        pick = pick_up_trial(  # after a drop-off by feel, for the station as the movers felt it
             backend,
-            believed,
+            believed if felt is None else felt,
             true=true,
             end_pose=begin,
             plant=plant,

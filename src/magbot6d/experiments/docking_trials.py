@@ -90,6 +90,14 @@ class Trial:
         return None if value is None else float(value)
 
     @property
+    def felt_station(self) -> Station | None:
+        """Where a guarded insertion felt the station (None: a planned insertion, or one that did not seat)."""
+        felt = self.metrics.get("felt_station_mm_deg")
+        if not felt:
+            return None
+        return Station(felt[0] * 1e-3, felt[1] * 1e-3, math.radians(felt[2]), felt[3] * 1e-3)
+
+    @property
     def agree(self) -> bool | None:
         """Whether the machine verdict says what the truth says (None without both)."""
         return None if self.machine is None else agreement(self.truth, self.machine)
@@ -258,7 +266,7 @@ def _run_and_judge(
             "guarded_s": None if outcome is None else outcome.guarded_s,
             "felt_station_mm_deg": None
             if felt is None
-            else [felt.x * 1e3, felt.y * 1e3, math.degrees(felt.yaw)],
+            else [felt.x * 1e3, felt.y * 1e3, math.degrees(felt.yaw), felt.z_hold * 1e3],
         }
         if stopped is None and outcome is not None and outcome.kind != "seated":
             failure = "jam" if outcome.kind == "force_limit" else "miss"

@@ -47,10 +47,10 @@ from magbot6d.motion.insertion import (
 )
 from magbot6d.motion.trajectory import DEFAULT_PERIOD, MoverTrajectory
 
-LEAD_IN_START = 0.064
+LEAD_IN_START = 0.060
 """Drop-off: distance before the believed stop from which the prong tips may meet the saddles' cheeks, m (the
-saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement, braking)."""
-LEAD_IN_END = 0.042
+saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement and a margin)."""
+LEAD_IN_END = 0.043
 """Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
 DROP_SEARCH_FROM = LEAD_IN_START + 0.006
 """Drop-off: the guarded phase starts this far before the believed stop, m (before any contact)."""
@@ -87,8 +87,8 @@ class GuardedDropOff(GuardedInsertion):
         self.lever = 0.5 * plant.platform.mover_distance(believed.z_hold)
         self._felt = np.zeros(2, dtype=bool)
 
-    def _lead_in_zones(self) -> tuple[tuple[float, float], ...]:
-        return ((LEAD_IN_END, LEAD_IN_START),)
+    def _lead_in_zones(self) -> tuple[tuple[float, float, float], ...]:
+        return ((LEAD_IN_END, LEAD_IN_START, self.p.tip_speed),)
 
     def _lower(self, piece: tuple[np.ndarray, np.ndarray, np.ndarray], name: str) -> Plan:
         from magbot6d.motion.guard import trajectory_plan
@@ -196,9 +196,9 @@ class GuardedPickUp(GuardedInsertion):
         self.seat = hold_movers(plant, believed, docking)
         self._stopped = np.zeros(2, dtype=bool)
 
-    def _lead_in_zones(self) -> tuple[tuple[float, float], ...]:
+    def _lead_in_zones(self) -> tuple[tuple[float, float, float], ...]:
         far = self.geometry.engagement_length + self.docking.slide_margin + 0.001
-        return ((far - PICK_LEAD_IN - 0.004, far),)
+        return ((far - PICK_LEAD_IN - 0.004, far, self.p.mouth_speed),)
 
     def _lower(self, piece: tuple[np.ndarray, np.ndarray, np.ndarray], name: str) -> Plan:
         phase = Phase(name, movers_chunk(piece), False)

@@ -68,8 +68,10 @@ class InsertionParameters:
     """Hold at the start of the guarded phase over which the forces at rest are taken as the zero, s."""
     travel_speed: float = 0.15
     """Insertion speed away from the lead-ins and the stop, m/s (the planned insertion's)."""
-    lead_in_speed: float = 0.03
-    """Insertion speed where the lead-ins (prong tips, groove mouth) may be met, m/s."""
+    tip_speed: float = 0.03
+    """Drop-off: insertion speed where the prong tips' chamfers may meet the saddles, m/s."""
+    mouth_speed: float = 0.02
+    """Pick-up: rail speed where the grooves' mouths may be met, m/s (the mouth's 30 deg flare pushes harder)."""
     search_speed: float = 0.008
     """Insertion speed near the believed stop, m/s."""
     search_before: float = 0.0045
@@ -315,18 +317,19 @@ class GuardedInsertion:
         p = self.p
         brake = 0.4 * p.acceleration
         speed = p.travel_speed
-        for near, far in self._lead_in_zones():
+        for near, far, slow in self._lead_in_zones():
             if near <= togo <= far:
-                speed = min(speed, p.lead_in_speed)
+                speed = min(speed, slow)
             elif togo > far:
-                speed = min(speed, p.lead_in_speed + math.sqrt(2.0 * brake * (togo - far)))
+                speed = min(speed, slow + math.sqrt(2.0 * brake * (togo - far)))
         if togo <= p.search_before:
             speed = min(speed, p.search_speed)
         else:
             speed = min(speed, p.search_speed + math.sqrt(2.0 * brake * (togo - p.search_before)))
         return speed * float(np.clip(1.0 - lateral_force / p.slow_force, 0.0, 1.0))
 
-    def _lead_in_zones(self) -> tuple[tuple[float, float], ...]:
+    def _lead_in_zones(self) -> tuple[tuple[float, float, float], ...]:
+        """(nearest, farthest distance before the believed stop, speed) of each zone where a lead-in may be met."""
         return ()
 
     def _along(self, togo: FloatArray, along: FloatArray, lateral: FloatArray, felt: FloatArray) -> FloatArray:

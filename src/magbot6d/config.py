@@ -245,7 +245,7 @@ def _parse_holes(where: _Where, table: str, key: str, value: Any) -> frozenset[t
     return frozenset(cells)
 
 
-_EXTRA_TABLES = ("ads",)
+_EXTRA_TABLES = ("ads", "station")
 """Tables a plant file may hold besides the plant itself: ``[ads]`` (see :mod:`magbot6d.backends.ads_config`)."""
 
 
@@ -265,6 +265,10 @@ def plant_from_dict(data: Mapping[str, Any], source: str = "<plant>") -> Plant:
         from magbot6d.backends.ads_config import ads_config_from_dict
 
         ads_config_from_dict(data["ads"], f"{source}: [ads]")
+    if "station" in data:  # the docking station's pose (magbot6d.station_file), validated here, read by the studies
+        from magbot6d.station_file import station_from_table
+
+        station_from_table(data["station"], source)
     parsed = {table: _parse_table(where, table, data.get(table, {})) for table in _SCHEMA}
     parts: dict[str, Any] = {}
     for table, cls in (("platform", PlatformGeometry), ("mover", MoverSpec), ("tiles", TileLayout)):

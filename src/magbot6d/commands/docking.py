@@ -17,7 +17,7 @@ from typing import Annotated, Any
 
 import typer
 
-from magbot6d.commands.app import err, exit_incomplete, experiment_app, out, user_errors
+from magbot6d.commands.app import calibrate_app, err, exit_incomplete, experiment_app, out, user_errors
 from magbot6d.commands.experiments import BackendOption, IpOption, PlantOpt, PlcOption
 from magbot6d.commands.workers import RayOption, WorkersOption, execution
 
@@ -32,8 +32,8 @@ StationOption = Annotated[
     str | None,
     typer.Option(
         "--station",
-        help="The station's hold point X_MM,Y_MM,YAW_DEG (default 480,600,0, the simulated lab's); on a machine: "
-        "where it is mounted.",
+        help="The station's hold point X_MM,Y_MM,YAW_DEG (default: the plant file's [station], else 480,600,0, the "
+        "simulated lab's); on a machine: where it is mounted.",
         show_default=False,
     ),
 ]
@@ -44,6 +44,14 @@ StationErrorOption = Annotated[
         help="Simulation: the TRUE station stands DX_MM,DY_MM,DYAW_DEG from where the plant file (or --station) says; "
         "the plans keep the nominal pose; no sweep.",
         show_default=False,
+    ),
+]
+InsertionOption = Annotated[
+    str,
+    typer.Option(
+        "--insertion",
+        help="planned: position-controlled manoeuvres as planned; guarded: insert by feel (the movers' controller "
+        "forces: finds the stops, gives way to the lead-ins, stops at the force limit; docs/docking.md).",
     ),
 ]
 ConfirmFlag = Annotated[
@@ -79,11 +87,17 @@ def _prepare(study: str, backend: str, plc: str | None, ip: str | None, plant: s
     return experiments._plant(plant), ask
 
 
-def _station(text: str | None, plant: Any) -> Any:
+def _station(text: str | None, plant: Any, plant_file: str | None = None) -> Any:
+    """``--station`` where given, else the plant file's ``[station]`` (``calibrate station`` writes it), else the
+    default (the simulated lab's)."""
     from magbot6d.experiments.confirm import parse_station
     from magbot6d.motion.docking import DEFAULT_STATION
+    from magbot6d.station_file import load_station
 
-    return DEFAULT_STATION if text is None else parse_station(text, plant)
+    if text is not None:
+        return parse_station(text, plant)
+    in_file = None if plant_file is None else load_station(plant_file)
+    return DEFAULT_STATION if in_file is None else in_file
 
 
 @contextmanager
@@ -164,6 +178,7 @@ def docking(
     workers: WorkersOption = None,
     ray: RayOption = None,
     station_error: StationErrorOption = None,
+    insertion: InsertionOption = "planned",
 ) -> None:
     """Drop the MagBot off at the station and pick it up again (10/10 in the paper), then sweep misplacements (sim).
 
@@ -175,9 +190,13 @@ def docking(
     from magbot6d.errors import ConfigError
     from magbot6d.experiments.confirm import parse_station_error
 
+    from magbot6d.experiments.docking_trials import INSERTIONS
+
+    if insertion not in INSERTIONS:
+        raise ConfigError(f"--insertion {insertion!r}: choose one of {', '.join(INSERTIONS)}")
     plant_obj, ask = _prepare("docking", backend, plc, ip, plant, confirm)
     run_on = execution(workers, ray)
-    where = _station(station, plant_obj)
+    where = _station(station, plant_obj, plant)
     error = None if station_error is None else parse_station_error(station_error)
     folder = _folder(out_dir, "docking")
     if error is not None and backend != "sim":
@@ -205,6 +224,7 @@ def docking(
             backend_name=backend,
             execution=run_on,
             station_error=error,
+            insertion=insertion,
         )
     report = write_docking_report(result, folder)
     metrics = result.to_json()
@@ -317,7 +337,7 @@ def reconfiguration(
     from magbot6d.experiments.reconfiguration import run_reconfiguration, write_reconfiguration_report
 
     plant_obj, ask = _prepare("reconfiguration", backend, plc, ip, plant, confirm)
-    where = _station(station, plant_obj)
+    where = _station(station, plant_obj, plant)
     folder = _folder(out_dir, "reconfiguration")
     with _where(backend, plant, plant_obj, plc, ip) as machine:
         result = run_reconfiguration(
@@ -358,3 +378,71 @@ def _machine_fault(metrics: dict[str, Any]) -> str | None:
             return f"the {label} stopped: {metrics[key].get('detail', '')}"
     detail = str(metrics["transport"].get("detail", ""))
     return f"the transport stopped: {detail}" if "the machine stopped" in detail else None
+
+
+@calibrate_app.command("station")
+@user_errors
+def calibrate_station_command(
+    plant: PlantOpt = None,
+    station: StationOption = None,
+    write: Annotated[
+        bool, typer.Option("--write", help="Write the measured pose into the --plant file's [station] (kept otherwise).")
+    ] = False,
+    as_json: JsonFlag = False,
+    backend: BackendOption = "sim",
+    plc: PlcOption = None,
+    ip: IpOption = None,
+    station_error: StationErrorOption = None,
+    seed: SeedOption = 0,
+) -> None:
+    """Feel where the docking station stands (light contact, the movers' own forces) and, with --write, put it into
+    the plant file: a guarded drop-off that also probes across, then a guarded pick-up for the station as felt."""
+    from magbot6d.errors import ConfigError
+    from magbot6d.experiments.confirm import parse_station_error
+    from magbot6d.experiments.runner import clean_json
+    from magbot6d.experiments.station_calibration import calibrate_station
+    from magbot6d.station_file import write_station
+
+    plant_obj = _prepare("calibrate station", backend, plc, ip, plant, False)[0]
+    if write and (plant is None or not Path(plant).is_file()):
+        raise ConfigError("--write needs --plant FILE: the plant TOML file to write the measured station into")
+    believed = _station(station, plant_obj, plant)
+    error = None if station_error is None else parse_station_error(station_error)
+    if error is not None and backend != "sim":
+        from magbot6d.experiments.docking import STATION_ERROR_ON_A_MACHINE
+
+        raise ConfigError(STATION_ERROR_ON_A_MACHINE)
+    true = None if error is None else believed.offset(*error)
+    with _where(backend, plant, plant_obj, plc, ip) as machine:
+        result = calibrate_station(
+            believed,
+            cell=_docking_cell(machine, plant_obj),
+            plant=plant_obj,
+            true=true,
+            seed=seed,
+            backend_name=backend,
+        )
+    metrics = result.to_json()
+    metrics["written"] = None
+    if write:
+        if not result.success or result.measured is None:
+            raise ConfigError(
+                "the station was not measured (" + result.drop_off.detail + "); nothing was written to " + str(plant)
+            )
+        assert plant is not None
+        write_station(plant, result.measured, comment="measured by magbot6d calibrate station")
+        metrics["written"] = str(plant)
+    if as_json:
+        print(json.dumps(clean_json(metrics)))
+        return
+    m = metrics["station_measured"]
+    if m is None:
+        out.print(f"station not measured: {result.drop_off.detail}")
+    else:
+        out.print(f"station measured at x {m['x_mm']:.2f} mm, y {m['y_mm']:.2f} mm, yaw {m['yaw_deg']:.3f} deg")
+    e = metrics["error_vs_truth"]
+    if e is not None:
+        out.print(
+            f"vs the simulated station: {e['dx_mm']:+.3f} mm, {e['dy_mm']:+.3f} mm, {e['dyaw_deg']:+.4f} deg"
+        )
+    out.print(f"written to {metrics['written']}" if metrics["written"] else "not written (add --write --plant FILE)")

@@ -285,6 +285,7 @@ def plan_manoeuvre(
     *,
     start: Sequence[float] | np.ndarray | None = None,
     end_pose: Sequence[float] | np.ndarray | None = None,
+    probe: bool = False,
 ) -> tuple[MoverPlan, GuardedInsertion | None]:
     """The drop-off (from platform pose ``start``) or pick-up (from where the movers are, to ``end_pose``) with its
     settle dwells, planned (no policy) or with a guarded insertion (its policy)."""
@@ -304,7 +305,7 @@ def plan_manoeuvre(
     policy: GuardedInsertion
     if kind == "drop_off":
         assert start is not None
-        plan, policy = guarded_drop_off(start, believed, plant, period=period, settle_rows=settle)
+        plan, policy = guarded_drop_off(start, believed, plant, period=period, settle_rows=settle, probe=probe)
     else:
         plan, policy = guarded_pick_up(
             movers_now(backend), believed, plant, end_pose=end_pose, period=period, settle_rows=settle
@@ -324,17 +325,18 @@ def drop_off_trial(
     ask: Ask | None = None,
     records: list[tuple[str, Record]] | None = None,
     insertion: str = "planned",
+    probe: bool = False,
 ) -> Trial:
     """Drop the MagBot off (planned for ``believed``); the machine verdict, and the truth against ``true`` (the
     station's true pose; default ``believed``) where the backend has it. ``records`` receives every record.
-    ``insertion``: one of :data:`INSERTIONS`."""
+    ``insertion``: one of :data:`INSERTIONS`; ``probe`` (guarded only): feel across too (station calibration)."""
     from magbot6d.motion.docking import movers_only
     from magbot6d.motion.timing import MotionLimits
 
     truth_known = has_truth(backend)
     true = believed if true is None else true
     offset = _offset(true, believed) if truth_known else None
-    plan, policy = plan_manoeuvre("drop_off", backend, believed, plant, insertion, start=start)
+    plan, policy = plan_manoeuvre("drop_off", backend, believed, plant, insertion, start=start, probe=probe)
     record, stopped, machine, ran = _run_and_judge(
         "drop_off", plan, backend, plant, criteria, ask, truth_known, policy
     )

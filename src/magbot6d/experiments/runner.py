@@ -35,6 +35,7 @@ MACHINE_STUDIES = (
     "payload",
     "gear-calibration",
     "docking",
+    "calibrate station",
     "application",
     "reconfiguration",
 )

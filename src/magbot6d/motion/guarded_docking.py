@@ -54,6 +54,9 @@ LEAD_IN_END = 0.043
 """Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
 DROP_SEARCH_FROM = LEAD_IN_START + 0.006
 """Drop-off: the guarded phase starts this far before the believed stop, m (before any contact)."""
+PROBE_AT = 0.012
+"""Station calibration: the probe across happens this far before the believed stop, m (the saddles well over the
+prongs for 3 mm of misplacement, the counter pins not yet near)."""
 PICK_LEAD_IN = 0.012
 """Pick-up: the groove mouths are met within this much of the start of the inward slide, m (slide margin)."""
 
@@ -86,6 +89,13 @@ class GuardedDropOff(GuardedInsertion):
         self.docking = docking
         self.lever = 0.5 * plant.platform.mover_distance(believed.z_hold)
         self._felt = np.zeros(2, dtype=bool)
+        self.probe = False
+        """Probe across too (station calibration): before the stops, feel both prongs' sides with the saddles'
+        cheeks and take the middle as the station's x (the drop-off alone knows x only within the cheeks' play)."""
+        self._probe_stage = "plus"
+        self._probe_hits: list[float] = []
+        self.probed_centre: float | None = None
+        """The probed middle across the station (station frame, m from the believed hold point), or None."""
 
     def _lead_in_zones(self) -> tuple[tuple[float, float, float], ...]:
         return ((LEAD_IN_END, LEAD_IN_START, self.p.tip_speed),)
@@ -112,6 +122,8 @@ class GuardedDropOff(GuardedInsertion):
             return None
         lateral = float(local[:, 0].sum())
         along = local[:, 1]
+        if self.probe and self._probe_stage != "done" and togo <= PROBE_AT:
+            return self._probe_step(lateral, actual, r)
         speeds = self._along(np.array([togo, togo]), along, np.array([lateral, lateral]), self._felt)
         pressing = bool(self._felt.all()) and bool((np.abs(along - p.press_force) < p.press_tolerance).all())
         if self._count_seated(pressing, abs(lateral) < p.aligned_force):
@@ -123,6 +135,30 @@ class GuardedDropOff(GuardedInsertion):
         v = r @ np.array([v_lat, v_along])
         return np.array([v[0], v[1], omega])
 
+    def _probe_step(self, lateral: float, actual: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """One chunk of the probe across: to one side until a cheek presses its prong, to the other, to the middle."""
+        p = self.p
+        offset = float((r.T @ (fk_pose(actual, self.plant)[:2] - np.array([self.believed.x, self.believed.y])))[0])
+        v_lat = 0.0
+        if self._probe_stage in ("plus", "minus"):
+            sign = 1.0 if self._probe_stage == "plus" else -1.0
+            if sign * lateral > p.contact_force:
+                self._probe_hits.append(offset)
+                self._probe_stage = "minus" if self._probe_stage == "plus" else "centre"
+                if self._probe_stage == "centre":
+                    self.probed_centre = 0.5 * (self._probe_hits[0] + self._probe_hits[1])
+            else:
+                v_lat = sign * p.search_speed
+        if self._probe_stage == "centre":
+            assert self.probed_centre is not None
+            error = self.probed_centre - offset
+            if abs(error) < 2e-5:
+                self._probe_stage = "done"
+            else:
+                v_lat = float(np.clip(error / 0.05, -p.search_speed, p.search_speed))
+        v = r @ np.array([v_lat, 0.0])
+        return np.array([v[0], v[1], 0.0])
+
     def _finish(self, sent: int) -> Plan:
         """Release, slide out and retreat, planned for the station as felt (the actual movers' FK)."""
         movers = self._recent_actual.mean(axis=0)
@@ -130,6 +166,11 @@ class GuardedDropOff(GuardedInsertion):
         pose = fk_pose(movers, self.plant)
         # pressing on the stops takes up the dovetail's play across the rails: the MagBot sits that much behind
         pose[:2] -= g.side_clearance * _rot(float(pose[5]))[:, 1]
+        if self.probed_centre is not None:  # across: the probed middle of the prongs, not where the cheeks sit
+            r = _rot(self.believed.yaw)
+            local = r.T @ (pose[:2] - np.array([self.believed.x, self.believed.y]))
+            local[0] = self.probed_centre
+            pose[:2] = np.array([self.believed.x, self.believed.y]) + r @ local
         felt = station_from_pose(pose, self.believed.z_hold)
         assert self.outcome is not None
         self.outcome.station = felt
@@ -301,11 +342,12 @@ def guarded_drop_off(
     insertion: InsertionParameters = InsertionParameters(),
     period: float = DEFAULT_PERIOD,
     settle_rows: int = 0,
+    probe: bool = False,
 ) -> tuple[MoverPlan, GuardedDropOff]:
     """The drop-off up to its guarded insertion (approach, the fast part of the insert, a hold) and its policy.
 
     ``settle_rows``: rows the caller puts before the plan (a settle dwell), so the policy knows where its phase
-    starts in the plan that runs.
+    starts in the plan that runs. ``probe``: feel across as well (:attr:`GuardedDropOff.probe`).
     """
     p = parameters
     fine, travel = p.limits(plant, True), p.limits(plant, False)
@@ -317,6 +359,7 @@ def guarded_drop_off(
         plan.add(platform_phase("approach", start_pose, pre, plant, travel, period))
     plan.add(platform_phase("insert", pre, search, plant, fine, period))
     policy = GuardedDropOff(believed, plant, insertion, p, period, settle_rows + len(plan), search, geometry)
+    policy.probe = probe
     hold = policy._piece
     traj = platform_chunk(hold, believed, period)
     from magbot6d.motion.guard import trajectory_plan

@@ -29,12 +29,15 @@ from dataclasses import dataclass, fields
 from decimal import Decimal
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import tomli_w
 
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import MoverSpec, Plant, PlatformGeometry, TileLayout
+
+if TYPE_CHECKING:
+    from magbot6d.cell.station import Station
 
 __all__ = ["bundled_plants", "load_plant", "plant_from_dict", "plant_to_dict", "save_plant", "update_gear_ratios"]
 
@@ -266,8 +269,6 @@ def plant_from_dict(data: Mapping[str, Any], source: str = "<plant>") -> Plant:
 
         ads_config_from_dict(data["ads"], f"{source}: [ads]")
     if "station" in data:  # the docking station's pose (magbot6d.station_file), validated here, read by the studies
-        from magbot6d.station_file import station_from_table
-
         station_from_table(data["station"], source)
     parsed = {table: _parse_table(where, table, data.get(table, {})) for table in _SCHEMA}
     parts: dict[str, Any] = {}
@@ -431,3 +432,36 @@ def update_gear_ratios(path: str | os.PathLike[str], s_a: float | None = None, s
         Path(tmp).unlink(missing_ok=True)
         raise
     return plant
+
+
+# ---------------------------------------------------------------------------------------------- [station]
+STATION_KEYS = ("x_mm", "y_mm", "yaw_deg", "z_hold_mm")
+"""The keys of ``[station]`` (``z_hold_mm`` optional)."""
+
+
+def station_from_table(raw: Any, source: str = "<plant>") -> Station:
+    """The :class:`~magbot6d.cell.station.Station` of a parsed ``[station]`` table (user units: the docking
+    station's hold point, :mod:`magbot6d.station_file`); ConfigError naming the bad key."""
+    from magbot6d.cell.station import DEFAULT_STATION, Station
+
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{source}: [station] must be a table with x_mm, y_mm, yaw_deg")
+    unknown = [k for k in raw if k not in STATION_KEYS]
+    if unknown:
+        raise ConfigError(
+            f"{source}: [station] has unknown key(s) {', '.join(unknown)}; keys: {', '.join(STATION_KEYS)}"
+        )
+    values: dict[str, float] = {}
+    for key in STATION_KEYS:
+        if key not in raw:
+            if key == "z_hold_mm":
+                values[key] = DEFAULT_STATION.z_hold * 1e3
+                continue
+            raise ConfigError(f"{source}: [station] needs {key} (the hold point: x_mm, y_mm, yaw_deg)")
+        value = raw[key]
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise ConfigError(f"{source}: [station] {key} must be a finite number, got {value!r}")
+        values[key] = float(value)
+    return Station(
+        values["x_mm"] * 1e-3, values["y_mm"] * 1e-3, math.radians(values["yaw_deg"]), values["z_hold_mm"] * 1e-3
+    )

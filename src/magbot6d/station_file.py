@@ -11,38 +11,13 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import IO
 
-from magbot6d.cell.station import DEFAULT_STATION, Station
+from magbot6d.cell.station import Station
+from magbot6d.config import STATION_KEYS as STATION_KEYS
+from magbot6d.config import station_from_table
 from magbot6d.errors import ConfigError
-
-KEYS = ("x_mm", "y_mm", "yaw_deg", "z_hold_mm")
-"""The keys of ``[station]`` (``z_hold_mm`` optional)."""
-
-
-def station_from_table(raw: Any, source: str = "<plant>") -> Station:
-    """The :class:`Station` of a parsed ``[station]`` table (user units); ConfigError naming the bad key."""
-    if not isinstance(raw, Mapping):
-        raise ConfigError(f"{source}: [station] must be a table with x_mm, y_mm, yaw_deg")
-    unknown = [k for k in raw if k not in KEYS]
-    if unknown:
-        raise ConfigError(f"{source}: [station] has unknown key(s) {', '.join(unknown)}; keys: {', '.join(KEYS)}")
-    values: dict[str, float] = {}
-    for key in KEYS:
-        if key not in raw:
-            if key == "z_hold_mm":
-                values[key] = DEFAULT_STATION.z_hold * 1e3
-                continue
-            raise ConfigError(f"{source}: [station] needs {key} (the hold point: x_mm, y_mm, yaw_deg)")
-        value = raw[key]
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise ConfigError(f"{source}: [station] {key} must be a finite number, got {value!r}")
-        values[key] = float(value)
-    return Station(
-        values["x_mm"] * 1e-3, values["y_mm"] * 1e-3, math.radians(values["yaw_deg"]), values["z_hold_mm"] * 1e-3
-    )
 
 
 def load_station(path: str | os.PathLike[str]) -> Station | None:
@@ -91,5 +66,9 @@ def write_station(path: str | os.PathLike[str], station: Station, comment: str |
         table[key] = round(value, 3)
     new_text = tomlkit.dumps(document)
     plant_from_dict(tomllib.loads(new_text), str(target))
-    atomic_write(target, lambda handle: handle.write(new_text.encode("utf-8")))
+
+    def write(handle: IO[bytes]) -> None:
+        handle.write(new_text.encode("utf-8"))
+
+    atomic_write(target, write)
     return target

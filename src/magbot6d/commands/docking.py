@@ -184,12 +184,10 @@ def docking(
 
     With --backend ads: drop-offs and pick-ups on the machine, judged by the load transfer (controller z forces),
     the operator (--confirm) or not at all; no sweep."""
-    from magbot6d.experiments.docking import SWEEP_OFFSETS, run_docking
-    from magbot6d.experiments.docking_report import write_docking_report
-
     from magbot6d.errors import ConfigError
     from magbot6d.experiments.confirm import parse_station_error
-
+    from magbot6d.experiments.docking import SWEEP_OFFSETS, run_docking
+    from magbot6d.experiments.docking_report import write_docking_report
     from magbot6d.experiments.docking_trials import INSERTIONS
 
     if insertion not in INSERTIONS:
@@ -386,7 +384,8 @@ def calibrate_station_command(
     plant: PlantOpt = None,
     station: StationOption = None,
     write: Annotated[
-        bool, typer.Option("--write", help="Write the measured pose into the --plant file's [station] (kept otherwise).")
+        bool,
+        typer.Option("--write", help="Write the measured pose into the --plant file's [station] (kept otherwise)."),
     ] = False,
     as_json: JsonFlag = False,
     backend: BackendOption = "sim",
@@ -442,7 +441,5 @@ def calibrate_station_command(
         out.print(f"station measured at x {m['x_mm']:.2f} mm, y {m['y_mm']:.2f} mm, yaw {m['yaw_deg']:.3f} deg")
     e = metrics["error_vs_truth"]
     if e is not None:
-        out.print(
-            f"vs the simulated station: {e['dx_mm']:+.3f} mm, {e['dy_mm']:+.3f} mm, {e['dyaw_deg']:+.4f} deg"
-        )
+        out.print(f"vs the simulated station: {e['dx_mm']:+.3f} mm, {e['dy_mm']:+.3f} mm, {e['dyaw_deg']:+.4f} deg")
     out.print(f"written to {metrics['written']}" if metrics["written"] else "not written (add --write --plant FILE)")

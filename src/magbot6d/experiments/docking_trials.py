@@ -272,7 +272,9 @@ def _run_and_judge(
             failure = "jam" if outcome.kind == "force_limit" else "miss"
             machine = Verdict(False, failure, outcome.detail, VERDICT_INSERTION, {**machine.metrics, **extra})
         else:
-            machine = Verdict(machine.success, machine.failure, machine.detail, machine.source, {**machine.metrics, **extra})
+            machine = Verdict(
+                machine.success, machine.failure, machine.detail, machine.source, {**machine.metrics, **extra}
+            )
     return record, stopped, machine, ran
 
 
@@ -337,9 +339,7 @@ def drop_off_trial(
     true = believed if true is None else true
     offset = _offset(true, believed) if truth_known else None
     plan, policy = plan_manoeuvre("drop_off", backend, believed, plant, insertion, start=start, probe=probe)
-    record, stopped, machine, ran = _run_and_judge(
-        "drop_off", plan, backend, plant, criteria, ask, truth_known, policy
-    )
+    record, stopped, machine, ran = _run_and_judge("drop_off", plan, backend, plant, criteria, ask, truth_known, policy)
     if not truth_known:
         return _trial("drop_off", plan, machine, None, offset, {}, ran, records)
     assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)

@@ -84,9 +84,7 @@ def calibrate_station(
     begin = start_pose(believed)
     backend = cell.open(believed if true is None else true, begin, seed)
     try:
-        drop = drop_off_trial(
-            backend, believed, begin, true=true, plant=plant, insertion="guarded", probe=True
-        )
+        drop = drop_off_trial(backend, believed, begin, true=true, plant=plant, insertion="guarded", probe=True)
         felt = drop.felt_station
         pick = None
         if felt is not None and drop.success is not False:

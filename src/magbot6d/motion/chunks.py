@@ -145,7 +145,6 @@ def stream_with_policy(
     return plan, states[: len(plan)]
 
 
-
 def _recent(plan: Plan, states: list[BackendState], first: int) -> Record:
     """The record of executed rows ``first:`` of ``plan``."""
     rows = slice(first, len(states))

@@ -14,8 +14,6 @@ its end stop.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -39,13 +37,13 @@ from magbot6d.motion.insertion import (
     GuardedInsertion,
     InsertionParameters,
     Outcome,
-    _rot,
     fk_pose,
     movers_chunk,
     platform_chunk,
+    rot,
     station_from_pose,
 )
-from magbot6d.motion.trajectory import DEFAULT_PERIOD, MoverTrajectory
+from magbot6d.motion.trajectory import DEFAULT_PERIOD
 
 LEAD_IN_START = 0.060
 """Drop-off: distance before the believed stop from which the prong tips may meet the saddles' cheeks, m (the
@@ -54,6 +52,10 @@ LEAD_IN_END = 0.043
 """Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
 DROP_SEARCH_FROM = LEAD_IN_START + 0.006
 """Drop-off: the guarded phase starts this far before the believed stop, m (before any contact)."""
+DOCKING = DockingParameters()
+"""The manoeuvres' default distances and speeds."""
+INSERTION = InsertionParameters()
+"""The guarded insertion's default speeds, forces and gains."""
 PROBE_AT = 0.012
 """Station calibration: the probe across happens this far before the believed stop, m (the saddles well over the
 prongs for 3 mm of misplacement, the counter pins not yet near)."""
@@ -111,7 +113,7 @@ class GuardedDropOff(GuardedInsertion):
     def _decide(self, force: np.ndarray, torque: np.ndarray, actual: np.ndarray, here: np.ndarray) -> np.ndarray | None:
         del torque
         p = self.p
-        r = _rot(self.believed.yaw)
+        r = rot(self.believed.yaw)
         local = force @ r  # (2, 2): each mover's (across, along) controller force in the believed station frame
         togo = float((r.T @ (np.array([self.believed.x, self.believed.y]) - here[:2]))[1])
         if togo < -p.search_beyond:
@@ -165,9 +167,9 @@ class GuardedDropOff(GuardedInsertion):
         d, g = self.docking, self.geometry
         pose = fk_pose(movers, self.plant)
         # pressing on the stops takes up the dovetail's play across the rails: the MagBot sits that much behind
-        pose[:2] -= g.side_clearance * _rot(float(pose[5]))[:, 1]
+        pose[:2] -= g.side_clearance * rot(float(pose[5]))[:, 1]
         if self.probed_centre is not None:  # across: the probed middle of the prongs, not where the cheeks sit
-            r = _rot(self.believed.yaw)
+            r = rot(self.believed.yaw)
             local = r.T @ (pose[:2] - np.array([self.believed.x, self.believed.y]))
             local[0] = self.probed_centre
             pose[:2] = np.array([self.believed.x, self.believed.y]) + r @ local
@@ -183,12 +185,12 @@ class GuardedDropOff(GuardedInsertion):
         back = platform_phase("insert", pressed, dock_pose(felt, d), self.plant, fine, self.period)
         held = np.array(back.movers.position[-1])
         out = g.engagement_length + d.slide_margin
-        axis = _rot(felt.yaw)[:, 0]
+        axis = rot(felt.yaw)[:, 0]
         slid = held.copy()
         slid[0, :2] -= out * axis
         slid[1, :2] += out * axis
         away = slid.copy()
-        away[:, :2] -= d.retreat_distance * _rot(felt.yaw)[:, 1]
+        away[:, :2] -= d.retreat_distance * rot(felt.yaw)[:, 1]
         travel = d.limits(self.plant, False)
         rest = _mover_plan(
             "drop_off",
@@ -248,7 +250,7 @@ class GuardedPickUp(GuardedInsertion):
     def _decide(self, force: np.ndarray, torque: np.ndarray, actual: np.ndarray, here: np.ndarray) -> np.ndarray | None:
         del actual
         p = self.p
-        r = _rot(self.believed.yaw)
+        r = rot(self.believed.yaw)
         local = force @ r  # (2, 2): (along station x, along station y) per mover
         here = here.reshape(2, 3)
         inward = np.array([1.0, -1.0])  # mover 1 slides +x, mover 2 -x (station frame)
@@ -281,7 +283,7 @@ class GuardedPickUp(GuardedInsertion):
         """Seat, extract the platform out of the forks of the station as felt, clear to the end pose."""
         movers = self._recent_actual.mean(axis=0)
         d, g = self.docking, self.geometry
-        r = _rot(self.believed.yaw)
+        r = rot(self.believed.yaw)
         seated = movers.copy()  # pressing on the end stops: the seat is the stop clearance outward
         seated[0, :2] -= g.stop_clearance * r[:, 0]
         seated[1, :2] += g.stop_clearance * r[:, 0]
@@ -296,7 +298,7 @@ class GuardedPickUp(GuardedInsertion):
         held = seated
         here = fk_pose(held, self.plant)
         pre = here.copy()
-        pre[:2] -= d.approach_distance * _rot(felt.yaw)[:, 1]
+        pre[:2] -= d.approach_distance * rot(felt.yaw)[:, 1]
         phases = [
             back,
             Phase("seat", dwell(held, d.seat_dwell, self.period), False),
@@ -338,8 +340,8 @@ def guarded_drop_off(
     plant: Plant = LAB_PLANT,
     *,
     geometry: DockGeometry = DOCK,
-    parameters: DockingParameters = DockingParameters(),
-    insertion: InsertionParameters = InsertionParameters(),
+    parameters: DockingParameters = DOCKING,
+    insertion: InsertionParameters = INSERTION,
     period: float = DEFAULT_PERIOD,
     settle_rows: int = 0,
     probe: bool = False,
@@ -353,7 +355,7 @@ def guarded_drop_off(
     fine, travel = p.limits(plant, True), p.limits(plant, False)
     pre = pre_dock_pose(believed, p)
     search = np.array(believed.hold_pose)
-    search[:2] += _rot(believed.yaw) @ np.array([0.0, -DROP_SEARCH_FROM])
+    search[:2] += rot(believed.yaw) @ np.array([0.0, -DROP_SEARCH_FROM])
     plan = MoverPlan("drop_off", period=period)
     if not np.allclose(np.asarray(start_pose, dtype=float), pre, atol=1e-9):
         plan.add(platform_phase("approach", start_pose, pre, plant, travel, period))
@@ -376,8 +378,8 @@ def guarded_pick_up(
     *,
     end_pose: ArrayLike | None = None,
     geometry: DockGeometry = DOCK,
-    parameters: DockingParameters = DockingParameters(),
-    insertion: InsertionParameters = InsertionParameters(),
+    parameters: DockingParameters = DOCKING,
+    insertion: InsertionParameters = INSERTION,
     period: float = DEFAULT_PERIOD,
     settle_rows: int = 0,
 ) -> tuple[MoverPlan, GuardedPickUp]:
@@ -396,8 +398,4 @@ def guarded_pick_up(
     return plan, policy
 
 
-def _unused(_: MoverTrajectory) -> None:  # pragma: no cover - keeps the import for type readers
-    del _
-
-
-__all__ = ["GuardedDropOff", "GuardedPickUp", "guarded_drop_off", "guarded_pick_up", "math"]
+__all__ = ["GuardedDropOff", "GuardedPickUp", "guarded_drop_off", "guarded_pick_up"]

@@ -24,9 +24,8 @@ movers' actual poses and the rest of the manoeuvre is planned for it; ``out_of_r
 contact force exceeded :attr:`InsertionParameters.force_limit`). The last two back out to the start of the
 guarded phase; the trial's verdict is then a miss or a jam, never a success.
 
-Force limit: the rails and forks are PETG. The weakest loaded part is a saddle cheek (2.5 mm thick, 40 mm long,
-about 6 mm high, loaded at its free edge as a cantilever): 50 N there bends it to 6 F h / (L t^2) = 48 MPa ...
-see :data:`CONTACT_FORCE_LIMIT` for the limit and its derivation.
+The force limit (:data:`CONTACT_FORCE_LIMIT`, the rails and forks are PETG) is derived where it is defined; the
+insertion stops well below it (:attr:`InsertionParameters.force_limit`).
 """
 
 from __future__ import annotations
@@ -42,7 +41,6 @@ from magbot6d.cell.record import Record
 from magbot6d.cell.station import DOCK, DockGeometry, Station
 from magbot6d.geometry import Plant
 from magbot6d.kinematics import Kinematics
-from magbot6d.motion.timing import MotionLimits
 from magbot6d.motion.trajectory import MoverTrajectory, PlatformTrajectory
 
 FloatArray = NDArray[np.float64]
@@ -160,7 +158,8 @@ class VelocityTracker:
         return tuple(np.concatenate([piece[i] for piece in pieces]) for i in range(3))
 
 
-def _rot(yaw: float) -> FloatArray:
+def rot(yaw: float) -> FloatArray:
+    """The 2-D rotation by ``yaw``: columns are the station frame's x and y axes in the world."""
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s], [s, c]])
 
@@ -303,7 +302,9 @@ class GuardedInsertion:
         self._recent_actual = np.asarray(recent.actual_position[m - self.chunk_rows : m, :2][:, :, [0, 1, 5]])
         here = self._state_at(sent - 1)[0]
         target = self._decide(force, torque, actual, here)
-        self.trace.append((elapsed, here.copy(), force.copy(), torque.copy(), None if target is None else target.copy()))
+        self.trace.append(
+            (elapsed, here.copy(), force.copy(), torque.copy(), None if target is None else target.copy())
+        )
         if self.outcome is not None:
             self.outcome.peak_force, self.outcome.guarded_s = self._peak, elapsed
             return self._finish(sent) if self.outcome.kind == "seated" else self._back_out(sent)
@@ -332,7 +333,7 @@ class GuardedInsertion:
         """(nearest, farthest distance before the believed stop, speed) of each zone where a lead-in may be met."""
         return ()
 
-    def _along(self, togo: FloatArray, along: FloatArray, lateral: FloatArray, felt: FloatArray) -> FloatArray:
+    def _along(self, togo: FloatArray, along: FloatArray, lateral: FloatArray, felt: NDArray[np.bool_]) -> FloatArray:
         """Each mover's speed along the insertion: scheduled until it felt its stop (``felt`` is updated), then
         regulating its force on the stop to :attr:`InsertionParameters.press_force`."""
         p = self.p
@@ -360,14 +361,16 @@ def station_from_pose(pose: FloatArray, z_hold: float) -> Station:
     return Station(float(pose[0]), float(pose[1]), float(pose[5]), z_hold)
 
 
-def platform_chunk(piece: tuple[FloatArray, FloatArray, FloatArray], station: Station, period: float) -> PlatformTrajectory:
+def platform_chunk(
+    piece: tuple[FloatArray, FloatArray, FloatArray], station: Station, period: float
+) -> PlatformTrajectory:
     """A platform trajectory from (x, y, yaw) rows at the hold height, level."""
     p, v, a = piece
     n = p.shape[0]
     pose, vel, acc = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
     pose[:, [0, 1, 5]], vel[:, [0, 1, 5]], acc[:, [0, 1, 5]] = p, v, a
     pose[:, 2] = station.z_hold
-    return PlatformTrajectory(period * np.arange(n), pose, vel, acc, "insert")
+    return PlatformTrajectory(np.asarray(period * np.arange(n), dtype=float), pose, vel, acc, "insert")
 
 
 def movers_chunk(piece: tuple[FloatArray, FloatArray, FloatArray]) -> MoverTrajectory:
@@ -383,11 +386,6 @@ def fk_pose(movers: FloatArray, plant: Plant) -> FloatArray:
     return np.array(tuple(kin.forward(tuple(movers[0]), tuple(movers[1]))), dtype=float)
 
 
-def limits_for_pieces(plant: Plant) -> MotionLimits:
-    """The mover limits a guarded piece is checked against (the plant's)."""
-    return MotionLimits.from_plant(plant)
-
-
 __all__ = [
     "CONTACT_FORCE_LIMIT",
     "GuardedInsertion",
@@ -398,6 +396,6 @@ __all__ = [
     "fk_pose",
     "movers_chunk",
     "platform_chunk",
+    "rot",
     "station_from_pose",
-    "_rot",
 ]

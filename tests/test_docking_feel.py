@@ -1,0 +1,271 @@
+"""Docking by feel: the loop's online decisions, the guarded insertion's outcomes, the station in the plant file.
+
+The insertion's logic is checked against a plant whose only "physics" is a stop the movers' controllers push
+against (a spring on the platform's y beyond a wall): where it seats, that it never exceeds its force limit, that a
+station out of reach is said so and backed out of. The simulation checks (a misplaced drop-off that today's plan
+misses and the guarded one docks; the calibration's accuracy) follow, the long ones in the slow set.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from magbot6d.backends.replay import KinematicBackend
+from magbot6d.cell.backend import BackendState
+from magbot6d.cell.plan import Plan, Segment
+from magbot6d.cell.station import DEFAULT_STATION, Station
+from magbot6d.errors import ConfigError, GuardViolation
+from magbot6d.geometry import LAB_PLANT
+from magbot6d.motion.chunks import splice
+from magbot6d.motion.docking import as_plan, pre_dock_pose
+from magbot6d.motion.guarded_docking import guarded_drop_off
+from magbot6d.motion.insertion import CONTACT_FORCE_LIMIT, InsertionParameters
+from magbot6d.motion.run import run_plan
+
+
+class WallBackend(KinematicBackend):
+    """An ideal plant whose movers push on a stop: each mover's controller y force is ``stiffness`` times how far
+    the platform (FK of the setpoints) stands beyond ``wall_y``, half each; 0.05 N of noise."""
+
+    def __init__(self, start: np.ndarray, wall_y: float, stiffness: float = 3.0e4) -> None:
+        super().__init__(LAB_PLANT, initial_pose=start)
+        self.wall_y, self.stiffness = wall_y, stiffness
+        self._noise_rng = np.random.default_rng(1)
+        self.largest = 0.0
+
+    def read_states(self) -> list[BackendState]:
+        from magbot6d.motion.run import platform_from_movers
+
+        states = super().read_states()
+        if not states:
+            return states
+        poses = platform_from_movers(np.array([s.mover_setpoint for s in states]), LAB_PLANT)
+        out = []
+        for state, pose in zip(states, poses, strict=True):
+            wrench = np.zeros((2, 6))
+            wrench[:, 2] = 5.34
+            push = max(0.0, float(pose[1]) - self.wall_y) * self.stiffness * 0.5
+            wrench[:, 1] = push + self._noise_rng.normal(0.0, 0.05, 2)
+            self.largest = max(self.largest, push)
+            out.append(replace(state, mover_wrench=wrench))
+        return out
+
+
+def _drop(wall_offset: float, parameters: InsertionParameters | None = None):  # type: ignore[no-untyped-def]
+    """A guarded drop-off at the default station against a wall ``wall_offset`` beyond the believed stop."""
+    start = pre_dock_pose(DEFAULT_STATION)
+    plan, policy = guarded_drop_off(start, DEFAULT_STATION, LAB_PLANT, insertion=parameters or InsertionParameters())
+    backend = WallBackend(start, DEFAULT_STATION.y + wall_offset)
+    record = run_plan(as_plan(plan, LAB_PLANT), backend, LAB_PLANT, lookahead=10, policy=policy, chunk=10)
+    return record, policy, backend
+
+
+def test_splice_keeps_the_sent_rows_and_moves_the_new_phases_behind_them() -> None:
+    n = 6
+    pos = np.zeros((n, 2, 6))
+    pos[:, :, 0] = np.arange(n)[:, None] * 1e-4
+    plan = Plan(
+        np.arange(n) * 1e-3,
+        pos,
+        np.zeros_like(pos),
+        np.zeros_like(pos),
+        [[0, 1]],
+        np.ones((n, 1), bool),
+        phases=(Segment("a", 0, 4), Segment("b", 4, 6)),
+    )
+    rest = Plan(
+        np.zeros(3) + np.arange(3) * 1e-3,
+        pos[:3] + 1.0,
+        pos[:3] * 0,
+        pos[:3] * 0,
+        [[0, 1]],
+        np.zeros((3, 1), bool),
+        phases=(Segment("c", 0, 3),),
+    )
+    joined = splice(plan, 3, rest)
+    assert len(joined) == 6
+    np.testing.assert_allclose(joined.position[:3], plan.position[:3])
+    np.testing.assert_allclose(joined.position[3:], rest.position)
+    np.testing.assert_allclose(np.diff(joined.time), 1e-3)
+    assert joined.phases == (Segment("a", 0, 3), Segment("c", 3, 6))
+    assert not joined.coupled[3:].any() and joined.coupled[:3].all()
+
+
+def test_a_replacement_that_breaks_a_limit_is_refused_before_any_of_it_is_sent() -> None:
+    start = pre_dock_pose(DEFAULT_STATION)
+    plan, _ = guarded_drop_off(start, DEFAULT_STATION, LAB_PLANT)
+    lowered = as_plan(plan, LAB_PLANT)
+    backend = KinematicBackend(LAB_PLANT, initial_pose=start)
+    calls = []
+
+    def jump(recent, first, current, sent):  # type: ignore[no-untyped-def]
+        calls.append(sent)
+        bad = current.position[sent - 1 : sent + 4].copy()
+        bad[:, :, 0] += 0.01  # 10 mm in one cycle
+        return Plan(current.time[:5], bad, bad * 0, bad * 0, current.magbots, current.coupled[:5])
+
+    with pytest.raises(GuardViolation):
+        run_plan(lowered, backend, LAB_PLANT, lookahead=10, policy=jump, chunk=10)
+    assert calls == [10] and backend.executed == 10 and backend.stopped
+
+
+def test_guarded_drop_off_seats_on_a_stop_2_mm_beyond_the_believed_one_without_exceeding_its_force() -> None:
+    record, policy, backend = _drop(0.002)
+    outcome = policy.outcome
+    assert outcome is not None and outcome.kind == "seated", outcome
+    felt = outcome.station
+    assert felt is not None
+    # the movers stand where they press the wall with the press force (3 N on 15 N/mm each: 0.2 mm in); the
+    # estimate takes the dovetail's play (0.3 mm) off, which this plant does not have: wall - 0.3 + 0.2 mm
+    press = InsertionParameters().press_force / (0.5 * backend.stiffness)
+    assert felt.y == pytest.approx(backend.wall_y - 0.0003 + press, abs=1e-4)
+    assert abs(felt.x - DEFAULT_STATION.x) < 1e-5 and abs(felt.yaw) < 1e-4
+    assert backend.largest < InsertionParameters().force_limit <= CONTACT_FORCE_LIMIT
+    names = [seg.name for seg in record.plan.phases]
+    assert names[-3:] == ["release", "slide_out", "retreat"]
+    # after the release the movers stand off the stop (insert_short before it: nothing pressed while sliding out)
+    rows = record.plan.phase("release")
+    assert (
+        backend.largest > 0.0 and backend.wall_y - 0.0012 < record.plan.platform[rows.start - 1, 0, 1] < backend.wall_y
+    )
+
+
+def test_guarded_drop_off_says_out_of_reach_and_backs_out_when_no_stop_is_felt() -> None:
+    record, policy, _ = _drop(0.008)  # beyond the search (4.5 mm): never touched
+    assert policy.outcome is not None and policy.outcome.kind == "out_of_reach"
+    assert record.plan.phases[-1].name == "back_out"
+    end = record.plan.position[-1]
+    from magbot6d.motion.insertion import fk_pose
+
+    np.testing.assert_allclose(fk_pose(end[:, [0, 1, 5]], LAB_PLANT)[:2], pre_dock_pose(DEFAULT_STATION)[:2], atol=1e-6)
+
+
+def test_guarded_drop_off_stops_at_its_force_limit_on_a_stiff_stop() -> None:
+    params = InsertionParameters(force_limit=3.0, contact_force=20.0)  # the stop is felt only beyond the limit
+    record, policy, backend = _drop(0.0, params)
+    assert policy.outcome is not None and policy.outcome.kind == "force_limit"
+    assert record.plan.phases[-1].name == "back_out"
+    assert backend.largest < 3.0 + 0.3 * 3.0e4 * 0.5 * 0.001  # at most a chunk's overtravel at the search speed
+
+
+def test_station_in_the_plant_file_is_written_in_place_and_read_back(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from importlib import resources
+
+    from magbot6d.config import load_plant
+    from magbot6d.station_file import load_station, write_station
+
+    source = resources.files("magbot6d") / "data" / "lab.toml"
+    text = source.read_text(encoding="utf-8")
+    path = tmp_path / "plant.toml"
+    path.write_text(text, encoding="utf-8")
+    assert load_station(path) is None
+    station = Station(0.4812345, 0.5987, math.radians(0.4321), 0.27)
+    write_station(path, station, comment="measured")
+    new = path.read_text(encoding="utf-8")
+    assert new.startswith(text.rstrip("\n"))  # everything before is kept as it was, comments included
+    back = load_station(path)
+    assert back is not None
+    assert back.x == pytest.approx(0.481235, abs=1e-9) and back.y == pytest.approx(0.5987)
+    assert math.degrees(back.yaw) == pytest.approx(0.432, abs=1e-9)
+    load_plant(path)  # still a valid plant
+    write_station(path, DEFAULT_STATION)  # a second write replaces the table, keeps one
+    assert path.read_text(encoding="utf-8").count("[station]") == 1
+    path.write_text(text + "\n[station]\nx_mm = 480\ny_mm = 600\nyaw = 0\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"\[station\] has unknown key"):
+        load_plant(path)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [("1,2", "not 3"), ("a,b,c", "not three numbers"), ("1,nan,0", "finite"), ("30,0,0", "beyond")],
+)
+def test_station_error_refuses_what_it_cannot_mean(text: str, message: str) -> None:
+    from magbot6d.experiments.confirm import parse_station_error
+
+    with pytest.raises(ConfigError, match=message):
+        parse_station_error(text)
+
+
+def test_station_error_is_mm_mm_deg() -> None:
+    from magbot6d.experiments.confirm import parse_station_error
+
+    dx, dy, dyaw = parse_station_error("1.5,-2,0.5")
+    assert (dx, dy) == pytest.approx((0.0015, -0.002)) and dyaw == pytest.approx(math.radians(0.5))
+
+
+def test_calibrate_station_write_needs_a_plant_file_and_moves_nothing_without_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from typer.testing import CliRunner
+
+    from magbot6d.cli import app
+
+    result = CliRunner().invoke(app, ["calibrate", "station", "--write", "--plant", str(tmp_path / "none.toml")])
+    assert result.exit_code == 2 and "not found" in result.output
+    result = CliRunner().invoke(app, ["experiment", "docking", "--station-error", "1,0,0", "--sweep-trials", "1"])
+    assert result.exit_code == 2 and "without a sweep" in result.output
+
+
+# ---------------------------------------------------------------------------------------------- simulation
+def _sim_drop(true: Station, insertion: str):  # type: ignore[no-untyped-def]
+    from magbot6d.backends.sim_scenes import docking_backend
+    from magbot6d.experiments.docking import start_pose
+    from magbot6d.experiments.docking_trials import plan_manoeuvre, run_manoeuvre
+
+    begin = start_pose(DEFAULT_STATION)
+    backend = docking_backend(true, begin)
+    try:
+        plan, policy = plan_manoeuvre("drop_off", backend, DEFAULT_STATION, LAB_PLANT, insertion, start=begin)
+        _, stopped = run_manoeuvre(plan, backend, LAB_PLANT, policy=policy)
+        trace = backend.docking_trace()
+        return policy, stopped, backend.latched(), trace, backend.platform_truth()
+    finally:
+        backend.close()
+
+
+def test_a_drop_off_at_a_station_2_mm_further_docks_by_feel() -> None:
+    """Today's plan misses this station (the counter pins are out of reach, ``test_..._planned_misses`` in the slow
+    set); the guarded insertion finds the stops, the pins let go, and nothing pushed hard."""
+    true = DEFAULT_STATION.offset(0.0, 0.002, 0.0)
+    policy, stopped, latched, _, _ = _sim_drop(true, "guarded")
+    assert stopped is None
+    assert policy.outcome is not None and policy.outcome.kind == "seated", policy.outcome
+    assert latched == (False, False)  # both spring pins pushed out: the MagBot is in the station
+    felt = policy.outcome.station
+    assert felt is not None and abs(felt.y - true.y) < 3e-4 and abs(math.degrees(felt.yaw - true.yaw)) < 0.1
+    assert policy.peak_force < InsertionParameters().force_limit
+
+
+@pytest.mark.slow
+def test_a_drop_off_at_a_station_2_mm_further_planned_misses() -> None:
+    policy, _, latched, _, _ = _sim_drop(DEFAULT_STATION.offset(0.0, 0.002, 0.0), "planned")
+    assert policy is None and latched == (True, True)  # the counter pins never reached the spring pins
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("error", [(0.003, -0.003, 1.0), (-0.003, 0.003, -1.0)])
+def test_docking_by_feel_at_a_combined_misplacement(error: tuple[float, float, float]) -> None:
+    from magbot6d.experiments.docking import run_docking
+
+    result = run_docking(
+        1, placement_noise=(0.0, 0.0), station_error=(error[0], error[1], math.radians(error[2])), insertion="guarded"
+    )
+    metrics = result.to_json()
+    for kind in ("drop_off", "pick_up"):
+        assert metrics[kind]["success"] == 1, metrics[kind]["runs"][0]["detail"]
+        run = metrics[kind]["runs"][0]
+        assert run["machine"]["success"] is True  # the machine's verdict says the same
+
+
+@pytest.mark.slow
+def test_calibrate_station_finds_a_misplaced_station_within_0_3_mm_and_0_1_deg() -> None:
+    from magbot6d.experiments.station_calibration import calibrate_station
+
+    true = DEFAULT_STATION.offset(0.002, -0.0015, math.radians(0.6))
+    result = calibrate_station(DEFAULT_STATION, true=true)
+    assert result.success
+    error = result.error()
+    assert error is not None
+    assert abs(error["dx_mm"]) < 0.3 and abs(error["dy_mm"]) < 0.3 and abs(error["dyaw_deg"]) < 0.1

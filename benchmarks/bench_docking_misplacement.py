@@ -49,12 +49,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="four points only")
     parser.add_argument("--trials", type=int, default=1, help="drop-offs and pick-ups per point")
     parser.add_argument("--insertion", choices=("planned", "guarded"), default="planned")
+    parser.add_argument("--group", choices=("x", "y", "yaw", "combined"), help="only this group of points")
     parser.add_argument("--part", default="1/1", help="K/N: run every N-th point from the K-th (parallel runs)")
     args = parser.parse_args(argv)
     rows: list[dict[str, Any]] = []
     started = time.perf_counter()
     k, n = (int(v) for v in args.part.split("/"))
-    for group, dx, dy, dyaw in points(args.quick)[k - 1 :: n]:
+    chosen = [p for p in points(args.quick) if args.group is None or p[0] == args.group]
+    for group, dx, dy, dyaw in chosen[k - 1 :: n]:
         t0 = time.perf_counter()
         kwargs: dict[str, Any] = {"insertion": args.insertion} if args.insertion != "planned" else {}
         result = run_docking(

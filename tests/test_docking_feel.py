@@ -60,7 +60,9 @@ def _drop(wall_offset: float, parameters: InsertionParameters | None = None):  #
     start = pre_dock_pose(DEFAULT_STATION)
     plan, policy = guarded_drop_off(start, DEFAULT_STATION, LAB_PLANT, insertion=parameters or InsertionParameters())
     backend = WallBackend(start, DEFAULT_STATION.y + wall_offset)
-    record = run_plan(as_plan(plan, LAB_PLANT), backend, LAB_PLANT, lookahead=10, policy=policy, chunk=10)
+    record = run_plan(
+        as_plan(plan, LAB_PLANT), backend, LAB_PLANT, lookahead=10, policy=policy, chunk=10, history=policy.history_rows
+    )
     return record, policy, backend
 
 
@@ -135,7 +137,7 @@ def test_guarded_drop_off_seats_on_a_stop_2_mm_beyond_the_believed_one_without_e
 
 
 def test_guarded_drop_off_says_out_of_reach_and_backs_out_when_no_stop_is_felt() -> None:
-    record, policy, _ = _drop(0.008)  # beyond the search (4.5 mm): never touched
+    record, policy, _ = _drop(0.009)  # beyond the search (6.5 mm): never touched
     assert policy.outcome is not None and policy.outcome.kind == "out_of_reach"
     assert record.plan.phases[-1].name == "back_out"
     end = record.plan.position[-1]

@@ -156,7 +156,15 @@ def run_manoeuvre(
             record = run_plan(as_plan(plan, plant), backend, plant, lookahead=LOOKAHEAD)
         else:
             chunk = policy.chunk_rows
-            record = run_plan(as_plan(plan, plant), backend, plant, lookahead=chunk, policy=policy, chunk=chunk)
+            record = run_plan(
+                as_plan(plan, plant),
+                backend,
+                plant,
+                lookahead=chunk,
+                policy=policy,
+                chunk=chunk,
+                history=policy.history_rows,
+            )
     except BackendError as exc:
         return None, str(exc)
     if records is not None:

@@ -27,7 +27,10 @@ from magbot6d.motion.timing import MotionLimits
 
 
 class PlanPolicy(Protocol):
-    """Decides, between chunks of a running plan, whether the rest of it should change."""
+    """Decides, between chunks of a running plan, whether the rest of it should change.
+
+    A policy object with a ``done`` attribute that turns true is asked no more (its decisions are made).
+    """
 
     def __call__(self, recent: Record, first: int, plan: Plan, sent: int) -> Plan | None:
         """``recent``: the record of the last executed rows (up to the loop's ``history``), whose first row is row
@@ -126,7 +129,7 @@ def stream_with_policy(
             last_progress = _time.monotonic()
             if progress is not None:
                 progress(min(len(states), len(plan)), len(plan))
-            if len(states) < decide_at or len(states) >= len(plan):
+            if len(states) < decide_at or len(states) >= len(plan) or getattr(policy, "done", False):
                 continue
             decide_at = len(states) + chunk
             first = max(0, len(states) - history)

@@ -70,11 +70,12 @@ class InsertionParameters:
     """Drop-off: insertion speed where the prong tips' chamfers may meet the saddles, m/s."""
     mouth_speed: float = 0.02
     """Pick-up: rail speed where the grooves' mouths may be met, m/s (the mouth's 30 deg flare pushes harder)."""
-    search_speed: float = 0.008
+    search_speed: float = 0.01
     """Insertion speed near the believed stop, m/s."""
-    search_before: float = 0.0045
-    """The search (slow, pressing) begins this far before the believed stop, m (the targets' 3 mm and a margin)."""
-    search_beyond: float = 0.0045
+    search_before: float = 0.0065
+    """The search (slow, pressing) begins this far before the believed stop, m: the targets' 3 mm, plus 1 deg of
+    yaw over half the mover distance (2.75 mm: one fork's stop is that much closer), plus a margin."""
+    search_beyond: float = 0.0065
     """No stop felt this far beyond the believed one: the station is out of reach, m."""
     press_force: float = 3.0
     """The force each mover holds on its stop once it felt it, N (force regulation: speed = (this - force) /
@@ -106,7 +107,7 @@ class InsertionParameters:
     """The velocity tracker's acceleration limit, m/s^2 (and rad/s^2 x 10)."""
     jerk: float = 120.0
     """The velocity tracker's jerk limit, m/s^3 (the movers' is 200)."""
-    hold: float = 0.05
+    hold: float = 0.02
     """Hold at the end of every piece (what the movers do if no decision follows), s."""
     timeout: float = 4.0
     """Longest guarded phase, s: no seat by then (the lateral give never settled) stops it and backs out."""
@@ -226,6 +227,16 @@ class GuardedInsertion:
         """Per decision: time into the guarded phase, commanded pose, felt forces, torques, target velocity."""
         self.settle_after = 0.0
         """A dwell the manoeuvre's caller wants at the end of the plan (its settle), s: the replacement keeps it."""
+
+    @property
+    def done(self) -> bool:
+        """Whether the insertion has its outcome (the loop then asks no more)."""
+        return self.outcome is not None
+
+    @property
+    def history_rows(self) -> int:
+        """Executed rows the loop must show this policy each time (the baseline hold and a chunk's margin)."""
+        return self.baseline_rows + 3 * self.chunk_rows
 
     @property
     def peak_force(self) -> float:

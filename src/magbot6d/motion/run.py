@@ -372,6 +372,7 @@ def run_plan(
     metadata: dict[str, str] | None = None,
     policy: PlanPolicy | None = None,
     chunk: int = 10,
+    history: int = 200,
 ) -> Record:
     """The one execution loop: check ``plan`` (every row, and its start against the backend's state), stream it
     into ``backend`` and record every executed cycle.
@@ -394,6 +395,7 @@ def run_plan(
             record so far, it may replace the rows not yet sent; each replacement passes the one guard first. The
             record's plan is then the plan as it ran.
         chunk: cycles between two calls of ``policy``.
+        history: executed cycles the policy is shown each time.
 
     Raises:
         GuardViolation: before anything moves, for the first offending row (of the plan, or of a replacement:
@@ -426,6 +428,7 @@ def run_plan(
             checked,
             policy,
             chunk=chunk,
+            history=history,
             limits=limits,
             lookahead=lookahead,
             progress=progress,

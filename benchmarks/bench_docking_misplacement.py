@@ -75,6 +75,11 @@ def main(argv: list[str] | None = None) -> int:
                 "trials": part["trials"],
                 "failures": part["failures"],
                 "peak_contact_force_N": max((f for f in part["peak_contact_force_N"] if f is not None), default=None),
+                "sustained_contact_force_N": max(
+                    (r["sustained_contact_force_N"] or 0.0 for r in part["runs"]), default=None
+                ),
+                "machine_success": [r["machine"]["success"] if r["machine"] else None for r in part["runs"]],
+                "felt_station_mm_deg": [r["metrics"].get("felt_station_mm_deg") for r in part["runs"]],
                 "details": sorted({r["detail"][:160] for r in part["runs"] if not r["success"]}),
                 "executed_s": [r["executed_s"] for r in part["runs"]],
                 "duration_s": [r["duration_s"] for r in part["runs"]],
@@ -84,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{group:8s} dx {dx:+.1f} mm dy {dy:+.1f} mm dyaw {dyaw:+.2f} deg: drop-off {d['success']}/{d['trials']} "
             f"pick-up {p['success']}/{p['trials']}, peak contact {d['peak_contact_force_N']:.0f} / "
-            f"{p['peak_contact_force_N']:.0f} N ({time.perf_counter() - t0:.0f} s)",
+            f"{p['peak_contact_force_N']:.0f} N, held 30 ms {d['sustained_contact_force_N']:.0f} / "
+            f"{p['sustained_contact_force_N']:.0f} N ({time.perf_counter() - t0:.0f} s)",
             file=sys.stderr,
             flush=True,
         )

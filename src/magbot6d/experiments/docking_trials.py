@@ -90,6 +90,12 @@ class Trial:
         return None if value is None else float(value)
 
     @property
+    def sustained_contact_force(self) -> float | None:
+        """The largest station contact force held for 30 ms in this trial, N (the truth); None where unknown."""
+        value = self.metrics.get("max_sustained_station_force_N")
+        return None if value is None else float(value)
+
+    @property
     def felt_station(self) -> Station | None:
         """Where a guarded insertion felt the station (None: a planned insertion, or one that did not seat)."""
         felt = self.metrics.get("felt_station_mm_deg")
@@ -115,6 +121,7 @@ class Trial:
             "executed_s": self.executed_s,
             "metrics": dict(self.metrics),
             "peak_contact_force_N": self.peak_contact_force,
+            "sustained_contact_force_N": self.sustained_contact_force,
             "offset_mm_deg": off,
             "verdict_source": self.verdict_source,
             "machine": None if self.machine is None else self.machine.to_json(),
@@ -235,6 +242,7 @@ def _contact_truth(
     sustained = sustained_station_force(trace, phases, criteria)
     metrics = {
         "max_station_force_N": float(trace.station_force.max()) if trace.station_force.size else 0.0,
+        "max_sustained_station_force_N": max(sustained.values(), default=0.0),
         "max_contact_following_error_mm": contact_following_error(errors) * 1e3,
     }
     jam = None

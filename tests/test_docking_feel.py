@@ -55,13 +55,24 @@ class WallBackend(KinematicBackend):
         return out
 
 
-def _drop(wall_offset: float, parameters: InsertionParameters | None = None):  # type: ignore[no-untyped-def]
+FAST = InsertionParameters(chunk=0.02)
+"""Decisions every 20 ms (half the default's, for test time); the logic is the same."""
+
+
+def _drop(wall_offset: float, parameters: InsertionParameters = FAST):  # type: ignore[no-untyped-def]
     """A guarded drop-off at the default station against a wall ``wall_offset`` beyond the believed stop."""
     start = pre_dock_pose(DEFAULT_STATION)
-    plan, policy = guarded_drop_off(start, DEFAULT_STATION, LAB_PLANT, insertion=parameters or InsertionParameters())
+    plan, policy = guarded_drop_off(start, DEFAULT_STATION, LAB_PLANT, insertion=parameters)
     backend = WallBackend(start, DEFAULT_STATION.y + wall_offset)
+    chunk = policy.chunk_rows
     record = run_plan(
-        as_plan(plan, LAB_PLANT), backend, LAB_PLANT, lookahead=10, policy=policy, chunk=10, history=policy.history_rows
+        as_plan(plan, LAB_PLANT),
+        backend,
+        LAB_PLANT,
+        lookahead=chunk,
+        policy=policy,
+        chunk=chunk,
+        history=policy.history_rows,
     )
     return record, policy, backend
 
@@ -123,7 +134,7 @@ def test_guarded_drop_off_seats_on_a_stop_2_mm_beyond_the_believed_one_without_e
     assert felt is not None
     # the movers stand where they press the wall with the press force (3 N on 15 N/mm each: 0.2 mm in); the
     # estimate takes the dovetail's play (0.3 mm) off, which this plant does not have: wall - 0.3 + 0.2 mm
-    press = InsertionParameters().press_force / (0.5 * backend.stiffness)
+    press = FAST.press_force / (0.5 * backend.stiffness)
     assert felt.y == pytest.approx(backend.wall_y - 0.0003 + press, abs=1e-4)
     assert abs(felt.x - DEFAULT_STATION.x) < 1e-5 and abs(felt.yaw) < 1e-4
     assert backend.largest < InsertionParameters().force_limit <= CONTACT_FORCE_LIMIT
@@ -147,11 +158,13 @@ def test_guarded_drop_off_says_out_of_reach_and_backs_out_when_no_stop_is_felt()
 
 
 def test_guarded_drop_off_stops_at_its_force_limit_on_a_stiff_stop() -> None:
-    params = InsertionParameters(force_limit=3.0, contact_force=20.0)  # the stop is felt only beyond the limit
+    params = replace(FAST, force_limit=3.0, contact_force=20.0)  # the stop would be felt only beyond the limit
     record, policy, backend = _drop(0.0, params)
     assert policy.outcome is not None and policy.outcome.kind == "force_limit"
     assert record.plan.phases[-1].name == "back_out"
-    assert backend.largest < 3.0 + 0.3 * 3.0e4 * 0.5 * 0.001  # at most a chunk's overtravel at the search speed
+    # beyond the limit by at most what two chunks of latency add at the search speed (2 x 20 ms x 10 mm/s on the
+    # wall's 15 N/mm per mover: the chunk that saw it, and the one already queued): why the insertion stops at 60 %
+    assert 3.0 < backend.largest < 3.0 + 2 * FAST.chunk * FAST.search_speed * 0.5 * backend.stiffness
 
 
 def test_station_in_the_plant_file_is_written_in_place_and_read_back(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -212,17 +225,20 @@ def test_calibrate_station_write_needs_a_plant_file_and_moves_nothing_without_it
 
 # ---------------------------------------------------------------------------------------------- simulation
 def _sim_drop(true: Station, insertion: str):  # type: ignore[no-untyped-def]
+    """A drop-off from the pre-dock pose (no settle dwells: the manoeuvre only) at a station truly at ``true``."""
     from magbot6d.backends.sim_scenes import docking_backend
-    from magbot6d.experiments.docking import start_pose
-    from magbot6d.experiments.docking_trials import plan_manoeuvre, run_manoeuvre
+    from magbot6d.experiments.docking_trials import run_manoeuvre
+    from magbot6d.motion.docking import drop_off
 
-    begin = start_pose(DEFAULT_STATION)
+    begin = pre_dock_pose(DEFAULT_STATION)
     backend = docking_backend(true, begin)
     try:
-        plan, policy = plan_manoeuvre("drop_off", backend, DEFAULT_STATION, LAB_PLANT, insertion, start=begin)
+        if insertion == "guarded":
+            plan, policy = guarded_drop_off(begin, DEFAULT_STATION, LAB_PLANT)
+        else:
+            plan, policy = drop_off(begin, DEFAULT_STATION, LAB_PLANT), None
         _, stopped = run_manoeuvre(plan, backend, LAB_PLANT, policy=policy)
-        trace = backend.docking_trace()
-        return policy, stopped, backend.latched(), trace, backend.platform_truth()
+        return policy, stopped, backend.latched(), backend.docking_trace(), backend.platform_truth()
     finally:
         backend.close()
 
@@ -231,13 +247,17 @@ def test_a_drop_off_at_a_station_2_mm_further_docks_by_feel() -> None:
     """Today's plan misses this station (the counter pins are out of reach, ``test_..._planned_misses`` in the slow
     set); the guarded insertion finds the stops, the pins let go, and nothing pushed hard."""
     true = DEFAULT_STATION.offset(0.0, 0.002, 0.0)
-    policy, stopped, latched, _, _ = _sim_drop(true, "guarded")
+    policy, stopped, latched, trace, _ = _sim_drop(true, "guarded")
     assert stopped is None
     assert policy.outcome is not None and policy.outcome.kind == "seated", policy.outcome
     assert latched == (False, False)  # both spring pins pushed out: the MagBot is in the station
     felt = policy.outcome.station
     assert felt is not None and abs(felt.y - true.y) < 3e-4 and abs(math.degrees(felt.yaw - true.yaw)) < 0.1
     assert policy.peak_force < InsertionParameters().force_limit
+    from magbot6d.experiments.docking_verdicts import sustained_station_force
+
+    held = sustained_station_force(trace, (Segment("all", 0, 10**9),))["all"]  # the truth, held for 30 ms
+    assert held < CONTACT_FORCE_LIMIT
 
 
 @pytest.mark.slow

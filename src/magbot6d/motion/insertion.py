@@ -215,7 +215,8 @@ class GuardedInsertion:
         jerk = np.full(dofs, parameters.jerk)
         self._tracker = VelocityTracker(dofs, period, acc, jerk)
         self.start = np.asarray(start, dtype=float)
-        hold = max(1, round(parameters.hold / period)) + self.baseline_rows
+        # the first piece: the baseline hold, then long enough at rest that a decision falls into it
+        hold = max(1, round(parameters.hold / period)) + self.baseline_rows + 2 * self.chunk_rows
         self._piece = (np.repeat(self.start[None], hold, 0), np.zeros((hold, dofs)), np.zeros((hold, dofs)))
         self._piece_base = start_row
         self._zero: tuple[FloatArray, FloatArray] | None = None
@@ -286,7 +287,6 @@ class GuardedInsertion:
             if lo < 0:
                 raise ValueError("the loop's history does not reach back to the start of the guarded phase")
             self._zero = chunk_forces(recent, slice(lo, lo + self.baseline_rows))
-            return None
         m = len(recent)
         force, torque = chunk_forces(recent, slice(m - self.chunk_rows, m))
         force, torque = force - self._zero[0], torque - self._zero[1]

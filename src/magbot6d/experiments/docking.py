@@ -196,11 +196,14 @@ def cycle(
     ask: Ask | None = None,
     records: list[tuple[str, Record]] | None = None,
     start: np.ndarray | None = None,
+    insertion: str = "planned",
 ) -> tuple[Trial, Trial | None]:
     """A drop-off and, unless it failed, a pick-up ending where the drop-off began, on a trial of ``cell``
     (default a fresh simulation).
 
     ``informed_drop_off``: plan the drop-off for the true station (to test a pick-up under misplacement).
+    ``insertion``: ``planned`` or ``guarded`` (:data:`~magbot6d.experiments.docking_trials.INSERTIONS`; an
+    informed drop-off is always planned).
     ``start``: where the drop-off begins (default :func:`start_pose` perturbed by the seed's generator).
     """
     cell = SimulatedCell(plant) if cell is None else cell
@@ -219,13 +222,23 @@ def cycle(
             criteria=criteria,
             ask=ask,
             records=records,
+            insertion="planned" if informed_drop_off else insertion,
         )
         if informed_drop_off and drop.offset is not None:
             drop.offset = _offset(true, believed)
         if drop.success is False:
             return drop, None
-        pick = pick_up_trial(
-            backend, believed, true=true, end_pose=begin, plant=plant, criteria=criteria, ask=ask, records=records
+        felt = drop.felt_station
+        pick = pick_up_trial(  # after a drop-off by feel, for the station as the movers felt it
+            backend,
+            believed if felt is None else felt,
+            true=true,
+            end_pose=begin,
+            plant=plant,
+            criteria=criteria,
+            ask=ask,
+            records=records,
+            insertion=insertion,
         )
         return drop, pick
     finally:
@@ -252,6 +265,17 @@ SWEEP_OFFSETS: dict[str, tuple[float, ...]] = {
     "yaw": tuple(math.radians(v) for v in (-1.0, -0.5, -0.25, -0.1, 0.0, 0.1, 0.25, 0.5, 1.0)),
 }
 """Station misplacements of the sweep (m, m, rad)."""
+
+STATION_ERROR_ON_A_MACHINE = (
+    "--station-error misplaces the simulated station; on a machine the station stands where it is mounted: drop "
+    "--station-error there (give where it is with --station, or calibrate it: magbot6d calibrate station)"
+)
+
+
+def cell_is_fresh(cell: DockingCell | None) -> bool:
+    """Whether trials on ``cell`` (None: the default simulation) get a fresh plant each."""
+    return cell is None or cell.fresh
+
 
 SWEEP_ON_A_MACHINE = (
     "--sweep-trials > 0 needs the station moved by known offsets between trials, which on a machine a person has "
@@ -285,6 +309,10 @@ class DockingResult:
     """The first trial's records (drop-off, pick-up) for the report's load plot."""
     expected_share: float = 0.0
     """The MagBot's weight share per mover, N (:func:`~magbot6d.experiments.docking_verdicts.weight_share`)."""
+    station_error: tuple[float, float, float] | None = None
+    """The true station's offset from ``station`` in every trial (m, m, rad; ``--station-error``), or None."""
+    insertion: str = "planned"
+    """How the trials inserted: ``planned`` or ``guarded``."""
 
     def to_json(self) -> dict[str, Any]:
         from magbot6d.experiments.docking_report import sweep_summary
@@ -301,8 +329,24 @@ class DockingResult:
             "verdict_source": self.verdict_source,
             "machine_verdict_source": self.machine_verdict_source,
             "trials_requested": self.trials_requested,
-            "drop_off": {**rate(self.drops), "runs": [t.to_json() for t in self.drops]},
-            "pick_up": {**rate(self.picks), "runs": [t.to_json() for t in self.picks]},
+            "insertion": self.insertion,
+            "station_error": None
+            if self.station_error is None
+            else {
+                "dx_mm": self.station_error[0] * 1e3,
+                "dy_mm": self.station_error[1] * 1e3,
+                "dyaw_deg": math.degrees(self.station_error[2]),
+            },
+            "drop_off": {
+                **rate(self.drops),
+                "peak_contact_force_N": [t.peak_contact_force for t in self.drops],
+                "runs": [t.to_json() for t in self.drops],
+            },
+            "pick_up": {
+                **rate(self.picks),
+                "peak_contact_force_N": [t.peak_contact_force for t in self.picks],
+                "runs": [t.to_json() for t in self.picks],
+            },
             "agreement": {
                 "drop_off": agreement_counts(
                     self.drops + [t for r in self.sweep for t in r["_trials"] if t.kind == "drop_off"]
@@ -373,6 +417,8 @@ def run_docking(
     progress: Progress | None = None,
     backend_name: str = "sim",
     execution: Execution | None = None,
+    station_error: tuple[float, float, float] | None = None,
+    insertion: str = "planned",
 ) -> DockingResult:
     """The docking study on ``cell`` (default a fresh simulation per trial; module docstring). No files written.
 
@@ -381,11 +427,22 @@ def run_docking(
     is, the trials run back to back from :func:`start_pose` and the first failure stops them; a sweep is refused.
     Fresh trials without an operator run on ``execution``'s workers (default: local processes, one per core;
     :mod:`magbot6d.experiments.docking_sweep`), with the same results on any number of them.
+
+    ``station_error`` (dx, dy in m, world; dyaw in rad; a fresh cell only): every trial's *true* station stands that
+    far from ``station`` (placement noise on top), while the plans keep believing ``station``; no sweep runs.
+    ``insertion``: ``planned`` (position-controlled) or ``guarded`` (by feel, the movers' controller forces).
     """
     if trials < 1:
         raise ConfigError(f"trials must be at least 1, got {trials}")
+    if station_error is not None and not cell_is_fresh(cell):
+        raise ConfigError(STATION_ERROR_ON_A_MACHINE)
+    if station_error is not None and sweep:
+        raise ConfigError("--station-error runs the trials at one misplacement, without a sweep; drop --sweep-trials")
+    error = (0.0, 0.0, 0.0) if station_error is None else tuple(float(v) for v in station_error)
     cell = SimulatedCell(plant) if cell is None else cell
     offsets: Mapping[str, Sequence[float]] = (SWEEP_OFFSETS if sweep is None else sweep) if cell.fresh else {}
+    if station_error is not None:
+        offsets = {}
     if not cell.fresh and sweep:
         raise ConfigError(SWEEP_ON_A_MACHINE)
     rng = np.random.default_rng(seed)
@@ -405,9 +462,10 @@ def run_docking(
         source = machine_source(backend, ask)
         drop_plan = drop_off(begin, station, plant, period=backend.cycle_period)
         pick_plan = pick_up(drop_plan.end, station, plant, end_pose=begin, period=backend.cycle_period)
-        check_backend_accepts([with_settle(p) for p in (drop_plan, pick_plan)], backend, plant)
+        if insertion == "planned":  # a guarded insertion's rest is planned online, each piece guarded before it is sent
+            check_backend_accepts([with_settle(p) for p in (drop_plan, pick_plan)], backend, plant)
     sweep_rows: list[dict[str, Any]] = []
-    if cell.fresh and ask is None:
+    if cell.fresh and ask is None and station_error is None and insertion == "planned":  # else: below, in-process
         from magbot6d.experiments.docking_sweep import run_fresh_trials
 
         fresh = run_fresh_trials(
@@ -419,7 +477,9 @@ def run_docking(
         if cell.fresh:
             noise = rng.normal(0.0, 1.0, 3)
             true = station.offset(
-                noise[0] * placement_noise[0], noise[1] * placement_noise[0], noise[2] * placement_noise[1]
+                error[0] + noise[0] * placement_noise[0],
+                error[1] + noise[1] * placement_noise[0],
+                error[2] + noise[2] * placement_noise[1],
             )
         else:
             true = station
@@ -434,10 +494,19 @@ def run_docking(
             ask=ask,
             records=first,
             start=begin,
+            insertion=insertion,
         )
         drops.append(drop)
         if pick is None and cell.fresh:  # the drop-off failed: pick up from a MagBot docked by an informed drop-off
-            _, pick = cycle(station, true, cell=cell, plant=plant, seed=seed * 1000 + k, informed_drop_off=True)
+            _, pick = cycle(
+                station,
+                true,
+                cell=cell,
+                plant=plant,
+                seed=seed * 1000 + k,
+                informed_drop_off=True,
+                insertion=insertion,
+            )
         if pick is not None:
             picks.append(pick)
         if progress:
@@ -457,9 +526,16 @@ def run_docking(
                 kwargs["dx" if axis == "x" else "dy" if axis == "y" else "dyaw"] = float(value)
                 true = station.offset(**kwargs)
                 s = seed * 1000 + 500 + j
-                drop, _ = cycle(station, true, cell=cell, plant=plant, seed=s, criteria=criteria)
+                drop, _ = cycle(station, true, cell=cell, plant=plant, seed=s, criteria=criteria, insertion=insertion)
                 _, pick = cycle(
-                    station, true, cell=cell, plant=plant, seed=s, informed_drop_off=True, criteria=criteria
+                    station,
+                    true,
+                    cell=cell,
+                    plant=plant,
+                    seed=s,
+                    informed_drop_off=True,
+                    criteria=criteria,
+                    insertion=insertion,
                 )
                 row = {
                     "axis": axis,
@@ -499,4 +575,6 @@ def run_docking(
         wall_time_s=time.perf_counter() - started,
         records=records,
         expected_share=weight_share(plant),
+        station_error=None if station_error is None else (error[0], error[1], error[2]),
+        insertion=insertion,
     )

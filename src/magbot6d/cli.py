@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.markup import escape
 from rich.table import Table
 
 from magbot6d.commands.app import (  # the apps and consoles live below the commands (no import cycle)
@@ -83,9 +82,9 @@ def _print_ik(pose_mm_deg: tuple[float, ...], movers: dict[str, dict[str, float]
     x, y, z, a, b, g = pose_mm_deg
     table = Table(title="Inverse kinematics: mover set points", title_justify="left")
     table.add_column("mover")
-    table.add_column(escape("x [mm]"), justify="right")
-    table.add_column(escape("y [mm]"), justify="right")
-    table.add_column(escape("gamma [deg]"), justify="right")
+    table.add_column("x [mm]", justify="right")
+    table.add_column("y [mm]", justify="right")
+    table.add_column("gamma [deg]", justify="right")
     for name, m in movers.items():
         table.add_row(name, f"{m['x']:.3f}", f"{m['y']:.3f}", f"{m['gamma']:.3f}")
     out.print(
@@ -151,7 +150,7 @@ def fk(
         return
     table = Table(title="Forward kinematics: platform pose", title_justify="left")
     for column in ("x [mm]", "y [mm]", "z [mm]", "alpha [deg]", "beta [deg]", "gamma [deg]"):
-        table.add_column(escape(column), justify="right")
+        table.add_column(column, justify="right")
     table.add_row(*(f"{v:.3f}" for v in pose.values()))
     out.print(table)
     out.print(f"checked: {_checked(loaded)}")

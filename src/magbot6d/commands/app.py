@@ -12,14 +12,14 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
-from rich.markup import escape
+from typer._click.globals import get_current_context  # typer 0.29 carries its own click
 
 from magbot6d import __version__
-from magbot6d.errors import Magbot6dError
-
-EXIT_USER_ERROR = 2
-"""Exit code for out-of-workspace input and bad plant files (the same as a usage error)."""
-
+from magbot6d.commands.boundary import EXIT_BUG as EXIT_BUG
+from magbot6d.commands.boundary import EXIT_USER_ERROR as EXIT_USER_ERROR
+from magbot6d.commands.boundary import BoundaryGroup, debug_requested, fail
+from magbot6d.commands.boundary import err as err
+from magbot6d.commands.boundary import print_error as print_error
 
 EXIT_INCOMPLETE = 2
 """Exit code for a study that could not complete (a machine fault, a plant failure stopped it): the same as bad
@@ -37,30 +37,37 @@ def exit_incomplete(reason: str, report: object | None = None) -> None:
 
 app = typer.Typer(
     name="magbot6d",
+    cls=BoundaryGroup,  # the one error boundary around every command (magbot6d.commands.boundary)
     help="Kinematics, motion, simulation and experiments of the 6D-Platform MagBot. Units: mm and degrees.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_show_locals=False,
 )
 
-out = Console(soft_wrap=True, highlight=False)
-err = Console(stderr=True, soft_wrap=True, highlight=False)
+out = Console(soft_wrap=True, highlight=False, markup=False, emoji=False)
+"""Console for results on stdout; like ``err`` it prints text literally (a user's path may hold ``[/]``)."""
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 
 def user_errors(func: F) -> F:
-    """Turn a :class:`Magbot6dError` into its message on stderr and exit code 2."""
+    """The error boundary of :class:`~magbot6d.commands.boundary.BoundaryGroup` on one command.
+
+    The root app applies it to every command already; this keeps a command right when a sub-app is invoked on
+    its own (a test, an embedding program): an expected failure prints ``error: ...`` and exits 2, a bug one
+    line asking for a report and exits 1.
+    """
 
     @wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return func(*args, **kwargs)
-        except Magbot6dError as exc:
-            err.print(f"[bold red]error:[/] {escape(str(exc))}")
-            for note in getattr(exc, "__notes__", ()):  # e.g. a failed clean-up after the error (add_note)
-                err.print(f"[red]note:[/] {escape(str(note))}")
-            raise typer.Exit(EXIT_USER_ERROR) from None
+        except (typer.Exit, typer.Abort):
+            raise
+        except Exception as exc:
+            context = get_current_context(silent=True)
+            flag = None if context is None else context.find_root().params.get("debug")
+            fail(exc, debug_requested(flag))
 
     return wrapper  # type: ignore[return-value]
 
@@ -75,6 +82,9 @@ def _version(value: bool) -> None:
 def _main(
     version: Annotated[
         bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+    debug: Annotated[
+        bool, typer.Option("--debug", help="Print the traceback of an error (also: MAGBOT6D_DEBUG=1).")
     ] = False,
 ) -> None:
     """Kinematics, workspace and (later) simulation of the 6D-Platform MagBot. Units: mm and degrees."""

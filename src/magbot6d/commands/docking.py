@@ -148,7 +148,7 @@ def _record(metrics: dict[str, Any], report: Path, as_json: bool) -> bool:
 def _progress(enabled: bool) -> Any:
     if not enabled:
         return None
-    return lambda line: err.print(f"[dim]{line}[/]")
+    return lambda line: err.print(line, style="dim")
 
 
 @experiment_app.command("docking")

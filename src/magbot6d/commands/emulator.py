@@ -112,7 +112,9 @@ def plc_emulator(
         while time.monotonic() < deadline and emulator.server.is_alive():
             time.sleep(0.2)
             if emulator.model_error is not None and not reported:  # the plant stays failed: restart to go on
-                err.print(f"[red]the plant stopped (driver fault, restart the emulator): {emulator.model_error}[/]")
+                err.print(
+                    f"the plant stopped (driver fault, restart the emulator): {emulator.model_error}", style="red"
+                )
                 reported = True
     except KeyboardInterrupt:
         pass

@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.markup import escape
 from rich.table import Table
 
 from magbot6d.commands.app import err, experiment_app, out, user_errors
@@ -50,7 +49,7 @@ def _emit(metrics: dict[str, Any], as_json: bool, out_dir: Path, lines: list[str
         return
     for line in lines:
         out.print(line)
-    out.print(f"report: {escape(str(out_dir / 'report.md'))}")
+    out.print(f"report: {out_dir / 'report.md'}")
 
 
 def _prepare(out_dir: Path | None, study: str, backend: str, plc: str | None = None, ip: str | None = None) -> Path:
@@ -194,7 +193,7 @@ def control_params_command(
         out.print(table)
         if result.reproduces_paper is not None:
             lines.append(f"reproduces the paper: {'yes' if result.reproduces_paper else 'no'}")
-        lines.append(escape(metrics["platform_alpha_note"]))
+        lines.append(metrics["platform_alpha_note"])
     _emit(metrics, as_json, folder, lines)
 
 
@@ -402,7 +401,7 @@ def gear_calibration_command(
         lines.append(
             f"{key}: fit {r.fit.ratio:.5f} (95 % CI {ci[0]:.5f}-{ci[1]:.5f}), {reference}, R² {r.fit.r_squared:.6f}"
         )
-    lines.append(f"to store them: {escape(result.store_command)}")
+    lines.append(f"to store them: {result.store_command}")
     _emit(metrics, as_json, folder, lines)
 
 
@@ -462,7 +461,7 @@ def all_command(
             if refusal is not None:
                 skipped[name] = refusal
                 if not as_json:
-                    err.print(f"[bold]experiment {name}[/]: skipped on --backend {backend}: {escape(refusal)}")
+                    err.print(f"experiment {name}: skipped on --backend {backend}: {refusal}")
                 continue
         if "--backend" in accepted:
             cmd += ["--backend", backend]
@@ -470,7 +469,7 @@ def all_command(
             if value is not None and option in accepted:
                 cmd += [option, value]
         if not as_json:
-            err.print(f"[bold]experiment {name}[/] -> {escape(str(target))}")
+            err.print(f"experiment {name} -> {target}")
         done = subprocess.run(cmd, stdout=subprocess.PIPE, text=True, check=False)
         if done.returncode == 0:
             try:
@@ -501,6 +500,6 @@ def all_command(
             out.print(f"{name}: {'failed: ' + r['error'] if 'error' in r else 'ok'}")
         for name in skipped:
             out.print(f"{name}: skipped on --backend {backend}")
-        out.print(f"report: {escape(str(folder / 'report.md'))}")
+        out.print(f"report: {folder / 'report.md'}")
     if summary["failed"]:
         raise typer.Exit(1)

@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.markup import escape
 from rich.table import Table
 
 from magbot6d.commands.app import analyze_app, calibrate_app, out, user_errors
@@ -46,7 +45,7 @@ def gear_ratio_command(
     if as_json:
         sys.stdout.write(json.dumps(result) + "\n")
         return
-    table = Table(title=f"Gear ratios from {escape(str(data))}", title_justify="left")
+    table = Table(title=f"Gear ratios from {data}", title_justify="left")
     for column in ("axis", "ratio", "95 % CI", "R²", "intercept [deg]", "readings"):
         table.add_column(column, justify="right")
     for axis, fit in fits.items():
@@ -63,7 +62,7 @@ def gear_ratio_command(
         if fit.sign_flipped:
             out.print(f"warning: {fit.axis} slope is positive: the IMU axis or the mover numbering is reversed")
     if write:
-        out.print(f"written to {escape(str(plant))}")
+        out.print(f"written to {plant}")
     elif plant is not None:
         out.print("not written (add --write)")
 
@@ -84,9 +83,7 @@ def analyze_accuracy_command(
         return
     groups = {"all rows": result["overall"], **result.get("segments", {})}
     for title, metrics in groups.items():
-        table = Table(
-            title=f"{escape(str(log))}: {escape(title)} ({metrics['samples']['count']} rows)", title_justify="left"
-        )
+        table = Table(title=f"{log}: {title} ({metrics['samples']['count']} rows)", title_justify="left")
         for column in ("axis", "mean abs. error", "std", "max", "paper (single-axis)"):
             table.add_column(column, justify="right")
         for key, m in metrics.items():

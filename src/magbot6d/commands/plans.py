@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from magbot6d.commands.app import EXIT_USER_ERROR, app, err, out, user_errors
+from magbot6d.commands.app import EXIT_USER_ERROR, app, out, print_error, user_errors
 from magbot6d.commands.run import JsonOption, PlantOption
 
 
@@ -22,7 +22,6 @@ def check_command(
 ) -> None:
     """Check every row of a plan file with the guard every backend uses (exit 0 if it passes, 2 naming the first
     violation): limits, tiles, pairs of movers, MagBot poses."""
-    from rich.markup import escape
 
     from magbot6d.cell import Cell, Plan
     from magbot6d.config import load_plant
@@ -37,13 +36,13 @@ def check_command(
     except GuardViolation as exc:
         if as_json:
             typer.echo(json.dumps({"ok": False, "violation": _violation_json(exc)}, allow_nan=False))
-        err.print(f"[bold red]error:[/] {escape(str(exc))}")
+        print_error(str(exc))
         raise typer.Exit(EXIT_USER_ERROR) from None
     if as_json:
         typer.echo(json.dumps({"plan": str(plan_file), **summary.to_json()}, allow_nan=False))
         return
     out.print(
-        f"{escape(str(plan_file))}: passes the guard: {summary.rows} rows ({summary.duration:.3f} s at "
+        f"{plan_file}: passes the guard: {summary.rows} rows ({summary.duration:.3f} s at "
         f"{summary.period * 1e3:.4g} ms), {_count(summary.movers, 'mover')}, {_count(summary.magbots, 'MagBot')}"
     )
     if summary.min_clearance is not None and summary.min_clearance_between is not None:

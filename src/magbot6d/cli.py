@@ -132,7 +132,8 @@ def fk(
     y2: Annotated[float, typer.Argument(help="mover 2 y [mm]")],
     gamma2: Annotated[float, typer.Argument(help="mover 2 yaw [deg]")],
     z_mover: Annotated[
-        float | None, typer.Option("--z-mover", help="mover flight height [mm] (default: the plant's, 1 mm)")
+        float | None,
+        typer.Option("--z-mover", min=0.0, max=100.0, help="mover flight height [mm] (default: the plant's, 1 mm)"),
     ] = None,
     plant: PlantOption = None,
     as_json: JsonOption = False,
@@ -190,7 +191,7 @@ def workspace(
 def demo(
     out_dir: Annotated[Path | None, typer.Option("--out", help="Folder for the report (default runs/<time>).")] = None,
     runs: Annotated[Path, typer.Option("--runs", help="Parent of the timestamped run folders.")] = Path("runs"),
-    seed: Annotated[int, typer.Option("--seed", help="Simulation seed.")] = 0,
+    seed: Annotated[int, typer.Option("--seed", min=0, max=2**32 - 1, help="Simulation seed.")] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as one JSON object.")] = False,
 ) -> None:
     """The main job: the paper's three multi-axis motions on the simulated lab plant, with a report.

@@ -16,6 +16,7 @@ written.
 from __future__ import annotations
 
 import errno
+import math
 import os
 import sys
 import traceback
@@ -28,7 +29,7 @@ from typer import _click as click  # typer 0.29 carries its own click (pinned in
 from typer.core import TyperGroup
 
 from magbot6d import __version__
-from magbot6d.errors import Magbot6dError
+from magbot6d.errors import ConfigError, Magbot6dError
 
 EXIT_USER_ERROR = 2
 """Exit code for anything the user can fix: bad input, files, the machine (the same as a usage error)."""
@@ -85,8 +86,10 @@ def describe(exc: BaseException) -> str | None:
         return "; ".join([str(exc) or type(exc).__name__, *(f"note: {n}" for n in notes)])
     if isinstance(exc, typer.TyperException):  # a usage error: unknown option, a value of the wrong type
         context = getattr(exc, "ctx", None)
+        param_help = getattr(getattr(exc, "param", None), "help", None)  # says the unit: "Hold time per run, s."
+        what = f" ({param_help.rstrip('.')})" if isinstance(param_help, str) and param_help else ""
         hint = f"; see '{context.command_path} --help'" if isinstance(context, click.Context) else ""
-        return f"{exc.format_message().rstrip('.')}{hint}"
+        return f"{exc.format_message().rstrip('.')}{what}{hint}"
     if isinstance(exc, OSError):
         return describe_os_error(exc)
     if isinstance(exc, UnicodeError):
@@ -125,8 +128,49 @@ def fail(exc: BaseException, debug: bool) -> NoReturn:
 _PASS = (typer.Exit, typer.Abort)  # --help, --version, typer.Exit, Ctrl-C: click's own
 
 
+def _option_name(param: click.Parameter) -> str:
+    opts = [o for o in getattr(param, "opts", ()) if o.startswith("--")]
+    return opts[0] if opts else f"--{(param.name or '').replace('_', '-')}"
+
+
+def _finite_options(command: click.Command) -> None:
+    """Wrap ``command``'s callback so that a float option holding NaN or an infinity is refused by name.
+
+    Typer parses ``--duration inf`` as a float; a range on the option refuses it too, this covers every option
+    of every command (added later included) without one.
+    """
+    callback = command.callback
+    options = {
+        param.name: _option_name(param)
+        for param in command.params
+        if param.param_type_name == "option" and param.name is not None
+    }
+    if callback is None or not options or getattr(callback, "_finite_options", False):
+        return
+
+    def checked(*args: Any, **kwargs: Any) -> Any:
+        for name, value in kwargs.items():
+            if name in options and isinstance(value, float) and not math.isfinite(value):
+                raise ConfigError(f"{options[name]} is {value}; give a finite number (see --help for its unit)")
+        return callback(*args, **kwargs)
+
+    checked._finite_options = True  # type: ignore[attr-defined]
+    command.callback = checked
+
+
+def _walk(command: click.Command) -> None:
+    _finite_options(command)
+    for sub in getattr(command, "commands", {}).values():
+        _walk(sub)
+
+
 class BoundaryGroup(TyperGroup):
     """The root group: catches what any subcommand raises (and bad top-level usage) and reports it."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        for command in self.commands.values():
+            _walk(command)
 
     def make_context(
         self, info_name: str | None, args: list[str], parent: click.Context | None = None, **extra: Any

@@ -25,7 +25,9 @@ OutOption = Annotated[
     Path | None,
     typer.Option("--out", help="Folder for report.md, plots and metrics.json (default: runs/<name>-<UTC>)."),
 ]
-SeedOption = Annotated[int, typer.Option("--seed", help="Seed of the small random perturbations (placement noise).")]
+SeedOption = Annotated[
+    int, typer.Option("--seed", min=0, max=2**32 - 1, help="Seed of the small random perturbations (placement noise).")
+]
 JsonFlag = Annotated[bool, typer.Option("--json", help="Print one JSON object (the metrics) instead of a summary.")]
 QuietFlag = Annotated[bool, typer.Option("--quiet", "--no-progress", help="No progress lines on stderr.")]
 StationOption = Annotated[
@@ -156,12 +158,15 @@ def _progress(enabled: bool) -> Any:
 def docking(
     out_dir: OutOption = None,
     seed: SeedOption = 0,
-    trials: Annotated[int, typer.Option("--trials", min=1, help="Drop-offs and pick-ups each (paper: 10).")] = 10,
+    trials: Annotated[
+        int, typer.Option("--trials", min=1, max=1000, help="Drop-offs and pick-ups each (paper: 10).")
+    ] = 10,
     sweep_trials: Annotated[
         int | None,
         typer.Option(
             "--sweep-trials",
             min=0,
+            max=100,
             help="Trials per misplacement of the sweep (0: no sweep). Default 1 on sim; on ads only 0 (a person "
             "would have to move the station).",
             show_default=False,
@@ -266,7 +271,7 @@ def _print_docking(metrics: dict[str, Any], report: Path) -> None:
 def application(
     out_dir: OutOption = None,
     seed: SeedOption = 0,
-    trials: Annotated[int, typer.Option("--trials", min=1, help="Pick-and-deliver cycles (paper: 10).")] = 10,
+    trials: Annotated[int, typer.Option("--trials", min=1, max=1000, help="Pick-and-deliver cycles (paper: 10).")] = 10,
     as_json: JsonFlag = False,
     quiet: QuietFlag = False,
     backend: BackendOption = "sim",

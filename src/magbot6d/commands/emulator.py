@@ -52,11 +52,19 @@ def plc_emulator(
         typer.Option("--station", help="Add a docking station at X_MM,Y_MM,YAW_DEG (sim; see experiment docking)."),
     ] = None,
     imu: Annotated[bool, typer.Option("--imu/--no-imu", help="Serve the optional IMU symbol (sim model).")] = True,
-    imu_noise: Annotated[float, typer.Option("--imu-noise", help="IMU noise per sample, deg.")] = 0.01,
+    imu_noise: Annotated[
+        float, typer.Option("--imu-noise", min=0.0, max=10.0, help="IMU noise per sample, deg.")
+    ] = 0.01,
     wrench: Annotated[bool, typer.Option("--wrench/--no-wrench", help="Expose the controllers' wrenches.")] = True,
-    seconds: Annotated[float, typer.Option("--seconds", help="Serve this long, then stop (s).")] = 3600.0,
+    seconds: Annotated[
+        float,
+        typer.Option("--seconds", max=604800.0, help="Serve this long, then stop (s, at most a week)."),
+    ] = 3600.0,
     port: Annotated[
-        int, typer.Option("--port", help="TCP port on 127.0.0.1 (0: any free one); a fixed port fixes the net id too.")
+        int,
+        typer.Option(
+            "--port", min=0, max=65535, help="TCP port on 127.0.0.1 (0: any free one); a fixed port fixes the net id too."
+        ),
     ] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the connection as one JSON line, then serve.")] = False,
 ) -> None:

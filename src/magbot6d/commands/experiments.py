@@ -24,7 +24,7 @@ from magbot6d.commands.app import err, experiment_app, out, user_errors
 OutOption = Annotated[
     Path | None, typer.Option("--out", help="Output folder (default: runs/<study>-<UTC time>/).", show_default=False)
 ]
-SeedOption = Annotated[int, typer.Option("--seed", help="Random seed (noise, kicks, fit sets).")]
+SeedOption = Annotated[int, typer.Option("--seed", min=0, max=2**32 - 1, help="Random seed (noise, kicks, fit sets).")]
 BackendOption = Annotated[
     str, typer.Option("--backend", help="Where the study runs: sim, or ads (a real TwinCAT machine; see docs).")
 ]
@@ -146,13 +146,17 @@ def control_params_command(
     backend: BackendOption = "sim",
     as_json: JsonOut = False,
     plant: PlantOpt = None,
-    duration: Annotated[float, typer.Option("--duration", help="Hold time per run, s.")] = 4.0,
+    duration: Annotated[
+        float, typer.Option("--duration", min=0.1, max=600.0, help="Hold time per run, s (0.1-600).")
+    ] = 4.0,
     progress: ProgressOpt = True,
     plc: PlcOption = None,
     ip: IpOption = None,
     param_set: Annotated[
         int | None,
-        typer.Option("--set", help="--backend ads: the parameter set configured in the XPlanar driver (reported)."),
+        typer.Option(
+            "--set", min=0, max=99, help="--backend ads: the parameter set configured in the XPlanar driver (reported)."
+        ),
     ] = None,
 ) -> None:
     """Parameter set 0 vs 2 with 1 kg (and set 1 empty): mover 1 alpha torque and the oscillation detector, the
@@ -220,7 +224,10 @@ def payload_command(
     as_json: JsonOut = False,
     plant: PlantOpt = None,
     train: Annotated[
-        int | None, typer.Option("--train", help="Runs in the estimator's fit set (default 40).", show_default=False)
+        int | None,
+        typer.Option(
+            "--train", min=2, max=10000, help="Runs in the estimator's fit set (default 40).", show_default=False
+        ),
     ] = None,
     quick: Annotated[
         bool | None, typer.Option("--quick", help="Smaller fit and test sets (smoke test).", show_default=False)
@@ -229,17 +236,25 @@ def payload_command(
     plc: PlcOption = None,
     ip: IpOption = None,
     mass: Annotated[
-        float | None, typer.Option("--mass", help="--backend ads: the payload you place, kg (default 0.5).")
+        float | None,
+        typer.Option("--mass", min=0.001, max=10.0, help="--backend ads: the payload you place, kg (default 0.5)."),
     ] = None,
     grid_spacing: Annotated[
         float | None,
-        typer.Option("--grid-spacing", help="--backend ads: spacing of the grid on your platform, mm (default 60)."),
+        typer.Option(
+            "--grid-spacing",
+            min=1.0,
+            max=500.0,
+            help="--backend ads: spacing of the grid on your platform, mm (default 60).",
+        ),
     ] = None,
     hold: Annotated[
-        float | None, typer.Option("--hold", help="--backend ads: hold per placement, s (default 3).")
+        float | None,
+        typer.Option("--hold", min=0.1, max=600.0, help="--backend ads: hold per placement, s (default 3)."),
     ] = None,
     settle: Annotated[
-        float | None, typer.Option("--settle", help="--backend ads: start of each hold left out, s (default 1).")
+        float | None,
+        typer.Option("--settle", min=0.0, max=600.0, help="--backend ads: start of each hold left out, s (default 1)."),
     ] = None,
 ) -> None:
     """0.5 kg on a 3 x 3 grid: Delta_F (Eq. 8), PCA, and a position/mass estimator from the movers' wrenches;
@@ -334,7 +349,8 @@ def gear_calibration_command(
         ),
     ] = None,
     approach: Annotated[
-        float, typer.Option("--approach", help="Pre-travel before the first reading, deg (takes up play).")
+        float,
+        typer.Option("--approach", min=0.0, max=90.0, help="Pre-travel before the first reading, deg (takes up play)."),
     ] = 20.0,
     progress: ProgressOpt = True,
     plc: PlcOption = None,
@@ -348,7 +364,7 @@ def gear_calibration_command(
         ),
     ] = None,
     dwell: Annotated[
-        float | None, typer.Option("--dwell", help="Dwell after each turn before reading, s (0.5).")
+        float | None, typer.Option("--dwell", min=0.0, max=60.0, help="Dwell after each turn before reading, s (0.5).")
     ] = None,
     quick: Annotated[
         bool | None,

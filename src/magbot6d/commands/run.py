@@ -62,7 +62,7 @@ def run_command(
             help="Folder for plan.npz, record.npz, record.csv, metrics.json (default runs/run-<MOTION>-<UTC time>/).",
         ),
     ] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Simulation seed.")] = 0,
+    seed: Annotated[int, typer.Option("--seed", min=0, max=2**32 - 1, help="Simulation seed.")] = 0,
     as_json: JsonOption = False,
 ) -> None:
     """Run a motion or a plan file on a backend through the guard; record set and actual values of every cycle.
@@ -271,7 +271,9 @@ def doctor(
     plc: PlcOption = None,
     ip: IpOption = None,
     plant: PlantOption = None,
-    timeout: Annotated[float, typer.Option("--timeout", help="Give up after this many seconds.")] = 3.0,
+    timeout: Annotated[
+        float, typer.Option("--timeout", min=0.001, max=600.0, help="Give up after this many seconds (at most 600).")
+    ] = 3.0,
     as_json: JsonOption = False,
 ) -> None:
     """Check a real machine: connection, symbol map and PLC program version (exit 1 if anything is wrong)."""
@@ -295,8 +297,11 @@ def doctor(
 @user_errors
 def render(
     out_dir: Annotated[Path, typer.Option("--out", help="Folder for the MP4 (or GIF) and the PNG.")] = Path("runs"),
-    seconds: Annotated[float, typer.Option("--seconds", help="Simulated seconds of the circle motion.")] = 4.0,
-    fps: Annotated[int, typer.Option("--fps", help="Frames per second.")] = 30,
+    seconds: Annotated[
+        float,
+        typer.Option("--seconds", min=0.001, max=120.0, help="Simulated seconds of the circle motion (at most 120)."),
+    ] = 4.0,
+    fps: Annotated[int, typer.Option("--fps", min=1, max=120, help="Frames per second.")] = 30,
     as_json: JsonOption = False,
 ) -> None:
     """Render the simulated circle-plus-sine-z motion headless (MUJOCO_GL=egl) to a video and a snapshot."""

@@ -249,6 +249,8 @@ def test_scalar_mover_rates_check_the_pose_and_the_rates() -> None:
     with pytest.raises(OutOfWorkspace, match="6 numbers"):
         kin.mover_rates((0.48, 0.36, 0.25, 0.0, 0.0, 0.0), zero, ("a",) * 6)  # type: ignore[arg-type]
     with pytest.raises(OutOfWorkspace, match="link rise"):
+        kin.mover_rates((0.48, 0.36, 0.28, 0.0, 0.0, 0.0), zero, zero, flight_height=0.4)
+    with pytest.raises(OutOfWorkspace, match="below the tiles"):  # a mover never flies below the tiles
         kin.mover_rates((0.48, 0.36, 0.28, 0.0, 0.0, 0.0), zero, zero, flight_height=-0.2)
 
 

@@ -33,6 +33,7 @@ from magbot6d.limits import _TWO_PI as _TWO_PI
 from magbot6d.limits import AXES as AXES
 from magbot6d.limits import DEFAULT_GEOMETRY as DEFAULT_GEOMETRY
 from magbot6d.limits import MEASUREMENT_TOLERANCE as MEASUREMENT_TOLERANCE
+from magbot6d.limits import POSITION_LIMIT as POSITION_LIMIT
 from magbot6d.limits import _as_floats as _as_floats
 from magbot6d.limits import _as_pose_array as _as_pose_array
 from magbot6d.limits import _finite_movers as _finite_movers
@@ -155,8 +156,8 @@ class Kinematics:
                 and -self._a_hi <= alpha <= self._a_hi
                 and -self._b_hi <= beta <= self._b_hi
                 and -self._g_hi <= gamma <= self._g_hi
-                and -math.inf < x < math.inf
-                and -math.inf < y < math.inf
+                and -POSITION_LIMIT <= x <= POSITION_LIMIT
+                and -POSITION_LIMIT <= y <= POSITION_LIMIT
             )
         except (TypeError, ValueError):
             in_limits = False
@@ -179,11 +180,11 @@ class Kinematics:
             x2, y2, g2 = mover2
             # Chained comparisons are False for NaN and inf (and raise TypeError for non-numbers).
             finite = (
-                -math.inf < x1 < math.inf
-                and -math.inf < y1 < math.inf
+                -POSITION_LIMIT <= x1 <= POSITION_LIMIT
+                and -POSITION_LIMIT <= y1 <= POSITION_LIMIT
                 and -math.inf < g1 < math.inf
-                and -math.inf < x2 < math.inf
-                and -math.inf < y2 < math.inf
+                and -POSITION_LIMIT <= x2 <= POSITION_LIMIT
+                and -POSITION_LIMIT <= y2 <= POSITION_LIMIT
                 and -math.inf < g2 < math.inf
             )
         except (TypeError, ValueError):

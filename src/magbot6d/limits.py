@@ -18,12 +18,17 @@ from numpy.typing import ArrayLike, NDArray
 from magbot6d.errors import OutOfWorkspace
 from magbot6d.geometry import PlatformGeometry
 
-__all__ = ["AXES", "DEFAULT_GEOMETRY", "MEASUREMENT_TOLERANCE", "check_platform_limits"]
+__all__ = ["AXES", "DEFAULT_GEOMETRY", "MEASUREMENT_TOLERANCE", "POSITION_LIMIT", "check_platform_limits"]
 
 FloatArray = NDArray[np.float64]
 
 _TOLERANCE = 1e-12
 """Slack on limit checks so that a pose exactly on a bound, after float round-off, is accepted."""
+
+POSITION_LIMIT = 100.0
+"""Largest |x| and |y| of a platform or mover position, m: no tile layout is that large (the plant loader allows
+at most 100 x 100 tiles), and far beyond it double precision loses the millimetres (at 1e14 m one ulp is 16 mm,
+so a mover distance there is meaningless)."""
 
 MEASUREMENT_TOLERANCE = 1e-5
 """Slack for forward kinematics of measured mover poses: 0.01 mm / 0.0006 deg (sensor noise at the bounds)."""
@@ -58,7 +63,10 @@ def check_platform_limits(
     for name, value in zip(AXES, pose, strict=True):
         if not math.isfinite(value):
             raise OutOfWorkspace(f"platform {name}", f"platform {name} is {value}; give a finite number")
-    _x, _y, z, alpha, beta, gamma = pose
+    x, y, z, alpha, beta, gamma = pose
+    for name, value in (("x", x), ("y", y)):
+        if abs(value) > POSITION_LIMIT:
+            raise _position_error(f"platform {name}", value)
     g = geometry
     if not g.z_min - tolerance <= z <= g.z_max + tolerance:
         raise _limit_error(
@@ -75,6 +83,16 @@ def check_platform_limits(
         raise _limit_error("platform beta", beta, -g.beta_max, g.beta_max, "rad", "reduce the tilt about y")
     if abs(gamma) > g.gamma_max + tolerance:
         raise _limit_error("platform gamma", gamma, -g.gamma_max, g.gamma_max, "rad", "unwind gamma towards 0")
+
+
+def _position_error(name: str, value: float) -> OutOfWorkspace:
+    return OutOfWorkspace(
+        name,
+        f"{name} = {value * 1e3:.6g} mm is beyond +-{POSITION_LIMIT * 1e3:.0f} mm, larger than any tile layout",
+        value=value,
+        bound=math.copysign(POSITION_LIMIT, value),
+        hint=f"give {name.split()[-1]} within +-{POSITION_LIMIT * 1e3:.0f} mm",
+    )
 
 
 _TWO_PI = 2.0 * math.pi
@@ -108,6 +126,14 @@ def _flight_height(value: float) -> float:
         z_m = math.nan
     if not math.isfinite(z_m):
         raise OutOfWorkspace("flight height", f"flight height is {value!r}; give a finite number of metres")
+    if z_m < 0.0:
+        raise OutOfWorkspace(
+            "flight height",
+            f"flight height = {z_m * 1e3:.3f} mm is below the tiles; a mover flies at 0 mm or above",
+            value=z_m,
+            bound=0.0,
+            hint="give a flight height >= 0 mm (XPlanar movers: 1-5 mm)",
+        )
     return z_m
 
 
@@ -123,6 +149,8 @@ def _finite_movers(mover1: Sequence[float], mover2: Sequence[float]) -> tuple[fl
     for name, value in zip(names, values, strict=True):
         if not math.isfinite(value):
             raise OutOfWorkspace(name, f"{name} is {value}; give a finite number")
+        if not name.endswith("gamma") and abs(value) > POSITION_LIMIT:
+            raise _position_error(name, value)
     return values
 
 

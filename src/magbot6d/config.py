@@ -298,6 +298,20 @@ def _in_user_units(message: str) -> str:
     return message
 
 
+def read_text_file(path: Path, what: str) -> str:
+    """The UTF-8 text of a file the user gave; a directory, an unreadable or a binary file raise ConfigError."""
+    if path.is_dir():
+        raise ConfigError(f"{what} {path} is a directory; give a file")
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{what} {path} is not UTF-8 text (byte {exc.start}: {exc.reason}); give a text file saved as UTF-8"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(f"{what} {path} cannot be read: {exc.strerror or exc}") from None
+
+
 def bundled_plants() -> list[str]:
     """Names of the plant descriptions shipped with magbot6d (usable as ``load_plant(name)``)."""
     data = resources.files("magbot6d") / "data"
@@ -308,8 +322,10 @@ def _resolve(path_or_name: str | os.PathLike[str]) -> tuple[str, str]:
     """(source label, TOML text) for a file path or a bundled name."""
     text_path = os.fspath(path_or_name)
     path = Path(text_path)
+    if path.is_dir():
+        raise ConfigError(f"plant file {text_path} is a directory; give a .toml file (or 'lab')")
     if path.is_file():
-        return str(path), path.read_text(encoding="utf-8")
+        return str(path), read_text_file(path, "plant file")
     if os.sep not in text_path and "/" not in text_path and not text_path.endswith(".toml"):
         resource = resources.files("magbot6d") / "data" / f"{text_path}.toml"
         if resource.is_file():

@@ -15,6 +15,16 @@ from dataclasses import dataclass, field
 
 from magbot6d.errors import ConfigError
 
+GEAR_RATIO_RANGE = (0.01, 1.0)
+"""Plausible gear ratios s_a, s_b (platform deg per mover deg): the paper's are 0.119 and 0.131; below 0.01 a
+tilt needs more than 25 mover turns, above 1 the platform would tilt faster than the mover turns."""
+
+TILES_MAX = 100
+"""Most tiles along x or y of a layout (a 100 x 100 layout of 240 mm tiles spans 24 m)."""
+
+TILE_SIZE_RANGE = (0.05, 1.0)
+"""Plausible tile edge length, m (XPlanar APS4322: 240 mm)."""
+
 
 def _require_positive(owner: str, **values: float) -> None:
     for name, value in values.items():
@@ -76,6 +86,13 @@ class PlatformGeometry:
             mass=self.mass,
             parallelogram_offset=self.parallelogram_offset,
         )
+        low, high = GEAR_RATIO_RANGE
+        for name, ratio in (("gear_ratio_alpha", self.gear_ratio_alpha), ("gear_ratio_beta", self.gear_ratio_beta)):
+            if not low <= ratio <= high:
+                raise ConfigError(
+                    f"PlatformGeometry.{name} = {ratio!r} is outside the plausible {low}-{high} (platform deg per "
+                    "mover deg; the paper's MagBot: 0.119 and 0.131); calibrate it with `magbot6d calibrate gear-ratio`"
+                )
         if self.z_min >= self.z_max:
             raise ConfigError(f"PlatformGeometry.z_min ({self.z_min} m) must be below z_max ({self.z_max} m)")
         for name, z in (("z_min", self.z_min), ("z_max", self.z_max)):
@@ -220,7 +237,17 @@ class TileLayout:
     def __post_init__(self) -> None:
         if not (isinstance(self.columns, int) and isinstance(self.rows, int)) or self.columns < 1 or self.rows < 1:
             raise ConfigError(f"TileLayout needs at least 1 x 1 tiles, got {self.columns!r} x {self.rows!r}")
+        if self.columns > TILES_MAX or self.rows > TILES_MAX:
+            raise ConfigError(
+                f"TileLayout of {self.columns} x {self.rows} tiles is larger than {TILES_MAX} x {TILES_MAX}; "
+                "describe the tiles the movers fly over"
+            )
         _require_positive("TileLayout", tile_size=self.tile_size, rotation_tolerance=self.rotation_tolerance)
+        low, high = TILE_SIZE_RANGE
+        if not low <= self.tile_size <= high:
+            raise ConfigError(
+                f"TileLayout.tile_size = {self.tile_size} m is outside the plausible {low} m-{high} m (XPlanar: 0.24 m)"
+            )
         for cell in self.holes:
             col, row = cell
             if not (0 <= col < self.columns and 0 <= row < self.rows):
@@ -286,6 +313,17 @@ class Plant:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.mover_clearance) and self.mover_clearance >= 0.0):
             raise ConfigError(f"Plant.mover_clearance must be >= 0 m, got {self.mover_clearance!r}")
+        narrow, wide = sorted((self.mover.size_x, self.mover.size_y))
+        if self.tiles.tile_size < narrow:
+            raise ConfigError(
+                f"TileLayout.tile_size = {self.tiles.tile_size} m is smaller than the mover "
+                f"({self.mover.size_x} m x {self.mover.size_y} m); check tile_size and the mover's size"
+            )
+        if max(self.tiles.width, self.tiles.depth) < wide:
+            raise ConfigError(
+                f"the tile layout ({self.tiles.width} m x {self.tiles.depth} m) cannot hold one mover "
+                f"({self.mover.size_x} m x {self.mover.size_y} m); add tiles"
+            )
         if not (self.mover.flight_height_min <= self.platform.flight_height <= self.mover.flight_height_max):
             raise ConfigError(
                 f"platform flight height {self.platform.flight_height * 1e3:.2f} mm is outside the mover's "

@@ -42,7 +42,9 @@ The ``[ads]`` table (every key optional; the defaults below match the shipped PL
 
 from __future__ import annotations
 
+import ipaddress
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -338,6 +340,10 @@ class AdsConfig:
         size = self.layout.setpoint_size  # also checks movers
         if self.max_request_bytes < size + 64:
             raise ConfigError(f"[ads] max_request_bytes must hold one setpoint ({size} bytes) and headers")
+        if not 1 <= self.port <= 65535:
+            raise ConfigError(f"[ads] port must be 1-65535 (TwinCAT 3 PLC 1: 851), got {self.port}")
+        if self.ip is not None:
+            check_address(self.ip, "[ads] ip")
         if self.ams_net_id is not None:
             check_net_id(self.ams_net_id, "[ads] ams_net_id")
         if self.local_net_id is not None:
@@ -439,6 +445,28 @@ def check_net_id(net_id: str, what: str = "AMS net id") -> str:
     return net_id
 
 
+_HOSTNAME = re.compile(
+    r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$"
+)
+
+
+def check_address(address: str, what: str = "--ip") -> str:
+    """``address`` if it is an IPv4 address or a host name, optionally ``:port`` (1-65535); else ConfigError."""
+    host, sep, port = address.strip().rpartition(":") if ":" in address else (address.strip(), "", "")
+    if sep and not (port.isdigit() and 1 <= int(port) <= 65535):
+        raise ConfigError(f"{what} {address!r}: the port after ':' must be 1-65535, e.g. 192.168.0.10:48898")
+    try:
+        ipaddress.IPv4Address(host)
+        return address
+    except ValueError:
+        pass
+    if host.replace(".", "").isdigit() or not _HOSTNAME.match(host):
+        raise ConfigError(
+            f"{what} {address!r} is not an IP address or host name; give e.g. 192.168.0.10 (optionally :port)"
+        )
+    return address
+
+
 def ads_config_from_dict(table: dict[str, Any], source: str = "[ads]") -> AdsConfig:
     """Build an AdsConfig from a parsed ``[ads]`` table; unknown keys and wrong types raise ConfigError."""
     if not isinstance(table, dict):
@@ -456,7 +484,11 @@ def ads_config_from_dict(table: dict[str, Any], source: str = "[ads]") -> AdsCon
             values[key] = value
         else:
             values[key] = value
-    return AdsConfig(**values)
+    try:
+        return AdsConfig(**values)
+    except ConfigError as exc:  # name the file: "lab.toml: [ads] port must be ..."
+        file = source.removesuffix("[ads]").rstrip(": ")
+        raise ConfigError(f"{file}: {exc}" if file else str(exc)) from None
 
 
 def _symbols_from_dict(table: Any, source: str) -> AdsSymbols:
@@ -484,8 +516,12 @@ def load_ads_config(path: str | Path | None) -> AdsConfig:
             f"not {type(path).__name__}"
         )
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"plant file {p} is a directory; give a .toml file (or 'lab')")
     if p.is_file():
-        source, text = str(p), p.read_text(encoding="utf-8")
+        from magbot6d.config import read_text_file
+
+        source, text = str(p), read_text_file(p, "plant file")
     elif "/" not in str(path) and not str(path).endswith(".toml"):
         resource = resources.files("magbot6d") / "data" / f"{path}.toml"
         if not resource.is_file():

@@ -28,6 +28,16 @@ BACKEND_NAMES = ("sim", "ads")
 """Backends that can be opened by name."""
 
 
+def check_machine_address(plc: str | None, ip: str | None) -> None:
+    """Refuse a malformed ``--plc`` (AMS net id) or ``--ip`` (address[:port]) before anything connects."""
+    from magbot6d.backends.ads_config import check_address, check_net_id
+
+    if plc is not None:
+        check_net_id(plc, "--plc")
+    if ip is not None:
+        check_address(ip, "--ip")
+
+
 def open_backend(
     name: str,
     *,
@@ -97,6 +107,7 @@ def open_backend(
         simulation.reset(None if start_pose is None else tuple(start_pose))
         return SimBackend(simulation, cycle_period=cycle_period, wrench_feedforward=wrench_feedforward)
     if name == "ads":
+        check_machine_address(plc, ip)  # before anything connects
         try:
             from magbot6d.backends.ads import open_ads_backend
         except ImportError as exc:  # pragma: no cover - depends on the installed extras

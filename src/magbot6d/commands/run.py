@@ -282,6 +282,9 @@ def doctor(
     if not (math.isfinite(timeout) and timeout > 0.0):
         raise ConfigError(f"--timeout must be a positive number of seconds, got {timeout}")
     from magbot6d.backends.doctor import doctor as run_doctor
+    from magbot6d.backends.factory import check_machine_address
+
+    check_machine_address(plc, ip)
     from magbot6d.commands.experiments import plant_path
 
     report = run_doctor(plc, ip, plant=plant_path(plant), timeout_s=timeout)

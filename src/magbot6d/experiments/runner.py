@@ -13,7 +13,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from magbot6d.backends.factory import BACKEND_NAMES
+from magbot6d.backends.factory import BACKEND_NAMES, check_machine_address
 from magbot6d.errors import ConfigError
 
 BACKENDS = BACKEND_NAMES
@@ -83,6 +83,7 @@ def check_backend(name: str, study: str, plc: str | None = None, ip: str | None 
         refusal = ads_refusal(study)
         if refusal is not None:
             raise ConfigError(refusal)
+        check_machine_address(plc, ip)  # before the study opens the machine
         return name
     raise ConfigError(f"unknown backend {name!r}; choose one of {', '.join(BACKENDS)}")
 

@@ -11,14 +11,14 @@ CSV format (the platform columns of :data:`magbot6d.motion.run.CSV_COLUMNS`, so 
 * ``segment`` (optional): a label per row (e.g. ``sweep x 0``); the table is then also given per label;
 * other columns are ignored.
 
-Every row must hold a number in every evaluated column; blank lines are skipped. Errors name the file, line
-and column, and say what to change (missing pair, wrong unit such as ``x_set_m``, empty or non-numeric cells,
-a file without data rows).
+Every row must hold a number in every evaluated column; blank lines are skipped; the general rules of
+:mod:`magbot6d.csv_table` apply (no duplicated column, no row longer than the header, increasing ``time_s``).
+Errors name the file, line and column, and say what to change (missing pair, wrong unit such as ``x_set_m``,
+empty or non-numeric cells, a file without data rows).
 """
 
 from __future__ import annotations
 
-import csv
 import math
 import re
 from pathlib import Path
@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from magbot6d.csv_table import read_csv_table
 from magbot6d.errors import ConfigError
 from magbot6d.experiments.tracking import tracking_errors
 from magbot6d.kinematics import AXES
@@ -39,16 +40,8 @@ _COLUMN_RE = re.compile(r"^(x|y|z|alpha|beta|gamma)_(set|meas)_([A-Za-z]+)$")
 def read_accuracy_log(path: Path) -> dict[str, Any]:
     """Parse a log (format in the module docstring). Returns ``{"axes", "set", "meas", "segments", "rows"}``
     with ``set`` and ``meas`` as (N, 6) SI arrays (NaN for axes not in the file)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such log file")
-    with path.open(newline="", encoding="utf-8-sig") as handle:
-        numbered = [(i, line) for i, line in enumerate(handle, start=1) if not line.lstrip().startswith("#")]
-    numbered = [(i, line) for i, line in numbered if line.strip()]
-    if not numbered:
-        raise ConfigError(f"{path}: the file is empty (no header, no data)")
-    header_line, header_text = numbered[0]
-    header = [h.strip() for h in next(csv.reader([header_text]))]
+    table = read_csv_table(path, "log file")
+    path, header_line, header = table.path, table.header_line, table.header
     columns: dict[tuple[str, str], int] = {}
     for j, name in enumerate(header):
         match = _COLUMN_RE.match(name)
@@ -76,8 +69,7 @@ def read_accuracy_log(path: Path) -> dict[str, Any]:
             f"(found: {', '.join(header) or 'nothing'})"
         )
     segment_col = header.index("segment") if "segment" in header else None
-    rows = list(csv.reader(line for _, line in numbered[1:]))
-    lines = [i for i, _ in numbered[1:]]
+    rows, lines = table.rows, table.lines
     if not rows:
         raise ConfigError(f"{path}: the header has no data rows below it")
     n = len(rows)
@@ -89,7 +81,7 @@ def read_accuracy_log(path: Path) -> dict[str, Any]:
             for kind, target in (("set", set_pose), ("meas", meas)):
                 j = columns[(axis, kind)]
                 name = header[j]
-                cell = row[j].strip() if j < len(row) else ""
+                cell = row[j]
                 if cell == "":
                     raise ConfigError(
                         f"{path}:{line}: {name} is empty; every row needs a value in every set/meas column "
@@ -103,7 +95,7 @@ def read_accuracy_log(path: Path) -> dict[str, Any]:
                     raise ConfigError(f"{path}:{line}: {name} = {cell!r} is not finite")
                 target[r, AXES.index(axis)] = value * _SCALE[UNITS[axis]]
         if segment_col is not None:
-            segments.append(row[segment_col].strip() if segment_col < len(row) else "")
+            segments.append(row[segment_col])
     if "z" in axes and np.nanmax(np.abs(set_pose[:, 2])) < 1e-3 * 5.0:
         raise ConfigError(
             f"{path}: z_set_mm never exceeds 5 mm, but a MagBot platform stands 205-280 mm high: the values look "

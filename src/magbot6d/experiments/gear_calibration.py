@@ -43,6 +43,7 @@ from scipy import stats
 
 from magbot6d.cell.backend import BackendWrapper
 from magbot6d.cell.capabilities import TiltReading, TiltSensor
+from magbot6d.csv_table import read_csv_table
 from magbot6d.errors import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -114,6 +115,11 @@ def fit_gear_ratio(mover_deg: Sequence[float], tilt_deg: Sequence[float], axis: 
         raise ConfigError(
             f"{axis}: every reading has the same mover rotation; turn the mover in steps (e.g. 0-130 deg)"
         )
+    if np.ptp(y) == 0.0:
+        raise ConfigError(
+            f"{axis}: the tilt reads {y[0]:g} deg at every mover rotation, so no gear ratio follows (it would be 0, "
+            "its R² undefined); check that the IMU is on the platform and that this mover turns the gear"
+        )
     result = stats.linregress(x, y)
     slope = float(result.slope)
     t_crit = float(stats.t.ppf(0.975, x.size - 2))
@@ -134,38 +140,34 @@ def fit_gear_ratio(mover_deg: Sequence[float], tilt_deg: Sequence[float], axis: 
 
 def read_calibration_csv(path: Path) -> dict[str, tuple[list[float], list[float]]]:
     """Readings per axis from a calibration CSV (format in the module docstring); clear errors when malformed."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such calibration file")
+    table = read_csv_table(path, "calibration file")
+    path, header = table.path, table.header
+    missing = [name for name in REQUIRED_COLUMNS if name not in header]
+    if missing:
+        raise ConfigError(
+            f"{path}: missing column(s) {', '.join(missing)}; the header must hold {', '.join(REQUIRED_COLUMNS)}"
+            f" (found {', '.join(header) or 'no header'})"
+        )
     readings: dict[str, tuple[list[float], list[float]]] = {}
-    with path.open(newline="") as handle:
-        reader = csv.DictReader(handle)
-        header = [name.strip() for name in (reader.fieldnames or [])]
-        missing = [name for name in REQUIRED_COLUMNS if name not in header]
-        if missing:
+    for line, cells in zip(table.lines, table.rows, strict=True):
+        row = dict(zip(header, cells, strict=True))
+        if not any(row.values()):
+            continue
+        axis = row["axis"].lower()
+        if axis not in AXES:
+            raise ConfigError(f"{path}:{line}: axis {row['axis']!r} is not one of {', '.join(AXES)}")
+        try:
+            mover, tilt = float(row["mover_deg"]), float(row["tilt_deg"])
+        except ValueError:
             raise ConfigError(
-                f"{path}: missing column(s) {', '.join(missing)}; the header must hold {', '.join(REQUIRED_COLUMNS)}"
-                f" (found {', '.join(header) or 'no header'})"
-            )
-        for line, raw in enumerate(reader, start=2):
-            row = {(k or "").strip(): (v or "").strip() for k, v in raw.items()}
-            if not any(row.values()):
-                continue
-            axis = row["axis"].lower()
-            if axis not in AXES:
-                raise ConfigError(f"{path}:{line}: axis {row['axis']!r} is not one of {', '.join(AXES)}")
-            try:
-                mover, tilt = float(row["mover_deg"]), float(row["tilt_deg"])
-            except ValueError:
-                raise ConfigError(
-                    f"{path}:{line}: mover_deg and tilt_deg must be numbers in degrees, got "
-                    f"{row['mover_deg']!r}, {row['tilt_deg']!r}"
-                ) from None
-            if not (math.isfinite(mover) and math.isfinite(tilt)):
-                raise ConfigError(f"{path}:{line}: readings must be finite")
-            xs, ys = readings.setdefault(axis, ([], []))
-            xs.append(mover)
-            ys.append(tilt)
+                f"{path}:{line}: mover_deg and tilt_deg must be numbers in degrees, got "
+                f"{row['mover_deg']!r}, {row['tilt_deg']!r}"
+            ) from None
+        if not (math.isfinite(mover) and math.isfinite(tilt)):
+            raise ConfigError(f"{path}:{line}: readings must be finite")
+        xs, ys = readings.setdefault(axis, ([], []))
+        xs.append(mover)
+        ys.append(tilt)
     if not readings:
         raise ConfigError(f"{path}: no readings (the file has a header but no data rows)")
     return readings

@@ -243,22 +243,20 @@ class RunRecord:
 
     @classmethod
     def _load_csv(cls, path: Path) -> RunRecord:
+        from magbot6d.csv_table import read_csv_table
+
         info: dict[str, object] = {}
-        with path.open(newline="") as handle:
-            lines = [line for line in handle]
-        body = []
-        for line in lines:
+        table = read_csv_table(path, "run record")
+        for line in table.comments:
             if line.startswith("# magbot6d run record:"):
-                info = json.loads(line.split(":", 1)[1])
-            elif not line.startswith("#"):
-                body.append(line)
-        reader = csv.reader(body)
-        header = next(reader)
-        rows = list(reader)
+                try:
+                    info = json.loads(line.split(":", 1)[1])
+                except json.JSONDecodeError:
+                    raise ConfigError(f"{path}: the '# magbot6d run record:' line is not JSON; restore it") from None
+        header, rows = table.header, table.rows
         missing = [c for c in CSV_COLUMNS if c not in header]
         if missing:
             raise ConfigError(f"{path}: not a magbot6d run CSV; missing columns {', '.join(missing[:5])}")
-        position = {name: header.index(name) for name in header}
         n = len(rows)
         arrays = {
             "time": np.zeros(n),
@@ -272,8 +270,7 @@ class RunRecord:
             "mover_wrench": np.zeros((n, 2, 6)),
         }
         for column, attr, index, scale in _csv_columns():
-            j = position[column]
-            values = np.array([float(r[j]) if r[j] != "" else math.nan for r in rows])
+            values = np.array(table.numbers(column, allow_empty=True))
             arrays[attr][(slice(None), *index)] = values / scale  # type: ignore[index]
         if not info:
             info = {"name": path.stem}

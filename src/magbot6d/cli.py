@@ -9,7 +9,6 @@ traceback.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Annotated, Any
@@ -27,6 +26,7 @@ from magbot6d.commands.app import err as err
 from magbot6d.commands.app import experiment_app as experiment_app
 from magbot6d.commands.app import out as out
 from magbot6d.commands.app import user_errors as user_errors
+from magbot6d.files import json_text
 from magbot6d.geometry import Plant
 from magbot6d.kinematics import MoverPose, PlatformPose
 
@@ -117,7 +117,7 @@ def ik(
     pose = (x / _MM, y / _MM, z / _MM, alpha / _DEG, beta / _DEG, gamma / _DEG)
     movers = movers_to_mm_deg(*check_pose(pose, loaded))
     if as_json:
-        print(json.dumps(movers))
+        print(json_text(movers))
     else:
         _print_ik((x, y, z, alpha, beta, gamma), movers, _checked(loaded))
 
@@ -147,7 +147,7 @@ def fk(
     flight_height = None if z_mover is None else z_mover / _MM
     pose = platform_to_mm_deg(check_mover_poses(mover1, mover2, loaded, flight_height))
     if as_json:
-        print(json.dumps(pose))
+        print(json_text(pose))
         return
     table = Table(title="Forward kinematics: platform pose", title_justify="left")
     for column in ("x [mm]", "y [mm]", "z [mm]", "alpha [deg]", "beta [deg]", "gamma [deg]"):
@@ -173,7 +173,7 @@ def workspace(
     path = plot_workspace(loaded, out_file)
     summary["plot"] = str(path)
     if as_json:
-        print(json.dumps(summary))
+        print(json_text(summary))
         return
     table = Table(title=f"Workspace on plant '{loaded.name}', tiles {summary['tiles']}", title_justify="left")
     table.add_column("quantity")
@@ -203,7 +203,7 @@ def demo(
 
     result = run_demo(out_dir, seed=seed, progress=True, echo=not as_json, runs=runs)
     if as_json:
-        typer.echo(json.dumps(result))
+        typer.echo(json_text(result))
 
 
 def _register_command_modules() -> None:

@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 import tomli_w
 
 from magbot6d.errors import ConfigError
+from magbot6d.files import atomic_write_text, read_text_file
 from magbot6d.geometry import MoverSpec, Plant, PlatformGeometry, TileLayout
 
 if TYPE_CHECKING:
@@ -298,20 +299,6 @@ def _in_user_units(message: str) -> str:
     return message
 
 
-def read_text_file(path: Path, what: str) -> str:
-    """The UTF-8 text of a file the user gave; a directory, an unreadable or a binary file raise ConfigError."""
-    if path.is_dir():
-        raise ConfigError(f"{what} {path} is a directory; give a file")
-    try:
-        return path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(
-            f"{what} {path} is not UTF-8 text (byte {exc.start}: {exc.reason}); give a text file saved as UTF-8"
-        ) from None
-    except OSError as exc:
-        raise ConfigError(f"{what} {path} cannot be read: {exc.strerror or exc}") from None
-
-
 def bundled_plants() -> list[str]:
     """Names of the plant descriptions shipped with magbot6d (usable as ``load_plant(name)``)."""
     data = resources.files("magbot6d") / "data"
@@ -371,7 +358,7 @@ def save_plant(plant: Plant, path: str | os.PathLike[str]) -> Path:
     """Write ``plant`` as a TOML plant description (user units, with a header that states them)."""
     target = Path(path)
     text = HEADER + "\n" + tomli_w.dumps(plant_to_dict(plant))
-    target.write_text(text, encoding="utf-8")
+    atomic_write_text(target, text)
     return target
 
 

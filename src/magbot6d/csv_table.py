@@ -72,11 +72,11 @@ def read_csv_table(path: str | Path, what: str = "CSV file") -> CsvTable:
         ) from None
     numbered: list[tuple[int, str]] = []
     comments: list[str] = []
-    for i, line in enumerate(text.splitlines(keepends=True), start=1):
-        if line.lstrip().startswith("#"):
-            comments.append(line.rstrip("\r\n"))
-        elif line.strip():
-            numbered.append((i, line))
+    for i, text_line in enumerate(text.splitlines(keepends=True), start=1):
+        if text_line.lstrip().startswith("#"):
+            comments.append(text_line.rstrip("\r\n"))
+        elif text_line.strip():
+            numbered.append((i, text_line))
     if not numbered:
         raise ConfigError(f"{path}: the file is empty (no header, no data)")
     try:

@@ -1,34 +1,61 @@
 """Atomic file writes: a file is either the old one or the whole new one, never a truncated mix.
 
-Every writer of the package goes through :func:`atomic_write`: it writes a temporary file in the target's folder
-and renames it over the target (``os.replace`` is atomic on POSIX and Windows), so a failure mid-write (a full disk,
-Ctrl-C) leaves the user's file as it was.
+Every writer of the package goes through :func:`atomic_write` (text: :func:`atomic_write_text`; JSON:
+:func:`write_json` and :func:`json_text`, the one strict JSON encoder of magbot6d; figures: :func:`save_figure`): it
+writes a temporary file in the target's folder and renames it over the target (``os.replace`` is atomic on POSIX
+and Windows), so a failure mid-write (a full disk, Ctrl-C) leaves the user's file as it was. A target that is a
+symbolic link is written through (the link stays, its target file changes), and a replaced file keeps its mode and,
+where the user may set it, its owner; a new file gets the usual mode (0666 less the umask).
 """
 
 from __future__ import annotations
 
 import contextlib
+import io
+import json
 import os
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, Any, TextIO
+
+from magbot6d.errors import ConfigError
 
 
 @contextlib.contextmanager
 def atomic_path(target: str | Path) -> Iterator[Path]:
     """A temporary path beside ``target``; renamed onto ``target`` when the block ends without error."""
-    target = Path(target)
+    target = Path(os.path.realpath(target))  # through a symbolic link: edit the file it names, keep the link
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp" + target.suffix, dir=target.parent)
     os.close(fd)
     tmp = Path(name)
     try:
         yield tmp
+        _copy_mode_and_owner(target, tmp)
         os.replace(tmp, target)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _copy_mode_and_owner(target: Path, tmp: Path) -> None:
+    """Give ``tmp`` the mode (and owner) of ``target`` if it exists, else 0666 less the umask (mkstemp: 0600)."""
+    try:
+        info = target.stat()
+    except FileNotFoundError:
+        os.chmod(tmp, 0o666 & ~_umask())
+        return
+    os.chmod(tmp, info.st_mode & 0o7777)
+    if hasattr(os, "chown"):
+        with contextlib.suppress(PermissionError):  # only root may give a file away; then it stays ours
+            os.chown(tmp, info.st_uid, info.st_gid)
 
 
 def atomic_write(target: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
@@ -39,3 +66,61 @@ def atomic_write(target: str | Path, write: Callable[[IO[bytes]], None]) -> Path
         handle.flush()
         os.fsync(handle.fileno())
     return target
+
+
+def atomic_write_text(target: str | Path, text: str, *, newline: str | None = None) -> Path:
+    """Write ``text`` (UTF-8) to ``target`` atomically; ``newline=""`` writes line endings as given."""
+
+    def write(handle: IO[bytes]) -> None:
+        wrapper = io.TextIOWrapper(handle, encoding="utf-8", newline=newline, write_through=True)
+        wrapper.write(text)
+        wrapper.flush()
+        wrapper.detach()  # leave the binary handle open for atomic_write's fsync
+
+    return atomic_write(target, write)
+
+
+def atomic_write_text_stream(target: str | Path, write: Callable[[TextIO], None]) -> Path:
+    """Call ``write(handle)`` on a temporary UTF-8 text file (``newline=""``, for csv) renamed onto ``target``."""
+
+    def write_bytes(handle: IO[bytes]) -> None:
+        wrapper = io.TextIOWrapper(handle, encoding="utf-8", newline="", write_through=True)
+        write(wrapper)
+        wrapper.flush()
+        wrapper.detach()
+
+    return atomic_write(target, write_bytes)
+
+
+def json_text(value: Any, *, indent: int | None = None, default: Callable[[Any], Any] | None = None) -> str:
+    """``value`` as strict JSON (no NaN or Infinity: a figure that cannot be computed must be ``null`` with a
+    stated reason, or an error, before it gets here; a NaN raises ValueError, a bug)."""
+    return json.dumps(value, allow_nan=False, indent=indent, ensure_ascii=False, default=default)
+
+
+def write_json(target: str | Path, value: Any) -> Path:
+    """Write ``value`` as indented strict JSON (:func:`json_text`) to ``target`` atomically."""
+    return atomic_write_text(target, json_text(value, indent=2) + "\n")
+
+
+def save_figure(figure: Any, target: str | Path, **savefig: Any) -> Path:
+    """``figure.savefig`` onto ``target`` atomically (the format follows ``target``'s suffix)."""
+    target = Path(target)
+    fmt = savefig.pop("format", None) or target.suffix.lstrip(".") or None
+    with atomic_path(target) as tmp:
+        figure.savefig(tmp, format=fmt, **savefig)
+    return target
+
+
+def read_text_file(path: Path, what: str) -> str:
+    """The UTF-8 text of a file the user gave; a directory, an unreadable or a binary file raise ConfigError."""
+    if path.is_dir():
+        raise ConfigError(f"{what} {path} is a directory; give a file")
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{what} {path} is not UTF-8 text (byte {exc.start}: {exc.reason}); give a text file saved as UTF-8"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(f"{what} {path} cannot be read: {exc.strerror or exc}") from None

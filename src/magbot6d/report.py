@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from magbot6d.files import atomic_write_text, save_figure
 from magbot6d.kinematics import AXES
 
 _SCALES = (1e3, 1e3, 1e3, 180.0 / math.pi, 180.0 / math.pi, 180.0 / math.pi)
@@ -39,7 +40,7 @@ def write_markdown(path: str | Path, title: str, sections: Sequence[tuple[str, s
     parts = [f"# {title}", ""]
     for heading, body in sections:
         parts += [f"## {heading}", "", body.rstrip(), ""]
-    path.write_text("\n".join(parts))
+    atomic_write_text(path, "\n".join(parts))
     return path
 
 
@@ -91,5 +92,5 @@ def plot_set_vs_actual(
     grid[-1][0].set_xlabel("time [s]")
     grid[-1][1].set_xlabel("time [s]")
     fig.suptitle(title or f"{record.name}: set vs actual platform pose")
-    fig.savefig(path, dpi=dpi)
+    save_figure(fig, path, dpi=dpi)
     return path

@@ -519,7 +519,7 @@ def load_ads_config(path: str | Path | None) -> AdsConfig:
     if p.is_dir():
         raise ConfigError(f"plant file {p} is a directory; give a .toml file (or 'lab')")
     if p.is_file():
-        from magbot6d.config import read_text_file
+        from magbot6d.files import read_text_file
 
         source, text = str(p), read_text_file(p, "plant file")
     elif "/" not in str(path) and not str(path).endswith(".toml"):

@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from magbot6d.cell.backend import SetpointBlock
 from magbot6d.errors import ConfigError
-from magbot6d.files import atomic_write
+from magbot6d.files import atomic_write, json_text
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -255,7 +255,7 @@ class Plan:
         }
         if self.platform is not None:
             out["platform"] = self.platform
-        out["info"] = np.array(json.dumps(self.info()))
+        out["info"] = np.array(json_text(self.info()))
         return out
 
     def info(self) -> dict[str, object]:

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from magbot6d.cell.backend import BackendState
 from magbot6d.cell.plan import Plan, load_npz, save_npz
 from magbot6d.errors import ConfigError
+from magbot6d.files import json_text
 
 FloatArray = NDArray[np.float64]
 
@@ -110,7 +111,7 @@ class Record:
             arrays["wrench"] = self.wrench
         if self.platform_actual is not None:
             arrays["platform_actual"] = self.platform_actual
-        arrays["info"] = np.array(json.dumps({**self.plan.info(), "metadata": self.metadata}))
+        arrays["info"] = np.array(json_text({**self.plan.info(), "metadata": self.metadata}))
         return save_npz(path, arrays)
 
     @classmethod

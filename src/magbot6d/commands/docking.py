@@ -20,6 +20,7 @@ import typer
 from magbot6d.commands.app import calibrate_app, err, exit_incomplete, experiment_app, out, user_errors
 from magbot6d.commands.experiments import BackendOption, IpOption, PlantOpt, PlcOption
 from magbot6d.commands.workers import RayOption, WorkersOption, execution
+from magbot6d.files import json_text
 
 OutOption = Annotated[
     Path | None,
@@ -143,7 +144,7 @@ def _record(metrics: dict[str, Any], report: Path, as_json: bool) -> bool:
 
     metrics["report"] = str(report)
     if as_json:
-        print(json.dumps(clean_json(metrics)))
+        print(json_text(clean_json(metrics)))
     return as_json
 
 

@@ -11,7 +11,6 @@ station) or ideal movers (``--model echo``: actual = set). Then, in another term
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from typing import Annotated, Any
@@ -20,6 +19,7 @@ import typer
 
 from magbot6d.commands.app import app, err, out, user_errors
 from magbot6d.errors import ConfigError
+from magbot6d.files import json_text
 
 MODELS = ("sim", "echo")
 
@@ -109,7 +109,7 @@ def plc_emulator(
         "connect": f"--backend ads --plc {emulator.net_id} --ip {emulator.address}",
     }
     if as_json:
-        print(json.dumps(info), flush=True)
+        print(json_text(info), flush=True)
     else:
         out.print(f"emulated PLC ({model} plant) at {emulator.address}, AMS net id {emulator.net_id}")
         out.print(f"connect with: {info['connect']}")

@@ -20,6 +20,7 @@ import typer
 from rich.table import Table
 
 from magbot6d.commands.app import err, experiment_app, out, user_errors
+from magbot6d.files import atomic_write_text, json_text, write_json
 
 OutOption = Annotated[
     Path | None, typer.Option("--out", help="Output folder (default: runs/<study>-<UTC time>/).", show_default=False)
@@ -45,7 +46,7 @@ def _emit(metrics: dict[str, Any], as_json: bool, out_dir: Path, lines: list[str
     from magbot6d.experiments.runner import clean_json
 
     if as_json:
-        sys.stdout.write(json.dumps(clean_json(metrics)) + "\n")
+        sys.stdout.write(json_text(clean_json(metrics)) + "\n")
         return
     for line in lines:
         out.print(line)
@@ -501,16 +502,16 @@ def all_command(
     }
     if backend != "sim":
         summary["skipped"] = skipped
-    (folder / "metrics.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    write_json(folder / "metrics.json", summary)
     lines = "\n".join(
         f"- `{n}`: " + ("failed (" + r["error"] + ")" if "error" in r else f"[report]({n}/report.md)")
         for n, r in results.items()
     )
     if skipped:
         lines += "\n" + "\n".join(f"- `{n}`: skipped on --backend {backend} ({why})" for n, why in skipped.items())
-    (folder / "report.md").write_text(f"# magbot6d experiment all\n\n{lines}\n", encoding="utf-8")
+    atomic_write_text(folder / "report.md", f"# magbot6d experiment all\n\n{lines}\n")
     if as_json:
-        sys.stdout.write(json.dumps(summary) + "\n")
+        sys.stdout.write(json_text(summary) + "\n")
     else:
         for name, r in results.items():
             out.print(f"{name}: {'failed: ' + r['error'] if 'error' in r else 'ok'}")

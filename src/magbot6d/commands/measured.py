@@ -5,7 +5,6 @@ Heavy imports stay inside the functions.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -14,6 +13,7 @@ import typer
 from rich.table import Table
 
 from magbot6d.commands.app import analyze_app, calibrate_app, out, user_errors
+from magbot6d.files import json_text
 
 JsonOut = Annotated[bool, typer.Option("--json", help="Print the metrics as one JSON object on stdout, nothing else.")]
 
@@ -43,7 +43,7 @@ def gear_ratio_command(
         update_gear_ratios(plant, s_a=s_a, s_b=s_b)
         result["written"] = {"plant": str(plant), "s_a": s_a, "s_b": s_b}
     if as_json:
-        sys.stdout.write(json.dumps(result) + "\n")
+        sys.stdout.write(json_text(result) + "\n")
         return
     table = Table(title=f"Gear ratios from {data}", title_justify="left")
     for column in ("axis", "ratio", "95 % CI", "R²", "intercept [deg]", "readings"):
@@ -79,7 +79,7 @@ def analyze_accuracy_command(
 
     result = accuracy_table(log)
     if as_json:
-        sys.stdout.write(json.dumps(result) + "\n")
+        sys.stdout.write(json_text(result) + "\n")
         return
     groups = {"all rows": result["overall"], **result.get("segments", {})}
     for title, metrics in groups.items():

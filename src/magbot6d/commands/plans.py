@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Annotated
@@ -11,6 +10,7 @@ import typer
 
 from magbot6d.commands.app import EXIT_USER_ERROR, app, out, print_error, user_errors
 from magbot6d.commands.run import JsonOption, PlantOption
+from magbot6d.files import json_text
 
 
 @app.command("check")
@@ -35,11 +35,11 @@ def check_command(
         summary = check_plan(plan, cell)
     except GuardViolation as exc:
         if as_json:
-            typer.echo(json.dumps({"ok": False, "violation": _violation_json(exc)}, allow_nan=False))
+            typer.echo(json_text({"ok": False, "violation": _violation_json(exc)}))
         print_error(str(exc))
         raise typer.Exit(EXIT_USER_ERROR) from None
     if as_json:
-        typer.echo(json.dumps({"plan": str(plan_file), **summary.to_json()}, allow_nan=False))
+        typer.echo(json_text({"plan": str(plan_file), **summary.to_json()}))
         return
     out.print(
         f"{plan_file}: passes the guard: {summary.rows} rows ({summary.duration:.3f} s at "

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from contextlib import closing
 from pathlib import Path
@@ -12,6 +11,7 @@ import typer
 
 from magbot6d.commands.app import app, err, out, user_errors
 from magbot6d.errors import ConfigError
+from magbot6d.files import json_text
 
 MOTIONS = (
     "circle_sine_z",
@@ -85,7 +85,7 @@ def run_command(
         metrics = _run_motion(motion, backend, plc, ip, plant, plant_obj, out_dir, seed)
         label = motion
     if as_json:
-        typer.echo(json.dumps(metrics, allow_nan=False))
+        typer.echo(json_text(metrics))
         return
     out.print(f"{label}: {metrics['duration_s']:.2f} s on {backend}, record {metrics['record']}")
     if "errors" in metrics:
@@ -289,7 +289,7 @@ def doctor(
 
     report = run_doctor(plc, ip, plant=plant_path(plant), timeout_s=timeout)
     if as_json:
-        typer.echo(json.dumps(report, default=str))
+        typer.echo(json_text(report, default=str))
     else:
         out.print(report["summary"])
     if not report["ok"]:
@@ -316,7 +316,7 @@ def render(
 
     paths = render_demo(out_dir, seconds=seconds, fps=fps)
     if as_json:
-        typer.echo(json.dumps({kind: str(path) for kind, path in paths.items()}))
+        typer.echo(json_text({kind: str(path) for kind, path in paths.items()}))
         return
     for kind, path in paths.items():
         out.print(f"{kind}: {path}")

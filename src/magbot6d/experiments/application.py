@@ -36,6 +36,7 @@ import numpy as np
 from magbot6d.cell.backend import Backend
 from magbot6d.cell.capabilities import PlatformTruth, ProductTruth, require
 from magbot6d.errors import BackendError, ConfigError, Magbot6dError
+from magbot6d.files import save_figure
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.timing import MotionLimits, point_to_point
 from magbot6d.motion.trajectory import PlatformTrajectory, concatenate
@@ -446,7 +447,7 @@ def plot_cycle(trajectory: PlatformTrajectory, path: Path, layout: ApplicationLa
     right.grid(True, alpha=0.3)
     fig.suptitle("Application cycle: rack -> container -> home")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     return path
 
 

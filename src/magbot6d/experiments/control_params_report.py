@@ -10,6 +10,7 @@ import numpy as np
 
 from magbot6d.experiments.control_params_protocol import PERTURBATION, PLATFORM_OSCILLATION_DEG, HoldRun
 from magbot6d.experiments.control_params_results import ControlParamsResult
+from magbot6d.files import save_figure
 
 
 def plot_traces(path: Path, runs: dict[str, HoldRun]) -> None:
@@ -38,7 +39,7 @@ def plot_traces(path: Path, runs: dict[str, HoldRun]) -> None:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
     fig.suptitle("Platform α (left) and mover 1 α torque (right)" if truth else "Mover 1 α torque")
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
 
 
 def _yes(value: bool | None) -> str:

@@ -11,12 +11,13 @@ the raw records (``<motion>.npz``, see :class:`~magbot6d.motion.run.RunRecord`).
 
 from __future__ import annotations
 
-import json
 import time
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from magbot6d.experiments.runner import clean_json
+from magbot6d.files import write_json
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.motions import MULTI_AXIS_MOTIONS, multi_axis_motion
 from magbot6d.motion.run import ProgressCallback, RunRecord
@@ -102,7 +103,7 @@ def run_demo(
     }
     _write_outputs(out, records, result)
     result["runtime_s"] = time.perf_counter() - started
-    (out / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
+    write_json(out / "metrics.json", clean_json(result))
     if echo:
         print_accuracy_table(result)
     return result

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from magbot6d.cell.record import Record
+from magbot6d.files import save_figure
 
 if TYPE_CHECKING:
     from magbot6d.experiments.docking import DockingResult
@@ -58,7 +59,7 @@ def plot_sweep(metrics: dict[str, Any], path: Path) -> Path:
         ax.legend(fontsize="small")
     fig.suptitle("Docking success vs station misplacement (planner believes the nominal pose)")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     return path
 
 
@@ -89,7 +90,7 @@ def plot_load(records: Sequence[tuple[str, Record]], path: Path) -> Path | None:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     return path
 
 

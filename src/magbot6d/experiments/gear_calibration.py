@@ -45,6 +45,7 @@ from magbot6d.cell.backend import BackendWrapper
 from magbot6d.cell.capabilities import TiltReading, TiltSensor
 from magbot6d.csv_table import read_csv_table
 from magbot6d.errors import ConfigError
+from magbot6d.files import atomic_write_text_stream
 
 if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.cell.backend import Backend
@@ -176,12 +177,14 @@ def read_calibration_csv(path: Path) -> dict[str, tuple[list[float], list[float]
 def write_calibration_csv(path: Path, rows: Iterable[tuple[str, float, float]]) -> Path:
     """Write (axis, mover_deg, tilt_deg) rows in the format :func:`read_calibration_csv` reads."""
     path = Path(path)
-    with path.open("w", newline="") as handle:
+
+    def write(handle: TextIO) -> None:
         writer = csv.writer(handle)
         writer.writerow(REQUIRED_COLUMNS)
         for axis, mover, tilt in rows:
             writer.writerow([axis, f"{mover:.6f}", f"{tilt:.6f}"])
-    return path
+
+    return atomic_write_text_stream(path, write)
 
 
 def fit_calibration_file(path: Path) -> dict[str, GearFit]:

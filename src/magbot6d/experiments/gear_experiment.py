@@ -56,6 +56,7 @@ from magbot6d.experiments.gear_calibration import (
     fit_readings,
     write_calibration_csv,
 )
+from magbot6d.files import save_figure
 from magbot6d.geometry import LAB_PLANT, Plant
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -432,7 +433,7 @@ def plot_fit(path: Path, readings: list[tuple[str, float, float]], fits: dict[st
         ax.set_ylabel(f"platform {axis} [deg]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     return path
 
 

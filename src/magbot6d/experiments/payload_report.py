@@ -8,6 +8,7 @@ from typing import Any
 
 from magbot6d.experiments.payload_protocol import BASELINE, ESTIMATE_NOTE, WRENCH_COMPONENTS
 from magbot6d.experiments.payload_results import PayloadResult
+from magbot6d.files import save_figure
 
 
 def plot_pca(path: Path, grid: dict[str, tuple[float, float]], pca: dict[str, Any]) -> None:
@@ -43,7 +44,7 @@ def plot_pca(path: Path, grid: dict[str, tuple[float, float]], pca: dict[str, An
     bottom.bar(names, [pca["importance"][n] for n in names], color="tab:gray")
     bottom.set_ylabel("importance")
     bottom.set_title("wrench components in the PCA model")
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
 
 
 def delta_table(metrics: dict[str, Any]) -> str:

@@ -59,6 +59,7 @@ from magbot6d.experiments.docking_verdicts import (
     weight_share,
     with_settle,
 )
+from magbot6d.files import save_figure
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.docking import MoverPlan
 
@@ -416,7 +417,7 @@ def plot_story(records: Sequence[tuple[str, Record]], path: Path, station: Stati
     right.legend(fontsize="x-small", ncol=3, loc="lower right")
     fig.suptitle("Reconfiguration: drop-off, transport on the movers alone, pick-up")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     return path
 
 

@@ -6,13 +6,13 @@ written with NaN and infinities turned into ``null`` (strict JSON).
 
 from __future__ import annotations
 
-import json
 import math
 from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from magbot6d import files
 from magbot6d.backends.factory import BACKEND_NAMES, check_machine_address
 from magbot6d.errors import ConfigError
 
@@ -103,8 +103,7 @@ def clean_json(value: Any) -> Any:
 
 def write_json(path: Path, metrics: dict[str, Any]) -> Path:
     """Write ``metrics`` as indented strict JSON."""
-    path.write_text(json.dumps(clean_json(metrics), indent=2) + "\n", encoding="utf-8")
-    return path
+    return files.write_json(path, clean_json(metrics))
 
 
 class ProgressBars:

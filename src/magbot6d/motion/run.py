@@ -18,6 +18,7 @@ import time as _time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import IO, TextIO
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,6 +28,7 @@ from magbot6d.cell.model import Cell
 from magbot6d.cell.plan import Plan
 from magbot6d.cell.record import Record
 from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
+from magbot6d.files import atomic_write, atomic_write_text_stream, json_text
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import AXES, MEASUREMENT_TOLERANCE, Kinematics
 from magbot6d.motion.chunks import PlanPolicy, stream_with_policy
@@ -174,24 +176,27 @@ class RunRecord:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.suffix == ".npz":
-            np.savez_compressed(
-                path,
-                time=self.time,
-                platform_set=self.platform_set,
-                mover_set=self.mover_set,
-                mover_velocity_set=self.mover_velocity_set,
-                mover_acceleration_set=self.mover_acceleration_set,
-                mover_actual=self.mover_actual,
-                mover_wrench=self.mover_wrench,
-                platform_measured=self.platform_measured,
-                platform_from_movers=self.platform_from_movers,
-                info=np.array(json.dumps(self._info())),
-            )
+            atomic_write(path, self._save_npz)
         elif path.suffix == ".csv":
-            self._save_csv(path)
+            atomic_write_text_stream(path, self._write_csv)
         else:
             raise ConfigError(f"save a RunRecord as .csv or .npz, not {path.suffix or 'no suffix'!r}")
         return path
+
+    def _save_npz(self, handle: IO[bytes]) -> None:
+        np.savez_compressed(
+            handle,
+            time=self.time,
+            platform_set=self.platform_set,
+            mover_set=self.mover_set,
+            mover_velocity_set=self.mover_velocity_set,
+            mover_acceleration_set=self.mover_acceleration_set,
+            mover_actual=self.mover_actual,
+            mover_wrench=self.mover_wrench,
+            platform_measured=self.platform_measured,
+            platform_from_movers=self.platform_from_movers,
+            info=np.array(json_text(self._info())),
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> RunRecord:
@@ -226,20 +231,19 @@ class RunRecord:
                 names[i] = seg.name
         return names
 
-    def _save_csv(self, path: Path) -> None:
+    def _write_csv(self, handle: TextIO) -> None:
         cols = _csv_columns()
         names = self._segment_names()
-        with path.open("w", newline="") as handle:
-            handle.write(f"# magbot6d run record: {json.dumps(self._info())}\n")
-            writer = csv.writer(handle)
-            writer.writerow(CSV_COLUMNS)
-            for row in range(len(self)):
-                values: list[str] = []
-                for _, attr, index, scale in cols:
-                    value = float(getattr(self, attr)[(row, *index)])
-                    values.append("" if not math.isfinite(value) else repr(value * scale))
-                values.append(names[row])
-                writer.writerow(values)
+        handle.write(f"# magbot6d run record: {json_text(self._info())}\n")
+        writer = csv.writer(handle)
+        writer.writerow(CSV_COLUMNS)
+        for row in range(len(self)):
+            values: list[str] = []
+            for _, attr, index, scale in cols:
+                value = float(getattr(self, attr)[(row, *index)])
+                values.append("" if not math.isfinite(value) else repr(value * scale))
+            values.append(names[row])
+            writer.writerow(values)
 
     @classmethod
     def _load_csv(cls, path: Path) -> RunRecord:

@@ -23,6 +23,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from magbot6d.files import atomic_write_text
 from magbot6d.plc import plc_dir, st_sources
 
 GENERATED_DIR = "TwinCAT"
@@ -230,7 +231,7 @@ def write(plc: str | Path | None = None) -> list[Path]:
         path = root / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         if not path.is_file() or path.read_text(encoding="utf-8") != content:
-            path.write_text(content, encoding="utf-8")
+            atomic_write_text(path, content)
             written.append(path)
     folder = root / GENERATED_DIR
     for path in sorted(folder.rglob("*")):

@@ -12,6 +12,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from magbot6d.files import save_figure
 from magbot6d.geometry import Plant
 from magbot6d.kinematics import Kinematics
 from magbot6d.workspace import full_rotation_poses, reachable_xy_map
@@ -140,5 +141,5 @@ def plot_workspace(plant: Plant | None = None, path: str | os.PathLike[str] = "w
     fig.suptitle(f"Workspace of the 6D-Platform MagBot on plant '{plant.name}'")
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(target, dpi=dpi)
+    save_figure(fig, target, dpi=dpi)
     return target

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.errors import ConfigError, SimulationError
+from magbot6d.files import atomic_path
 from magbot6d.sim.simulation import Simulation
 
 Pose6 = tuple[float, float, float, float, float, float]
@@ -137,18 +138,20 @@ def render_motion(
         renderer.close()
     written: dict[str, Path] = {}
     if out_png is not None:
-        out_png.parent.mkdir(parents=True, exist_ok=True)
-        imageio.imwrite(out_png, frames[len(frames) // 2])
+        with atomic_path(out_png) as tmp:
+            imageio.imwrite(tmp, frames[len(frames) // 2])
         written["png"] = out_png
     if out_mp4 is not None:
         out_mp4.parent.mkdir(parents=True, exist_ok=True)
         clip: Any = frames  # imageio's stubs do not accept a list of uint8 images
         try:
-            imageio.mimwrite(out_mp4, clip, fps=fps, codec="libx264", quality=7, macro_block_size=8)
+            with atomic_path(out_mp4) as tmp:
+                imageio.mimwrite(tmp, clip, fps=fps, codec="libx264", quality=7, macro_block_size=8)
             written["mp4"] = out_mp4
         except Exception:  # no ffmpeg backend: fall back to a GIF
             gif = out_mp4.with_suffix(".gif")
-            imageio.mimwrite(gif, clip[::2], duration=2.0 / fps, loop=0)
+            with atomic_path(gif) as tmp:
+                imageio.mimwrite(tmp, clip[::2], duration=2.0 / fps, loop=0)
             written["gif"] = gif
     return written
 

@@ -170,7 +170,9 @@ def workspace(
 
     loaded = _load(plant) or Plant()
     summary: dict[str, Any] = dict(workspace_summary(loaded))
-    path = plot_workspace(loaded, out_file)
+    from magbot6d.files import claim_out_file
+
+    path = plot_workspace(loaded, claim_out_file(out_file))
     summary["plot"] = str(path)
     if as_json:
         print(json_text(summary))

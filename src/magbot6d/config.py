@@ -22,7 +22,6 @@ import difflib
 import math
 import os
 import re
-import tempfile
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
@@ -362,19 +361,19 @@ def save_plant(plant: Plant, path: str | os.PathLike[str]) -> Path:
     return target
 
 
-_TABLE_RE = re.compile(r"^\s*\[\s*([A-Za-z0-9_.\-]+)\s*\]\s*(#.*)?$")
-
-
 def update_gear_ratios(path: str | os.PathLike[str], s_a: float | None = None, s_b: float | None = None) -> Plant:
     """Set ``gear_ratio_alpha`` (s_a) and/or ``gear_ratio_beta`` (s_b) in a plant file in place.
 
-    Every other line (comments, order, other keys) is kept. The ratios are platform rad per mover rad (the
-    same number as platform deg per mover deg). The file is validated before it is replaced; returns the
-    plant as loaded from the updated file.
+    The file is edited as a TOML document (tomlkit), so everything else stays as the user wrote it: comments,
+    order, other keys, text inside multi-line strings, CRLF line endings. The ratios are platform rad per mover rad
+    (the same number as platform deg per mover deg). The updated text is validated before it replaces the file;
+    the write is atomic, goes through a symbolic link to the file it names and keeps the file's mode and owner.
+    Returns the plant as loaded from the updated file.
     """
+    import tomlkit
+    from tomlkit.exceptions import TOMLKitError
+
     target = Path(path)
-    if not target.is_file():
-        raise ConfigError(f"plant file {target} not found")
     updates: dict[str, float] = {}
     for key, value in (("gear_ratio_alpha", s_a), ("gear_ratio_beta", s_b)):
         if value is None:
@@ -382,58 +381,33 @@ def update_gear_ratios(path: str | os.PathLike[str], s_a: float | None = None, s
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
             raise ConfigError(f"{target}: [platform] {key}: must be a positive finite number, got {value!r}")
         updates[key] = float(value)
+    if target.is_dir():
+        raise ConfigError(f"plant file {target} is a directory; give the .toml file to write the ratios into")
+    if not target.is_file():
+        raise ConfigError(f"plant file {target} not found")
+    raw = target.read_bytes()
+    try:
+        original = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"plant file {target} is not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    plant_from_dict(_parse_toml(original, str(target)), str(target))  # refuse to edit a file that is wrong already
     if not updates:
         return load_plant(target)
-    lines = target.read_text(encoding="utf-8").splitlines(keepends=True)
-    table: str | None = None
-    platform_header: int | None = None
-    platform_end: int | None = None
-    done: set[str] = set()
-    for i, line in enumerate(lines):
-        match = _TABLE_RE.match(line)
-        if match:
-            if table == "platform" and platform_end is None:
-                platform_end = i
-            table = match.group(1)
-            if table == "platform":
-                platform_header = i
-            continue
-        if table != "platform":
-            continue
-        for key, value in updates.items():
-            key_match = re.match(rf"^(\s*{key}\s*=\s*)([^#\n]*?)(\s*(#.*)?)(\r?\n)?$", line)
-            if key_match:
-                newline = key_match.group(5) or ""
-                lines[i] = f"{key_match.group(1)}{value!r}{key_match.group(3)}{newline}"
-                done.add(key)
-    missing = [key for key in updates if key not in done]
-    if missing:
-        new_lines = [f"{key} = {updates[key]!r}\n" for key in missing]
-        if platform_header is None:
-            if lines and not lines[-1].endswith("\n"):
-                lines[-1] += "\n"
-            lines += ["\n", "[platform]\n", *new_lines]
-        else:
-            at = platform_end if platform_end is not None else len(lines)
-            # Insert after the last non-blank line of the [platform] table.
-            while at > platform_header + 1 and not lines[at - 1].strip():
-                at -= 1
-            if at > 0 and not lines[at - 1].endswith("\n"):
-                lines[at - 1] += "\n"
-            lines[at:at] = new_lines
-    text = "".join(lines)
     try:
-        plant = plant_from_dict(tomllib.loads(text), str(target))
-    except tomllib.TOMLDecodeError as exc:  # pragma: no cover - only a malformed original gets here
-        raise ConfigError(f"{target}: not valid TOML after the update: {exc}") from None
-    fd, tmp = tempfile.mkstemp(prefix=target.name, dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        document = tomlkit.parse(original)
+    except TOMLKitError as exc:  # pragma: no cover - tomllib accepted it above
+        raise ConfigError(f"{target}: not valid TOML: {exc}") from None
+    platform = document.get("platform")
+    if platform is None:
+        platform = tomlkit.table()
+        document.add("platform", platform)
+    for key, value in updates.items():
+        platform[key] = value
+    text = tomlkit.dumps(document)
+    if "\r\n" in original and "\n" not in original.replace("\r\n", ""):  # added lines take the file's ending
+        text = re.sub(r"(?<!\r)\n", "\r\n", text)
+    plant = plant_from_dict(_parse_toml(text, str(target)), str(target))
+    atomic_write_text(target, text, newline="")
     return plant
 
 
@@ -468,3 +442,10 @@ def station_from_table(raw: Any, source: str = "<plant>") -> Station:
     return Station(
         values["x_mm"] * 1e-3, values["y_mm"] * 1e-3, math.radians(values["yaw_deg"]), values["z_hold_mm"] * 1e-3
     )
+
+
+def _parse_toml(text: str, source: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None

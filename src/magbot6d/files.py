@@ -124,3 +124,82 @@ def read_text_file(path: Path, what: str) -> str:
         ) from None
     except OSError as exc:
         raise ConfigError(f"{what} {path} cannot be read: {exc.strerror or exc}") from None
+
+
+# ---------------------------------------------------------------------------------------------- output folders
+# Nothing a user has is overwritten: an output folder or file that already holds something is never reused; the
+# command writes to the next free name beside it (``runs/x`` -> ``runs/x-2``) and says so. A folder is made only
+# when the first file is written into it, and one that a failed command left without a file is removed again.
+_claimed: list[tuple[Path, bool]] = []
+_notes: list[str] = []
+
+
+def _is_free(path: Path) -> bool:
+    if path.is_symlink() and not path.exists():
+        return False  # a dangling link: writing through it would create a file somewhere else
+    if not path.exists():
+        return True
+    return path.is_dir() and not any(path.iterdir())
+
+
+def _next_free(path: Path) -> Path:
+    for k in range(2, 10_000):
+        candidate = path.with_name(f"{path.stem}-{k}{path.suffix}")
+        if _is_free(candidate) and not candidate.exists():
+            return candidate
+    raise ConfigError(f"{path}: no free name beside it (tried {path.stem}-2 ... -9999); clean up old runs")
+
+
+def claim_out_dir(path: str | Path, option: str = "--out") -> Path:
+    """The folder a command writes into: ``path`` if it is absent or an empty folder, else the next free
+    ``path-N`` (noted for the user: nothing is overwritten). Not created here (see :func:`atomic_path`); a folder
+    left without a file by a failed command is removed by :func:`discard_unused_out_dirs`."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"{option} {path} is a file, not a folder; give a folder (it is created if missing)")
+    chosen = path if _is_free(path) else _next_free(path)
+    if chosen != path:
+        _notes.append(f"{option} {path} holds files already; writing to {chosen} instead (nothing is overwritten)")
+    _claimed.append((chosen, chosen.exists()))
+    return chosen
+
+
+def claim_out_file(path: str | Path, option: str = "--out") -> Path:
+    """The file a command writes: ``path`` if nothing is there, else the next free ``stem-N.suffix`` (noted)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{option} {path} is a directory; give a file name")
+    if not path.exists() and not path.is_symlink():
+        return path
+    chosen = _next_free(path)
+    _notes.append(f"{option} {path} exists; writing to {chosen} instead (nothing is overwritten)")
+    return chosen
+
+
+def take_notes() -> list[str]:
+    """The notes :func:`claim_out_dir` and :func:`claim_out_file` made since the last call (then forgotten)."""
+    notes = list(_notes)
+    _notes.clear()
+    return notes
+
+
+def discard_unused_out_dirs() -> list[Path]:
+    """Remove the claimed output folders that this process created and that hold no file (only empty folders);
+    returns them. The CLI calls it when a command fails."""
+    removed: list[Path] = []
+    while _claimed:
+        path, existed = _claimed.pop()
+        if existed or not path.is_dir():
+            continue
+        if any(p.is_file() or p.is_symlink() for p in path.rglob("*")):
+            continue
+        for sub in sorted((p for p in path.rglob("*") if p.is_dir()), key=lambda p: len(p.parts), reverse=True):
+            sub.rmdir()
+        path.rmdir()
+        removed.append(path)
+    return removed
+
+
+def forget_out_dirs() -> None:
+    """Forget the claimed folders (a command finished and keeps them)."""
+    _claimed.clear()

@@ -28,7 +28,7 @@ from rich.text import Text
 from typer import _click as click  # typer 0.29 carries its own click (pinned in pyproject.toml)
 from typer.core import TyperGroup
 
-from magbot6d import __version__
+from magbot6d import __version__, files
 from magbot6d.errors import ConfigError, Magbot6dError
 
 EXIT_USER_ERROR = 2
@@ -183,9 +183,23 @@ class BoundaryGroup(TyperGroup):
             fail(exc, debug_requested("--debug" in args))
 
     def invoke(self, ctx: click.Context) -> Any:
+        files.forget_out_dirs()
+        files.take_notes()
         try:
-            return super().invoke(ctx)
+            result = super().invoke(ctx)
         except _PASS:
+            _print_notes()
+            files.forget_out_dirs()
             raise
         except Exception as exc:
+            _print_notes()
+            files.discard_unused_out_dirs()  # a folder the failed command made but wrote nothing into
             fail(exc, debug_requested(ctx.params.get("debug")))
+        _print_notes()
+        files.forget_out_dirs()
+        return result
+
+
+def _print_notes() -> None:
+    for note in files.take_notes():
+        err.print(Text.assemble(("note:", "yellow"), " ", note))

@@ -11,7 +11,6 @@ import json
 import math
 from collections.abc import Iterator
 from contextlib import contextmanager
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -133,9 +132,9 @@ def _rate_text(rate: dict[str, Any]) -> str:
 
 
 def _folder(out_dir: Path | None, name: str) -> Path:
-    if out_dir is not None:
-        return out_dir
-    return Path("runs") / f"{name}-{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}"
+    from magbot6d.experiments.runner import resolve_out_dir
+
+    return resolve_out_dir(out_dir, name)
 
 
 def _record(metrics: dict[str, Any], report: Path, as_json: bool) -> bool:

@@ -62,7 +62,9 @@ def gear_ratio_command(
         if fit.sign_flipped:
             out.print(f"warning: {fit.axis} slope is positive: the IMU axis or the mover numbering is reversed")
     if write:
-        out.print(f"written to {plant}")
+        assert plant is not None
+        linked = f" (the file the link names: {plant.resolve()})" if plant.is_symlink() else ""
+        out.print(f"written to {plant}{linked}")
     elif plant is not None:
         out.print("not written (add --write)")
 

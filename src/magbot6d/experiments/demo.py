@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from magbot6d.experiments.runner import clean_json
-from magbot6d.files import write_json
+from magbot6d.files import claim_out_dir, write_json
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.motions import MULTI_AXIS_MOTIONS, multi_axis_motion
 from magbot6d.motion.run import ProgressCallback, RunRecord
@@ -68,6 +68,7 @@ def run_demo(
 
     started = time.perf_counter()
     out = Path(runs) / datetime.now(UTC).strftime("%Y%m%d-%H%M%S") if out_dir is None else Path(out_dir)
+    out = claim_out_dir(out)  # never into a folder that holds files already
     out.mkdir(parents=True, exist_ok=True)
     trajectories = demo_trajectories(plant)
     records: dict[str, RunRecord] = {}

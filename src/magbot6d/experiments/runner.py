@@ -21,12 +21,11 @@ BACKENDS = BACKEND_NAMES
 
 
 def resolve_out_dir(out_dir: Path | None, study: str, runs: Path = Path("runs")) -> Path:
-    """``out_dir`` (created), or ``runs/<study>-<UTC timestamp>/``."""
+    """``out_dir``, or ``runs/<study>-<UTC timestamp>/``; a folder that holds files already is not reused (the next
+    free ``NAME-2`` ..., :func:`magbot6d.files.claim_out_dir`). Made when the first file is written."""
     if out_dir is None:
         out_dir = Path(runs) / f"{study}-{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}"
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    return out_dir
+    return files.claim_out_dir(out_dir)
 
 
 MACHINE_STUDIES = (

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.errors import ConfigError, SimulationError
-from magbot6d.files import atomic_path
+from magbot6d.files import atomic_path, claim_out_file
 from magbot6d.sim.simulation import Simulation
 
 Pose6 = tuple[float, float, float, float, float, float]
@@ -162,5 +162,10 @@ def render_demo(out_dir: Path, seconds: float = 4.0, fps: int = 30) -> dict[str,
     out_dir = Path(out_dir)
     sim = Simulation()
     return render_motion(
-        sim, circle_motion, seconds, fps, out_png=out_dir / "magbot_demo.png", out_mp4=out_dir / "magbot_demo.mp4"
+        sim,
+        circle_motion,
+        seconds,
+        fps,
+        out_png=claim_out_file(out_dir / "magbot_demo.png"),  # never over an earlier render
+        out_mp4=claim_out_file(out_dir / "magbot_demo.mp4"),
     )

@@ -202,3 +202,15 @@ def test_json_is_strict_and_a_flat_gear_fit_is_an_error(tmp_path: Path) -> None:
     flat.write_text("axis,mover_deg,tilt_deg\nalpha,0,1\nalpha,10,1\nalpha,20,1\n")
     code, out, err = run("calibrate", "gear-ratio", str(flat), "--json")
     assert code == 2 and out == "" and "no gear ratio follows" in one_error_line(err)
+
+
+def test_commands_print_no_rich_markup() -> None:
+    """The consoles print text literally (a user's ``[/]`` stays ``[/]``), so markup or ``escape()`` in a command
+    would print as brackets and backslashes: style with ``style=`` or :class:`rich.text.Text` instead."""
+    root = Path(__file__).resolve().parents[1] / "src" / "magbot6d"
+    offenders = []
+    for path in [root / "cli.py", *sorted((root / "commands").glob("*.py"))]:
+        text = path.read_text(encoding="utf-8")
+        if "rich.markup" in text or "[bold" in text or "[red]" in text or "[/]" in text.replace("``[/]``", ""):
+            offenders.append(path.name)
+    assert not offenders, offenders

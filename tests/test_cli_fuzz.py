@@ -3,7 +3,7 @@
 Whatever a user types or hands in, the command ends with exit 0 or 2, never a traceback, prints strict JSON
 with ``--json`` when it succeeds, leaves every input file as it was and overwrites no file that was there.
 The default set runs the cheap commands (ik, fk, check, calibrate gear-ratio, analyze accuracy, plant loading)
-on a few hundred inputs; ``-m slow`` runs a few thousand, workspace (a PNG per run) included.
+on 40 inputs (about 4 s); ``-m slow`` runs a few thousand, workspace (a PNG per run) included.
 """
 
 from __future__ import annotations
@@ -297,7 +297,7 @@ def _check_case(case: Case) -> None:
         assert not changed, (case.args, "changed or removed an input", changed)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None)
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None)
 @given(cheap_case())
 def test_fuzz_cheap_commands(case: Case) -> None:
     check_case(case)

@@ -30,10 +30,13 @@ from magbot6d.csv_table import read_csv_table
 from magbot6d.errors import ConfigError
 from magbot6d.experiments.tracking import tracking_errors
 from magbot6d.kinematics import AXES
+from magbot6d.limits import POSITION_LIMIT
 
 UNITS = {"x": "mm", "y": "mm", "z": "mm", "alpha": "deg", "beta": "deg", "gamma": "deg"}
 """The unit each axis' columns must be in."""
 _SCALE = {"mm": 1e-3, "deg": math.pi / 180.0}
+_BOUNDS = {"mm": POSITION_LIMIT * 1e3, "deg": 36000.0}
+"""Largest |value| a log may hold: positions within +-100 m (limits.POSITION_LIMIT), angles within 100 turns."""
 _COLUMN_RE = re.compile(r"^(x|y|z|alpha|beta|gamma)_(set|meas)_([A-Za-z]+)$")
 
 
@@ -93,6 +96,12 @@ def read_accuracy_log(path: Path) -> dict[str, Any]:
                     raise ConfigError(f"{path}:{line}: {name} = {cell!r} is not a number") from None
                 if not math.isfinite(value):
                     raise ConfigError(f"{path}:{line}: {name} = {cell!r} is not finite")
+                bound = _BOUNDS[UNITS[axis]]
+                if abs(value) > bound:
+                    raise ConfigError(
+                        f"{path}:{line}: {name} = {cell} is beyond +-{bound:g} {UNITS[axis]}, no pose of a MagBot; "
+                        "check the column's unit and the value"
+                    )
                 target[r, AXES.index(axis)] = value * _SCALE[UNITS[axis]]
         if segment_col is not None:
             segments.append(row[segment_col])

@@ -85,7 +85,7 @@ def test_usage_errors_are_one_line_naming_the_option() -> None:
     [
         (("experiment", "control-params", "--duration", "1e308"), "'--duration'"),
         (("doctor", "--timeout", "1e308"), "'--timeout'"),
-        (("render", "--seconds", "inf"), "'--seconds'"),
+        (("render", "--seconds", "inf"), "--seconds is inf"),
         (("fk", "252.9", "360", "0", "707.1", "360", "0", "--z-mover", "-1"), "'--z-mover'"),
         (("doctor", "--plc", "1.2.3"), "--plc '1.2.3' is not an AMS net id"),  # before any connection
         (("doctor", "--plc", "1.2.3.4.1.1", "--ip", "1.2.3.4:70000"), "1-65535"),

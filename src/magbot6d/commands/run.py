@@ -272,7 +272,7 @@ def doctor(
     ip: IpOption = None,
     plant: PlantOption = None,
     timeout: Annotated[
-        float, typer.Option("--timeout", min=0.001, max=600.0, help="Give up after this many seconds (at most 600).")
+        float, typer.Option("--timeout", max=600.0, help="Give up after this many seconds (at most 600).")
     ] = 3.0,
     as_json: JsonOption = False,
 ) -> None:
@@ -302,9 +302,9 @@ def render(
     out_dir: Annotated[Path, typer.Option("--out", help="Folder for the MP4 (or GIF) and the PNG.")] = Path("runs"),
     seconds: Annotated[
         float,
-        typer.Option("--seconds", min=0.001, max=120.0, help="Simulated seconds of the circle motion (at most 120)."),
+        typer.Option("--seconds", help="Simulated seconds of the circle motion (at most 120)."),
     ] = 4.0,
-    fps: Annotated[int, typer.Option("--fps", min=1, max=120, help="Frames per second.")] = 30,
+    fps: Annotated[int, typer.Option("--fps", help="Frames per second (1-120).")] = 30,
     as_json: JsonOption = False,
 ) -> None:
     """Render the simulated circle-plus-sine-z motion headless (MUJOCO_GL=egl) to a video and a snapshot."""

@@ -104,7 +104,7 @@ def test_numbers_are_checked_where_they_enter(args: tuple[str, ...], needle: str
         ("[platform]\ngear_ratio_alpha = 1e-300\n", "gear_ratio_alpha"),
         ("[platform]\ngear_ratio_beta = 50\n", "gear_ratio_beta"),
         ("[tiles]\ncolumns = 100000\nrows = 100000\n", "100 x 100"),
-        ("[tiles]\ntile_size_mm = 60\n", "smaller than the mover"),
+        ("[tiles]\ncolumns = 1\nrows = 1\ntile_size_mm = 60\n", "smaller than one mover"),
         ("[ads]\nport = 70000\n", "1-65535"),
         ('[ads]\nip = "1.2.3"\n', "not an IP address"),
     ],

@@ -313,16 +313,10 @@ class Plant:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.mover_clearance) and self.mover_clearance >= 0.0):
             raise ConfigError(f"Plant.mover_clearance must be >= 0 m, got {self.mover_clearance!r}")
-        narrow, wide = sorted((self.mover.size_x, self.mover.size_y))
-        if self.tiles.tile_size < narrow:
+        if self.tiles.width < self.mover.size_x or self.tiles.depth < self.mover.size_y:
             raise ConfigError(
-                f"TileLayout.tile_size = {self.tiles.tile_size} m is smaller than the mover "
-                f"({self.mover.size_x} m x {self.mover.size_y} m); check tile_size and the mover's size"
-            )
-        if max(self.tiles.width, self.tiles.depth) < wide:
-            raise ConfigError(
-                f"the tile layout ({self.tiles.width} m x {self.tiles.depth} m) cannot hold one mover "
-                f"({self.mover.size_x} m x {self.mover.size_y} m); add tiles"
+                f"the tile layout ({self.tiles.width} m x {self.tiles.depth} m) is smaller than one mover "
+                f"({self.mover.size_x} m x {self.mover.size_y} m); add tiles or check tile_size and the mover's size"
             )
         if not (self.mover.flight_height_min <= self.platform.flight_height <= self.mover.flight_height_max):
             raise ConfigError(

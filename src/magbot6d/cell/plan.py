@@ -112,7 +112,10 @@ class Plan:
             raise ConfigError("a plan needs at least one mover (position has K = 0 columns)")
         velocity = _array(self.velocity, "velocity", (n, k, 6))
         acceleration = _array(self.acceleration, "acceleration", (n, k, 6))
-        magbots = _array(np.asarray(self.magbots).reshape(-1, 2), "magbots", (None, 2), dtype=np.intp)
+        raw_magbots = np.asarray(self.magbots)
+        if raw_magbots.size % 2:
+            raise ConfigError(f"plan magbots must have shape (M, 2), got {raw_magbots.shape}")
+        magbots = _array(raw_magbots.reshape(-1, 2), "magbots", (None, 2), dtype=np.intp)
         m = magbots.shape[0]
         coupled = _array(self.coupled, "coupled", (n, m), dtype=bool)
         platform = None if self.platform is None else _array(self.platform, "platform", (n, m, 6))
@@ -273,7 +276,18 @@ class Plan:
 
     @classmethod
     def from_arrays(cls, data: dict[str, NDArray], source: str = "plan") -> Plan:
-        """A plan from NPZ arrays (see :meth:`load`)."""
+        """A plan from NPZ arrays (see :meth:`load`); an array of the wrong type or shape raises ConfigError."""
+        try:
+            return cls._from_arrays(data, source)
+        except ConfigError:
+            raise
+        except (TypeError, ValueError) as exc:  # text where numbers belong, a shape numpy cannot reshape
+            raise ConfigError(
+                f"{source}: an array has the wrong type or shape ({exc}); see docs/files.md for the keys"
+            ) from None
+
+    @classmethod
+    def _from_arrays(cls, data: dict[str, NDArray], source: str) -> Plan:
         for key in ("time", "position"):
             if key not in data:
                 raise ConfigError(f"{source}: a plan file needs the array {key!r}; it has {sorted(data)}")

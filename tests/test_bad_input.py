@@ -3,12 +3,15 @@ enter, files (atomic, never overwritten, edited in place), strict JSON. The fuzz
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import stat
 from pathlib import Path
 
 import pytest
+import typer.main
+import typer.testing
 from typer.testing import CliRunner
 
 from magbot6d import files
@@ -17,6 +20,17 @@ from magbot6d.commands.boundary import describe
 from magbot6d.config import load_plant, update_gear_ratios
 
 runner = CliRunner()
+
+
+@functools.cache
+def _command() -> object:
+    return typer.main.get_command(app)
+
+
+@pytest.fixture(autouse=True)
+def _build_the_command_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """typer rebuilds magbot6d's click command tree (~30 commands) on every CliRunner.invoke; build it once."""
+    monkeypatch.setattr(typer.testing, "_get_command", lambda _app: _command())
 
 
 def run(*args: str, env: dict[str, str] | None = None) -> tuple[int, str, str]:
@@ -68,9 +82,10 @@ def test_user_text_prints_literally(tmp_path: Path) -> None:
     name = tmp_path / "[bold]x[/]:smile:.toml"
     code, _, err = run("ik", "480", "360", "205", "0", "0", "0", "--plant", str(name))
     assert code == 2 and "[bold]x[/]:smile:.toml" in one_error_line(err)
-    target = tmp_path / "out[/]:abc:.png"
-    code, out, _ = run("workspace", "--out", str(target))
-    assert code == 0 and target.is_file() and f"plot written to {target}" in out
+    log = tmp_path / "[bold]x[b]:smile:.csv"
+    log.write_text("time_s,x_set_mm,x_meas_mm\n0,1,1\n1,2,2.5\n")
+    code, out, _ = run("analyze", "accuracy", str(log))
+    assert code == 0 and f"{log}: all rows" in out  # a table title, as written
 
 
 def test_usage_errors_are_one_line_naming_the_option() -> None:

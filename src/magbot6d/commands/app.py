@@ -31,7 +31,7 @@ def exit_incomplete(reason: str, report: object | None = None) -> None:
     """End a study that could not complete: ``error: ...`` with the reason on stderr, exit :data:`EXIT_INCOMPLETE`
     (what it measured up to there is in its report and JSON, already written)."""
     where = f"; what ran is in {report}" if report is not None else ""
-    err.print(f"[bold red]error:[/] the study could not complete: {escape(reason)}{escape(where)}")
+    print_error(f"the study could not complete: {reason}{where}")
     raise typer.Exit(EXIT_INCOMPLETE)
 
 

@@ -7,7 +7,6 @@ One study implementation runs on either (:mod:`magbot6d.experiments.docking`, ``
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterator
 from contextlib import contextmanager

@@ -63,7 +63,10 @@ def plc_emulator(
     port: Annotated[
         int,
         typer.Option(
-            "--port", min=0, max=65535, help="TCP port on 127.0.0.1 (0: any free one); a fixed port fixes the net id too."
+            "--port",
+            min=0,
+            max=65535,
+            help="TCP port on 127.0.0.1 (0: any free one); a fixed port fixes the net id too.",
         ),
     ] = 0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the connection as one JSON line, then serve.")] = False,

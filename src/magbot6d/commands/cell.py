@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from contextlib import closing
@@ -13,6 +12,7 @@ import typer
 
 from magbot6d.commands.app import cell_app, err, out, user_errors
 from magbot6d.errors import ConfigError
+from magbot6d.files import json_text
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario file (TOML, mm and degrees; docs/cell.md).")]
 OutOption = Annotated[Path, typer.Option("--out", help="Folder for plan.npz, plant.toml and the report.")]
@@ -68,14 +68,12 @@ def plan_command(scenario: ScenarioArg, out_dir: OutOption, as_json: JsonOption 
     planner, plan, check = plan_scenario(sc)
     summary = {"scenario": str(scenario), **_summary(planner, plan, check), **_write_plan(out_dir, plan, sc.cell.plant)}
     if as_json:
-        typer.echo(json.dumps(summary, allow_nan=False))
+        typer.echo(json_text(summary))
         return
     _print(summary)
 
 
 def _print(summary: dict[str, Any]) -> None:
-    from rich.markup import escape
-
     gap = summary["min_clearance_mm"]
     out.print(
         f"{summary['tasks_done']} of {summary['tasks']} tasks planned, makespan {summary['makespan_s']:.2f} s; "
@@ -83,8 +81,8 @@ def _print(summary: dict[str, Any]) -> None:
         + ("" if gap is None else f" (smallest clearance between two bodies {gap:.1f} mm)")
     )
     for o in summary["refused"]:
-        out.print(f"refused: {escape(o['task'])}: {escape(o['reason'])}")
-    out.print(f"plan {escape(summary['plan'])}, plant {escape(summary['plant'])}")
+        out.print(f"refused: {o['task']}: {o['reason']}")
+    out.print(f"plan {summary['plan']}, plant {summary['plant']}")
 
 
 @cell_app.command("run")
@@ -115,7 +113,7 @@ def run_command(
     summary.update(backend=backend, record=str(folder / "record.npz"), max_following_error_mm=float(error.max()) * 1e3)
     write_json(folder / "metrics.json", {k: v for k, v in summary.items() if k != "task_outcomes"})
     if as_json:
-        typer.echo(json.dumps(summary, allow_nan=False))
+        typer.echo(json_text(summary))
         return
     _print(summary)
     out.print(f"ran on {backend}: largest following error {summary['max_following_error_mm']:.3f} mm")
@@ -194,9 +192,9 @@ def bench_command(
     from magbot6d.files import atomic_path
 
     with atomic_path(out_dir / "bench.json") as tmp:
-        tmp.write_text(json.dumps(measures, allow_nan=False, indent=1))
+        tmp.write_text(json_text(measures, indent=1))
     if as_json:
-        typer.echo(json.dumps(measures, allow_nan=False))
+        typer.echo(json_text(measures))
         return
     t = measures["plan_time_ms"]
     assert isinstance(t, dict)

@@ -436,7 +436,7 @@ def calibrate_station_command(
         write_station(plant, result.measured, comment="measured by magbot6d calibrate station")
         metrics["written"] = str(plant)
     if as_json:
-        print(json.dumps(clean_json(metrics)))
+        print(json_text(clean_json(metrics)))
         return
     m = metrics["station_measured"]
     if m is None:

@@ -9,7 +9,8 @@ The convention a page follows (docs/conventions.md, "Docs under test"):
   any prompt every line is a command and no output is compared. ``magbot6d ...`` runs through the CLI (in this
   process), ``magbot6d plc-emulator ...`` in a background process for the rest of the page, ``python FILE ...``
   with this interpreter (``examples/``, ``benchmarks/`` and ``src/`` are reachable from the working folder).
-- `````toml`` blocks are loaded as a plant file (and its ``[ads]`` table), `````json`` and `````yaml`` blocks parsed.
+- `````toml`` blocks are loaded as a plant file (and its ``[ads]`` table) or, with movers or tasks, a cell
+  scenario, `````json`` and `````yaml`` blocks parsed.
 - `````text`` blocks (diagrams, layouts) are not code and not run.
 - A block that cannot run as written carries ``<!-- not-run: REASON -->`` on the line just before its fence; the
   reason is required.
@@ -301,9 +302,14 @@ class PageSession:
             os.chdir(previous)
 
     def _toml(self, block: Block) -> None:
-        tomllib.loads(block.text)  # a syntax error names the line
+        data = tomllib.loads(block.text)  # a syntax error names the line
         path = self.folder / f"block{block.index}.toml"
         path.write_text(block.text, encoding="utf-8")
+        if "mover" in data or "task" in data:  # a cell scenario (docs/cell.md), not a plant file
+            from magbot6d.planning.scenario import load_scenario
+
+            load_scenario(path)
+            return
         from magbot6d.config import load_plant
 
         load_plant(str(path))

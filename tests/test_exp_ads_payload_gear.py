@@ -255,7 +255,7 @@ def test_payload_prompt_end_of_input_is_a_clear_error() -> None:
 @pytest.mark.parametrize(
     ("args", "words"),
     [
-        (["--mass", "0"], "mass must be > 0"),
+        (["--mass", "0"], "Invalid value for '--mass': Input should be greater than or equal to 0.001"),
         (["--hold", "1", "--settle", "1"], "settle must be in [0, hold)"),
         (["--quick"], "do not apply to --backend ads"),
         (["--train", "40"], "--train applies to the simulation (--backend sim) only"),

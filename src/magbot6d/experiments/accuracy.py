@@ -31,12 +31,11 @@ from magbot6d.experiments.hardware_like import (
     FIT_PARAMETERS,
     IDENTIFIED,
     HardwareLikeProfile,
-    run_hardware_like,
 )
 from magbot6d.experiments.tracking import PAPER_MULTI_AXIS, PAPER_SINGLE_AXIS, TRACKING_AXES, record_errors
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import AXES
-from magbot6d.motion.run import ProgressCallback, RunRecord
+from magbot6d.motion.run import RunRecord
 from magbot6d.motion.trajectory import PlatformTrajectory
 
 AXIS_KEY = dict(zip(AXES, TRACKING_AXES, strict=True))
@@ -111,18 +110,6 @@ def accuracy_protocol(
         single[axis] = single_axis_sweep(axis, plant, count=count, repeats=repeats, margin=margin)
     motions = {name: multi_axis_motion(name, plant, turns=turns) for name in MULTI_AXIS_MOTIONS} if multi else {}
     return Protocol(single, motions)
-
-
-def run_profile(
-    trajectory: PlatformTrajectory,
-    profile: HardwareLikeProfile,
-    seed: int,
-    progress: ProgressCallback | None,
-    *,
-    plant: Plant = LAB_PLANT,
-) -> RunRecord:
-    """One trajectory on a fresh (ideal or hardware-like) simulation, control parameter set 1 as in the paper."""
-    return run_hardware_like(trajectory, profile, plant=plant, seed=seed, param_set=1, progress=progress)
 
 
 def row_metrics(name: str, record: RunRecord) -> dict[str, Any]:

@@ -229,3 +229,21 @@ def test_commands_print_no_rich_markup() -> None:
         if "rich.markup" in text or "[bold" in text or "[red]" in text or "[/]" in text.replace("``[/]``", ""):
             offenders.append(path.name)
     assert not offenders, offenders
+
+
+def test_a_file_that_cannot_be_made_is_named_as_the_user_gave_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A folder that takes no new file (no permission, a full disk): the error names the user's file, not the
+    temporary one the atomic write makes beside it."""
+    import tempfile
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise PermissionError(13, "Permission denied", str(tmp_path / ".ws.png.abc.tmp.png"))
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    target = tmp_path / "ws.png"
+    code, _, err = run("workspace", "--out", str(target))
+    assert code == 2
+    line = one_error_line(err)
+    assert str(target) in line and ".tmp" not in line and "permission denied" in line.lower(), line

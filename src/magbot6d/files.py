@@ -27,7 +27,10 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     """A temporary path beside ``target``; renamed onto ``target`` when the block ends without error."""
     target = Path(os.path.realpath(target))  # through a symbolic link: edit the file it names, keep the link
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp" + target.suffix, dir=target.parent)
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp" + target.suffix, dir=target.parent)
+    except OSError as exc:  # name the file the user asked for, not the temporary one beside it
+        raise OSError(exc.errno, exc.strerror, str(target)) from None
     os.close(fd)
     tmp = Path(name)
     try:

@@ -465,11 +465,23 @@ def run_docking(
         if insertion == "planned":  # a guarded insertion's rest is planned online, each piece guarded before it is sent
             check_backend_accepts([with_settle(p) for p in (drop_plan, pick_plan)], backend, plant)
     sweep_rows: list[dict[str, Any]] = []
-    if cell.fresh and ask is None and station_error is None and insertion == "planned":  # else: below, in-process
+    if cell.fresh and ask is None:  # fresh simulations: independent tasks on the workers; else below, in-process
         from magbot6d.experiments.docking_sweep import run_fresh_trials
 
         fresh = run_fresh_trials(
-            cell, trials, station, plant, seed, placement_noise, offsets, sweep_trials, criteria, execution, progress
+            cell,
+            trials,
+            station,
+            plant,
+            seed,
+            placement_noise,
+            offsets,
+            sweep_trials,
+            criteria,
+            execution,
+            progress,
+            error=(error[0], error[1], error[2]),
+            insertion=insertion,
         )
         drops, picks, records, sweep_rows = fresh.drops, fresh.picks, fresh.records, fresh.sweep_rows
         trials, offsets = 0, {}  # done: the loops below run only for a machine or with an operator

@@ -38,6 +38,8 @@ class DockingTask:
     sweep: bool
     """A sweep trial: its pick-up always starts from an informed drop-off (the misplacement's pick-up)."""
     keep_records: bool = False
+    insertion: str = "planned"
+    """``planned`` or ``guarded`` (:data:`~magbot6d.experiments.docking_trials.INSERTIONS`)."""
 
 
 TaskResult = tuple[Trial, Trial | None, list[tuple[str, Record]]]
@@ -50,7 +52,14 @@ def docking_task(task: DockingTask) -> TaskResult:
     cell = task.cell
     records: list[tuple[str, Record]] | None = [] if task.keep_records else None
     drop, pick = cycle(
-        task.believed, task.true, cell=cell, plant=task.plant, seed=task.seed, criteria=task.criteria, records=records
+        task.believed,
+        task.true,
+        cell=cell,
+        plant=task.plant,
+        seed=task.seed,
+        criteria=task.criteria,
+        records=records,
+        insertion=task.insertion,
     )
     if task.sweep:
         _, pick = cycle(
@@ -61,9 +70,18 @@ def docking_task(task: DockingTask) -> TaskResult:
             seed=task.seed,
             informed_drop_off=True,
             criteria=task.criteria,
+            insertion=task.insertion,
         )
     elif pick is None:  # the drop-off failed: pick up from a MagBot docked by an informed drop-off
-        _, pick = cycle(task.believed, task.true, cell=cell, plant=task.plant, seed=task.seed, informed_drop_off=True)
+        _, pick = cycle(
+            task.believed,
+            task.true,
+            cell=cell,
+            plant=task.plant,
+            seed=task.seed,
+            informed_drop_off=True,
+            insertion=task.insertion,
+        )
     return drop, pick, records or []
 
 
@@ -90,17 +108,33 @@ def run_fresh_trials(
     criteria: Any,
     execution: Execution | None,
     progress_lines: Any = None,
+    *,
+    error: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    insertion: str = "planned",
 ) -> FreshTrials:
-    """The placement-noise trials and the misplacement sweep, as one task list on ``execution``'s workers."""
+    """The placement-noise trials and the misplacement sweep, as one task list on ``execution``'s workers;
+    ``error`` (dx, dy in m, dyaw in rad): where the true station stands from ``station`` before the noise."""
     rng = np.random.default_rng(seed)
     tasks: list[DockingTask] = []
     for k in range(trials):
         noise = rng.normal(0.0, 1.0, 3)
         true = station.offset(
-            noise[0] * placement_noise[0], noise[1] * placement_noise[0], noise[2] * placement_noise[1]
+            error[0] + noise[0] * placement_noise[0],
+            error[1] + noise[1] * placement_noise[0],
+            error[2] + noise[2] * placement_noise[1],
         )
         tasks.append(
-            DockingTask(cell, station, true, plant, seed * 1000 + k, criteria, sweep=False, keep_records=k == 0)
+            DockingTask(
+                cell,
+                station,
+                true,
+                plant,
+                seed * 1000 + k,
+                criteria,
+                sweep=False,
+                keep_records=k == 0,
+                insertion=insertion,
+            )
         )
     where: list[tuple[str, float]] = []
     for axis, values in offsets.items():
@@ -110,7 +144,14 @@ def run_fresh_trials(
                 kwargs["dx" if axis == "x" else "dy" if axis == "y" else "dyaw"] = float(value)
                 tasks.append(
                     DockingTask(
-                        cell, station, station.offset(**kwargs), plant, seed * 1000 + 500 + j, criteria, sweep=True
+                        cell,
+                        station,
+                        station.offset(**kwargs),
+                        plant,
+                        seed * 1000 + 500 + j,
+                        criteria,
+                        sweep=True,
+                        insertion=insertion,
                     )
                 )
                 where.append((axis, float(value)))

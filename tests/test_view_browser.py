@@ -102,11 +102,16 @@ def test_explore_a_dragged_slider_moves_the_movers_to_the_ik_and_leaving_the_wor
         movers = viewer.movers.copy()
         z_high = LAB_PLANT.platform.z_max * MM + 10.0
         type_number(page, "z [mm]", z_high)
-        wait_for(lambda: panel.state.error is not None, what="the guard's verdict")
-        cli = CliRunner().invoke(app, ["ik", *(f"{v:g}" for v in panel.state.pose_mm_deg)])
+        # the box sends what is typed so far ("2", "29", "290"): wait for the whole number's verdict
+        wait_for(
+            lambda: panel.state.error is not None and abs(panel.state.pose_mm_deg[2] - z_high) < 1e-6,
+            what="the guard's verdict on the typed z",
+        )
+        error, pose = panel.state.error, panel.state.pose_mm_deg
+        cli = CliRunner().invoke(app, ["ik", *(f"{v:g}" for v in pose)])
         assert cli.exit_code == 2
-        assert " ".join(panel.state.error.split()) == " ".join(cli.output.split())  # the words the CLI prints
-        assert "platform z" in panel.state.error
+        assert " ".join(error.split()) == " ".join(cli.output.split())  # the words the CLI prints
+        assert "platform z" in error and "above the maximum" in error
         page.get_by_text("outside the workspace").wait_for(timeout=10000)
         shown = " ".join(page.get_by_text("error: ").first.inner_text().split())
         assert shown == " ".join(panel.state.error.split())

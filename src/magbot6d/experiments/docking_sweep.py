@@ -49,39 +49,24 @@ def docking_task(task: DockingTask) -> TaskResult:
     """Run one trial on a fresh simulation: (drop-off, pick-up or None, the records if kept)."""
     from magbot6d.experiments.docking import cycle
 
-    cell = task.cell
     records: list[tuple[str, Record]] | None = [] if task.keep_records else None
-    drop, pick = cycle(
-        task.believed,
-        task.true,
-        cell=cell,
-        plant=task.plant,
-        seed=task.seed,
-        criteria=task.criteria,
-        records=records,
-        insertion=task.insertion,
-    )
+
+    def trial(**extra: Any) -> tuple[Trial, Trial | None]:
+        return cycle(
+            task.believed,
+            task.true,
+            cell=task.cell,
+            plant=task.plant,
+            seed=task.seed,
+            insertion=task.insertion,
+            **extra,
+        )
+
+    drop, pick = trial(criteria=task.criteria, records=records)
     if task.sweep:
-        _, pick = cycle(
-            task.believed,
-            task.true,
-            cell=cell,
-            plant=task.plant,
-            seed=task.seed,
-            informed_drop_off=True,
-            criteria=task.criteria,
-            insertion=task.insertion,
-        )
+        _, pick = trial(informed_drop_off=True, criteria=task.criteria)
     elif pick is None:  # the drop-off failed: pick up from a MagBot docked by an informed drop-off
-        _, pick = cycle(
-            task.believed,
-            task.true,
-            cell=cell,
-            plant=task.plant,
-            seed=task.seed,
-            informed_drop_off=True,
-            insertion=task.insertion,
-        )
+        _, pick = trial(informed_drop_off=True)
     return drop, pick, records or []
 
 

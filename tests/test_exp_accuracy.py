@@ -99,3 +99,27 @@ def test_identification_recovers_the_stored_profile() -> None:
         assert fitted == pytest.approx(stored, rel=0.05)
     for axis in ("x", "y", "z", "gamma"):
         assert result.single_axis[axis]["ratio"] == pytest.approx(1.0, abs=0.1)
+
+
+def test_simulated_rows_on_workers_give_the_records_of_this_process() -> None:
+    """Each simulated row is an independent task: on two worker processes the records are those of a run here,
+    sample for sample, in the same order (issue: the results are the same whatever the number of workers)."""
+    import numpy as np
+
+    from magbot6d.experiments.accuracy import quick_protocol
+    from magbot6d.experiments.accuracy_arms import run_arms, simulated_arms
+    from magbot6d.experiments.parallel import Execution
+
+    arms = simulated_arms()
+    rows = quick_protocol().only(("x",)).all()
+    here = run_arms(arms, rows)
+    seen: list[int] = []
+    there = run_arms(arms, rows, execution=Execution(workers=2), done=lambda n, total: seen.append(n))
+    assert list(there) == ["ideal", "hardware_like"] and seen[-1] == 2
+    for label in here:
+        a, b = here[label]["x"], there[label]["x"]
+        assert len(a) > 100 and np.array_equal(a.time, b.time)
+        assert np.array_equal(a.platform_measured, b.platform_measured)
+        assert np.array_equal(a.mover_actual, b.mover_actual)
+    # the two arms differ (the hardware-like one has lag and noise): the comparison is not of one record twice
+    assert not np.allclose(here["ideal"]["x"].platform_measured, here["hardware_like"]["x"].platform_measured)

@@ -20,6 +20,7 @@ import typer
 from rich.table import Table
 
 from magbot6d.commands.app import err, experiment_app, out, user_errors
+from magbot6d.commands.workers import RayOption, WorkersOption, execution
 from magbot6d.files import atomic_write_text, json_text, write_json
 
 OutOption = Annotated[
@@ -87,13 +88,19 @@ def accuracy_command(
     progress: ProgressOpt = True,
     plc: PlcOption = None,
     ip: IpOption = None,
+    workers: WorkersOption = None,
+    ray: RayOption = None,
 ) -> None:
     """Positioning accuracy (single-axis protocol + three multi-axis motions): ideal and hardware-like sim vs paper;
-    with --backend ads the protocol runs on the machine (platform pose from the movers' FK)."""
+    with --backend ads the protocol runs on the machine (platform pose from the movers' FK).
+
+    On sim every row (and each identification evaluation's rows) is an independent simulation: --workers and --ray
+    spread them, with the same figures on any number of workers. A machine runs its rows one after another."""
     from magbot6d.experiments.accuracy import ROW_TITLES, run_accuracy
     from magbot6d.experiments.machine import PLATFORM_SOURCE
 
     folder = _prepare(out_dir, "accuracy", backend, plc, ip)
+    run_on = execution(workers, ray)
     if identify and backend != "sim":
         from magbot6d.errors import ConfigError
 
@@ -109,6 +116,7 @@ def accuracy_command(
             quick=quick,
             progress=progress,
             backend_name=backend,
+            execution=run_on if backend == "sim" else None,
         )
     lines = []
     if not as_json:

@@ -26,12 +26,13 @@ import numpy as np
 
 from magbot6d.backends.base import Backend
 from magbot6d.errors import ConfigError
-from magbot6d.experiments.accuracy_arms import Arm, RowProgress, machine_arm, run_rows, simulated_arm, simulated_arms
+from magbot6d.experiments.accuracy_arms import Arm, RowProgress, machine_arm, run_arms, simulated_arm, simulated_arms
 from magbot6d.experiments.hardware_like import (
     FIT_PARAMETERS,
     IDENTIFIED,
     HardwareLikeProfile,
 )
+from magbot6d.experiments.parallel import Execution
 from magbot6d.experiments.tracking import PAPER_MULTI_AXIS, PAPER_SINGLE_AXIS, TRACKING_AXES, record_errors
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import AXES
@@ -140,9 +141,11 @@ def evaluate(
     plant: Plant = LAB_PLANT,
     progress: RowProgress | None = None,
     keep: dict[str, RunRecord] | None = None,
+    execution: Execution | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Run every row of ``protocol`` on ``arm``; returns ``{row: {"mae", "std", "unit", "axes"}}``."""
-    records = run_rows(arm, protocol.all(), plant=plant, progress=progress)
+    """Run every row of ``protocol`` on ``arm`` (a simulation arm's rows on ``execution``'s workers when given);
+    returns ``{row: {"mae", "std", "unit", "axes"}}``."""
+    records = run_arms((arm,), protocol.all(), plant=plant, progress=progress, execution=execution)[arm.label]
     if keep is not None:
         keep.update(records)
     return {name: row_metrics(name, record) for name, record in records.items()}
@@ -184,6 +187,7 @@ def identify_profile(
     play_iterations: int = 4,
     base: HardwareLikeProfile = IDENTIFIED,
     progress: Callable[[int, float], None] | None = None,
+    execution: Execution | None = None,
 ) -> Identification:
     """Least-squares fit of the :data:`FIT_PARAMETERS` to the paper's six single-axis MAE figures.
 
@@ -197,7 +201,8 @@ def identify_profile(
       (``play *= exp(-mean log ratio)``), ``play_iterations`` of them.
 
     The final table is a joint evaluation of all six axes at the optimum. ``progress(evaluations, cost)``
-    after each evaluation.
+    after each evaluation. ``execution``: the workers an evaluation's rows run on (None: this process); the fit
+    is the same on any.
     """
     from scipy.optimize import least_squares
 
@@ -207,7 +212,8 @@ def identify_profile(
 
     def simulate(profile: HardwareLikeProfile, axes: tuple[str, ...]) -> dict[str, float]:
         protocol = accuracy_protocol(plant, count=1, repeats=1, multi=False, axes=axes)
-        rows = evaluate(protocol, simulated_arm("fit", profile, plant=plant, seed=seed), plant=plant)
+        arm = simulated_arm("fit", profile, plant=plant, seed=seed)
+        rows = evaluate(protocol, arm, plant=plant, execution=execution)
         count[0] += 1
         return {a: float(rows[a]["mae"]) for a in axes}
 
@@ -299,6 +305,7 @@ def run_accuracy(
     progress: bool = True,
     backend_name: str = "sim",
     rows: tuple[str, ...] | None = None,
+    execution: Execution | None = None,
 ) -> dict[str, Any]:
     """The accuracy study on ``backend``; writes each row's records, ``report.md``, plots and ``metrics.json``.
 
@@ -306,7 +313,10 @@ def run_accuracy(
     (:func:`~magbot6d.experiments.accuracy_arms.simulated_arms`); a backend: the machine behind it
     (:func:`~magbot6d.experiments.accuracy_arms.machine_arm`). Protocol, execution, analysis and report are the
     same for both. ``identify``: re-identify the hardware-like parameters first (minutes; simulation only).
-    ``quick``: :func:`quick_protocol`. ``rows``: only these rows of the protocol (None: all).
+    ``quick``: :func:`quick_protocol`. ``rows``: only these rows of the protocol (None: all). ``execution``: the
+    workers the simulation's rows (and the identification's) run on, each row an independent task (None: row
+    after row in this process); the figures are the same on any number of workers. A machine's rows always run
+    here, one after another.
 
     Returns ``{"rows": {ROW: {ARM: {"mae", "std", "unit"}, "paper", "ARM_over_paper"}}, "orderings": {"paper",
     ARM...}, "arms", "records", "platform_source", ...}`` with ARM ``ideal`` and ``hardware_like`` (simulation;
@@ -326,7 +336,11 @@ def run_accuracy(
         task = bars.add("identify (single-axis, 4 parameters)", 40)
         with bars:
             identification = identify_profile(
-                plant, seed=seed, base=profile, progress=lambda n, cost: bars.update(task, n)
+                plant,
+                seed=seed,
+                base=profile,
+                progress=lambda n, cost: bars.update(task, n),
+                execution=execution,
             )
         profile = identification.profile
     arms: tuple[Arm, ...] = (
@@ -336,18 +350,28 @@ def run_accuracy(
     protocol = quick_protocol(plant, real_time=real_time) if quick else accuracy_protocol(plant)
     if rows is not None:
         protocol = protocol.only(rows)
-    records: dict[str, dict[str, RunRecord]] = {arm.label: {} for arm in arms}
-    results: dict[str, dict[str, dict[str, Any]]] = {}
     bars = ProgressBars(enabled=progress)
-    rows_to_run = protocol.all().items()
-    tasks = {(a.label, n): bars.add(f"{a.label}: {ROW_TITLES[n]}", len(t)) for a in arms for n, t in rows_to_run}
-    with bars:
-        for arm in arms:
+    records: dict[str, dict[str, RunRecord]] = {}
+    if execution is not None and backend is None:  # the rows as tasks on the workers: one bar counts them
+        every = bars.add(f"accuracy rows on {execution.describe()}", len(arms) * len(protocol.all()))
+        with bars:
+            records = run_arms(
+                arms, protocol.all(), plant=plant, execution=execution, done=lambda n, _total: bars.update(every, n)
+            )
+    else:  # row after row here: one bar per row, counting its setpoints
+        bar = {
+            (a.label, n): bars.add(f"{a.label}: {ROW_TITLES[n]}", len(t))
+            for a in arms
+            for n, t in protocol.all().items()
+        }
+        with bars:
+            for arm in arms:
 
-            def report(name: str, done: int, total: int, _label: str = arm.label) -> None:
-                bars.update(tasks[(_label, name)], done)
+                def report(name: str, done: int, total: int, _label: str = arm.label) -> None:
+                    bars.update(bar[(_label, name)], done)
 
-            results[arm.label] = evaluate(protocol, arm, plant=plant, progress=report, keep=records[arm.label])
+                records[arm.label] = run_arms((arm,), protocol.all(), plant=plant, progress=report)[arm.label]
+    results = {label: {n: row_metrics(n, r) for n, r in arm_records.items()} for label, arm_records in records.items()}
     table: dict[str, dict[str, Any]] = {}
     for name in protocol.all():
         row: dict[str, Any] = {arm.label: _brief(results[arm.label][name]) for arm in arms}

@@ -11,6 +11,10 @@ report. What differs is only what an arm *is*:
 * a machine arm (:func:`machine_arm`) is the one machine: the rows run one after another, each reached from where
   the last ended. Its platform pose is the forward kinematics of the measured movers unless the backend measures
   the platform itself.
+
+A simulation arm's rows are independent (each on its own fresh simulation, seeded alike), so :func:`run_arms` can
+hand them to local worker processes or a Ray cluster (:mod:`magbot6d.experiments.parallel`) as
+:class:`SimulatedRow` tasks; the records are the same whatever the number or kind of workers.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from typing import Literal
 
 from magbot6d.backends.base import Backend
 from magbot6d.experiments.hardware_like import IDENTIFIED, HardwareLikeProfile
+from magbot6d.experiments.parallel import Execution, Progress, run_tasks
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.run import RunRecord
 from magbot6d.motion.trajectory import PlatformTrajectory
@@ -46,6 +51,8 @@ class Arm:
             a machine arm's one backend stays with its caller.
         real_time: whether its clock is the wall clock (a machine: the quick protocol is shortened for it).
         setup: how its rows ran, for the report.
+        simulated: for a simulation arm, what a worker needs to open its backend itself (the profile, seed and
+            cycle period); None for a machine, whose rows run here, one after another.
     """
 
     label: str
@@ -55,6 +62,26 @@ class Arm:
     owns: bool
     real_time: bool
     setup: str
+    simulated: SimulatedArm | None = None
+
+
+@dataclass(frozen=True)
+class SimulatedArm:
+    """What opens a simulation arm's backend, as plain data (it pickles, unlike :attr:`Arm.open`)."""
+
+    profile: HardwareLikeProfile
+    seed: int
+    period: float
+
+
+@dataclass(frozen=True)
+class SimulatedRow:
+    """One row of a simulation arm as an independent task for :func:`run_simulated_row`."""
+
+    arm: SimulatedArm
+    plant: Plant
+    name: str
+    trajectory: PlatformTrajectory
 
 
 def simulated_arm(
@@ -81,6 +108,7 @@ def simulated_arm(
         owns=True,
         real_time=False,
         setup="a fresh simulation at the row's start, seeded alike for every row",
+        simulated=SimulatedArm(profile, seed, period),
     )
 
 
@@ -134,3 +162,44 @@ def run_rows(
             if arm.owns:
                 backend.close()
     return records
+
+
+def run_simulated_row(task: SimulatedRow) -> RunRecord:
+    """A simulation arm's row on a fresh simulation of its own (a worker's task; module level so it pickles)."""
+    spec = task.arm
+    arm = simulated_arm("row", spec.profile, plant=task.plant, seed=spec.seed, period=spec.period)
+    return run_rows(arm, {task.name: task.trajectory}, plant=task.plant)[task.name]
+
+
+def run_arms(
+    arms: tuple[Arm, ...],
+    trajectories: dict[str, PlatformTrajectory],
+    *,
+    plant: Plant = LAB_PLANT,
+    progress: RowProgress | None = None,
+    execution: Execution | None = None,
+    done: Progress | None = None,
+) -> dict[str, dict[str, RunRecord]]:
+    """Every row on every arm: ``{arm label: {row: record}}``.
+
+    ``execution`` None: in this process, row after row (``progress`` per setpoint). Otherwise the simulation
+    arms' rows, all arms together, are tasks on its workers (``done(tasks done, tasks)`` after each); a machine
+    arm's rows still run here, in order, on its one machine.
+    """
+    records: dict[str, dict[str, RunRecord]] = {}
+    parallel = [arm for arm in arms if arm.simulated is not None] if execution is not None else []
+    if parallel:
+        tasks = [
+            SimulatedRow(arm.simulated, plant, name, trajectory)
+            for arm in parallel
+            if arm.simulated is not None
+            for name, trajectory in trajectories.items()
+        ]
+        results = run_tasks(run_simulated_row, tasks, execution, progress=done, label="accuracy rows").results
+        for k, arm in enumerate(parallel):
+            rows = results[k * len(trajectories) : (k + 1) * len(trajectories)]
+            records[arm.label] = dict(zip(trajectories, rows, strict=True))
+    for arm in arms:
+        if arm.label not in records:
+            records[arm.label] = run_rows(arm, trajectories, plant=plant, progress=progress)
+    return {arm.label: records[arm.label] for arm in arms}

@@ -14,7 +14,7 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.table import Table
@@ -22,6 +22,11 @@ from rich.table import Table
 from magbot6d.commands.app import err, experiment_app, out, user_errors
 from magbot6d.commands.workers import RayOption, WorkersOption, execution
 from magbot6d.files import atomic_write_text, json_text, write_json
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.backends.base import Backend
+    from magbot6d.experiments.payload_placement import Place
+    from magbot6d.geometry import Plant
 
 OutOption = Annotated[
     Path | None, typer.Option("--out", help="Output folder (default: runs/<study>-<UTC time>/).", show_default=False)
@@ -37,7 +42,7 @@ PlantOpt = Annotated[str | None, typer.Option("--plant", help="Plant TOML file o
 ProgressOpt = Annotated[bool, typer.Option("--progress/--no-progress", help="Progress bars on stderr.")]
 
 
-def _plant(name: str | None) -> Any:
+def _plant(name: str | None) -> Plant:
     from magbot6d.config import load_plant
 
     return load_plant(name or "lab")
@@ -66,7 +71,7 @@ def plant_path(name: str | None) -> str | None:
     return None if name in (None, "lab") else name
 
 
-def _open_machine(backend: str, plant: str | None, plant_obj: Any, plc: str | None, ip: str | None) -> Any:
+def _open_machine(backend: str, plant: str | None, plant_obj: Plant, plc: str | None, ip: str | None) -> Backend:
     """The real machine's backend (``--backend ads --plc --ip``), to be closed by the caller."""
     from magbot6d.backends.factory import open_backend
 
@@ -211,7 +216,9 @@ def control_params_command(
 
 
 @contextmanager
-def _study_backend(backend: str, plant: str | None, plant_obj: Any, plc: str | None, ip: str | None) -> Iterator[Any]:
+def _study_backend(
+    backend: str, plant: str | None, plant_obj: Plant, plc: str | None, ip: str | None
+) -> Iterator[Backend | None]:
     """The machine a study runs on, closed afterwards; None for ``--backend sim`` (the study builds its own
     simulated plant: its scene, seeds and assumed sensor noise are part of the study)."""
     if backend == "sim":
@@ -333,7 +340,7 @@ def _interactive() -> bool:
     return sys.stdin.isatty()
 
 
-def _placement_by_hand() -> Any:
+def _placement_by_hand() -> Place:
     """The prompt a person answers on a machine; refused before the machine is opened when no one is at a terminal."""
     from magbot6d.errors import ConfigError
     from magbot6d.experiments import payload as pl

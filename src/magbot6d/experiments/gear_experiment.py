@@ -34,7 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -201,7 +201,7 @@ def simulated_backend(plant: Plant = LAB_PLANT, *, seed: int = 0, hardware_like:
 
 def run_gear_calibration(
     out_dir: Path,
-    backend: GearBackend | None = None,
+    backend: Backend | None = None,
     *,
     plant: Plant = LAB_PLANT,
     seed: int = 0,
@@ -262,7 +262,8 @@ def run_gear_calibration(
         finally:
             owned.close()
     started = time.perf_counter()
-    require(backend, "the gear calibration", TiltSensor)
+    require(backend, "the gear calibration", TiltSensor)  # refused, naming the capability, before anything moves
+    backend = cast(GearBackend, backend)
     person = isinstance(backend, OperatorTilt)
     truth = isinstance(backend, PlatformTruth)
     source = imu or ("prompt" if person else "sim" if truth else "plc" if hasattr(backend, "read_imu") else "custom")

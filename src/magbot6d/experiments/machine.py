@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, TextIO
+from typing import TextIO
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from magbot6d.backends.base import Backend
 from magbot6d.cell.record import Record
@@ -125,7 +126,9 @@ def run_in_sequence(
         callback: ProgressCallback | None = None
         if progress is not None:
 
-            def callback(done: int, total: int, _name: str = name, _report: Any = progress) -> None:
+            def callback(
+                done: int, total: int, _name: str = name, _report: Callable[[str, int, int], None] = progress
+            ) -> None:
                 _report(_name, done, total)
 
         records[name] = run(trajectory, backend, plant=plant, progress=callback, lookahead=lookahead)
@@ -133,7 +136,7 @@ def run_in_sequence(
 
 
 def go_to(
-    backend: Backend, pose: Any, plant: Plant = LAB_PLANT, name: str = "start", *, lookahead: int = LOOKAHEAD
+    backend: Backend, pose: ArrayLike, plant: Plant = LAB_PLANT, name: str = "start", *, lookahead: int = LOOKAHEAD
 ) -> None:
     """Bring the platform to ``pose`` by a guarded point-to-point transfer (:func:`run_in_sequence`; no transfer
     if it is there already), ending with one cycle held at ``pose``."""
@@ -145,7 +148,7 @@ def go_to(
 
 # ---------------------------------------------------------------------------------------------- holds
 def approach(
-    backend: Backend, pose: Any, *, plant: Plant = LAB_PLANT, name: str = "hold", lookahead: int = LOOKAHEAD
+    backend: Backend, pose: ArrayLike, *, plant: Plant = LAB_PLANT, name: str = "hold", lookahead: int = LOOKAHEAD
 ) -> None:
     """Bring the platform to ``pose`` by a guarded point-to-point transfer through the one execution loop (not
     recorded); nothing if it is commanded there already."""
@@ -161,7 +164,7 @@ def approach(
 
 def hold_at(
     backend: Backend,
-    pose: Any,
+    pose: ArrayLike,
     duration: float,
     *,
     plant: Plant = LAB_PLANT,

@@ -37,7 +37,7 @@ import enum
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -46,6 +46,9 @@ from numpy.typing import NDArray
 from magbot6d.cell.station import DEFAULT_STATION, DOCK, DockGeometry, Station, rail_offsets, seat_height
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.sim.simulation import Simulation
 
 __all__ = [
     "DEFAULT_STATION",
@@ -400,7 +403,7 @@ class Latches:
     only through contacts and the welds.
     """
 
-    sim: Any
+    sim: Simulation
     """The :class:`~magbot6d.sim.Simulation` whose MagBot 0 carries the dock parts."""
     stations: Sequence[Station]
     tolerances: LatchTolerances = field(default_factory=LatchTolerances)
@@ -521,14 +524,14 @@ class Latches:
 # ---------------------------------------------------------------------------------------------- contact forces
 
 
-def station_geom_ids(sim: Any) -> NDArray[np.intp]:
+def station_geom_ids(sim: Simulation) -> NDArray[np.intp]:
     """Ids of every geom of every station (named ``station*``) in ``sim``'s model."""
     m = sim.model
     ids = [g for g in range(m.ngeom) if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith("station")]
     return np.array(ids, dtype=np.intp)
 
 
-def station_contact_force(sim: Any, station_geoms: NDArray[np.intp]) -> float:
+def station_contact_force(sim: Simulation, station_geoms: NDArray[np.intp]) -> float:
     """Total normal force of all contacts that involve one of ``station_geoms``, N."""
     m, d = sim.model, sim.data
     ncon = int(d.ncon)

@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.sim.simulation import Simulation
 
 FloatArray = NDArray[np.float64]
 
@@ -48,12 +51,12 @@ def add_workpiece(spec: mujoco.MjSpec, piece: Workpiece = WORKPIECE) -> None:
     geom.contype, geom.conaffinity = 1, 1  # like a mover: touches movers, tiles, station
 
 
-def _workpiece_adr(sim: Any) -> tuple[int, int]:
+def _workpiece_adr(sim: Simulation) -> tuple[int, int]:
     j = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, "workpiece")
     return int(sim.model.jnt_qposadr[j]), int(sim.model.jnt_dofadr[j])
 
 
-def place_workpiece(sim: Any, piece: Workpiece = WORKPIECE) -> None:
+def place_workpiece(sim: Simulation, piece: Workpiece = WORKPIECE) -> None:
     """Lay the workpiece on mover 2's top (an operator loading it before the shift)."""
     q, v = _workpiece_adr(sim)
     m2 = sim.mover_poses(0)[1]
@@ -66,7 +69,7 @@ def place_workpiece(sim: Any, piece: Workpiece = WORKPIECE) -> None:
     mujoco.mj_forward(sim.model, sim.data)
 
 
-def workpiece_on_mover(sim: Any, piece: Workpiece = WORKPIECE) -> FloatArray:
+def workpiece_on_mover(sim: Simulation, piece: Workpiece = WORKPIECE) -> FloatArray:
     """Workpiece position in mover 2's frame minus where it was laid (x, y, z), m."""
     q, _ = _workpiece_adr(sim)
     m2 = sim.mover_poses(0)[1]

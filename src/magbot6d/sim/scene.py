@@ -16,11 +16,11 @@ import mujoco
 from magbot6d.control.gains import STANDARD_GRAVITY, AxisGains, MoverGains, mover_gains, parameter_set
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant
+from magbot6d.mechanism.parts import carried_load
 from magbot6d.sim.free_movers import FreeMover, FreeMoverIndex, add_free_movers, index_free_movers
 from magbot6d.sim.magbot import link_angle, magbot_joint_positions, magbot_spec
 from magbot6d.sim.mover import MoverIndex, index_mover, mover_spec
 from magbot6d.sim.options import TIMESTEP_MAX, TIMESTEP_MIN, Payload, SceneOptions
-from magbot6d.sim.parts import SHAPES, part_masses
 from magbot6d.sim.primitives import BOX, SITE, TILE_BITS, set_contact
 
 __all__ = [
@@ -78,17 +78,6 @@ _COLOURS = [
     (0.25, 0.65, 0.35, 1.0),
     (0.60, 0.40, 0.75, 1.0),
 ]
-
-
-def carried_load(plant: Plant, payloads: Sequence[Payload]) -> tuple[float, float]:
-    """Design mass (kg) and yaw inertia (kg m^2) each mover's controller is built for: mover + half the MagBot."""
-    del payloads  # the default controller is designed for the empty MagBot; payloads are a disturbance
-    from magbot6d.control.gains import box_inertia, mover_yaw_inertia
-
-    rail = part_masses(plant.platform.mass)["rail"]
-    mass = plant.mover.mass + 0.5 * plant.platform.mass
-    yaw = mover_yaw_inertia(plant.mover) + box_inertia(rail, SHAPES.rail_size[0], SHAPES.rail_size[1])
-    return mass, yaw
 
 
 def check_filter_resolved(t1: float, timestep: float, param_set: int) -> None:

@@ -659,13 +659,12 @@ def test_wrench_feedforward_goes_out_in_the_acceleration_setpoints(
 ) -> None:
     """[ads] wrench_feedforward: positions and velocities go out as planned, the accelerations carry the MagBot's
     dynamic load (what encode_in_acceleration computes from the plant's model); the step check sees the plan."""
-    pytest.importorskip("mujoco")
     from dataclasses import replace
 
+    from magbot6d.mechanism.load import MagBotLoad
     from magbot6d.motion.feedforward import encode_in_acceleration
     from magbot6d.motion.run import run
     from magbot6d.motion.trajectory import PlatformTrajectory
-    from magbot6d.sim.dynamics import MagBotDynamics
 
     kffa = (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
     config = replace(AdsConfig(), wrench_feedforward=True, drive_kffa=kffa)
@@ -686,7 +685,7 @@ def test_wrench_feedforward_goes_out_in_the_acceleration_setpoints(
     trajectory = PlatformTrajectory.from_function(law, duration, 1e-3, "ff-move")
     run(trajectory, backend, lookahead=300)
     planned = trajectory.to_setpoints()
-    expected = encode_in_acceleration(planned, MagBotDynamics.from_plant(), kffa)
+    expected = encode_in_acceleration(planned, MagBotLoad(), kffa)
     executed = emulator.executed[-len(trajectory) :]
     got_pos = np.array([r["pos"] for r in executed]) * PLC_TO_SI
     got_acc = np.array([r["acc"] for r in executed]) * PLC_TO_SI

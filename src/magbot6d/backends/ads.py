@@ -35,7 +35,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, replace
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -68,6 +68,9 @@ from magbot6d.backends.base import BackendState, FloatArray, SetpointBlock
 from magbot6d.cell.model import Cell
 from magbot6d.errors import BackendError, ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.mechanism.load import MagBotLoad
 from magbot6d.kinematics import Kinematics
 
 
@@ -148,7 +151,7 @@ class AdsBackend(AdsTransport):
         self._armed = False
         self._last_seq = None
         self._executed0 = 0
-        self._dynamics: Any = None  # MagBotDynamics, built on the first prepared block
+        self._dynamics: MagBotLoad | None = None  # built on the first prepared block
         self._force_limits: FloatArray | None = None
         self.fault_states: list[BackendState] = []
         """States drained in the call that raised (post-mortem)."""
@@ -456,13 +459,9 @@ class AdsBackend(AdsTransport):
                 f"{self.cell.movers} movers and MagBots {list(self.cell.magbots)}: set it to false for a whole cell"
             )
         if self._dynamics is None:
-            try:
-                from magbot6d.sim.dynamics import MagBotDynamics
-            except ImportError as exc:  # pragma: no cover - depends on the installed extras
-                raise ConfigError(
-                    f"[ads] wrench_feedforward needs the MagBot model (MuJoCo): pip install 'magbot6d[sim]' ({exc})"
-                ) from None
-            self._dynamics = MagBotDynamics.from_plant(self.plant)
+            from magbot6d.mechanism.load import MagBotLoad
+
+            self._dynamics = MagBotLoad(self.plant)  # the MagBot's rigid bodies in NumPy: no MuJoCo needed
         from magbot6d.motion.feedforward import dynamic_load
 
         assert self.config.drive_kffa is not None  # AdsConfig refuses wrench_feedforward without it

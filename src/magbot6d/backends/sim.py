@@ -14,7 +14,8 @@ steps. Per cycle, in this order:
 4. the controllers' wrench of the cycle (the one applied during its first physics step) is recorded.
 
 Wrench feed-forward (default on): a block without :attr:`SetpointBlock.wrench_feedforward` gets one computed
-from the simulation's own model by :class:`magbot6d.sim.dynamics.MagBotDynamics` when it is queued (only
+from the MagBot's rigid bodies by :func:`magbot6d.sim.dynamics.load_model` (the MuJoCo-free
+:class:`~magbot6d.mechanism.load.MagBotLoad`, checked against the simulation's model) when it is queued (only
 while the MagBot's rails are latched to its movers); it goes to the six controllers' feed-forward inputs. The
 first row that carries one hands it over from the integrators (bumpless, as after the reset they hold the static
 load), and a row without one (or :meth:`stop`) hands it back.
@@ -37,8 +38,8 @@ from magbot6d.cell.capabilities import TiltReading
 from magbot6d.errors import BackendError, ConfigError, SimulationError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.mechanism.knots import KnotLoadModel
     from magbot6d.sim import Payload, Simulation
-    from magbot6d.sim.dynamics import MagBotDynamics
     from magbot6d.sim.rollout import BlockRollout
 
 FloatArray = NDArray[np.float64]
@@ -101,7 +102,7 @@ class SimBackend:
         self._feed_forward = bool(feed_forward)
         self._interpolate = bool(interpolate) and self._steps > 1
         self._wrench_ff = bool(wrench_feedforward)
-        self._dynamics: MagBotDynamics | None = None
+        self._dynamics: KnotLoadModel | None = None
         self._wrench_last: FloatArray | None = None
         self._welds = simulation.index.magbots[self._magbot].welds
         self._queue: deque[SetpointBlock] = deque()
@@ -271,11 +272,11 @@ class SimBackend:
         w1, w2 = self._welds
         return bool(active[w1] and active[w2])
 
-    def _model_dynamics(self) -> MagBotDynamics:
+    def _model_dynamics(self) -> KnotLoadModel:
         if self._dynamics is None:
-            from magbot6d.sim.dynamics import MagBotDynamics
+            from magbot6d.sim.dynamics import load_model
 
-            self._dynamics = MagBotDynamics.from_simulation(self._sim, self._magbot)
+            self._dynamics = load_model(self._sim, self._magbot)
         return self._dynamics
 
     def _hand_over(self, wrench: FloatArray | None) -> None:

@@ -31,8 +31,8 @@ from magbot6d.cell.model import Cell
 from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace, SimulationError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.mechanism.knots import KnotLoadModel
     from magbot6d.sim import Simulation
-    from magbot6d.sim.dynamics import MagBotDynamics
     from magbot6d.sim.free_movers import Product
 
 FloatArray = NDArray[np.float64]
@@ -140,7 +140,7 @@ class CellSimBackend:
         self._timestep = timestep
         self._period = float(cycle_period)
         self._wrench_ff = bool(wrench_feedforward)
-        self._dynamics: dict[int, MagBotDynamics] = {}
+        self._dynamics: dict[int, KnotLoadModel] = {}
         self._wrench_last: list[FloatArray | None] = [None] * cell.magbot_count
         self._queue: deque[SetpointBlock] = deque()
         self._pending = 0
@@ -257,7 +257,7 @@ class CellSimBackend:
 
     def _model_feedforward(self, block: SetpointBlock) -> FloatArray:
         """(N, K, 6): each latched MagBot's inverse dynamics on its pair's columns, zero elsewhere."""
-        from magbot6d.sim.dynamics import MagBotDynamics
+        from magbot6d.sim.dynamics import load_model
 
         out = np.zeros_like(block.position)
         coupled = block.coupled_magbots(self._cell.magbot_count)
@@ -265,7 +265,7 @@ class CellSimBackend:
             if not self._latched(m):
                 continue
             if m not in self._dynamics:
-                self._dynamics[m] = MagBotDynamics.from_simulation(self._sim, m)
+                self._dynamics[m] = load_model(self._sim, m)
             cols = [a, b]
             pair = SetpointBlock(
                 block.time,

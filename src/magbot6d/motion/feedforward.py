@@ -1,8 +1,9 @@
 """MagBot-aware feed-forward without a physics engine: what a drive's own feed-forward covers, and a wrench
 encoded in the acceleration setpoints for drives that take no wrench (the XPlanar's external setpoints).
 
-The MagBot's load itself comes from a *load model* (:class:`LoadModel`): the simulation's own MuJoCo inverse
-dynamics, :class:`magbot6d.sim.dynamics.MagBotDynamics` (docs/motion.md, "Wrench feed-forward"). Nothing here
+The MagBot's load itself comes from a *load model* (:class:`LoadModel`): the MagBot's rigid-body inverse dynamics
+in NumPy, :class:`magbot6d.mechanism.load.MagBotLoad` (no MuJoCo; it agrees with the simulation's MuJoCo model,
+:class:`magbot6d.sim.dynamics.MagBotDynamics`, to round-off: docs/motion.md, "Wrench feed-forward"). Nothing here
 imports MuJoCo; the functions take the model as an argument.
 """
 
@@ -17,18 +18,16 @@ from numpy.typing import NDArray
 from magbot6d.control.gains import drive_own_inertia as drive_own_inertia
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant
+from magbot6d.mechanism.knots import KNOT_SPACING as KNOT_SPACING
 
 if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.cell.backend import SetpointBlock
 
 FloatArray = NDArray[np.float64]
 
-KNOT_SPACING = 0.02
-"""Default spacing of a load model's exact evaluations, s (interpolated between them)."""
-
 
 class LoadModel(Protocol):
-    """What the feed-forward needs of a MagBot model (:class:`magbot6d.sim.dynamics.MagBotDynamics` is one)."""
+    """What the feed-forward needs of a MagBot model (:class:`magbot6d.mechanism.load.MagBotLoad` is one)."""
 
     plant: Plant
 

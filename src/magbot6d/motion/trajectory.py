@@ -268,7 +268,7 @@ class PlatformTrajectory:
     def to_setpoints(self, plant: Plant | None = None, feedforward: LoadModel | None = None) -> SetpointBlock:
         """Six-axis mover setpoints: (x, y, gamma) from the IK, z = flight height, alpha = beta = 0.
 
-        ``feedforward``: a :class:`~magbot6d.sim.dynamics.MagBotDynamics` fills the block's
+        ``feedforward``: a load model (:class:`~magbot6d.mechanism.load.MagBotLoad`) fills the block's
         ``wrench_feedforward`` with the MagBot's inverse dynamics along the plan; None leaves it empty (a
         :class:`~magbot6d.backends.sim.SimBackend` then computes it itself unless told not to).
         """

@@ -44,25 +44,26 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from magbot6d.control.gains import AXES, drive_own_inertia
+from magbot6d.control.gains import AXES
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
+from magbot6d.mechanism.knots import KNOT_SPACING as KNOT_SPACING
+from magbot6d.mechanism.knots import KnotLoadModel
 
 if TYPE_CHECKING:  # pragma: no cover
-    from magbot6d.cell.backend import SetpointBlock
     from magbot6d.sim import Simulation
     from magbot6d.sim.scene import Payload, SceneIndex
 
 FloatArray = NDArray[np.float64]
 
-KNOT_SPACING = 0.02
-"""Default spacing of the exact inverse-dynamics evaluations, s (A and b are interpolated between them)."""
 _H = 1e-5
 """Central-difference step of the configuration map, m and rad."""
+_SECOND = 2e-4
+"""Step of the second differences along the planned rates, as a distance in the mover coordinates."""
 
 
-class MagBotDynamics:
+class MagBotDynamics(KnotLoadModel):
     """Inverse dynamics of one MagBot of a compiled scene (see the module docstring for the model).
 
     Args:
@@ -77,9 +78,9 @@ class MagBotDynamics:
         from magbot6d.sim.scene import magbot_joint_positions
 
         self._joint_map = magbot_joint_positions
+        super().__init__(index.plant, index.gains[magbot])
         self.model = model
         self.data = mujoco.MjData(model)
-        self.plant: Plant = index.plant
         self._shapes = index.options.shapes
         # The central differences step the movers by _H: at a pose on the mechanism's bound (z = z_min, the mover
         # distance at its maximum) a step reaches just beyond it, where the FK clamps the links level. The
@@ -99,12 +100,7 @@ class MagBotDynamics:
         self.data.eq_active[:] = model.eq_active0
         mujoco.mj_forward(model, self.data)
         self._q0 = self.data.qpos.copy()
-        # The MagBot share of the controllers' own acceleration feed-forward (x, y, gamma), kg and kg m^2.
-        own = drive_own_inertia(self.plant)[[0, 1, 5]]
-        self._shared = np.array([[g.x.kffa, g.y.kffa, g.gamma.kffa] for g in index.gains[magbot]]) - own[None]
         self._mfull = np.zeros((model.nv, model.nv))
-        self._held: tuple[float, FloatArray, FloatArray] | None = None
-        self._dq = np.zeros(model.nv)
 
     @classmethod
     def from_simulation(cls, simulation: Simulation, magbot: int = 0) -> MagBotDynamics:
@@ -142,7 +138,13 @@ class MagBotDynamics:
         mujoco.mj_differentiatePos(self.model, out, scale, qa, qb)
         return out
 
-    # ------------------------------------------------------------------ one knot
+    # ------------------------------------------------------------------ knots
+    def knots(self, movers: FloatArray, velocity: FloatArray) -> tuple[FloatArray, FloatArray]:
+        pos = np.asarray(movers, dtype=float)
+        vel = np.asarray(velocity, dtype=float)
+        pairs = [self.knot(pos[k], vel[k]) for k in range(pos.shape[0])]
+        return np.array([a for a, _b in pairs]).reshape(-1, 2, 6, 6), np.array([b for _a, b in pairs]).reshape(-1, 2, 6)
+
     def knot(self, movers: FloatArray, velocity: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The linear map of one planned state: ``load = A @ mdd + b``.
 
@@ -168,10 +170,12 @@ class MagBotDynamics:
         speed = float(np.linalg.norm(v))
         qdd_v = np.zeros(model.nv)
         if speed > 1e-9:
-            eps = 1e-4 / speed
-            self._configuration(m0 + eps * v, qp)
-            self._configuration(m0 - eps * v, qm)
-            qdd_v = self._difference(q0, qp, eps * eps) - self._difference(qm, q0, eps * eps)
+            # Second differences along the rates at eps and 2 eps, Richardson-extrapolated (error O(eps^4)).
+            for scale, weight in ((1.0, 4.0 / 3.0), (2.0, -1.0 / 3.0)):
+                eps = scale * _SECOND / speed
+                self._configuration(m0 + eps * v, qp)
+                self._configuration(m0 - eps * v, qm)
+                qdd_v += weight * (self._difference(q0, qp, eps * eps) - self._difference(qm, q0, eps * eps))
         d.qpos[:] = q0
         d.qvel[:] = 0.0
         d.qvel[self._mb_dofs] = qvel[self._mb_dofs]
@@ -216,97 +220,59 @@ class MagBotDynamics:
             b_out[i] = weld @ tau_b
         return a_out, b_out
 
-    # ------------------------------------------------------------------ whole plans
-    def mover_loads(
-        self,
-        position: FloatArray,
-        velocity: FloatArray,
-        acceleration: FloatArray,
-        knot_spacing: float = KNOT_SPACING,
-        period: float = 0.001,
-    ) -> FloatArray:
-        """(N, 2, 6) wrench each mover must apply against the MagBot along a plan of (N, 2, 3) mover
-        (x, y, gamma) poses, rates and accelerations (world frame) sampled every ``period`` s."""
-        pos = np.asarray(position, dtype=float)
-        vel = np.asarray(velocity, dtype=float)
-        acc = np.asarray(acceleration, dtype=float)
-        n = pos.shape[0]
-        if pos.shape != (n, 2, 3) or vel.shape != (n, 2, 3) or acc.shape != (n, 2, 3):
-            raise ConfigError(f"mover plans are (N, 2, 3) arrays, got {pos.shape}, {vel.shape}, {acc.shape}")
-        if n == 0:
-            return np.zeros((0, 2, 6))
-        stride = max(1, round(knot_spacing / period)) if period > 0 else 1
-        knots = np.unique(np.append(np.arange(0, n, stride), n - 1))
-        a_k = np.empty((len(knots), 2, 6, 6))
-        b_k = np.empty((len(knots), 2, 6))
-        for j, row in enumerate(knots):
-            a_k[j], b_k[j] = self.knot(pos[row], vel[row])
-        rows = np.arange(n, dtype=float)
-        if len(knots) == 1:
-            a_rows = np.broadcast_to(a_k[0], (n, 2, 6, 6))
-            b_rows = np.broadcast_to(b_k[0], (n, 2, 6))
-        else:
-            seg = np.clip(np.searchsorted(knots, rows, side="right") - 1, 0, len(knots) - 2)
-            w = ((rows - knots[seg]) / (knots[seg + 1] - knots[seg]))[:, None, None]
-            b_rows = (1.0 - w) * b_k[seg] + w * b_k[seg + 1]
-            w4 = w[..., None]
-            a_rows = (1.0 - w4) * a_k[seg] + w4 * a_k[seg + 1]
-        out: FloatArray = b_rows + np.einsum("nijk,nk->nij", a_rows, acc.reshape(n, 6))
-        return out
 
-    def _single_row(
-        self, time: float, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, spacing: float
-    ) -> FloatArray:
-        """One-row blocks (a backend fed cycle by cycle): hold the last knot's A and b for ``spacing`` seconds
-        of plan time (zero-order hold instead of interpolation), a new knot after that or if time went back."""
-        held = self._held
-        if held is None or not (0.0 <= time - held[0] < spacing):
-            a_k, b_k = self.knot(position, velocity)
-            held = self._held = (time, a_k, b_k)
-        _t, a_k, b_k = held
-        out: FloatArray = (b_k + a_k @ np.asarray(acceleration, dtype=float).reshape(6))[None]
-        return out
+def load_model(simulation: Simulation, magbot: int = 0) -> KnotLoadModel:
+    """The feed-forward's load model of MagBot ``magbot`` of a simulation.
 
-    def feedforward(
-        self, block: SetpointBlock, knot_spacing: float = KNOT_SPACING, covered: FloatArray | None = None
-    ) -> FloatArray:
-        """(N, 2, 6) wrench feed-forward for a setpoint block: the MagBot's load on each mover minus the share
-        of it the controllers' own ``Kffa a_set`` already feeds forward (x, y, gamma).
+    The MuJoCo-free :class:`~magbot6d.mechanism.load.MagBotLoad` (same numbers, every knot at once), built from
+    the description the scene was built from, once the compiled model is checked to hold exactly those bodies
+    (names, frames, masses, centres of mass, inertias) and gravity; where it does not (a scene whose MagBot was
+    edited), this model of the compiled scene itself.
+    """
+    from magbot6d.mechanism.load import MagBotLoad
 
-        ``covered``: (2, 3) that share per mover, Kffa minus the mover's own inertia on x, y, gamma (kg, kg,
-        kg m^2); None: the simulated drives' (the scene's ``carried_load``).
-        """
-        period = _period(block)
-        idx = [0, 1, 5]
-        pos = block.position[:, :, idx]
-        vel = block.velocity[:, :, idx]
-        acc = block.acceleration[:, :, idx]
-        if len(block) == 1:
-            load = self._single_row(float(block.time[0]), pos[0], vel[0], acc[0], knot_spacing)
-        else:
-            load = self.mover_loads(pos, vel, acc, knot_spacing, period)
-        share = self._shared if covered is None else np.asarray(covered, dtype=float).reshape(2, 3)
-        afx, afy = _to_setpoint_frame(pos[:, :, 2], acc[:, :, 0], acc[:, :, 1])
-        load[:, :, 0] -= share[None, :, 0] * afx
-        load[:, :, 1] -= share[None, :, 1] * afy
-        load[:, :, 5] -= share[None, :, 2] * acc[:, :, 2]
-        return load
-
-    def static_loads(self, block: SetpointBlock, knot_spacing: float = KNOT_SPACING) -> FloatArray:
-        """(N, 2, 6) the MagBot's load on each mover standing still at each row's configuration (weight, the links'
-        push, the roll moment of its weight): :meth:`mover_loads` at zero rates."""
-        pos = block.position[:, :, [0, 1, 5]]
-        zero = np.zeros_like(pos)
-        return self.mover_loads(pos, zero, zero, knot_spacing, _period(block))
+    index = simulation.index
+    if not 0 <= magbot < len(index.magbots):
+        raise ConfigError(f"magbot must be an index 0..{len(index.magbots) - 1}, got {magbot!r}")
+    payloads = [load for load in index.payloads if load.magbot == magbot]
+    fast = MagBotLoad(index.plant, payloads, index.gains[magbot], shapes=index.options.shapes)
+    if _matches(simulation.model, index, magbot, fast):
+        return fast
+    return MagBotDynamics(simulation.model, index, magbot)
 
 
-def _period(block: SetpointBlock) -> float:
-    """Seconds per row of ``block`` (its time step; 1 ms for a one-row block)."""
-    period = float(block.time[1] - block.time[0]) if len(block) > 1 else 0.001
-    return period if period > 0 else 0.001
+def _matches(model: mujoco.MjModel, index: SceneIndex, magbot: int, fast: KnotLoadModel) -> bool:
+    """Whether the compiled MagBot ``magbot`` is the mechanism ``fast`` describes (to round-off)."""
+    from magbot6d.control.gains import STANDARD_GRAVITY
+    from magbot6d.mechanism.load import MagBotLoad
 
-
-def _to_setpoint_frame(gamma: FloatArray, ax: FloatArray, ay: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """World x, y components into each mover's setpoint frame (rotated by its yaw ``gamma``)."""
-    c, s = np.cos(gamma), np.sin(gamma)
-    return c * ax + s * ay, c * ay - s * ax
+    assert isinstance(fast, MagBotLoad)
+    chain = fast.chain
+    prefix = f"magbot{magbot}/"
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, prefix + name) for name in chain.names]
+    if min(ids) < 0 or sorted(ids) != sorted(index.magbots[magbot].bodies):
+        return False
+    if not np.allclose(model.opt.gravity, [0.0, 0.0, -STANDARD_GRAVITY], rtol=0.0, atol=1e-12):
+        return False
+    rot = np.zeros(9)
+    for i, body, props in zip(ids, chain.bodies, chain.mass_properties, strict=True):
+        mujoco.mju_quat2Mat(rot, model.body_iquat[i])
+        r = rot.reshape(3, 3)
+        inertia = r @ np.diag(model.body_inertia[i]) @ r.T
+        parent = chain.parent[chain.names.index(body.name)]
+        expected_parent = 0 if parent < 0 else ids[parent]
+        if int(model.body_parentid[i]) != expected_parent:
+            return False
+        if (
+            body.parent is not None
+            and body.pos is not None
+            and not np.allclose(model.body_pos[i], body.pos, atol=1e-12)
+        ):
+            return False
+        if not (
+            abs(model.body_mass[i] - props.mass) <= 1e-12 * max(1.0, props.mass)
+            and np.allclose(model.body_ipos[i], props.com, rtol=0.0, atol=1e-12)
+            and np.allclose(inertia, props.inertia, rtol=1e-9, atol=1e-15)
+        ):
+            return False
+    return True

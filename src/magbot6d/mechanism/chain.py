@@ -1,0 +1,212 @@
+"""The MagBot's bodies as a kinematic tree in NumPy: mass properties of the primitive parts and forward kinematics
+of many configurations at once (the MuJoCo conventions of :mod:`magbot6d.mechanism.bodies`, no MuJoCo).
+
+Mass properties are those MuJoCo derives from the same geoms (uniform density, ``inertiafromgeom``): a box of
+half lengths (a, b, c) has m/3 (b^2 + c^2, a^2 + c^2, a^2 + b^2), a sphere 2/5 m r^2, a capsule a cylinder plus
+two hemispheres, each part's inertia moved to the body's centre of mass by the parallel-axis theorem.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from magbot6d.mechanism.bodies import Body, Geom
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class MassProperties:
+    """A body's mass (kg), centre of mass (body frame, m) and inertia tensor about it (body frame, kg m^2)."""
+
+    mass: float
+    com: FloatArray
+    inertia: FloatArray
+
+
+def _geom_frame(geom: Geom) -> tuple[FloatArray, FloatArray]:
+    """Centre and rotation (local z along a capsule's axis) of ``geom`` in its body's frame."""
+    if geom.fromto is not None:
+        start, stop = np.array(geom.fromto[:3]), np.array(geom.fromto[3:])
+        axis = (stop - start) / np.linalg.norm(stop - start)
+        return 0.5 * (start + stop), _frame_with_z(axis)
+    return np.zeros(3) if geom.pos is None else np.array(geom.pos, dtype=float), np.eye(3)
+
+
+def _frame_with_z(axis: FloatArray) -> FloatArray:
+    """A rotation whose third column is the unit vector ``axis`` (the inertia of a capsule is symmetric about it)."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, axis)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(axis, x), axis])
+
+
+def geom_principal_inertia(geom: Geom) -> FloatArray:
+    """(3,) inertia of ``geom`` about its centre along its own axes (a capsule's third axis along ``fromto``)."""
+    m = geom.mass
+    if geom.kind == "box":
+        a, b, c = geom.size
+        return m / 3.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+    if geom.kind == "sphere":
+        r = geom.size[0]
+        return np.full(3, 0.4 * m * r * r)
+    if geom.kind == "capsule":
+        if geom.fromto is None:
+            raise ValueError("a capsule part is given by its fromto")
+        r = geom.size[0]
+        height = float(np.linalg.norm(np.subtract(geom.fromto[3:], geom.fromto[:3])))
+        spheres = m * 4.0 * r / (4.0 * r + 3.0 * height)  # the two hemispheres' share of the volume
+        cylinder = m - spheres
+        across = cylinder * (3.0 * r * r + height * height) / 12.0
+        along = cylinder * r * r / 2.0
+        ball = 0.4 * spheres * r * r
+        # Each hemisphere's centre of mass sits 3r/8 beyond its end of the cylinder.
+        across += ball + spheres * height * (3.0 * r + 2.0 * height) / 8.0
+        return np.array([across, across, along + ball])
+    raise ValueError(f"unknown part kind {geom.kind!r}")
+
+
+def mass_properties(body: Body) -> MassProperties:
+    """The body's mass properties from its parts (a body without parts: massless)."""
+    total = sum(geom.mass for geom in body.geoms)
+    if total <= 0.0:
+        return MassProperties(0.0, np.zeros(3), np.zeros((3, 3)))
+    frames = [_geom_frame(geom) for geom in body.geoms]
+    com = sum(geom.mass * centre for geom, (centre, _rot) in zip(body.geoms, frames, strict=True)) / total
+    inertia = np.zeros((3, 3))
+    for geom, (centre, rot) in zip(body.geoms, frames, strict=True):
+        arm = centre - com
+        inertia += rot @ np.diag(geom_principal_inertia(geom)) @ rot.T
+        inertia += geom.mass * (float(arm @ arm) * np.eye(3) - np.outer(arm, arm))
+    return MassProperties(float(total), np.asarray(com, dtype=float), inertia)
+
+
+def _axis_rotation(axis: FloatArray, angle: FloatArray) -> FloatArray:
+    """(N, 3, 3) rotations by ``angle`` (N,) about the unit ``axis`` (Rodrigues)."""
+    c, s = np.cos(angle), np.sin(angle)
+    x, y, z = axis
+    cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    outer = np.outer(axis, axis)
+    return c[:, None, None] * np.eye(3) + s[:, None, None] * cross + (1.0 - c)[:, None, None] * outer
+
+
+@dataclass(frozen=True, slots=True)
+class Frames:
+    """Forward kinematics of N configurations (world frame)."""
+
+    rotation: FloatArray
+    """(N, B, 3, 3) each body's frame."""
+    origin: FloatArray
+    """(N, B, 3) each body frame's origin, m."""
+    com: FloatArray
+    """(N, B, 3) each body's centre of mass, m."""
+    joint_axis: dict[str, FloatArray]
+    """(N, 3) each hinge's or slide's world axis."""
+    joint_anchor: dict[str, FloatArray]
+    """(N, 3) each hinge's world anchor (a point on its axis), m."""
+
+
+class Chain:
+    """A tree of :class:`Body` (parents first, one free root) for batched kinematics.
+
+    ``joint_path[b]``: the joints (hinges and slides) between the root and body ``b``, ``b``'s own included: a
+    change of one of them moves ``b`` rigidly about (hinge) or along (slide) that joint's axis.
+    """
+
+    def __init__(self, bodies: Sequence[Body]) -> None:
+        self.bodies = tuple(bodies)
+        self.names = [b.name for b in self.bodies]
+        index = {name: i for i, name in enumerate(self.names)}
+        self.parent = [-1 if b.parent is None else index[b.parent] for b in self.bodies]
+        if self.parent[0] != -1 or self.bodies[0].joint is None or self.bodies[0].joint.kind != "free":
+            raise ValueError("the first body must be the tree's free root")
+        if any(p >= i for i, p in enumerate(self.parent) if i):
+            raise ValueError("bodies must be listed parents first")
+        self.mass_properties = [mass_properties(b) for b in self.bodies]
+        self.mass = np.array([mp.mass for mp in self.mass_properties])
+        self.local_com = np.array([mp.com for mp in self.mass_properties])
+        self.local_inertia = np.array([mp.inertia for mp in self.mass_properties])
+        paths: list[tuple[str, ...]] = []
+        for i, body in enumerate(self.bodies):
+            above = paths[self.parent[i]] if self.parent[i] >= 0 else ()
+            own = (body.joint.name,) if body.joint is not None and body.joint.kind != "free" else ()
+            paths.append(above + own)
+        self.joint_path = paths
+        self.joint_kind = {b.joint.name: b.joint.kind for b in self.bodies if b.joint is not None}
+
+    def frames(self, base_position: FloatArray, base_yaw: FloatArray, joints: Mapping[str, FloatArray]) -> Frames:
+        """Body frames for N configurations: the root at ``base_position`` (N, 3), level with yaw ``base_yaw``
+        (N,), every other joint at ``joints[name]`` (N,)."""
+        n = base_position.shape[0]
+        count = len(self.bodies)
+        rot = np.empty((n, count, 3, 3))
+        org = np.empty((n, count, 3))
+        axes: dict[str, FloatArray] = {}
+        anchors: dict[str, FloatArray] = {}
+        c, s = np.cos(base_yaw), np.sin(base_yaw)
+        rot[:, 0] = 0.0
+        rot[:, 0, 0, 0], rot[:, 0, 0, 1], rot[:, 0, 1, 0], rot[:, 0, 1, 1], rot[:, 0, 2, 2] = c, -s, s, c, 1.0
+        org[:, 0] = base_position
+        for i in range(1, count):
+            body = self.bodies[i]
+            parent_rot, parent_org = rot[:, self.parent[i]], org[:, self.parent[i]]
+            local = np.zeros(3) if body.pos is None else np.array(body.pos)
+            r0 = parent_rot if body.rot is None else matmul3(parent_rot, body.rot)
+            p0 = parent_org + matvec3(parent_rot, local)
+            joint = body.joint
+            if joint is None:
+                rot[:, i], org[:, i] = r0, p0
+                continue
+            axis = np.array(joint.axis, dtype=float)
+            axes[joint.name] = matvec3(r0, axis)
+            value = np.asarray(joints[joint.name], dtype=float)
+            if joint.kind == "slide":
+                rot[:, i] = r0
+                org[:, i] = p0 + axes[joint.name] * value[:, None]
+                anchors[joint.name] = p0
+                continue
+            jpos = np.zeros(3) if joint.pos is None else np.array(joint.pos)
+            anchor = p0 + matvec3(r0, jpos)
+            turned = matmul3(r0, _axis_rotation(axis, value))
+            rot[:, i] = turned
+            org[:, i] = anchor - matvec3(turned, jpos)
+            anchors[joint.name] = anchor
+        com = org + matvec3(rot, self.local_com[None])
+        return Frames(rot, org, com, axes, anchors)
+
+
+def matmul3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Stacked 3 x 3 matrix products, broadcasting (faster than ``@`` on many small matrices)."""
+    out: FloatArray = (
+        a[..., :, 0:1] * b[..., 0:1, :] + a[..., :, 1:2] * b[..., 1:2, :] + a[..., :, 2:3] * b[..., 2:3, :]
+    )
+    return out
+
+
+def matvec3(a: FloatArray, v: FloatArray) -> FloatArray:
+    """Stacked 3 x 3 matrix-vector products, broadcasting."""
+    out: FloatArray = a[..., 0] * v[..., 0:1] + a[..., 1] * v[..., 1:2] + a[..., 2] * v[..., 2:3]
+    return out
+
+
+def rotation_log(rotation: FloatArray) -> FloatArray:
+    """(..., 3) rotation vectors of (..., 3, 3) rotations (angle < pi)."""
+    skew = np.stack(
+        [
+            rotation[..., 2, 1] - rotation[..., 1, 2],
+            rotation[..., 0, 2] - rotation[..., 2, 0],
+            rotation[..., 1, 0] - rotation[..., 0, 1],
+        ],
+        axis=-1,
+    )
+    sin2 = np.linalg.norm(skew, axis=-1)  # 2 sin(angle)
+    cos = np.clip(0.5 * (np.trace(rotation, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
+    angle = np.arctan2(0.5 * sin2, cos)
+    still = sin2 == 0.0
+    scale = np.where(still, 0.5, angle / np.where(still, 1.0, sin2))
+    out: FloatArray = skew * scale[..., None]
+    return out

@@ -139,29 +139,43 @@ def stream_trial(rate: float, duration: float, lookahead: int) -> dict[str, Any]
 
 def encoding_rate(repeats: int) -> dict[str, Any]:
     """Host cost of the acceleration-encoded feed-forward, split as the ADS backend splits it: the MagBot's dynamic
-    load of a whole motion, once before streaming (``AdsBackend.prepare``), and its conversion into accelerations
-    per written chunk (the run loop writes a few setpoints at a time)."""
-    from magbot6d.motion.feedforward import dynamic_load, wrench_as_acceleration
+    load of a whole motion, once before streaming (``AdsBackend.prepare``, with the MuJoCo-free
+    :class:`~magbot6d.mechanism.load.MagBotLoad` it uses; the simulation's MuJoCo model alongside where MuJoCo is
+    installed), and its conversion into accelerations per written chunk (the run loop writes a few setpoints at a
+    time)."""
+    from magbot6d.mechanism.load import MagBotLoad
+    from magbot6d.motion.feedforward import LoadModel, dynamic_load, wrench_as_acceleration
     from magbot6d.motion.motions import single_axis_sweep
     from magbot6d.motion.timing import MotionLimits
-    from magbot6d.sim.dynamics import MagBotDynamics
 
     block = single_axis_sweep("y", count=1, repeats=1, limits=MotionLimits.paper_single_axis()).to_setpoints()
-    dynamics = MagBotDynamics.from_plant()
+    models: dict[str, LoadModel] = {"numpy": MagBotLoad()}
+    try:
+        from magbot6d.sim.dynamics import MagBotDynamics
+
+        models["mujoco"] = MagBotDynamics.from_plant()
+    except ImportError:  # pragma: no cover - without the sim extra
+        pass
     kffa = (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
     chunk = 5
-    prepare_rates, convert_rates = [], []
+    prepare_rates: dict[str, list[float]] = {name: [] for name in models}
+    convert_rates = []
+    wrench = np.zeros((len(block), 2, 6))
     for _ in range(repeats):
-        t = time.perf_counter()
-        wrench = dynamic_load(block, dynamics, kffa)
-        prepare_rates.append(len(block) / (time.perf_counter() - t))
+        for name, model in models.items():
+            t = time.perf_counter()
+            wrench = dynamic_load(block, model, kffa)
+            prepare_rates[name].append(len(block) / (time.perf_counter() - t))
+        wrench = dynamic_load(block, models["numpy"], kffa)
         t = time.perf_counter()
         for start in range(0, len(block), chunk):
             part = block.slice(start, start + chunk)
             wrench_as_acceleration(part, wrench[start : start + chunk], kffa)
         convert_rates.append(len(block) / (time.perf_counter() - t))
+    mujoco_rate = statistics.median(prepare_rates["mujoco"]) if "mujoco" in models else None
     return {
-        "prepare_setpoints_per_s": statistics.median(prepare_rates),
+        "prepare_setpoints_per_s": statistics.median(prepare_rates["numpy"]),
+        "prepare_setpoints_per_s_mujoco_model": mujoco_rate,
         "convert_setpoints_per_s": statistics.median(convert_rates),
         "convert_chunk": chunk,
         "rows": len(block),
@@ -214,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
             "max_setpoint_rate_per_s": "setpoints/s",
             "cycle_ms": "ms",
             "wrench_feedforward_encoding.prepare_setpoints_per_s": "setpoints/s (once per motion, before it runs)",
+            "wrench_feedforward_encoding.prepare_setpoints_per_s_mujoco_model": "setpoints/s (the MuJoCo model, for "
+            "comparison; null without MuJoCo)",
             "wrench_feedforward_encoding.convert_setpoints_per_s": "setpoints/s (per written chunk)",
         },
         "elapsed_s": round(time.perf_counter() - t0, 2),
@@ -233,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
             f"wrench feed-forward: prepare {enc['prepare_setpoints_per_s']:.0f} setpoints/s (once per motion), "
             f"convert {enc['convert_setpoints_per_s']:.0f} setpoints/s ({enc['convert_chunk']}-row chunks)"
         )
+        if enc["prepare_setpoints_per_s_mujoco_model"] is not None:
+            print(f"  (prepare with the MuJoCo model: {enc['prepare_setpoints_per_s_mujoco_model']:.0f} setpoints/s)")
         print(f"elapsed {statistics.fmean([report['elapsed_s']]):.1f} s")
     return 0
 

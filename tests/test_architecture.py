@@ -36,6 +36,7 @@ print('ok')
         ("magbot6d.planning.scenario", ("mujoco", "pyads")),
         ("magbot6d.planning.platform", ("mujoco", "pyads")),
         ("magbot6d.backends.base", ("mujoco", "pyads")),
+        ("magbot6d.mechanism.load", ("mujoco", "pyads")),
         ("magbot6d.backends.ads", ("mujoco",)),
     ],
 )

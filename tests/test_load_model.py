@@ -44,7 +44,9 @@ def _knots(trajectory: PlatformTrajectory, every: int) -> tuple[np.ndarray, np.n
     return block.position[rows][:, :, [0, 1, 5]], block.velocity[rows][:, :, [0, 1, 5]]
 
 
-def _compare(reference: MagBotDynamics, model: MagBotLoad, movers: np.ndarray, rates: np.ndarray) -> tuple[float, float]:
+def _compare(
+    reference: MagBotDynamics, model: MagBotLoad, movers: np.ndarray, rates: np.ndarray
+) -> tuple[float, float]:
     a_ref, b_ref = reference.knots(movers, rates)
     a_new, b_new = model.knots(movers, rates)
     return float(np.abs(a_new - a_ref).max()), float(np.abs(b_new - b_ref).max())

@@ -114,11 +114,15 @@ def _rot_y(angle: float) -> FloatArray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def _relative(parent: tuple[FloatArray, FloatArray], child: tuple[FloatArray, FloatArray]) -> dict[str, object]:
-    """``pos`` and ``rot`` of ``child`` in ``parent``'s frame, both given as (position, rotation) in one frame."""
+def _relative(
+    parent: tuple[FloatArray, FloatArray], child: tuple[FloatArray, FloatArray]
+) -> tuple[tuple[float, float, float], FloatArray]:
+    """Position and rotation of ``child`` in ``parent``'s frame, both given as (position, rotation) in one frame."""
     p_pos, p_rot = parent
     c_pos, c_rot = child
-    return {"pos": tuple(float(v) for v in p_rot.T @ (c_pos - p_pos)), "rot": p_rot.T @ c_rot}
+    pos = p_rot.T @ (c_pos - p_pos)
+    rot: FloatArray = p_rot.T @ c_rot
+    return (float(pos[0]), float(pos[1]), float(pos[2])), rot
 
 
 def _vec(*values: float) -> tuple[float, float, float]:
@@ -178,18 +182,15 @@ def magbot_bodies(plant: Plant, shapes: PartShapes = SHAPES, payloads: Sequence[
         low, high = link_range if side == 1 else (-link_range[1], -link_range[0])
         capsule = Geom("capsule", (shapes.link_radius, 0.0, 0.0), masses["link"], fromto=(0.0, 0.0, 0.0, k, 0.0, 0.0))
         joint = Joint(name, "hinge", axis=(0.0, 1.0, 0.0), range=(low, high))
-        return Body(
-            name,
-            parent,
-            joint=joint,
-            geoms=(capsule,),
-            sites=(Site(f"{name}_end", (k, 0.0, 0.0)),),
-            **_relative(parent_pose, pose),
-        )  # type: ignore[arg-type]
+        pos, rot = _relative(parent_pose, pose)
+        end = (Site(f"{name}_end", (k, 0.0, 0.0)),)
+        return Body(name, parent, pos=pos, rot=rot, joint=joint, geoms=(capsule,), sites=end)
 
     tilt = (-tilt_range, tilt_range)
     rack_travel = shapes.rack_lever * tilt_range
     bar_half = xt + p + shapes.link_radius
+    top_pos, top_rot = _relative(pose_l1a, pose_top)
+    base2_pos, base2_rot = _relative(pose_l2a, pose_base2)
     bodies: list[Body] = [
         Body(
             "base1",
@@ -215,7 +216,8 @@ def magbot_bodies(plant: Plant, shapes: PartShapes = SHAPES, payloads: Sequence[
                 ),
             ),
             sites=(Site("top_b1", (-xt - p, yb, -zt)),),
-            **_relative(pose_l1a, pose_top),  # type: ignore[arg-type]
+            pos=top_pos,
+            rot=top_rot,
         ),
         link("link2a", "top", pose_l2a, pose_top, 2),
         link("link2b", "top", pose_l2b, pose_top, 2),
@@ -225,7 +227,8 @@ def magbot_bodies(plant: Plant, shapes: PartShapes = SHAPES, payloads: Sequence[
             joint=Joint("base2", "hinge", axis=(0.0, 1.0, 0.0), pos=(-xb, ya, base_height)),
             geoms=(housing("base2"),),
             sites=(Site("base2_origin"), Site("base2_b2", (-xb + p, yb, base_height))),
-            **_relative(pose_l2a, pose_base2),  # type: ignore[arg-type]
+            pos=base2_pos,
+            rot=base2_rot,
         ),
         rail(2, "base2"),
         Body(

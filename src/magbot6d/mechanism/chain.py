@@ -143,26 +143,24 @@ class Chain:
         (N,), every other joint at ``joints[name]`` (N,)."""
         n = base_position.shape[0]
         count = len(self.bodies)
-        rot = np.empty((n, count, 3, 3))
+        rot = np.zeros((n, count, 3, 3))
         org = np.empty((n, count, 3))
         axes: dict[str, FloatArray] = {}
         anchors: dict[str, FloatArray] = {}
         c, s = np.cos(base_yaw), np.sin(base_yaw)
-        rot[:, 0] = 0.0
         rot[:, 0, 0, 0], rot[:, 0, 0, 1], rot[:, 0, 1, 0], rot[:, 0, 1, 1], rot[:, 0, 2, 2] = c, -s, s, c, 1.0
         org[:, 0] = base_position
         for i in range(1, count):
             body = self.bodies[i]
             parent_rot, parent_org = rot[:, self.parent[i]], org[:, self.parent[i]]
-            local = np.zeros(3) if body.pos is None else np.array(body.pos)
-            r0 = parent_rot if body.rot is None else matmul3(parent_rot, body.rot)
-            p0 = parent_org + matvec3(parent_rot, local)
+            r0 = parent_rot if body.rot is None else _times_constant(parent_rot, body.rot)
+            p0 = parent_org if body.pos is None else parent_org + _apply_constant(parent_rot, np.array(body.pos))
             joint = body.joint
             if joint is None:
                 rot[:, i], org[:, i] = r0, p0
                 continue
             axis = np.array(joint.axis, dtype=float)
-            axes[joint.name] = matvec3(r0, axis)
+            axes[joint.name] = _apply_constant(r0, axis)
             value = np.asarray(joints[joint.name], dtype=float)
             if joint.kind == "slide":
                 rot[:, i] = r0
@@ -170,13 +168,40 @@ class Chain:
                 anchors[joint.name] = p0
                 continue
             jpos = np.zeros(3) if joint.pos is None else np.array(joint.pos)
-            anchor = p0 + matvec3(r0, jpos)
-            turned = matmul3(r0, _axis_rotation(axis, value))
+            anchor = p0 if joint.pos is None else p0 + _apply_constant(r0, jpos)
+            turned = _turned(r0, axis, value)
             rot[:, i] = turned
-            org[:, i] = anchor - matvec3(turned, jpos)
+            org[:, i] = anchor if joint.pos is None else anchor - _apply_constant(turned, jpos)
             anchors[joint.name] = anchor
         com = org + matvec3(rot, self.local_com[None])
         return Frames(rot, org, com, axes, anchors)
+
+
+def _times_constant(rotation: FloatArray, constant: FloatArray) -> FloatArray:
+    """(N, 3, 3) rotation @ (3, 3) constant, as one matrix product."""
+    out: FloatArray = (rotation.reshape(-1, 3) @ constant).reshape(rotation.shape)
+    return out
+
+
+def _apply_constant(rotation: FloatArray, vector: FloatArray) -> FloatArray:
+    """(N, 3, 3) rotation @ (3,) constant vector, as one matrix-vector product."""
+    out: FloatArray = (rotation.reshape(-1, 3) @ vector).reshape(rotation.shape[:-1])
+    return out
+
+
+def _turned(frame: FloatArray, axis: FloatArray, angle: FloatArray) -> FloatArray:
+    """(N, 3, 3) ``frame`` turned by ``angle`` (N,) about its own unit ``axis`` (frame @ Rot(axis, angle))."""
+    main = np.flatnonzero(np.abs(axis) == 1.0)
+    if len(main) != 1:
+        return matmul3(frame, _axis_rotation(axis, angle))
+    j = int(main[0])
+    a, b = (j + 1) % 3, (j + 2) % 3  # the two columns the turn mixes, in right-handed order
+    c = np.cos(angle)[:, None]
+    s = (np.sin(angle) * axis[j])[:, None]
+    out = frame.copy()
+    out[:, :, a] = c * frame[:, :, a] + s * frame[:, :, b]
+    out[:, :, b] = c * frame[:, :, b] - s * frame[:, :, a]
+    return out
 
 
 def matmul3(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -191,6 +216,13 @@ def matvec3(a: FloatArray, v: FloatArray) -> FloatArray:
     """Stacked 3 x 3 matrix-vector products, broadcasting."""
     out: FloatArray = a[..., 0] * v[..., 0:1] + a[..., 1] * v[..., 1:2] + a[..., 2] * v[..., 2:3]
     return out
+
+
+def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross products over the last axis, broadcasting (``np.cross`` without its per-call overhead)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def rotation_log(rotation: FloatArray) -> FloatArray:

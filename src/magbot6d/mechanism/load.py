@@ -36,7 +36,7 @@ from magbot6d.control.gains import AXES, STANDARD_GRAVITY, MoverGains, mover_gai
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
 from magbot6d.mechanism.bodies import Configuration, joint_positions_batch, magbot_bodies
-from magbot6d.mechanism.chain import Chain, Frames, matmul3, matvec3, rotation_log
+from magbot6d.mechanism.chain import Chain, Frames, cross3, matmul3, matvec3, rotation_log
 from magbot6d.mechanism.knots import KnotLoadModel
 from magbot6d.mechanism.parts import SHAPES, PartShapes, Payload, carried_load
 
@@ -106,6 +106,12 @@ class MagBotLoad(KnotLoadModel):
             "beta": (9, -ratio_b),
         }
         self._rails = [self.chain.names.index("rail1"), self.chain.names.index("rail2")]
+        self._hinges = [name for name in self._coupling if self.chain.joint_kind[name] == "hinge"]
+        self._slides = [name for name in self._coupling if self.chain.joint_kind[name] == "slide"]
+        self._body_gains = self._screw_gains(range(len(self.chain.bodies)))
+        self._steps = np.concatenate([_H * np.eye(6), -_H * np.eye(6)])
+        self._along = np.array([0.0, 1.0, -1.0, 2.0, -2.0])
+        self._rail_gains = self._screw_gains(self._rails)
 
     @property
     def mass(self) -> float:
@@ -126,33 +132,44 @@ class MagBotLoad(KnotLoadModel):
         )
         return config, u
 
-    def _frames(self, movers: FloatArray) -> Frames:
-        """Body frames for (N, 6) mover poses."""
-        config, _u = self._configuration(movers)
-        return self.chain.frames(config.base_position, config.base_yaw, config.joints)
+    def _screw_gains(self, bodies: Sequence[int]) -> tuple[FloatArray, FloatArray]:
+        """(P, J, 10) how much each hinge (and each slide) turns (moves) each of ``bodies`` per unit of each u."""
+        out = []
+        for names in (self._hinges, self._slides):
+            gains = np.zeros((len(bodies), len(names), _COUPLED))
+            for p, body in enumerate(bodies):
+                for j, name in enumerate(names):
+                    if name in self.chain.joint_path[body]:
+                        column, gain = self._coupling[name]
+                        gains[p, j, column] = gain
+            out.append(gains)
+        return out[0], out[1]
 
-    def _twists(self, frames: Frames, points: FloatArray, bodies: Sequence[int]) -> tuple[FloatArray, FloatArray]:
-        """Velocity (K, P, 3, 10) and angular velocity (K, P, 3, 10) of ``points`` (K, P, 3) fixed on ``bodies``
-        per unit rate of each generalised coordinate u (hinge and slide screws of the tree)."""
-        k, count = points.shape[0], points.shape[1]
-        lin = np.zeros((k, count, 3, _COUPLED))
-        ang = np.zeros((k, count, 3, _COUPLED))
-        base = frames.origin[:, 0]
+    def _twists(
+        self, frames: Frames, points: FloatArray, gains: tuple[FloatArray, FloatArray]
+    ) -> tuple[FloatArray, FloatArray]:
+        """Velocity (K, P, 3, 10) and angular velocity (K, P, 3, 10) of ``points`` (K, P, 3) fixed on the bodies
+        ``gains`` (:meth:`_screw_gains`) belong to, per unit rate of each generalised coordinate u: the free
+        base's six rigid motions, then the hinge (axis a through anchor o: a, a x (p - o)) and slide screws."""
+        hinge_gain, slide_gain = gains
+        axes = np.stack([frames.joint_axis[name] for name in self._hinges], axis=1)  # (K, J, 3)
+        anchors = np.stack([frames.joint_anchor[name] for name in self._hinges], axis=1)
+        moment = cross3(axes[:, None], points[:, :, None] - anchors[:, None])  # (K, P, J, 3)
+        lin = np.swapaxes(moment, -1, -2) @ hinge_gain[None]
+        ang = np.swapaxes(axes, 1, 2)[:, None] @ hinge_gain[None]
+        slides = np.stack([frames.joint_axis[name] for name in self._slides], axis=1)
+        lin += np.swapaxes(slides, 1, 2)[:, None] @ slide_gain[None]
+        arm = points - frames.origin[:, 0][:, None]
         for axis in range(3):
-            unit = np.zeros(3)
-            unit[axis] = 1.0
-            lin[:, :, axis, axis] = 1.0
-            ang[:, :, axis, 3 + axis] = 1.0
-            lin[:, :, :, 3 + axis] = np.cross(unit, points - base[:, None])
-        for p, body in enumerate(bodies):
-            for joint in self.chain.joint_path[body]:
-                column, gain = self._coupling[joint]
-                axis_w = frames.joint_axis[joint]
-                if self.chain.joint_kind[joint] == "slide":
-                    lin[:, p, :, column] += gain * axis_w
-                else:
-                    ang[:, p, :, column] += gain * axis_w
-                    lin[:, p, :, column] += gain * np.cross(axis_w, points[:, p] - frames.joint_anchor[joint])
+            lin[:, :, axis, axis] += 1.0
+            ang[:, :, axis, 3 + axis] += 1.0
+        # Rotations about the world axes through the base's origin: e_i x arm.
+        lin[:, :, 1, 3] -= arm[..., 2]
+        lin[:, :, 2, 3] += arm[..., 1]
+        lin[:, :, 0, 4] += arm[..., 2]
+        lin[:, :, 2, 4] -= arm[..., 0]
+        lin[:, :, 0, 5] -= arm[..., 1]
+        lin[:, :, 1, 5] += arm[..., 0]
         return lin, ang
 
     # ------------------------------------------------------------------ knots
@@ -162,16 +179,21 @@ class MagBotLoad(KnotLoadModel):
         count = m0.shape[0]
         self._kin.forward_batch(m0.reshape(-1, 2, 3))  # the knots themselves must lie in the workspace
         # du/dm by central differences of the (cheap, scalar) joint map.
-        steps = np.concatenate([_H * np.eye(6), -_H * np.eye(6)])
-        _config, u = self._configuration((m0[:, None, :] + steps[None]).reshape(-1, 6))
-        u = u.reshape(count, 12, _COUPLED)
-        du = np.swapaxes((u[:, :6] - u[:, 6:]) / (2.0 * _H), 1, 2)  # (K, 10, 6)
-        # Body poses at the knot and at +-eps, +-2 eps along the planned rates (second differences, Richardson).
+        # Evaluation points per knot: m +- h e_k (12: du/dm by central differences of the joint map), then m and
+        # m +- eps v, m +- 2 eps v (5: body poses for second differences along the rates, Richardson-extrapolated).
         speed = np.linalg.norm(v, axis=1)
         moving = speed > 1e-9
         eps = np.where(moving, _SECOND / np.where(moving, speed, 1.0), 0.0)
-        along = np.array([0.0, 1.0, -1.0, 2.0, -2.0])
-        frames = self._frames((m0[:, None, :] + along[None, :, None] * (eps[:, None] * v)[:, None, :]).reshape(-1, 6))
+        points = np.empty((count, 17, 6))
+        points[:, :12] = m0[:, None, :] + self._steps[None]
+        points[:, 12:] = m0[:, None, :] + self._along[None, :, None] * (eps[:, None] * v)[:, None, :]
+        config, u = self._configuration(points.reshape(-1, 6))
+        u = u.reshape(count, 17, _COUPLED)
+        du = np.swapaxes((u[:, :6] - u[:, 6:12]) / (2.0 * _H), 1, 2)  # (K, 10, 6)
+        keep = (np.arange(count)[:, None] * 17 + np.arange(12, 17)[None]).ravel()
+        frames = self.chain.frames(
+            config.base_position[keep], config.base_yaw[keep], {k: j[keep] for k, j in config.joints.items()}
+        )
         nb = len(self.chain.bodies)
         com = frames.com.reshape(count, 5, nb, 3)
         rot = frames.rotation.reshape(count, 5, nb, 3, 3)
@@ -186,7 +208,7 @@ class MagBotLoad(KnotLoadModel):
         far_w = (turns[:, 2] + turns[:, 3]) * (0.25 * inv_eps2)
         alpha0 = (4.0 * near_w - far_w) / 3.0
         centre = _at(frames, 0, count)
-        lin, ang = self._twists(centre, c0, range(nb))  # (K, B, 3, 10)
+        lin, ang = self._twists(centre, c0, self._body_gains)  # (K, B, 3, 10)
         jac = lin @ du[:, None]  # (K, B, 3, 6)
         jac_w = ang @ du[:, None]
         omega = (jac_w @ v[:, None, :, None])[..., 0]
@@ -195,7 +217,7 @@ class MagBotLoad(KnotLoadModel):
         force_a = mass[..., None] * jac
         force_0 = mass * (acc0 - self._gravity)
         moment_a = inertia @ jac_w
-        moment_0 = matvec3(inertia, alpha0) + np.cross(omega, matvec3(inertia, omega))
+        moment_0 = matvec3(inertia, alpha0) + cross3(omega, matvec3(inertia, omega))
         # Generalised d'Alembert forces along u: tau = sum_b lin_b^T F_b + ang_b^T M_b.
         lin_t = np.swapaxes(lin.reshape(count, nb * 3, _COUPLED), 1, 2)
         ang_t = np.swapaxes(ang.reshape(count, nb * 3, _COUPLED), 1, 2)
@@ -203,7 +225,7 @@ class MagBotLoad(KnotLoadModel):
         tau_0 = (lin_t @ force_0.reshape(count, nb * 3, 1) + ang_t @ moment_0.reshape(count, nb * 3, 1))[..., 0]
         # The movers' wrenches (world force, torque about the mover centre in the mover frame) do work on the rails.
         rail_points = centre.origin[:, self._rails] - self._rail_drop
-        r_lin, r_ang = self._twists(centre, rail_points, self._rails)
+        r_lin, r_ang = self._twists(centre, rail_points, self._rail_gains)
         yaw = m0[:, [2, 5]]
         cos, sin = np.cos(yaw), np.sin(yaw)
         work = np.empty((count, _COUPLED, 12))

@@ -11,12 +11,14 @@ from magbot6d.backends.base import SetpointBlock
 from magbot6d.backends.sim import SimBackend
 from magbot6d.errors import BackendError, OutOfWorkspace
 from magbot6d.experiments.tracking import record_errors
+from magbot6d.mechanism.load import MagBotLoad
+from magbot6d.motion.feedforward import LoadModel
 from magbot6d.motion.motions import single_axis_sweep
 from magbot6d.motion.run import RunRecord, run
 from magbot6d.motion.timing import MotionLimits
 from magbot6d.motion.trajectory import PlatformTrajectory
 from magbot6d.sim import Simulation
-from magbot6d.sim.dynamics import MagBotDynamics
+from magbot6d.sim.dynamics import load_model
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +42,7 @@ def test_static_load_equals_measured_mover_load() -> None:
     sim = Simulation()
     sim.step(300)
     measured = sim.mover_wrenches(0)
-    dyn = MagBotDynamics.from_simulation(sim)
+    dyn = load_model(sim)
     setpoints = sim.get_state().setpoints[0][None]
     load = dyn.mover_loads(setpoints, np.zeros((1, 2, 3)), np.zeros((1, 2, 3)))[0]
     z_total = load[:, 2] + sim.index.mover_weight_ff
@@ -55,7 +57,7 @@ def test_static_load_equals_measured_mover_load() -> None:
 def test_lateral_acceleration_load_is_the_roll_moment() -> None:
     """A y acceleration of both movers: each carries half the MagBot's mass and a roll moment about x."""
     sim = Simulation()
-    dyn = MagBotDynamics.from_simulation(sim)
+    dyn = load_model(sim)
     a, b = dyn.knot(sim.get_state().setpoints[0], np.zeros((2, 3)))
     per_unit = a[:, :, 1] + a[:, :, 4]  # both movers accelerate 1 m/s^2 along y
     half = 0.5 * sim.index.magbots[0].mass
@@ -114,7 +116,7 @@ def test_off_switch_is_the_old_path(y_sweep: PlatformTrajectory) -> None:
 
 def test_to_setpoints_fills_the_wrench(y_sweep: PlatformTrajectory) -> None:
     sim = Simulation()
-    dyn = MagBotDynamics.from_simulation(sim)
+    dyn = load_model(sim)
     part = y_sweep.slice(0, 300)
     block = part.to_setpoints(sim.plant, feedforward=dyn)
     assert block.wrench_feedforward is not None and block.wrench_feedforward.shape == (len(part), 2, 6)
@@ -126,7 +128,7 @@ def test_to_setpoints_fills_the_wrench(y_sweep: PlatformTrajectory) -> None:
     alone = dyn.feedforward(part.to_setpoints(sim.plant).slice(100, 200))
     np.testing.assert_allclose(alone, sub.wrench_feedforward, atol=2e-3)
     # Plant-built model (no simulation needed) gives the same numbers.
-    other = MagBotDynamics.from_plant(sim.plant)
+    other = MagBotLoad(sim.plant)
     np.testing.assert_allclose(other.feedforward(sub), sub.wrench_feedforward, atol=1e-6)
 
 
@@ -164,7 +166,7 @@ def test_set_mover_targets_wrench_goes_to_the_feedforward_inputs() -> None:
 def test_one_row_blocks_hold_the_knot(y_sweep: PlatformTrajectory) -> None:
     """A backend fed one setpoint a cycle gets (nearly) the wrench of the whole block, at one knot per 20 ms."""
     sim = Simulation()
-    dyn = MagBotDynamics.from_simulation(sim)
+    dyn = load_model(sim)
     block = y_sweep.slice(0, 600).to_setpoints(sim.plant)
     whole = dyn.feedforward(block)
     rows = np.concatenate([dyn.feedforward(block.slice(i, i + 1)) for i in range(len(block))])
@@ -175,7 +177,7 @@ def test_one_row_blocks_hold_the_knot(y_sweep: PlatformTrajectory) -> None:
 class _EncodingBackend:
     """What the ADS backend does with [ads] wrench_feedforward: encode each platform block into accelerations."""
 
-    def __init__(self, inner: SimBackend, dynamics: MagBotDynamics, kffa: np.ndarray) -> None:
+    def __init__(self, inner: SimBackend, dynamics: LoadModel, kffa: np.ndarray) -> None:
         self.inner, self.dynamics, self.kffa = inner, dynamics, kffa
 
     def __getattr__(self, name: str) -> object:
@@ -207,7 +209,7 @@ def test_acceleration_encoded_feedforward_equals_the_wrench_channel(y_sweep: Pla
     sim = Simulation(timestep=y_sweep.period)
     sim.reset(y_sweep.start_pose)
     plain = SimBackend(sim, cycle_period=y_sweep.period, wrench_feedforward=False)
-    backend = _EncodingBackend(plain, MagBotDynamics.from_simulation(sim), _drive_kffa(sim))
+    backend = _EncodingBackend(plain, load_model(sim), _drive_kffa(sim))
     try:
         encoded = run(y_sweep, backend)  # type: ignore[arg-type]
     finally:
@@ -225,7 +227,7 @@ def test_acceleration_encoding_leaves_positions_and_rest_alone(y_sweep: Platform
     from magbot6d.motion.feedforward import encode_in_acceleration
 
     sim = Simulation()
-    dyn = MagBotDynamics.from_simulation(sim)
+    dyn = load_model(sim)
     kffa = _drive_kffa(sim)
     block = y_sweep.to_setpoints(sim.plant)
     encoded = encode_in_acceleration(block, dyn, kffa)

@@ -1,4 +1,9 @@
-"""The MagBot's inverse dynamics from the simulation's own MuJoCo model (the simulation backend's feed-forward).
+"""The MagBot's inverse dynamics from the simulation's own MuJoCo model: the reference the feed-forward's NumPy load
+model is validated against, and its fallback for a scene whose MagBot differs from the description.
+
+The backends' feed-forward uses :func:`load_model`: the MuJoCo-free :class:`magbot6d.mechanism.load.MagBotLoad`
+(the same rule, every knot of a block at once, no MuJoCo), which agrees with :class:`MagBotDynamics` to ~1e-12 on
+the acceleration terms and ~1e-8 N on the velocity terms (``tests/test_load_model.py``).
 
 The movers' controllers feed forward their own (and a lumped share of the MagBot's) mass times the planned
 acceleration on x, y, gamma, and their own weight on z. What they do not know is how the MagBot loads them: its
@@ -11,23 +16,25 @@ Model (exact rigid-body inverse dynamics of the MuJoCo scene, per knot of the pl
 1. The MagBot's configuration is a function of the two mover poses, ``q = Q(m)``, m = (x1, y1, g1, x2, y2, g2)
    (forward kinematics, then the scene's own joint map :func:`magbot_joint_positions`). Its joint velocity and
    acceleration on the plan follow from the mover rates by central differences of ``Q`` (exact kinematics,
-   consistent with the closed chain): ``qd = Q_m md``, ``qdd = Q_m mdd + Q_mm[md, md]``.
+   consistent with the closed chain): ``qd = Q_m md``, ``qdd = Q_m mdd + Q_mm[md, md]`` (the second differences
+   at two steps, Richardson-extrapolated).
 2. On a scratch ``MjData`` of the same model: ``M``, the bias forces (gravity, Coriolis) and the Jacobian of
    the MagBot's equality constraints (loop closures, rack couplings and the two rail welds) at ``q``.
 3. The MagBot's own joints are unactuated, so ``M qdd + c - passive = J^T lambda`` on its dofs; ``lambda`` is the
    least-squares, least-norm solution. The rail welds' rows of ``-J^T lambda`` on each mover's dofs are the
    wrench the controller has to apply against the MagBot (world force, torque about the mover centre).
-   The mechanism is statically indeterminate in roll about the mover line (both rails take it through one
-   rigid chain); the least-norm solution splits it equally between the two rails, as two movers with equal
-   tilt controllers do.
+   The mechanism is statically indeterminate in the couples about the horizontal axes (both rails take them
+   through one rigid chain); of all solutions the one with the least compliance energy of the movers' wrenches
+   (sum w^2 / Kp) is taken, which splits them equally between two movers with equal tilt controllers.
 
 Everything is linear in the mover accelerations: at each knot (every ``knot_spacing`` s, default 20 ms) the map
 ``w = A mdd + b`` is computed, A and b are interpolated linearly between knots and applied to every row's
-planned acceleration, so the cost is ~1 ms per knot and a matrix product per row.
+planned acceleration (:class:`~magbot6d.mechanism.knots.KnotLoadModel`), so the cost is ~1 ms per knot and a
+matrix product per row.
 
 The controllers already feed forward ``Kffa a_set`` with Kffa = the mover's mass plus half the MagBot's
-(``scene.carried_load``) on x, y and the carried yaw inertia on gamma; that MagBot share is subtracted here
-(:meth:`MagBotDynamics.feedforward`), so nothing is counted twice. z's constant feed-forward is the mover's own
+(``carried_load``) on x, y and the carried yaw inertia on gamma; that MagBot share is subtracted
+(:meth:`~magbot6d.mechanism.knots.KnotLoadModel.feedforward`), so nothing is counted twice. z's constant feed-forward is the mover's own
 weight, so the MagBot's weight share stays in the wrench.
 
 The MuJoCo-free parts (what a drive's feed-forward already covers, encoding a wrench in the acceleration

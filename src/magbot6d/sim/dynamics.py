@@ -34,8 +34,8 @@ matrix product per row.
 
 The controllers already feed forward ``Kffa a_set`` with Kffa = the mover's mass plus half the MagBot's
 (``carried_load``) on x, y and the carried yaw inertia on gamma; that MagBot share is subtracted
-(:meth:`~magbot6d.mechanism.knots.KnotLoadModel.feedforward`), so nothing is counted twice. z's constant feed-forward is the mover's own
-weight, so the MagBot's weight share stays in the wrench.
+(:meth:`~magbot6d.mechanism.knots.KnotLoadModel.feedforward`), so nothing is counted twice. z's constant
+feed-forward is the mover's own weight, so the MagBot's weight share stays in the wrench.
 
 The MuJoCo-free parts (what a drive's feed-forward already covers, encoding a wrench in the acceleration
 setpoints) are in :mod:`magbot6d.motion.feedforward`; a model of this class is what they take as ``dynamics``.

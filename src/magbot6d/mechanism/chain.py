@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from magbot6d.mechanism.bodies import Body, Geom
+from magbot6d.mechanism.bodies import Body, Geom, Joint
 
 FloatArray = NDArray[np.float64]
 
@@ -137,44 +137,66 @@ class Chain:
             paths.append(above + own)
         self.joint_path = paths
         self.joint_kind = {b.joint.name: b.joint.kind for b in self.bodies if b.joint is not None}
+        # Per body, as arrays once: rotation and position in the parent, joint, its axis and position.
+        self._local: list[
+            tuple[FloatArray | None, FloatArray | None, Joint | None, FloatArray | None, FloatArray | None]
+        ]
+        self._local = [
+            (
+                None if b.rot is None else np.asarray(b.rot, dtype=float),
+                None if b.pos is None else np.array(b.pos, dtype=float),
+                b.joint,
+                None if b.joint is None or b.joint.kind == "free" else np.array(b.joint.axis, dtype=float),
+                None if b.joint is None or b.joint.pos is None else np.array(b.joint.pos, dtype=float),
+            )
+            for b in self.bodies
+        ]
 
     def frames(self, base_position: FloatArray, base_yaw: FloatArray, joints: Mapping[str, FloatArray]) -> Frames:
         """Body frames for N configurations: the root at ``base_position`` (N, 3), level with yaw ``base_yaw``
         (N,), every other joint at ``joints[name]`` (N,)."""
         n = base_position.shape[0]
-        count = len(self.bodies)
-        rot = np.zeros((n, count, 3, 3))
-        org = np.empty((n, count, 3))
+        c, s = np.cos(base_yaw), np.sin(base_yaw)
+        root = np.zeros((n, 3, 3))
+        root[:, 0, 0], root[:, 0, 1], root[:, 1, 0], root[:, 1, 1], root[:, 2, 2] = c, -s, s, c, 1.0
+        rots: list[FloatArray] = [root]
+        orgs: list[FloatArray] = [np.asarray(base_position, dtype=float)]
         axes: dict[str, FloatArray] = {}
         anchors: dict[str, FloatArray] = {}
-        c, s = np.cos(base_yaw), np.sin(base_yaw)
-        rot[:, 0, 0, 0], rot[:, 0, 0, 1], rot[:, 0, 1, 0], rot[:, 0, 1, 1], rot[:, 0, 2, 2] = c, -s, s, c, 1.0
-        org[:, 0] = base_position
-        for i in range(1, count):
-            body = self.bodies[i]
-            parent_rot, parent_org = rot[:, self.parent[i]], org[:, self.parent[i]]
-            r0 = parent_rot if body.rot is None else _times_constant(parent_rot, body.rot)
-            p0 = parent_org if body.pos is None else parent_org + _apply_constant(parent_rot, np.array(body.pos))
-            joint = body.joint
-            if joint is None:
-                rot[:, i], org[:, i] = r0, p0
+        for i in range(1, len(self.bodies)):
+            parent = self.parent[i]
+            local_rot, local_pos, joint, axis, jpos = self._local[i]
+            parent_rot = rots[parent]
+            r0 = parent_rot if local_rot is None else _times_constant(parent_rot, local_rot)
+            p0 = orgs[parent] if local_pos is None else orgs[parent] + _apply_constant(parent_rot, local_pos)
+            if joint is None or axis is None:
+                rots.append(r0)
+                orgs.append(p0)
                 continue
-            axis = np.array(joint.axis, dtype=float)
-            axes[joint.name] = _apply_constant(r0, axis)
+            main = _main_axis(axis)
+            axis_w = _apply_constant(r0, axis) if main is None else r0[:, :, main] * axis[main]
+            axes[joint.name] = axis_w
             value = np.asarray(joints[joint.name], dtype=float)
             if joint.kind == "slide":
-                rot[:, i] = r0
-                org[:, i] = p0 + axes[joint.name] * value[:, None]
+                rots.append(r0)
+                orgs.append(p0 + axis_w * value[:, None])
                 anchors[joint.name] = p0
                 continue
-            jpos = np.zeros(3) if joint.pos is None else np.array(joint.pos)
-            anchor = p0 if joint.pos is None else p0 + _apply_constant(r0, jpos)
+            anchor = p0 if jpos is None else p0 + _apply_constant(r0, jpos)
             turned = _turned(r0, axis, value)
-            rot[:, i] = turned
-            org[:, i] = anchor if joint.pos is None else anchor - _apply_constant(turned, jpos)
+            rots.append(turned)
+            orgs.append(anchor if jpos is None else anchor - _apply_constant(turned, jpos))
             anchors[joint.name] = anchor
+        rot = np.stack(rots, axis=1)
+        org = np.stack(orgs, axis=1)
         com = org + matvec3(rot, self.local_com[None])
         return Frames(rot, org, com, axes, anchors)
+
+
+def _main_axis(axis: FloatArray) -> int | None:
+    """Index of the coordinate axis ``axis`` is (+-), or None."""
+    main = np.flatnonzero(np.abs(axis) == 1.0)
+    return int(main[0]) if len(main) == 1 and np.count_nonzero(axis) == 1 else None
 
 
 def _times_constant(rotation: FloatArray, constant: FloatArray) -> FloatArray:
@@ -191,10 +213,10 @@ def _apply_constant(rotation: FloatArray, vector: FloatArray) -> FloatArray:
 
 def _turned(frame: FloatArray, axis: FloatArray, angle: FloatArray) -> FloatArray:
     """(N, 3, 3) ``frame`` turned by ``angle`` (N,) about its own unit ``axis`` (frame @ Rot(axis, angle))."""
-    main = np.flatnonzero(np.abs(axis) == 1.0)
-    if len(main) != 1:
+    main = _main_axis(axis)
+    if main is None:
         return matmul3(frame, _axis_rotation(axis, angle))
-    j = int(main[0])
+    j = main
     a, b = (j + 1) % 3, (j + 2) % 3  # the two columns the turn mixes, in right-handed order
     c = np.cos(angle)[:, None]
     s = (np.sin(angle) * axis[j])[:, None]

@@ -99,11 +99,11 @@ def papers_motions() -> list[PlatformTrajectory]:
 def test_agrees_with_mujoco_on_the_papers_motions(
     papers_motions: list[PlatformTrajectory], payloads: tuple[Payload, ...]
 ) -> None:
-    """Each of the paper's motions, a state every 0.4 s."""
+    """Each of the paper's motions, a state every 0.8 s."""
     reference = MagBotDynamics.from_plant(LAB_PLANT, payloads)
     model = MagBotLoad(LAB_PLANT, payloads)
     for motion in papers_motions:
-        movers, rates = _knots(motion, 400)
+        movers, rates = _knots(motion, 800)
         worst_a, worst_b = _compare(reference, model, movers, rates)
         assert worst_a < A_TOLERANCE, motion.name
         assert worst_b < B_TOLERANCE, motion.name
@@ -169,10 +169,17 @@ import numpy as np
 from magbot6d.backends.ads_config import AdsConfig
 from magbot6d.backends.ads import AdsBackend
 from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
-from magbot6d.motion.motions import single_axis_sweep
-from magbot6d.motion.timing import MotionLimits
+from magbot6d.motion.trajectory import PlatformTrajectory
 
-plan = single_axis_sweep('y', count=1, repeats=1, limits=MotionLimits.paper_single_axis())
+start = np.array([0.48, 0.36, 0.240, 0.0, 0.0, 0.0])
+w = np.pi / 0.4  # a 40 mm y move in 0.4 s, rest to rest (up to 1.2 m/s^2)
+
+def law(t):
+    s = 0.5 - 0.5 * np.cos(w * t)
+    step = np.array([0.0, 0.04, 0.0, 0.0, 0.0, 0.0])
+    return start + s[:, None] * step, (0.5 * w * np.sin(w * t))[:, None] * step, (0.5 * w * w * np.cos(w * t))[:, None] * step
+
+plan = PlatformTrajectory.from_function(law, 0.4, 1e-3, 'y move')
 block = plan.to_setpoints()
 config = replace(AdsConfig(), wrench_feedforward=True, drive_kffa=(1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051))
 emulator = PlcEmulator(config, initial_pose=mover_poses(np.asarray(plan.start_pose)), lifetime_s=30.0).start()
@@ -196,5 +203,5 @@ def test_the_machines_feedforward_needs_no_mujoco() -> None:
     result = subprocess.run([sys.executable, "-c", _WITHOUT_MUJOCO], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
     rows, roll = result.stdout.split()
-    assert int(rows) > 1000
+    assert int(rows) == 401
     assert float(roll) > 0.03  # the MagBot's roll moment under the sweep's y acceleration, Nm

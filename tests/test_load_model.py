@@ -177,7 +177,8 @@ w = np.pi / 0.4  # a 40 mm y move in 0.4 s, rest to rest (up to 1.2 m/s^2)
 def law(t):
     s = 0.5 - 0.5 * np.cos(w * t)
     step = np.array([0.0, 0.04, 0.0, 0.0, 0.0, 0.0])
-    return start + s[:, None] * step, (0.5 * w * np.sin(w * t))[:, None] * step, (0.5 * w * w * np.cos(w * t))[:, None] * step
+    rate = (0.5 * w * np.sin(w * t))[:, None] * step
+    return start + s[:, None] * step, rate, (0.5 * w * w * np.cos(w * t))[:, None] * step
 
 plan = PlatformTrajectory.from_function(law, 0.4, 1e-3, 'y move')
 block = plan.to_setpoints()

@@ -1,8 +1,8 @@
 """Draw a :class:`~magbot6d.view.scene.CellScene` in viser.
 
 Every geom is drawn as an instance of a few *batched* meshes, one per shape: a unit box and a unit sphere scaled
-per instance to MuJoCo's sizes, and one exact trimesh mesh per capsule/cylinder size (MuJoCo's radius ``size[0]``
-and half-length ``size[1]``, axis z; scaling would squash their caps). The static bodies (tiles, stations) are
+per instance to MuJoCo's sizes, and one exact low-poly mesh per capsule/cylinder size (:mod:`magbot6d.view.shapes`;
+MuJoCo's radius ``size[0]`` and half-length ``size[1]``, axis z; scaling would squash their caps). The static bodies (tiles, stations) are
 their own batches, drawn once. A state update sends one array of positions and one of orientations per moving
 batch (the geoms' world poses from ``mj_kinematics``), instead of a message per body: 16 movers and 2 MagBots
 are 3 moving batches, and the browser draws the whole cell in a handful of draw calls. Mesh geoms (none in
@@ -18,8 +18,8 @@ import mujoco
 import numpy as np
 import viser
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
+from magbot6d.view import shapes
 from magbot6d.view.scene import CellScene, Geom
 
 FloatArray = NDArray[np.float64]
@@ -48,21 +48,29 @@ class _Batch:
 
 def _unit_mesh(kind: int, geom: Geom) -> tuple[np.ndarray, np.ndarray, bool]:
     """(vertices, faces, scaled) of the mesh drawing ``geom``: unit shapes are scaled per instance."""
-    import trimesh
-
-    creation = trimesh.creation
     if kind == mujoco.mjtGeom.mjGEOM_BOX:
-        mesh = creation.box(extents=(2.0, 2.0, 2.0))  # half-sizes 1: scaled by MuJoCo's size
-        return np.asarray(mesh.vertices), np.asarray(mesh.faces), True
+        return (*shapes.box(), True)  # half-sizes 1: scaled by MuJoCo's size
     if kind in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID):
-        mesh = creation.icosphere(subdivisions=2, radius=1.0)
-        return np.asarray(mesh.vertices), np.asarray(mesh.faces), True
+        return (*shapes.sphere(), True)
     radius, half = geom.size[0], geom.size[1]
     if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        mesh = creation.capsule(height=2.0 * half, radius=radius, count=[12, 12])
-    else:
-        mesh = creation.cylinder(radius=radius, height=2.0 * half, sections=16)
-    return np.asarray(mesh.vertices), np.asarray(mesh.faces), False
+        return (*shapes.capsule(radius, half), False)
+    return (*shapes.cylinder(radius, half), False)
+
+
+def quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Hamilton products of (N, 4) quaternions (w, x, y, z), row by row."""
+    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=1,
+    )
 
 
 def _shape_key(geom: Geom) -> tuple[object, ...] | None:
@@ -116,8 +124,9 @@ class SceneDrawing:
 
     # ------------------------------------------------------------------ building
     def _geom_poses(self) -> tuple[FloatArray, FloatArray]:
-        data = self.scene.data
-        quat = Rotation.from_matrix(np.asarray(data.geom_xmat).reshape(-1, 3, 3)).as_quat(scalar_first=True)
+        # a geom's world orientation: its body's (mj_kinematics) times its own in the body (the compiled model's)
+        model, data = self.scene.model, self.scene.data
+        quat = quat_multiply(np.asarray(data.xquat)[model.geom_bodyid], np.asarray(model.geom_quat))
         return np.asarray(data.geom_xpos, dtype=float), quat
 
     def _add_batch(self, name: str, members: list[tuple[Geom, str]], xpos: FloatArray, xquat: FloatArray) -> _Batch:
@@ -147,9 +156,8 @@ class SceneDrawing:
         scene = self._server.scene
         colour = _rgb(geom.rgba)
         opacity = None if geom.rgba[3] >= 1.0 else geom.rgba[3]
-        data = self.scene.data
-        wxyz = Rotation.from_matrix(np.asarray(data.geom_xmat[geom.geom_id]).reshape(3, 3)).as_quat(scalar_first=True)
-        position, quat = np.asarray(data.geom_xpos[geom.geom_id], dtype=float), np.asarray(wxyz, dtype=float)
+        xpos, xquat = self._geom_poses()
+        position, quat = xpos[geom.geom_id], xquat[geom.geom_id]
         sx, sy, sz = geom.size
         if geom.kind == mujoco.mjtGeom.mjGEOM_BOX:
             scene.add_box(

@@ -105,7 +105,7 @@ class CellScene:
             if model.geom_group[g] >= _HIDDEN_GROUP or model.geom_rgba[g, 3] <= 0.0:
                 continue
             if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
-                continue  # the floor: the viewer's grid stands in for it
+                continue  # the infinite floor under the table: the page's background stands in for it
             mesh = None
             if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
                 mid = int(model.geom_dataid[g])

@@ -53,15 +53,9 @@ class Viewer:
         self.server.scene.add_light_ambient("/light/ambient", intensity=1.2)
         self.server.scene.add_light_directional("/light/key", intensity=2.2, position=(0.3, -1.0, 2.0))
         self.server.gui.configure_theme(show_share_button=False, control_width="medium")
+        # No grid under the tiles: the tiles are the floor (their own checkerboard shows each tile), and a grid's
+        # shader over the whole floor cost a quarter of the browser's time per frame in software WebGL.
         tiles = cell.plant.tiles
-        self.server.scene.add_grid(
-            "/floor",
-            width=tiles.width + 0.4,
-            height=tiles.depth + 0.4,
-            cell_size=tiles.tile_size / 4,
-            section_size=tiles.tile_size,
-            position=(0.5 * tiles.width, 0.5 * tiles.depth, -0.021),
-        )
         self.drawing = SceneDrawing(self.server, self.scene, "/cell")
         self._ghost_scene = CellScene(cell)
         self.ghost = SceneDrawing(self.server, self._ghost_scene, "/ghost", ghost=True)

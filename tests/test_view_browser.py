@@ -121,6 +121,58 @@ def test_explore_a_dragged_slider_moves_the_movers_to_the_ik_and_leaving_the_wor
         session.close()
 
 
+def test_explore_dragging_the_handle_on_the_platform_moves_the_movers_to_the_ik_and_too_high_shows_the_guard(
+    browser: Any,
+) -> None:
+    from magbot6d.geometry import LAB_PLANT
+    from magbot6d.view.app import explore_session
+    from magbot6d.view.browser import drag_handle
+    from magbot6d.view.explore import HANDLE_SCALE
+    from magbot6d.workspace import check_pose
+
+    session = explore_session(LAB_PLANT)
+    try:
+        viewer, panel = session.viewer, session.explore
+        assert panel is not None
+        page = browser.page(viewer.url)
+        wait_for(lambda: bool(viewer.server.get_clients()), what="the page to connect")
+        page.locator("canvas").first.wait_for()
+        settle(page, 1000)
+        camera = next(iter(viewer.server.get_clients().values())).camera
+        start = panel.state.pose_mm_deg
+        np.testing.assert_allclose(panel.handle.position, np.array(start[:3]) / MM)  # the handle is on the platform
+        # Drag the handle's x arrow 40 mm with the mouse: the sliders follow and the movers go to the IK's poses.
+        drag_handle(page, camera, panel.handle, axis=0, distance=0.04, scale=HANDLE_SCALE)
+        wait_for(lambda: panel.state.pose_mm_deg[0] > start[0] + 20.0, what="the server to get the drag")
+        wait_for(lambda: panel.pose_of_handle() == panel.state.pose_mm_deg, what="the drag's last pose")
+        pose = panel.state.pose_mm_deg
+        assert pose[1:] == pytest.approx(start[1:])  # along x only
+        assert float(panel.sliders[0].value) == pytest.approx(pose[0])
+        m1, m2 = check_pose(
+            (pose[0] / MM, pose[1] / MM, pose[2] / MM, pose[3] / DEG, pose[4] / DEG, pose[5] / DEG), LAB_PLANT
+        )
+        wait_for(lambda: abs(viewer.movers[0, 0] - m1.x) < 1e-9, what="the movers to move")
+        np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
+        assert page.get_by_text(f"x = {m1.x * MM:.3f} mm").count() == 1  # the page lists the IK's mover poses
+
+        # Drag the z arrow up past the mechanism's top: the guard's message; the MagBot stops at a reachable pose.
+        rise = (LAB_PLANT.platform.z_max * MM + 20.0 - pose[2]) / MM
+        drag_handle(page, camera, panel.handle, axis=2, distance=rise, scale=HANDLE_SCALE)
+        wait_for(lambda: panel.state.error is not None, what="the guard's verdict on the dragged z")
+        wait_for(lambda: panel.pose_of_handle() == panel.state.pose_mm_deg, what="the drag's last pose")
+        assert panel.state.error is not None and "above the maximum" in panel.state.error
+        page.get_by_text("outside the workspace").wait_for(timeout=10000)
+        shown = " ".join(page.get_by_text("error: ").first.inner_text().split())
+        assert shown == " ".join(panel.state.error.split())
+        platform = viewer.platforms[0]  # what is drawn: the last pose the guard let through, on its IK's movers
+        assert pose[2] / MM < platform[2] <= LAB_PLANT.platform.z_max
+        m1, m2 = check_pose(tuple(platform), LAB_PLANT)
+        np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
+        page.close()
+    finally:
+        session.close()
+
+
 @pytest.mark.slow
 def test_the_platform_is_on_the_screen(browser: Any) -> None:
     from magbot6d.geometry import LAB_PLANT

@@ -137,3 +137,42 @@ def type_number(page: Any, label: str, value: float) -> None:
     box.press("Control+A")
     box.type(f"{value:g}")
     box.press("Enter")
+
+
+def screen_point(page: Any, camera: Any, point: Any) -> tuple[float, float]:
+    """Where the world ``point`` (m) is on the page: a pinhole projection with the camera the page reports to the
+    server (viser's ``ClientHandle.camera``: position, orientation w x y z with x right, y down, z forward, and
+    the vertical field of view) onto the scene's canvas."""
+    import math
+
+    import numpy as np
+
+    from magbot6d.rotations import quat_to_matrix
+
+    box = page.locator("canvas").last.bounding_box()
+    assert box is not None
+    local = quat_to_matrix(np.asarray(camera.wxyz, dtype=float)).T @ (np.asarray(point) - np.asarray(camera.position))
+    focal = 0.5 * box["height"] / math.tan(0.5 * float(camera.fov))
+    return (
+        box["x"] + 0.5 * box["width"] + focal * float(local[0] / local[2]),
+        box["y"] + 0.5 * box["height"] + focal * float(local[1] / local[2]),
+    )
+
+
+def drag_handle(page: Any, camera: Any, handle: Any, axis: int, distance: float, scale: float) -> None:
+    """Drag a transform control's arrow along world ``axis`` (0 x, 1 y, 2 z) by ``distance`` m with the mouse:
+    press on the arrow (at 3/4 of its length ``scale``), move in steps as a person would, release."""
+    import numpy as np
+
+    from magbot6d.rotations import quat_to_matrix
+
+    direction = quat_to_matrix(np.asarray(handle.wxyz, dtype=float))[:, axis]
+    origin = np.asarray(handle.position, dtype=float)
+    grab = origin + 0.75 * scale * direction
+    start = screen_point(page, camera, grab)
+    end = screen_point(page, camera, grab + distance * direction)
+    page.mouse.move(*start)
+    page.mouse.down()
+    for f in (0.1, 0.25, 0.4, 0.55, 0.7, 0.85, 1.0):
+        page.mouse.move(start[0] + f * (end[0] - start[0]), start[1] + f * (end[1] - start[1]))
+    page.mouse.up()

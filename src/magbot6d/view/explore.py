@@ -1,20 +1,28 @@
-"""Explore mode: six sliders (mm, deg) pose a MagBot's platform; the IK moves its movers live.
+"""Explore mode: a handle on the platform (drag it) or six sliders (mm, deg) pose a MagBot's platform; the IK
+moves its movers live.
 
 Every pose goes through :func:`magbot6d.workspace.check_pose`, the check ``magbot6d ik`` runs: inside the
 workspace the movers go to its mover poses; outside, the MagBot stays at its last reachable pose, turns red and
 the panel shows ``error: ...`` with the same message the command line prints. The panel also gives the pose as
 an ``ik`` command to paste into a shell.
+
+The handle is viser's transform control (arrows move, rings turn, squares move in a plane) at the pose asked
+for. Dragging it sets the sliders (rounded to their steps, so the ``ik`` command is what they show) and runs the
+same check; moving a slider puts the handle there. Outside the workspace the handle stays where it was dragged
+while the MagBot stays at its last reachable pose.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 import viser
 
 from magbot6d.errors import OutOfWorkspace
+from magbot6d.rotations import euler_to_quat, quat_to_euler
 from magbot6d.view.viewer import Viewer
 
 _MM = 1e3
@@ -22,6 +30,10 @@ _DEG = 180.0 / math.pi
 AXES = ("x", "y", "z", "alpha", "beta", "gamma")
 """Slider order; x, y, z in mm, the angles in degrees."""
 SLIDER_LABELS = ("x [mm]", "y [mm]", "z [mm]", "alpha [deg]", "beta [deg]", "gamma [deg]")
+HANDLE = "/explore/handle"
+"""Scene name of the drag handle on the platform."""
+HANDLE_SCALE = 0.12
+"""Length of the handle's arrows, m."""
 
 
 @dataclass
@@ -66,6 +78,9 @@ class ExplorePanel:
             (-180.0, 180.0, 1.0),
         )
         self.magbot = 0
+        self._lock = threading.RLock()  # slider and handle callbacks come from viser's threads
+        self._quiet = False  # set while the panel itself moves the sliders (one check, not six)
+        self._steps = tuple(step for _low, _high, step in ranges)
         self._poses = [list(default_pose(viewer, m)) for m in range(cell.magbot_count)]
         self._last_good = [self._ik(tuple(p)) for p in self._poses]
         with gui.add_folder("Explore"):
@@ -79,12 +94,49 @@ class ExplorePanel:
             self.command_text = gui.add_text("ik command", initial_value="", disabled=True)
             self.copy_button = gui.add_button("Copy as ik command", icon=viser.Icon.CLIPBOARD_COPY)
             self.movers_text = gui.add_markdown("")
+        # drawn on top of the platform (no depth test): the platform would hide the handle's centre
+        position, wxyz = self._handle_pose(tuple(self._poses[0]))
+        self.handle = viewer.server.scene.add_transform_controls(
+            HANDLE, scale=HANDLE_SCALE, depth_test=False, position=position, wxyz=wxyz
+        )
         for slider in self.sliders:
-            slider.on_update(lambda _event: self._changed())
+            slider.on_update(lambda _event: self._slid())
         self.selector.on_update(lambda _event: self._select())
+        self.handle.on_update(lambda _event: self._dragged())
         self.copy_button.on_click(self._copy)
         self.state = ExploreState(tuple(self._poses[0]), None, "")
         self._changed()
+
+    @staticmethod
+    def _handle_pose(pose_mm_deg: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """(position m, quaternion w x y z) of a pose in mm and deg."""
+        x, y, z, a, b, c = pose_mm_deg
+        return np.array([x, y, z]) / _MM, euler_to_quat(a / _DEG, b / _DEG, c / _DEG)
+
+    def pose_of_handle(self) -> tuple[float, ...]:
+        """The handle's pose (mm, deg), each axis rounded to its slider's step (what the sliders then show)."""
+        gamma_now = self._poses[self.magbot][5] / _DEG
+        alpha, beta, gamma = quat_to_euler(np.asarray(self.handle.wxyz, dtype=float), gamma_reference=gamma_now)
+        x, y, z = (float(v) * _MM for v in self.handle.position)
+        values = (x, y, z, alpha * _DEG, beta * _DEG, gamma * _DEG)
+        return tuple(round(v / step) * step + 0.0 for v, step in zip(values, self._steps, strict=True))
+
+    def _slid(self) -> None:
+        if not self._quiet:
+            self._changed()
+
+    def _dragged(self) -> None:
+        """The user moved the handle: the sliders follow (one check for all six), then the IK."""
+        with self._lock:
+            pose = self.pose_of_handle()
+            self._quiet = True
+            try:
+                with self.viewer.server.atomic():
+                    for slider, value in zip(self.sliders, pose, strict=True):
+                        slider.value = value  # type: ignore[misc]  # viser types the setter apart
+            finally:
+                self._quiet = False
+            self._changed(from_handle=True)
 
     def _ik(self, pose_mm_deg: tuple[float, ...]) -> np.ndarray | None:
         from magbot6d.workspace import check_pose
@@ -97,11 +149,16 @@ class ExplorePanel:
         return np.array([tuple(m1), tuple(m2)], dtype=float)
 
     def _select(self) -> None:
-        self.magbot = int(self.selector.value.removeprefix("magbot"))
-        with self.viewer.server.atomic():
-            for slider, value in zip(self.sliders, self._poses[self.magbot], strict=True):
-                slider.value = value  # type: ignore[misc]  # viser types the setter apart
-        self._changed()
+        with self._lock:
+            self.magbot = int(self.selector.value.removeprefix("magbot"))
+            self._quiet = True
+            try:
+                with self.viewer.server.atomic():
+                    for slider, value in zip(self.sliders, self._poses[self.magbot], strict=True):
+                        slider.value = value  # type: ignore[misc]  # viser types the setter apart
+            finally:
+                self._quiet = False
+            self._changed()
 
     def command(self, pose_mm_deg: tuple[float, ...]) -> str:
         """The pose as a ``magbot6d ik`` command line."""
@@ -109,7 +166,11 @@ class ExplorePanel:
         plant = f" --plant {self._plant_arg}" if self._plant_arg else ""
         return f"magbot6d ik {numbers}{plant}"
 
-    def _changed(self) -> None:
+    def _changed(self, from_handle: bool = False) -> None:
+        with self._lock:
+            self._check(from_handle)
+
+    def _check(self, from_handle: bool) -> None:
         from magbot6d.workspace import check_pose
 
         pose = tuple(float(s.value) for s in self.sliders)
@@ -127,6 +188,8 @@ class ExplorePanel:
         self.status.content = (
             f"**outside the workspace**\n\n`{error}`" if error else "inside the workspace (checked as `magbot6d ik`)"
         )
+        if not from_handle:  # the handle goes where the sliders say (dragged, it is there already)
+            self.handle.position, self.handle.wxyz = self._handle_pose(pose)
         self._push(error is not None)
 
     def _push(self, outside: bool) -> None:

@@ -60,7 +60,9 @@ def test_the_drawn_geom_orientations_are_mujocos() -> None:
     from magbot6d.view.scene import CellScene
 
     scene = CellScene(Cell(LAB_PLANT, movers=3, magbots=((0, 1),)))
-    movers = np.array([[0.3, 0.3, 0.002, 0.01, -0.02, 0.4], [0.6, 0.4, 0.002, 0.0, 0.0, -0.3], [0.1, 0.6, 0.0, 0, 0, 2]])
+    movers = np.array(
+        [[0.3, 0.3, 0.002, 0.01, -0.02, 0.4], [0.6, 0.4, 0.002, 0.0, 0.0, -0.3], [0.1, 0.6, 0.0, 0.0, 0.0, 2.0]]
+    )
     scene.pose(movers, np.array([[0.45, 0.35, 0.24, 0.05, -0.04, 0.1]]))
     model, data = scene.model, scene.data
     quat = quat_multiply(np.asarray(data.xquat)[model.geom_bodyid], np.asarray(model.geom_quat))

@@ -1,12 +1,13 @@
 """Draw a :class:`~magbot6d.view.scene.CellScene` in viser.
 
 Every geom is drawn as an instance of a few *batched* meshes, one per shape: a unit box and a unit sphere scaled
-per instance to MuJoCo's sizes, and one exact low-poly mesh per capsule/cylinder size (:mod:`magbot6d.view.shapes`;
-MuJoCo's radius ``size[0]`` and half-length ``size[1]``, axis z; scaling would squash their caps). The static bodies (tiles, stations) are
-their own batches, drawn once. A state update sends one array of positions and one of orientations per moving
-batch (the geoms' world poses from ``mj_kinematics``), instead of a message per body: 16 movers and 2 MagBots
-are 3 moving batches, and the browser draws the whole cell in a handful of draw calls. Mesh geoms (none in
-today's scenes) are drawn one by one at their pose when the drawing is made.
+per instance to MuJoCo's sizes, and one exact low-poly mesh per capsule/cylinder size
+(:mod:`magbot6d.view.shapes`; MuJoCo's radius ``size[0]`` and half-length ``size[1]``, axis z; scaling would
+squash their caps). The static bodies (tiles, stations) are their own batches, drawn once. A state update sends
+one array of positions and one of orientations per moving batch (the geoms' world poses from
+``mj_kinematics``), instead of a message per body: 16 movers and 2 MagBots are 3 moving batches, and the browser
+draws the whole cell in a handful of draw calls. Mesh geoms (none in today's scenes) are drawn one by one at their
+pose when the drawing is made.
 """
 
 from __future__ import annotations

@@ -64,8 +64,8 @@ def _hemisphere_profile(radius: float, z0: float, upper: bool) -> FloatArray:
     theta = np.linspace(0.0, 0.5 * np.pi, RINGS + 1)  # 0 at the pole
     points = np.stack([radius * np.sin(theta), radius * np.cos(theta)], axis=1)
     if upper:
-        return points + [0.0, z0]
-    return (points * [1.0, -1.0] + [0.0, -z0])[::-1]
+        return points + np.array([0.0, z0])
+    return (points * np.array([1.0, -1.0]) + np.array([0.0, -z0]))[::-1]
 
 
 def sphere() -> tuple[FloatArray, Faces]:

@@ -122,8 +122,9 @@ class ExplorePanel:
         return tuple(round(v / step) * step + 0.0 for v, step in zip(values, self._steps, strict=True))
 
     def _slid(self) -> None:
-        if not self._quiet:
-            self._changed()
+        with self._lock:  # a person's slider waits for a drag's update; the panel's own slider moves are skipped
+            if not self._quiet:
+                self._check(from_handle=False)
 
     def _dragged(self) -> None:
         """The user moved the handle: the sliders follow (one check for all six), then the IK."""

@@ -52,125 +52,136 @@ def settle(page: Any, ms: int = 400) -> None:
     page.wait_for_timeout(ms)  # the renderer draws on its next animation frames
 
 
+@pytest.fixture(scope="module")
+def explore_page(browser: Any) -> Iterator[tuple[Any, Any]]:
+    """One explore session of the lab plant and its page, for the explore tests (each says where it starts)."""
+    from magbot6d.geometry import LAB_PLANT
+    from magbot6d.view.app import explore_session
+
+    session = explore_session(LAB_PLANT)
+    try:
+        page = browser.page(session.viewer.url)
+        wait_for(lambda: bool(session.viewer.server.get_clients()), what="the page to connect")
+        page.locator("canvas").first.wait_for()
+        settle(page, 1500)
+        yield session, page
+        page.close()
+    finally:
+        session.close()
+
+
+def start_explore_at(panel: Any, pose_mm_deg: tuple[float, ...]) -> None:
+    """Put the sliders at ``pose_mm_deg`` from the server (the test's starting point, not what it checks)."""
+    for slider, value in zip(panel.sliders, pose_mm_deg, strict=True):
+        slider.value = value
+    wait_for(lambda: panel.state.pose_mm_deg == tuple(pose_mm_deg) and panel.state.error is None, what="the start")
+
+
 def test_explore_a_dragged_slider_moves_the_movers_to_the_ik_and_leaving_the_workspace_shows_the_guard(
-    browser: Any,
+    explore_page: tuple[Any, Any],
 ) -> None:
     from typer.testing import CliRunner
 
     from magbot6d.cli import app
     from magbot6d.geometry import LAB_PLANT
-    from magbot6d.view.app import explore_session
     from magbot6d.view.browser import drag_slider, type_number
+    from magbot6d.view.explore import default_pose
     from magbot6d.workspace import check_pose
 
-    session = explore_session(LAB_PLANT)
-    try:
-        viewer, panel = session.viewer, session.explore
-        assert panel is not None
-        page = browser.page(viewer.url)
-        wait_for(lambda: bool(viewer.server.get_clients()), what="the page to connect")
-        page.locator("canvas").first.wait_for()
-        settle(page, 1500)
-        shown = screenshot(page)
-        assert shown.std() > 10.0, "the scene is blank"
-        # Drag the x slider as a person would; the movers go where the IK (the CLI's check) puts them.
-        before = viewer.movers.copy()
-        value = drag_slider(page, "x [mm]", 0.62)
-        wait_for(lambda: abs(panel.sliders[0].value - value) < 1e-6, what="the server to get the slider")
-        pose = tuple(float(s.value) for s in panel.sliders)
-        assert pose[0] == pytest.approx(value)
-        m1, m2 = check_pose(
-            (pose[0] / MM, pose[1] / MM, pose[2] / MM, pose[3] / DEG, pose[4] / DEG, pose[5] / DEG), LAB_PLANT
-        )
-        wait_for(lambda: abs(viewer.movers[0, 0] - m1.x) < 1e-9, what="the movers to move")
-        np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
-        assert abs(viewer.movers[0, 0] - before[0, 0]) > 0.01
-        # what was sent to the browser: mover bodies at the IK's x, y; the page lists the same numbers
-        for k, mover in enumerate((m1, m2)):
-            (box,) = viewer.scene.geoms_of(viewer.scene.index.magbots[0].movers[k].body)
-            position, _ = viewer.drawing.geom_pose(box)
-            assert position[:2] == pytest.approx((mover.x, mover.y), abs=1e-6)  # float32 on the wire
-        text = page.get_by_text("mover1: x =").inner_text()
-        assert f"x = {m1.x * MM:.3f} mm" in text
-        assert (
-            page.get_by_text(f"magbot6d ik {pose[0]:g}").count()
-            + page.locator(f'input[value^="magbot6d ik {pose[0]:g}"]').count()
-            >= 1
-        )
+    session, page = explore_page
+    viewer, panel = session.viewer, session.explore
+    assert panel is not None
+    start_explore_at(panel, default_pose(viewer, 0))
+    picture = screenshot(page)
+    assert picture.std() > 10.0, "the scene is blank"
+    # Drag the x slider as a person would; the movers go where the IK (the CLI's check) puts them.
+    before = viewer.movers.copy()
+    value = drag_slider(page, "x [mm]", 0.62)
+    wait_for(lambda: abs(panel.sliders[0].value - value) < 1e-6, what="the server to get the slider")
+    pose = tuple(float(s.value) for s in panel.sliders)
+    assert pose[0] == pytest.approx(value)
+    m1, m2 = check_pose(
+        (pose[0] / MM, pose[1] / MM, pose[2] / MM, pose[3] / DEG, pose[4] / DEG, pose[5] / DEG), LAB_PLANT
+    )
+    wait_for(lambda: abs(viewer.movers[0, 0] - m1.x) < 1e-9, what="the movers to move")
+    np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
+    assert abs(viewer.movers[0, 0] - before[0, 0]) > 0.01
+    # what was sent to the browser: mover bodies at the IK's x, y; the page lists the same numbers
+    for k, mover in enumerate((m1, m2)):
+        (box,) = viewer.scene.geoms_of(viewer.scene.index.magbots[0].movers[k].body)
+        position, _ = viewer.drawing.geom_pose(box)
+        assert position[:2] == pytest.approx((mover.x, mover.y), abs=1e-6)  # float32 on the wire
+    text = page.get_by_text("mover1: x =").inner_text()
+    assert f"x = {m1.x * MM:.3f} mm" in text
+    assert (
+        page.get_by_text(f"magbot6d ik {pose[0]:g}").count()
+        + page.locator(f'input[value^="magbot6d ik {pose[0]:g}"]').count()
+        >= 1
+    )
 
-        # Leave the workspace by typing a z above the mechanism's range: the page shows the CLI's message.
-        movers = viewer.movers.copy()
-        z_high = LAB_PLANT.platform.z_max * MM + 10.0
-        type_number(page, "z [mm]", z_high)
-        # the box sends what is typed so far ("2", "29", "290"): wait for the whole number's verdict
-        wait_for(
-            lambda: panel.state.error is not None and abs(panel.state.pose_mm_deg[2] - z_high) < 1e-6,
-            what="the guard's verdict on the typed z",
-        )
-        error, pose = panel.state.error, panel.state.pose_mm_deg
-        cli = CliRunner().invoke(app, ["ik", *(f"{v:g}" for v in pose)])
-        assert cli.exit_code == 2
-        assert " ".join(error.split()) == " ".join(cli.output.split())  # the words the CLI prints
-        assert "platform z" in error and "above the maximum" in error
-        page.get_by_text("outside the workspace").wait_for(timeout=10000)
-        shown = " ".join(page.get_by_text("error: ").first.inner_text().split())
-        assert shown == " ".join(panel.state.error.split())
-        np.testing.assert_allclose(viewer.movers, movers)  # nothing moved to an unreachable pose
-        page.close()
-    finally:
-        session.close()
+    # Leave the workspace by typing a z above the mechanism's range: the page shows the CLI's message.
+    movers = viewer.movers.copy()
+    z_high = LAB_PLANT.platform.z_max * MM + 10.0
+    type_number(page, "z [mm]", z_high)
+    # the box sends what is typed so far ("2", "29", "290"): wait for the whole number's verdict
+    wait_for(
+        lambda: panel.state.error is not None and abs(panel.state.pose_mm_deg[2] - z_high) < 1e-6,
+        what="the guard's verdict on the typed z",
+    )
+    error, pose = panel.state.error, panel.state.pose_mm_deg
+    cli = CliRunner().invoke(app, ["ik", *(f"{v:g}" for v in pose)])
+    assert cli.exit_code == 2
+    assert " ".join(error.split()) == " ".join(cli.output.split())  # the words the CLI prints
+    assert "platform z" in error and "above the maximum" in error
+    page.get_by_text("outside the workspace").wait_for(timeout=10000)
+    shown = " ".join(page.get_by_text("error: ").first.inner_text().split())
+    assert shown == " ".join(panel.state.error.split())
+    np.testing.assert_allclose(viewer.movers, movers)  # nothing moved to an unreachable pose
 
 
 def test_explore_dragging_the_handle_on_the_platform_moves_the_movers_to_the_ik_and_too_high_shows_the_guard(
-    browser: Any,
+    explore_page: tuple[Any, Any],
 ) -> None:
     from magbot6d.geometry import LAB_PLANT
-    from magbot6d.view.app import explore_session
     from magbot6d.view.browser import drag_handle
-    from magbot6d.view.explore import HANDLE_SCALE
+    from magbot6d.view.explore import HANDLE_SCALE, default_pose
     from magbot6d.workspace import check_pose
 
-    session = explore_session(LAB_PLANT)
-    try:
-        viewer, panel = session.viewer, session.explore
-        assert panel is not None
-        page = browser.page(viewer.url)
-        wait_for(lambda: bool(viewer.server.get_clients()), what="the page to connect")
-        page.locator("canvas").first.wait_for()
-        settle(page, 1000)
-        camera = next(iter(viewer.server.get_clients().values())).camera
-        start = panel.state.pose_mm_deg
-        np.testing.assert_allclose(panel.handle.position, np.array(start[:3]) / MM)  # the handle is on the platform
-        # Drag the handle's x arrow 40 mm with the mouse: the sliders follow and the movers go to the IK's poses.
-        drag_handle(page, camera, panel.handle, axis=0, distance=0.04, scale=HANDLE_SCALE)
-        wait_for(lambda: panel.state.pose_mm_deg[0] > start[0] + 20.0, what="the server to get the drag")
-        wait_for(lambda: panel.pose_of_handle() == panel.state.pose_mm_deg, what="the drag's last pose")
-        pose = panel.state.pose_mm_deg
-        assert pose[1:] == pytest.approx(start[1:])  # along x only
-        assert float(panel.sliders[0].value) == pytest.approx(pose[0])
-        m1, m2 = check_pose(
-            (pose[0] / MM, pose[1] / MM, pose[2] / MM, pose[3] / DEG, pose[4] / DEG, pose[5] / DEG), LAB_PLANT
-        )
-        wait_for(lambda: abs(viewer.movers[0, 0] - m1.x) < 1e-9, what="the movers to move")
-        np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
-        assert page.get_by_text(f"x = {m1.x * MM:.3f} mm").count() == 1  # the page lists the IK's mover poses
+    session, page = explore_page
+    viewer, panel = session.viewer, session.explore
+    assert panel is not None
+    start_explore_at(panel, default_pose(viewer, 0))
+    settle(page)  # the page draws the handle where the sliders put it
+    camera = next(iter(viewer.server.get_clients().values())).camera
+    start = panel.state.pose_mm_deg
+    np.testing.assert_allclose(panel.handle.position, np.array(start[:3]) / MM)  # the handle is on the platform
+    # Drag the handle's x arrow 40 mm with the mouse: the sliders follow and the movers go to the IK's poses.
+    drag_handle(page, camera, panel.handle, axis=0, distance=0.04, scale=HANDLE_SCALE)
+    wait_for(lambda: panel.state.pose_mm_deg[0] > start[0] + 20.0, what="the server to get the drag")
+    wait_for(lambda: panel.pose_of_handle() == panel.state.pose_mm_deg, what="the drag's last pose")
+    pose = panel.state.pose_mm_deg
+    assert pose[1:] == pytest.approx(start[1:])  # along x only
+    assert float(panel.sliders[0].value) == pytest.approx(pose[0])
+    m1, m2 = check_pose(
+        (pose[0] / MM, pose[1] / MM, pose[2] / MM, pose[3] / DEG, pose[4] / DEG, pose[5] / DEG), LAB_PLANT
+    )
+    wait_for(lambda: abs(viewer.movers[0, 0] - m1.x) < 1e-9, what="the movers to move")
+    np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
+    assert page.get_by_text(f"x = {m1.x * MM:.3f} mm").count() == 1  # the page lists the IK's mover poses
 
-        # Drag the z arrow up past the mechanism's top: the guard's message; the MagBot stops at a reachable pose.
-        rise = (LAB_PLANT.platform.z_max * MM + 20.0 - pose[2]) / MM
-        drag_handle(page, camera, panel.handle, axis=2, distance=rise, scale=HANDLE_SCALE)
-        wait_for(lambda: panel.state.error is not None, what="the guard's verdict on the dragged z")
-        wait_for(lambda: panel.pose_of_handle() == panel.state.pose_mm_deg, what="the drag's last pose")
-        assert panel.state.error is not None and "above the maximum" in panel.state.error
-        page.get_by_text("outside the workspace").wait_for(timeout=10000)
-        shown = " ".join(page.get_by_text("error: ").first.inner_text().split())
-        assert shown == " ".join(panel.state.error.split())
-        platform = viewer.platforms[0]  # what is drawn: the last pose the guard let through, on its IK's movers
-        assert pose[2] / MM < platform[2] <= LAB_PLANT.platform.z_max
-        m1, m2 = check_pose(tuple(platform), LAB_PLANT)
-        np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
-        page.close()
-    finally:
-        session.close()
+    # Drag the z arrow up past the mechanism's top: the guard's message; the MagBot stops at a reachable pose.
+    rise = (LAB_PLANT.platform.z_max * MM + 20.0 - pose[2]) / MM
+    drag_handle(page, camera, panel.handle, axis=2, distance=rise, scale=HANDLE_SCALE)
+    wait_for(lambda: panel.state.error is not None, what="the guard's verdict on the dragged z")
+    wait_for(lambda: panel.pose_of_handle() == panel.state.pose_mm_deg, what="the drag's last pose")
+    assert panel.state.error is not None and "above the maximum" in panel.state.error
+    page.get_by_text("outside the workspace").wait_for(timeout=10000)
+    shown = " ".join(page.get_by_text("error: ").first.inner_text().split())
+    assert shown == " ".join(panel.state.error.split())
+    platform = viewer.platforms[0]  # what is drawn: the last pose the guard let through, on its IK's movers
+    assert pose[2] / MM < platform[2] <= LAB_PLANT.platform.z_max
+    m1, m2 = check_pose(tuple(platform), LAB_PLANT)
+    np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
 
 
 @pytest.mark.slow

@@ -173,6 +173,6 @@ def drag_handle(page: Any, camera: Any, handle: Any, axis: int, distance: float,
     end = screen_point(page, camera, grab + distance * direction)
     page.mouse.move(*start)
     page.mouse.down()
-    for f in (0.1, 0.25, 0.4, 0.55, 0.7, 0.85, 1.0):
+    for f in (0.25, 0.5, 0.75, 1.0):
         page.mouse.move(start[0] + f * (end[0] - start[0]), start[1] + f * (end[1] - start[1]))
     page.mouse.up()

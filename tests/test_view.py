@@ -238,6 +238,6 @@ def test_the_live_simulation_streams_the_motion_through_the_one_loop() -> None:
         first = session.viewer.platforms.copy()
         time.sleep(1.0)
         assert np.abs(session.viewer.platforms - first)[0, :3].max() > 1e-3  # it moves
-        assert session.viewer.ghost.visible  # the setpoint beside the actual pose
+        assert session.viewer.ghost is not None and session.viewer.ghost.visible  # the setpoint beside the actual pose
     finally:
         session.close()

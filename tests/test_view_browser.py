@@ -244,7 +244,7 @@ def test_replaying_a_record_at_time_t_shows_the_records_poses(browser: Any, tmp_
             np.testing.assert_allclose(viewer.drawing.geom_pose(gid)[0], viewer.scene.data.geom_xpos[gid], atol=1e-6)
         readout = page.get_by_text(f"row {row} of").inner_text()
         assert f"x = {expected[0] * MM:.2f} mm" in readout and f"z = {expected[2] * MM:.2f} mm" in readout
-        assert viewer.ghost.visible
+        assert viewer.ghost is not None and viewer.ghost.visible
         page.close()
     finally:
         session.close()

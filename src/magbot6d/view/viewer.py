@@ -57,9 +57,10 @@ class Viewer:
         # shader over the whole floor cost a quarter of the browser's time per frame in software WebGL.
         tiles = cell.plant.tiles
         self.drawing = SceneDrawing(self.server, self.scene, "/cell")
-        self._ghost_scene = CellScene(cell)
-        self.ghost = SceneDrawing(self.server, self._ghost_scene, "/ghost", ghost=True)
-        self.ghost.set_visible(False)
+        # The set-pose ghost is made when a mode first shows one (replay, live): explore has none, and every
+        # drawing made before the URL is printed delays the first frame.
+        self._ghost_scene: CellScene | None = None
+        self.ghost: SceneDrawing | None = None
         self.movers = parked_movers(cell)
         self.platforms = np.zeros((cell.magbot_count, 6))
         self.updates = 0
@@ -94,10 +95,13 @@ class Viewer:
                 self.drawing.tint([o for m, o in enumerate(owners) if m not in warn], None)
                 self.drawing.tint([owners[m] for m in warn], WARNING_RGB)
                 if set_movers is not None and set_platforms is not None:
+                    if self._ghost_scene is None or self.ghost is None:
+                        self._ghost_scene = CellScene(self.cell)
+                        self.ghost = SceneDrawing(self.server, self._ghost_scene, "/ghost", ghost=True)
                     self._ghost_scene.pose(set_movers, set_platforms)
                     self.ghost.update()
                     self.ghost.set_visible(True)
-                else:
+                elif self.ghost is not None:
                     self.ghost.set_visible(False)
             self.server.flush()
             self.updates += 1

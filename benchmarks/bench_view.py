@@ -31,6 +31,7 @@ The machine may be shared: the CPU seconds per frame do not depend on the load, 
     python benchmarks/bench_view.py            # readable lines with units
     python benchmarks/bench_view.py --json     # one JSON object on stdout, progress on stderr
     python benchmarks/bench_view.py --parts updates --browser-flag=--webgl-antialiasing-mode=none
+    python benchmarks/bench_view.py --parts updates --fixed-dpr 0.875   # one resolution, to compare CPU a frame
 """
 
 from __future__ import annotations
@@ -160,7 +161,7 @@ def _cpu_total(cpu: dict[str, float]) -> float:
     return sum(v for k, v in cpu.items() if k != "renderer_max")
 
 
-def bench_updates(browser: Browser, seconds: float) -> dict[str, Any]:
+def bench_updates(browser: Browser, seconds: float, fixed_dpr: float | None = None) -> dict[str, Any]:
     """Scene updates/s received by the page and frames it drew, with 16 movers and 2 MagBots moving."""
     cell = Cell(PLANT, movers=16, magbots=((0, 1), (2, 3)), name=PLANT.name)
     viewer = Viewer(cell, port=0)
@@ -171,7 +172,8 @@ def bench_updates(browser: Browser, seconds: float) -> dict[str, Any]:
         page.on(
             "websocket", lambda ws: ws.on("framereceived", lambda _payload: received.__setitem__(0, received[0] + 1))
         )
-        page.goto(viewer.url)
+        # viser's own URL parameter: draw the canvas at this many pixels per CSS pixel instead of adapting
+        page.goto(viewer.url + (f"/?fixedDpr={fixed_dpr:g}" if fixed_dpr else ""))
         viewer.wait_for_client(60.0)
         page.locator("canvas").first.wait_for(timeout=60000)
         page.wait_for_timeout(2000)  # the initial scene is in
@@ -343,6 +345,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--viewport", default="900x600", help="browser window in CSS pixels, WIDTHxHEIGHT")
     parser.add_argument("--parts", default=",".join(PARTS), help=f"what to measure, comma-separated: {PARTS}")
     parser.add_argument(
+        "--fixed-dpr",
+        type=float,
+        default=None,
+        help="updates: the page draws at this resolution (viser's fixedDpr, e.g. 0.875) instead of adapting it",
+    )
+    parser.add_argument(
         "--browser-flag", action="append", default=[], help="an extra Chromium flag (repeat); printed in the JSON"
     )
     args = parser.parse_args(argv)
@@ -353,6 +361,9 @@ def main(argv: list[str] | None = None) -> int:
         width = height = 0
     if not (args.seconds > 0 and args.idle > 0 and args.repeats >= 1):
         print("error: --seconds and --idle must be > 0 and --repeats >= 1", file=sys.stderr)
+        return 2
+    if args.fixed_dpr is not None and not 0.1 <= args.fixed_dpr <= 4.0:
+        print("error: --fixed-dpr must be 0.1-4 (pixels per CSS pixel)", file=sys.stderr)
         return 2
     if width < 200 or height < 200 or not parts or not set(parts) <= set(PARTS):
         print(f"error: --viewport is WIDTHxHEIGHT (>= 200 each) and --parts a list of {PARTS}", file=sys.stderr)
@@ -367,10 +378,10 @@ def main(argv: list[str] | None = None) -> int:
     starts: list[dict[str, Any]] = []
     mirror: dict[str, Any] = {}
     try:
-        for r in range(args.repeats):
+        for run in range(args.repeats):
             if "updates" in parts:
-                _log(f"updates, run {r + 1}/{args.repeats} ...")
-                updates.append(bench_updates(browser, args.seconds))
+                _log(f"updates, run {run + 1}/{args.repeats} ...")
+                updates.append(bench_updates(browser, args.seconds, args.fixed_dpr))
                 u = updates[-1]
                 _log(
                     f"  {u['updates_shown_per_s']:.1f} updates/s shown, {u['updates_received_per_s']:.1f}/s "
@@ -378,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
                     f"idle), {u['browser_cpu_s_per_frame']:.4f} browser CPU-s a frame"
                 )
             if "start" in parts:
-                _log(f"first frame and idle CPU, run {r + 1}/{args.repeats} ...")
+                _log(f"first frame and idle CPU, run {run + 1}/{args.repeats} ...")
                 starts.append(bench_first_frame(browser, args.idle))
                 f = starts[-1]
                 _log(
@@ -397,6 +408,7 @@ def main(argv: list[str] | None = None) -> int:
         "browser": "system chromium, headless, software WebGL (SwiftShader)",
         "browser_flags": list(browser_module.CHROMIUM_FLAGS),
         "viewport_css_px": [width, height],
+        "fixed_dpr": args.fixed_dpr,
         "cpus": os.cpu_count(),
         "machine": platform.machine(),
         "load_average_1min": os.getloadavg()[0],

@@ -92,22 +92,33 @@ def view_command(
     plant_obj = load_plant(plant or "lab")
     stations = tuple(parse_station(text) for text in station or ())
     session: Any
+
+    def announce(url: str) -> None:  # the first line on stdout, as soon as the server listens
+        print(url, flush=True)
+
     try:
         if file is not None:
-            session = sessions.replay_session(file, plant_obj, host=host, port=port, stations=stations)
+            session = sessions.replay_session(
+                file, plant_obj, host=host, port=port, stations=stations, announce=announce
+            )
         elif backend == "sim":
             from magbot6d.commands.run import build_motion
 
             trajectory = build_motion(motion or "helix", plant_obj)
-            session = sessions.live_sim_session(trajectory, plant_obj, host=host, port=port, seed=seed)
+            session = sessions.live_sim_session(
+                trajectory, plant_obj, host=host, port=port, seed=seed, announce=announce
+            )
         elif backend == "ads":
-            session = sessions.live_ads_session(plc, ip, plant_obj, plant_path=plant_path(plant), host=host, port=port)
+            session = sessions.live_ads_session(
+                plc, ip, plant_obj, plant_path=plant_path(plant), host=host, port=port, announce=announce
+            )
         else:
             cell = Cell(plant_obj, stations=stations, name=plant_obj.name)
-            session = sessions.explore_session(plant_obj, host=host, port=port, plant_arg=plant, cell=cell)
+            session = sessions.explore_session(
+                plant_obj, host=host, port=port, plant_arg=plant, cell=cell, announce=announce
+            )
     except OSError as exc:  # the port is taken, the address is not this computer's
         raise ConfigError(f"cannot serve on {host}:{port}: {exc}; pick another --port (0: any free one)") from None
-    print(session.viewer.url, flush=True)
     err.print(f"magbot6d view ({session.mode}) at {session.viewer.url}; Ctrl-C stops it")
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     try:

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -19,6 +20,10 @@ if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.view.explore import ExplorePanel
     from magbot6d.view.live import LiveMirror, LiveSim
     from magbot6d.view.replay import ReplayPanel
+
+
+Announce = Callable[[str], None]
+"""Called with the viewer's URL as soon as its server listens (the scene is drawn after)."""
 
 
 @dataclass
@@ -44,17 +49,29 @@ class Session:
 
 
 def explore_session(
-    plant: Plant, *, host: str = "127.0.0.1", port: int = 0, plant_arg: str | None = None, cell: Cell | None = None
+    plant: Plant,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 0,
+    plant_arg: str | None = None,
+    cell: Cell | None = None,
+    announce: Announce | None = None,
 ) -> Session:
     """Explore the workspace of ``plant`` (or of ``cell``, e.g. with several MagBots) with six sliders."""
     from magbot6d.view.explore import ExplorePanel
 
-    viewer = Viewer(cell or Cell.single(plant), host, port, title="magbot6d: explore")
+    viewer = Viewer(cell or Cell.single(plant), host, port, title="magbot6d: explore", announce=announce)
     return Session(viewer, "explore", explore=ExplorePanel(viewer, plant_arg))
 
 
 def replay_session(
-    path: str | Path, plant: Plant, *, host: str = "127.0.0.1", port: int = 0, stations: tuple[Station, ...] = ()
+    path: str | Path,
+    plant: Plant,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 0,
+    stations: tuple[Station, ...] = (),
+    announce: Announce | None = None,
 ) -> Session:
     """Replay a record or plan file on ``plant`` (with ``stations`` drawn: a plan file does not carry them)."""
     from dataclasses import replace
@@ -64,17 +81,23 @@ def replay_session(
     data = load_replay(path, plant)
     if stations:
         data = replace(data, cell=replace(data.cell, stations=stations))
-    viewer = Viewer(data.cell, host, port, title=f"magbot6d: {data.name}")
+    viewer = Viewer(data.cell, host, port, title=f"magbot6d: {data.name}", announce=announce)
     return Session(viewer, "replay", replay=ReplayPanel(viewer, data))
 
 
 def live_sim_session(
-    trajectory: PlatformTrajectory, plant: Plant, *, host: str = "127.0.0.1", port: int = 0, seed: int = 0
+    trajectory: PlatformTrajectory,
+    plant: Plant,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 0,
+    seed: int = 0,
+    announce: Announce | None = None,
 ) -> Session:
     """Simulate ``trajectory`` through the one loop, again and again, and stream it."""
     from magbot6d.view.live import LiveSim
 
-    viewer = Viewer(Cell.single(plant), host, port, title="magbot6d: live simulation")
+    viewer = Viewer(Cell.single(plant), host, port, title="magbot6d: live simulation", announce=announce)
     return Session(viewer, "live-sim", live_sim=LiveSim(viewer, trajectory, plant, seed).start())
 
 
@@ -86,6 +109,7 @@ def live_ads_session(
     plant_path: str | None = None,
     host: str = "127.0.0.1",
     port: int = 0,
+    announce: Announce | None = None,
 ) -> Session:
     """Mirror the machine at ``plc``/``ip`` read-only."""
     from magbot6d.view.live import LiveMirror
@@ -93,7 +117,7 @@ def live_ads_session(
 
     mirror = open_mirror(plc, ip, plant_path)  # connect first: a wrong address fails before a server starts
     try:
-        viewer = Viewer(Cell.single(plant), host, port, title="magbot6d: machine (read-only)")
+        viewer = Viewer(Cell.single(plant), host, port, title="magbot6d: machine (read-only)", announce=announce)
     except BaseException:
         mirror.close()
         raise

@@ -11,6 +11,7 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 import viser
@@ -36,13 +37,24 @@ class Viewer:
     Thread-safe: modes call :meth:`show` from their own threads (a replay's player, a live run's loop).
     """
 
-    def __init__(self, cell: Cell, host: str = "127.0.0.1", port: int = 8080, title: str = "magbot6d") -> None:
+    def __init__(
+        self,
+        cell: Cell,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        title: str = "magbot6d",
+        announce: Callable[[str], None] | None = None,
+    ) -> None:
+        """``announce(url)`` is called as soon as the server listens, before the scene is drawn: a browser told
+        then loads viser's client while the scene is still being built, and draws it as it arrives."""
         if port == 0:
             port = free_port(host)
         with contextlib.redirect_stdout(sys.stderr):  # viser prints a banner; stdout carries the URL only
             self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
         self.host = host
         self.port = int(self.server.get_port())
+        if announce is not None:
+            announce(self.url)
         self.cell = cell
         self.scene = CellScene(cell)
         self._lock = threading.Lock()

@@ -24,7 +24,6 @@ Setpoint times are the trajectory's; the simulation's clock runs alongside (a re
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable
 from dataclasses import replace
 from typing import TYPE_CHECKING
@@ -33,8 +32,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.backends.base import BackendState, SetpointBlock
+from magbot6d.backends.sim_queue import BoolArray, SimulationQueue, WrenchHandover
 from magbot6d.cell.capabilities import TiltReading
-from magbot6d.errors import BackendError, ConfigError, SimulationError
+from magbot6d.errors import BackendError, ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.sim import Payload, Simulation
@@ -44,7 +44,7 @@ if TYPE_CHECKING:  # pragma: no cover
 FloatArray = NDArray[np.float64]
 
 
-class SimBackend:
+class SimBackend(SimulationQueue):
     """Run queued mover setpoints on a :class:`magbot6d.sim.Simulation` (one MagBot of it).
 
     Args:
@@ -85,47 +85,24 @@ class SimBackend:
         self._imu_noise = float(imu_noise)
         self._imu_rng = np.random.default_rng(imu_seed)
         self._imu_samples = 0
-        self._sim = simulation
+        self._start_queue(simulation, cycle_period)
         self._on_step = on_step
         self._magbot = int(magbot)
-        timestep = float(getattr(simulation, "timestep", simulation.model.opt.timestep))
-        steps = round(cycle_period / timestep)
-        if steps < 1 or abs(steps * timestep - cycle_period) > 1e-9 * max(cycle_period, 1e-3):
-            raise ConfigError(
-                f"cycle period {cycle_period * 1e3:.4g} ms is not a whole number of simulation timesteps "
-                f"({timestep * 1e3:.4g} ms)"
-            )
-        self._timestep = timestep
-        self._steps = int(steps)
-        self._period = float(cycle_period)
         self._feed_forward = bool(feed_forward)
         self._interpolate = bool(interpolate) and self._steps > 1
         self._wrench_ff = bool(wrench_feedforward)
         self._dynamics: MagBotDynamics | None = None
-        self._wrench_last: FloatArray | None = None
+        self._handover = WrenchHandover(simulation, self._magbot)
         self._welds = simulation.index.magbots[self._magbot].welds
-        self._queue: deque[SetpointBlock] = deque()
-        self._pending = 0
-        self._closed = False
         self._last_setpoint = self._setpoint_now()
         self._last_coupled = True  # whether the last executed row had the MagBot on the movers
-        self._time = 0.0
         self._use_rollout = bool(rollout)
         self._block_rollout: BlockRollout | None = None
 
     # ------------------------------------------------------------------ protocol
     @property
-    def cycle_period(self) -> float:
-        return self._period
-
-    @property
     def measures_platform(self) -> bool:
         return True
-
-    @property
-    def simulation(self) -> Simulation:
-        """The simulation driven."""
-        return self._sim
 
     def platform_truth(self, magbot: int = 0) -> FloatArray:
         """(6,) the simulated platform's true pose now, m and rad (:class:`~magbot6d.cell.capabilities.PlatformTruth`;
@@ -143,59 +120,31 @@ class SimBackend:
             np.array(tuple(self._sim.platform_pose(self._magbot)), dtype=float),
         )
 
-    def write_setpoints(self, block: SetpointBlock) -> None:
-        if self._closed:
-            raise BackendError("SimBackend is closed; create a new one")
-        if len(block):
-            if self._wrench_ff and self._feed_forward and block.wrench_feedforward is None and self._latched():
-                block = replace(block, wrench_feedforward=self._model_dynamics().feedforward(block))
-            self._queue.append(block)
-            self._pending += len(block)
+    # ------------------------------------------------------------------ the queue's hooks
+    def _prepare(self, block: SetpointBlock) -> SetpointBlock:
+        if self._wrench_ff and self._feed_forward and block.wrench_feedforward is None and self._latched():
+            return replace(block, wrench_feedforward=self._model_dynamics().feedforward(block))
+        return block
 
-    def pending(self) -> int:
-        return self._pending
+    def _coupling(self, block: SetpointBlock) -> BoolArray:
+        if block.coupled is None:  # detached rows: the movers act alone (docking)
+            return np.ones((len(block), 1), dtype=bool)
+        return np.asarray(block.coupled, dtype=bool).reshape(len(block), -1)[:, :1]
 
-    def read_states(self) -> list[BackendState]:
+    def _read_actual(self) -> tuple[FloatArray, FloatArray | None]:
         sim, b = self._sim, self._magbot
-        states: list[BackendState] = []
-        try:
-            while self._queue:
-                block = self._queue[0]
-                for i in range(self._in_c(block, states), len(block)):
-                    movers = np.array(sim.mover_poses(b))
-                    platform = np.array(tuple(sim.platform_pose(b)), dtype=float)
-                    wrench = self._execute(block, i)
-                    self._last_setpoint = np.array(block.position[i])
-                    self._last_coupled = block.coupled is None or bool(block.coupled[i])
-                    self._time = float(block.time[i])
-                    states.append(BackendState(self._time, movers, self._last_setpoint.copy(), wrench, platform))
-                    self._pending -= 1
-                self._queue.popleft()
-        except SimulationError as exc:
-            # The simulated plant stopped (following-error guard, divergence): to callers the same as a real
-            # machine that stops executing (Backend protocol: BackendError).
-            self.stop()
-            raise BackendError(f"the simulated plant stopped: {exc}") from exc
-        except BaseException:
-            self.stop()
-            raise
-        return states
+        return np.array(sim.mover_poses(b)), np.array(tuple(sim.platform_pose(b)), dtype=float)
 
-    def stop(self) -> None:
-        """Drop the queue and hold the movers where they are commanded now (zero feed-forward)."""
-        self._queue.clear()
-        self._pending = 0
-        if not self._closed:
-            self._hand_over(None)
-            sp = self._last_setpoint
-            self._sim.set_mover_targets(
-                self._magbot, sp[0, [0, 1, 5]].tolist(), sp[1, [0, 1, 5]].tolist(), coupled=self._last_coupled
-            )
+    def _executed(self, block: SetpointBlock, i: int, coupled: BoolArray) -> None:
+        super()._executed(block, i, coupled)
+        self._last_coupled = bool(coupled[0])
 
-    def close(self) -> None:
-        if not self._closed:
-            self.stop()
-            self._closed = True
+    def _hold(self) -> None:
+        self._handover.switch(None)
+        sp = self._last_setpoint
+        self._sim.set_mover_targets(
+            self._magbot, sp[0, [0, 1, 5]].tolist(), sp[1, [0, 1, 5]].tolist(), coupled=self._last_coupled
+        )
 
     # ------------------------------------------------------------------ ControlParameterSets, PayloadPlacement
     def set_param_set(self, param_set: int) -> None:
@@ -252,7 +201,7 @@ class SimBackend:
         self._sim = new
         self._dynamics = None
         self._block_rollout = None
-        self._wrench_last = None
+        self._handover = WrenchHandover(new, self._magbot)
         self._welds = new.index.magbots[self._magbot].welds
         self._last_setpoint = self._setpoint_now()
         self._last_coupled = True
@@ -278,29 +227,14 @@ class SimBackend:
             self._dynamics = MagBotDynamics.from_simulation(self._sim, self._magbot)
         return self._dynamics
 
-    def _hand_over(self, wrench: FloatArray | None) -> None:
-        """Bumpless switch of the wrench feed-forward on or off (integrators take or give the difference)."""
-        last = self._wrench_last
-        if (wrench is None) == (last is None):
-            return
-        if wrench is not None:
-            self._sim.hand_over_feedforward(self._magbot, wrench)
-            self._wrench_last = np.array(wrench)
-        else:
-            assert last is not None
-            self._sim.hand_over_feedforward(self._magbot, -last)
-            self._wrench_last = None
-
-    def _execute(self, block: SetpointBlock, i: int) -> FloatArray:
+    def _execute(self, block: SetpointBlock, i: int, coupled_row: BoolArray) -> FloatArray:
         sim, b = self._sim, self._magbot
         pos = block.position[i][:, [0, 1, 5]]
         extra = None
         if block.wrench_feedforward is not None and self._feed_forward and self._latched():
             extra = block.wrench_feedforward[i]  # a MagBot let go of (docking) loads its movers no more
-        self._hand_over(extra)
-        if extra is not None:
-            self._wrench_last = extra
-        coupled = block.coupled is None or bool(block.coupled[i])  # detached rows: the movers act alone (docking)
+        self._handover.switch(extra)
+        coupled = bool(coupled_row[0])  # detached rows: the movers act alone (docking)
         if not self._feed_forward:
             sim.set_mover_targets(b, pos[0], pos[1], coupled=coupled)
             self._step(self._steps)
@@ -322,7 +256,7 @@ class SimBackend:
                 self._step(self._steps - 1)
         return wrench
 
-    def _in_c(self, block: SetpointBlock, states: list[BackendState]) -> int:
+    def _run_in_c(self, block: SetpointBlock, states: list[BackendState]) -> int:
         """Run the leading rows of ``block`` that need no Python between steps in one rollout; how many ran."""
         if not self._use_rollout or self._on_step is not None:
             return 0
@@ -335,7 +269,7 @@ class SimBackend:
         extra = None
         if block.wrench_feedforward is not None and self._feed_forward and self._latched():
             extra = block.wrench_feedforward[:rows]
-        self._hand_over(None if extra is None else extra[0])  # as the first row would; constant presence after
+        self._handover.switch(None if extra is None else extra[0])  # as the first row would; constant presence after
         if self._block_rollout is None:
             self._block_rollout = BlockRollout(self._sim, self._magbot)
         out = self._block_rollout.run(
@@ -344,7 +278,7 @@ class SimBackend:
         if out.failed:
             return 0  # the Python loop replays the block from its start and reports where it failed
         if extra is not None:
-            self._wrench_last = np.array(extra[-1])
+            self._handover.last = np.array(extra[-1])
         position, time = block.position, block.time
         for i in range(rows):
             states.append(

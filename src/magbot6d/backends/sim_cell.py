@@ -18,7 +18,6 @@ The default cell (:meth:`~magbot6d.cell.Cell.single`) keeps using :class:`~magbo
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import replace
 from typing import TYPE_CHECKING
@@ -26,9 +25,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from magbot6d.backends.sim_queue import SimulationQueue, WrenchHandover
 from magbot6d.cell.backend import BackendState, SetpointBlock
 from magbot6d.cell.model import Cell
-from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace, SimulationError
+from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 
 if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.sim import Simulation
@@ -106,7 +106,7 @@ def free_mover_indices(cell: Cell) -> tuple[int, ...]:
     return tuple(k for k in range(cell.movers) if k not in riding)
 
 
-class CellSimBackend:
+class CellSimBackend(SimulationQueue):
     """Run queued setpoints of all K movers of ``cell`` on ``simulation`` (built by :func:`cell_simulation`).
 
     Args:
@@ -117,10 +117,11 @@ class CellSimBackend:
             carry their own ``wrench_feedforward`` use theirs.
     """
 
+    _stopped = "the simulated cell stopped"
+
     def __init__(
         self, simulation: Simulation, cell: Cell, *, cycle_period: float = 0.001, wrench_feedforward: bool = True
     ) -> None:
-        self._sim = simulation
         self._cell = cell
         self._pairs = [tuple(p) for p in cell.magbots]
         self._free = list(free_mover_indices(cell))
@@ -129,38 +130,17 @@ class CellSimBackend:
                 f"the simulation has {simulation.magbots} MagBots and {simulation.free_count} free movers, the cell "
                 f"{cell.magbot_count} and {len(self._free)}; build it with cell_simulation(cell, ...)"
             )
-        timestep = simulation.timestep
-        steps = round(cycle_period / timestep)
-        if steps < 1 or abs(steps * timestep - cycle_period) > 1e-9 * max(cycle_period, 1e-3):
-            raise ConfigError(
-                f"cycle period {cycle_period * 1e3:.4g} ms is not a whole number of simulation timesteps "
-                f"({timestep * 1e3:.4g} ms)"
-            )
-        self._steps = int(steps)
-        self._timestep = timestep
-        self._period = float(cycle_period)
+        self._start_queue(simulation, cycle_period)
         self._wrench_ff = bool(wrench_feedforward)
         self._dynamics: dict[int, MagBotDynamics] = {}
-        self._wrench_last: list[FloatArray | None] = [None] * cell.magbot_count
-        self._queue: deque[SetpointBlock] = deque()
-        self._pending = 0
-        self._closed = False
+        self._handovers = [WrenchHandover(simulation, m) for m in range(cell.magbot_count)]
         self._last_setpoint = self._setpoint_now()
         self._last_coupled = np.ones(cell.magbot_count, dtype=bool)
-        self._time = 0.0
 
     # ------------------------------------------------------------------ protocol
     @property
-    def cycle_period(self) -> float:
-        return self._period
-
-    @property
     def measures_platform(self) -> bool:
         return self._cell.magbot_count > 0
-
-    @property
-    def simulation(self) -> Simulation:
-        return self._sim
 
     @property
     def cell(self) -> Cell:
@@ -180,61 +160,34 @@ class CellSimBackend:
         poses, wrenches, platforms = self._read()
         return BackendState(self._time, poses, self._last_setpoint.copy(), wrenches, platforms)
 
-    def write_setpoints(self, block: SetpointBlock) -> None:
-        if self._closed:
-            raise BackendError("CellSimBackend is closed; create a new one")
+    # ------------------------------------------------------------------ the queue's hooks
+    def _check_block(self, block: SetpointBlock) -> None:
         if block.mover_count != self._cell.movers:
             raise BackendError(f"a block of {block.mover_count} movers for a cell of {self._cell.movers}")
-        if not len(block):
-            return
+
+    def _prepare(self, block: SetpointBlock) -> SetpointBlock:
         if self._wrench_ff and block.wrench_feedforward is None and self._cell.magbot_count:
-            block = replace(block, wrench_feedforward=self._model_feedforward(block))
-        self._queue.append(block)
-        self._pending += len(block)
+            return replace(block, wrench_feedforward=self._model_feedforward(block))
+        return block
 
-    def pending(self) -> int:
-        return self._pending
+    def _coupling(self, block: SetpointBlock) -> NDArray[np.bool_]:
+        return block.coupled_magbots(self._cell.magbot_count)
 
-    def read_states(self) -> list[BackendState]:
-        states: list[BackendState] = []
-        try:
-            while self._queue:
-                block = self._queue[0]
-                coupled = block.coupled_magbots(self._cell.magbot_count)
-                for i in range(len(block)):
-                    poses, _, platforms = self._read()
-                    wrench = self._execute(block, i, coupled[i])
-                    self._last_setpoint = np.array(block.position[i])
-                    self._last_coupled = np.array(coupled[i])
-                    self._time = float(block.time[i])
-                    states.append(BackendState(self._time, poses, self._last_setpoint.copy(), wrench, platforms))
-                    self._pending -= 1
-                self._queue.popleft()
-        except SimulationError as exc:
-            self.stop()
-            raise BackendError(f"the simulated cell stopped: {exc}") from exc
-        except BaseException:
-            self.stop()
-            raise
-        return states
+    def _read_actual(self) -> tuple[FloatArray, FloatArray | None]:
+        poses, _, platforms = self._read()
+        return poses, platforms
 
-    def stop(self) -> None:
-        """Drop the queue and hold every mover at its last setpoint (zero feed-forward)."""
-        self._queue.clear()
-        self._pending = 0
-        if self._closed:
-            return
+    def _executed(self, block: SetpointBlock, i: int, coupled: NDArray[np.bool_]) -> None:
+        super()._executed(block, i, coupled)
+        self._last_coupled = np.array(coupled)
+
+    def _hold(self) -> None:
         sim, sp = self._sim, self._last_setpoint
         for m, (a, b) in enumerate(self._pairs):
-            self._hand_over(m, None)
+            self._handovers[m].switch(None)
             sim.set_mover_targets(m, sp[a, _XYG].tolist(), sp[b, _XYG].tolist(), coupled=bool(self._last_coupled[m]))
         for j, k in enumerate(self._free):
             sim.set_free_mover_target(j, sp[k, _XYG])
-
-    def close(self) -> None:
-        if not self._closed:
-            self.stop()
-            self._closed = True
 
     # ------------------------------------------------------------------ helpers
     def _read(self) -> tuple[FloatArray, FloatArray, FloatArray | None]:
@@ -277,19 +230,6 @@ class CellSimBackend:
             out[:, cols] = self._dynamics[m].feedforward(pair)
         return out
 
-    def _hand_over(self, m: int, wrench: FloatArray | None) -> None:
-        """Bumpless switch of MagBot ``m``'s wrench feed-forward on or off (as ``SimBackend._hand_over``)."""
-        last = self._wrench_last[m]
-        if (wrench is None) == (last is None):
-            return
-        if wrench is not None:
-            self._sim.hand_over_feedforward(m, wrench)
-            self._wrench_last[m] = np.array(wrench)
-        else:
-            assert last is not None
-            self._sim.hand_over_feedforward(m, -last)
-            self._wrench_last[m] = None
-
     def _execute(self, block: SetpointBlock, i: int, coupled: NDArray[np.bool_]) -> FloatArray:
         sim = self._sim
         pos, vel, acc6 = block.position[i], block.velocity[i], block.acceleration[i]
@@ -299,9 +239,7 @@ class CellSimBackend:
             extra = None
             if ff is not None and self._latched(m):
                 extra = np.array(ff[i][[a, b]])
-            self._hand_over(m, extra)
-            if extra is not None:
-                self._wrench_last[m] = extra
+            self._handovers[m].switch(extra)
             extras.append(extra)
         free_ff = None if ff is None else ff[i][self._free]
         wrench = np.empty((self._cell.movers, 6))

@@ -4,6 +4,10 @@
 fast and deterministic tests of everything above the backend (the run loop, records, metrics, reports): the
 actual mover pose of a cycle is the setpoint of ``lag`` cycles before plus optional Gaussian noise (seeded), and
 the "measured" platform pose is the forward kinematics of the actual movers. No wrenches.
+
+It drives the paper's one MagBot on two movers by default, or all K movers of a :class:`~magbot6d.cell.Cell`
+(``cell=``, ``initial_movers=``): each row then carries every mover, and the platform poses are those of the
+cell's M MagBots, (M, 6), from their pairs' forward kinematics.
 """
 
 from __future__ import annotations
@@ -11,14 +15,18 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from magbot6d.backends.base import BackendState, SetpointBlock
 from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import MEASUREMENT_TOLERANCE, Kinematics
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.cell.model import Cell
 
 FloatArray = NDArray[np.float64]
 
@@ -35,6 +43,9 @@ class KinematicBackend:
         yaw_noise: standard deviation of noise on the actual mover yaw (rad).
         seed: seed of the noise generator (runs are deterministic for a seed).
         measures_platform: whether states carry the platform pose.
+        cell: a cell of K movers and M MagBots to drive instead of the one MagBot (its plant replaces ``plant``).
+        initial_movers: with ``cell``, the (K, 6) or (K, 3) (x, y, gamma) mover poses to start at (m, rad);
+            ``initial_pose`` is then not used.
     """
 
     def __init__(
@@ -48,7 +59,11 @@ class KinematicBackend:
         yaw_noise: float = 0.0,
         seed: int = 0,
         measures_platform: bool = True,
+        cell: Cell | None = None,
+        initial_movers: ArrayLike | None = None,
     ) -> None:
+        if cell is not None:
+            plant = cell.plant
         if not (math.isfinite(cycle_period) and cycle_period > 0.0):
             raise ConfigError(f"cycle_period must be a positive number of seconds, got {cycle_period!r}")
         if lag < 0 or noise < 0.0 or yaw_noise < 0.0:
@@ -61,16 +76,28 @@ class KinematicBackend:
         self._yaw_noise = float(yaw_noise)
         self._rng = np.random.default_rng(seed)
         self._measures = bool(measures_platform)
-        pose = (
-            (0.5 * plant.tiles.width, 0.5 * plant.tiles.depth, 0.240, 0.0, 0.0, 0.0)
-            if initial_pose is None
-            else tuple(float(v) for v in initial_pose)
-        )
-        m1, m2 = self._kin.inverse(pose)
-        six = np.zeros((2, 6))
-        six[:, 2] = plant.platform.flight_height
-        six[0, [0, 1, 5]] = m1
-        six[1, [0, 1, 5]] = m2
+        self._pairs: list[tuple[int, int]] | None = None  # None: the one MagBot, platform pose (6,)
+        if cell is not None:
+            from magbot6d.backends.sim_cell import cell_start_poses
+
+            if initial_movers is None:
+                raise ConfigError("a KinematicBackend of a cell needs initial_movers: (K, 6) or (K, 3) poses")
+            self._pairs = [(int(a), int(b)) for a, b in cell.magbots]
+            six = cell_start_poses(cell, initial_movers)
+        elif initial_movers is not None:
+            raise ConfigError("initial_movers needs the cell they belong to (cell=...); give initial_pose otherwise")
+        else:
+            pose = (
+                (0.5 * plant.tiles.width, 0.5 * plant.tiles.depth, 0.240, 0.0, 0.0, 0.0)
+                if initial_pose is None
+                else tuple(float(v) for v in initial_pose)
+            )
+            m1, m2 = self._kin.inverse(pose)
+            six = np.zeros((2, 6))
+            six[:, 2] = plant.platform.flight_height
+            six[0, [0, 1, 5]] = m1
+            six[1, [0, 1, 5]] = m2
+        self._movers = six.shape[0]
         self._setpoint = six
         self._actual = six.copy()
         self._history: deque[FloatArray] = deque([six.copy() for _ in range(self._lag)], maxlen=self._lag or None)
@@ -98,6 +125,8 @@ class KinematicBackend:
     def write_setpoints(self, block: SetpointBlock) -> None:
         if self._closed:
             raise BackendError("KinematicBackend is closed; create a new one")
+        if block.mover_count != self._movers:
+            raise BackendError(f"a block of {block.mover_count} movers for a plant of {self._movers}")
         if len(block):
             self._queue.append(block)
             self._pending += len(block)
@@ -118,9 +147,9 @@ class KinematicBackend:
                 else:
                     actual = setpoint.copy()
                 if self._noise:
-                    actual[:, 0:2] += self._rng.normal(0.0, self._noise, (2, 2))
+                    actual[:, 0:2] += self._rng.normal(0.0, self._noise, (self._movers, 2))
                 if self._yaw_noise:
-                    actual[:, 5] += self._rng.normal(0.0, self._yaw_noise, 2)
+                    actual[:, 5] += self._rng.normal(0.0, self._yaw_noise, self._movers)
                 self._setpoint, self._actual = setpoint, actual
                 self._time = float(block.time[i])
                 states.append(self._state(self._time, actual, setpoint))
@@ -140,10 +169,16 @@ class KinematicBackend:
     # ------------------------------------------------------------------ helpers
     def _state(self, time: float, actual: FloatArray, setpoint: FloatArray) -> BackendState:
         platform: FloatArray | None = None
-        if self._measures:
-            try:
-                pose = self._kin.forward(actual[0, [0, 1, 5]].tolist(), actual[1, [0, 1, 5]].tolist())
-                platform = np.array(tuple(pose), dtype=float)
-            except OutOfWorkspace:
-                platform = np.full(6, math.nan)
+        if self._measures and self._pairs is None:
+            platform = self._forward(actual, 0, 1)
+        elif self._measures and self._pairs:
+            platform = np.array([self._forward(actual, a, b) for a, b in self._pairs])
         return BackendState(time, actual.copy(), setpoint.copy(), None, platform)
+
+    def _forward(self, actual: FloatArray, a: int, b: int) -> FloatArray:
+        """(6,) the platform pose over movers ``a`` and ``b`` by forward kinematics; NaN where it fails."""
+        try:
+            pose = self._kin.forward(actual[a, [0, 1, 5]].tolist(), actual[b, [0, 1, 5]].tolist())
+        except OutOfWorkspace:
+            return np.full(6, math.nan)
+        return np.array(tuple(pose), dtype=float)

@@ -7,12 +7,17 @@ station) or ideal movers (``--model echo``: actual = set). Then, in another term
 
     magbot6d doctor --backend ads --plc NET_ID --ip 127.0.0.1:PORT
     magbot6d experiment accuracy --backend ads --plc NET_ID --ip 127.0.0.1:PORT --quick
+
+With ``--scenario CELL.toml`` it is the PLC of that scenario's whole cell (K movers per ring row, PLC contract v3):
+the movers start where the scenario puts them, the cell's simulation behind it (``--model sim``, free movers with
+their products) or ideal movers (``--model echo``), so ``magbot6d cell run CELL.toml --backend ads`` rehearses it.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 from typing import Annotated, Any
 
 import typer
@@ -51,6 +56,10 @@ def plc_emulator(
         str | None,
         typer.Option("--station", help="Add a docking station at X_MM,Y_MM,YAW_DEG (sim; see experiment docking)."),
     ] = None,
+    scenario: Annotated[
+        Path | None,
+        typer.Option("--scenario", help="Serve the PLC of this cell scenario (TOML, docs/cell.md): K movers."),
+    ] = None,
     imu: Annotated[bool, typer.Option("--imu/--no-imu", help="Serve the optional IMU symbol (sim model).")] = True,
     imu_noise: Annotated[
         float, typer.Option("--imu-noise", min=0.0, max=10.0, help="IMU noise per sample, deg.")
@@ -72,6 +81,8 @@ def plc_emulator(
     as_json: Annotated[bool, typer.Option("--json", help="Print the connection as one JSON line, then serve.")] = False,
 ) -> None:
     """Serve an emulated PLC (the magbot6d contract over ADS on 127.0.0.1) until Ctrl-C or --seconds."""
+    from dataclasses import replace
+
     from magbot6d.backends.ads_config import load_ads_config
     from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
     from magbot6d.commands.experiments import plant_path
@@ -89,7 +100,15 @@ def plc_emulator(
     config = load_ads_config(plant_path(plant))
     start = _pose(pose)
     kwargs: dict[str, Any] = {"wrench": wrench, "lifetime_s": seconds, "port": port}
-    if model == "sim":
+    movers = 2
+    if scenario is not None:
+        if pose is not None or station is not None:
+            raise ConfigError("--scenario places the movers and stations itself; drop --pose and --station")
+        plant_model, start_movers = _scenario_plant(scenario, model, config.cycle_period)
+        movers = int(start_movers.shape[0])
+        config = replace(config, movers=movers)
+        kwargs.update(model=plant_model, initial_pose=start_movers, imu=False)
+    elif model == "sim":
         plant_model = _simulated_plant(plant_obj, config.cycle_period, start, station, math.radians(imu_noise))
         kwargs.update(model=plant_model, imu=imu, initial_pose=plant_model.initial_mover_poses())
     else:
@@ -104,7 +123,9 @@ def plc_emulator(
         "net_id": emulator.net_id,
         "address": emulator.address,
         "model": model,
-        "imu": bool(imu and model == "sim"),
+        "movers": movers,
+        "scenario": None if scenario is None else str(scenario),
+        "imu": bool(imu and model == "sim" and scenario is None),
         "wrench": wrench,
         "station": station,
         "cycle_ms": config.cycle_time_ms,
@@ -153,3 +174,21 @@ def _simulated_plant(
     simulation.reset(start if start is not None else tuple(start_pose(where)))
     latches.reset_states()
     return SimulatedPlant(simulation, on_step=latches.update, imu_noise=imu_noise)
+
+
+def _scenario_plant(scenario: Path, model: str, cycle_period: float) -> tuple[Any, Any]:
+    """(the plant model behind the PLC or None for echo, (K, 6) mover start poses) of a cell scenario."""
+    from magbot6d.planning.planner import CellPlanner
+    from magbot6d.planning.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    start_plan, _ = CellPlanner(sc.cell, sc.movers_at, sc.magbots_at, period=sc.period).plan(sc.name, guard=False)
+    start = start_plan.position[0]  # where `cell run` starts the scenario's plan
+    if model == "echo":
+        return None, start
+    from magbot6d.backends.sim_cell import cell_simulation
+    from magbot6d.backends.sim_plant import SimulatedCellPlant
+
+    simulation = cell_simulation(sc.cell, start, timestep=cycle_period)  # products wait at stations, not on movers
+    plant = SimulatedCellPlant(simulation, sc.cell)
+    return plant, plant.initial_mover_poses()

@@ -7,7 +7,6 @@ import json
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -70,9 +69,8 @@ def test_a_four_mover_scenario_runs_on_its_emulated_plc(scenario: Path, tmp_path
         assert served["movers"] == 4 and served["model"] == model and served["imu"] is False
         result = None
         for _ in range(3):  # the first answer may need the server's thread to be up
-            result = CliRunner().invoke(
-                app, ["cell", "run", str(scenario), *served["connect"].split(), "--out", str(tmp_path / "run"), "--json"]
-            )
+            args = ["cell", "run", str(scenario), *served["connect"].split(), "--out", str(tmp_path / "run"), "--json"]
+            result = CliRunner().invoke(app, args)
             if result.exit_code == 0:
                 break
             time.sleep(0.5)

@@ -32,6 +32,7 @@ print('ok')
         ("magbot6d.cell", ("mujoco", "pyads")),
         ("magbot6d.motion.guard", ("mujoco", "pyads")),
         ("magbot6d.motion.run", ("mujoco", "pyads")),
+        ("magbot6d.motion.execution", ("mujoco", "pyads")),
         ("magbot6d.motion.docking", ("mujoco", "pyads")),
         ("magbot6d.planning.scenario", ("mujoco", "pyads")),
         ("magbot6d.planning.platform", ("mujoco", "pyads")),

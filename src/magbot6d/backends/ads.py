@@ -434,7 +434,7 @@ class AdsBackend(AdsTransport):
 
     # ------------------------------------------------------------------ packing and checks
     def prepare(self, block: SetpointBlock) -> SetpointBlock:
-        """A whole motion before it is streamed (:func:`magbot6d.motion.run.stream` calls it once): every row goes
+        """A whole motion before it is streamed (:func:`magbot6d.motion.execution.stream` calls it once): every row goes
         through the one guard here, so :meth:`write_setpoints` checks its first chunk in full (where it joins the
         machine) and only compares the following ones with the checked rows (any other chunk is checked in full).
         With ``[ads] wrench_feedforward``, fill ``wrench_feedforward`` with the MagBot's dynamic load on the rows with

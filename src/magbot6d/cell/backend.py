@@ -10,8 +10,8 @@ buffer that Python keeps filled ahead (Python cannot hit a 1 ms deadline every c
 * the plant consumes them in order, one per cycle (a simulator does so when asked for states, a PLC in real time);
 * :meth:`Backend.read_states` returns one :class:`BackendState` per cycle executed since the previous call.
 
-A backend may also offer ``prepare(block) -> SetpointBlock``, which :func:`magbot6d.motion.run.stream` calls once on a
-whole motion before streaming it (the ADS backend computes its acceleration-encoded feed-forward there).
+A backend may also offer ``prepare(block) -> SetpointBlock``, which :func:`magbot6d.motion.execution.stream` calls
+once on a whole motion before streaming it (the ADS backend computes its acceleration-encoded feed-forward there).
 
 Blocks carry K movers: ``(N, K, 6)`` setpoints, one column per mover of the cell (:class:`magbot6d.cell.Cell`).
 A backend drives as many movers as its states report (``len(current_state().mover_pose)``) and refuses a block of

@@ -1,9 +1,10 @@
 """Closed-loop execution: guard a trajectory, stream it into a Backend, record set and actual values per cycle.
 
-:func:`run` is the one loop every experiment uses, in simulation and on a real machine alike. It keeps
-``lookahead`` setpoints queued in the backend (the PLC consumes one per cycle), collects the state of every
-executed cycle and returns a :class:`RunRecord`. On any error or Ctrl-C it stops the backend (drops the queue,
-holds the movers) before re-raising.
+:func:`run_plan` (and :func:`run` for a platform trajectory) is how every motion and study reaches a plant, in
+simulation and on a real machine alike: the plan is one chunk of :class:`magbot6d.motion.execution.Execution`, the
+resumable execution loop, which keeps ``lookahead`` setpoints queued in the backend (the PLC consumes one per cycle),
+collects the state of every executed cycle and returns the record. On any error or Ctrl-C it stops the backend
+(drops the queue, holds the movers) before re-raising.
 
 A :class:`RunRecord` saves to and loads from CSV (for people and spreadsheets; mm, deg, N, Nm, one row per
 cycle, unit in every column name, see :data:`CSV_COLUMNS`) and NPZ (SI arrays, exact round trip).
@@ -14,8 +15,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-import time as _time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TextIO
@@ -23,23 +23,21 @@ from typing import IO, TextIO
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from magbot6d.cell.backend import Backend, BackendState, SetpointBlock
+from magbot6d.cell.backend import Backend
 from magbot6d.cell.model import Cell
 from magbot6d.cell.plan import Plan
 from magbot6d.cell.record import Record
-from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
+from magbot6d.errors import ConfigError, OutOfWorkspace
 from magbot6d.files import atomic_write, atomic_write_text_stream, json_text
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import AXES, MEASUREMENT_TOLERANCE, Kinematics
 from magbot6d.motion.chunks import PlanPolicy, stream_with_policy
+from magbot6d.motion.execution import Execution, ProgressCallback
 from magbot6d.motion.guard import check_plan, check_trajectory
 from magbot6d.motion.timing import MotionLimits
 from magbot6d.motion.trajectory import PlatformTrajectory, Segment
 
 FloatArray = NDArray[np.float64]
-
-ProgressCallback = Callable[[int, int], None]
-"""Called as ``progress(cycles_done, cycles_total)`` while a run executes."""
 
 _MM, _DEG = 1e3, 180.0 / math.pi
 
@@ -403,6 +401,14 @@ def run_plan(
             the backend is then stopped).
         BackendError: the backend refused setpoints or stopped executing them; the backend is stopped.
     """
+    plant = cell.plant if isinstance(cell, Cell) else (cell or LAB_PLANT)
+    checked = cell if isinstance(cell, Cell) else Cell.for_plan(plan, plant)
+    if policy is None:
+        execution = Execution(
+            backend, checked, limits=limits, guard=guard, lookahead=lookahead, stall_timeout=stall_timeout
+        )
+        execution.send(plan, progress=progress)
+        return execution.record(metadata)
     period = backend.cycle_period
     if len(plan) > 1 and abs(plan.period - period) > 1e-9 * period:
         raise ConfigError(
@@ -416,25 +422,20 @@ def run_plan(
             f"plan {plan.name!r} drives {plan.mover_count} movers but this backend drives {width}; "
             "make the plan for the backend's movers"
         )
-    plant = cell.plant if isinstance(cell, Cell) else (cell or LAB_PLANT)
-    checked = cell if isinstance(cell, Cell) else Cell.for_plan(plan, plant)
     if guard:
         check_plan(plan, checked, limits=limits, start=state, period=period)
-    if policy is None:
-        states = stream(plan.to_block(), backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
-    else:
-        plan, states = stream_with_policy(
-            plan,
-            backend,
-            checked,
-            policy,
-            chunk=chunk,
-            history=history,
-            limits=limits,
-            lookahead=lookahead,
-            progress=progress,
-            stall_timeout=stall_timeout,
-        )
+    plan, states = stream_with_policy(
+        plan,
+        backend,
+        checked,
+        policy,
+        chunk=chunk,
+        history=history,
+        limits=limits,
+        lookahead=lookahead,
+        progress=progress,
+        stall_timeout=stall_timeout,
+    )
     info = {
         "backend": type(backend).__name__,
         "plant": plant.name,
@@ -518,60 +519,6 @@ def run_record(
 def trajectory_to_plan(trajectory: PlatformTrajectory, plant: Plant = LAB_PLANT) -> Plan:
     """A platform trajectory as a plan of its two movers and one riding MagBot (segments become phases)."""
     return Plan.from_block(trajectory.to_setpoints(plant), phases=trajectory.segments, name=trajectory.name)
-
-
-def stream(
-    block: SetpointBlock,
-    backend: Backend,
-    *,
-    lookahead: int = 100,
-    progress: ProgressCallback | None = None,
-    stall_timeout: float = 5.0,
-) -> list[BackendState]:
-    """Stream ``block`` into ``backend``, ``lookahead`` setpoints ahead; the state of every executed cycle.
-
-    The loop under :func:`run` and :func:`magbot6d.motion.docking.run_plan`; it checks nothing itself (guard the
-    setpoints first). A backend with a ``prepare(block)`` method gets the whole block once before streaming
-    (:meth:`magbot6d.backends.ads.AdsBackend.prepare`). On any error or Ctrl-C the backend is stopped before the
-    exception propagates.
-
-    Raises:
-        BackendError: the backend refused setpoints, or executed none for ``stall_timeout`` s.
-    """
-    if lookahead < 1:
-        raise ConfigError(f"lookahead must be at least 1 setpoint, got {lookahead}")
-    prepare = getattr(backend, "prepare", None)
-    if prepare is not None:  # once per motion, not per chunk (e.g. the ADS backend's encoded feed-forward)
-        block = prepare(block)
-    period = backend.cycle_period
-    total = len(block)
-    states: list[BackendState] = []
-    sent = 0
-    last_progress = _time.monotonic()
-    try:
-        while len(states) < total:
-            room = lookahead - backend.pending()
-            if room > 0 and sent < total:
-                count = min(room, total - sent)
-                backend.write_setpoints(block.slice(sent, sent + count))
-                sent += count
-            new = backend.read_states()
-            if new:
-                states.extend(new)
-                last_progress = _time.monotonic()
-                if progress is not None:
-                    progress(min(len(states), total), total)
-            elif _time.monotonic() - last_progress > stall_timeout:
-                raise BackendError(
-                    f"the backend executed no setpoint for {stall_timeout:.1f} s ({len(states)} of {total} done); "
-                    "run stopped"
-                )
-            else:
-                _time.sleep(min(period, 0.001))
-    except BaseException:
-        backend.stop()
-        raise
-    return states[:total]
 
 
 def iter_segments(record: RunRecord, prefix: str = "") -> Iterator[tuple[Segment, slice]]:

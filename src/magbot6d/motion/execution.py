@@ -1,0 +1,205 @@
+"""The one execution loop, resumable: plan rows + Backend -> the states of the executed cycles -> Record.
+
+An :class:`Execution` is a plant being driven: :meth:`~Execution.send` takes the next chunk of plan rows, checks
+it with the one guard (:func:`magbot6d.motion.guard.check_plan`; the first chunk against where the plant is, every
+later one joined to the last row sent), streams it into the backend ``lookahead`` setpoints ahead and returns when
+all of it ran; :meth:`~Execution.record` is the :class:`~magbot6d.cell.record.Record` of every executed row. A
+whole plan is one chunk (:func:`magbot6d.motion.run.run_plan`); a closed-loop client such as a learning
+environment sends one control period at a time (:mod:`magbot6d.envs.base`), so nothing but this loop steps a plant.
+
+:func:`stream` is the loop's inner part: the setpoints of one block into a backend, the states out, the backend
+stopped on any error or Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Callable
+
+import numpy as np
+
+from magbot6d.cell.backend import Backend, BackendState, SetpointBlock
+from magbot6d.cell.model import Cell
+from magbot6d.cell.plan import Plan, Segment
+from magbot6d.cell.record import Record
+from magbot6d.errors import BackendError, ConfigError
+from magbot6d.motion.guard import check_plan
+from magbot6d.motion.timing import MotionLimits
+
+ProgressCallback = Callable[[int, int], None]
+"""Called as ``progress(cycles_done, cycles_total)`` while a chunk executes."""
+
+
+class Execution:
+    """Drive ``backend`` chunk by chunk through the one guard and record every executed cycle.
+
+    Args:
+        backend: the plant (a simulation, a kinematic test plant or a real machine).
+        cell: the cell the rows are checked against (its mover count must be the backend's).
+        limits: mover limits for the guard; default the plant's.
+        guard: False only for a caller that checked the rows itself (with more than a chunk knows).
+        lookahead: setpoints kept queued in the backend ahead of execution.
+        stall_timeout: seconds without a new executed cycle after which the run is stopped as failed.
+        keep: keep the executed rows for :meth:`record` (False: a client that only needs the states per chunk).
+    """
+
+    def __init__(
+        self,
+        backend: Backend,
+        cell: Cell,
+        *,
+        limits: MotionLimits | None = None,
+        guard: bool = True,
+        lookahead: int = 100,
+        stall_timeout: float = 5.0,
+        keep: bool = True,
+    ) -> None:
+        if lookahead < 1:
+            raise ConfigError(f"lookahead must be at least 1 setpoint, got {lookahead}")
+        self.backend = backend
+        self.cell = cell
+        self.limits = MotionLimits.from_plant(cell.plant) if limits is None and guard else limits
+        self.guard = bool(guard)
+        self.lookahead = int(lookahead)
+        self.stall_timeout = float(stall_timeout)
+        self.keep = bool(keep)
+        self._chunks: list[Plan] = []
+        self._states: list[BackendState] = []
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._width: int | None = None
+
+    @property
+    def executed(self) -> int:
+        """Rows executed (and kept) so far."""
+        return len(self._states)
+
+    def restart(self) -> None:
+        """Forget what ran: the next chunk is checked against where the plant is again (a new episode)."""
+        self._chunks, self._states, self._last = [], [], None
+
+    def send(self, chunk: Plan, *, progress: ProgressCallback | None = None) -> list[BackendState]:
+        """Check ``chunk``, run it and return the state of each of its executed cycles.
+
+        Raises:
+            GuardViolation: before any of the chunk moves, for its first offending row.
+            BackendError: the backend refused setpoints or stopped executing them; the backend is stopped.
+        """
+        backend = self.backend
+        period = backend.cycle_period
+        if len(chunk) > 1 and abs(chunk.period - period) > 1e-9 * period:
+            raise ConfigError(
+                f"plan {chunk.name!r} is sampled every {chunk.period * 1e3:.4g} ms but the backend runs a "
+                f"{period * 1e3:.4g} ms cycle; resample it at {period * 1e3:.4g} ms"
+            )
+        if self._width is None:
+            self._width = int(np.asarray(backend.current_state().mover_pose).shape[0])
+        if self._width != chunk.mover_count:
+            raise ConfigError(
+                f"plan {chunk.name!r} drives {chunk.mover_count} movers but this backend drives {self._width}; "
+                "make the plan for the backend's movers"
+            )
+        if self.guard:
+            if self._last is None:
+                check_plan(chunk, self.cell, limits=self.limits, start=backend.current_state(), period=period)
+            else:
+                check_plan(chunk, self.cell, limits=self.limits, previous=self._last, period=period)
+        states = stream(
+            chunk.to_block(), backend, lookahead=self.lookahead, progress=progress, stall_timeout=self.stall_timeout
+        )
+        self._last = (chunk.position[-1], chunk.velocity[-1], chunk.acceleration[-1])
+        if self.keep:
+            self._chunks.append(chunk)
+            self._states.extend(states)
+        return states
+
+    def record(self, metadata: dict[str, str] | None = None) -> Record:
+        """The record of every row executed since the start (or :meth:`restart`)."""
+        if not self._chunks:
+            raise ConfigError("nothing was executed yet, so there is nothing to record")
+        plan = self._chunks[0] if len(self._chunks) == 1 else _joined(self._chunks)
+        info = {
+            "backend": type(self.backend).__name__,
+            "plant": self.cell.plant.name,
+            "cycle_period_s": repr(self.backend.cycle_period),
+            "lookahead": str(self.lookahead),
+            **(metadata or {}),
+        }
+        return Record.from_states(plan, self._states, info)
+
+
+def _joined(chunks: list[Plan]) -> Plan:
+    """The chunks as one plan (their phases shifted to their rows)."""
+    phases: list[Segment] = []
+    offset = 0
+    for chunk in chunks:
+        phases += [Segment(s.name, s.start + offset, s.stop + offset) for s in chunk.phases]
+        offset += len(chunk)
+    platform = None
+    if all(c.platform is not None for c in chunks):
+        platform = np.concatenate([c.platform for c in chunks if c.platform is not None])
+    first = chunks[0]
+    return Plan(
+        np.concatenate([c.time for c in chunks]),
+        np.concatenate([c.position for c in chunks]),
+        np.concatenate([c.velocity for c in chunks]),
+        np.concatenate([c.acceleration for c in chunks]),
+        first.magbots,
+        np.concatenate([c.coupled for c in chunks]),
+        platform,
+        tuple(phases),
+        first.name,
+    )
+
+
+def stream(
+    block: SetpointBlock,
+    backend: Backend,
+    *,
+    lookahead: int = 100,
+    progress: ProgressCallback | None = None,
+    stall_timeout: float = 5.0,
+) -> list[BackendState]:
+    """Stream ``block`` into ``backend``, ``lookahead`` setpoints ahead; the state of every executed cycle.
+
+    The inner part of :class:`Execution`; it checks nothing itself (guard the setpoints first). A backend with a
+    ``prepare(block)`` method gets the whole block once before streaming
+    (:meth:`magbot6d.backends.ads.AdsBackend.prepare`). On any error or Ctrl-C the backend is stopped before the
+    exception propagates.
+
+    Raises:
+        BackendError: the backend refused setpoints, or executed none for ``stall_timeout`` s.
+    """
+    if lookahead < 1:
+        raise ConfigError(f"lookahead must be at least 1 setpoint, got {lookahead}")
+    prepare = getattr(backend, "prepare", None)
+    if prepare is not None:  # once per motion, not per chunk (e.g. the ADS backend's encoded feed-forward)
+        block = prepare(block)
+    period = backend.cycle_period
+    total = len(block)
+    states: list[BackendState] = []
+    sent = 0
+    last_progress = _time.monotonic()
+    try:
+        while len(states) < total:
+            room = lookahead - backend.pending()
+            if room > 0 and sent < total:
+                count = min(room, total - sent)
+                backend.write_setpoints(block if count == total else block.slice(sent, sent + count))
+                sent += count
+            new = backend.read_states()
+            if new:
+                states.extend(new)
+                last_progress = _time.monotonic()
+                if progress is not None:
+                    progress(min(len(states), total), total)
+            elif _time.monotonic() - last_progress > stall_timeout:
+                raise BackendError(
+                    f"the backend executed no setpoint for {stall_timeout:.1f} s ({len(states)} of {total} done); "
+                    "run stopped"
+                )
+            else:
+                _time.sleep(min(period, 0.001))
+    except BaseException:
+        backend.stop()
+        raise
+    return states[:total]

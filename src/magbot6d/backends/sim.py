@@ -139,6 +139,10 @@ class SimBackend(SimulationQueue):
         super()._executed(block, i, coupled)
         self._last_coupled = bool(coupled[0])
 
+    def _resynced(self) -> None:
+        self._handover.last = None
+        self._last_coupled = True
+
     def _hold(self) -> None:
         self._handover.switch(None)
         sp = self._last_setpoint

@@ -181,6 +181,11 @@ class CellSimBackend(SimulationQueue):
         super()._executed(block, i, coupled)
         self._last_coupled = np.array(coupled)
 
+    def _resynced(self) -> None:
+        for handover in self._handovers:
+            handover.last = None
+        self._last_coupled = np.ones(self._cell.magbot_count, dtype=bool)
+
     def _hold(self) -> None:
         sim, sp = self._sim, self._last_setpoint
         for m, (a, b) in enumerate(self._pairs):

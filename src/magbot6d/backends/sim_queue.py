@@ -142,6 +142,16 @@ class SimulationQueue:
             self.stop()
             self._closed = True
 
+    def resync(self) -> None:
+        """After the simulation was reset or its state restored behind this backend (an environment's reset): the
+        queue is empty, the executed setpoint is the simulation's own, no wrench feed-forward is applied, and the
+        clock is the simulation's."""
+        self._queue.clear()
+        self._pending = 0
+        self._last_setpoint = self._setpoint_now()
+        self._time = float(self._sim.time)
+        self._resynced()
+
     # ------------------------------------------------------------------ hooks
     _last_setpoint: FloatArray
     """(K, 6) the setpoint executed last (a subclass sets it before the first row runs)."""
@@ -178,3 +188,10 @@ class SimulationQueue:
     def _hold(self) -> None:
         """Hold every mover at the last executed setpoint with zero feed-forward."""
         raise NotImplementedError
+
+    def _setpoint_now(self) -> FloatArray:
+        """(K, 6) the simulation's current mover setpoints."""
+        raise NotImplementedError
+
+    def _resynced(self) -> None:
+        """:meth:`resync`'s part of the subclass (its per-MagBot state)."""

@@ -182,9 +182,7 @@ class ApplicationSimBackend(SimBackend):
 
     def _restart(self) -> None:
         """After a reset of the simulation: the executed setpoint is the simulation's again, no feed-forward."""
-        self._handover.last = None
-        self._last_setpoint = self._setpoint_now()
-        self._last_coupled = True
+        self.resync()
         self._time = 0.0
 
 

@@ -32,6 +32,7 @@ from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 
 if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.sim import Simulation
+    from magbot6d.sim.docking import Latches
     from magbot6d.sim.dynamics import MagBotDynamics
     from magbot6d.sim.free_movers import Product
 
@@ -66,7 +67,11 @@ def cell_simulation(
     perturbation: float = 0.0,
 ) -> Simulation:
     """A simulation of ``cell`` with its movers at ``start`` (the MagBots at their movers' forward kinematics) and
-    ``products`` (mover index -> product) on free movers; reset and settled."""
+    ``products`` (mover index -> product) on free movers; reset and settled.
+
+    The cell's stations stand in the scene as in the one-MagBot docking scene (:mod:`magbot6d.sim.docking`: the
+    forks, and the dovetail rails and docking components on every MagBot); :class:`CellSimBackend` runs their
+    latches."""
     from magbot6d.kinematics import Kinematics
     from magbot6d.sim import Simulation
     from magbot6d.sim.free_movers import FreeMover
@@ -86,6 +91,13 @@ def cell_simulation(
             platforms.append(tuple(kin.forward(poses[a, _XYG].tolist(), poses[b, _XYG].tolist())))
         except OutOfWorkspace as exc:
             raise ConfigError(f"MagBot {m} on movers {a} and {b} does not start in a MagBot pose: {exc}") from None
+    edit = None
+    if cell.stations:
+        from magbot6d.sim.docking import docking_scene_edit
+
+        if not cell.magbot_count:
+            raise ConfigError("a cell with stations needs a MagBot to dock; add one or drop the stations")
+        edit = docking_scene_edit(cell.plant, cell.stations, magbots=range(cell.magbot_count))
     sim = Simulation(
         cell.plant,
         cell.magbot_count,
@@ -93,6 +105,7 @@ def cell_simulation(
         timestep,
         seed=seed,
         perturbation=perturbation,
+        scene_edit=edit,
         free_movers=[FreeMover(tuple(poses[k, _XYG]), products.get(k)) for k in free],
     )
     if platforms:
@@ -115,6 +128,11 @@ class CellSimBackend(SimulationQueue):
         cycle_period: seconds per setpoint; a whole number of physics steps.
         wrench_feedforward: feed each latched MagBot's inverse dynamics forward (as ``SimBackend``); blocks that
             carry their own ``wrench_feedforward`` use theirs.
+
+    A cell with stations (:func:`cell_simulation` builds them into the scene) has every MagBot's spring pins as
+    :class:`~magbot6d.sim.docking.Latches`, stepped after every physics step, as
+    :class:`~magbot6d.backends.sim_scenes.DockingSimBackend` does for the one-MagBot scene; :meth:`latched` reads
+    them (:class:`~magbot6d.cell.capabilities.DockingTruth`).
     """
 
     _stopped = "the simulated cell stopped"
@@ -134,6 +152,13 @@ class CellSimBackend(SimulationQueue):
         self._wrench_ff = bool(wrench_feedforward)
         self._dynamics: dict[int, MagBotDynamics] = {}
         self._handovers = [WrenchHandover(simulation, m) for m in range(cell.magbot_count)]
+        self._latches: list[Latches] = []
+        if cell.stations:
+            from magbot6d.sim.docking import Latches
+
+            self._latches = [Latches(simulation, list(cell.stations), magbot=m) for m in range(cell.magbot_count)]
+            for latches in self._latches:
+                latches.reset_states()
         self._last_setpoint = self._setpoint_now()
         self._last_coupled = np.ones(cell.magbot_count, dtype=bool)
 
@@ -151,6 +176,15 @@ class CellSimBackend(SimulationQueue):
         if not (isinstance(magbot, int) and 0 <= magbot < self._cell.magbot_count):
             raise ConfigError(f"this cell has MagBots 0..{self._cell.magbot_count - 1}, not {magbot!r}")
         return np.array(tuple(self._sim.platform_pose(magbot)), dtype=float)
+
+    def latched(self, magbot: int = 0) -> tuple[bool, bool]:
+        """Whether MagBot ``magbot``'s two spring pins hold it on its movers
+        (:class:`~magbot6d.cell.capabilities.DockingTruth`; a cell without stations: always latched)."""
+        if not (isinstance(magbot, int) and 0 <= magbot < self._cell.magbot_count):
+            raise ConfigError(f"this cell has MagBots 0..{self._cell.magbot_count - 1}, not {magbot!r}")
+        if not self._latches:
+            return (True, True)
+        return self._latches[magbot].latched
 
     def product_offsets(self) -> FloatArray:
         """(F, 3) each free mover's product relative to its mover's top centre, m (NaN rows without a product)."""
@@ -259,6 +293,8 @@ class CellSimBackend(SimulationQueue):
             for j, k in enumerate(self._free):
                 sim.set_free_mover_target(j, p[k], v[k], acc6[k], None if free_ff is None else free_ff[j])
             sim.step(1)
+            for latches in self._latches:
+                latches.update()
             if step == 0:
                 for m, pair in enumerate(self._pairs):
                     wrench[list(pair)] = sim.mover_wrenches(m)
@@ -289,8 +325,13 @@ def open_cell_sim(
     perturbation: float = 0.0,
     wrench_feedforward: bool = True,
 ) -> CellSimBackend:
-    """A :class:`CellSimBackend` of a fresh simulation of ``cell`` (:func:`cell_simulation`)."""
+    """A :class:`CellSimBackend` of a fresh simulation of ``cell`` (:func:`cell_simulation`).
+
+    In a cell with stations the drives get their own feed-forward only, as in the one-MagBot docking scene: a
+    MagBot's inverse dynamics would be handed back to the integrators when its pins let go, which kicks the rails
+    in the station."""
     sim = cell_simulation(
         cell, start, products, param_set=param_set, seed=seed, timestep=cycle_period, perturbation=perturbation
     )
-    return CellSimBackend(sim, cell, cycle_period=cycle_period, wrench_feedforward=wrench_feedforward)
+    feed = wrench_feedforward and not cell.stations
+    return CellSimBackend(sim, cell, cycle_period=cycle_period, wrench_feedforward=feed)

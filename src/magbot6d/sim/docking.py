@@ -336,14 +336,17 @@ def docking_scene_edit(
     stations: Sequence[Station] = (DEFAULT_STATION,),
     geometry: DockGeometry = DOCK,
     extra: Callable[[mujoco.MjSpec], None] | None = None,
+    magbots: Sequence[int] = (0,),
 ) -> Callable[[mujoco.MjSpec], None]:
-    """A ``scene_edit`` for :class:`~magbot6d.sim.Simulation`: dock parts on MagBot 0 and the stations.
+    """A ``scene_edit`` for :class:`~magbot6d.sim.Simulation`: dock parts on each of ``magbots`` and the stations.
 
     ``extra`` runs afterwards (e.g. :func:`magbot6d.sim.application.add_application`).
     """
+    carrying = tuple(int(b) for b in magbots)
 
     def edit(spec: mujoco.MjSpec) -> None:
-        add_dock_parts(spec, plant, geometry, 0)
+        for b in carrying:
+            add_dock_parts(spec, plant, geometry, b)
         for k, station in enumerate(stations):
             add_station(spec, plant, station, geometry, name=f"station{k}" if k else "station")
         if extra is not None:

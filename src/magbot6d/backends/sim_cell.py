@@ -18,7 +18,6 @@ The default cell (:meth:`~magbot6d.cell.Cell.single`) keeps using :class:`~magbo
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import replace
 from typing import TYPE_CHECKING
@@ -26,13 +25,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from magbot6d.backends.sim_queue import SimulationQueue, WrenchHandover
 from magbot6d.cell.backend import BackendState, SetpointBlock
 from magbot6d.cell.model import Cell
-from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace, SimulationError
+from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 
 if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.mechanism.knots import KnotLoadModel
     from magbot6d.sim import Simulation
+    from magbot6d.sim.docking import Latches
     from magbot6d.sim.free_movers import Product
 
 FloatArray = NDArray[np.float64]
@@ -66,7 +67,11 @@ def cell_simulation(
     perturbation: float = 0.0,
 ) -> Simulation:
     """A simulation of ``cell`` with its movers at ``start`` (the MagBots at their movers' forward kinematics) and
-    ``products`` (mover index -> product) on free movers; reset and settled."""
+    ``products`` (mover index -> product) on free movers; reset and settled.
+
+    The cell's stations stand in the scene as in the one-MagBot docking scene (:mod:`magbot6d.sim.docking`: the
+    forks, and the dovetail rails and docking components on every MagBot); :class:`CellSimBackend` runs their
+    latches."""
     from magbot6d.kinematics import Kinematics
     from magbot6d.sim import Simulation
     from magbot6d.sim.free_movers import FreeMover
@@ -86,6 +91,13 @@ def cell_simulation(
             platforms.append(tuple(kin.forward(poses[a, _XYG].tolist(), poses[b, _XYG].tolist())))
         except OutOfWorkspace as exc:
             raise ConfigError(f"MagBot {m} on movers {a} and {b} does not start in a MagBot pose: {exc}") from None
+    edit = None
+    if cell.stations:
+        from magbot6d.sim.docking import docking_scene_edit
+
+        if not cell.magbot_count:
+            raise ConfigError("a cell with stations needs a MagBot to dock; add one or drop the stations")
+        edit = docking_scene_edit(cell.plant, cell.stations, magbots=range(cell.magbot_count))
     sim = Simulation(
         cell.plant,
         cell.magbot_count,
@@ -93,6 +105,7 @@ def cell_simulation(
         timestep,
         seed=seed,
         perturbation=perturbation,
+        scene_edit=edit,
         free_movers=[FreeMover(tuple(poses[k, _XYG]), products.get(k)) for k in free],
     )
     if platforms:
@@ -106,7 +119,7 @@ def free_mover_indices(cell: Cell) -> tuple[int, ...]:
     return tuple(k for k in range(cell.movers) if k not in riding)
 
 
-class CellSimBackend:
+class CellSimBackend(SimulationQueue):
     """Run queued setpoints of all K movers of ``cell`` on ``simulation`` (built by :func:`cell_simulation`).
 
     Args:
@@ -115,12 +128,18 @@ class CellSimBackend:
         cycle_period: seconds per setpoint; a whole number of physics steps.
         wrench_feedforward: feed each latched MagBot's inverse dynamics forward (as ``SimBackend``); blocks that
             carry their own ``wrench_feedforward`` use theirs.
+
+    A cell with stations (:func:`cell_simulation` builds them into the scene) has every MagBot's spring pins as
+    :class:`~magbot6d.sim.docking.Latches`, stepped after every physics step, as
+    :class:`~magbot6d.backends.sim_scenes.DockingSimBackend` does for the one-MagBot scene; :meth:`latched` reads
+    them (:class:`~magbot6d.cell.capabilities.DockingTruth`).
     """
+
+    _stopped = "the simulated cell stopped"
 
     def __init__(
         self, simulation: Simulation, cell: Cell, *, cycle_period: float = 0.001, wrench_feedforward: bool = True
     ) -> None:
-        self._sim = simulation
         self._cell = cell
         self._pairs = [tuple(p) for p in cell.magbots]
         self._free = list(free_mover_indices(cell))
@@ -129,38 +148,24 @@ class CellSimBackend:
                 f"the simulation has {simulation.magbots} MagBots and {simulation.free_count} free movers, the cell "
                 f"{cell.magbot_count} and {len(self._free)}; build it with cell_simulation(cell, ...)"
             )
-        timestep = simulation.timestep
-        steps = round(cycle_period / timestep)
-        if steps < 1 or abs(steps * timestep - cycle_period) > 1e-9 * max(cycle_period, 1e-3):
-            raise ConfigError(
-                f"cycle period {cycle_period * 1e3:.4g} ms is not a whole number of simulation timesteps "
-                f"({timestep * 1e3:.4g} ms)"
-            )
-        self._steps = int(steps)
-        self._timestep = timestep
-        self._period = float(cycle_period)
+        self._start_queue(simulation, cycle_period)
         self._wrench_ff = bool(wrench_feedforward)
         self._dynamics: dict[int, KnotLoadModel] = {}
-        self._wrench_last: list[FloatArray | None] = [None] * cell.magbot_count
-        self._queue: deque[SetpointBlock] = deque()
-        self._pending = 0
-        self._closed = False
+        self._handovers = [WrenchHandover(simulation, m) for m in range(cell.magbot_count)]
+        self._latches: list[Latches] = []
+        if cell.stations:
+            from magbot6d.sim.docking import Latches
+
+            self._latches = [Latches(simulation, list(cell.stations), magbot=m) for m in range(cell.magbot_count)]
+            for latches in self._latches:
+                latches.reset_states()
         self._last_setpoint = self._setpoint_now()
         self._last_coupled = np.ones(cell.magbot_count, dtype=bool)
-        self._time = 0.0
 
     # ------------------------------------------------------------------ protocol
     @property
-    def cycle_period(self) -> float:
-        return self._period
-
-    @property
     def measures_platform(self) -> bool:
         return self._cell.magbot_count > 0
-
-    @property
-    def simulation(self) -> Simulation:
-        return self._sim
 
     @property
     def cell(self) -> Cell:
@@ -172,6 +177,15 @@ class CellSimBackend:
             raise ConfigError(f"this cell has MagBots 0..{self._cell.magbot_count - 1}, not {magbot!r}")
         return np.array(tuple(self._sim.platform_pose(magbot)), dtype=float)
 
+    def latched(self, magbot: int = 0) -> tuple[bool, bool]:
+        """Whether MagBot ``magbot``'s two spring pins hold it on its movers
+        (:class:`~magbot6d.cell.capabilities.DockingTruth`; a cell without stations: always latched)."""
+        if not (isinstance(magbot, int) and 0 <= magbot < self._cell.magbot_count):
+            raise ConfigError(f"this cell has MagBots 0..{self._cell.magbot_count - 1}, not {magbot!r}")
+        if not self._latches:
+            return (True, True)
+        return self._latches[magbot].latched
+
     def product_offsets(self) -> FloatArray:
         """(F, 3) each free mover's product relative to its mover's top centre, m (NaN rows without a product)."""
         return self._sim.product_offsets()
@@ -180,61 +194,39 @@ class CellSimBackend:
         poses, wrenches, platforms = self._read()
         return BackendState(self._time, poses, self._last_setpoint.copy(), wrenches, platforms)
 
-    def write_setpoints(self, block: SetpointBlock) -> None:
-        if self._closed:
-            raise BackendError("CellSimBackend is closed; create a new one")
+    # ------------------------------------------------------------------ the queue's hooks
+    def _check_block(self, block: SetpointBlock) -> None:
         if block.mover_count != self._cell.movers:
             raise BackendError(f"a block of {block.mover_count} movers for a cell of {self._cell.movers}")
-        if not len(block):
-            return
+
+    def _prepare(self, block: SetpointBlock) -> SetpointBlock:
         if self._wrench_ff and block.wrench_feedforward is None and self._cell.magbot_count:
-            block = replace(block, wrench_feedforward=self._model_feedforward(block))
-        self._queue.append(block)
-        self._pending += len(block)
+            return replace(block, wrench_feedforward=self._model_feedforward(block))
+        return block
 
-    def pending(self) -> int:
-        return self._pending
+    def _coupling(self, block: SetpointBlock) -> NDArray[np.bool_]:
+        return block.coupled_magbots(self._cell.magbot_count)
 
-    def read_states(self) -> list[BackendState]:
-        states: list[BackendState] = []
-        try:
-            while self._queue:
-                block = self._queue[0]
-                coupled = block.coupled_magbots(self._cell.magbot_count)
-                for i in range(len(block)):
-                    poses, _, platforms = self._read()
-                    wrench = self._execute(block, i, coupled[i])
-                    self._last_setpoint = np.array(block.position[i])
-                    self._last_coupled = np.array(coupled[i])
-                    self._time = float(block.time[i])
-                    states.append(BackendState(self._time, poses, self._last_setpoint.copy(), wrench, platforms))
-                    self._pending -= 1
-                self._queue.popleft()
-        except SimulationError as exc:
-            self.stop()
-            raise BackendError(f"the simulated cell stopped: {exc}") from exc
-        except BaseException:
-            self.stop()
-            raise
-        return states
+    def _read_actual(self) -> tuple[FloatArray, FloatArray | None]:
+        poses, _, platforms = self._read()
+        return poses, platforms
 
-    def stop(self) -> None:
-        """Drop the queue and hold every mover at its last setpoint (zero feed-forward)."""
-        self._queue.clear()
-        self._pending = 0
-        if self._closed:
-            return
+    def _executed(self, block: SetpointBlock, i: int, coupled: NDArray[np.bool_]) -> None:
+        super()._executed(block, i, coupled)
+        self._last_coupled = np.array(coupled)
+
+    def _resynced(self) -> None:
+        for handover in self._handovers:
+            handover.last = None
+        self._last_coupled = np.ones(self._cell.magbot_count, dtype=bool)
+
+    def _hold(self) -> None:
         sim, sp = self._sim, self._last_setpoint
         for m, (a, b) in enumerate(self._pairs):
-            self._hand_over(m, None)
+            self._handovers[m].switch(None)
             sim.set_mover_targets(m, sp[a, _XYG].tolist(), sp[b, _XYG].tolist(), coupled=bool(self._last_coupled[m]))
         for j, k in enumerate(self._free):
             sim.set_free_mover_target(j, sp[k, _XYG])
-
-    def close(self) -> None:
-        if not self._closed:
-            self.stop()
-            self._closed = True
 
     # ------------------------------------------------------------------ helpers
     def _read(self) -> tuple[FloatArray, FloatArray, FloatArray | None]:
@@ -277,19 +269,6 @@ class CellSimBackend:
             out[:, cols] = self._dynamics[m].feedforward(pair)
         return out
 
-    def _hand_over(self, m: int, wrench: FloatArray | None) -> None:
-        """Bumpless switch of MagBot ``m``'s wrench feed-forward on or off (as ``SimBackend._hand_over``)."""
-        last = self._wrench_last[m]
-        if (wrench is None) == (last is None):
-            return
-        if wrench is not None:
-            self._sim.hand_over_feedforward(m, wrench)
-            self._wrench_last[m] = np.array(wrench)
-        else:
-            assert last is not None
-            self._sim.hand_over_feedforward(m, -last)
-            self._wrench_last[m] = None
-
     def _execute(self, block: SetpointBlock, i: int, coupled: NDArray[np.bool_]) -> FloatArray:
         sim = self._sim
         pos, vel, acc6 = block.position[i], block.velocity[i], block.acceleration[i]
@@ -299,9 +278,7 @@ class CellSimBackend:
             extra = None
             if ff is not None and self._latched(m):
                 extra = np.array(ff[i][[a, b]])
-            self._hand_over(m, extra)
-            if extra is not None:
-                self._wrench_last[m] = extra
+            self._handovers[m].switch(extra)
             extras.append(extra)
         free_ff = None if ff is None else ff[i][self._free]
         wrench = np.empty((self._cell.movers, 6))
@@ -316,6 +293,8 @@ class CellSimBackend:
             for j, k in enumerate(self._free):
                 sim.set_free_mover_target(j, p[k], v[k], acc6[k], None if free_ff is None else free_ff[j])
             sim.step(1)
+            for latches in self._latches:
+                latches.update()
             if step == 0:
                 for m, pair in enumerate(self._pairs):
                     wrench[list(pair)] = sim.mover_wrenches(m)
@@ -346,8 +325,13 @@ def open_cell_sim(
     perturbation: float = 0.0,
     wrench_feedforward: bool = True,
 ) -> CellSimBackend:
-    """A :class:`CellSimBackend` of a fresh simulation of ``cell`` (:func:`cell_simulation`)."""
+    """A :class:`CellSimBackend` of a fresh simulation of ``cell`` (:func:`cell_simulation`).
+
+    In a cell with stations the drives get their own feed-forward only, as in the one-MagBot docking scene: a
+    MagBot's inverse dynamics would be handed back to the integrators when its pins let go, which kicks the rails
+    in the station."""
     sim = cell_simulation(
         cell, start, products, param_set=param_set, seed=seed, timestep=cycle_period, perturbation=perturbation
     )
-    return CellSimBackend(sim, cell, cycle_period=cycle_period, wrench_feedforward=wrench_feedforward)
+    feed = wrench_feedforward and not cell.stations
+    return CellSimBackend(sim, cell, cycle_period=cycle_period, wrench_feedforward=feed)

@@ -192,6 +192,61 @@ def test_run_plan_executes_a_plan_file_on_the_simulation(tmp_path: Path) -> None
     assert record.platform_actual is not None  # the simulation knows the platform's true pose
 
 
+def _movers_alone(k: int, magbots: list[list[int]] | None = None, seconds: float = 0.4) -> Plan:
+    """K movers side by side on the lab, each 40 mm along y and back to rest in ``seconds``; ``magbots``: pairs
+    among them that carry a MagBot (standing at its movers' forward kinematics, riding along)."""
+    n = round(seconds / PERIOD) + 1
+    t = np.arange(n) * PERIOD
+    s = 0.5 - 0.5 * np.cos(math.pi * t / t[-1])
+    ds = 0.5 * math.pi / t[-1] * np.sin(math.pi * t / t[-1])
+    dds = 0.5 * (math.pi / t[-1]) ** 2 * np.cos(math.pi * t / t[-1])
+    pos = np.zeros((n, k, 6))
+    vel = np.zeros_like(pos)
+    acc = np.zeros_like(pos)
+    pos[:, :, 2] = LAB_PLANT.platform.flight_height
+    pos[:, :, 0] = 0.12 + 0.24 * np.arange(k)
+    pos[:, :, 1] = 0.30 + 0.04 * s[:, None]
+    vel[:, :, 1] = 0.04 * ds[:, None]
+    acc[:, :, 1] = 0.04 * dds[:, None]
+    pairs = np.array(magbots or [], dtype=np.intp).reshape(-1, 2)
+    return Plan(t, pos, vel, acc, pairs, np.ones((n, len(pairs)), bool), name=f"{k} movers")
+
+
+def test_run_plan_of_movers_without_a_magbot_runs_on_the_simulation(tmp_path: Path) -> None:
+    """A plan of two movers and no MagBot (``magbots`` (0, 2)) is a cell of free movers: the simulation starts them
+    at the plan's first row (it was refused at t = 0 against the paper's MagBot pose)."""
+    path = _movers_alone(2, seconds=0.2).save(tmp_path / "movers.npz")
+    result = runner.invoke(app, ["run", "--plan", str(path), "--out", str(tmp_path / "out"), "--json"])
+    assert result.exit_code == 0, result.output
+    metrics = json.loads(result.stdout)
+    record = Record.load(tmp_path / "out" / "record.npz")
+    assert record.plan.magbots.shape == (0, 2) and record.plan.mover_count == 2
+    assert len(record) == metrics["rows"] == 201 and metrics["approach_s"] == 0.0
+    np.testing.assert_allclose(record.plan.position, np.load(path)["position"], atol=1e-12)
+    # the free movers follow a 40 mm move: their actual poses end where the plan ends, within a few micrometres
+    assert metrics["max_following_error_mm"] < 0.05
+    np.testing.assert_allclose(record.actual_position[-1, :, :2], record.plan.position[-1, :, :2], atol=5e-5)
+
+
+def test_run_plan_of_k_movers_and_a_magbot_on_other_movers_runs_on_the_simulation(tmp_path: Path) -> None:
+    """Four movers, the MagBot on movers 1 and 3 (not the paper's pair), movers 0 and 2 free beyond it: the
+    simulation builds that cell, the MagBot at its movers' forward kinematics."""
+    plan = _movers_alone(4, [[1, 3]], seconds=0.2)
+    half = 0.5 * LAB_PLANT.platform.mover_distance(0.24)
+    position = plan.position.copy()
+    position[:, [1, 3], 0] = 0.48 - half, 0.48 + half  # the MagBot's pair at its rest distance, y 300-340 mm
+    position[:, [0, 2], 0] = 0.24, 0.72  # the free movers 250 mm further up the tiles
+    position[:, [0, 2], 1] += 0.25
+    plan = Plan(plan.time, position, plan.velocity, plan.acceleration, plan.magbots, plan.coupled)
+    path = plan.save(tmp_path / "cell.npz")
+    result = runner.invoke(app, ["run", "--plan", str(path), "--out", str(tmp_path / "out"), "--json"])
+    assert result.exit_code == 0, result.output
+    record = Record.load(tmp_path / "out" / "record.npz")
+    assert record.plan.mover_count == 4 and record.plan.magbots.tolist() == [[1, 3]]
+    assert json.loads(result.stdout)["max_following_error_mm"] < 0.05
+    assert record.platform_actual is not None and np.isfinite(record.platform_actual).all()
+
+
 def test_a_motion_starts_wherever_the_machine_stands() -> None:
     """The plan begins with a guarded approach from the measured pose (not a refusal at t = 0)."""
     trajectory = multi_axis_motion("helix", LAB_PLANT)

@@ -195,6 +195,10 @@ def _run_plan_file(
     cell = Cell.for_plan(plan, plant_obj)
     check_plan(plan, cell)  # before any backend is opened: a bad plan never reaches a machine
     start_pose = _plan_start_pose(plan, plant_obj)
+    paper_cell = cell.movers == 2 and cell.magbots == ((0, 1),)
+    # Another cell (K movers, M MagBots, e.g. movers alone) opens as that cell: on the simulation its movers
+    # start at the plan's first row, on a machine the PLC's mover count must be K and its movers must stand there.
+    start_movers = None if paper_cell or backend != "sim" else plan.position[0]
     folder = resolve_out_dir(out_dir, f"run-{path.stem}")
     with closing(
         open_backend(
@@ -206,6 +210,8 @@ def _run_plan_file(
             seed=seed,
             plc=plc,
             ip=ip,
+            cell=None if paper_cell else cell,
+            start_movers=start_movers,
         )
     ) as plant_backend:
         if plant_backend.cycle_period and len(plan) > 1 and abs(plan.period - plant_backend.cycle_period) > 1e-9:

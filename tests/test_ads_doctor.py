@@ -6,13 +6,22 @@ import socket
 import time
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
+from typer.testing import CliRunner
+
+from magbot6d.cli import app
 
 pytest.importorskip("pyads")
 
+from magbot6d.backends.ads import AdsBackend
 from magbot6d.backends.ads_config import AdsConfig, AdsSymbols
 from magbot6d.backends.doctor import doctor
-from magbot6d.backends.plc_emulator import PlcEmulator
+from magbot6d.backends.plc_driver import EchoModel
+from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses, smooth_move_block
+from magbot6d.errors import BackendError
+
+runner = CliRunner()
 
 
 @pytest.fixture
@@ -93,3 +102,52 @@ def test_configuration_problems_come_first() -> None:
     assert not report["ok"] and "pass --plc" in report["problems"][0]
     report = doctor("1.2.3")
     assert "not an AMS net id" in report["problems"][0]
+
+
+class _TornOff(EchoModel):
+    """Ideal movers whose simulated plant fails (a mover torn off its setpoint) once they have moved 1 mm."""
+
+    def __init__(self) -> None:
+        self.start: np.ndarray | None = None
+
+    def execute(self, position, velocity, acceleration, period):  # type: ignore[no-untyped-def]
+        if self.start is None:
+            self.start = np.array(position, float)
+        if np.abs(np.asarray(position)[:, :2] - self.start[:, :2]).max() > 1e-3:
+            raise RuntimeError("mover1 left its setpoint by 50 mm")
+        return super().execute(position, velocity, acceleration, period)
+
+
+def _stream_a_move(emu: PlcEmulator) -> str | None:
+    """A 20 mm x move through the ADS backend; the error it ended with, or None."""
+    start = np.array([0.48, 0.36, 0.240, 0.0, 0.0, 0.0])
+    block = smooth_move_block(start, np.array([0.02, 0, 0, 0, 0, 0]), 0.2, 0.001)
+    try:
+        with AdsBackend(emu.net_id, emu.address) as backend:
+            backend.write_setpoints(block)
+            done, deadline = 0, time.monotonic() + 5.0
+            while done < len(block) and time.monotonic() < deadline:
+                done += len(backend.read_states())
+    except BackendError as exc:
+        return str(exc)
+    return None
+
+
+def test_a_failed_plant_is_not_ready_but_a_stop_python_asked_for_is() -> None:
+    """The contract has no live driver-error field: the fault the PLC latched when the driver stopped the stream is
+    what says the machine is not ready (it said "ready to stream" on an emulator whose plant had failed)."""
+    start = mover_poses((0.48, 0.36, 0.240, 0.0, 0.0, 0.0))
+    with PlcEmulator(initial_pose=start, model=_TornOff(), lifetime_s=30.0) as emu:
+        assert "XPlanar driver reported an error" in (_stream_a_move(emu) or "")
+        result = runner.invoke(app, ["doctor", "--plc", emu.net_id, "--ip", emu.address])
+        assert result.exit_code == 1, result.output
+        assert "1 problem(s)" in result.stdout and "FAIL  stream state: state SAFE_STOP" in result.stdout
+        assert "on the emulator the simulated plant failed: restart it" in result.stdout
+        assert _stream_a_move(emu) is not None  # and it is right: the next motion stops at its start again
+        assert not doctor(emu.net_id, emu.address)["ok"]
+    with PlcEmulator(initial_pose=start, lifetime_s=30.0) as emu:
+        with AdsBackend(emu.net_id, emu.address) as backend:
+            backend.stop()  # a safe stop Python asked for: acknowledged by the next open
+        report = doctor(emu.net_id, emu.address)
+        assert emu.fault != 0 and report["ok"], report["summary"]
+        assert "the next backend open acknowledges it" in report["summary"]

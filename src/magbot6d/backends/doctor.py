@@ -18,6 +18,7 @@ from pyads import constants
 
 from magbot6d.backends.ads import ads_error_text, is_no_answer, is_symbol_not_found, resolve_symbol, symbol_problem
 from magbot6d.backends.ads_config import (
+    FAULT_DRIVER,
     FEATURE_WRENCH,
     PLC_CONTRACT_VERSION,
     STATE_NAMES,
@@ -130,6 +131,26 @@ def _optional_symbols(report: dict[str, Any], conn: pyads.Connection, cfg: AdsCo
         )
 
 
+def _stream_state(report: dict[str, Any], state: int, faults: int, underruns: int) -> None:
+    """The PLC's state and latched faults. Python's own faults (a stop it asked for, an underrun, a lost heartbeat,
+    a sequence, overflow or setpoint error) are acknowledged by the next backend open. A driver fault is not
+    Python's: a mover reported an error (on the emulator: its simulated plant failed), and the contract has no
+    live driver-error field, so this latched fault is the only sign of it before the next start; a reset
+    acknowledges it but a mover still in error refuses that start. So it is a problem, not a note."""
+    text = f"state {STATE_NAMES.get(state, state)}, faults: {describe_faults(faults)}, underruns {underruns}"
+    if faults & FAULT_DRIVER:
+        _check(
+            report,
+            "stream state",
+            False,
+            text + "; the XPlanar driver stopped the last stream: find and clear its cause first (the movers' "
+            "error in TwinCAT's XPlanar diagnostics; on the emulator the simulated plant failed: restart it), or "
+            "every motion stops again at its start",
+        )
+        return
+    _check(report, "stream state", True, text + ("; the next backend open acknowledges it" if faults else ""))
+
+
 def _diagnose(report: dict[str, Any], cfg: AdsConfig, net_id: str, ip: str | None, timeout_s: float) -> None:
     conn = pyads.Connection(net_id, cfg.port, ip)
     try:
@@ -233,13 +254,7 @@ def _diagnose(report: dict[str, Any], cfg: AdsConfig, net_id: str, ip: str | Non
                 if cycles
                 else "the cycle counter did not move: the task is stopped or MAIN does not call FB_MagBotStream",
             )
-            state = int(second["state"])
-            faults = int(second["fault"])
-            text = (
-                f"state {STATE_NAMES.get(state, state)}, faults: {describe_faults(faults)}, "
-                f"underruns {int(second['underruns'])}"
-            )
-            _check(report, "stream state", True, text + ("; the next backend open acknowledges it" if faults else ""))
+            _stream_state(report, int(second["state"]), int(second["fault"]), int(second["underruns"]))
             wrench = bool(int(second["features"]) & FEATURE_WRENCH)
             _check(
                 report,

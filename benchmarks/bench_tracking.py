@@ -14,6 +14,7 @@ Also a study of what costs accuracy in the simulated plant: platform y error aga
     python benchmarks/bench_tracking.py --quick    # fewer sweep positions, no study
     python benchmarks/bench_tracking.py --paper    # the paper's full single-axis protocol (minutes)
     python benchmarks/bench_tracking.py --no-wrench-feedforward   # the drives' own feed-forward only
+    python benchmarks/bench_tracking.py --no-study # the motions and sweeps only
 """
 
 from __future__ import annotations
@@ -189,6 +190,9 @@ def main(argv: list[str] | None = None) -> int:
         "--paper", action="store_true", help="the paper's sweep counts and 10 repeats (about 3100 s simulated)"
     )
     parser.add_argument(
+        "--no-study", action="store_true", help="skip the lateral-acceleration study (it runs both feed-forwards)"
+    )
+    parser.add_argument(
         "--no-wrench-feedforward",
         action="store_true",
         help="the drives' own feed-forward only (no MagBot inverse dynamics); the study runs both anyway",
@@ -203,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         "multi_axis": multi_axis(),
         "single_axis": single_axis(args.quick, args.paper),
     }
-    if not args.quick:
+    if not (args.quick or args.no_study):
         result["lateral_study"] = lateral_study()
     result["runtime_s"] = time.perf_counter() - started
     if args.json:

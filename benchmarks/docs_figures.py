@@ -18,38 +18,43 @@ rerun the script where you want them to hold.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
 import os
 import platform
 import re
 import subprocess
 import sys
+import tempfile
+import time
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the renderers beside this script
+
+import docs_figures_docking as docking
+import docs_figures_motion as motion
+import docs_figures_sim as simulation
+from docs_figures_stamp import Results, stamp
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 REGION = re.compile(r"<!-- bench:(?P<name>[a-z0-9_-]+) -->(?P<body>.*?)<!-- /bench -->", re.DOTALL)
 
 
-def _machine(meta: dict[str, Any]) -> str:
-    return (
-        f"`benchmarks/{meta['benchmark']}` on {meta['cpus']} CPUs ({meta['processor']}), load average "
-        f"{meta['load_average']:.1f}, {meta['date']}"
-    )
-
-
-def _kinematics(data: dict[str, Any], meta: dict[str, Any]) -> str:
+def _kinematics(results: Results) -> str:
+    data = results["kinematics"]["result"]
     return (
         f"about {data['ik_scalar_us']:.1f} us (inverse) and {data['fk_scalar_us']:.1f} us (forward) per call; "
         f"batched, {data['ik_batch_poses_per_s'] / 1e6:.1f} and {data['fk_batch_poses_per_s'] / 1e6:.1f} million "
-        f"poses per second ({_machine(meta)})"
+        f"poses per second ({stamp(results['kinematics'])})"
     )
 
 
-def _envs(data: dict[str, Any], meta: dict[str, Any]) -> str:
+def _envs(results: Results) -> str:
+    data = results["envs"]["result"]
     rows = [
         ("PlatformReach-v0", "reach_steps_per_s"),
         ("PayloadTransport-v0", "transport_steps_per_s"),
@@ -66,29 +71,133 @@ def _envs(data: dict[str, Any], meta: dict[str, Any]) -> str:
     )
     verdict = "met" if data["meets_target"] else "NOT met"
     target = f"The project's target (>= {data['target_steps_per_s']} steps/s for one environment) is {verdict} here."
-    return "\n\n" + "\n".join(lines) + f"\n\n{split} {target} ({_machine(meta)})\n\n"
+    return "\n\n" + "\n".join(lines) + f"\n\n{split} {target} ({stamp(results['envs'])})\n\n"
 
 
-FIGURES: dict[str, tuple[str, list[str], Callable[[dict[str, Any], dict[str, Any]], str]]] = {
-    "kinematics": ("bench_kinematics.py", ["--json"], _kinematics),
-    "envs": ("bench_envs.py", ["--json", "--steps", "500"], _envs),
+SOURCES: dict[str, tuple[str, ...]] = {
+    "kinematics": ("benchmarks/bench_kinematics.py", "--json"),
+    "envs": ("benchmarks/bench_envs.py", "--json", "--steps", "500"),
+    "ads": ("benchmarks/bench_ads.py", "--json"),
+    "sim": ("benchmarks/bench_sim.py", "--json"),
+    "scale_envs": ("benchmarks/bench_scale.py", "--json", "--docking-trials", "0", "--no-ray"),
+    "tracking": ("benchmarks/bench_tracking.py", "--json"),
+    "tracking_no_ff": ("benchmarks/bench_tracking.py", "--json", "--no-wrench-feedforward", "--no-study"),
+    "docking": ("magbot6d", "experiment", "docking", "--json", "--quiet", "--out", "{tmp}/docking"),
+    "docking_ads": ("benchmarks/bench_docking_ads.py", "--json"),
+    "docking_misplacement_planned": ("benchmarks/bench_docking_misplacement.py", "--json"),
+    "docking_misplacement_guarded": ("benchmarks/bench_docking_misplacement.py", "--json", "--insertion", "guarded"),
+    "docking_corner_a": (
+        "magbot6d",
+        "experiment",
+        "docking",
+        "--station-error=3,-3,1",
+        "--insertion",
+        "guarded",
+        "--trials",
+        "10",
+        "--json",
+        "--quiet",
+        "--out",
+        "{tmp}/docking",
+    ),
+    "docking_corner_b": (
+        "magbot6d",
+        "experiment",
+        "docking",
+        "--station-error=-3,3,-1",
+        "--insertion",
+        "guarded",
+        "--trials",
+        "10",
+        "--json",
+        "--quiet",
+        "--out",
+        "{tmp}/docking",
+    ),
+    "calibrate_station_a": ("magbot6d", "calibrate", "station", "--station-error=2,-1.5,0.6", "--json"),
+    "calibrate_station_b": ("magbot6d", "calibrate", "station", "--station-error=1.5,2,-0.8", "--json"),
+    "application": ("magbot6d", "experiment", "application", "--json", "--quiet", "--out", "{tmp}/application"),
+    "reconfiguration": ("magbot6d", "experiment", "reconfiguration", "--json", "--out", "{tmp}/reconfiguration"),
 }
-"""Region name -> (benchmark, its arguments, how its JSON is written into the docs)."""
+"""Source name -> the command whose ``--json`` output it stores: a script of this repository (run with this
+Python) or ``magbot6d`` (the CLI); ``{tmp}`` is a scratch folder removed afterwards."""
+
+
+REGIONS: dict[str, tuple[tuple[str, ...], Callable[[Results], str]]] = {
+    "kinematics": (("kinematics",), _kinematics),
+    "envs": (("envs",), _envs),
+    "tracking_multi_axis": (("tracking", "tracking_no_ff"), motion.tracking_multi_axis),
+    "tracking_sweeps": (("tracking", "tracking_no_ff"), motion.tracking_sweeps),
+    "tracking_lateral": (("tracking",), motion.tracking_lateral),
+    "ads_latency": (("ads",), motion.ads_latency),
+    "ads_encoding": (("ads",), motion.ads_encoding),
+    "scaling": (("sim", "scale_envs"), simulation.scaling),
+    "simulation_speed": (("sim",), simulation.simulation_speed),
+    "docking_times": (
+        ("docking", "application", "reconfiguration", "docking_corner_a", "calibrate_station_a"),
+        docking.docking_times,
+    ),
+    "docking_nominal": (("docking",), docking.docking_nominal),
+    "docking_sweep": (("docking",), docking.docking_sweep),
+    "docking_ads": (("docking_ads",), docking.docking_ads),
+    "application": (("application",), docking.application),
+    "reconfiguration": (("reconfiguration",), docking.reconfiguration),
+    "docking_misplacement": (
+        ("docking_misplacement_planned", "docking_misplacement_guarded"),
+        docking.misplacement,
+    ),
+    "docking_corners": (("docking_corner_a", "docking_corner_b"), docking.corners),
+    "docking_felt": (("docking_misplacement_guarded",), docking.felt),
+    "calibration": (("calibrate_station_a", "calibrate_station_b"), docking.calibration),
+}
+"""Region name -> (the sources it is written from, how)."""
+
+
+def command_line(name: str) -> str:
+    """The command behind a source, as a user types it."""
+    argv = [a.replace("{tmp}/", "") if a.startswith("{tmp}/") else a for a in SOURCES[name]]
+    if argv[0].endswith(".py"):
+        argv.insert(0, "python")
+    return " ".join(argv)
+
+
+def _argv(name: str, tmp: str) -> list[str]:
+    first, *rest = (a.replace("{tmp}", tmp) for a in SOURCES[name])
+    if first == "magbot6d":
+        return [
+            sys.executable,
+            "-c",
+            "import sys; from magbot6d.cli import main; sys.argv[0] = 'magbot6d'; main()",
+            *rest,
+        ]
+    return [sys.executable, str(ROOT / first), *rest]
+
+
+def _version(package: str) -> str | None:
+    try:
+        return importlib.metadata.version(package)
+    except importlib.metadata.PackageNotFoundError:
+        return None
 
 
 def measure(name: str) -> dict[str, Any]:
-    script, args, _ = FIGURES[name]
-    done = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / script), *args], capture_output=True, text=True, check=True
-    )
+    """Run a source's command; its JSON with the machine, the date and the load it ran under."""
+    load_start = os.getloadavg()[0]
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="docs-figures-") as tmp:
+        done = subprocess.run(_argv(name, tmp), capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise SystemExit(f"error: {command_line(name)} exited {done.returncode}:\n{done.stderr[-2000:]}")
     meta = {
-        "benchmark": script,
-        "arguments": args,
+        "command": command_line(name),
         "cpus": os.cpu_count(),
         "processor": platform.processor() or platform.machine(),
         "python": platform.python_version(),
-        "load_average": os.getloadavg()[0],
+        "load_average": load_start,
+        "load_average_end": os.getloadavg()[0],
+        "wall_s": time.perf_counter() - started,
         "date": datetime.now(UTC).strftime("%Y-%m-%d"),
+        "packages": {name: _version(name) for name in ("mujoco", "numpy", "pyads")},
     }
     return {"meta": meta, "result": json.loads(done.stdout)}
 
@@ -103,35 +212,49 @@ def pages() -> list[Path]:
 
 
 def rendered(text: str) -> tuple[str, list[str]]:
-    """``text`` with every region written from its stored result, and the problems found."""
+    """``text`` with every region written from its stored results, and the problems found."""
     problems: list[str] = []
 
     def fill(match: re.Match[str]) -> str:
         name = match.group("name")
-        if name not in FIGURES:
-            problems.append(f"unknown figure {name!r} (known: {', '.join(FIGURES)})")
+        if name not in REGIONS:
+            problems.append(f"unknown figure {name!r} (known: {', '.join(REGIONS)})")
             return match.group(0)
-        saved = stored(name)
-        if saved is None:
-            problems.append(f"no stored result for {name!r}: run python benchmarks/docs_figures.py --only {name}")
-            return match.group(0)
-        body = FIGURES[name][2](saved["result"], saved["meta"])
-        return f"<!-- bench:{name} -->{body}<!-- /bench -->"
+        sources, write = REGIONS[name]
+        results: Results = {}
+        for source in sources:
+            saved = stored(source)
+            if saved is None:
+                problems.append(f"no stored result {source!r}: run python benchmarks/docs_figures.py --only {source}")
+                return match.group(0)
+            results[source] = saved
+        return f"<!-- bench:{name} -->{write(results)}<!-- /bench -->"
 
-    return REGION.sub(fill, text), problems
+    new = REGION.sub(fill, text)
+    opened, closed = text.count("<!-- bench:"), text.count("<!-- /bench -->")
+    matched = len(REGION.findall(text))
+    if opened != matched or closed != matched:
+        problems.append(
+            f"{opened} region openings and {closed} closings, but {matched} well-formed regions: every "
+            "'<!-- bench:NAME -->' needs its own '<!-- /bench -->' (no nesting)"
+        )
+    return new, problems
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--only", action="append", choices=sorted(FIGURES), help="measure only this figure")
+    parser.add_argument("--only", action="append", choices=sorted(SOURCES), help="measure only this source")
     parser.add_argument("--render", action="store_true", help="do not measure; rewrite from the stored results")
+    parser.add_argument("--no-render", action="store_true", help="measure and store only; leave the docs")
     parser.add_argument("--check", action="store_true", help="exit 1 if the docs differ from the stored results")
     args = parser.parse_args(argv)
     if not (args.render or args.check):
         RESULTS.mkdir(parents=True, exist_ok=True)
-        for name in args.only or sorted(FIGURES):
+        for name in args.only or sorted(SOURCES):
             print(f"measuring {name} ...", file=sys.stderr)
-            (RESULTS / f"{name}.json").write_text(json.dumps(measure(name), indent=2) + "\n", encoding="utf-8")
+            (RESULTS / f"{name}.json").write_text(json.dumps(measure(name), indent=1) + "\n", encoding="utf-8")
+    if args.no_render:
+        return 0
     stale: list[str] = []
     for page in pages():
         text = page.read_text(encoding="utf-8")

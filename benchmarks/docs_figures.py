@@ -38,6 +38,7 @@ import docs_figures_docking as docking
 import docs_figures_motion as motion
 import docs_figures_sim as simulation
 from docs_figures_stamp import Results, stamp
+from magbot6d.files import atomic_write_text
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -252,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
         RESULTS.mkdir(parents=True, exist_ok=True)
         for name in args.only or sorted(SOURCES):
             print(f"measuring {name} ...", file=sys.stderr)
-            (RESULTS / f"{name}.json").write_text(json.dumps(measure(name), indent=1) + "\n", encoding="utf-8")
+            atomic_write_text(RESULTS / f"{name}.json", json.dumps(measure(name), indent=1, allow_nan=False) + "\n")
     if args.no_render:
         return 0
     stale: list[str] = []
@@ -264,7 +265,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.check:
                 stale.append(f"{page.relative_to(ROOT)}: a figure differs from its stored result (edited by hand?)")
             else:
-                page.write_text(new, encoding="utf-8")
+                atomic_write_text(page, new)
                 print(f"wrote {page.relative_to(ROOT)}", file=sys.stderr)
     for problem in stale:
         print(problem, file=sys.stderr)

@@ -50,3 +50,26 @@ def test_check_mode_fails_on_a_stale_page(tmp_path: Path) -> None:
     assert stale.read_text(encoding="utf-8") == "# old\n"  # --check writes nothing
     assert main(["--out", str(stale)]) == 0
     assert main(["--check", "--out", str(stale)]) == 0
+
+
+def test_no_help_text_holds_brackets_the_help_screen_would_eat() -> None:
+    """The help screen renders Rich markup: ``its [ads] table`` showed as ``its  table`` (a newcomer reading
+    ``--help`` lost the word). Help texts name TOML tables without square brackets."""
+    import re
+
+    import typer
+
+    from magbot6d.cli import app
+
+    tag = re.compile(r"\[/?[a-zA-Z_.][^\[\]]*\]")
+    found = []
+
+    def walk(path: str, command: object) -> None:
+        texts = [getattr(command, "help", None) or ""]
+        texts += [getattr(p, "help", None) or "" for p in getattr(command, "params", [])]
+        found.extend(f"{path}: {m}" for text in texts for m in tag.findall(text) if not m.startswith("[default"))
+        for name, sub in (getattr(command, "commands", None) or {}).items():
+            walk(f"{path} {name}", sub)
+
+    walk("magbot6d", typer.main.get_command(app))
+    assert not found, found

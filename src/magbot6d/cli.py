@@ -101,12 +101,12 @@ def _print_ik(pose_mm_deg: tuple[float, ...], movers: dict[str, dict[str, float]
 @app.command(context_settings=_NUMBERS)
 @user_errors
 def ik(
-    x: Annotated[float, typer.Argument(help="platform x [mm]")],
-    y: Annotated[float, typer.Argument(help="platform y [mm]")],
-    z: Annotated[float, typer.Argument(help="platform z [mm] (top surface above the tiles)")],
-    alpha: Annotated[float, typer.Argument(help="platform rotation about x [deg]")],
-    beta: Annotated[float, typer.Argument(help="platform rotation about y [deg]")],
-    gamma: Annotated[float, typer.Argument(help="platform rotation about z [deg]")],
+    x: Annotated[float, typer.Argument(help="platform x, mm")],
+    y: Annotated[float, typer.Argument(help="platform y, mm")],
+    z: Annotated[float, typer.Argument(help="platform z, mm (top surface above the tiles)")],
+    alpha: Annotated[float, typer.Argument(help="platform rotation about x, deg")],
+    beta: Annotated[float, typer.Argument(help="platform rotation about y, deg")],
+    gamma: Annotated[float, typer.Argument(help="platform rotation about z, deg")],
     plant: PlantOption = None,
     as_json: JsonOption = False,
 ) -> None:
@@ -125,15 +125,15 @@ def ik(
 @app.command(context_settings=_NUMBERS)
 @user_errors
 def fk(
-    x1: Annotated[float, typer.Argument(help="mover 1 x [mm]")],
-    y1: Annotated[float, typer.Argument(help="mover 1 y [mm]")],
-    gamma1: Annotated[float, typer.Argument(help="mover 1 yaw [deg]")],
-    x2: Annotated[float, typer.Argument(help="mover 2 x [mm]")],
-    y2: Annotated[float, typer.Argument(help="mover 2 y [mm]")],
-    gamma2: Annotated[float, typer.Argument(help="mover 2 yaw [deg]")],
+    x1: Annotated[float, typer.Argument(help="mover 1 x, mm")],
+    y1: Annotated[float, typer.Argument(help="mover 1 y, mm")],
+    gamma1: Annotated[float, typer.Argument(help="mover 1 yaw, deg")],
+    x2: Annotated[float, typer.Argument(help="mover 2 x, mm")],
+    y2: Annotated[float, typer.Argument(help="mover 2 y, mm")],
+    gamma2: Annotated[float, typer.Argument(help="mover 2 yaw, deg")],
     z_mover: Annotated[
         float | None,
-        typer.Option("--z-mover", min=0.0, max=100.0, help="mover flight height [mm] (default: the plant's, 1 mm)"),
+        typer.Option("--z-mover", min=0.0, max=100.0, help="mover flight height, mm (default: the plant's, 1 mm)"),
     ] = None,
     plant: PlantOption = None,
     as_json: JsonOption = False,

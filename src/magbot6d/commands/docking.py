@@ -33,7 +33,7 @@ StationOption = Annotated[
     str | None,
     typer.Option(
         "--station",
-        help="The station's hold point X_MM,Y_MM,YAW_DEG (default: the plant file's [station], else 480,600,0, the "
+        help="The station's hold point X_MM,Y_MM,YAW_DEG (default: the plant file's 'station' table, else 480,600,0, the "
         "simulated lab's); on a machine: where it is mounted.",
         show_default=False,
     ),
@@ -389,7 +389,9 @@ def calibrate_station_command(
     station: StationOption = None,
     write: Annotated[
         bool,
-        typer.Option("--write", help="Write the measured pose into the --plant file's [station] (kept otherwise)."),
+        typer.Option(
+            "--write", help="Write the measured pose into the --plant file's 'station' table (the rest is kept)."
+        ),
     ] = False,
     as_json: JsonFlag = False,
     backend: BackendOption = "sim",

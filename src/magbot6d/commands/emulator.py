@@ -48,7 +48,9 @@ def _pose(text: str | None) -> tuple[float, ...] | None:
 @user_errors
 def plc_emulator(
     model: Annotated[str, typer.Option("--model", help="sim (the MuJoCo plant) or echo (actual = set).")] = "sim",
-    plant: Annotated[str | None, typer.Option("--plant", help="Plant TOML file or 'lab'; its [ads] table.")] = None,
+    plant: Annotated[
+        str | None, typer.Option("--plant", help="Plant TOML file or 'lab'; its 'ads' table (the PLC settings).")
+    ] = None,
     pose: Annotated[
         str | None, typer.Option("--pose", help="Start pose X,Y,Z,ALPHA,BETA,GAMMA in mm and deg (sim).")
     ] = None,

@@ -33,8 +33,8 @@ StationOption = Annotated[
     str | None,
     typer.Option(
         "--station",
-        help="The station's hold point X_MM,Y_MM,YAW_DEG (default: the plant file's 'station' table, else 480,600,0, the "
-        "simulated lab's); on a machine: where it is mounted.",
+        help="The station's hold point X_MM,Y_MM,YAW_DEG (default: the plant file's 'station' table, else "
+        "480,600,0, the simulated lab's); on a machine: where it is mounted.",
         show_default=False,
     ),
 ]

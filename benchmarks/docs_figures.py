@@ -1,18 +1,21 @@
-"""The benchmark figures the docs quote, written from the benchmarks' own ``--json`` output, never by hand.
+"""The measured figures the docs quote, written from the benchmarks' and studies' own ``--json`` output, never by hand.
 
-A figure in docs/ that a benchmark measures sits in a marked region, ``<!-- bench:NAME -->...<!-- /bench -->``
-(inline or over several lines). This script runs the benchmark behind each region with ``--json``, stores what it
-printed with the machine and the date in ``benchmarks/results/NAME.json``, and rewrites the regions from the stored
-results:
+A figure in docs/ that a command measures sits in a marked region, ``<!-- bench:NAME -->...<!-- /bench -->``
+(inline or over several lines). A *source* (:data:`SOURCES`) is one command with ``--json`` (a benchmark script
+or ``magbot6d ...``); this script runs it and stores what it printed in ``benchmarks/results/SOURCE.json`` with
+the command, the machine, the 1-minute load average at its start and end (other jobs on a shared machine slow
+every timing), its wall time, the package versions and the date. A *region* (:data:`REGIONS`) is written from one
+or more stored sources by a function of ``docs_figures_*.py`` and carries that stamp:
 
-    python benchmarks/docs_figures.py              # run the benchmarks, store their results, rewrite the docs
-    python benchmarks/docs_figures.py --only kinematics
+    python benchmarks/docs_figures.py              # run every source (long: the docking studies take many minutes)
+    python benchmarks/docs_figures.py --only tracking --only tracking_no_ff
+    python benchmarks/docs_figures.py --only docking --no-render   # measure and store, leave the docs
     python benchmarks/docs_figures.py --render     # rewrite the docs from the stored results only
-    python benchmarks/docs_figures.py --check      # exit 1 if a region is not what its stored result gives
+    python benchmarks/docs_figures.py --check      # exit 1 if a region is not what its stored results give
 
-``tests/test_docs_figures.py`` runs the check, so a hand-edited figure, a region without a result or a result
-without its region fails the tests. The figures are this machine's on that date (load average included):
-rerun the script where you want them to hold.
+``tests/test_docs_figures.py`` runs the check (never a benchmark), so a hand-edited figure, a malformed region, a
+region without its results or a result without its region fails the tests. The figures are this machine's on
+that date under that load: rerun the script where you want them to hold.
 """
 
 from __future__ import annotations

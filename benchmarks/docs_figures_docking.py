@@ -31,7 +31,12 @@ def _rate(part: dict[str, Any]) -> str:
 
 
 def _metric(runs: Sequence[dict[str, Any]], key: str) -> list[float | None]:
-    return [r["metrics"].get(key) for r in runs]
+    """The metric ``key`` of every run (a per-mover list counts as its values)."""
+    out: list[float | None] = []
+    for r in runs:
+        value = r["metrics"].get(key)
+        out.extend(value if isinstance(value, list) else [value])
+    return out
 
 
 def _minutes(saved: Saved) -> str:
@@ -97,7 +102,8 @@ def docking_nominal(results: Results) -> str:
         f"| pick-up | {_rate(data['pick_up'])} | {_rate(data['paper']['pick_up'])} |",
         "",
         f"Per trial: largest station force {_span(_metric(drops + picks, 'max_station_force_N'), 0, 'N')}, rest "
-        f"{_span(_metric(drops, 'rest_position_error_mm'), 2, 'mm')} from the hold pose, MagBot shift while the "
+        f"{_span(_metric(drops, 'rest_position_error_mm'), 2, 'mm')} from the hold pose "
+        f"({_span(_metric(drops, 'rest_z_below_hold_mm'), 2, 'mm')} low), MagBot shift while the "
         f"movers move alone {_span(_metric(drops, 'free_move_shift_mm'), 2, 'mm')}, pick-up test move "
         f"{_span(_metric(picks, 'follow_position_error_mm'), 2, 'mm')} vs FK. The machine verdicts beside the truth "
         f"(load transfer: each mover's z force changes by {_span(magnitudes, 2, 'N')} against the "

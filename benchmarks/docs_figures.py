@@ -78,6 +78,10 @@ def _envs(results: Results) -> str:
     return "\n\n" + "\n".join(lines) + f"\n\n{split} {target} ({stamp(results['envs'])})\n\n"
 
 
+GUARDED_PARTS = 3
+"""The guarded misplacement sweep runs as this many parts (``--part K/N``), side by side: minutes each."""
+GUARDED = tuple(f"docking_misplacement_guarded_{k}of{GUARDED_PARTS}" for k in range(1, GUARDED_PARTS + 1))
+
 SOURCES: dict[str, tuple[str, ...]] = {
     "kinematics": ("benchmarks/bench_kinematics.py", "--json"),
     "envs": ("benchmarks/bench_envs.py", "--json", "--steps", "500"),
@@ -89,35 +93,17 @@ SOURCES: dict[str, tuple[str, ...]] = {
     "docking": ("magbot6d", "experiment", "docking", "--json", "--quiet", "--out", "{tmp}/docking"),
     "docking_ads": ("benchmarks/bench_docking_ads.py", "--json"),
     "docking_misplacement_planned": ("benchmarks/bench_docking_misplacement.py", "--json"),
-    "docking_misplacement_guarded": ("benchmarks/bench_docking_misplacement.py", "--json", "--insertion", "guarded"),
-    "docking_corner_a": (
-        "magbot6d",
-        "experiment",
-        "docking",
-        "--station-error=3,-3,1",
-        "--insertion",
-        "guarded",
-        "--trials",
-        "10",
-        "--json",
-        "--quiet",
-        "--out",
-        "{tmp}/docking",
-    ),
-    "docking_corner_b": (
-        "magbot6d",
-        "experiment",
-        "docking",
-        "--station-error=-3,3,-1",
-        "--insertion",
-        "guarded",
-        "--trials",
-        "10",
-        "--json",
-        "--quiet",
-        "--out",
-        "{tmp}/docking",
-    ),
+    **{
+        f"docking_misplacement_guarded_{k}of{GUARDED_PARTS}": (
+            "benchmarks/bench_docking_misplacement.py",
+            "--json",
+            "--insertion",
+            "guarded",
+            "--part",
+            f"{k}/{GUARDED_PARTS}",
+        )
+        for k in range(1, GUARDED_PARTS + 1)
+    },
     "calibrate_station_a": ("magbot6d", "calibrate", "station", "--station-error=2,-1.5,0.6", "--json"),
     "calibrate_station_b": ("magbot6d", "calibrate", "station", "--station-error=1.5,2,-0.8", "--json"),
     "application": ("magbot6d", "experiment", "application", "--json", "--quiet", "--out", "{tmp}/application"),
@@ -137,21 +123,14 @@ REGIONS: dict[str, tuple[tuple[str, ...], Callable[[Results], str]]] = {
     "ads_encoding": (("ads",), motion.ads_encoding),
     "scaling": (("sim", "scale_envs"), simulation.scaling),
     "simulation_speed": (("sim",), simulation.simulation_speed),
-    "docking_times": (
-        ("docking", "application", "reconfiguration", "docking_corner_a", "calibrate_station_a"),
-        docking.docking_times,
-    ),
+    "docking_times": (("docking", "application", "reconfiguration", "calibrate_station_a"), docking.docking_times),
     "docking_nominal": (("docking",), docking.docking_nominal),
     "docking_sweep": (("docking",), docking.docking_sweep),
     "docking_ads": (("docking_ads",), docking.docking_ads),
     "application": (("application",), docking.application),
     "reconfiguration": (("reconfiguration",), docking.reconfiguration),
-    "docking_misplacement": (
-        ("docking_misplacement_planned", "docking_misplacement_guarded"),
-        docking.misplacement,
-    ),
-    "docking_corners": (("docking_corner_a", "docking_corner_b"), docking.corners),
-    "docking_felt": (("docking_misplacement_guarded",), docking.felt),
+    "docking_misplacement": (("docking_misplacement_planned", *GUARDED), docking.misplacement),
+    "docking_felt": (GUARDED, docking.felt),
     "calibration": (("calibrate_station_a", "calibrate_station_b"), docking.calibration),
 }
 """Region name -> (the sources it is written from, how)."""

@@ -68,11 +68,6 @@ def docking_times(results: Results) -> str:
             results["reconfiguration"],
         ),
         (
-            "`magbot6d experiment docking --station-error DX,DY,DYAW [--insertion guarded]`",
-            "the trials at a station misplaced by a known offset (mm, mm, deg), no sweep",
-            results["docking_corner_a"],
-        ),
-        (
             "`magbot6d calibrate station [--plant FILE --write]`",
             "feel where the station stands; write it into the plant file's `[station]`",
             results["calibrate_station_a"],
@@ -201,8 +196,14 @@ def reconfiguration(results: Results) -> str:
     )
 
 
-def _points(saved: Saved) -> dict[tuple[str, float, float, float], dict[str, Any]]:
-    return {(p["group"], p["dx_mm"], p["dy_mm"], p["dyaw_deg"]): p for p in saved["result"]["points"]}
+def _points(*saved: Saved) -> dict[tuple[str, float, float, float], dict[str, Any]]:
+    """The points of one or more stored runs of the benchmark (its ``--part`` runs together)."""
+    return {(p["group"], p["dx_mm"], p["dy_mm"], p["dyaw_deg"]): p for one in saved for p in one["result"]["points"]}
+
+
+def _guarded(results: Results) -> list[Saved]:
+    """The parts of the guarded sweep, in order."""
+    return [results[name] for name in sorted(results) if name.startswith("docking_misplacement_guarded")]
 
 
 ORDER = {"x": 0, "y": 1, "yaw": 2, "combined": 3}
@@ -210,10 +211,7 @@ ORDER = {"x": 0, "y": 1, "yaw": 2, "combined": 3}
 
 def misplacement(results: Results) -> str:
     """The planned against the guarded insertion at each station offset."""
-    planned, guarded = (
-        _points(results["docking_misplacement_planned"]),
-        _points(results["docking_misplacement_guarded"]),
-    )
+    planned, guarded = _points(results["docking_misplacement_planned"]), _points(*_guarded(results))
     lines = [
         "| group | offset (dx mm, dy mm, dyaw deg) | planned: drop-off pick-up | guarded | planned peak force [N] "
         "| guarded peak (held 30 ms) [N] | guarded executed drop-off / pick-up [s] |",
@@ -275,28 +273,7 @@ def misplacement(results: Results) -> str:
     )
     return (
         "\n\n" + "\n".join(lines) + "\n\n" + bullets + f"\n({stamp(results['docking_misplacement_planned'])}; "
-        f"{stamp(results['docking_misplacement_guarded'])})\n\n"
-    )
-
-
-def corners(results: Results) -> str:
-    """Ten guarded trials each at two corners of the misplacement box."""
-    parts = []
-    for name in ("docking_corner_a", "docking_corner_b"):
-        data = results[name]["result"]
-        err = data["station_error"]
-        runs = data["drop_off"]["runs"] + data["pick_up"]["runs"]
-        agree = sum(1 for r in runs if r.get("agree"))
-        held = [r.get("sustained_contact_force_N") for r in runs]
-        parts.append(
-            f"at ({err['dx_mm']:g} mm, {err['dy_mm']:g} mm, {err['dyaw_deg']:g} deg) {_rate(data['drop_off'])} "
-            f"drop-offs and {_rate(data['pick_up'])} pick-ups, machine verdicts agreeing in {agree}/{len(runs)}, "
-            f"largest force held for 30 ms {max(v for v in held if v is not None):.0f} N, raw peaks "
-            f"{_span([r.get('peak_contact_force_N') for r in runs], 0, 'N')}, {_minutes(results[name])}"
-        )
-    return (
-        "Ten trials each (placement noise on top) at two corners: " + "; ".join(parts) + " ("
-        f"{stamp(results['docking_corner_a'], results['docking_corner_b'])})"
+        f"{stamp(*_guarded(results))})\n\n"
     )
 
 
@@ -315,9 +292,9 @@ def calibration(results: Results) -> str:
 
 def felt(results: Results) -> str:
     """How far the guarded drop-offs' felt station is from the true one, per axis, over the offsets."""
-    saved = results["docking_misplacement_guarded"]
+    parts = _guarded(results)
     errors: dict[str, list[float]] = {"x": [], "y": [], "yaw": []}
-    for p in saved["result"]["points"]:
+    for p in _points(*parts).values():
         true = (NOMINAL[0] + p["dx_mm"], NOMINAL[1] + p["dy_mm"], NOMINAL[2] + p["dyaw_deg"])
         for estimate in p["drop_off"].get("felt_station_mm_deg") or []:
             if estimate is not None:
@@ -325,7 +302,7 @@ def felt(results: Results) -> str:
                     errors[axis].append(abs(value - truth))
     return (
         f"y within {max(errors['y']):.2f} mm, yaw within {max(errors['yaw']):.3f} deg, x within "
-        f"{max(errors['x']):.2f} mm over the {len(errors['x'])} seated drop-offs ({stamp(saved)})"
+        f"{max(errors['x']):.2f} mm over the {len(errors['x'])} drop-offs that felt it ({stamp(*parts)})"
     )
 
 

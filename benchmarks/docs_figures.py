@@ -214,8 +214,9 @@ def rendered(text: str) -> tuple[str, list[str]]:
         return f"<!-- bench:{name} -->{write(results)}<!-- /bench -->"
 
     new = REGION.sub(fill, text)
-    opened, closed = text.count("<!-- bench:"), text.count("<!-- /bench -->")
-    matched = len(REGION.findall(text))
+    prose = re.sub(r"`[^`\n]*`", "", text)  # a marker quoted in inline code is prose about regions, not one
+    opened, closed = prose.count("<!-- bench:"), prose.count("<!-- /bench -->")
+    matched = len(REGION.findall(prose))
     if opened != matched or closed != matched:
         problems.append(
             f"{opened} region openings and {closed} closings, but {matched} well-formed regions: every "

@@ -73,7 +73,7 @@ def docking_times(results: Results) -> str:
             results["calibrate_station_a"],
         ),
     ]
-    lines = ["| command | what | wall time of the run below (its arguments; machine load) |", "|---|---|---|"]
+    lines = ["| command | what | wall time of the run this page shows (its command; machine load) |", "|---|---|---|"]
     for command, what, saved in rows:
         lines.append(f"| {command} | {what} | {_minutes(saved)} (`{saved['meta']['command']}`; {_load(saved)}) |")
     return "\n\n" + "\n".join(lines) + "\n\n"

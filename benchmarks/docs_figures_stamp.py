@@ -16,6 +16,9 @@ def stamp(*saved: Saved) -> str:
     parts = []
     for one in saved:
         meta = one["meta"]
+        if meta.get("provenance"):  # a result this script did not measure: say so instead of a machine stamp
+            parts.append(f"`{meta['command']}`: {meta['provenance']}")
+            continue
         mujoco = meta.get("packages", {}).get("mujoco")
         parts.append(
             f"`{meta['command']}` on {meta['cpus']} CPUs ({meta['processor']}), load average "

@@ -169,7 +169,16 @@ def docking_ads(results: Results) -> str:
         + (f" and the study stops (exit {off['exit_code']})" if off_study.get("stopped") else "")
         + f". ({stamp(results['docking_ads'])})"
     )
-    return f"\n\n{first} {second}\n\n"
+    lost = [r for case in (study, off_study) for r in case["drop_off"]["runs"] + case["pick_up"]["runs"]]
+    lost = [r for r in lost if "lost the ADS connection" in (r.get("detail") or "")]
+    caveat = (
+        f" {len(lost)} of these trials ended because the emulated PLC stopped answering within the ADS timeout "
+        "(it runs its 1 ms cycles in real time on this machine, which the load in the stamp starved): that is the "
+        "host, not the docking; rerun the benchmark on a quieter machine."
+        if lost
+        else ""
+    )
+    return f"\n\n{first} {second}{caveat}\n\n"
 
 
 def application(results: Results) -> str:

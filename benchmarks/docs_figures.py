@@ -78,9 +78,8 @@ def _envs(results: Results) -> str:
     return "\n\n" + "\n".join(lines) + f"\n\n{split} {target} ({stamp(results['envs'])})\n\n"
 
 
-GUARDED_PARTS = 3
-"""The guarded misplacement sweep runs as this many parts (``--part K/N``), side by side: minutes each."""
-GUARDED = tuple(f"docking_misplacement_guarded_{k}of{GUARDED_PARTS}" for k in range(1, GUARDED_PARTS + 1))
+GUARDED = ("docking_misplacement_guarded",)
+"""The guarded misplacement sweep (about an hour of CPU on the loaded development machine: see its stamp)."""
 
 SOURCES: dict[str, tuple[str, ...]] = {
     "kinematics": ("benchmarks/bench_kinematics.py", "--json"),
@@ -93,17 +92,7 @@ SOURCES: dict[str, tuple[str, ...]] = {
     "docking": ("magbot6d", "experiment", "docking", "--json", "--quiet", "--out", "{tmp}/docking"),
     "docking_ads": ("benchmarks/bench_docking_ads.py", "--json"),
     "docking_misplacement_planned": ("benchmarks/bench_docking_misplacement.py", "--json"),
-    **{
-        f"docking_misplacement_guarded_{k}of{GUARDED_PARTS}": (
-            "benchmarks/bench_docking_misplacement.py",
-            "--json",
-            "--insertion",
-            "guarded",
-            "--part",
-            f"{k}/{GUARDED_PARTS}",
-        )
-        for k in range(1, GUARDED_PARTS + 1)
-    },
+    "docking_misplacement_guarded": ("benchmarks/bench_docking_misplacement.py", "--json", "--insertion", "guarded"),
     "calibrate_station_a": ("magbot6d", "calibrate", "station", "--station-error=2,-1.5,0.6", "--json"),
     "calibrate_station_b": ("magbot6d", "calibrate", "station", "--station-error=1.5,2,-0.8", "--json"),
     "application": ("magbot6d", "experiment", "application", "--json", "--quiet", "--out", "{tmp}/application"),

@@ -145,6 +145,15 @@ def _argv(name: str, tmp: str) -> list[str]:
     return [sys.executable, str(ROOT / first), *rest]
 
 
+def _commit() -> str | None:
+    """The code the figures came from: the checkout's commit, ``+changes`` when files differ from it."""
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    if head.returncode != 0:
+        return None
+    dirty = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=ROOT, capture_output=True, text=True)
+    return head.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
+
+
 def _version(package: str) -> str | None:
     try:
         return importlib.metadata.version(package)
@@ -170,6 +179,7 @@ def measure(name: str) -> dict[str, Any]:
         "wall_s": time.perf_counter() - started,
         "date": datetime.now(UTC).strftime("%Y-%m-%d"),
         "packages": {name: _version(name) for name in ("mujoco", "numpy", "pyads")},
+        "commit": _commit(),
     }
     return {"meta": meta, "result": json.loads(done.stdout)}
 

@@ -23,6 +23,7 @@ def stamp(*saved: Saved) -> str:
         parts.append(
             f"`{meta['command']}` on {meta['cpus']} CPUs ({meta['processor']}), load average "
             f"{meta['load_average']:.1f} at the start, {meta['load_average_end']:.1f} at the end, "
-            f"{meta['wall_s']:.0f} s{f', MuJoCo {mujoco}' if mujoco else ''}, {meta['date']}"
+            f"{meta['wall_s']:.0f} s{f', MuJoCo {mujoco}' if mujoco else ''}"
+            f"{f', code {commit}' if (commit := meta.get('commit')) else ''}, {meta['date']}"
         )
     return "; ".join(parts)

@@ -42,8 +42,17 @@ StationErrorOption = Annotated[
     str | None,
     typer.Option(
         "--station-error",
-        help="Simulation: the TRUE station stands DX_MM,DY_MM,DYAW_DEG from where the plant file (or --station) says; "
-        "the plans keep the nominal pose; no sweep.",
+        help="The TRUE station stands DX_MM,DY_MM,DYAW_DEG from where the plans believe it; no sweep. Simulation: "
+        "built that far from where the plant file (or --station) says. Machine (--insertion guarded only): the "
+        "station is where it is mounted, the plans believe it that far off.",
+        show_default=False,
+    ),
+]
+SimStationErrorOption = Annotated[
+    str | None,
+    typer.Option(
+        "--station-error",
+        help="Simulation: the TRUE station stands DX_MM,DY_MM,DYAW_DEG from where the plant file (or --station) says.",
         show_default=False,
     ),
 ]
@@ -201,10 +210,10 @@ def docking(
     where = _station(station, plant_obj, plant)
     error = None if station_error is None else parse_station_error(station_error)
     folder = _folder(out_dir, "docking")
-    if error is not None and backend != "sim":
-        from magbot6d.experiments.docking import STATION_ERROR_ON_A_MACHINE
+    if error is not None and backend != "sim" and insertion != "guarded":
+        from magbot6d.experiments.docking import STATION_ERROR_PLANNED_ON_A_MACHINE
 
-        raise ConfigError(STATION_ERROR_ON_A_MACHINE)
+        raise ConfigError(STATION_ERROR_PLANNED_ON_A_MACHINE)
     if error is not None and sweep_trials:
         raise ConfigError("--station-error runs the trials at one misplacement, without a sweep; drop --sweep-trials")
     if backend != "sim" and sweep_trials:  # refused before a machine is opened (the study refuses it too)
@@ -395,7 +404,7 @@ def calibrate_station_command(
     backend: BackendOption = "sim",
     plc: PlcOption = None,
     ip: IpOption = None,
-    station_error: StationErrorOption = None,
+    station_error: SimStationErrorOption = None,
     seed: SeedOption = 0,
 ) -> None:
     """Feel where the docking station stands (light contact, the movers' own forces) and, with --write, put it into
@@ -412,9 +421,10 @@ def calibrate_station_command(
     believed = _station(station, plant_obj, plant)
     error = None if station_error is None else parse_station_error(station_error)
     if error is not None and backend != "sim":
-        from magbot6d.experiments.docking import STATION_ERROR_ON_A_MACHINE
-
-        raise ConfigError(STATION_ERROR_ON_A_MACHINE)
+        raise ConfigError(
+            "--station-error misplaces the simulated station; a machine's station stands where it is mounted, which "
+            "is what calibrate station measures: drop --station-error"
+        )
     true = None if error is None else believed.offset(*error)
     with _where(backend, plant, plant_obj, plc, ip) as machine:
         result = calibrate_station(

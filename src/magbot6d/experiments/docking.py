@@ -78,6 +78,8 @@ from magbot6d.experiments.docking_verdicts import (
 )
 from magbot6d.experiments.parallel import Execution
 from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.motion.guarded_docking import INSERTION, MACHINE_INSERTION
+from magbot6d.motion.insertion import InsertionParameters
 
 __all__ = [
     "CONTACT_PHASES",
@@ -134,6 +136,8 @@ class DockingCell(Protocol):
 
     fresh: bool
     """True: every trial gets a new plant with the station where the trial says (and may be misplaced)."""
+    insertion_parameters: InsertionParameters
+    """The guarded insertion's parameters for this cell's host and plant (its decision latency)."""
 
     def open(self, true: Station, start: np.ndarray, seed: int, *, workpiece: bool = False) -> Backend:
         """The backend of a trial: station truly at ``true``, the platform at ``start`` (or brought there)."""
@@ -151,6 +155,8 @@ class SimulatedCell:
 
     plant: Plant = LAB_PLANT
     fresh: bool = True
+    insertion_parameters: InsertionParameters = INSERTION
+    """A simulation executes what is queued when it is read: 2 ms decisions, 2 ms queued."""
 
     def open(self, true: Station, start: np.ndarray, seed: int, *, workpiece: bool = False) -> Backend:
         from magbot6d.backends.sim_scenes import docking_backend
@@ -168,6 +174,9 @@ class MachineCell:
     backend: Backend
     plant: Plant = LAB_PLANT
     fresh: bool = False
+    insertion_parameters: InsertionParameters = MACHINE_INSERTION
+    """A machine over a network: the PLC executes one setpoint per cycle while the host decides, so more is kept
+    queued and the contact speeds are slower (:meth:`~magbot6d.motion.insertion.InsertionParameters.for_host`)."""
 
     def open(self, true: Station, start: np.ndarray, seed: int, *, workpiece: bool = False) -> Backend:
         del true, seed, workpiece
@@ -223,6 +232,7 @@ def cycle(
             ask=ask,
             records=records,
             insertion="planned" if informed_drop_off else insertion,
+            parameters=cell.insertion_parameters,
         )
         if informed_drop_off and drop.offset is not None:
             drop.offset = _offset(true, believed)
@@ -239,6 +249,7 @@ def cycle(
             ask=ask,
             records=records,
             insertion=insertion,
+            parameters=cell.insertion_parameters,
         )
         return drop, pick
     finally:
@@ -266,9 +277,9 @@ SWEEP_OFFSETS: dict[str, tuple[float, ...]] = {
 }
 """Station misplacements of the sweep (m, m, rad)."""
 
-STATION_ERROR_ON_A_MACHINE = (
-    "--station-error misplaces the simulated station; on a machine the station stands where it is mounted: drop "
-    "--station-error there (give where it is with --station, or calibrate it: magbot6d calibrate station)"
+STATION_ERROR_PLANNED_ON_A_MACHINE = (
+    "--station-error on a machine plans for a station that far from where it is mounted, which position-controlled "
+    "manoeuvres would ram: add --insertion guarded (docking by feel), or drop --station-error"
 )
 
 
@@ -313,6 +324,8 @@ class DockingResult:
     """The true station's offset from ``station`` in every trial (m, m, rad; ``--station-error``), or None."""
     insertion: str = "planned"
     """How the trials inserted: ``planned`` or ``guarded``."""
+    believed: Station | None = None
+    """Where the plans believed the station (None: ``station``; a machine run with a station error)."""
 
     def to_json(self) -> dict[str, Any]:
         from magbot6d.experiments.docking_report import sweep_summary
@@ -323,6 +336,7 @@ class DockingResult:
             "experiment": "docking",
             "plant": self.plant,
             "station": station_mm_deg(self.station),
+            "station_believed": station_mm_deg(self.station if self.believed is None else self.believed),
             "seed": self.seed,
             "placement_noise": None if noise is None else {"xy_mm": noise[0] * 1e3, "yaw_deg": math.degrees(noise[1])},
             "backend": self.backend,
@@ -428,14 +442,17 @@ def run_docking(
     Fresh trials without an operator run on ``execution``'s workers (default: local processes, one per core;
     :mod:`magbot6d.experiments.docking_sweep`), with the same results on any number of them.
 
-    ``station_error`` (dx, dy in m, world; dyaw in rad; a fresh cell only): every trial's *true* station stands that
-    far from ``station`` (placement noise on top), while the plans keep believing ``station``; no sweep runs.
+    ``station_error`` (dx, dy in m, world; dyaw in rad): every trial's *true* station stands that far from where the
+    plans believe it; no sweep runs. On a fresh cell the plans believe ``station`` and the simulated station is
+    built that far off (placement noise on top); on a machine the station stands where it is mounted (``station``)
+    and the plans believe it ``-station_error`` from there (guarded insertion only: the planned manoeuvres would ram
+    it), which tries docking by feel against a known misplacement without moving the station.
     ``insertion``: ``planned`` (position-controlled) or ``guarded`` (by feel, the movers' controller forces).
     """
     if trials < 1:
         raise ConfigError(f"trials must be at least 1, got {trials}")
-    if station_error is not None and not cell_is_fresh(cell):
-        raise ConfigError(STATION_ERROR_ON_A_MACHINE)
+    if station_error is not None and not cell_is_fresh(cell) and insertion != "guarded":
+        raise ConfigError(STATION_ERROR_PLANNED_ON_A_MACHINE)
     if station_error is not None and sweep:
         raise ConfigError("--station-error runs the trials at one misplacement, without a sweep; drop --sweep-trials")
     error = (0.0, 0.0, 0.0) if station_error is None else tuple(float(v) for v in station_error)
@@ -453,6 +470,9 @@ def run_docking(
     records: list[tuple[str, Record]] = []
     stopped: str | None = None
     source = VERDICT_NONE
+    mounted = station
+    if not cell.fresh and station_error is not None:  # the station stands where it is; the plans believe it off
+        station = mounted.offset(-error[0], -error[1], -error[2])
     begin = None if cell.fresh else start_pose(station)
     if not cell.fresh:
         assert isinstance(cell, MachineCell) and begin is not None
@@ -494,7 +514,7 @@ def run_docking(
                 error[2] + noise[2] * placement_noise[1],
             )
         else:
-            true = station
+            true = mounted
         first = records if k == 0 else None
         drop, pick = cycle(
             station,
@@ -571,7 +591,7 @@ def run_docking(
         source = next((s for s in sources if s in (VERDICT_LOAD, VERDICT_OPERATOR)), VERDICT_NONE)
     return DockingResult(
         plant=plant.name,
-        station=station,
+        station=mounted,
         seed=seed,
         drops=drops,
         picks=picks,
@@ -589,4 +609,5 @@ def run_docking(
         expected_share=weight_share(plant),
         station_error=None if station_error is None else (error[0], error[1], error[2]),
         insertion=insertion,
+        believed=station,
     )

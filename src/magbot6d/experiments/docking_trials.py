@@ -40,7 +40,7 @@ from magbot6d.experiments.docking_verdicts import (
 )
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.docking import MoverPlan, Phase, dwell
-from magbot6d.motion.insertion import GuardedInsertion
+from magbot6d.motion.insertion import GuardedInsertion, InsertionParameters
 
 INSERTIONS = ("planned", "guarded")
 """How a trial inserts: ``planned`` (position-controlled, the plans as made) or ``guarded`` (by feel,
@@ -151,7 +151,8 @@ def run_manoeuvre(
     The docking truth (where offered) is cleared first, so :meth:`DockingTruth.docking_trace` afterwards covers
     this plan's rows. ``records`` receives (``label`` or the plan's name, record). A plan the guard refuses raises
     GuardViolation before anything moves. ``policy``: a force-guarded insertion deciding the contact phase online
-    (one decision per chunk, with only one chunk queued ahead, so it acts on what the movers felt one chunk ago).
+    (a decision per chunk, with its parameters' lookahead queued while it decides, so it acts on what the movers
+    felt that long ago; the rows before its phase stream with :data:`LOOKAHEAD` queued).
     """
     from magbot6d.motion.docking import as_plan
     from magbot6d.motion.run import run_plan
@@ -167,7 +168,8 @@ def run_manoeuvre(
                 as_plan(plan, plant),
                 backend,
                 plant,
-                lookahead=chunk,
+                lookahead=LOOKAHEAD,
+                decision_lookahead=policy.lookahead_rows,
                 policy=policy,
                 chunk=chunk,
                 history=policy.history_rows,
@@ -264,15 +266,26 @@ def _run_and_judge(
     ask: Ask | None,
     truth_known: bool,
     policy: GuardedInsertion | None = None,
+    planned_s: float | None = None,
 ) -> tuple[Record | None, str | None, Verdict, list[tuple[str, Record]]]:
     """Run one manoeuvre (``kind``: drop_off or pick_up) and give the machine's verdict on it; the operator is asked
     only where the backend has no truth. Returns (record, why it stopped, verdict, the records that ran).
 
     With a guarded insertion (``policy``) that did not seat, the verdict is its outcome (the station out of reach,
-    or the force limit: never a success); a seated one adds what it felt to the verdict's metrics."""
+    or the force limit: never a success); a seated one adds what it felt to the verdict's metrics. ``planned_s``:
+    the duration of the same manoeuvre planned position-controlled (same start, same believed station), against
+    which a guarded one's time is measured (``insertion_added_s``)."""
     ran: list[tuple[str, Record]] = []
     record, stopped = run_manoeuvre(plan, backend, plant, ran, kind.replace("_", "-"), policy)
     machine = machine_verdict(kind, record, stopped, plant=plant, criteria=criteria, ask=None if truth_known else ask)
+    took = None if record is None else len(record) * plan.period
+    planned = plan.duration if planned_s is None else planned_s
+    timing = {
+        "manoeuvre_s": took,
+        "planned_manoeuvre_s": planned,
+        "insertion_added_s": None if took is None or policy is None else took - planned,
+    }
+    machine = Verdict(machine.success, machine.failure, machine.detail, machine.source, {**machine.metrics, **timing})
     if policy is not None:
         outcome = policy.outcome
         felt = None if outcome is None or outcome.station is None else outcome.station
@@ -304,12 +317,14 @@ def plan_manoeuvre(
     start: Sequence[float] | np.ndarray | None = None,
     end_pose: Sequence[float] | np.ndarray | None = None,
     probe: bool = False,
+    parameters: InsertionParameters | None = None,
 ) -> tuple[MoverPlan, GuardedInsertion | None]:
     """The drop-off (from platform pose ``start``) or pick-up (from where the movers are, to ``end_pose``) with its
-    settle dwells, planned (no policy) or with a guarded insertion (its policy)."""
+    settle dwells, planned (no policy) or with a guarded insertion (its policy, with ``parameters``: default
+    :data:`~magbot6d.motion.guarded_docking.INSERTION`, a simulation's)."""
     from magbot6d.experiments.docking_verdicts import SETTLE_S
     from magbot6d.motion.docking import drop_off, pick_up
-    from magbot6d.motion.guarded_docking import guarded_drop_off, guarded_pick_up
+    from magbot6d.motion.guarded_docking import INSERTION, guarded_drop_off, guarded_pick_up
 
     if insertion not in INSERTIONS:
         raise ConfigError(f"insertion {insertion!r} is not one of {', '.join(INSERTIONS)}")
@@ -320,13 +335,16 @@ def plan_manoeuvre(
             return with_settle(drop_off(start, believed, plant, period=period)), None
         return with_settle(pick_up(movers_now(backend), believed, plant, end_pose=end_pose, period=period)), None
     settle = round(SETTLE_S / period)
+    chosen = INSERTION if parameters is None else parameters
     policy: GuardedInsertion
     if kind == "drop_off":
         assert start is not None
-        plan, policy = guarded_drop_off(start, believed, plant, period=period, settle_rows=settle, probe=probe)
+        plan, policy = guarded_drop_off(
+            start, believed, plant, period=period, settle_rows=settle, probe=probe, insertion=chosen
+        )
     else:
         plan, policy = guarded_pick_up(
-            movers_now(backend), believed, plant, end_pose=end_pose, period=period, settle_rows=settle
+            movers_now(backend), believed, plant, end_pose=end_pose, period=period, settle_rows=settle, insertion=chosen
         )
     policy.settle_after = SETTLE_S
     return with_settle(plan), policy
@@ -344,18 +362,25 @@ def drop_off_trial(
     records: list[tuple[str, Record]] | None = None,
     insertion: str = "planned",
     probe: bool = False,
+    parameters: InsertionParameters | None = None,
 ) -> Trial:
     """Drop the MagBot off (planned for ``believed``); the machine verdict, and the truth against ``true`` (the
     station's true pose; default ``believed``) where the backend has it. ``records`` receives every record.
-    ``insertion``: one of :data:`INSERTIONS`; ``probe`` (guarded only): feel across too (station calibration)."""
+    ``insertion``: one of :data:`INSERTIONS`; ``probe`` (guarded only): feel across too (station calibration);
+    ``parameters``: the guarded insertion's (default a simulation's; a machine's cell gives its own)."""
     from magbot6d.motion.docking import movers_only
     from magbot6d.motion.timing import MotionLimits
 
     truth_known = has_truth(backend)
     true = believed if true is None else true
     offset = _offset(true, believed) if truth_known else None
-    plan, policy = plan_manoeuvre("drop_off", backend, believed, plant, insertion, start=start, probe=probe)
-    record, stopped, machine, ran = _run_and_judge("drop_off", plan, backend, plant, criteria, ask, truth_known, policy)
+    plan, policy = plan_manoeuvre(
+        "drop_off", backend, believed, plant, insertion, start=start, probe=probe, parameters=parameters
+    )
+    planned_s = plan_manoeuvre("drop_off", backend, believed, plant, "planned", start=start)[0].duration
+    record, stopped, machine, ran = _run_and_judge(
+        "drop_off", plan, backend, plant, criteria, ask, truth_known, policy, planned_s
+    )
     if not truth_known:
         return _trial("drop_off", plan, machine, None, offset, {}, ran, records)
     assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)
@@ -440,6 +465,7 @@ def pick_up_trial(
     ask: Ask | None = None,
     records: list[tuple[str, Record]] | None = None,
     insertion: str = "planned",
+    parameters: InsertionParameters | None = None,
 ) -> Trial:
     """Pick the docked MagBot up (planned for ``believed``, from where the movers are, ending at ``end_pose``); the
     machine verdict, and where the backend has the truth a test move that the platform must follow."""
@@ -450,8 +476,13 @@ def pick_up_trial(
     truth_known = has_truth(backend)
     true = believed if true is None else true
     offset = _offset(true, believed) if truth_known else None
-    plan, policy = plan_manoeuvre("pick_up", backend, believed, plant, insertion, end_pose=end_pose)
-    record, stopped, machine, ran = _run_and_judge("pick_up", plan, backend, plant, criteria, ask, truth_known, policy)
+    plan, policy = plan_manoeuvre(
+        "pick_up", backend, believed, plant, insertion, end_pose=end_pose, parameters=parameters
+    )
+    planned_s = plan_manoeuvre("pick_up", backend, believed, plant, "planned", end_pose=end_pose)[0].duration
+    record, stopped, machine, ran = _run_and_judge(
+        "pick_up", plan, backend, plant, criteria, ask, truth_known, policy, planned_s
+    )
     if not truth_known:
         return _trial("pick_up", plan, machine, None, offset, {}, ran, records)
     assert isinstance(backend, DockingTruth) and isinstance(backend, PlatformTruth)

@@ -84,11 +84,16 @@ def calibrate_station(
     begin = start_pose(believed)
     backend = cell.open(believed if true is None else true, begin, seed)
     try:
-        drop = drop_off_trial(backend, believed, begin, true=true, plant=plant, insertion="guarded", probe=True)
+        parameters = cell.insertion_parameters
+        drop = drop_off_trial(
+            backend, believed, begin, true=true, plant=plant, insertion="guarded", probe=True, parameters=parameters
+        )
         felt = drop.felt_station
         pick = None
         if felt is not None and drop.success is not False:
-            pick = pick_up_trial(backend, felt, true=true, end_pose=begin, plant=plant, insertion="guarded")
+            pick = pick_up_trial(
+                backend, felt, true=true, end_pose=begin, plant=plant, insertion="guarded", parameters=parameters
+            )
         known = has_truth(backend)
     finally:
         cell.done(backend)

@@ -29,7 +29,9 @@ from magbot6d.motion.timing import MotionLimits
 class PlanPolicy(Protocol):
     """Decides, between chunks of a running plan, whether the rest of it should change.
 
-    A policy object with a ``done`` attribute that turns true is asked no more (its decisions are made).
+    A policy object with a ``done`` attribute that turns true is asked no more (its decisions are made); one with a
+    ``decisions_from`` attribute (a plan row) changes nothing before that row, so the loop streams the rows before
+    it with more queued (``lookahead_before``).
     """
 
     def __call__(self, recent: Record, first: int, plan: Plan, sent: int) -> Plan | None:
@@ -87,10 +89,13 @@ def stream_with_policy(
     lookahead: int = 100,
     progress: Callable[[int, int], None] | None = None,
     stall_timeout: float = 5.0,
+    lookahead_before: int | None = None,
 ) -> tuple[Plan, list[BackendState]]:
     """Stream ``plan`` into ``backend``, asking ``policy`` every ``chunk`` executed cycles (module docstring).
 
     ``history``: executed rows the policy sees each time (the record of all would cost time growing with the run).
+    ``lookahead_before``: setpoints kept queued before the policy's ``decisions_from`` row (default ``lookahead``;
+    a machine over a network needs more queued than its decisions allow, where nothing is decided).
     Returns the plan as it finally ran (the replacements spliced in) and the state of every executed cycle. On any
     error or Ctrl-C the backend is stopped before the exception propagates.
 
@@ -109,11 +114,14 @@ def stream_with_policy(
     sent = 0
     decide_at = chunk
     last_progress = _time.monotonic()
+    decisions_from = int(getattr(policy, "decisions_from", 0))
+    early = lookahead if lookahead_before is None else max(lookahead, lookahead_before)
     try:
         while len(states) < len(plan):
-            room = lookahead - backend.pending()
+            before = sent < decisions_from
+            room = (early if before else lookahead) - backend.pending()
             if room > 0 and sent < len(plan):
-                count = min(room, len(plan) - sent)
+                count = min(room, len(plan) - sent, decisions_from - sent if before else len(plan))
                 backend.write_setpoints(block.slice(sent - base, sent - base + count))
                 sent += count
             new = backend.read_states()

@@ -50,17 +50,22 @@ LEAD_IN_START = 0.060
 saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement and a margin)."""
 LEAD_IN_END = 0.043
 """Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
-DROP_SEARCH_FROM = LEAD_IN_START + 0.006
-"""Drop-off: the guarded phase starts this far before the believed stop, m (before any contact)."""
+DROP_SEARCH_FROM = LEAD_IN_START + 0.010
+"""Drop-off: the approach runs at travel speed to this far before the believed stop, where the guarded phase
+starts, m (10 mm before any contact the targets' misplacements allow)."""
 DOCKING = DockingParameters()
 """The manoeuvres' default distances and speeds."""
 INSERTION = InsertionParameters()
-"""The guarded insertion's default speeds, forces and gains."""
+"""The guarded insertion's default speeds, forces and gains (a simulation's: 2 ms decisions, 2 ms queued)."""
+MACHINE_INSERTION = INSERTION.for_host(chunk=0.01, lookahead=0.03)
+"""The same for a machine over ADS (the PLC emulator too): a decision every 10 ms with 30 ms of setpoints queued
+(the host's decision, the write and the PLC's cycle must all fit in that), so slower in contact."""
 PROBE_AT = 0.012
 """Station calibration: the probe across happens this far before the believed stop, m (the saddles well over the
 prongs for 3 mm of misplacement, the counter pins not yet near)."""
-PICK_LEAD_IN = 0.012
-"""Pick-up: the groove mouths are met within this much of the start of the inward slide, m (slide margin)."""
+PICK_LEAD_IN_MARGIN = 0.004
+"""Pick-up: the groove mouths may be met this much before or after where the believed station has them, m (the
+targets' 3 mm and a margin; a pick-up after a drop-off by feel is planned for the station as felt)."""
 
 
 def _mover_plan(name: str, phases: list[Phase], period: float, settle: float = 0.0) -> MoverPlan:
@@ -240,8 +245,8 @@ class GuardedPickUp(GuardedInsertion):
         self._stopped = np.zeros(2, dtype=bool)
 
     def _lead_in_zones(self) -> tuple[tuple[float, float, float], ...]:
-        far = self.geometry.engagement_length + self.docking.slide_margin + 0.001
-        return ((far - PICK_LEAD_IN - 0.004, far, self.p.mouth_speed),)
+        mouth = self.geometry.engagement_length + 0.001  # where the rail's end meets the groove's mouth
+        return ((mouth - PICK_LEAD_IN_MARGIN, mouth + PICK_LEAD_IN_MARGIN, self.p.mouth_speed),)
 
     def _lower(self, piece: tuple[np.ndarray, np.ndarray, np.ndarray], name: str) -> Plan:
         phase = Phase(name, movers_chunk(piece), False)
@@ -357,9 +362,8 @@ def guarded_drop_off(
     search = np.array(believed.hold_pose)
     search[:2] += rot(believed.yaw) @ np.array([0.0, -DROP_SEARCH_FROM])
     plan = MoverPlan("drop_off", period=period)
-    if not np.allclose(np.asarray(start_pose, dtype=float), pre, atol=1e-9):
-        plan.add(platform_phase("approach", start_pose, pre, plant, travel, period))
-    plan.add(platform_phase("insert", pre, search, plant, fine, period))
+    del fine, pre  # straight to the guarded phase's start: no stop at the pre-dock pose, no slow insertion to it
+    plan.add(platform_phase("approach", start_pose, search, plant, travel, period))
     policy = GuardedDropOff(believed, plant, insertion, p, period, settle_rows + len(plan), search, geometry)
     policy.probe = probe
     hold = policy._piece
@@ -398,4 +402,11 @@ def guarded_pick_up(
     return plan, policy
 
 
-__all__ = ["GuardedDropOff", "GuardedPickUp", "guarded_drop_off", "guarded_pick_up"]
+__all__ = [
+    "INSERTION",
+    "MACHINE_INSERTION",
+    "GuardedDropOff",
+    "GuardedPickUp",
+    "guarded_drop_off",
+    "guarded_pick_up",
+]

@@ -58,20 +58,36 @@ concentrations at the roots, print defects and impacts."""
 
 @dataclass(frozen=True, slots=True)
 class InsertionParameters:
-    """Speeds, forces and gains of the force-guarded insertion (m, s, N, rad)."""
+    """Speeds, forces and gains of the force-guarded insertion (m, s, N, rad).
 
-    chunk: float = 0.01
-    """Seconds between two decisions (and the decision latency on a simulation)."""
+    The defaults are for a host that decides every 2 ms with 2 ms of setpoints queued (the simulation, which
+    executes what is queued when it is read). What limits the speeds in contact is how long the movers keep going
+    into a stop or a lead-in before a decision has turned them: the decision latency (:attr:`latency`) plus the
+    jerk-limited tracker's reversal (about 20 ms at these speeds), which the movers' position servos turn into force.
+    The speeds and gains hold up to :attr:`rated_latency`; :meth:`for_host` gives the same insertion for a slower
+    host (a PLC over a network): contact speeds slower and admittances stiffer by the latencies' ratio, so that what
+    runs in before a decision acts, and the admittance loop's gain, stay what they are at the rated latency.
+    """
+
+    chunk: float = 0.002
+    """Seconds between two decisions."""
+    lookahead: float = 0.002
+    """Setpoints kept queued ahead of the plant while the insertion decides, s (what a decision comes after)."""
     baseline: float = 0.06
     """Hold at the start of the guarded phase over which the forces at rest are taken as the zero, s."""
-    travel_speed: float = 0.15
-    """Insertion speed away from the lead-ins and the stop, m/s (the planned insertion's)."""
+    travel_speed: float = 0.2
+    """Insertion speed away from the lead-ins and the stop, m/s (where no contact can be met yet, or the rails run
+    in their grooves)."""
     tip_speed: float = 0.03
-    """Drop-off: insertion speed where the prong tips' chamfers may meet the saddles, m/s."""
-    mouth_speed: float = 0.02
-    """Pick-up: rail speed where the grooves' mouths may be met, m/s (the mouth's 30 deg flare pushes harder)."""
-    search_speed: float = 0.01
-    """Insertion speed near the believed stop, m/s."""
+    """Drop-off: insertion speed where the prong tips' chamfers may meet the saddles, m/s: a saddle cheek that meets
+    a chamfer must take up the lateral speed at once (45 deg: as fast as the insertion), and what the chamfer pushes
+    the platform across before the tracker has the lateral speed (its jerk limit: about 20 ms) the servos resist."""
+    mouth_speed: float = 0.04
+    """Pick-up: rail speed where the grooves' mouths may be met, m/s."""
+    search_speed: float = 0.015
+    """Insertion speed near the believed stop, m/s (what runs into a stop before the jerk-limited tracker has reversed,
+    about 20 ms, is what the servo turns into force: 20 mm/s already gives 15-20 N on a mover that turns the
+    MagBot about the other fork's stop)."""
     search_before: float = 0.0065
     """The search (slow, pressing) begins this far before the believed stop, m: the targets' 3 mm, plus 1 deg of
     yaw over half the mover distance (2.75 mm: one fork's stop is that much closer), plus a margin."""
@@ -82,35 +98,70 @@ class InsertionParameters:
     ``press_damping``)."""
     contact_force: float = 2.5
     """A mover's force along the insertion beyond this, in the search, is its stop, N."""
-    press_damping: float = 1500.0
+    press_damping: float = 1000.0
     """Along the insertion, on a stop: N s/m."""
     press_tolerance: float = 1.5
     """Seated: each mover's force along the insertion within this of ``press_force``, N."""
     deadband: float = 0.8
     """Lateral forces and torque / lever below this are noise (no lateral give), N."""
-    lateral_damping: float = 250.0
+    lateral_damping: float = 150.0
     """Across the insertion: speed = force / this, N s/m."""
-    yaw_damping: float = 12.0
+    yaw_damping: float = 8.0
     """Yaw: rate = torque / this, N m s/rad."""
     slow_force: float = 8.0
     """Lateral force at which the insertion has slowed to a stop, N (it waits for the lateral give)."""
     aligned_force: float = 2.5
     """Largest lateral force (and torque / lever) of a seated insertion, N."""
-    seated_chunks: int = 4
-    """Chunks in a row pressing on the stop(s), aligned, before the insertion counts as seated."""
+    seated_time: float = 0.02
+    """How long in a row the insertion presses on the stop(s), aligned, before it counts as seated, s."""
     force_limit: float = CONTACT_FORCE_LIMIT * 0.6
     """Largest contact force a mover may feel, N: beyond it the insertion stops and backs out (below the parts'
     limit: what the station loads is the movers' force plus the MagBot's inertia)."""
     max_lateral_speed: float = 0.04
-    max_yaw_rate: float = math.radians(6.0)
-    acceleration: float = 2.0
-    """The velocity tracker's acceleration limit, m/s^2 (and rad/s^2 x 10)."""
+    max_yaw_rate: float = math.radians(10.0)
+    acceleration: float = 2.5
+    """The velocity tracker's acceleration limit, m/s^2 (and rad/s^2 x 10): the controllers feel what they accelerate
+    beyond their own feed-forward (about 2 kg per mover with the MagBot on, 5 N at this), which is not contact."""
     jerk: float = 120.0
-    """The velocity tracker's jerk limit, m/s^3 (the movers' is 200)."""
+    """The velocity tracker's jerk limit per axis, m/s^3 (the movers' is 200 on the x-y resultant, and the platform's
+    yaw adds to each mover's)."""
     hold: float = 0.02
     """Hold at the end of every piece (what the movers do if no decision follows), s."""
     timeout: float = 4.0
     """Longest guarded phase, s: no seat by then (the lateral give never settled) stops it and backs out."""
+    rated_latency: float = 0.015
+    """The longest decision latency these speeds and gains are made for, s (they were first tuned with 10 ms
+    decisions and 10 ms queued on the simulation, and hold there)."""
+
+    @property
+    def latency(self) -> float:
+        """What a contact runs in before a decision acts on it, s: the queued setpoints plus half a chunk (the
+        forces a decision sees are a chunk's mean)."""
+        return self.lookahead + 0.5 * self.chunk
+
+    def for_host(self, chunk: float, lookahead: float) -> InsertionParameters:
+        """The same insertion for a host that decides every ``chunk`` s with ``lookahead`` s queued (class
+        docstring): beyond :attr:`rated_latency`, contact speeds and admittances scaled by the latencies' ratio, the
+        timeout in proportion; the rated latency stays the same (the result is made for its own latency)."""
+        if not (chunk > 0.0 and lookahead > 0.0 and math.isfinite(chunk + lookahead)):
+            raise ValueError(f"chunk and lookahead must be positive seconds, got {chunk!r} and {lookahead!r}")
+        from dataclasses import replace
+
+        slower = replace(self, chunk=chunk, lookahead=lookahead, rated_latency=max(self.rated_latency, 0.0))
+        k = min(1.0, self.rated_latency / slower.latency)
+        return replace(
+            slower,
+            tip_speed=self.tip_speed * k,
+            mouth_speed=self.mouth_speed * k,
+            search_speed=self.search_speed * k,
+            press_damping=self.press_damping / k,
+            lateral_damping=self.lateral_damping / k,
+            yaw_damping=self.yaw_damping / k,
+            max_lateral_speed=self.max_lateral_speed * k,
+            max_yaw_rate=self.max_yaw_rate * k,
+            seated_time=max(self.seated_time, 4.0 * chunk),
+            timeout=self.timeout / k,
+        )
 
 
 class VelocityTracker:
@@ -210,6 +261,8 @@ class GuardedInsertion:
         self.believed, self.plant, self.p, self.period, self.geometry = believed, plant, parameters, period, geometry
         self.start_row = start_row
         self.chunk_rows = max(1, round(parameters.chunk / period))
+        self.lookahead_rows = max(1, round(parameters.lookahead / period))
+        self.seated_chunks = max(1, math.ceil(parameters.seated_time / (self.chunk_rows * period) - 1e-9))
         self.baseline_rows = max(self.chunk_rows, round(parameters.baseline / period))
         acc = np.full(dofs, parameters.acceleration)
         jerk = np.full(dofs, parameters.jerk)
@@ -235,6 +288,11 @@ class GuardedInsertion:
         return self.outcome is not None
 
     @property
+    def decisions_from(self) -> int:
+        """The first plan row a decision may change (the guarded phase's start): before it the loop may queue more."""
+        return self.start_row
+
+    @property
     def history_rows(self) -> int:
         """Executed rows the loop must show this policy each time (the baseline hold and a chunk's margin)."""
         return self.baseline_rows + 3 * self.chunk_rows
@@ -251,7 +309,8 @@ class GuardedInsertion:
 
     def _next_piece(self, sent: int, target: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         state = self._state_at(sent - 1)
-        go = self._tracker.run(state, target, self.chunk_rows)
+        # moving for a chunk past what is queued: while decisions come, the plant never reaches the stop at its end
+        go = self._tracker.run(state, target, self.chunk_rows + self.lookahead_rows)
         tail = self._tracker.stop((go[0][-1], go[1][-1], go[2][-1]), max(1, round(self.p.hold / self.period)))
         piece = tuple(np.concatenate([go[i], tail[i]]) for i in range(3))
         self._piece, self._piece_base = piece, sent  # type: ignore[assignment]
@@ -327,7 +386,7 @@ class GuardedInsertion:
         """The insertion speed ``togo`` before the believed stop: slow in the lead-in zones and the search, braking
         towards them in time (at a fraction of the tracker's acceleration), and slowed further by lateral force."""
         p = self.p
-        brake = 0.4 * p.acceleration
+        brake = 0.8 * p.acceleration
         speed = p.travel_speed
         for near, far, slow in self._lead_in_zones():
             if near <= togo <= far:
@@ -364,7 +423,7 @@ class GuardedInsertion:
 
     def _count_seated(self, pressing: bool, aligned: bool) -> bool:
         self._seated = self._seated + 1 if pressing and aligned else 0
-        return self._seated >= self.p.seated_chunks
+        return self._seated >= self.seated_chunks
 
 
 def station_from_pose(pose: FloatArray, z_hold: float) -> Station:

@@ -372,6 +372,7 @@ def run_plan(
     policy: PlanPolicy | None = None,
     chunk: int = 10,
     history: int = 200,
+    decision_lookahead: int | None = None,
 ) -> Record:
     """The one execution loop: check ``plan`` (every row, and its start against the backend's state), stream it
     into ``backend`` and record every executed cycle.
@@ -395,6 +396,8 @@ def run_plan(
             record's plan is then the plan as it ran.
         chunk: cycles between two calls of ``policy``.
         history: executed cycles the policy is shown each time.
+        decision_lookahead: setpoints kept queued from the policy's ``decisions_from`` row on (default
+            ``lookahead``): the rows before it, which no decision changes, stream with ``lookahead`` queued.
 
     Raises:
         GuardViolation: before anything moves, for the first offending row (of the plan, or of a replacement:
@@ -432,7 +435,8 @@ def run_plan(
         chunk=chunk,
         history=history,
         limits=limits,
-        lookahead=lookahead,
+        lookahead=lookahead if decision_lookahead is None else decision_lookahead,
+        lookahead_before=lookahead,
         progress=progress,
         stall_timeout=stall_timeout,
     )

@@ -107,9 +107,7 @@ def table(result: dict[str, Any]) -> str:
         if guarded:
             for part in (d, p):
                 added = [v for v in part["insertion_added_s"] if v is not None]
-                cells.append(
-                    "-" if not added else f"{statistics.median(added):+.2f} (max {max(added):+.2f})"
-                )
+                cells.append("-" if not added else f"{statistics.median(added):+.2f} (max {max(added):+.2f})")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

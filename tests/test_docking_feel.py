@@ -55,8 +55,9 @@ class WallBackend(KinematicBackend):
         return out
 
 
-FAST = InsertionParameters(chunk=0.02)
-"""Decisions every 20 ms (half the default's, for test time); the logic is the same."""
+FAST = InsertionParameters(chunk=0.02, lookahead=0.02)
+"""Decisions every 20 ms with 20 ms queued (a tenth as many as the default's, for test time); the logic is the
+same."""
 
 
 def _drop(wall_offset: float, parameters: InsertionParameters = FAST):  # type: ignore[no-untyped-def]
@@ -69,7 +70,7 @@ def _drop(wall_offset: float, parameters: InsertionParameters = FAST):  # type: 
         as_plan(plan, LAB_PLANT),
         backend,
         LAB_PLANT,
-        lookahead=chunk,
+        lookahead=policy.lookahead_rows,
         policy=policy,
         chunk=chunk,
         history=policy.history_rows,
@@ -147,6 +148,58 @@ def test_guarded_drop_off_seats_on_a_stop_2_mm_beyond_the_believed_one_without_e
     )
 
 
+def test_a_slower_host_gets_slower_contact_speeds_and_stiffer_admittances() -> None:
+    base = InsertionParameters()
+    assert base.latency <= base.rated_latency  # the defaults hold as they are
+    within = base.for_host(chunk=0.005, lookahead=0.005)
+    assert (within.search_speed, within.lateral_damping, within.timeout) == (
+        base.search_speed,
+        base.lateral_damping,
+        base.timeout,
+    )
+    slow = base.for_host(chunk=0.01, lookahead=0.03)
+    assert slow.latency == pytest.approx(0.035)
+    # what runs into a contact before a decision acts, and the admittance loop's gain, are the rated latency's
+    for speed in ("tip_speed", "mouth_speed", "search_speed", "max_lateral_speed"):
+        assert getattr(slow, speed) * slow.latency == pytest.approx(getattr(base, speed) * base.rated_latency)
+    for damping in ("lateral_damping", "press_damping", "yaw_damping"):
+        assert getattr(slow, damping) / slow.latency == pytest.approx(getattr(base, damping) / base.rated_latency)
+    assert slow.travel_speed == base.travel_speed and slow.force_limit == base.force_limit
+    assert slow.timeout == pytest.approx(base.timeout * slow.latency / base.rated_latency)
+    with pytest.raises(ConfigError, match="positive seconds"):
+        base.for_host(0.0, 0.01)
+
+
+def test_rows_no_decision_changes_stream_with_more_queued() -> None:
+    """Before the guarded phase the loop keeps ``lookahead`` queued (a machine over a network needs it); from its
+    first row on, only the decisions' lookahead, so a decision acts that soon."""
+    start = pre_dock_pose(DEFAULT_STATION)
+    plan, policy = guarded_drop_off(start, DEFAULT_STATION, LAB_PLANT, insertion=FAST)
+    queued: list[tuple[int, int]] = []  # (last row written, setpoints queued after the write)
+
+    class Logging(WallBackend):
+        def write_setpoints(self, block) -> None:  # type: ignore[no-untyped-def]
+            super().write_setpoints(block)
+            queued.append((self.executed + self.pending() - 1, self.pending()))
+
+    backend = Logging(start, DEFAULT_STATION.y + 0.002)
+    run_plan(
+        as_plan(plan, LAB_PLANT),
+        backend,
+        LAB_PLANT,
+        lookahead=200,
+        decision_lookahead=policy.lookahead_rows,
+        policy=policy,
+        chunk=policy.chunk_rows,
+        history=policy.history_rows,
+    )
+    assert policy.outcome is not None and policy.outcome.kind == "seated"
+    early = [n for last, n in queued if last < policy.decisions_from]
+    late = [n for last, n in queued if last >= policy.decisions_from]
+    assert max(early) == policy.decisions_from > policy.lookahead_rows  # all of them at once (fewer than 200)
+    assert late and max(late) <= policy.lookahead_rows
+
+
 def test_guarded_drop_off_says_out_of_reach_and_backs_out_when_no_stop_is_felt() -> None:
     record, policy, _ = _drop(0.009)  # beyond the search (6.5 mm): never touched
     assert policy.outcome is not None and policy.outcome.kind == "out_of_reach"
@@ -221,6 +274,10 @@ def test_calibrate_station_write_needs_a_plant_file_and_moves_nothing_without_it
     assert result.exit_code == 2 and "not found" in result.output
     result = CliRunner().invoke(app, ["experiment", "docking", "--station-error", "1,0,0", "--sweep-trials", "1"])
     assert result.exit_code == 2 and "without a sweep" in result.output
+    # on a machine a station error plans for a station that is not where it stands: by feel only
+    ads = ["--backend", "ads", "--plc", "5.1.2.3.1.1", "--out", str(tmp_path)]
+    result = CliRunner().invoke(app, ["experiment", "docking", "--station-error", "1,0,0", *ads])
+    assert result.exit_code == 2 and "add --insertion guarded" in " ".join(result.output.split())
 
 
 # ---------------------------------------------------------------------------------------------- simulation

@@ -517,3 +517,49 @@ def test_a_transport_stopped_midway_adds_nothing_to_the_story_time() -> None:
     assert metrics["success"] is False and metrics["pick_up"]["trials"] == 0
     assert metrics["drop_off"]["success"] == 1
     assert metrics["story_time_s"] == pytest.approx(metrics["drop_off"]["duration_s"], abs=1e-9)
+
+
+def simulated_station_plant(true: Any, begin: Any) -> tuple[Any, Any]:
+    """The emulator's simulated plant (``magbot6d plc-emulator --station``: MuJoCo, the station truly at ``true``, the
+    latches after every step), the MagBot at platform pose ``begin``; and its latches."""
+    from magbot6d.backends.sim_plant import SimulatedPlant
+    from magbot6d.sim import Simulation
+    from magbot6d.sim.docking import Latches, docking_scene_edit
+
+    sim = Simulation(LAB_PLANT, timestep=0.001, scene_edit=docking_scene_edit(LAB_PLANT, (true,)))
+    latches = Latches(sim, [true])
+    sim.reset(tuple(float(v) for v in begin))
+    latches.reset_states()
+    return SimulatedPlant(sim, on_step=latches.update), latches
+
+
+@pytest.mark.slow
+def test_docking_by_feel_on_the_machine_path_finds_a_station_that_is_not_where_the_plans_believe() -> None:
+    """The machine path of ``experiment docking --backend ads --insertion guarded --station-error 1.5,-1,0.3`` in
+    simulated time: the emulator's simulated plant behind the Backend protocol, the station where it is mounted
+    (480, 600 mm, 0 deg), the plans believing it 1.5 mm, -1 mm, 0.3 deg off. The insertion (the machine's parameters:
+    30 ms queued) has only the controllers' wrenches; the load transfer says both manoeuvres succeeded, and the
+    simulation's pins and the felt station agree with it."""
+    import math
+
+    from magbot6d.motion.guarded_docking import MACHINE_INSERTION
+    from magbot6d.motion.insertion import CONTACT_FORCE_LIMIT
+
+    error = (0.0015, -0.001, math.radians(0.3))
+    believed = DEFAULT_STATION.offset(-error[0], -error[1], -error[2])
+    model, latches = simulated_station_plant(DEFAULT_STATION, start_pose(believed))
+    backend = ModelBackend(model, start_pose(believed))
+    data = run_docking(
+        1, cell=MachineCell(backend), station_error=error, insertion="guarded", backend_name="ads"
+    ).to_json()
+    assert data["station"] == {"x_mm": 480.0, "y_mm": 600.0, "yaw_deg": 0.0}
+    assert data["station_believed"]["x_mm"] == pytest.approx(478.5)
+    for kind in ("drop_off", "pick_up"):
+        run = data[kind]["runs"][0]
+        assert data[kind]["success"] == 1, run["detail"]
+        assert run["verdict_source"] == "load_transfer" and run["metrics"]["insertion"] == "seated"
+        assert run["metrics"]["felt_peak_force_N"] < MACHINE_INSERTION.force_limit < CONTACT_FORCE_LIMIT
+        felt = run["metrics"]["felt_station_mm_deg"]
+        # x only within the saddles' cheek play (the stops do not tell it), y and yaw closely
+        assert abs(felt[0] - 480.0) < 1.0 and abs(felt[1] - 600.0) < 0.3 and abs(felt[2]) < 0.1
+    assert latches.latched == (True, True)  # the simulated pins: the MagBot is back on the movers

@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 from magbot6d.cell.plan import Plan
 from magbot6d.cell.record import Record
 from magbot6d.cell.station import DOCK, DockGeometry, Station
+from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant
 from magbot6d.kinematics import Kinematics
 from magbot6d.motion.trajectory import MoverTrajectory, PlatformTrajectory
@@ -144,10 +145,10 @@ class InsertionParameters:
         docstring): beyond :attr:`rated_latency`, contact speeds and admittances scaled by the latencies' ratio, the
         timeout in proportion; the rated latency stays the same (the result is made for its own latency)."""
         if not (chunk > 0.0 and lookahead > 0.0 and math.isfinite(chunk + lookahead)):
-            raise ValueError(f"chunk and lookahead must be positive seconds, got {chunk!r} and {lookahead!r}")
+            raise ConfigError(f"chunk and lookahead must be positive seconds, got {chunk!r} and {lookahead!r}")
         from dataclasses import replace
 
-        slower = replace(self, chunk=chunk, lookahead=lookahead, rated_latency=max(self.rated_latency, 0.0))
+        slower = replace(self, chunk=chunk, lookahead=lookahead)
         k = min(1.0, self.rated_latency / slower.latency)
         return replace(
             slower,

@@ -45,9 +45,10 @@ from magbot6d.motion.insertion import (
 )
 from magbot6d.motion.trajectory import DEFAULT_PERIOD
 
-LEAD_IN_START = 0.060
+LEAD_IN_START = 0.064
 """Drop-off: distance before the believed stop from which the prong tips may meet the saddles' cheeks, m (the
-saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement and a margin)."""
+saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement, 2.75 mm for 1 deg of yaw at a
+fork, and a margin in which the braking towards the tip speed has ended)."""
 LEAD_IN_END = 0.043
 """Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
 DROP_SEARCH_FROM = LEAD_IN_START + 0.010

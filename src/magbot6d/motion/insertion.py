@@ -89,9 +89,10 @@ class InsertionParameters:
     """Insertion speed near the believed stop, m/s (what runs into a stop before the jerk-limited tracker has reversed,
     about 20 ms, is what the servo turns into force: 20 mm/s already gives 15-20 N on a mover that turns the
     MagBot about the other fork's stop)."""
-    search_before: float = 0.0065
+    search_before: float = 0.0075
     """The search (slow, pressing) begins this far before the believed stop, m: the targets' 3 mm, plus 1 deg of
-    yaw over half the mover distance (2.75 mm: one fork's stop is that much closer), plus a margin."""
+    yaw over half the mover distance (2.75 mm: one fork's stop is that much closer), plus a margin in which the
+    braking towards the search speed has ended (what the controllers feel of a deceleration is not contact)."""
     search_beyond: float = 0.0065
     """No stop felt this far beyond the believed one: the station is out of reach, m."""
     press_force: float = 3.0
@@ -99,15 +100,15 @@ class InsertionParameters:
     ``press_damping``)."""
     contact_force: float = 2.5
     """A mover's force along the insertion beyond this, in the search, is its stop, N."""
-    press_damping: float = 1000.0
+    press_damping: float = 1500.0
     """Along the insertion, on a stop: N s/m."""
     press_tolerance: float = 1.5
     """Seated: each mover's force along the insertion within this of ``press_force``, N."""
     deadband: float = 0.8
     """Lateral forces and torque / lever below this are noise (no lateral give), N."""
-    lateral_damping: float = 150.0
+    lateral_damping: float = 200.0
     """Across the insertion: speed = force / this, N s/m."""
-    yaw_damping: float = 8.0
+    yaw_damping: float = 12.0
     """Yaw: rate = torque / this, N m s/rad."""
     slow_force: float = 8.0
     """Lateral force at which the insertion has slowed to a stop, N (it waits for the lateral give)."""
@@ -119,7 +120,7 @@ class InsertionParameters:
     """Largest contact force a mover may feel, N: beyond it the insertion stops and backs out (below the parts'
     limit: what the station loads is the movers' force plus the MagBot's inertia)."""
     max_lateral_speed: float = 0.04
-    max_yaw_rate: float = math.radians(10.0)
+    max_yaw_rate: float = math.radians(6.0)
     acceleration: float = 2.5
     """The velocity tracker's acceleration limit, m/s^2 (and rad/s^2 x 10): the controllers feel what they accelerate
     beyond their own feed-forward (about 2 kg per mover with the MagBot on, 5 N at this), which is not contact."""

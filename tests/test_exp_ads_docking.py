@@ -92,11 +92,21 @@ class DockingLoad:
 
 class ModelBackend:
     """The emulator's plant model (``execute(position, velocity, acceleration, period) -> (actual, wrench)``) behind
-    the Backend protocol in simulated time: each queued setpoint is executed when states are read; a model that
-    raises stops the plant (BackendError, as a PLC's driver error does)."""
+    the Backend protocol in simulated time: each queued setpoint is executed when states are read (``per_read``: at
+    most that many per read, as a PLC executes one per cycle while the host polls); a model that raises stops the
+    plant (BackendError, as a PLC's driver error does)."""
 
-    def __init__(self, model: Any, initial_pose: Any = None, *, wrench: bool = True, period: float = 0.001) -> None:
+    def __init__(
+        self,
+        model: Any,
+        initial_pose: Any = None,
+        *,
+        wrench: bool = True,
+        period: float = 0.001,
+        per_read: int | None = None,
+    ) -> None:
         self.model = model
+        self._per_read = per_read
         self._period = period
         self._wrench = wrench
         start = np.asarray(mover_poses(BEGIN if initial_pose is None else initial_pose), dtype=float)
@@ -132,7 +142,7 @@ class ModelBackend:
 
     def read_states(self) -> list[BackendState]:
         states = []
-        while self._queue:
+        while self._queue and (self._per_read is None or len(states) < self._per_read):
             t, position, velocity, acceleration = self._queue.popleft()
             try:
                 actual, force = self.model.execute(position, velocity, acceleration, self._period)
@@ -548,7 +558,7 @@ def test_docking_by_feel_on_the_machine_path_finds_a_station_that_is_not_where_t
     error = (0.0015, -0.001, math.radians(0.3))
     believed = DEFAULT_STATION.offset(-error[0], -error[1], -error[2])
     model, latches = simulated_station_plant(DEFAULT_STATION, start_pose(believed))
-    backend = ModelBackend(model, start_pose(believed))
+    backend = ModelBackend(model, start_pose(believed), per_read=1)  # one cycle per poll: the queue is a latency
     data = run_docking(
         1, cell=MachineCell(backend), station_error=error, insertion="guarded", backend_name="ads"
     ).to_json()

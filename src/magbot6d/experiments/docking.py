@@ -156,7 +156,7 @@ class SimulatedCell:
     plant: Plant = LAB_PLANT
     fresh: bool = True
     insertion_parameters: InsertionParameters = INSERTION
-    """A simulation executes what is queued when it is read: 2 ms decisions, 2 ms queued."""
+    """A simulation executes what is queued when it is read: 10 ms decisions, 10 ms queued."""
 
     def open(self, true: Station, start: np.ndarray, seed: int, *, workpiece: bool = False) -> Backend:
         from magbot6d.backends.sim_scenes import docking_backend

@@ -45,10 +45,9 @@ from magbot6d.motion.insertion import (
 )
 from magbot6d.motion.trajectory import DEFAULT_PERIOD
 
-LEAD_IN_START = 0.064
+LEAD_IN_START = 0.060
 """Drop-off: distance before the believed stop from which the prong tips may meet the saddles' cheeks, m (the
-saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement, 2.75 mm for 1 deg of yaw at a
-fork, and a margin in which the braking towards the tip speed has ended)."""
+saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement and a margin)."""
 LEAD_IN_END = 0.043
 """Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
 DROP_SEARCH_FROM = LEAD_IN_START + 0.010
@@ -57,7 +56,7 @@ starts, m (10 mm before any contact the targets' misplacements allow)."""
 DOCKING = DockingParameters()
 """The manoeuvres' default distances and speeds."""
 INSERTION = InsertionParameters()
-"""The guarded insertion's default speeds, forces and gains (a simulation's: 2 ms decisions, 2 ms queued)."""
+"""The guarded insertion's default speeds, forces and gains (a simulation's: 10 ms decisions, 10 ms queued)."""
 MACHINE_INSERTION = INSERTION.for_host(chunk=0.01, lookahead=0.03)
 """The same for a machine over ADS (the PLC emulator too): a decision every 10 ms with 30 ms of setpoints queued
 (the host's decision, the write and the PLC's cycle must all fit in that), so slower in contact."""

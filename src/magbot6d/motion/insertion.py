@@ -61,7 +61,7 @@ concentrations at the roots, print defects and impacts."""
 class InsertionParameters:
     """Speeds, forces and gains of the force-guarded insertion (m, s, N, rad).
 
-    The defaults are for a host that decides every 2 ms with 2 ms of setpoints queued (the simulation, which
+    The defaults are for a host that decides every 10 ms with 10 ms of setpoints queued (the simulation, which
     executes what is queued when it is read). What limits the speeds in contact is how long the movers keep going
     into a stop or a lead-in before a decision has turned them: the decision latency (:attr:`latency`) plus the
     jerk-limited tracker's reversal (about 20 ms at these speeds), which the movers' position servos turn into force.
@@ -70,29 +70,27 @@ class InsertionParameters:
     runs in before a decision acts, and the admittance loop's gain, stay what they are at the rated latency.
     """
 
-    chunk: float = 0.002
+    chunk: float = 0.01
     """Seconds between two decisions."""
-    lookahead: float = 0.002
+    lookahead: float = 0.01
     """Setpoints kept queued ahead of the plant while the insertion decides, s (what a decision comes after)."""
     baseline: float = 0.06
     """Hold at the start of the guarded phase over which the forces at rest are taken as the zero, s."""
-    travel_speed: float = 0.2
-    """Insertion speed away from the lead-ins and the stop, m/s (where no contact can be met yet, or the rails run
-    in their grooves)."""
+    travel_speed: float = 0.15
+    """Insertion speed away from the lead-ins and the stop, m/s (the planned insertion's)."""
     tip_speed: float = 0.03
     """Drop-off: insertion speed where the prong tips' chamfers may meet the saddles, m/s: a saddle cheek that meets
     a chamfer must take up the lateral speed at once (45 deg: as fast as the insertion), and what the chamfer pushes
     the platform across before the tracker has the lateral speed (its jerk limit: about 20 ms) the servos resist."""
-    mouth_speed: float = 0.04
-    """Pick-up: rail speed where the grooves' mouths may be met, m/s."""
-    search_speed: float = 0.015
+    mouth_speed: float = 0.02
+    """Pick-up: rail speed where the grooves' mouths may be met, m/s (the mouth's 30 deg flare pushes harder)."""
+    search_speed: float = 0.01
     """Insertion speed near the believed stop, m/s (what runs into a stop before the jerk-limited tracker has reversed,
-    about 20 ms, is what the servo turns into force: 20 mm/s already gives 15-20 N on a mover that turns the
-    MagBot about the other fork's stop)."""
-    search_before: float = 0.0075
+    about 20 ms, is what the servo turns into force: 20 mm/s gave 15-20 N on a mover that turns the MagBot about the
+    other fork's stop, and a force-limit stop at a corner of the targets' box)."""
+    search_before: float = 0.0065
     """The search (slow, pressing) begins this far before the believed stop, m: the targets' 3 mm, plus 1 deg of
-    yaw over half the mover distance (2.75 mm: one fork's stop is that much closer), plus a margin in which the
-    braking towards the search speed has ended (what the controllers feel of a deceleration is not contact)."""
+    yaw over half the mover distance (2.75 mm: one fork's stop is that much closer), plus a margin."""
     search_beyond: float = 0.0065
     """No stop felt this far beyond the believed one: the station is out of reach, m."""
     press_force: float = 3.0
@@ -106,7 +104,7 @@ class InsertionParameters:
     """Seated: each mover's force along the insertion within this of ``press_force``, N."""
     deadband: float = 0.8
     """Lateral forces and torque / lever below this are noise (no lateral give), N."""
-    lateral_damping: float = 200.0
+    lateral_damping: float = 250.0
     """Across the insertion: speed = force / this, N s/m."""
     yaw_damping: float = 12.0
     """Yaw: rate = torque / this, N m s/rad."""
@@ -114,16 +112,16 @@ class InsertionParameters:
     """Lateral force at which the insertion has slowed to a stop, N (it waits for the lateral give)."""
     aligned_force: float = 2.5
     """Largest lateral force (and torque / lever) of a seated insertion, N."""
-    seated_time: float = 0.02
+    seated_time: float = 0.04
     """How long in a row the insertion presses on the stop(s), aligned, before it counts as seated, s."""
     force_limit: float = CONTACT_FORCE_LIMIT * 0.6
     """Largest contact force a mover may feel, N: beyond it the insertion stops and backs out (below the parts'
     limit: what the station loads is the movers' force plus the MagBot's inertia)."""
     max_lateral_speed: float = 0.04
     max_yaw_rate: float = math.radians(6.0)
-    acceleration: float = 2.5
+    acceleration: float = 2.0
     """The velocity tracker's acceleration limit, m/s^2 (and rad/s^2 x 10): the controllers feel what they accelerate
-    beyond their own feed-forward (about 2 kg per mover with the MagBot on, 5 N at this), which is not contact."""
+    beyond their own feed-forward (about 2 kg per mover with the MagBot on, 4 N at this), which is not contact."""
     jerk: float = 120.0
     """The velocity tracker's jerk limit per axis, m/s^3 (the movers' is 200 on the x-y resultant, and the platform's
     yaw adds to each mover's)."""
@@ -132,8 +130,8 @@ class InsertionParameters:
     timeout: float = 4.0
     """Longest guarded phase, s: no seat by then (the lateral give never settled) stops it and backs out."""
     rated_latency: float = 0.015
-    """The longest decision latency these speeds and gains are made for, s (they were first tuned with 10 ms
-    decisions and 10 ms queued on the simulation, and hold there)."""
+    """The longest decision latency these speeds and gains are made for, s (the defaults' own: tuned on the
+    simulation with 10 ms decisions and 10 ms queued)."""
 
     @property
     def latency(self) -> float:
@@ -388,7 +386,7 @@ class GuardedInsertion:
         """The insertion speed ``togo`` before the believed stop: slow in the lead-in zones and the search, braking
         towards them in time (at a fraction of the tracker's acceleration), and slowed further by lateral force."""
         p = self.p
-        brake = 0.8 * p.acceleration
+        brake = 0.4 * p.acceleration
         speed = p.travel_speed
         for near, far, slow in self._lead_in_zones():
             if near <= togo <= far:

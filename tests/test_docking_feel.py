@@ -162,8 +162,9 @@ def test_a_slower_host_gets_slower_contact_speeds_and_stiffer_admittances() -> N
     # what runs into a contact before a decision acts, and the admittance loop's gain, are the rated latency's
     for speed in ("tip_speed", "mouth_speed", "search_speed", "max_lateral_speed"):
         assert getattr(slow, speed) * slow.latency == pytest.approx(getattr(base, speed) * base.rated_latency)
-    for damping in ("lateral_damping", "press_damping", "yaw_damping"):
+    for damping in ("lateral_damping", "yaw_damping"):
         assert getattr(slow, damping) / slow.latency == pytest.approx(getattr(base, damping) / base.rated_latency)
+    assert slow.press_damping == base.press_damping  # its loop gain stays below 1 (for_host's docstring)
     assert slow.travel_speed == base.travel_speed and slow.force_limit == base.force_limit
     assert slow.timeout == pytest.approx(base.timeout * slow.latency / base.rated_latency)
     with pytest.raises(ConfigError, match="positive seconds"):

@@ -141,8 +141,10 @@ class InsertionParameters:
 
     def for_host(self, chunk: float, lookahead: float) -> InsertionParameters:
         """The same insertion for a host that decides every ``chunk`` s with ``lookahead`` s queued (class
-        docstring): beyond :attr:`rated_latency`, contact speeds and admittances scaled by the latencies' ratio, the
-        timeout in proportion; the rated latency stays the same (the result is made for its own latency)."""
+        docstring): beyond :attr:`rated_latency`, contact speeds and the lateral and yaw admittances scaled by the
+        latencies' ratio, the timeout in proportion. The press regulation on a stop keeps its damping: its loop gain
+        (a servo's ~23 kN/m times the latency over the damping: 0.5 at 35 ms) is well below 1 unscaled, and a stiffer
+        one would creep onto a stop too slowly to seat (measured: a timeout). The rated latency stays the same."""
         if not (chunk > 0.0 and lookahead > 0.0 and math.isfinite(chunk + lookahead)):
             raise ConfigError(f"chunk and lookahead must be positive seconds, got {chunk!r} and {lookahead!r}")
         from dataclasses import replace
@@ -154,7 +156,6 @@ class InsertionParameters:
             tip_speed=self.tip_speed * k,
             mouth_speed=self.mouth_speed * k,
             search_speed=self.search_speed * k,
-            press_damping=self.press_damping / k,
             lateral_damping=self.lateral_damping / k,
             yaw_damping=self.yaw_damping / k,
             max_lateral_speed=self.max_lateral_speed * k,

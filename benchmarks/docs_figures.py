@@ -93,6 +93,14 @@ SOURCES: dict[str, tuple[str, ...]] = {
     "docking_ads": ("benchmarks/bench_docking_ads.py", "--json"),
     "docking_misplacement_planned": ("benchmarks/bench_docking_misplacement.py", "--json"),
     "docking_misplacement_guarded": ("benchmarks/bench_docking_misplacement.py", "--json", "--insertion", "guarded"),
+    "docking_felt_extremes": (
+        "benchmarks/bench_docking_misplacement.py",
+        "--json",
+        "--insertion",
+        "guarded",
+        "--points",
+        "extremes",
+    ),
     "calibrate_station_a": ("magbot6d", "calibrate", "station", "--station-error=2,-1.5,0.6", "--json"),
     "calibrate_station_b": ("magbot6d", "calibrate", "station", "--station-error=1.5,2,-0.8", "--json"),
     "application": ("magbot6d", "experiment", "application", "--json", "--quiet", "--out", "{tmp}/application"),
@@ -120,6 +128,7 @@ REGIONS: dict[str, tuple[tuple[str, ...], Callable[[Results], str]]] = {
     "reconfiguration": (("reconfiguration",), docking.reconfiguration),
     "docking_misplacement": (("docking_misplacement_planned", *GUARDED), docking.misplacement),
     "docking_felt": (GUARDED, docking.felt),
+    "docking_felt_extremes": (("docking_felt_extremes",), docking.felt_extremes),
     "calibration": (("calibrate_station_a", "calibrate_station_b"), docking.calibration),
 }
 """Region name -> (the sources it is written from, how)."""

@@ -317,3 +317,24 @@ def felt(results: Results) -> str:
 
 NOMINAL = (480.0, 600.0, 0.0)
 """The believed station of the misplacement benchmark (mm, mm, deg): ``magbot6d.cell.station.DEFAULT_STATION``."""
+
+
+def felt_extremes(results: Results) -> str:
+    """The guarded insertion as it is now at the extremes of the +-3 mm / +-1 deg box: the benchmark's own table
+    (``bench_docking_misplacement.py --table``) and its summary."""
+    from bench_docking_misplacement import table
+
+    saved = results["docking_felt_extremes"]
+    summary = saved["result"]["summary"]
+
+    def part(kind: str) -> str:
+        s = summary[kind]
+        added = s["insertion_added_s"]
+        return (
+            f"{s['success']}/{s['trials']} {kind.replace('_', '-')}s, {s['false_success']} false successes, held "
+            f"for 30 ms at most {s['sustained_contact_force_N']:.0f} N (raw 10 ms peaks up to "
+            f"{s['peak_contact_force_N']:.0f} N), the insertion adds {added['min']:.2f}-{added['max']:.2f} s "
+            f"(median {added['median']:.2f} s)"
+        )
+
+    return f"\n\n{table(saved['result'])}\n\n{part('drop_off')}; {part('pick_up')} ({stamp(saved)})\n\n"

@@ -14,6 +14,7 @@ planned longest first, five seeds per size, in the benchmark's cells and in spar
     python benchmarks/bench_cell.py --json         # one JSON object on stdout, progress on stderr
     python benchmarks/bench_cell.py --quick        # 100 tasks per size
     python benchmarks/bench_cell.py --attainable-only   # only the one-move-per-agent runs (seconds)
+    python benchmarks/bench_cell.py --size 12:2:6x4 --seeds 3 --json   # one size, the streams with seeds 0, 1, 2
 
 Targets (docs/cell.md): 0 collisions; every feasible task done; with 12 movers and 2 MagBots on 6 x 4 tiles a
 median planning time <= 50 ms and p99 <= 500 ms; throughput >= 3 x sequential with 12 movers; makespan within
@@ -68,7 +69,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tasks", type=int, default=None, help="tasks per size (default 2500, quick 100)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--attainable-only", action="store_true", help="only the attainable runs (seconds)")
+    parser.add_argument(
+        "--size",
+        action="append",
+        default=None,
+        metavar="K:M:CxR",
+        help="only this size (movers:MagBots:columns x rows), repeatable; default all four",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help="streams per size with seeds seed .. seed + N - 1 (medians reported); default 1",
+    )
     args = parser.parse_args(argv)
+    chosen = SIZES if args.size is None else tuple(_size(text) for text in args.size)
+    if args.seeds < 1:
+        parser.error("--seeds must be >= 1")
     if args.attainable_only:
         runs = [attainable(*size, args.seed) for size in (*SIZES, *SPARSE)]
         if args.json:
@@ -83,27 +100,42 @@ def main(argv: list[str] | None = None) -> int:
     tasks = args.tasks or (100 if args.quick else 2500)
     began = time.perf_counter()
     sizes: list[dict[str, Any]] = []
-    for movers, magbots, columns, rows in SIZES:
+    for movers, magbots, columns, rows in chosen:
         print(f"{movers} movers, {magbots} MagBots, {columns} x {rows} tiles: {tasks} tasks ...", file=sys.stderr)
         result = run_stream(movers, magbots, columns, rows, tasks, args.seed)
         entry = result.to_json()
+        entry["seed"] = args.seed
+        others = [run_stream(movers, magbots, columns, rows, tasks, args.seed + s).to_json()
+                  for s in range(1, args.seeds)]  # fmt: skip
+        entry["seeds"] = [_brief(entry), *(_brief(o) for o in others)]
+        for key in ("throughput_vs_sequential", "makespan_vs_lower_bound"):
+            entry[f"{key}_median"] = statistics.median(float(o[key]) for o in [entry, *others])
+        if movers == 12:  # the same cell without platform motions: the work spread evenly over the agents
+            moves = run_stream(movers, magbots, columns, rows, tasks, args.seed, platform_share=0.0).to_json()
+            entry["moves_only"] = _brief(moves)
         entry["attainable"] = attainable(movers, magbots, columns, rows, args.seed)
         sizes.append(entry)
         print(_line(entry), file=sys.stderr)
     total = sum(int(e["tasks"]) for e in sizes)
-    main_size = next(e for e in sizes if e["movers"] == 12)
-    t = main_size["plan_time_ms"]
-    targets = {
-        "collisions_zero": all(e["collisions"] == 0 for e in sizes),
-        "all_tasks_done": all(e["tasks_done"] == e["tasks"] for e in sizes),
-        "median_plan_ms_le_50": t["median"] <= 50.0,
-        "p99_plan_ms_le_500": t["p99"] <= 500.0,
-        "throughput_ge_3x": main_size["throughput_vs_sequential"] >= 3.0,
-        "throughput_ge_3x_moves_only": main_size["moves_only"]["throughput_vs_sequential"] >= 3.0,
+    main_size = next((e for e in sizes if e["movers"] == 12), None)
+    targets: dict[str, bool] = {
+        "collisions_zero": all(e["collisions"] == 0 for e in sizes)
+        and all(o["collisions"] == 0 for e in sizes for o in e["seeds"]),
+        "all_tasks_done": all(e["tasks_done"] == e["tasks"] for e in sizes)
+        and all(o["tasks_done"] == o["tasks"] for e in sizes for o in e["seeds"]),
         "attainable_makespan_le_1_5x": all(
             (e["attainable"]["makespan_vs_lower_bound_median"] or 99.0) <= 1.5 for e in sizes
         ),
     }
+    if main_size is not None:
+        t = main_size["plan_time_ms"]
+        targets.update(
+            median_plan_ms_le_50=t["median"] <= 50.0,
+            p99_plan_ms_le_500=t["p99"] <= 500.0,
+            throughput_ge_3x=main_size["throughput_vs_sequential"] >= 3.0,
+            throughput_ge_3x_median_of_seeds=main_size["throughput_vs_sequential_median"] >= 3.0,
+            throughput_ge_3x_moves_only=main_size["moves_only"]["throughput_vs_sequential"] >= 3.0,
+        )
     sparse = [attainable(*size, args.seed) for size in SPARSE]
     targets["attainable_makespan_le_1_5x_sparse"] = all(
         (r["makespan_vs_lower_bound_median"] or 99.0) <= 1.5 for r in sparse
@@ -129,13 +161,30 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _size(text: str) -> tuple[int, int, int, int]:
+    try:
+        k, m, tiles = text.split(":")
+        c, r = tiles.lower().split("x")
+        return int(k), int(m), int(c), int(r)
+    except ValueError:
+        raise SystemExit(f"error: --size {text!r}: give movers:MagBots:columns x rows, e.g. 12:2:6x4") from None
+
+
+def _brief(e: dict[str, Any]) -> dict[str, Any]:
+    """The load-independent figures of one stream, and its CPU time per task."""
+    keys = ("tasks", "tasks_done", "collisions", "makespan_s", "sequential_makespan_s", "throughput_vs_sequential",
+            "makespan_vs_lower_bound", "min_clearance_mm", "tasks_refused_at_arrival", "plan_cpu_ms")  # fmt: skip
+    return {key: e[key] for key in keys}
+
+
 def _line(e: dict[str, Any]) -> str:
     t = e["plan_time_ms"]
     return (
         f"K={e['movers']:2d} M={e['magbots']} {e['tiles'][0]}x{e['tiles'][1]}: {e['tasks_done']}/{e['tasks']} done, "
         f"{e['collisions']} collisions, plan {t['median']:.1f} ms median / {t['p99']:.1f} ms p99, makespan "
         f"{e['makespan_s']:.1f} s = {e['throughput_vs_sequential']:.2f} x sequential throughput, "
-        f"{e['makespan_vs_lower_bound']:.2f} x lower bound (attainable runs: "
+        f"{e['makespan_vs_lower_bound']:.2f} x lower bound (median of {len(e['seeds'])} seeds: "
+        f"{e['throughput_vs_sequential_median']:.2f} x, {e['makespan_vs_lower_bound_median']:.2f} x; attainable runs: "
         f"{e['attainable']['makespan_vs_lower_bound_median']:.2f} x median)"
     )
 

@@ -3,6 +3,8 @@ math of the runs (a route in an empty cell takes exactly the time of its ruckig 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -109,7 +111,7 @@ def test_a_magbot_is_dropped_at_a_station_and_picked_up_by_its_movers() -> None:
     drop = planner.submit(DropMagBot(0, (2, 2)))
     blocked = planner.submit(MoveMover(2, (2, 2)))  # the docked MagBot holds the station's tiles
     free = planner.submit(MoveMover(0, (0, 3)))  # its movers are free movers now
-    pick = planner.submit(PickUpMagBot(0))
+    pick = planner.submit(PickUpMagBot(0, movers=(0, 1)))
     assert drop.done and free.done and pick.done, (drop.reason, free.reason, pick.reason)
     assert not blocked.done
     plan, _ = planner.plan()
@@ -117,3 +119,43 @@ def test_a_magbot_is_dropped_at_a_station_and_picked_up_by_its_movers() -> None:
     rows = np.nonzero(~plan.coupled[:, 0])[0]
     assert rows.size and round(drop.end / PERIOD) >= rows[0] and rows[-1] < round(pick.end / PERIOD)
     assert plan.coupled[-1, 0] and planner.agent("MagBot 1").anchor == (2, 1)
+
+
+def test_a_dropped_magbot_is_picked_up_by_two_other_free_movers(tmp_path: Path) -> None:
+    from magbot6d.cell import Plan
+    from magbot6d.errors import ConfigError, GuardViolation
+    from magbot6d.planning import DropMagBot, PickUpMagBot
+
+    cell = Cell(PLANT, 4, ((0, 1),), name=PLANT.name)
+    planner = CellPlanner(cell, {2: (0, 0), 3: (5, 3)}, {0: (2, 0)}, period=PERIOD)
+    drop = planner.submit(DropMagBot(0, (2, 2)))
+    away = [planner.submit(MoveMover(0, (0, 3))), planner.submit(MoveMover(1, (5, 0)))]  # its own movers leave
+    pick = planner.submit(PickUpMagBot(0))  # the two free movers that get there first: movers 3 and 4
+    assert drop.done and pick.done and all(o.done for o in away), (drop.reason, pick.reason)
+    after = planner.submit(MoveMagBot(0, (0, 2)))  # it rides on them now
+    assert after.done, after.reason
+    plan, check = planner.plan()
+    assert check is not None
+    np.testing.assert_array_equal(plan.magbots, [[0, 1], [2, 3]])
+    np.testing.assert_array_equal(plan.ids, [0, 0])
+    seated = int(np.argmax(plan.coupled[:, 1]))
+    # the old pair rides until the drop, the new one from the pick-up on: never both, never neither past it
+    assert plan.coupled[0, 0] and not plan.coupled[seated:, 0].any() and plan.coupled[seated:, 1].all()
+    assert not plan.coupled[:seated, 1].any() and seated < round(pick.end / PERIOD)
+    # the independent check: the plan file round trip and the one guard on every sample of it, with its pairs
+    path = plan.save(tmp_path / "plan.npz")
+    again = Plan.load(path)
+    assert again.repaired
+    check_plan(again, Cell.for_plan(again, PLANT))
+    assert planner.agent("MagBot 1").movers == (2, 3)
+    assert "carries MagBot 1" in planner.submit(MoveMover(2, (1, 1))).reason
+    # a plan in which the MagBot rode both pairs at once, or the old pair got close to its movers, is refused
+    both = plan.coupled.copy()
+    both[seated:, 0] = True
+    with pytest.raises(ConfigError, match="coupled at once"):
+        Plan(plan.time, plan.position, plan.velocity, plan.acceleration, plan.magbots, both, magbot_ids=plan.ids)
+    close = plan.position.copy()
+    close[:seated, 3, :2] = close[:seated, 2, :2] + [0.158, 0.0]  # movers 3 and 4 3 mm apart before they ride
+    bad = Plan(plan.time, close, plan.velocity, plan.acceleration, plan.magbots, plan.coupled, magbot_ids=plan.ids)
+    with pytest.raises(GuardViolation, match="clearance"):
+        check_plan(bad, Cell.for_plan(bad, PLANT))

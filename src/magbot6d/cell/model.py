@@ -41,6 +41,9 @@ class Cell:
             mover 1 (its yaw drives alpha), the second mover 2 (beta).
         stations: docking stations on the tiles.
         name: a label for reports.
+        magbot_ids: which physical MagBot each pair of ``magbots`` is, or empty (each its own): a MagBot that
+            other movers pick up is a second pair with its id (a plan's ``magbot_ids``, docs/files.md); then a
+            mover may be in several pairs (the guard checks that it carries one MagBot at a time).
     """
 
     plant: Plant = LAB_PLANT
@@ -48,6 +51,7 @@ class Cell:
     magbots: tuple[tuple[int, int], ...] = ((0, 1),)
     stations: tuple[Station, ...] = field(default_factory=tuple)
     name: str = "lab"
+    magbot_ids: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if not (isinstance(self.movers, int) and self.movers >= 1):
@@ -61,12 +65,15 @@ class Cell:
                     raise ConfigError(
                         f"MagBot {m} rides on mover index {k!r}, but the cell has movers 0..{self.movers - 1}"
                     )
-                if int(k) in seen:
+                if int(k) in seen and not self.magbot_ids:
                     raise ConfigError(
                         f"mover {k} carries MagBot {seen[int(k)]} and MagBot {m}; a mover carries at most one MagBot"
                     )
                 seen[int(k)] = m
         object.__setattr__(self, "magbots", tuple((int(a), int(b)) for a, b in self.magbots))
+        if self.magbot_ids and len(self.magbot_ids) != len(self.magbots):
+            raise ConfigError(f"a cell's magbot_ids {self.magbot_ids!r} must name one MagBot per pair {self.magbots!r}")
+        object.__setattr__(self, "magbot_ids", tuple(int(i) for i in self.magbot_ids))
 
     @classmethod
     def single(cls, plant: Plant = LAB_PLANT) -> Cell:
@@ -77,7 +84,8 @@ class Cell:
     def for_plan(cls, plan: Plan, plant: Plant = LAB_PLANT) -> Cell:
         """The cell a plan describes (its movers, its MagBots) on ``plant``: a plan file is all the CLI knows."""
         pairs = tuple((int(a), int(b)) for a, b in plan.magbots)
-        return cls(plant=plant, movers=plan.mover_count, magbots=pairs, name=plant.name)
+        ids = () if plan.magbot_ids is None else tuple(int(i) for i in plan.magbot_ids)
+        return cls(plant=plant, movers=plan.mover_count, magbots=pairs, name=plant.name, magbot_ids=ids)
 
     @property
     def magbot_count(self) -> int:
@@ -95,7 +103,9 @@ class Cell:
                 return m
         return None
 
-    def with_magbots(self, magbots: NDArray[np.integer] | tuple[tuple[int, int], ...]) -> Cell:
-        """This cell with another pairing (e.g. the one a plan file names)."""
+    def with_magbots(
+        self, magbots: NDArray[np.integer] | tuple[tuple[int, int], ...], ids: tuple[int, ...] = ()
+    ) -> Cell:
+        """This cell with another pairing (e.g. the one a plan file names, and its ``magbot_ids``)."""
         pairs = tuple((int(a), int(b)) for a, b in np.asarray(magbots).reshape(-1, 2))
-        return Cell(self.plant, self.movers, pairs, self.stations, self.name)
+        return Cell(self.plant, self.movers, pairs, self.stations, self.name, tuple(ids))

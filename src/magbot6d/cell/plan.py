@@ -16,6 +16,7 @@ key                 shape            meaning (SI: s, m, rad)
 ``magbots``         (M, 2) int       mover indices each MagBot rides on (optional: none)
 ``coupled``         (N, M) bool      whether MagBot m rides on its movers in row n (optional: always)
 ``platform``        (N, M, 6)        optional platform set poses (NaN where not given or not coupled)
+``magbot_ids``      (M,) int         optional: which MagBot each row of ``magbots`` is (absent: each its own)
 ``info``            () str           optional JSON: ``name``, ``phases`` [[name, start, stop], ...]
 ==================  ===============  =======================================================================
 """
@@ -88,6 +89,10 @@ class Plan:
         name: a label.
         derived: which of ``velocity`` and ``acceleration`` were derived from the position by differences
             (a plan file that omitted them); empty for plans made here, whose rates are exact.
+        magbot_ids: (M,) which physical MagBot each row of ``magbots`` is, or None (each its own). A MagBot that
+            other movers pick up (docs/cell.md) is a second row of ``magbots`` with its id, coupled only from
+            the pick-up on; then a mover may appear in several rows, but never in two coupled in one plan row,
+            and no MagBot rides on two pairs at once.
     """
 
     time: FloatArray
@@ -100,6 +105,7 @@ class Plan:
     phases: tuple[Segment, ...] = ()
     name: str = "plan"
     derived: tuple[str, ...] = ()
+    magbot_ids: IntArray | None = None
 
     def __post_init__(self) -> None:
         time = _array(self.time, "time", (None,))
@@ -138,8 +144,20 @@ class Plan:
                 )
         if m and (magbots.min() < 0 or magbots.max() >= k):
             raise ConfigError(f"plan magbots name mover indices {magbots.tolist()}, but the plan has movers 0..{k - 1}")
-        if m and len(set(magbots.ravel().tolist())) != 2 * m:
-            raise ConfigError(f"plan magbots {magbots.tolist()} use a mover twice; a mover carries at most one MagBot")
+        if m and (magbots[:, 0] == magbots[:, 1]).any():
+            raise ConfigError(f"plan magbots {magbots.tolist()} use a mover twice; a MagBot rides on two movers")
+        if self.magbot_ids is None:
+            if m and len(set(magbots.ravel().tolist())) != 2 * m:
+                raise ConfigError(
+                    f"plan magbots {magbots.tolist()} use a mover twice; a mover carries at most one MagBot "
+                    "(a MagBot that other movers pick up later needs magbot_ids, docs/files.md)"
+                )
+        else:
+            ids = _array(self.magbot_ids, "magbot_ids", (m,), dtype=np.intp)
+            if m and ids.min() < 0:
+                raise ConfigError(f"plan magbot_ids must be >= 0, got {ids.tolist()}")
+            _check_one_ride_at_a_time(magbots, ids, coupled)
+            object.__setattr__(self, "magbot_ids", ids)
         for seg in self.phases:
             if not (0 <= seg.start <= seg.stop <= n):
                 raise ConfigError(f"plan phase {seg.name!r} covers rows {seg.start}:{seg.stop}, outside 0:{n}")
@@ -156,6 +174,16 @@ class Plan:
         object.__setattr__(self, "phases", tuple(Segment(str(a), int(b), int(c)) for a, b, c in self.phases))
 
     # ------------------------------------------------------------------ shape
+    @property
+    def ids(self) -> IntArray:
+        """(M,) the physical MagBot of each row of ``magbots`` (each its own where the plan names none)."""
+        return np.arange(self.magbot_count, dtype=np.intp) if self.magbot_ids is None else self.magbot_ids
+
+    @property
+    def repaired(self) -> bool:
+        """Whether a MagBot changes movers in this plan (two rows of ``magbots`` for one MagBot)."""
+        return len(set(self.ids.tolist())) < self.magbot_count
+
     def __len__(self) -> int:
         return int(self.time.shape[0])
 
@@ -243,6 +271,7 @@ class Plan:
             self.phases,
             self.name,
             self.derived,
+            self.magbot_ids,
         )
 
     # ------------------------------------------------------------------ files
@@ -258,6 +287,8 @@ class Plan:
         }
         if self.platform is not None:
             out["platform"] = self.platform
+        if self.magbot_ids is not None:
+            out["magbot_ids"] = self.magbot_ids
         out["info"] = np.array(json_text(self.info()))
         return out
 
@@ -315,6 +346,7 @@ class Plan:
         m = magbots.reshape(-1, 2).shape[0]
         coupled = np.asarray(data["coupled"], dtype=bool) if "coupled" in data else np.ones((len(time), m), bool)
         platform = np.asarray(data["platform"], dtype=float) if "platform" in data else None
+        ids = np.asarray(data["magbot_ids"], dtype=np.intp) if "magbot_ids" in data else None
         info = _info(data, source)
         said = info.get("derived", [])  # a file this class wrote says which rates it derived when it was made
         derived = [*(str(d) for d in (said if isinstance(said, list) else []) if str(d) not in derived), *derived]
@@ -331,9 +363,28 @@ class Plan:
                 phases,
                 str(info.get("name", Path(source).stem)),
                 tuple(derived),
+                ids,
             )
         except ConfigError as exc:
             raise ConfigError(f"{source}: {exc}") from None
+
+
+def _check_one_ride_at_a_time(magbots: IntArray, ids: IntArray, coupled: BoolArray) -> None:
+    """No mover carries two MagBots, and no MagBot rides on two pairs, in one row."""
+    for label, members in (
+        ("mover", {int(k): [j for j in range(len(magbots)) if k in magbots[j]] for k in set(magbots.ravel().tolist())}),
+        ("MagBot", {int(i): [j for j in range(len(ids)) if ids[j] == i] for i in set(ids.tolist())}),
+    ):
+        for who, rows_of in members.items():
+            if len(rows_of) > 1:
+                both = coupled[:, rows_of].sum(axis=1) > 1
+                if both.any():
+                    n = int(np.argmax(both))
+                    what = f"mover index {who} carries" if label == "mover" else f"MagBot id {who} rides on"
+                    raise ConfigError(
+                        f"plan {what} two of magbots {[magbots[j].tolist() for j in rows_of]} coupled at once "
+                        f"(row {n}); a mover carries one MagBot at a time and a MagBot rides on one pair"
+                    )
 
 
 def _info(data: dict[str, NDArray], source: str) -> dict[str, object]:

@@ -99,6 +99,7 @@ class Record:
             tuple(seg._replace(stop=min(seg.stop, n)) for seg in plan.phases if seg.start < n),
             plan.name,
             plan.derived,
+            plan.magbot_ids,
         )
         return cls(ran, actual, wrench, platform_actual, dict(metadata or {}))
 

@@ -104,6 +104,12 @@ def run_command(
 
     sc = load_scenario(scenario)
     planner, plan, check = plan_scenario(sc)
+    if plan.repaired:  # the backends build and drive each MagBot on one pair of movers for a whole run
+        raise ConfigError(
+            f"{scenario}: a MagBot is picked up by other movers than it rode on (the plan's magbot_ids); the "
+            "backends drive each MagBot on one pair for a whole run. `magbot6d cell plan` writes and checks this "
+            "plan; to run it, give the pick_up task its own movers (movers = [first, second])"
+        )
     folder = resolve_out_dir(out_dir, f"cell-{scenario.stem}")
     summary = {"scenario": str(scenario), **_summary(planner, plan, check), **_write_plan(folder, plan, sc.cell.plant)}
     with closing(_open(backend, sc, plan, plc, ip, seed, folder)) as machine:

@@ -74,6 +74,7 @@ def splice(plan: Plan, sent: int, rest: Plan) -> Plan:
         platform,
         tuple(phases),
         plan.name,
+        magbot_ids=plan.magbot_ids,
     )
 
 
@@ -169,5 +170,6 @@ def _recent(plan: Plan, states: list[BackendState], first: int) -> Record:
         None if plan.platform is None else plan.platform[rows],
         (),
         plan.name,
+        magbot_ids=plan.magbot_ids,
     )
     return Record.from_states(window, states[rows])

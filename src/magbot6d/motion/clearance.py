@@ -3,6 +3,8 @@
 Part of the one guard (:func:`magbot6d.motion.guard.check_plan`). For every row of a plan:
 
 * two movers of one MagBot must not overlap (they are joined by its links, so no clearance is asked of them);
+  in a plan where MagBots change movers (a pick-up by other movers), only while one rides on them: in the other
+  rows they are free movers and keep the clearance;
 * any other two movers keep ``Plant.mover_clearance`` between their footprints;
 * while a MagBot rides on its movers, its footprint (the convex hull of its movers' footprints,
   :mod:`magbot6d.cell.footprints`) keeps that clearance from every other mover and from every other riding
@@ -101,7 +103,9 @@ class _Pair:
         return ClearanceFinding(row, gap, self.need, self.a.name, self.b.name, self.movers)
 
 
-def _pairs(fleet: Movers, magbots: IntArray, coupled: BoolArray, clearance: float) -> list[_Pair]:
+def _pairs(
+    fleet: Movers, magbots: IntArray, coupled: BoolArray, clearance: float, apart_when_uncoupled: bool = False
+) -> list[_Pair]:
     """Every pair to check, in the order that names a finding on a tie (mover pairs, then each riding MagBot
     against the movers and the later MagBots)."""
     k = fleet.x.shape[0]
@@ -128,7 +132,19 @@ def _pairs(fleet: Movers, magbots: IntArray, coupled: BoolArray, clearance: floa
         for b in range(a + 1, k):
             same = (a, b) in own
             parent = None if same else container(magbot_of.get(a), magbot_of.get(b))
-            out.append(_Pair(movers[a], movers[b], 0.0 if same else clearance, not same, None, (a, b), parent))
+            if not same:
+                out.append(_Pair(movers[a], movers[b], clearance, True, None, (a, b), parent))
+                continue
+            # joined by a MagBot's links; in a plan where MagBots change movers, only while one rides on them
+            riding = np.ones(coupled.shape[0], dtype=bool)
+            if apart_when_uncoupled:
+                riding[:] = False
+                for m, pair in enumerate(pair_of):
+                    if tuple(sorted(pair)) == (a, b):
+                        riding |= coupled[:, m]
+            out.append(_Pair(movers[a], movers[b], 0.0, False, None if riding.all() else riding, (a, b)))
+            if not riding.all():
+                out.append(_Pair(movers[a], movers[b], clearance, True, ~riding, (a, b)))
     for m, pair in enumerate(pair_of):
         riding = coupled[:, m]
         if not riding.any():
@@ -273,14 +289,21 @@ def _closest(pairs: list[_Pair], best: float) -> ClearanceFinding | None:
     return None if found is None else distinct[found[1]].finding(found[2], found[0])
 
 
-def check_clearance(xyg: FloatArray, magbots: IntArray, coupled: BoolArray, plant: Plant) -> ClearanceResult:
+def check_clearance(
+    xyg: FloatArray, magbots: IntArray, coupled: BoolArray, plant: Plant, *, apart_when_uncoupled: bool = False
+) -> ClearanceResult:
     """Clearance over every row of (N, K, 3) mover x, y, gamma with (M, 2) MagBot pairs coupled (N, M).
+
+    ``apart_when_uncoupled`` (a plan in which MagBots change movers): two movers of a pair keep the clearance in
+    the rows where no MagBot rides on them (they are free movers there, e.g. before they pick one up).
 
     Returns the earliest violation (or None) and the closest approach of two different bodies.
     """
     n = xyg.shape[0]
     fleet = Movers(np.asarray(xyg, dtype=float), plant.mover)
-    pairs = _pairs(fleet, np.asarray(magbots, dtype=np.intp).reshape(-1, 2), coupled, plant.mover_clearance)
+    pairs = _pairs(
+        fleet, np.asarray(magbots, dtype=np.intp).reshape(-1, 2), coupled, plant.mover_clearance, apart_when_uncoupled
+    )
     if n == 0 or not pairs:
         return ClearanceResult(None, None)
     # bounds: the pairs that contain others (riding MagBots against each other) first, for these to inherit

@@ -365,7 +365,7 @@ def check_plan(
             )
         )
     xyg = plan.position[:, :, _XYG]
-    clearance = check_clearance(xyg, plan.magbots, plan.coupled, plant)
+    clearance = check_clearance(xyg, plan.magbots, plan.coupled, plant, apart_when_uncoupled=plan.repaired)
     if clearance.violation is not None:
         v = clearance.violation
         overlap = v.need == 0.0
@@ -405,6 +405,13 @@ def _with_cell_magbots(plan: Plan, cell: Cell) -> Plan:
     cells = set(cell.magbots)
     if named == cells:
         return plan
+    if named and plan.repaired:
+        raise OutOfWorkspace(
+            "MagBots",
+            f"the plan moves MagBots onto other movers (magbots {sorted(named)}, magbot_ids "
+            f"{plan.ids.tolist()}), but the cell's MagBots ride on {sorted(cells)}",
+            hint="check it with the cell it was made for (its plant.toml and the plan's own pairs)",
+        )
     if not named:
         magbots = np.array(cell.magbots, dtype=np.intp).reshape(-1, 2)
         coupled = np.ones((len(plan), magbots.shape[0]), dtype=bool)

@@ -25,6 +25,7 @@ from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant, TileLayout
 from magbot6d.motion.guard import PlanCheck
 from magbot6d.planning.grid import Grid, Tile, magbot_shape
+from magbot6d.planning.online import TaskQueue
 from magbot6d.planning.planner import Agent, CellPlanner, TaskOutcome, guard_verdict
 from magbot6d.planning.tasks import MoveMagBot, MoveMover, PlatformMotion, Task
 
@@ -176,10 +177,13 @@ def run_stream(
     arrival_gap: float | None = None,
     sequential: bool = True,
     platform_share: float = PLATFORM_SHARE,
+    queued: bool = True,
 ) -> StreamResult:
     """Plan ``tasks`` random tasks online in a random cell; the sequential baseline and the guard on the plan.
 
     ``platform_share``: the share of a MagBot's tasks that are platform motions.
+    ``queued``: a task for a busy agent waits for it and is planned when it comes free
+    (:class:`~magbot6d.planning.online.TaskQueue`); False plans every task at its arrival.
     ``arrival_gap``: seconds between arrivals; the default is a closed loop: tasks arrive quickly (0.1 s over
     the number of agents apart) but never more than :data:`IN_FLIGHT` per agent ahead of the cell (task i
     arrives once task i - IN_FLIGHT x agents is done), so the makespan measures throughput and the queue stays
@@ -198,38 +202,70 @@ def run_stream(
             batch.append(random_task(online, rng, agent, batch, platform_share))
         stream = [(task, 0.0) for task in batch]
         online.submit_many(batch, 0.0)
-    # a task refused at its arrival (no route through the cell as it was then) waits and is offered again, one
-    # at each later arrival (the oldest first) and all once more at the end
+    # a task refused when it was planned (no route through the cell as it was then) waits and is offered again,
+    # one at each later arrival (the oldest first) and all once more at the end
+    queue = TaskQueue(online) if queued else None
     outcomes: dict[int, TaskOutcome] = {}
-    deferred: list[int] = []
+    tickets: dict[int, int] = {}  # stream index -> its latest ticket in the queue
+    retry: list[int] = []
     refused_first = 0
+
+    def record(i: int, outcome: TaskOutcome) -> None:
+        nonlocal refused_first
+        outcomes[i] = outcome
+        if not outcome.done:
+            refused_first += i not in seen_refused
+            seen_refused.add(i)
+            retry.append(i)
+
+    def offer(i: int, at: float) -> None:
+        if queue is None:
+            record(i, online.submit(stream[i][0], at))
+        else:
+            tickets[i] = queue.offer(stream[i][0], at)
+
+    def settle() -> None:  # the outcomes of the queued tasks planned so far
+        if queue is not None:
+            for i, ticket in list(tickets.items()):
+                if ticket in queue.results:
+                    del tickets[i]
+                    record(i, queue.results[ticket])
+
+    seen_refused: set[int] = set()
     at = 0.0
     for i in range(tasks if gap > 0.0 else 0):
         at = i * gap
         if arrival_gap is None and i >= in_flight:  # closed loop: a new task when one of the last ones is done
-            earlier = outcomes.get(i - in_flight)
+            j = i - in_flight
+            earlier = outcomes.get(j) if queue is None or j not in tickets else queue.resolve(tickets[j])
             at = max(at, earlier.end if earlier is not None and earlier.done else at)
-        task = random_task(online, rng, platform_share=platform_share)
+        if queue is not None:
+            queue.advance(at)
+        settle()
+        waiting = queue.queued if queue is not None else []
+        task = random_task(online, rng, batch=waiting, platform_share=platform_share)
         stream.append((task, at))
-        outcomes[i] = online.submit(task, at)
-        if not outcomes[i].done:
-            refused_first += 1
-        if deferred:
-            j = deferred.pop(0)
-            outcomes[j] = online.submit(stream[j][0], at)
-            if not outcomes[j].done:
-                deferred.append(j)
-        if not outcomes[i].done:
-            deferred.append(i)
-    for j in deferred:
-        outcomes[j] = online.submit(stream[j][0], at)
+        offer(i, at)
+        if retry:
+            j = retry.pop(0)
+            offer(j, at)
+        settle()
+    if queue is not None:
+        queue.finish()
+    settle()
+    last, retry = retry, []
+    for j in last:  # the last chance, once the stream has ended
+        offer(j, at)
+    if queue is not None:
+        queue.finish()
+    settle()
     if gap == 0.0:
         outcomes = dict(enumerate(online.outcomes))
     final = [outcomes[i] for i in sorted(outcomes)]
     attempts = list(online.outcomes)
     plan, _ = online.plan(f"bench K{movers} M{magbots} {columns}x{rows} seed {seed}", guard=False)
     began = time.perf_counter()
-    check, violation = guard_verdict(plan, cell)
+    check, violation = guard_verdict(plan, online.plan_cell)
     guard_s = time.perf_counter() - began
     seq_outcomes: list[TaskOutcome] = []
     seq_makespan = math.nan

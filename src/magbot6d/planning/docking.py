@@ -114,7 +114,8 @@ def plan_drop(
         table.reserve(tile, start + n - 1, FOREVER, agent.name)
     _lay(planner, plan, agent.movers, start)
     released = start + int(np.argmin(plan.coupled[:, 0]))
-    planner.timelines.uncoupled[agent.magbot].append((released, FOREVER))
+    assert agent.carriage is not None
+    planner.timelines.uncoupled[agent.carriage].append((released, FOREVER))
     end = start + n - 1
     for mover, tile in zip(agent.movers, (left, right), strict=True):
         name = f"mover{mover + 1}"
@@ -125,16 +126,73 @@ def plan_drop(
     return agent, start if first is None else first, end, n - 1
 
 
+PICK_UP_PAIRS = 3
+"""Pairs of free movers tried for a pick-up (the quickest first) before it is refused."""
+
+
+def _pick_up_pairs(planner: CellPlanner, agent: Agent, task: PickUpMagBot, now: int) -> list[tuple[Agent, Agent]]:
+    """The pairs of free movers (mover 1, mover 2) to try for picking ``agent`` up: the task's, or the
+    :data:`PICK_UP_PAIRS` that could stand on the two spots beside the station first (each from where and when it
+    comes free, alone)."""
+    from magbot6d.planning.planner import Refused
+
+    _, left, right = _spots(agent.anchor)
+    free = {a.name: a for a in planner.agents if a.magbot is None}
+    if task.movers is not None:
+        chosen = []
+        for k in task.movers:
+            mover = free.get(f"mover{k + 1}")
+            if mover is None:
+                raise Refused(f"mover{k + 1} is not a free mover (it carries a MagBot, or the cell has no such mover)")
+            chosen.append(mover)
+        return [(chosen[0], chosen[1])]
+    if len(free) < 2:
+        raise Refused(f"{agent.name} needs two free movers to pick it up; the cell has {len(free)}")
+
+    def ready(mover: Agent, spot: Tile) -> int:
+        return planner._start_tick(mover, now) + planner.search.heuristic(mover.anchor, spot)
+
+    movers = sorted(free.values(), key=lambda a: a.name)
+    pairs = [(a, b) for a in movers for b in movers if a is not b]
+    pairs.sort(key=lambda ab: (max(ready(ab[0], left), ready(ab[1], right)), ready(ab[0], left) + ready(ab[1], right)))
+    assert agent.carriage is not None
+    own = tuple(free.get(f"mover{k + 1}") for k in planner.carriages[agent.carriage])
+    tried = pairs[:PICK_UP_PAIRS]
+    if own[0] is not None and own[1] is not None and (own[0], own[1]) not in tried:
+        tried.append((own[0], own[1]))  # its own pair last: a plan every backend can run
+    return tried
+
+
 def plan_pick_up(
     planner: CellPlanner, agent: Agent, task: PickUpMagBot, now: int, index: int
 ) -> tuple[Agent, int, int, int]:
+    """Pick the docked MagBot ``agent`` up with two free movers (:func:`_pick_up_pairs`). Where they are not
+    its pair in the plan so far, the MagBot gets a new row in the plan's ``magbots`` (a new carriage, its
+    ``magbot_ids`` the same MagBot), coupled from the moment the movers are seated in its rails."""
     from magbot6d.planning.planner import Refused
 
-    assert agent.magbot is not None
+    assert agent.magbot is not None and agent.carriage is not None
     if not agent.docked:
         raise Refused(f"{agent.name} is not at a station (it rides on its movers)")
+    last = ""
+    for movers in _pick_up_pairs(planner, agent, task, now):
+        snap, planning = planner.snapshot(), set(planner._planning)
+        try:
+            return _pick_up_with(planner, agent, list(movers), now, index)
+        except Refused as exc:  # the next pair, from the plan as it was
+            planner.restore(snap)
+            planner._planning = planning
+            last = str(exc)
+    raise Refused(last)
+
+
+def _pick_up_with(
+    planner: CellPlanner, agent: Agent, movers: list[Agent], now: int, index: int
+) -> tuple[Agent, int, int, int]:
+    from magbot6d.planning.planner import Refused
+
+    assert agent.magbot is not None and agent.carriage is not None
     front, left, right = _spots(agent.anchor)
-    movers = [planner.agent(f"mover{k + 1}") for k in agent.movers]
     planner._planning.update({agent.name, *(m.name for m in movers)})
     first = None
     for mover, tile in zip(movers, (left, right), strict=True):
@@ -168,14 +226,21 @@ def plan_pick_up(
     end = start + n - 1
     for tile in grid.covered(front, agent.shape):
         table.reserve(tile, end, FOREVER, agent.name)
-    _lay(planner, plan, agent.movers, start)
+    pair = (movers[0].movers[0], movers[1].movers[0])
+    _lay(planner, plan, pair, start)
     seated = start + int(np.argmax(plan.coupled[:, 0]))
-    ranges = planner.timelines.uncoupled[agent.magbot]
-    lo, _ = ranges.pop()
-    ranges.append((lo, seated))
+    if pair == planner.carriages[agent.carriage]:  # its own movers: the same row of magbots rides again
+        ranges = planner.timelines.uncoupled[agent.carriage]
+        lo, _ = ranges.pop()
+        ranges.append((lo, seated))
+    else:  # other movers: a new row of magbots for this MagBot, riding from the moment they are seated
+        agent.carriage = len(planner.carriages)
+        planner.carriages.append(pair)
+        planner.carriage_ids.append(agent.magbot)
+        planner.timelines.uncoupled.append([(0, seated)])
     for m in movers:
         planner.agents.remove(m)
-    agent.anchor, agent.free, agent.docked = front, end, False
+    agent.anchor, agent.free, agent.docked, agent.movers = front, end, False, pair
     planner.timelines.phases.append(Segment(f"task {index + 1}: pick up {agent.name}", start, end + 1))
     return agent, start if first is None else first, end, n - 1
 

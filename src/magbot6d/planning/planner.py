@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import heapq
 import math
+import random
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +39,8 @@ ASIDE_TARGETS = 8
 """Parking spots tried per agent asked to move aside (nearest first)."""
 ASIDE_DEPTH = 2
 """How deep an agent asked to move aside may itself ask others to (bounded: no livelock)."""
+BATCH_ORDERS = 8
+"""Orders of priorities tried for tasks that arrive together (:meth:`CellPlanner.submit_many`)."""
 PARKED_COST = 4
 """Cost of a tile held by a parked agent on the corridor that moving aside clears (free tiles cost 1)."""
 
@@ -54,6 +58,8 @@ class Agent:
     magbot: int | None = None
     docked: bool = False
     """A MagBot left at a station: a static obstacle until it is picked up."""
+    carriage: int | None = None
+    """A MagBot's row in the plan's ``magbots`` (its mover pair): a new one where other movers pick it up."""
 
 
 @dataclass(frozen=True)
@@ -94,6 +100,19 @@ class Refused(Exception):
     """A task that cannot be planned; the message is the reason."""
 
 
+@dataclass(frozen=True)
+class Snapshot:
+    """What planning a task may change, to put back when it is refused (pieces, phases and pairs are only ever
+    appended, so their counts are enough)."""
+
+    table: dict[Tile, list[tuple[int, int, str]]]
+    pieces: tuple[int, ...]
+    phases: int
+    uncoupled: tuple[tuple[tuple[int, int], ...], ...]
+    agents: tuple[tuple[Agent, dict[str, object]], ...]
+    carriages: int
+
+
 @dataclass
 class CellPlanner:
     """Plans tasks for a cell as they arrive (see the module docstring).
@@ -117,6 +136,9 @@ class CellPlanner:
     table: Reservations = field(init=False)
     timelines: Timelines = field(init=False)
     outcomes: list[TaskOutcome] = field(init=False)
+    early: Callable[[Agent, set[Tile], int], bool] | None = field(default=None, init=False)
+    """Asked before an idle agent parked on tiles another agent needs is moved aside: plan the agent's next
+    task now instead, if that takes it off them; True if it did (:class:`~magbot6d.planning.online.TaskQueue`)."""
 
     def __post_init__(self) -> None:
         plant = self.cell.plant
@@ -131,7 +153,7 @@ class CellPlanner:
         for m, pair in enumerate(self.cell.magbots):
             if m not in self.magbots_at:
                 raise ConfigError(f"MagBot {m + 1} has no start tile")
-            agents.append(Agent(f"MagBot {m + 1}", magbot_shape(plant), pair, self.magbots_at[m], 0, m))
+            agents.append(Agent(f"MagBot {m + 1}", magbot_shape(plant), pair, self.magbots_at[m], 0, m, carriage=m))
         for k in range(self.cell.movers):
             if self.cell.magbot_of(k) is None:
                 if k not in self.movers_at:
@@ -154,6 +176,32 @@ class CellPlanner:
             start[list(agent.movers)] = self.grid.mover_poses(agent.anchor, agent.shape)
         self.agents = agents
         self.timelines = Timelines(start, uncoupled=[[] for _ in self.cell.magbots])
+        self.carriages: list[tuple[int, int]] = list(self.cell.magbots)
+        """The plan's ``magbots``: each MagBot's pair, and a new pair for each pick-up by other movers."""
+        self.carriage_ids: list[int] = list(range(self.cell.magbot_count))
+
+    def snapshot(self) -> Snapshot:
+        return Snapshot(
+            {tile: list(entries) for tile, entries in self.table.table.items()},
+            tuple(len(p) for p in self.timelines.pieces),
+            len(self.timelines.phases),
+            tuple(tuple(r) for r in self.timelines.uncoupled),
+            tuple((a, dict(vars(a))) for a in self.agents),
+            len(self.carriages),
+        )
+
+    def restore(self, snap: Snapshot) -> None:
+        """Put the plan back as it was at ``snap`` (the agents keep their identity)."""
+        self.table.table = {tile: list(entries) for tile, entries in snap.table.items()}
+        for pieces, n in zip(self.timelines.pieces, snap.pieces, strict=True):
+            del pieces[n:]
+        del self.timelines.phases[snap.phases :]
+        self.timelines.uncoupled = [list(r) for r in snap.uncoupled]
+        self.agents = [a for a, _ in snap.agents]
+        for a, fields in snap.agents:
+            vars(a).update(fields)
+        del self.carriages[snap.carriages :]
+        del self.carriage_ids[snap.carriages :]
 
     # ------------------------------------------------------------------ queries
     def agent(self, name: str) -> Agent:
@@ -174,15 +222,17 @@ class CellPlanner:
         return max(max(a.free for a in self.agents), self.timelines.end())
 
     # ------------------------------------------------------------------ tasks
-    def submit(self, task: Task, now: float = 0.0) -> TaskOutcome:
+    def submit(self, task: Task, now: float = 0.0, *, keep_planning: bool = False) -> TaskOutcome:
         """Plan ``task`` arriving at ``now`` s from the current state; it is done or refused with the reason."""
         t_arrive = max(self._now, math.ceil(now / self.period - 1e-9))
         self._now = t_arrive
         self.table.forget_before(t_arrive)
         began, began_cpu = time.perf_counter(), time.process_time()
         index = len(self.outcomes)
+        before = self.snapshot()
         try:
-            self._planning = set()
+            if not keep_planning:
+                self._planning = set()
             agent, start, end, alone = self._plan(task, t_arrive, index)
             outcome = TaskOutcome(
                 index, task, True, "", agent.name, t_arrive * self.period, start * self.period,
@@ -190,6 +240,7 @@ class CellPlanner:
                 (time.process_time() - began_cpu) * 1e3,
             )  # fmt: skip
         except Refused as exc:
+            self.restore(before)  # a refused task leaves the plan as it was (moves aside included)
             outcome = TaskOutcome(
                 index, task, False, str(exc), None, t_arrive * self.period, math.nan, math.nan,
                 (time.perf_counter() - began) * 1e3, math.nan, (time.process_time() - began_cpu) * 1e3,
@@ -197,12 +248,38 @@ class CellPlanner:
         self.outcomes.append(outcome)
         return outcome
 
+    def submit_nested(self, task: Task, now: int) -> TaskOutcome:
+        """Plan ``task`` at tick ``now`` while another task is being planned (its agent stays where it is)."""
+        planning = self._planning
+        self._planning = set(planning)
+        try:
+            return self.submit(task, now * self.period, keep_planning=True)
+        finally:
+            self._planning = planning
+
     def submit_many(self, tasks: list[Task], now: float = 0.0) -> list[TaskOutcome]:
-        """Plan tasks that arrive together (outcomes in the given order) in an order that lets them pass: an
-        agent standing on another's way goes first, one whose goal is on another's way goes after it (priority
-        inheritance on the cheapest corridors); otherwise, and to break cycles, the longest first."""
-        done = {i: self.submit(tasks[i], now) for i in self._batch_order(tasks)}
-        return [done[i] for i in range(len(tasks))]
+        """Plan tasks that arrive together (outcomes in the given order) in the order of priorities that finishes
+        them soonest: first an order that lets them pass (an agent standing on another's way goes first, one
+        whose goal is on another's way goes after it: priority inheritance on the cheapest corridors; otherwise,
+        and to break cycles, the longest first), then :data:`BATCH_ORDERS` - 1 random orders (seeded), each
+        planned from the same state; the one with the fewest refusals and the earliest end is kept (random
+        restarts of prioritised planning, after Bennewitz et al. 2002)."""
+        orders = [self._batch_order(tasks)]
+        rng = random.Random(len(tasks))
+        for _ in range(BATCH_ORDERS - 1 if len(tasks) > 1 else 0):
+            orders.append(rng.sample(orders[0], len(orders[0])))
+        snap, outcomes = self.snapshot(), len(self.outcomes)
+        best: tuple[tuple[int, int], list[int]] | None = None
+        for order in orders:
+            done = [self.submit(tasks[i], now) for i in order]
+            score = (sum(not o.done for o in done), self.end_tick)
+            if best is None or score < best[0]:
+                best = (score, order)
+            self.restore(snap)
+            del self.outcomes[outcomes:]
+        assert best is not None
+        planned = {i: self.submit(tasks[i], now) for i in best[1]}
+        return [planned[i] for i in range(len(tasks))]
 
     def _batch_order(self, tasks: list[Task]) -> list[int]:
         ways: dict[int, tuple[set[Tile], set[Tile], set[Tile]]] = {}  # task -> (its way, start tiles, goal tiles)
@@ -289,8 +366,8 @@ class CellPlanner:
         for agent in self.agents:
             if agent.name == f"mover{mover + 1}":
                 return agent
-        m = self.cell.magbot_of(mover)
-        raise Refused(f"mover{mover + 1} carries MagBot {(m or 0) + 1}; give the MagBot a task instead")
+        carrier = next(a.name for a in self.agents if mover in a.movers)
+        raise Refused(f"mover{mover + 1} carries {carrier}; give the MagBot a task instead")
 
     def _magbot_agent(self, magbot: int, *, riding: bool = False) -> Agent:
         if not 0 <= magbot < self.cell.magbot_count:
@@ -407,6 +484,9 @@ class CellPlanner:
             if other.docked or other.name in self._planning:  # it cannot move, or its plan is being made
                 stuck.add(other.name)
                 continue
+            if self.early is not None and self.early(other, tiles, now):  # its own next task takes it away
+                moved = True
+                continue
             taken = {t for a in self.agents for t in self.grid.covered(a.anchor, a.shape)}
             spots = [
                 a for a in self._by_distance(other.shape, other.anchor)
@@ -484,10 +564,19 @@ class CellPlanner:
     def plan(self, name: str = "cell", *, guard: bool = True) -> tuple[Plan, PlanCheck | None]:
         """The whole schedule as one plan (every mover at rest at the end), checked by the one guard on every
         sample (GuardViolation before it is returned, never a colliding plan)."""
-        plan = self.timelines.lower(self.cell.plant, self.cell.magbots, self.period, name, self.end_tick + 1)
+        repaired = len(self.carriages) > self.cell.magbot_count
+        ids = tuple(self.carriage_ids) if repaired else None
+        plan = self.timelines.lower(self.cell.plant, tuple(self.carriages), self.period, name, self.end_tick + 1, ids)
         if not guard:
             return plan, None
-        return plan, check_plan(plan, self.cell)
+        return plan, check_plan(plan, self.plan_cell)
+
+    @property
+    def plan_cell(self) -> Cell:
+        """The cell the plan is checked against: with every pair a MagBot rides on in it."""
+        if len(self.carriages) == self.cell.magbot_count:
+            return self.cell
+        return self.cell.with_magbots(tuple(self.carriages), tuple(self.carriage_ids))
 
 
 def guard_verdict(plan: Plan, cell: Cell) -> tuple[PlanCheck | None, GuardViolation | None]:

@@ -63,7 +63,7 @@ _TASK_KEYS = {
     "transport": {"at_s", "kind", "product", "to", "dwell_s"},
     "platform": {"at_s", "kind", "magbot", "motion", "pose", "tile", "hold_s"},
     "drop": {"at_s", "kind", "magbot", "station"},
-    "pick_up": {"at_s", "kind", "magbot"},
+    "pick_up": {"at_s", "kind", "magbot", "movers"},
 }
 _POSE_KEYS = ("dx_mm", "dy_mm", "z_mm", "alpha_deg", "beta_deg", "gamma_deg")
 
@@ -256,7 +256,15 @@ def _task(w: _Where, where: str, entry: Any, sc: Scenario, grid: Grid) -> tuple[
             raise w.error(where, f"station {entry['station']!r} is not a [[station]] (have: {sorted(sc.stations)})")
         return at, DropMagBot(magbot, sc.stations[str(entry["station"])])
     if kind == "pick_up":
-        return at, PickUpMagBot(magbot)
+        if "movers" not in entry:
+            return at, PickUpMagBot(magbot)  # the two free movers that get there first
+        pair = entry["movers"]
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise w.error(where, f"movers must be two mover numbers [first, second], got {pair!r}")
+        first, second = (_int(w, where, "movers", v, 1, k) - 1 for v in pair)
+        if first == second:
+            raise w.error(where, f"movers must be two different movers, got {pair!r}")
+        return at, PickUpMagBot(magbot, (first, second))
     motion, pose = entry.get("motion"), entry.get("pose")
     if (motion is None) == (pose is None):
         raise w.error(where, f"give either motion (one of {', '.join(PLATFORM_MOTIONS)}) or pose = {{...}}")

@@ -15,6 +15,8 @@ from __future__ import annotations
 import heapq
 from dataclasses import dataclass
 
+import numpy as np
+
 from magbot6d.motion.timing import MotionLimits
 from magbot6d.planning.grid import DIRECTIONS, Grid, Shape, Tile
 from magbot6d.planning.profiles import RunProfile, run_profile
@@ -55,14 +57,39 @@ class Route:
     expansions: int
 
 
+HOLD_MARGIN = 0.010
+"""How far beyond its footprint a moving body holds tiles, m: two bodies on disjoint tiles are then at least
+twice this apart while they move (the plant needs 5 mm; the rest is room for following errors)."""
+
+
 def run_windows(
     grid: Grid, shape: Shape, run_start: Tile, direction: Tile, profile: RunProfile
 ) -> list[tuple[Tile, int, int]]:
-    """(tile, lo, hi) windows, relative to the departure, in which the run holds each tile."""
+    """(tile, lo, hi) windows, relative to the departure, in which the run holds each tile: from the sample
+    before the body's footprint, grown by :data:`HOLD_MARGIN`, first reaches the tile's square to the sample
+    after it last does (the body stays inside its lanes across the run, :mod:`magbot6d.planning.grid`)."""
+    tile = grid.tile
+    half = 0.5 * max(grid.plant.mover.size_x, grid.plant.mover.size_y) + HOLD_MARGIN
+    along = [dx * direction[0] + dy * direction[1] for dx, dy in shape.mover_offsets]
+    front, back = max(along) + half, min(along) - half  # the body's extent along the run from the anchor centre
+    cells = {
+        (run_start[0] + dc + direction[0] * k, run_start[1] + dr + direction[1] * k)
+        for dc, dr in shape.tiles
+        for k in range(profile.hops + 1)
+    }
+    x = profile.s  # distance along the run at each sample, m
+    last = x.shape[0]
     out = []
-    for dc, dr in shape.tiles:
-        for i, (lo, hi) in enumerate(profile.windows):
-            out.append(((run_start[0] + dc + direction[0] * i, run_start[1] + dr + direction[1] * i), lo, hi))
+    for cell in sorted(cells):
+        c = (cell[0] - run_start[0]) * direction[0] + (cell[1] - run_start[1]) * direction[1]
+        # the grown body reaches the tile (its square spans c -+ 1/2 tiles along the run) while
+        # (c - 1/2) T - front < x < (c + 1/2) T - back
+        inside = np.nonzero((x > (c - 0.5) * tile - front) & (x < (c + 0.5) * tile - back))[0]
+        if inside.size == 0:  # pragma: no cover - every cell of the run is passed
+            continue
+        lo = max(0, int(inside[0]) - 1)
+        hi = last if int(inside[-1]) >= last - 2 else int(inside[-1]) + 2
+        out.append((cell, lo, hi))
     return out
 
 
@@ -157,5 +184,5 @@ class Searcher:
                         later = max((b for b in blocked if b is not None), default=None)
                         if later is None or later >= FOREVER:
                             break
-                        t_min = later - profile.windows[-1][0]
+                        t_min = later - max(lo for t, lo, _ in windows if t in target_tiles)
         return None

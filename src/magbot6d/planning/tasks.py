@@ -76,9 +76,11 @@ class DropMagBot:
 
 @dataclass(frozen=True)
 class PickUpMagBot:
-    """Pick a docked MagBot up again with its two movers (the plan file's pairing is fixed, docs/cell.md)."""
+    """Pick a docked MagBot up again with two free movers: ``movers`` (0-based indices, the first becomes the
+    paper's mover 1), or None for the two that get there first (docs/cell.md)."""
 
     magbot: int
+    movers: tuple[int, int] | None = None
 
     def describe(self) -> str:
         return f"pick up MagBot {self.magbot + 1}"

@@ -51,9 +51,18 @@ class Timelines:
     def end(self) -> int:
         return max((p.stop for ps in self.pieces for p in ps), default=1)
 
-    def lower(self, plant: Plant, magbots: tuple[tuple[int, int], ...], period: float, name: str, end: int) -> Plan:
+    def lower(
+        self,
+        plant: Plant,
+        magbots: tuple[tuple[int, int], ...],
+        period: float,
+        name: str,
+        end: int,
+        ids: tuple[int, ...] | None = None,
+    ) -> Plan:
         """The plan of ``end`` ticks (at least the last piece) at ``period``: six-axis setpoints, movers flat at
-        the platform's flight height, yaw as planned."""
+        the platform's flight height, yaw as planned; ``ids``: the plan's ``magbot_ids`` (None: each pair its own
+        MagBot)."""
         n = max(end, self.end())
         k = self.start.shape[0]
         pos = np.empty((n, k, 3))
@@ -78,4 +87,7 @@ class Timelines:
                 coupled[lo:hi, m] = False
         phases = tuple(Segment(s.name, min(s.start, n), min(s.stop, n)) for s in self.phases)
         pairs = np.array(magbots, dtype=np.intp).reshape(-1, 2)
-        return Plan(np.arange(n, dtype=float) * period, six[0], six[1], six[2], pairs, coupled, None, phases, name)
+        return Plan(
+            np.arange(n, dtype=float) * period, six[0], six[1], six[2], pairs, coupled, None, phases, name,
+            magbot_ids=None if ids is None else np.array(ids, dtype=np.intp),
+        )  # fmt: skip

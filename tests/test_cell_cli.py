@@ -58,6 +58,9 @@ to = "a"
 """
 
 
+_MOVE = 'kind = "move_magbot"\nmagbot = 1\ntile = [2, 0]'
+
+
 def _write(tmp_path: Path, text: str, name: str = "cell.toml") -> Path:
     path = tmp_path / name
     path.write_text(text, encoding="utf-8")
@@ -97,6 +100,9 @@ def test_the_product_goes_where_its_transports_take_it(tmp_path: Path) -> None:
         (('kind = "move_magbot"', 'kind = "fly"'), "kind must be one of"),
         (("movers = [1, 2]", "movers = [1, 7]"), "movers must be a whole number from 1 to 4"),
         (("[[mover]]\n[[mover]]\n[[mover]]", "[[mover]]\ntile = [3, 2]\n[[mover]]\n[[mover]]"), "carries a MagBot"),
+        ((_MOVE, 'kind = "platform"\nmagbot = 1\nmotion = "tilt_cos_sin"'), "tilt_cos_sin is not planned in a cell"),
+        ((_MOVE, 'kind = "pick_up"\nmagbot = 1\nmovers = [3, 3]'), "movers must be two different movers"),
+        ((_MOVE, 'kind = "pick_up"\nmagbot = 1\nmovers = [3]'), "movers must be two mover numbers"),
     ],
 )
 def test_bad_scenario_files_get_clear_errors(tmp_path: Path, edit: tuple[str, str], message: str) -> None:

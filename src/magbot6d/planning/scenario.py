@@ -268,6 +268,13 @@ def _task(w: _Where, where: str, entry: Any, sc: Scenario, grid: Grid) -> tuple[
     motion, pose = entry.get("motion"), entry.get("pose")
     if (motion is None) == (pose is None):
         raise w.error(where, f"give either motion (one of {', '.join(PLATFORM_MOTIONS)}) or pose = {{...}}")
+    if motion == "tilt_cos_sin":
+        raise w.error(
+            where,
+            "tilt_cos_sin is not planned in a cell: it runs at a full-rotation spot (both movers on tile centres "
+            "on a diagonal, the platform turned by 45 deg), and turning a MagBot there from its transport pose "
+            "needs a manoeuvre that is not made yet (docs/cell.md); use circle_sine_z, helix or a pose",
+        )
     if motion is not None and motion not in PLATFORM_MOTIONS:
         raise w.error(where, f"motion must be one of {', '.join(PLATFORM_MOTIONS)}, got {motion!r}")
     values = None

@@ -46,20 +46,15 @@ def _target_words(result: dict[str, Any]) -> str:
     target = result["target"]
     worst_name, worst_ratio = "", 0.0
     failing = []
-    for name, row in result["multi_axis"].items():
+    rows = [(name, row) for name, row in result["multi_axis"].items()]
+    rows += [(f"{axis} sweep", row) for axis, row in result["single_axis"].items()]
+    for label, row in rows:
         for key in AXES:
             ratio = row["metrics"][key]["mae"] / target[_unit(key)]
             if ratio > 1.0:
-                failing.append(f"{name} {key}")
+                failing.append(f"{label} {key}")
             if ratio > worst_ratio:
-                worst_name, worst_ratio = f"{name}, {key.split('_')[0]}", ratio
-    for axis, row in result["single_axis"].items():
-        for key in AXES:
-            ratio = row["metrics"][key]["mae"] / target[_unit(key)]
-            if ratio > 1.0:
-                failing.append(f"{axis} sweep {key}")
-            if ratio > worst_ratio:
-                worst_name, worst_ratio = f"{axis} sweep, {key.split('_')[0]}", ratio
+                worst_name, worst_ratio = f"{label}, {key.split('_')[0]}", ratio
     limits = f"{target['mm']} mm / {target['deg']} deg"
     if failing:
         return f"Outside the {limits} target: {', '.join(failing)}."

@@ -16,6 +16,7 @@ import mujoco
 from magbot6d.control.gains import STANDARD_GRAVITY, AxisGains, MoverGains, mover_gains, parameter_set
 from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant
+from magbot6d.mechanism.bodies import JOINT_NAMES
 from magbot6d.mechanism.parts import carried_load
 from magbot6d.sim.free_movers import FreeMover, FreeMoverIndex, add_free_movers, index_free_movers
 from magbot6d.sim.magbot import link_angle, magbot_joint_positions, magbot_spec
@@ -266,22 +267,7 @@ def _index(model: mujoco.MjModel, pending: _Pending, spec: mujoco.MjSpec) -> Sce
     for b in range(pending.magbots):
         prefix = f"magbot{b}/"
         movers = [index_mover(model, f"{prefix}mover{i}/") for i in (1, 2)]
-        names = [
-            "base1",
-            "theta1",
-            "link1a",
-            "link1b",
-            "top",
-            "link2a",
-            "link2b",
-            "base2",
-            "theta2",
-            "beta",
-            "alpha",
-            "rack1",
-            "rack2",
-        ]
-        qpos = {n: int(model.jnt_qposadr[oid(joint, prefix + n)]) for n in names}
+        qpos = {n: int(model.jnt_qposadr[oid(joint, prefix + n)]) for n in JOINT_NAMES}
         bodies = [
             i
             for i in range(model.nbody)

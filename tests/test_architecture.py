@@ -129,3 +129,16 @@ def test_the_core_does_not_import_the_rooms_above_it() -> None:
     }
     broken = {room: sorted(set(graph.get(room, {})) & bad) for room, bad in forbidden.items()}
     assert not any(broken.values()), {r: {t: sorted(graph[r][t]) for t in b} for r, b in broken.items() if b}
+
+
+MAX_MODULE_LINES = 600
+"""Small modules, one concept each: a module past this is split by concept."""
+
+
+def test_no_module_is_over_600_lines() -> None:
+    sizes = {
+        path.relative_to(SRC.parent): len(path.read_text(encoding="utf-8").splitlines()) for path in SRC.rglob("*.py")
+    }
+    assert len(sizes) > 100  # the walk found the package
+    too_long = {str(path): n for path, n in sizes.items() if n > MAX_MODULE_LINES}
+    assert not too_long, f"split these modules by concept: {too_long}"

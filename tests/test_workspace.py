@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from magbot6d import MoverSpec, OutOfWorkspace, Plant, PlatformGeometry, TileLayout, inverse_kinematics
+from magbot6d.footprints import _EPS
 from magbot6d.workspace import (
     BatchOutOfWorkspace,
     check_clearance,
@@ -97,12 +98,15 @@ def _brute_force_off_tiles(mover: tuple[float, float, float], spec: MoverSpec, t
     """Sample the footprint densely: True if some sample point lies off the tiles."""
     x, y, g = mover
     u = np.linspace(-0.5, 0.5, 41)
-    a, b = np.meshgrid(u * spec.size_x, u * spec.size_y)
+    # Points exactly on a boundary belong to either neighbour: the check accepts a footprint up to its tolerance
+    # (_EPS, 1 nm) past a tile edge, so the samples sit 2 nm inside the footprint's edges (an edge on x = 0 with
+    # a yaw of 1e-38 rad rounds to -1e-17 m).
+    inset = 2.0 * _EPS
+    a, b = np.meshgrid(u * (spec.size_x - 2.0 * inset), u * (spec.size_y - 2.0 * inset))
     px = x + math.cos(g) * a - math.sin(g) * b
     py = y + math.sin(g) * a + math.cos(g) * b
     col = np.floor(px / tiles.tile_size).astype(int)
     row = np.floor(py / tiles.tile_size).astype(int)
-    # Points exactly on a boundary belong to either neighbour: nudge towards the mover centre.
     on = np.array([tiles.has_tile(c, r) for c, r in zip(col.ravel(), row.ravel(), strict=True)])
     return not bool(on.all())
 

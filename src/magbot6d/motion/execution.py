@@ -1,11 +1,12 @@
 """The one execution loop, resumable: plan rows + Backend -> the states of the executed cycles -> Record.
 
-An :class:`Execution` is a plant being driven: :meth:`~Execution.send` takes the next chunk of plan rows, checks
+A :class:`PlanExecution` is a plant being driven: :meth:`~PlanExecution.send` takes the next chunk of plan rows, checks
 it with the one guard (:func:`magbot6d.motion.guard.check_plan`; the first chunk against where the plant is, every
 later one joined to the last row sent), streams it into the backend ``lookahead`` setpoints ahead and returns when
-all of it ran; :meth:`~Execution.record` is the :class:`~magbot6d.cell.record.Record` of every executed row. A
-whole plan is one chunk (:func:`magbot6d.motion.run.run_plan`); a closed-loop client such as a learning
-environment sends one control period at a time (:mod:`magbot6d.envs.base`), so nothing but this loop steps a plant.
+all of it ran; :meth:`~PlanExecution.record` is the :class:`~magbot6d.cell.record.Record` of every executed row. A
+whole plan is one chunk (:func:`magbot6d.motion.run.run_plan`); a closed-loop client sends its rows as they are
+decided. (The learning environments do not use it yet: their action ramps step the velocity setpoint faster than the
+movers' acceleration limit, which the guard refuses; docs/rl.md.)
 
 :func:`stream` is the loop's inner part: the setpoints of one block into a backend, the states out, the backend
 stopped on any error or Ctrl-C.
@@ -30,7 +31,7 @@ ProgressCallback = Callable[[int, int], None]
 """Called as ``progress(cycles_done, cycles_total)`` while a chunk executes."""
 
 
-class Execution:
+class PlanExecution:
     """Drive ``backend`` chunk by chunk through the one guard and record every executed cycle.
 
     Args:
@@ -161,7 +162,7 @@ def stream(
 ) -> list[BackendState]:
     """Stream ``block`` into ``backend``, ``lookahead`` setpoints ahead; the state of every executed cycle.
 
-    The inner part of :class:`Execution`; it checks nothing itself (guard the setpoints first). A backend with a
+    The inner part of :class:`PlanExecution`; it checks nothing itself (guard the setpoints first). A backend with a
     ``prepare(block)`` method gets the whole block once before streaming
     (:meth:`magbot6d.backends.ads.AdsBackend.prepare`). On any error or Ctrl-C the backend is stopped before the
     exception propagates.

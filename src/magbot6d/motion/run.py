@@ -1,7 +1,7 @@
 """Closed-loop execution: guard a trajectory, stream it into a Backend, record set and actual values per cycle.
 
 :func:`run_plan` (and :func:`run` for a platform trajectory) is how every motion and study reaches a plant, in
-simulation and on a real machine alike: the plan is one chunk of :class:`magbot6d.motion.execution.Execution`, the
+simulation and on a real machine alike: the plan is one chunk of :class:`magbot6d.motion.execution.PlanExecution`, the
 resumable execution loop, which keeps ``lookahead`` setpoints queued in the backend (the PLC consumes one per cycle),
 collects the state of every executed cycle and returns the record. On any error or Ctrl-C it stops the backend
 (drops the queue, holds the movers) before re-raising.
@@ -32,7 +32,7 @@ from magbot6d.files import atomic_write, atomic_write_text_stream, json_text
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import AXES, MEASUREMENT_TOLERANCE, Kinematics
 from magbot6d.motion.chunks import PlanPolicy, stream_with_policy
-from magbot6d.motion.execution import Execution, ProgressCallback
+from magbot6d.motion.execution import PlanExecution, ProgressCallback
 from magbot6d.motion.guard import check_plan, check_trajectory
 from magbot6d.motion.timing import MotionLimits
 from magbot6d.motion.trajectory import PlatformTrajectory, Segment
@@ -407,7 +407,7 @@ def run_plan(
     plant = cell.plant if isinstance(cell, Cell) else (cell or LAB_PLANT)
     checked = cell if isinstance(cell, Cell) else Cell.for_plan(plan, plant)
     if policy is None:
-        execution = Execution(
+        execution = PlanExecution(
             backend, checked, limits=limits, guard=guard, lookahead=lookahead, stall_timeout=stall_timeout
         )
         execution.send(plan, progress=progress)

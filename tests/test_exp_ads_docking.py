@@ -26,6 +26,7 @@ from magbot6d.cli import app
 pytest.importorskip("pyads")
 
 from magbot6d.backends.ads import AdsBackend
+from magbot6d.backends.ads_config import AdsConfig
 from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
 from magbot6d.cell.backend import BackendState, SetpointBlock
 from magbot6d.control.gains import STANDARD_GRAVITY
@@ -431,7 +432,9 @@ def test_application_cycle_time_counts_the_setpoints_the_plc_executed(make_emula
     planned = cycle_trajectory(LAB_PLANT)
     emulator = make_emulator(initial_pose=mover_poses(planned.start_pose))
     counts: list[int] = []
-    with AdsBackend(emulator.net_id, emulator.address) as backend:
+    # The emulated PLC shares this process with the client and the study: the client's watchdog gets room for a
+    # host stall (the watchdog itself is tested in test_ads_backend.py); this test counts executed setpoints.
+    with AdsBackend(emulator.net_id, emulator.address, config=AdsConfig(watchdog_ms=1000.0)) as backend:
         progress = lambda line: counts.append(len(emulator.executed))  # noqa: E731
         metrics = run_application(2, backend=backend, progress=progress).to_json()
     assert len(counts) == 2 and metrics["stopped"] is None

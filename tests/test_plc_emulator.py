@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -292,7 +293,10 @@ def test_a_motion_over_ads_on_the_executed_st(emulators: list[PlcEmulator]) -> N
     every cycle of external setpoint generation and the stop with the last one."""
     pytest.importorskip("blark")
     emulator = running(emulators, engine="st")
-    with AdsBackend(emulator.net_id, emulator.address, config=emulator.config) as backend:
+    # The interpreted ST is slower than real time and shares this process with the client: the client's watchdog
+    # gets room for that (the watchdog itself is tested on the Python twin, test_ads_backend.py).
+    client = replace(emulator.config, watchdog_ms=2000.0)
+    with AdsBackend(emulator.net_id, emulator.address, config=client) as backend:
         # before its first setpoint the PLC reports the movers' own pose as commanded (not zeros): a client plans
         # its first move, and run_plan checks a plan's start, against it
         fresh = backend.current_state()

@@ -17,9 +17,9 @@ pytest.importorskip("pyads")
 from magbot6d.backends.ads import AdsBackend
 from magbot6d.backends.ads_config import AdsConfig, AdsSymbols
 from magbot6d.backends.doctor import doctor
-from magbot6d.backends.plc_driver import EchoModel
 from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses, smooth_move_block
 from magbot6d.errors import BackendError
+from test_study_exit_codes import FailsOnceMoving
 
 runner = CliRunner()
 
@@ -104,20 +104,6 @@ def test_configuration_problems_come_first() -> None:
     assert "not an AMS net id" in report["problems"][0]
 
 
-class _TornOff(EchoModel):
-    """Ideal movers whose simulated plant fails (a mover torn off its setpoint) once they have moved 1 mm."""
-
-    def __init__(self) -> None:
-        self.start: np.ndarray | None = None
-
-    def execute(self, position, velocity, acceleration, period):  # type: ignore[no-untyped-def]
-        if self.start is None:
-            self.start = np.array(position, float)
-        if np.abs(np.asarray(position)[:, :2] - self.start[:, :2]).max() > 1e-3:
-            raise RuntimeError("mover1 left its setpoint by 50 mm")
-        return super().execute(position, velocity, acceleration, period)
-
-
 def _stream_a_move(emu: PlcEmulator) -> str | None:
     """A 20 mm x move through the ADS backend; the error it ended with, or None."""
     start = np.array([0.48, 0.36, 0.240, 0.0, 0.0, 0.0])
@@ -137,7 +123,7 @@ def test_a_failed_plant_is_not_ready_but_a_stop_python_asked_for_is() -> None:
     """The contract has no live driver-error field: the fault the PLC latched when the driver stopped the stream is
     what says the machine is not ready (it said "ready to stream" on an emulator whose plant had failed)."""
     start = mover_poses((0.48, 0.36, 0.240, 0.0, 0.0, 0.0))
-    with PlcEmulator(initial_pose=start, model=_TornOff(), lifetime_s=30.0) as emu:
+    with PlcEmulator(initial_pose=start, model=FailsOnceMoving(), lifetime_s=30.0) as emu:
         assert "XPlanar driver reported an error" in (_stream_a_move(emu) or "")
         result = runner.invoke(app, ["doctor", "--plc", emu.net_id, "--ip", emu.address])
         assert result.exit_code == 1, result.output

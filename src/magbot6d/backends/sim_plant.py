@@ -81,15 +81,7 @@ class SimulatedPlant:
         self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
     ) -> tuple[FloatArray, FloatArray | None]:
         sim = self.simulation
-        steps = self._steps.get(period)
-        if steps is None:  # checked once per cycle time, not every cycle
-            steps = round(period / sim.timestep)
-            if steps < 1 or abs(steps * sim.timestep - period) > 1e-9:
-                raise ConfigError(
-                    f"the PLC cycle {period * 1e3:.4g} ms is not a whole number of simulation steps "
-                    f"({sim.timestep * 1e3:.4g} ms)"
-                )
-            self._steps[period] = steps
+        steps = _steps_per_cycle(self._steps, period, sim.timestep)
         pos = np.asarray(position, dtype=float)
         vel = np.asarray(velocity, dtype=float)[:, [0, 1, 5]]
         fed = np.asarray(acceleration, dtype=float)  # all six axes: z, alpha, beta reach their Kffa too
@@ -159,15 +151,7 @@ class SimulatedCellPlant:
         self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray, period: float
     ) -> tuple[FloatArray, FloatArray | None]:
         sim = self.simulation
-        steps = self._steps.get(period)
-        if steps is None:
-            steps = round(period / sim.timestep)
-            if steps < 1 or abs(steps * sim.timestep - period) > 1e-9:
-                raise ConfigError(
-                    f"the PLC cycle {period * 1e3:.4g} ms is not a whole number of simulation steps "
-                    f"({sim.timestep * 1e3:.4g} ms)"
-                )
-            self._steps[period] = steps
+        steps = _steps_per_cycle(self._steps, period, sim.timestep)
         pos = np.asarray(position, dtype=float)
         vel = np.asarray(velocity, dtype=float)
         fed = np.asarray(acceleration, dtype=float)
@@ -231,3 +215,18 @@ def open_cell_emulator(
         engine=engine,
     )
     return emulator.start()
+
+
+def _steps_per_cycle(cache: dict[float, int], period: float, timestep: float) -> int:
+    """Simulation steps per PLC cycle of ``period`` s, checked once per cycle time (``cache``), not every cycle;
+    ConfigError unless the cycle is a whole number of steps."""
+    steps = cache.get(period)
+    if steps is None:
+        steps = round(period / timestep)
+        if steps < 1 or abs(steps * timestep - period) > 1e-9:
+            raise ConfigError(
+                f"the PLC cycle {period * 1e3:.4g} ms is not a whole number of simulation steps "
+                f"({timestep * 1e3:.4g} ms)"
+            )
+        cache[period] = steps
+    return steps

@@ -139,6 +139,10 @@ def test_explore_a_dragged_slider_moves_the_movers_to_the_ik_and_leaving_the_wor
     np.testing.assert_allclose(viewer.movers, movers)  # nothing moved to an unreachable pose
 
 
+# In the slow set (make test-all): it failed 2 of 6 full `-n 2` runs of the default set on the quiet machine and never
+# alone (6 runs, 2 of them beside CPU hogs); the cause is not found. The slider test above keeps the browser's
+# explore mode in the default set.
+@pytest.mark.slow
 def test_explore_dragging_the_handle_on_the_platform_moves_the_movers_to_the_ik_and_too_high_shows_the_guard(
     explore_page: tuple[Any, Any],
 ) -> None:

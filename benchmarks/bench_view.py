@@ -15,6 +15,9 @@ wrapping ``draw*`` of the WebGL contexts): a *drawn frame* is an animation frame
   ``updates_shown_per_s``, the figure. Target >= 30/s. Beside it, load-independent: the browser's CPU seconds
   per drawn frame (all its processes; by process), the draw calls and triangles per frame, the server's CPU
   time per update and the websocket frames per update.
+* **low resolution** (``low_resolution``): the same scene updates with the page drawing at 0.5 pixels per CSS pixel,
+  as ``magbot6d view --resolution 0.5`` asks (the docs' advice for a browser without a GPU: SwiftShader's time is
+  almost all filling pixels, and this is a quarter of them), interleaved run by run with the default resolution.
 * **first frame**: from starting the command ``magbot6d view --port 0`` (a fresh process) until the page, open
   in the browser beforehand and sent to the URL as soon as the command prints it, has drawn the whole scene:
   ``first_frame_s`` is the end of the first drawn frame with as many triangles as any frame in the next
@@ -329,7 +332,9 @@ def bench_mirror(seconds: float) -> dict[str, Any]:
     return {"mirror_updates_per_s": (f1 - f0) / (t1 - t0), "mirror_plc_writes": writes, "mirror_error": live.error}
 
 
-PARTS = ("updates", "start", "mirror")
+PARTS = ("updates", "start", "mirror", "low_resolution")
+LOW_RESOLUTION = 0.5
+"""``magbot6d view --resolution 0.5``: what the docs advise for a browser without a GPU (a quarter of the pixels)."""
 
 
 def _median(rows: list[dict[str, Any]], key: str) -> float:
@@ -375,6 +380,7 @@ def main(argv: list[str] | None = None) -> int:
     browser_module.CHROMIUM_FLAGS = (*browser_module.CHROMIUM_FLAGS, *args.browser_flag)
     browser = Browser(width, height)
     updates: list[dict[str, Any]] = []
+    low: list[dict[str, Any]] = []
     starts: list[dict[str, Any]] = []
     mirror: dict[str, Any] = {}
     try:
@@ -388,6 +394,10 @@ def main(argv: list[str] | None = None) -> int:
                     f"received, {u['frames_drawn_per_s']:.1f} frames/s drawn ({u['frames_drawn_idle_per_s']:.1f} "
                     f"idle), {u['browser_cpu_s_per_frame']:.4f} browser CPU-s a frame"
                 )
+            if "low_resolution" in parts:  # interleaved with the default resolution's runs: the same load
+                _log(f"updates at --resolution {LOW_RESOLUTION:g}, run {run + 1}/{args.repeats} ...")
+                low.append(bench_updates(browser, args.seconds, LOW_RESOLUTION))
+                _log(f"  {low[-1]['updates_shown_per_s']:.1f} updates/s shown")
             if "start" in parts:
                 _log(f"first frame and idle CPU, run {run + 1}/{args.repeats} ...")
                 starts.append(bench_first_frame(browser, args.idle))
@@ -446,6 +456,20 @@ def main(argv: list[str] | None = None) -> int:
             "server_cpu_percent_updating",
         ):
             result[key] = _median(updates, key)
+    if low:
+        result["low_resolution"] = {
+            "resolution": LOW_RESOLUTION,
+            "canvas_drawing_buffer_px": low[-1]["canvas_drawing_buffer_px"],
+            **{
+                key: _median(low, key)
+                for key in (
+                    "updates_shown_per_s",
+                    "updates_received_per_s",
+                    "frames_drawn_per_s",
+                    "browser_cpu_s_per_frame",
+                )
+            },
+        }
     if starts:
         for key in (
             "first_frame_s",
@@ -464,6 +488,7 @@ def main(argv: list[str] | None = None) -> int:
     result.update(mirror)
     result["targets"] = {
         "updates_per_s_min": TARGET_UPDATES,
+        "low_resolution_updates_per_s_min": TARGET_UPDATES,
         "mirror_plc_writes": 0,
         "first_frame_s_max": TARGET_FIRST_FRAME_S,
         "idle_cpu_percent_max": TARGET_IDLE_CPU,
@@ -471,6 +496,8 @@ def main(argv: list[str] | None = None) -> int:
     checks = []
     if updates:
         checks.append(result["updates_shown_per_s"] >= TARGET_UPDATES)
+    if low:
+        checks.append(result["low_resolution"]["updates_shown_per_s"] >= TARGET_UPDATES)
     if starts:
         checks += [result["first_frame_s"] <= TARGET_FIRST_FRAME_S, result["idle_cpu_percent"] < TARGET_IDLE_CPU]
     if mirror:
@@ -488,6 +515,13 @@ def main(argv: list[str] | None = None) -> int:
                 f"{r['frames_drawn_per_s']:.1f} frames/s drawn, {r['browser_cpu_s_per_frame']:.4f} browser CPU-s a "
                 f"frame, {r['draw_calls_per_frame']:.1f} draw calls, {r['triangles_per_frame']:.0f} triangles; canvas "
                 f"{r['canvas_drawing_buffer_px']} px)"
+            )
+        if low:
+            lr = r["low_resolution"]
+            print(
+                f"at --resolution {LOW_RESOLUTION:g} (canvas {lr['canvas_drawing_buffer_px']} px): "
+                f"{lr['updates_shown_per_s']:.1f} updates/s shown, "
+                f"{lr['browser_cpu_s_per_frame']:.4f} browser CPU-s a frame"
             )
         if starts:
             print(

@@ -146,6 +146,8 @@ def test_view_without_the_extra_names_the_install(monkeypatch: pytest.MonkeyPatc
         (["--backend", "tcp"], "unknown backend"),
         (["missing.npz", "--port", "0"], "no such file"),
         (["--station", "480,600,0,1", "--port", "0"], "X,Y or X,Y,YAW"),
+        (["--resolution", "0", "--port", "0"], "--resolution must be 0.1-4"),
+        (["--resolution", "nan", "--port", "0"], "--resolution is nan"),
     ],
 )
 def test_view_refuses_bad_input(args: list[str], words: str) -> None:
@@ -159,8 +161,12 @@ def test_view_refuses_bad_input(args: list[str], words: str) -> None:
     assert "Traceback" not in result.output
 
 
-def test_view_prints_its_url_first_and_serves_the_page_on_localhost(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The command in-process: its first stdout line is the URL, the page is served there, Ctrl-C ends it."""
+@pytest.mark.parametrize(("options", "query"), [([], ""), (["--resolution", "0.5"], "/?fixedDpr=0.5")])
+def test_view_prints_its_url_first_and_serves_the_page_on_localhost(
+    monkeypatch: pytest.MonkeyPatch, options: list[str], query: str
+) -> None:
+    """The command in-process: its first stdout line is the URL (with the page's drawing resolution when one is
+    asked for: viser's page reads it from the link), the page is served there, Ctrl-C ends it."""
     from typer.testing import CliRunner
 
     import magbot6d.commands.view as view_module
@@ -184,10 +190,11 @@ def test_view_prints_its_url_first_and_serves_the_page_on_localhost(monkeypatch:
     monkeypatch.setattr(sessions, "explore_session", explore)
     monkeypatch.setattr(view_module, "_idle", sleep)
     monkeypatch.setattr(view_module.signal, "signal", lambda *_args: None)  # not in the main thread's way
-    result = CliRunner().invoke(app, ["view", "--port", "0"])
+    result = CliRunner().invoke(app, ["view", "--port", "0", *options])
     assert result.exit_code == 0, result.output
     first = result.stdout.splitlines()[0]
-    assert first == opened[0].viewer.url and first.startswith("http://127.0.0.1:")  # type: ignore[attr-defined]
+    assert first == opened[0].viewer.url + query  # type: ignore[attr-defined]
+    assert first.startswith("http://127.0.0.1:")
     assert served and b"<html" in served[0].lower()
 
 

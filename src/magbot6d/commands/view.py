@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import time
@@ -31,7 +32,6 @@ def require_viser() -> None:
 
 def parse_station(text: str) -> Any:
     """``X,Y[,YAW]`` (mm, deg) as a :class:`~magbot6d.cell.station.Station`."""
-    import math
 
     from magbot6d.cell.station import Station
 
@@ -67,6 +67,14 @@ def view_command(
         list[str] | None,
         typer.Option("--station", help="A docking station to draw, X,Y[,YAW] in mm and deg (repeat for more)."),
     ] = None,
+    resolution: Annotated[
+        float | None,
+        typer.Option(
+            "--resolution",
+            help="Pixels drawn per CSS pixel, 0.1-4 (default: the screen's, lowered by the page when frames are"
+            " slow). 0.5 for a browser without a GPU: a quarter of the pixels to fill.",
+        ),
+    ] = None,
 ) -> None:
     """A live 3D view in the browser; prints its URL as the first line and serves until Ctrl-C.
 
@@ -83,6 +91,8 @@ def view_command(
         raise ConfigError("--motion runs on the simulation: add --backend sim")
     if (plc is not None or ip is not None) and backend != "ads":
         raise ConfigError("--plc and --ip address a machine: add --backend ads")
+    if resolution is not None and not (math.isfinite(resolution) and 0.1 <= resolution <= 4.0):
+        raise ConfigError(f"--resolution must be 0.1-4 pixels per CSS pixel (e.g. 0.5), got {resolution:g}")
     require_viser()
     from magbot6d.cell import Cell
     from magbot6d.commands.experiments import plant_path
@@ -93,8 +103,11 @@ def view_command(
     stations = tuple(parse_station(text) for text in station or ())
     session: Any
 
+    # viser's page reads its drawing resolution from the link (fixedDpr), so the printed URL carries it
+    query = "" if resolution is None else f"/?fixedDpr={resolution:g}"
+
     def announce(url: str) -> None:  # the first line on stdout, as soon as the server listens
-        print(url, flush=True)
+        print(url + query, flush=True)
 
     try:
         if file is not None:

@@ -121,6 +121,16 @@ class SimBackend(SimulationQueue):
             np.array(tuple(self._sim.platform_pose(self._magbot)), dtype=float),
         )
 
+    def prepare(self, block: SetpointBlock) -> SetpointBlock:
+        """The whole motion once before it streams (:func:`magbot6d.motion.execution.stream`): its wrench
+        feed-forward in one evaluation of the load model instead of one per queued block (the knots' fixed cost
+        per call is most of the feed-forward's time in 100-row blocks). Only where nothing can latch or release
+        the MagBot while the motion runs (no ``on_step`` hook): the feed-forward of a block is otherwise decided
+        when it is queued, as before."""
+        if self._on_step is None:
+            return self._prepare(block)
+        return block
+
     # ------------------------------------------------------------------ the queue's hooks
     def _prepare(self, block: SetpointBlock) -> SetpointBlock:
         if self._wrench_ff and self._feed_forward and block.wrench_feedforward is None and self._latched():
@@ -284,16 +294,12 @@ class SimBackend(SimulationQueue):
             return 0  # the Python loop replays the block from its start and reports where it failed
         if extra is not None:
             self._handover.last = np.array(extra[-1])
-        position, time = block.position, block.time
-        for i in range(rows):
-            states.append(
-                BackendState(
-                    float(time[i]), out.mover_pose[i], np.array(position[i]), out.mover_wrench[i], out.platform_pose[i]
-                )
-            )
-        self._last_setpoint = np.array(position[rows - 1])
+        setpoints = np.array(block.position[:rows])  # one copy for the block: each state holds a view of its row
+        times = block.time[:rows].tolist()
+        states.extend(map(BackendState, times, out.mover_pose, setpoints, out.mover_wrench, out.platform_pose))
+        self._last_setpoint = np.array(setpoints[rows - 1])
         self._last_coupled = block.coupled is None or bool(block.coupled[rows - 1])
-        self._time = float(time[rows - 1])
+        self._time = float(block.time[rows - 1])
         self._pending -= rows
         return rows
 

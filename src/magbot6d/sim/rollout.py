@@ -138,6 +138,10 @@ class BlockRollout:
         self._state0 = np.empty(mujoco.mj_stateSize(m, _FULL))
         self._integration = np.empty(mujoco.mj_stateSize(m, _STATE_SPEC))
         self._base_control = np.empty(self._ncontrol)
+        # One rollout object for every block (no thread pool: the calling thread steps), called without the
+        # wrapper's per-call shape inference (the arrays are made here with exactly the shapes it needs).
+        self._pool = mujoco.rollout.Rollout(nthread=0)
+        self._nstate = mujoco.mj_stateSize(m, _FULL)
 
     # ------------------------------------------------------------------ one block
     def run(self, inputs: BlockInputs) -> BlockOutputs:
@@ -145,52 +149,64 @@ class BlockRollout:
         sim, b, m = self._sim, self._b, self.model
         steps = int(inputs.steps)
         n = inputs.position.shape[0]
-        control = self._controls(inputs)
+        sp, sv = self._substep_setpoints(inputs)
+        control = self._controls(inputs, sp, sv)
         state0 = self._state0
         d0 = sim.data
         mujoco.mj_getState(sim.model, d0, state0, _FULL)
         mujoco.mj_getState(sim.model, d0, self._integration, _STATE_SPEC)
-        self._sync_parameters()
-        gamma_ref = np.empty((n, 2))
-        gamma_ref[0] = sim._setpoints[b, :, 2]
         start_setpoints = sim._setpoints[b].copy()
-        state, sensors = mujoco.rollout.rollout(
-            m,
-            self.data,
-            state0[None],
-            control[None],
-            control_spec=CONTROL_SPEC,
-            initial_warmstart=np.array(d0.qacc_warmstart)[None],
-        )
-        state, sensors = state[0], sensors[0]
+        state, sensors = self._rollout(state0, control, d0.qacc_warmstart)
         first = sensors[::steps]  # every cycle's first physics step
-        guard = np.abs(sensors[:, : self._n_guard]) * self._guard_scale
-        warned = bool(np.asarray(self.data.warning.number).any())
-        if warned or not bool(np.all(guard < 1.0)):
+        guard = np.abs(sensors[:, : self._n_guard])
+        guard *= self._guard_scale
+        warned = bool(self.data.warning.number.any())
+        if warned or not bool(guard.max() < 1.0):
             return BlockOutputs(np.empty((0, 2, 6)), np.empty((0, 6)), np.empty((0, 2, 6)), failed=True)
         # The state each cycle starts from: the initial one, then the state after each cycle's last step.
-        before = np.empty((n, state.shape[1]))
-        before[0] = state0
-        before[1:] = state[steps - 1 : -1 : steps]
-        qpos = before[:, self._qpos0 : self._qpos0 + m.nq]
+        qpos = np.empty((n, m.nq))
+        q0 = self._qpos0
+        qpos[0] = state0[q0 : q0 + m.nq]
+        qpos[1:] = state[steps - 1 : -1 : steps, q0 : q0 + m.nq]
         # Setpoints at the start of each cycle: the previous cycle's last (extrapolated) setpoint.
-        last = self._last_setpoints(inputs)
-        if n > 1:
-            gamma_ref[1:] = last[:-1, :, 2]
-        reference = np.vstack([start_setpoints[None], last[:-1]]) if n > 1 else start_setpoints[None]
-        movers = self._mover_poses(qpos, gamma_ref)
-        platform = self._platform_poses(first, reference)
+        last = sp[steps - 1 :: steps]
+        reference = np.empty((n, 2, 3))
+        reference[0] = start_setpoints
+        reference[1:] = last[:-1]
+        movers, platform = self._poses(qpos, first, reference)
         wrench = self._wrenches(first, qpos)
         # Continue the simulation where the rollout ended: its integration state and the setpoint caches.
-        final = self._integration.copy()
+        final = self._integration
         mujoco.mj_getState(m, self.data, final, _STATE_SPEC)
         mujoco.mj_setState(sim.model, d0, final, _STATE_SPEC)
         end = last[-1]
         sim._setpoints[b] = end
         for i in range(2):
             sim._gamma_set[b][i] = float(end[i, 2])
-        sim._set_velocity[b] = self._last_velocity(inputs)
+        sim._set_velocity[b] = 0.0 if sv is None else sv[-1]
         return BlockOutputs(movers, platform, wrench)
+
+    def _rollout(self, state0: FloatArray, control: FloatArray, warmstart: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(nstep, nstate) states and (nstep, nsensordata) sensors of one rollout from ``state0`` (model parameters
+        synchronised first)."""
+        self._sync_parameters()
+        m = self.model
+        nstep = control.shape[0]
+        state = np.empty((1, nstep, self._nstate))
+        sensors = np.empty((1, nstep, m.nsensordata))
+        self._pool.rollout(
+            [m],
+            [self.data],
+            state0.reshape(1, -1),
+            control.reshape(1, nstep, -1),
+            control_spec=CONTROL_SPEC,
+            initial_warmstart=np.array(warmstart, dtype=float).reshape(1, -1),
+            skip_checks=True,
+            nstep=nstep,
+            state=state,
+            sensordata=sensors,
+        )
+        return state[0], sensors[0]
 
     def run_controls(self, control: FloatArray) -> bool:
         """Step the simulation through (nstep, ncontrol) inputs of :data:`CONTROL_SPEC`, one row per physics step.
@@ -203,19 +219,14 @@ class BlockRollout:
         (:class:`magbot6d.sim.batch.SimulationBatch`).
         """
         sim, m = self._sim, self.model
-        state0 = np.empty(mujoco.mj_stateSize(m, _FULL))
+        state0 = np.empty(self._nstate)
         mujoco.mj_getState(sim.model, sim.data, state0, _FULL)
-        self._sync_parameters()
         data = self.data
-        _, sensors = mujoco.rollout.rollout(
-            m,
-            data,
-            state0[None],
-            np.asarray(control, dtype=float)[None],
-            control_spec=CONTROL_SPEC,
-            initial_warmstart=np.array(sim.data.qacc_warmstart)[None],
-        )
-        guard = np.abs(sensors[0, :, : self._n_guard]) * self._guard_scale
+        control = np.ascontiguousarray(control, dtype=float)
+        if control.ndim != 2 or control.shape[1] != self._ncontrol:
+            raise ValueError(f"control must be (nstep, {self._ncontrol}), got {control.shape}")
+        _, sensors = self._rollout(state0, control, sim.data.qacc_warmstart)
+        guard = np.abs(sensors[:, : self._n_guard]) * self._guard_scale
         if bool(np.asarray(data.warning.number).any()) or not bool(np.all(guard < 1.0)):
             return False
         final = np.empty(mujoco.mj_stateSize(m, _STATE_SPEC))
@@ -251,23 +262,11 @@ class BlockRollout:
             sv[:, k] = vel0 + acc * dt
         return sp.reshape(-1, 2, 3), sv.reshape(-1, 2, 3)
 
-    def _last_setpoints(self, inputs: BlockInputs) -> FloatArray:
-        sp, _ = self._substep_setpoints(inputs)
-        out: FloatArray = sp[int(inputs.steps) - 1 :: int(inputs.steps)]
-        return out
-
-    def _last_velocity(self, inputs: BlockInputs) -> FloatArray:
-        _, sv = self._substep_setpoints(inputs)
-        if sv is None:
-            return np.zeros((2, 3))
-        out: FloatArray = np.array(sv[-1])
-        return out
-
-    def _controls(self, inputs: BlockInputs) -> FloatArray:
-        """(N * steps, ncontrol) MuJoCo inputs of every physics step, as ``_write_setpoints`` writes them."""
+    def _controls(self, inputs: BlockInputs, sp: FloatArray, sv: FloatArray | None) -> FloatArray:
+        """(N * steps, ncontrol) MuJoCo inputs of every physics step, as ``_write_setpoints`` writes them, for the
+        block's (N * steps, 2, 3) setpoints and velocities of every step (:meth:`_substep_setpoints`)."""
         sim, b = self._sim, self._b
         mujoco.mj_getState(sim.model, sim.data, self._base_control, CONTROL_SPEC)
-        sp, sv = self._substep_setpoints(inputs)
         steps = int(inputs.steps)
         total = sp.shape[0]
         control = np.repeat(self._base_control[None], total, axis=0)
@@ -275,14 +274,17 @@ class BlockRollout:
         wrench = None if inputs.wrench is None else np.repeat(inputs.wrench, steps, axis=0)
         weight = sim.index.mover_weight_ff
         z_centre = sim._z_centre
+        # math.cos/sin per value: the scalar loop's libm results exactly (NumPy's vector routines may differ in
+        # the last bit). Both movers' yaws at once, (total, 2).
+        gammas = sp[:, :, 2].ravel()
+        halves = 0.5 * gammas
+        cos_all = np.fromiter(map(math.cos, gammas), float, 2 * total).reshape(total, 2)
+        sin_all = np.fromiter(map(math.sin, gammas), float, 2 * total).reshape(total, 2)
+        cos_half = np.fromiter(map(math.cos, halves), float, 2 * total).reshape(total, 2)
+        sin_half = np.fromiter(map(math.sin, halves), float, 2 * total).reshape(total, 2)
         for i in range(2):
-            x, y, g = sp[:, i, 0], sp[:, i, 1], sp[:, i, 2]
-            # math.cos/sin per value: the scalar loop's libm results exactly (NumPy's vector routines may differ
-            # in the last bit).
-            c = np.fromiter(map(math.cos, g), float, total)
-            s = np.fromiter(map(math.sin, g), float, total)
-            ch = np.fromiter(map(math.cos, 0.5 * g), float, total)
-            sh = np.fromiter(map(math.sin, 0.5 * g), float, total)
+            x, y = sp[:, i, 0], sp[:, i, 1]
+            c, s, ch, sh = cos_all[:, i], sin_all[:, i], cos_half[:, i], sin_half[:, i]
             p0, q0 = self._mocap_pos[i], self._mocap_quat[i]
             control[:, p0], control[:, p0 + 1], control[:, p0 + 2] = x, y, z_centre
             control[:, q0], control[:, q0 + 1], control[:, q0 + 2], control[:, q0 + 3] = ch, 0.0, 0.0, sh
@@ -320,28 +322,33 @@ class BlockRollout:
         return control
 
     # ------------------------------------------------------------------ readings
-    def _mover_poses(self, qpos: FloatArray, gamma_ref: FloatArray) -> FloatArray:
+    def _poses(self, qpos: FloatArray, sensors: FloatArray, reference: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(N, 2, 6) mover poses (as :meth:`Readouts.mover_poses`) and (N, 6) platform poses (as
+        :meth:`Readouts.platform_pose`) from the (N, nq) joint positions and (N, nsensordata) sensors at each cycle's
+        start, gamma unwrapped nearest the (N, 2, 3) mover setpoints of that instant; all rotations in one pass."""
         n = qpos.shape[0]
-        out = np.empty((n, 2, 6))
         half = self._sim._half_height
-        for i, adr in enumerate(self._mover_qpos):
-            out[:, i, 0] = qpos[:, adr]
-            out[:, i, 1] = qpos[:, adr + 1]
-            out[:, i, 2] = qpos[:, adr + 2] - half
-            out[:, i, 3:] = _quat_euler(qpos[:, adr + 3 : adr + 7], gamma_ref[:, i])
-        return out
-
-    def _platform_poses(self, sensors: FloatArray, setpoints: FloatArray) -> FloatArray:
         start = self._n_guard + self._n_pid
-        pos = sensors[:, start : start + 3]
-        quat = sensors[:, start + 3 : start + 7]
-        heading = np.arctan2(setpoints[:, 1, 1] - setpoints[:, 0, 1], setpoints[:, 1, 0] - setpoints[:, 0, 0])
-        g1 = setpoints[:, 0, 2]
-        reference = heading + 2.0 * np.pi * np.round((g1 - heading) / (2.0 * np.pi))
-        out = np.empty((pos.shape[0], 6))
-        out[:, :3] = pos
-        out[:, 3:] = _quat_euler(quat, reference)
-        return out
+        heading = np.arctan2(reference[:, 1, 1] - reference[:, 0, 1], reference[:, 1, 0] - reference[:, 0, 0])
+        g1 = reference[:, 0, 2]
+        quats = np.empty((3, n, 4))
+        references = np.empty((3, n))
+        movers = np.empty((n, 2, 6))
+        for i, adr in enumerate(self._mover_qpos):
+            movers[:, i, 0] = qpos[:, adr]
+            movers[:, i, 1] = qpos[:, adr + 1]
+            movers[:, i, 2] = qpos[:, adr + 2] - half
+            quats[i] = qpos[:, adr + 3 : adr + 7]
+            references[i] = reference[:, i, 2]
+        quats[2] = sensors[:, start + 3 : start + 7]
+        references[2] = heading + 2.0 * np.pi * np.round((g1 - heading) / (2.0 * np.pi))
+        euler = _quat_euler(quats.reshape(3 * n, 4), references.reshape(3 * n)).reshape(3, n, 3)
+        movers[:, 0, 3:] = euler[0]
+        movers[:, 1, 3:] = euler[1]
+        platform = np.empty((n, 6))
+        platform[:, :3] = sensors[:, start : start + 3]
+        platform[:, 3:] = euler[2]
+        return movers, platform
 
     def _wrenches(self, sensors: FloatArray, qpos: FloatArray) -> FloatArray:
         m = self._sim.model

@@ -1,10 +1,14 @@
 """Scaling out: a docking sweep on 1 and 2 local workers and a local Ray head, and the vectorised reach env.
 
 Docking: ``run_docking(trials)`` (placement-noise trials, each a fresh seeded simulation; no misplacement
-offsets) with ``Execution(workers=1)``, ``Execution(workers=2)`` and ``Execution(workers=2, ray="local")`` (the Ray
-head's start-up included), wall time of each and whether the success tables (drop-off and pick-up rates, every
-trial's verdict) are identical. Target (issue 16): 200 trials, workers 2 >= 1.8x, Ray local >= 1.6x faster than
-workers 1 on 2 cores.
+offsets) with ``Execution(workers=1)``, ``Execution(workers=2)`` and ``Execution(workers=2, ray="local")``, wall time
+of each and whether the success tables (drop-off and pick-up rates, every trial's verdict) are identical to the
+one-worker table. The local processes' start (fork) is inside their figure. For Ray the start-up is measured on its
+own and reported both ways: ``ray_startup_s`` is the head's start (``ray.init`` with the arguments
+:mod:`magbot6d.experiments.parallel` uses) plus a warm-up round that has each of its worker processes import the
+simulation; ``wall_s.ray_local`` is the sweep on the started, warm cluster, and ``wall_s.ray_local_cold`` the two
+added (what a first ``--ray local`` call of a process costs). Target (issue 16): 200 trials, workers 2 >= 1.8x and
+Ray local >= 1.6x faster than workers 1 on 2 cores (``speedup_over_workers_1``), identical tables.
 
 Vectorised env: steps per second (sub-environment steps, i.e. num_envs per ``step`` call) of
 :class:`magbot6d.envs.vector.ReachVectorEnv` against one :class:`~magbot6d.envs.reach.PlatformReachEnv`, with
@@ -12,7 +16,8 @@ the same seeded moderate random actions in ``workspace_mode="clip"``; resets (au
 Target: >= 5,000 steps/s on 2 cores.
 
     python benchmarks/bench_scale.py --json
-    python benchmarks/bench_scale.py --docking-trials 200 --json
+    python benchmarks/bench_scale.py --docking-only --json                  # the 200-trial docking sweep alone
+    python benchmarks/bench_scale.py --docking-only --docking-trials 8 --json  # a quick check of the same
 """
 
 from __future__ import annotations
@@ -39,6 +44,34 @@ def docking(trials: int, workers: int, ray: str | None) -> tuple[float, Any]:
         for kind in ("drop_off", "pick_up")
     }
     return wall, table
+
+
+def _import_simulation(_: int) -> int:
+    """A warm-up task: import what a docking trial needs in the worker (returns the worker's process id)."""
+    import magbot6d.experiments.docking
+    import magbot6d.sim  # noqa: F401
+
+    return os.getpid()
+
+
+def start_ray(workers: int) -> float:
+    """Start a local Ray head as ``Execution(ray="local")`` does and warm its workers up; seconds it took."""
+    import ray
+
+    from magbot6d.experiments.parallel import Execution, run_tasks
+
+    start = time.perf_counter()
+    ray.init(
+        num_cpus=workers,
+        include_dashboard=False,
+        log_to_driver=False,
+        configure_logging=False,
+        _node_ip_address="127.0.0.1",
+    )
+    # One task per CPU, twice over, so every worker process Ray keeps has imported the simulation.
+    warm = Execution(workers=workers, ray="local")
+    run_tasks(_import_simulation, list(range(2 * workers)), warm, label="ray warm-up")
+    return time.perf_counter() - start
 
 
 def env_steps_per_second(num_envs: int, threads: int, steps: int) -> float:
@@ -76,29 +109,43 @@ def main() -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
     parser.add_argument("--docking-trials", type=int, default=200, help="docking trials (default 200; 0: skip)")
     parser.add_argument("--no-ray", action="store_true", help="skip the Ray run")
+    parser.add_argument("--docking-only", action="store_true", help="only the docking sweep (no vector env)")
     parser.add_argument("--env-steps", type=int, default=2000, help="sub-environment steps timed (default 2000)")
     parser.add_argument("--num-envs", type=int, default=8, help="sub-environments of the vector env (default 8)")
     args = parser.parse_args()
+    if args.docking_trials < 0 or (args.docking_only and args.docking_trials == 0):
+        parser.error("--docking-trials must be >= 1 with --docking-only (>= 0 otherwise)")
     out: dict[str, Any] = {"cores": len(os.sched_getaffinity(0)), "load_average_1min_start": os.getloadavg()[0]}
-    single = env_steps_per_second(0, 1, args.env_steps)
-    vector = env_steps_per_second(args.num_envs, 2, args.env_steps)
-    out["reach_env_steps_per_s"] = {
-        "one_env": round(single, 1),
-        f"vector_{args.num_envs}_envs_2_threads": round(vector, 1),
-    }
-    out["reach_vector_speedup"] = round(vector / single, 2)
+    if not args.docking_only:
+        single = env_steps_per_second(0, 1, args.env_steps)
+        vector = env_steps_per_second(args.num_envs, 2, args.env_steps)
+        out["reach_env_steps_per_s"] = {
+            "one_env": round(single, 1),
+            f"vector_{args.num_envs}_envs_2_threads": round(vector, 1),
+        }
+        out["reach_vector_speedup"] = round(vector / single, 2)
     if args.docking_trials > 0:
         runs: dict[str, tuple[float, Any]] = {}
         modes = [("workers_1", 1, None), ("workers_2", 2, None)] + ([] if args.no_ray else [("ray_local", 2, "local")])
+        startup = None
         for name, workers, ray in modes:
+            if ray is not None:
+                print("starting a local Ray head and warming its workers up ...", file=sys.stderr)
+                startup = start_ray(workers)
             print(f"docking {args.docking_trials} trials on {name} ...", file=sys.stderr)
             runs[name] = docking(args.docking_trials, workers, ray)
-        base = runs["workers_1"][0]
+        wall = {k: v[0] for k, v in runs.items()}
+        if startup is not None:
+            wall["ray_local_cold"] = wall["ray_local"] + startup
+        base = wall["workers_1"]
+        table = runs["workers_1"][1]
         out["docking"] = {
             "trials": args.docking_trials,
-            "wall_s": {k: round(v[0], 1) for k, v in runs.items()},
-            "speedup_over_workers_1": {k: round(base / v[0], 2) for k, v in runs.items()},
-            "identical_success_tables": all(v[1] == runs["workers_1"][1] for v in runs.values()),
+            "wall_s": {k: round(v, 2) for k, v in wall.items()},
+            "ray_startup_s": None if startup is None else round(startup, 2),
+            "speedup_over_workers_1": {k: round(base / v, 2) for k, v in wall.items()},
+            "identical_success_tables": all(v[1] == table for v in runs.values()),
+            "identical_to_workers_1": {k: v[1] == table for k, v in runs.items()},
             "success": {k: [v[1]["drop_off"][0], v[1]["pick_up"][0]] for k, v in runs.items()},
         }
     out["load_average_1min_end"] = os.getloadavg()[0]

@@ -9,7 +9,11 @@ Side by side in the same run: one MagBot following a *planned* motion (``circle_
 the simulation backend and the one execution loop, ``magbot6d.motion.run.run``), with the backend stepping MuJoCo
 from Python once per 1 ms (``rollout=False``) and running each setpoint block in one ``mujoco.rollout`` call
 (``rollout=True``, the default), each with and without the MagBot inverse-dynamics wrench feed-forward (computed
-in Python per 20 ms knot when a block is queued); and MuJoCo's own ``mj_step`` rate on the same scene.
+in Python per 20 ms knot, once for the whole motion, :meth:`SimBackend.prepare`); and MuJoCo's own ``mj_step``
+rate on the same scene, the ceiling of any real-time factor here (``mj_step_rtf``: steps per second x 1 ms). The
+planned motion runs with ``run``'s default 100 setpoints queued ahead (one rollout per 100-row block) and, as
+``plan_rtf_1_magbot_whole_motion_queued``, with the whole motion queued at once (one rollout for all of it: what is
+left then is the cost per row, the rollout's and Python's reading of each row into a record).
 
     python benchmarks/bench_sim.py            # table
     python benchmarks/bench_sim.py --json     # one JSON object on stdout
@@ -87,8 +91,9 @@ def mj_step_rate(seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def plan_rtf(rollout: bool, wrench_feedforward: bool, seconds: float) -> float:
-    """Simulated seconds per wall second of ``run(circle_sine_z, SimBackend)`` over about ``seconds`` of motion."""
+def plan_rtf(rollout: bool, wrench_feedforward: bool, seconds: float, lookahead: int = 100) -> float:
+    """Simulated seconds per wall second of ``run(circle_sine_z, SimBackend)`` over about ``seconds`` of motion,
+    ``lookahead`` setpoints queued ahead (``run``'s default 100; 0: the whole motion at once)."""
     from magbot6d.backends.sim import SimBackend
     from magbot6d.motion.motions import circle_sine_z
     from magbot6d.motion.run import run
@@ -99,7 +104,7 @@ def plan_rtf(rollout: bool, wrench_feedforward: bool, seconds: float) -> float:
     sim.reset(traj.start_pose)
     backend = SimBackend(sim, rollout=rollout, wrench_feedforward=wrench_feedforward)
     start = time.perf_counter()
-    record = run(traj, backend)
+    record = run(traj, backend, lookahead=lookahead if lookahead > 0 else len(traj))
     wall = time.perf_counter() - start
     return len(record.time) * backend.cycle_period / wall
 
@@ -125,6 +130,12 @@ def main() -> None:
         for ff in (True, False)
         for fast in (False, True)
     }
+    whole = {
+        f"rollout{'' if ff else '_no_wrench_ff'}": statistics.median(
+            plan_rtf(True, ff, args.seconds, lookahead=0) for _ in range(args.repeats)
+        )
+        for ff in (True, False)
+    }
     mj_rtf = rate * 0.001  # MuJoCo's own rate as a real-time factor at the 1 ms step
     if args.json:
         print(
@@ -134,6 +145,9 @@ def main() -> None:
                     "mj_step_per_s": round(rate, 1),
                     "plan_rtf_1_magbot": {k: round(v, 2) for k, v in plan.items()},
                     "plan_rtf_over_mj_step": {k: round(v / mj_rtf, 3) for k, v in plan.items()},
+                    "mj_step_rtf": round(mj_rtf, 2),
+                    "plan_rtf_1_magbot_whole_motion_queued": {k: round(v, 2) for k, v in whole.items()},
+                    "plan_rtf_over_mj_step_whole_motion_queued": {k: round(v / mj_rtf, 3) for k, v in whole.items()},
                     "rollout_speedup": round(plan["rollout"] / plan["python_loop"], 2),
                     "rollout_speedup_no_wrench_ff": round(
                         plan["rollout_no_wrench_ff"] / plan["python_loop_no_wrench_ff"], 2
@@ -150,6 +164,9 @@ def main() -> None:
     print(f"raw mj_step, 1 MagBot: {rate:,.0f} steps/s ({1e6 / rate:.1f} us per step)")
     print("one MagBot following a planned motion (simulation backend + run):")
     for name, value in plan.items():
+        print(f"  {name:<28} RTF {value:6.1f}  ({value / mj_rtf:.2f} x mj_step)")
+    print("the same with the whole motion queued at once (run(..., lookahead=len(motion))):")
+    for name, value in whole.items():
         print(f"  {name:<28} RTF {value:6.1f}  ({value / mj_rtf:.2f} x mj_step)")
     print(f"load average (1 min) {os.getloadavg()[0]:.2f}")
 

@@ -23,10 +23,27 @@ def scaling(results: Results) -> str:
         f"{plan['rollout_no_wrench_ff']:.2f} vs {plan['python_loop_no_wrench_ff']:.2f}); the rollout at "
         f"{over['rollout_no_wrench_ff']:.2f}x MuJoCo's own `mj_step` rate on the scene "
         f"({sim['mj_step_per_s']:,.0f} steps/s) |\n"
+        f"{_whole_motion_row(sim)}"
         f"| vector reach env, {n} envs on 2 threads, against one env | {envs[vector_key]:.0f} vs "
         f"{envs['one_env']:.0f} steps/s ({scale['reach_vector_speedup']:.2f}x) |\n\n"
         f"{_targets(sim, scale['reach_env_steps_per_s'][vector_key])} "
         f"({stamp(results['sim'], results['scale_envs'])})\n\n"
+    )
+
+
+def _whole_motion_row(sim: dict[str, Any]) -> str:
+    """The planned motion with the whole motion queued at once, and the ceiling ``mj_step`` sets (results of
+    bench_sim.py from before these keys existed give no row)."""
+    whole = sim.get("plan_rtf_1_magbot_whole_motion_queued")
+    over = sim.get("plan_rtf_over_mj_step_whole_motion_queued")
+    if whole is None or over is None or "mj_step_rtf" not in sim:
+        return ""
+    return (
+        f"| the same, the whole motion queued at once (one rollout), with / without the wrench feed-forward "
+        f"| RTF {whole['rollout']:.2f} / {whole['rollout_no_wrench_ff']:.2f} ({over['rollout']:.2f}x / "
+        f"{over['rollout_no_wrench_ff']:.2f}x `mj_step`) |\n"
+        f"| MuJoCo's own `mj_step` on the scene as a real-time factor (the ceiling of every figure above) "
+        f"| RTF {sim['mj_step_rtf']:.2f} |\n"
     )
 
 

@@ -92,3 +92,25 @@ def test_a_diverging_block_fails_at_the_same_instant_either_way() -> None:
             backend.read_states()
         messages.append(str(err.value))
     assert messages[0] == messages[1] and "t = 0.02" in messages[0]
+
+
+def test_the_whole_motion_feed_forward_matches_the_per_block_one() -> None:
+    """``prepare`` evaluates the wrench feed-forward of the whole motion at once: the same knots every 20 ms as the
+    100-row blocks the execution loop queues, interpolated through to the next block's first knot instead of each
+    block's own last row, so the two differ by far less than the feed-forward itself (measured: 0.3 mN of 5.5 N on a
+    whole circle; here a quarter of one). With an ``on_step`` hook nothing is computed ahead."""
+    traj = circle_sine_z(turns=0.05)
+    block = traj.to_setpoints()
+    sim = sim_module.Simulation()
+    sim.reset(traj.start_pose)
+    whole = SimBackend(sim).prepare(block).wrench_feedforward
+    assert whole is not None and whole.shape == (len(block), 2, 6)
+    per_block = np.concatenate(
+        [
+            SimBackend(sim)._prepare(block.slice(k, min(k + 100, len(block)))).wrench_feedforward
+            for k in range(0, len(block), 100)
+        ]
+    )
+    assert np.abs(whole).max() > 1.0  # the MagBot's weight share at least: a real feed-forward is compared
+    assert np.abs(whole - per_block).max() < 1e-3 * np.abs(whole).max()
+    assert SimBackend(sim, on_step=lambda: None).prepare(block) is block

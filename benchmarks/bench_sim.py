@@ -3,7 +3,9 @@
 Motion: each MagBot follows x = x0 + 80 cos t, y = y0 + 80 sin t, z = 240 + 30 sin 3.5t (mm)
 around its default pose, at a 1 ms step; every step writes the platform setpoint (with velocity and
 acceleration feed-forward) through the public API, ``Simulation.set_platform_target``, then ``step()``.
-Real-time factor = simulated seconds per wall second on one core, median of repeats.
+Real-time factor = simulated seconds per wall second on one core, median of repeats. A ratio to ``mj_step`` is the
+median over repeats of each repeat's ratio, every repeat measuring the ``mj_step`` rate right before its planned
+motions (the load of a shared machine drifts between minutes).
 
 Side by side in the same run: one MagBot following a *planned* motion (``circle_sine_z``, the motion's plan through
 the simulation backend and the one execution loop, ``magbot6d.motion.run.run``), with the backend stepping MuJoCo
@@ -122,20 +124,27 @@ def main() -> None:
     rtf = {
         str(n): statistics.median(real_time_factor(n, args.seconds) for _ in range(args.repeats)) for n in args.magbots
     }
-    rate = statistics.median(mj_step_rate(args.seconds) for _ in range(args.repeats))
-    plan = {
-        f"{'rollout' if fast else 'python_loop'}{'' if ff else '_no_wrench_ff'}": statistics.median(
-            plan_rtf(fast, ff, args.seconds) for _ in range(args.repeats)
-        )
+    # Interleaved: each repeat measures mj_step's rate right before its planned motions, so a ratio to mj_step
+    # compares two figures of the same moment (on a shared machine the load drifts between minutes).
+    modes = [
+        (f"{'rollout' if fast else 'python_loop'}{'' if ff else '_no_wrench_ff'}", fast, ff, 100)
         for ff in (True, False)
         for fast in (False, True)
-    }
-    whole = {
-        f"rollout{'' if ff else '_no_wrench_ff'}": statistics.median(
-            plan_rtf(True, ff, args.seconds, lookahead=0) for _ in range(args.repeats)
-        )
-        for ff in (True, False)
-    }
+    ]
+    modes += [(f"whole:rollout{'' if ff else '_no_wrench_ff'}", True, ff, 0) for ff in (True, False)]
+    rates: list[float] = []
+    runs: dict[str, list[float]] = {name: [] for name, *_ in modes}
+    ratios: dict[str, list[float]] = {name: [] for name, *_ in modes}
+    for _ in range(args.repeats):
+        rates.append(mj_step_rate(args.seconds))
+        for name, fast, ff, lookahead in modes:
+            runs[name].append(plan_rtf(fast, ff, args.seconds, lookahead))
+            ratios[name].append(runs[name][-1] / (rates[-1] * 0.001))
+    rate = statistics.median(rates)
+    plan = {name: statistics.median(v) for name, v in runs.items() if not name.startswith("whole:")}
+    whole = {name[6:]: statistics.median(v) for name, v in runs.items() if name.startswith("whole:")}
+    over = {name: statistics.median(v) for name, v in ratios.items() if not name.startswith("whole:")}
+    over_whole = {name[6:]: statistics.median(v) for name, v in ratios.items() if name.startswith("whole:")}
     mj_rtf = rate * 0.001  # MuJoCo's own rate as a real-time factor at the 1 ms step
     if args.json:
         print(
@@ -144,10 +153,10 @@ def main() -> None:
                     "rtf": {k: round(v, 2) for k, v in rtf.items()},
                     "mj_step_per_s": round(rate, 1),
                     "plan_rtf_1_magbot": {k: round(v, 2) for k, v in plan.items()},
-                    "plan_rtf_over_mj_step": {k: round(v / mj_rtf, 3) for k, v in plan.items()},
+                    "plan_rtf_over_mj_step": {k: round(v, 3) for k, v in over.items()},
                     "mj_step_rtf": round(mj_rtf, 2),
                     "plan_rtf_1_magbot_whole_motion_queued": {k: round(v, 2) for k, v in whole.items()},
-                    "plan_rtf_over_mj_step_whole_motion_queued": {k: round(v / mj_rtf, 3) for k, v in whole.items()},
+                    "plan_rtf_over_mj_step_whole_motion_queued": {k: round(v, 3) for k, v in over_whole.items()},
                     "rollout_speedup": round(plan["rollout"] / plan["python_loop"], 2),
                     "rollout_speedup_no_wrench_ff": round(
                         plan["rollout_no_wrench_ff"] / plan["python_loop_no_wrench_ff"], 2
@@ -164,10 +173,10 @@ def main() -> None:
     print(f"raw mj_step, 1 MagBot: {rate:,.0f} steps/s ({1e6 / rate:.1f} us per step)")
     print("one MagBot following a planned motion (simulation backend + run):")
     for name, value in plan.items():
-        print(f"  {name:<28} RTF {value:6.1f}  ({value / mj_rtf:.2f} x mj_step)")
+        print(f"  {name:<28} RTF {value:6.1f}  ({over[name]:.2f} x mj_step)")
     print("the same with the whole motion queued at once (run(..., lookahead=len(motion))):")
     for name, value in whole.items():
-        print(f"  {name:<28} RTF {value:6.1f}  ({value / mj_rtf:.2f} x mj_step)")
+        print(f"  {name:<28} RTF {value:6.1f}  ({over_whole[name]:.2f} x mj_step)")
     print(f"load average (1 min) {os.getloadavg()[0]:.2f}")
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -28,7 +28,14 @@ def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> 
     return "\n".join([head, rule, *body])
 
 
-def mae_std(metric: dict[str, float], digits: int = 4) -> str:
+class MeanStd(TypedDict):
+    """What :func:`mae_std` prints: a mean absolute error and its standard deviation (any figure that has them)."""
+
+    mae: float
+    std: float
+
+
+def mae_std(metric: MeanStd, digits: int = 4) -> str:
     """``"0.0012 +- 0.0008"`` from a ``{"mae", "std"}`` dict."""
     return f"{metric['mae']:.{digits}f} ± {metric['std']:.{digits}f}"
 

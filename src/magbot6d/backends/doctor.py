@@ -10,7 +10,7 @@ import contextlib
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 import pyads
@@ -36,6 +36,39 @@ _ADS_STATES = {
 }
 
 
+class DoctorCheck(TypedDict):
+    """One check of :func:`doctor`: what was checked, whether it passed, and what was found."""
+
+    name: str
+    ok: bool
+    detail: str
+
+
+class DoctorTarget(TypedDict, total=False):
+    """The PLC the checks address (empty when the configuration itself failed)."""
+
+    ams_net_id: str
+    ip: str
+    port: int
+
+
+class Findings(TypedDict):
+    """The checks made so far and the problems among them (as ``"name: detail"``)."""
+
+    checks: list[DoctorCheck]
+    problems: list[str]
+
+
+class DoctorReport(Findings):
+    """What :func:`doctor` returns and ``magbot6d doctor --json`` prints."""
+
+    ok: bool
+    target: DoctorTarget
+    summary: str
+    """The checks in plain words, one line each, under a headline."""
+    elapsed_s: float
+
+
 def doctor(
     plc: str | None = None,
     ip: str | None = None,
@@ -43,7 +76,7 @@ def doctor(
     *,
     config: AdsConfig | None = None,
     timeout_s: float = 3.0,
-) -> dict[str, Any]:
+) -> DoctorReport:
     """Check the connection, the symbol map and the PLC program's contract version.
 
     Args:
@@ -54,10 +87,11 @@ def doctor(
         timeout_s: give up after this long, whatever answers.
 
     Returns:
-        ``{"ok", "target", "checks": [{"name", "ok", "detail"}], "problems": [...], "summary", "elapsed_s"}``.
+        the :class:`DoctorReport`: ``{"ok", "target", "checks": [{"name", "ok", "detail"}], "problems": [...],
+        "summary", "elapsed_s"}``.
     """
     t0 = time.monotonic()
-    report: dict[str, Any] = {"ok": False, "target": {}, "checks": [], "problems": [], "summary": "", "elapsed_s": 0.0}
+    report: DoctorReport = {"ok": False, "target": {}, "checks": [], "problems": [], "summary": "", "elapsed_s": 0.0}
     try:
         cfg = config or load_ads_config(plant)
         net_id = plc if plc is not None else cfg.ams_net_id
@@ -75,7 +109,7 @@ def doctor(
         True,
         f"contract v{PLC_CONTRACT_VERSION}, cycle {cfg.cycle_time_ms} ms, buffer {cfg.buffer_size}, log {cfg.log_size}",
     )
-    found: dict[str, Any] = {"checks": [], "problems": []}
+    found: Findings = {"checks": [], "problems": []}
     worker = threading.Thread(target=_diagnose, args=(found, cfg, net_id, address, timeout_s), daemon=True)
     worker.start()
     worker.join(max(0.1, timeout_s - (time.monotonic() - t0)))
@@ -91,13 +125,13 @@ def doctor(
     return _finish(report, t0)
 
 
-def _check(report: dict[str, Any], name: str, ok: bool, detail: str) -> None:
+def _check(report: Findings, name: str, ok: bool, detail: str) -> None:
     report["checks"].append({"name": name, "ok": ok, "detail": detail})
     if not ok:
         report["problems"].append(f"{name}: {detail}")
 
 
-def _finish(report: dict[str, Any], t0: float) -> dict[str, Any]:
+def _finish(report: DoctorReport, t0: float) -> DoctorReport:
     report["elapsed_s"] = round(time.monotonic() - t0, 3)
     report["ok"] = not report["problems"] and bool(report["checks"])
     target = report["target"]
@@ -108,7 +142,7 @@ def _finish(report: dict[str, Any], t0: float) -> dict[str, Any]:
     return report
 
 
-def _optional_symbols(report: dict[str, Any], conn: pyads.Connection, cfg: AdsConfig) -> None:
+def _optional_symbols(report: Findings, conn: pyads.Connection, cfg: AdsConfig) -> None:
     """Symbols a PLC may leave out: absent is fine (said so), present with the wrong layout is a problem."""
     for key, (symbol_name, size, type_name) in cfg.optional_symbols().items():
         try:
@@ -131,7 +165,7 @@ def _optional_symbols(report: dict[str, Any], conn: pyads.Connection, cfg: AdsCo
         )
 
 
-def _stream_state(report: dict[str, Any], state: int, faults: int, underruns: int) -> None:
+def _stream_state(report: Findings, state: int, faults: int, underruns: int) -> None:
     """The PLC's state and latched faults. Python's own faults (a stop it asked for, an underrun, a lost heartbeat,
     a sequence, overflow or setpoint error) are acknowledged by the next backend open. A driver fault is not
     Python's: a mover reported an error (on the emulator: its simulated plant failed), and the contract has no
@@ -151,7 +185,7 @@ def _stream_state(report: dict[str, Any], state: int, faults: int, underruns: in
     _check(report, "stream state", True, text + ("; the next backend open acknowledges it" if faults else ""))
 
 
-def _diagnose(report: dict[str, Any], cfg: AdsConfig, net_id: str, ip: str | None, timeout_s: float) -> None:
+def _diagnose(report: Findings, cfg: AdsConfig, net_id: str, ip: str | None, timeout_s: float) -> None:
     conn = pyads.Connection(net_id, cfg.port, ip)
     try:
         try:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, NotRequired, TypedDict
 
 import typer
 from rich.table import Table
@@ -16,6 +16,21 @@ from magbot6d.commands.app import analyze_app, calibrate_app, out, user_errors
 from magbot6d.files import json_text
 
 JsonOut = Annotated[bool, typer.Option("--json", help="Print the metrics as one JSON object on stdout, nothing else.")]
+
+
+class WrittenRatios(TypedDict):
+    """The ratios ``calibrate gear-ratio --write`` put into a plant file (None: that axis was not in the data)."""
+
+    plant: str
+    s_a: float | None
+    s_b: float | None
+
+
+class GearRatioResult(TypedDict):
+    """What ``calibrate gear-ratio --json`` prints: each axis' fit, and what was written where."""
+
+    fits: dict[str, dict[str, object]]
+    written: NotRequired[WrittenRatios]
 
 
 @calibrate_app.command("gear-ratio")
@@ -34,7 +49,7 @@ def gear_ratio_command(
     from magbot6d.experiments.gear_calibration import fit_calibration_file
 
     fits = fit_calibration_file(data)
-    result: dict[str, Any] = {"fits": {axis: fit.to_dict() for axis, fit in fits.items()}}
+    result: GearRatioResult = {"fits": {axis: fit.to_dict() for axis, fit in fits.items()}}
     if write:
         if plant is None:
             raise ConfigError("--write needs --plant FILE: the plant TOML to write the ratios into")
@@ -85,11 +100,13 @@ def analyze_accuracy_command(
         return
     groups = {"all rows": result["overall"], **result.get("segments", {})}
     for title, metrics in groups.items():
-        table = Table(title=f"{log}: {title} ({metrics['samples']['count']} rows)", title_justify="left")
+        samples = metrics["samples"]
+        count = samples["count"] if "count" in samples else 0
+        table = Table(title=f"{log}: {title} ({count} rows)", title_justify="left")
         for column in ("axis", "mean abs. error", "std", "max", "paper (single-axis)"):
             table.add_column(column, justify="right")
         for key, m in metrics.items():
-            if key == "samples":
+            if "mae" not in m:  # the group's sample count
                 continue
             name, unit = key.rsplit("_", 1)
             paper = PAPER_SINGLE_AXIS.get(key)

@@ -5,13 +5,23 @@ from __future__ import annotations
 import math
 from contextlib import closing
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, NotRequired, TypedDict, final
 
 import typer
 
 from magbot6d.commands.app import app, err, out, user_errors
 from magbot6d.errors import ConfigError
 from magbot6d.files import json_text
+
+if TYPE_CHECKING:  # pragma: no cover
+    from rich.progress import Progress
+
+    from magbot6d.cell import Plan
+    from magbot6d.cell.backend import Backend
+    from magbot6d.experiments.tracking import ErrorStats
+    from magbot6d.geometry import Plant
+    from magbot6d.motion.run import ProgressCallback
+    from magbot6d.motion.trajectory import PlatformTrajectory
 
 MOTIONS = (
     "circle_sine_z",
@@ -33,7 +43,38 @@ PlantOption = Annotated[str | None, typer.Option("--plant", help="Plant TOML fil
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object with the figures on stdout.")]
 
 
-def build_motion(name: str, plant: Any) -> Any:
+@final
+class MotionRunMetrics(TypedDict):
+    """What ``run MOTION --json`` prints (``metrics.json``): the motion's timing, its accuracy, its files."""
+
+    motion: str
+    backend: str
+    duration_s: float
+    approach_s: float
+    """The guarded approach from where the machine stood, s (0: it stood at the start)."""
+    errors: NotRequired[dict[str, ErrorStats]]
+    """Where the backend measures the platform: set versus measured platform pose (mm, deg)."""
+    mover_fk_errors: NotRequired[dict[str, ErrorStats]]
+    """Elsewhere: set versus the platform from the measured movers' forward kinematics (mm, deg)."""
+    plan: str
+    record: str
+    record_npz: str
+
+
+@final
+class PlanRunMetrics(TypedDict):
+    """What ``run --plan PLAN.npz --json`` prints (``metrics.json``)."""
+
+    plan: str
+    backend: str
+    rows: int
+    duration_s: float
+    approach_s: float
+    max_following_error_mm: float
+    record: str
+
+
+def build_motion(name: str, plant: Plant) -> PlatformTrajectory:
     """The platform trajectory called ``name`` (see :data:`MOTIONS`) for ``plant``."""
     from magbot6d.motion.motions import multi_axis_motion, single_axis_sweep
 
@@ -77,6 +118,7 @@ def run_command(
     if (motion is None) == (plan_file is None):
         raise ConfigError("give a MOTION or --plan PLAN.npz (one of them)")
     plant_obj = load_plant(plant or "lab")
+    metrics: MotionRunMetrics | PlanRunMetrics
     if plan_file is not None:
         metrics = _run_plan_file(plan_file, backend, plc, ip, plant, plant_obj, out_dir, seed)
         label = plan_file.name
@@ -92,7 +134,7 @@ def run_command(
         from magbot6d.experiments.tracking import format_accuracy
 
         out.print(format_accuracy(metrics["errors"]))
-    elif plan_file is None:
+    elif "mover_fk_errors" in metrics:
         position, rotation = (
             metrics["mover_fk_errors"]["position_norm_mm"],
             metrics["mover_fk_errors"]["rotation_norm_deg"],
@@ -105,11 +147,11 @@ def run_command(
             "the backend measures no platform pose: for the mechanism's own errors record it (motion capture) and "
             "run `magbot6d analyze accuracy`"
         )
-    else:
+    elif "max_following_error_mm" in metrics:
         out.print(f"largest following error {metrics['max_following_error_mm']:.4f} mm")
 
 
-def _progress_run(label: str, total: int) -> Any:
+def _progress_run(label: str, total: int) -> tuple[Progress, ProgressCallback]:
     from rich.progress import Progress
 
     progress = Progress(console=err, transient=True)
@@ -123,10 +165,10 @@ def _run_motion(
     plc: str | None,
     ip: str | None,
     plant: str | None,
-    plant_obj: Any,
+    plant_obj: Plant,
     out_dir: Path | None,
     seed: int,
-) -> dict[str, Any]:
+) -> MotionRunMetrics:
     from magbot6d.backends.factory import open_backend
     from magbot6d.commands.experiments import plant_path as plant_file
     from magbot6d.experiments.runner import resolve_out_dir, write_json
@@ -156,20 +198,32 @@ def _run_motion(
     record.save(folder / "record.npz")
     run_view = RunRecord.from_record(record, planned, plant_obj)
     run_view.save(folder / "record.csv")
-    approach = len(planned) - len(trajectory)
-    metrics: dict[str, Any] = {
-        "motion": motion,
-        "backend": backend,
-        "duration_s": trajectory.duration,
-        "approach_s": approach * trajectory.period,
-    }
+    approach_s = (len(planned) - len(trajectory)) * trajectory.period
+    errors = record_errors(run_view)
+    plan, csv, npz = str(folder / "plan.npz"), str(folder / "record.csv"), str(folder / "record.npz")
+    metrics: MotionRunMetrics
     if measures:
-        metrics["errors"] = record_errors(run_view)
+        metrics = {
+            "motion": motion,
+            "backend": backend,
+            "duration_s": trajectory.duration,
+            "approach_s": approach_s,
+            "errors": errors,
+            "plan": plan,
+            "record": csv,
+            "record_npz": npz,
+        }
     else:  # how well the movers followed, seen through the mechanism's kinematics (not the platform itself)
-        metrics["mover_fk_errors"] = record_errors(run_view)
-    metrics["plan"] = str(folder / "plan.npz")
-    metrics["record"] = str(folder / "record.csv")
-    metrics["record_npz"] = str(folder / "record.npz")
+        metrics = {
+            "motion": motion,
+            "backend": backend,
+            "duration_s": trajectory.duration,
+            "approach_s": approach_s,
+            "mover_fk_errors": errors,
+            "plan": plan,
+            "record": csv,
+            "record_npz": npz,
+        }
     write_json(folder / "metrics.json", metrics)
     return metrics
 
@@ -180,10 +234,10 @@ def _run_plan_file(
     plc: str | None,
     ip: str | None,
     plant: str | None,
-    plant_obj: Any,
+    plant_obj: Plant,
     out_dir: Path | None,
     seed: int,
-) -> dict[str, Any]:
+) -> PlanRunMetrics:
     from magbot6d.backends.factory import open_backend
     from magbot6d.cell import Cell, Plan
     from magbot6d.commands.experiments import plant_path as plant_file
@@ -225,7 +279,7 @@ def _run_plan_file(
             record = run_plan(plan, plant_backend, cell, progress=callback, lookahead=MACHINE_LOOKAHEAD)
     record.save(folder / "record.npz")
     error = record.following_error()
-    metrics: dict[str, Any] = {
+    metrics: PlanRunMetrics = {
         "plan": str(path),
         "backend": backend,
         "rows": len(record),
@@ -238,7 +292,7 @@ def _run_plan_file(
     return metrics
 
 
-def _approach_plan_start(plan: Any, backend: Any, plant: Any) -> float:
+def _approach_plan_start(plan: Plan, backend: Backend, plant: Plant) -> float:
     """Bring one MagBot on two movers to where ``plan`` starts by a guarded approach (its own run, checked before
     it moves); returns its duration, s (0 when the plan starts where the machine stands, or cannot be approached
     as a MagBot pose: the plan's own start check then says where the movers are)."""
@@ -257,7 +311,7 @@ def _approach_plan_start(plan: Any, backend: Any, plant: Any) -> float:
     return (len(approach) - len(target)) * period
 
 
-def _plan_start_pose(plan: Any, plant: Any) -> tuple[float, ...] | None:
+def _plan_start_pose(plan: Plan, plant: Plant) -> tuple[float, ...] | None:
     """The platform pose of the plan's first row (the simulation starts there), or None without a MagBot."""
     import numpy as np
 

@@ -21,14 +21,15 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import NotRequired, TypedDict, final
 
 import numpy as np
 
 from magbot6d.csv_table import read_csv_table
 from magbot6d.errors import ConfigError
-from magbot6d.experiments.tracking import tracking_errors
+from magbot6d.experiments.tracking import ErrorStats, tracking_errors
 from magbot6d.kinematics import AXES
 from magbot6d.limits import POSITION_LIMIT
 
@@ -40,9 +41,44 @@ _BOUNDS = {"mm": POSITION_LIMIT * 1e3, "deg": 36000.0}
 _COLUMN_RE = re.compile(r"^(x|y|z|alpha|beta|gamma)_(set|meas)_([A-Za-z]+)$")
 
 
-def read_accuracy_log(path: Path) -> dict[str, Any]:
-    """Parse a log (format in the module docstring). Returns ``{"axes", "set", "meas", "segments", "rows"}``
-    with ``set`` and ``meas`` as (N, 6) SI arrays (NaN for axes not in the file)."""
+@dataclass(frozen=True)
+class AccuracyLog:
+    """A parsed log (:func:`read_accuracy_log`): set and measured poses as (N, 6) SI arrays, NaN for axes not in
+    the file."""
+
+    axes: list[str]
+    """The evaluated axes, in pose order (those with a set and a meas column)."""
+    set: np.ndarray
+    meas: np.ndarray
+    segments: list[str]
+    """One label per row ("" where none), empty when the file has no ``segment`` column."""
+    rows: int
+
+
+@final
+class SampleCount(TypedDict):
+    """How many rows a group of the table pools."""
+
+    count: int
+
+
+AccuracyGroup = dict[str, ErrorStats | SampleCount]
+"""One group of :func:`accuracy_table`: ``{AXIS_KEY: ErrorStats, [norms], "samples": SampleCount}``."""
+
+
+class AccuracyTable(TypedDict):
+    """What :func:`accuracy_table` returns and ``analyze accuracy --json`` prints (mm, deg)."""
+
+    file: str
+    axes: list[str]
+    rows: int
+    overall: AccuracyGroup
+    segments: NotRequired[dict[str, AccuracyGroup]]
+    """Per ``segment`` label, when the log has that column."""
+
+
+def read_accuracy_log(path: Path) -> AccuracyLog:
+    """Parse a log (format in the module docstring)."""
     table = read_csv_table(path, "log file")
     path, header_line, header = table.path, table.header_line, table.header
     columns: dict[tuple[str, str], int] = {}
@@ -110,22 +146,22 @@ def read_accuracy_log(path: Path) -> dict[str, Any]:
             f"{path}: z_set_mm never exceeds 5 mm, but a MagBot platform stands 205-280 mm high: the values look "
             "like metres; multiply them by 1000"
         )
-    return {"axes": axes, "set": set_pose, "meas": meas, "segments": segments, "rows": n}
+    return AccuracyLog(axes=axes, set=set_pose, meas=meas, segments=segments, rows=n)
 
 
-def accuracy_table(path: Path) -> dict[str, Any]:
+def accuracy_table(path: Path) -> AccuracyTable:
     """The accuracy of a log: ``{"overall": {AXIS_KEY: {"mae", "std", "max"}}, "segments": {...}, ...}``."""
     log = read_accuracy_log(path)
-    axes = log["axes"]
+    axes = log.axes
     keys = {a: f"{a}_{UNITS[a]}" for a in axes}
 
-    def table(index: np.ndarray) -> dict[str, dict[str, float]]:
-        s, m = log["set"][index].copy(), log["meas"][index].copy()
+    def table(index: np.ndarray) -> AccuracyGroup:
+        s, m = log.set[index].copy(), log.meas[index].copy()
         missing = np.isnan(s)
         s[missing] = 0.0
         m[missing] = 0.0
         full = tracking_errors(s, m)
-        out = {keys[a]: full[keys[a]] for a in axes}
+        out: AccuracyGroup = {keys[a]: full[keys[a]] for a in axes}
         if all(a in axes for a in ("x", "y", "z")):
             out["position_norm_mm"] = full["position_norm_mm"]
         if all(a in axes for a in ("alpha", "beta", "gamma")):
@@ -133,14 +169,14 @@ def accuracy_table(path: Path) -> dict[str, Any]:
         out["samples"] = {"count": len(index)}
         return out
 
-    result: dict[str, Any] = {
+    result: AccuracyTable = {
         "file": str(path),
         "axes": axes,
-        "rows": log["rows"],
-        "overall": table(np.arange(log["rows"])),
+        "rows": log.rows,
+        "overall": table(np.arange(log.rows)),
     }
-    if log["segments"]:
-        labels = list(dict.fromkeys(label for label in log["segments"] if label))
-        labels_arr = np.array(log["segments"])
+    if log.segments:
+        labels = list(dict.fromkeys(label for label in log.segments if label))
+        labels_arr = np.array(log.segments)
         result["segments"] = {label: table(np.nonzero(labels_arr == label)[0]) for label in labels}
     return result

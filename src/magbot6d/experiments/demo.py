@@ -14,7 +14,7 @@ from __future__ import annotations
 import time
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, NotRequired, TypedDict
 
 from magbot6d.experiments.runner import clean_json
 from magbot6d.files import claim_out_dir, write_json
@@ -22,6 +22,9 @@ from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.motions import MULTI_AXIS_MOTIONS, multi_axis_motion
 from magbot6d.motion.run import ProgressCallback, RunRecord
 from magbot6d.motion.trajectory import PlatformTrajectory
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.experiments.tracking import ErrorFigure, ErrorStats
 
 MOTION_TITLES = {
     "circle_sine_z": "x,y-Circle + Sine in z",
@@ -32,6 +35,32 @@ MOTION_TITLES = {
 
 HEADLINE = {"circle_sine_z": "position_norm_mm", "helix": "position_norm_mm", "tilt_cos_sin": "rotation_norm_deg"}
 """The one figure per motion compared with the paper's: 3D position error norm, or the norm over the angles."""
+
+
+class DemoDetails(TypedDict):
+    """How one motion of the demo ran: its timing, which figure is its headline, and its files."""
+
+    duration_s: float
+    samples: int
+    headline: str
+    """The key in the motion's errors compared with the paper (:data:`HEADLINE`)."""
+    record: str
+    plot: str
+
+
+class DemoResult(TypedDict):
+    """What :func:`run_demo` returns and ``magbot6d demo --json`` prints (``metrics.json``), mm and deg."""
+
+    motions: dict[str, dict[str, ErrorStats]]
+    """Per motion, :func:`~magbot6d.experiments.tracking.tracking_errors` (per axis and the two norms)."""
+    details: dict[str, DemoDetails]
+    paper: dict[str, ErrorFigure]
+    plant: str
+    seed: int
+    param_set: int
+    out_dir: str
+    runtime_s: NotRequired[float]
+    """Wall time of the whole demo, s (set once the report is written)."""
 
 
 def demo_trajectories(plant: Plant = LAB_PLANT) -> dict[str, PlatformTrajectory]:
@@ -47,7 +76,7 @@ def run_demo(
     progress: bool = True,
     echo: bool = True,
     runs: Path = Path("runs"),
-) -> dict[str, Any]:
+) -> DemoResult:
     """Run the demo and write its report; returns the metrics.
 
     Args:
@@ -80,8 +109,8 @@ def run_demo(
     finally:
         if bar is not None:
             bar.close()
-    motions: dict[str, dict[str, dict[str, float]]] = {}
-    details: dict[str, dict[str, Any]] = {}
+    motions: dict[str, dict[str, ErrorStats]] = {}
+    details: dict[str, DemoDetails] = {}
     for name, record in records.items():
         motions[name] = record_errors(record, name)
         traj = trajectories[name]
@@ -92,8 +121,10 @@ def run_demo(
             "record": f"{name}.npz",
             "plot": f"{name}.png",
         }
-    paper = {name: {"mae": m, "std": s, "unit": u} for name, (m, s, u) in PAPER_MULTI_AXIS.items()}
-    result: dict[str, Any] = {
+    paper: dict[str, ErrorFigure] = {
+        name: {"mae": m, "std": s, "unit": u} for name, (m, s, u) in PAPER_MULTI_AXIS.items()
+    }
+    result: DemoResult = {
         "motions": motions,
         "details": details,
         "paper": paper,
@@ -110,7 +141,7 @@ def run_demo(
     return result
 
 
-def _write_outputs(out: Path, records: dict[str, RunRecord], result: dict[str, Any]) -> None:
+def _write_outputs(out: Path, records: dict[str, RunRecord], result: DemoResult) -> None:
     from magbot6d.report import plot_set_vs_actual, write_markdown
 
     for name, record in records.items():
@@ -119,7 +150,7 @@ def _write_outputs(out: Path, records: dict[str, RunRecord], result: dict[str, A
     write_markdown(out / "report.md", "magbot6d demo: multi-axis tracking in simulation", _sections(result))
 
 
-def _sections(result: dict[str, Any]) -> list[tuple[str, str]]:
+def _sections(result: DemoResult) -> list[tuple[str, str]]:
     from magbot6d.report import mae_std, markdown_table
 
     motions, details, paper = result["motions"], result["details"], result["paper"]
@@ -159,7 +190,7 @@ def _sections(result: dict[str, Any]) -> list[tuple[str, str]]:
     ]
 
 
-def print_accuracy_table(result: dict[str, Any]) -> None:
+def print_accuracy_table(result: DemoResult) -> None:
     """Print the accuracy tables (paper's layout, mm and deg) to stdout."""
     from rich.console import Console
     from rich.table import Table

@@ -7,10 +7,14 @@ written with NaN and infinities turned into ``null`` (strict JSON).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover
+    from rich.progress import Progress, TaskID
 
 from magbot6d import files
 from magbot6d.backends.factory import BACKEND_NAMES, check_machine_address
@@ -87,8 +91,8 @@ def check_backend(name: str, study: str, plc: str | None = None, ip: str | None 
     raise ConfigError(f"unknown backend {name!r}; choose one of {', '.join(BACKENDS)}")
 
 
-def clean_json(value: Any) -> Any:
-    """``value`` with NaN/inf floats as None and tuples as lists (strict JSON)."""
+def clean_json(value: object) -> object:
+    """``value`` with NaN/inf floats as None and tuples as lists (strict JSON); anything else as it is."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
@@ -100,7 +104,7 @@ def clean_json(value: Any) -> Any:
     return value
 
 
-def write_json(path: Path, metrics: dict[str, Any]) -> Path:
+def write_json(path: Path, metrics: Mapping[str, object]) -> Path:
     """Write ``metrics`` as indented strict JSON."""
     return files.write_json(path, clean_json(metrics))
 
@@ -110,9 +114,9 @@ class ProgressBars:
 
     def __init__(self, enabled: bool = True) -> None:
         self._enabled = enabled
-        self._progress: Any = None
+        self._progress: Progress | None = None
         self._pending: list[tuple[str, float]] = []
-        self._ids: list[Any] = []
+        self._ids: list[TaskID | None] = []
         if enabled:
             from rich.console import Console
             from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -134,8 +138,9 @@ class ProgressBars:
         return len(self._ids) - 1
 
     def update(self, task: int, completed: float, total: float | None = None) -> None:
-        if self._progress is not None:
-            self._progress.update(self._ids[task], completed=completed, total=total)
+        task_id = self._ids[task]
+        if self._progress is not None and task_id is not None:
+            self._progress.update(task_id, completed=completed, total=total)
 
     def __enter__(self) -> ProgressBars:
         if self._progress is not None:

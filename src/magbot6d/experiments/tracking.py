@@ -11,7 +11,8 @@ rows quote one figure per motion: for translational motions we also give the 3D 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
+from typing import TypedDict, final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,6 +45,25 @@ PAPER_MULTI_AXIS = {
 }
 """The paper's multi-axis accuracy on hardware: (mean, std, unit) per motion."""
 
+
+
+@final
+class ErrorStats(TypedDict):
+    """One axis' (or norm's) absolute tracking errors over a motion's samples (mm or deg)."""
+
+    mae: float
+    std: float
+    max: float
+
+
+class ErrorFigure(TypedDict):
+    """A headline accuracy figure: mean absolute error and std, with its unit (``mm`` or ``deg``)."""
+
+    mae: float
+    std: float
+    unit: str
+
+
 _SCALES = np.array([1e3, 1e3, 1e3, 180.0 / math.pi, 180.0 / math.pi, 180.0 / math.pi])
 
 
@@ -58,11 +78,11 @@ def pose_errors(set_pose: ArrayLike, actual_pose: ArrayLike) -> FloatArray:
     return err * _SCALES
 
 
-def _stat(values: FloatArray) -> dict[str, float]:
+def _stat(values: FloatArray) -> ErrorStats:
     return {"mae": float(np.mean(values)), "std": float(np.std(values)), "max": float(np.max(values))}
 
 
-def tracking_errors(set_pose: ArrayLike, actual_pose: ArrayLike) -> dict[str, dict[str, float]]:
+def tracking_errors(set_pose: ArrayLike, actual_pose: ArrayLike) -> dict[str, ErrorStats]:
     """Per axis ``{"mae", "std", "max"}`` of the absolute errors (mm, deg), plus the two norms.
 
     Keys: :data:`TRACKING_AXES`, ``position_norm_mm`` (norm of the x, y, z errors) and ``rotation_norm_deg``
@@ -79,7 +99,7 @@ def tracking_errors(set_pose: ArrayLike, actual_pose: ArrayLike) -> dict[str, di
     return out
 
 
-def record_errors(record: RunRecord, segments: Iterable[str] | str | None = None) -> dict[str, dict[str, float]]:
+def record_errors(record: RunRecord, segments: Iterable[str] | str | None = None) -> dict[str, ErrorStats]:
     """:func:`tracking_errors` over the samples of a :class:`~magbot6d.motion.run.RunRecord`.
 
     ``segments``: a segment name, several names, or a name prefix ending in ``*`` (e.g. ``"sweep *"``); the
@@ -109,7 +129,7 @@ def segment_indices(record: RunRecord, segments: Iterable[str] | str | None) -> 
     return np.nonzero(chosen)[0]
 
 
-def format_accuracy(metrics: dict[str, dict[str, float]], axes: Iterable[str] = TRACKING_AXES) -> str:
+def format_accuracy(metrics: Mapping[str, ErrorStats], axes: Iterable[str] = TRACKING_AXES) -> str:
     """``"x 0.0012 +- 0.0008 mm, ..."`` for the given axes."""
     parts = []
     for key in axes:

@@ -11,10 +11,10 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated, NotRequired, TypedDict
 
 import typer
 from rich.table import Table
@@ -48,7 +48,7 @@ def _plant(name: str | None) -> Plant:
     return load_plant(name or "lab")
 
 
-def _emit(metrics: dict[str, Any], as_json: bool, out_dir: Path, lines: list[str]) -> None:
+def _emit(metrics: Mapping[str, object], as_json: bool, out_dir: Path, lines: list[str]) -> None:
     from magbot6d.experiments.runner import clean_json
 
     if as_json:
@@ -286,11 +286,17 @@ def payload_command(
     # PayloadPlacement: the simulation edits its scene; on a machine a person places it, asked at a prompt
     place = None if backend == "sim" else _placement_by_hand()
     plant_obj = _plant(plant)
-    options: dict[str, Any] = {"quick": bool(quick)} | ({} if train is None else {"train": train})
-    options |= {"mass": mass} if mass is not None else {}
-    options |= {"spacing": grid_spacing * 1e-3} if grid_spacing is not None else {}
-    options |= {"hold": hold} if hold is not None else {}
-    options |= {"settle": settle} if settle is not None else {}
+    options: PayloadOptions = {"quick": bool(quick)}
+    if train is not None:
+        options["train"] = train
+    if mass is not None:
+        options["mass"] = mass
+    if grid_spacing is not None:
+        options["spacing"] = grid_spacing * 1e-3
+    if hold is not None:
+        options["hold"] = hold
+    if settle is not None:
+        options["settle"] = settle
     with _study_backend(backend, plant, plant_obj, plc, ip) as machine:
         target = None if machine is None or place is None else pl.ManualPlacement(machine, place)
         result = pl.run_payload(
@@ -315,8 +321,31 @@ def payload_command(
     _emit(metrics, as_json, folder, lines)
 
 
+class PayloadOptions(TypedDict, total=False):
+    """The options ``experiment payload`` passes on to :func:`~magbot6d.experiments.payload.run_payload` (only those
+    given: the study's defaults stand for the others)."""
+
+    quick: bool
+    train: int
+    mass: float
+    spacing: float
+    hold: float
+    settle: float
+
+
+class AllSummary(TypedDict):
+    """What ``experiment all --json`` prints (and writes as ``metrics.json``)."""
+
+    studies: dict[str, dict[str, object]]
+    """Each study's own JSON object, or ``{"error", "out"}`` where it failed."""
+    out_dir: str
+    failed: list[str]
+    skipped: NotRequired[dict[str, str]]
+    """On a machine: the studies not run there, with the reason."""
+
+
 def _refuse_other_backend(
-    backend: str, *, sim_only: dict[str, Any] | None = None, machine_only: dict[str, Any] | None = None
+    backend: str, *, sim_only: dict[str, object] | None = None, machine_only: dict[str, object] | None = None
 ) -> None:
     """Refuse the options given (value not None; option string to value) that do not apply on ``backend``:
     ``machine_only`` ones on the simulation, ``sim_only`` ones on a real machine. ConfigError naming them."""
@@ -478,7 +507,7 @@ def all_command(
 
     check_backend(backend, "accuracy", plc, ip)  # an unknown backend or a stray --plc fails before anything runs
     folder = resolve_out_dir(out_dir, "all")
-    results: dict[str, Any] = {}
+    results: dict[str, dict[str, object]] = {}
     skipped: dict[str, str] = {}
     options = _options()
     for name in _studies():
@@ -510,7 +539,7 @@ def all_command(
                 results[name] = {"error": "no JSON on stdout", "out": str(target)}
         else:
             results[name] = {"error": f"exit code {done.returncode}", "out": str(target)}
-    summary: dict[str, Any] = {
+    summary: AllSummary = {
         "studies": results,
         "out_dir": str(folder),
         "failed": [n for n, r in results.items() if "error" in r],
@@ -519,7 +548,7 @@ def all_command(
         summary["skipped"] = skipped
     write_json(folder / "metrics.json", summary)
     lines = "\n".join(
-        f"- `{n}`: " + ("failed (" + r["error"] + ")" if "error" in r else f"[report]({n}/report.md)")
+        f"- `{n}`: " + (f"failed ({r['error']})" if "error" in r else f"[report]({n}/report.md)")
         for n, r in results.items()
     )
     if skipped:
@@ -529,7 +558,7 @@ def all_command(
         sys.stdout.write(json_text(summary) + "\n")
     else:
         for name, r in results.items():
-            out.print(f"{name}: {'failed: ' + r['error'] if 'error' in r else 'ok'}")
+            out.print(f"{name}: {'failed: ' + str(r['error']) if 'error' in r else 'ok'}")
         for name in skipped:
             out.print(f"{name}: skipped on --backend {backend}")
         out.print(f"report: {folder / 'report.md'}")

@@ -80,6 +80,7 @@ from magbot6d.experiments.payload_report import write_report as _report
 from magbot6d.experiments.payload_results import Hold as Hold
 from magbot6d.experiments.payload_results import PayloadResult as PayloadResult
 from magbot6d.experiments.payload_results import PayloadSetup as PayloadSetup
+from magbot6d.experiments.payload_results import EstimatorTest, PayloadEstimate
 from magbot6d.geometry import LAB_PLANT, Plant
 
 
@@ -215,7 +216,8 @@ def run_payload(
                 test_set.append(common(m, pos, label=f"test {label} {m:g} kg", rng=rng))
                 bars.update(t_test, k + 1)
     pca = pca_of_deltas(np.array([h.sample.delta for h in paper.values()]))
-    estimate, rows = None, []
+    estimate: PayloadEstimate | None = None
+    rows: list[EstimatorTest] = []
     if fit_set:
         estimator = PayloadEstimator.fit([h.sample for h in fit_set])
         pos_err, mass_err = [], []

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,12 +37,48 @@ class WrenchSample:
         return self.mean.reshape(12)
 
 
+class PcaOfDeltas(TypedDict):
+    """:func:`pca_of_deltas`: the 2D projection of each Delta_F, how much variance each component explains, the
+    components, and each wrench component's importance (sums to 1)."""
+
+    projected: FloatArray
+    """(N, 2) projection of each Delta_F."""
+    explained_variance_ratio: list[float]
+    components: FloatArray
+    """(2, 6) principal axes."""
+    importance: dict[str, float]
+
+
+class PcaGrid(TypedDict):
+    """:func:`pca_grid`: the affine map's R² to x and y, and each principal component's correlation with them."""
+
+    affine_r_squared: dict[str, float]
+    correlation: dict[str, dict[str, float]]
+
+
+class ErrorSummary(TypedDict):
+    """:func:`error_stats` of the estimator's errors."""
+
+    median: float
+    max: float
+    mean: float
+
+
+class LoadPath(TypedDict):
+    """:func:`load_path_of`: where the payload's moment goes (slopes, N and Nm)."""
+
+    sum_ty_per_mgx: float
+    sum_tx_per_mgy: float
+    max_abs_delta_fz_n: float
+    max_moment_nm: float
+
+
 def by_component(values: FloatArray) -> dict[str, float]:
     """``values`` (6,) by the names of :data:`WRENCH_COMPONENTS`."""
     return dict(zip(WRENCH_COMPONENTS, (float(v) for v in values), strict=True))
 
 
-def pca_of_deltas(deltas: FloatArray) -> dict[str, Any]:
+def pca_of_deltas(deltas: FloatArray) -> PcaOfDeltas:
     """PCA to 2D of the (9, 6) Delta_F (raw units, as the paper): projection, explained variance, importance.
 
     ``importance``: per wrench component, sum over the two components of |loading| x explained variance ratio,
@@ -65,7 +101,7 @@ def pca_of_deltas(deltas: FloatArray) -> dict[str, Any]:
     }
 
 
-def pca_grid(projected: FloatArray, positions: list[tuple[float, float]]) -> dict[str, Any]:
+def pca_grid(projected: FloatArray, positions: list[tuple[float, float]]) -> PcaGrid:
     """How well the 2D PCA projection shows the grid: correlation of each component with x and y, and the R² of
     the best affine map from (PC1, PC2) to the positions (1: the projection is the grid, up to an affine map)."""
     p = np.asarray(projected, dtype=float)
@@ -73,7 +109,7 @@ def pca_grid(projected: FloatArray, positions: list[tuple[float, float]]) -> dic
     design = np.column_stack([p, np.ones(len(p))])
     coef, *_ = np.linalg.lstsq(design, xy, rcond=None)
     fitted = design @ coef
-    out: dict[str, Any] = {"affine_r_squared": {}, "correlation": {}}
+    out: PcaGrid = {"affine_r_squared": {}, "correlation": {}}
     for k, axis in enumerate(("x", "y")):
         total = float(np.sum((xy[:, k] - xy[:, k].mean()) ** 2))
         out["affine_r_squared"][axis] = 1.0 - float(np.sum((xy[:, k] - fitted[:, k]) ** 2)) / total
@@ -116,13 +152,13 @@ class PayloadEstimator:
         return float(m), float(mx / m), float(my / m)
 
 
-def error_stats(values: list[float]) -> dict[str, float]:
+def error_stats(values: list[float]) -> ErrorSummary:
     """Median, max and mean of the estimator's errors."""
     arr = np.asarray(values, dtype=float)
     return {"median": float(np.median(arr)), "max": float(np.max(arr)), "mean": float(np.mean(arr))}
 
 
-def load_path_of(samples: list[WrenchSample]) -> dict[str, float]:
+def load_path_of(samples: list[WrenchSample]) -> LoadPath:
     """Where the payload's moment goes: slopes of the movers' summed tilt torques against m g x and m g y,
     and the largest Fz difference (see :mod:`magbot6d.experiments.payload`)."""
     g = 9.80665

@@ -4,14 +4,14 @@ path, the estimator) and ``payload_pca.png``."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 from magbot6d.experiments.payload_protocol import BASELINE, ESTIMATE_NOTE, WRENCH_COMPONENTS
-from magbot6d.experiments.payload_results import PayloadResult
+from magbot6d.experiments.payload_analysis import PcaOfDeltas
+from magbot6d.experiments.payload_results import PayloadJson, PayloadResult
 from magbot6d.files import save_figure
 
 
-def plot_pca(path: Path, grid: dict[str, tuple[float, float]], pca: dict[str, Any]) -> None:
+def plot_pca(path: Path, grid: dict[str, tuple[float, float]], pca: PcaOfDeltas) -> None:
     """``payload_pca.png``: the PCA projection of Delta_F, the grid positions and the components' importance."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -47,7 +47,7 @@ def plot_pca(path: Path, grid: dict[str, tuple[float, float]], pca: dict[str, An
     save_figure(fig, path, dpi=90)
 
 
-def delta_table(metrics: dict[str, Any]) -> str:
+def delta_table(metrics: PayloadJson) -> str:
     """Markdown table of ``metrics["delta_f"]`` (Eq. 8 per position) with each position's PCA projection."""
     from magbot6d.report import markdown_table
 

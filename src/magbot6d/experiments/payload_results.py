@@ -5,15 +5,107 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
 
-from magbot6d.experiments.payload_analysis import WrenchSample, by_component, load_path_of, pca_grid
+from magbot6d.experiments.payload_analysis import (
+    ErrorSummary,
+    LoadPath,
+    PcaGrid,
+    PcaOfDeltas,
+    WrenchSample,
+    by_component,
+    load_path_of,
+    pca_grid,
+)
 from magbot6d.experiments.payload_protocol import ESTIMATE_NOTE, TRAIN_RANGE
 
 FloatArray = NDArray[np.float64]
+
+Wrench = dict[str, float]
+"""One mover's wrench by the names of :data:`~magbot6d.experiments.payload_protocol.WRENCH_COMPONENTS` (N, Nm)."""
+
+
+class HoldJson(TypedDict):
+    """:meth:`Hold.to_json`: one hold's mean wrenches and their spread (N, Nm)."""
+
+    position_mm: list[float] | None
+    """Where the payload stood on the platform (None: the empty platform)."""
+    mass_kg: float
+    mover_1: Wrench
+    mover_2: Wrench
+    std_mover_1: Wrench
+    std_mover_2: Wrench
+    cycles: int
+    record: str | None
+
+
+class BaselineJson(HoldJson):
+    """The empty platform's hold, with its own Eq. 8 difference."""
+
+    delta_f: Wrench
+
+
+class PayloadSetupJson(TypedDict):
+    """:meth:`PayloadSetup.to_json` (mm, deg, kg, s)."""
+
+    pose_mm_deg: list[float]
+    param_set: int | None
+    param_set_note: str
+    payload_kg: float
+    payload_note: str
+    grid_spacing_mm: float
+    fit_runs: int
+    fit_position_range_mm: float
+    fit_mass_range_kg: list[float]
+    test_masses_kg: list[float]
+    scope_noise: list[float] | None
+    seed: int
+    hold_s: float
+    settle_s: float
+    placements: list[str]
+
+
+class PayloadEstimate(TypedDict):
+    """The estimator's errors on the test placements."""
+
+    position_error_mm: ErrorSummary
+    mass_error_g: ErrorSummary
+
+
+class EstimatorTest(TypedDict):
+    """One test placement and what the estimator made of it."""
+
+    label: str
+    mass_g: float
+    position_mm: list[float]
+    estimate_mass_g: float
+    estimate_position_mm: list[float]
+    position_error_mm: float
+    mass_error_g: float
+
+
+class PayloadJson(TypedDict):
+    """:meth:`PayloadResult.to_json`: ``experiment payload``'s ``metrics.json`` and ``--json`` object."""
+
+    pca_explained_variance: list[float]
+    estimate: PayloadEstimate | None
+    estimate_note: str | None
+    importance: dict[str, float]
+    load_path: LoadPath
+    load_path_note: str
+    delta_f: dict[str, Wrench]
+    pca_projection: dict[str, list[float]]
+    pca_grid: PcaGrid
+    estimator_test: list[EstimatorTest]
+    samples: dict[str, HoldJson]
+    baseline: BaselineJson
+    backend: str
+    setup: PayloadSetupJson
+    plant: str
+    runtime_s: float
 
 
 @dataclass(frozen=True)
@@ -28,7 +120,7 @@ class Hold:
     record: str | None = None
     """The hold's record file (``holds/<label>.npz``; the grid and the baseline), or None."""
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> HoldJson:
         s = self.sample
         return {
             "position_mm": None if s.mass == 0.0 else [s.position[0] * 1e3, s.position[1] * 1e3],
@@ -58,7 +150,7 @@ class PayloadSetup:
     settle_s: float
     placements: tuple[str, ...]
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> PayloadSetupJson:
         half, (m_lo, m_hi) = TRAIN_RANGE
         return {
             "pose_mm_deg": [v * 1e3 for v in self.pose[:3]] + [math.degrees(v) for v in self.pose[3:]],
@@ -91,9 +183,9 @@ class PayloadResult:
 
     grid: dict[str, Hold]
     baseline: Hold
-    pca: dict[str, Any]
-    estimate: dict[str, dict[str, float]] | None
-    estimator_test: list[dict[str, Any]]
+    pca: PcaOfDeltas
+    estimate: PayloadEstimate | None
+    estimator_test: list[EstimatorTest]
     setup: PayloadSetup
     backend: str
     plant: str
@@ -103,14 +195,13 @@ class PayloadResult:
     def explained_variance(self) -> list[float]:
         return list(self.pca["explained_variance_ratio"])
 
-    def load_path(self) -> dict[str, float]:
+    def load_path(self) -> LoadPath:
         """From the grid samples less the empty-platform baseline (the payload's own share)."""
         base = self.baseline.sample.mean
         return load_path_of([replace(h.sample, mean=h.sample.mean - base) for h in self.grid.values()])
 
-    def to_json(self) -> dict[str, Any]:
-        baseline = self.baseline.to_json()
-        baseline["delta_f"] = by_component(self.baseline.sample.delta)
+    def to_json(self) -> PayloadJson:
+        baseline: BaselineJson = {**self.baseline.to_json(), "delta_f": by_component(self.baseline.sample.delta)}
         return {
             "pca_explained_variance": self.explained_variance,
             "estimate": self.estimate,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 
@@ -23,6 +23,41 @@ from magbot6d.experiments.control_params_protocol import (
 from magbot6d.experiments.machine import hold_window
 from magbot6d.experiments.oscillation import OscillationDetector, features
 from magbot6d.geometry import LAB_PLANT, Plant
+
+
+class RunMetricsJson(TypedDict):
+    """:meth:`RunMetrics.to_json` (Nm, Hz, deg; None where the platform is not measured)."""
+
+    param_set: int | None
+    payload_kg: float | None
+    alpha_rms_deg: float | None
+    torque_rms_nm: float
+    dominant_hz: float
+    torque_band_rms_nm: float
+    torque_growth_per_s: float
+    torque_prominence: float
+    alpha_growth_per_s: float | None
+    platform_oscillates: bool | None
+    torque_detector_oscillating: bool
+    torque_detector_unstable: bool
+    torque_agrees_with_platform: bool | None
+
+
+class TrainingRunJson(TypedDict):
+    """:meth:`TrainingRun.to_json`."""
+
+    param_set: int
+    payload_kg: float
+    alpha_rms_deg: float
+    oscillating: bool
+
+
+class _PlatformTruth(TypedDict, total=False):
+    """The ground-truth fields of a :class:`RunMetrics`, where the record holds the platform's pose."""
+
+    alpha_rms_deg: float
+    alpha_growth_per_s: float
+    platform_oscillates: bool
 
 
 @dataclass(frozen=True)
@@ -51,7 +86,7 @@ class RunMetrics:
             return None
         return self.torque_detector_oscillating == self.platform_oscillates
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> RunMetricsJson:
         return {
             "param_set": self.param_set,
             "payload_kg": self.payload_kg,
@@ -74,7 +109,7 @@ def run_metrics(run: HoldRun, settle: float, detector: OscillationDetector) -> R
     window = hold_window(run.time, settle, float(run.time[-1] - run.time[0]))
     torque = run.torque[window]
     f = features(torque, run.period, detector.band)
-    truth: dict[str, Any] = {}
+    truth: _PlatformTruth = {}
     if run.platform_alpha is not None:
         alpha = run.platform_alpha[window]
         alpha_rms = math.degrees(float(np.std(alpha)))
@@ -106,7 +141,7 @@ class TrainingRun:
     alpha_rms_deg: float
     oscillating: bool
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> TrainingRunJson:
         return {
             "param_set": self.param_set,
             "payload_kg": self.payload_kg,

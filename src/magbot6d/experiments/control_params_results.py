@@ -5,10 +5,61 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TypedDict
 
-from magbot6d.experiments.control_params_metrics import RunMetrics, TrainingRun
+from magbot6d.experiments.control_params_metrics import RunMetrics, RunMetricsJson, TrainingRun, TrainingRunJson
 from magbot6d.experiments.oscillation import OscillationDetector
+
+
+class FindingsJson(TypedDict):
+    """:meth:`Findings.to_json`."""
+
+    set0_no_payload_unstable_at: list[str]
+    set0_oscillates: bool
+    set2_stable: bool
+    set1_no_payload_stable: bool
+    torque_detector_agrees_with_platform: bool
+
+
+class Agreement(TypedDict):
+    """How often the torque-only verdict agrees with the platform's."""
+
+    runs: int
+    agree: int
+    fraction: float
+
+
+class DetectorJson(TypedDict):
+    """The torque detector the verdicts came from, and where its threshold came from."""
+
+    threshold_nm: float
+    band_hz: list[float]
+    min_prominence: float
+    threshold_source: str
+    training_runs: list[TrainingRunJson]
+
+
+class ControlParamsJson(TypedDict):
+    """:meth:`ControlParamsResult.to_json`: ``experiment control-params``' ``metrics.json`` and ``--json``."""
+
+    sets: dict[str, RunMetricsJson]
+    reproduces_paper: bool | None
+    extra: dict[str, RunMetricsJson]
+    findings: FindingsJson | None
+    agreement: Agreement | None
+    detector: DetectorJson
+    backend: str
+    platform_alpha: str | None
+    platform_alpha_note: str
+    param_set_note: str
+    pose_mm_deg: list[float]
+    duration_s: float
+    settle_s: float
+    seed: int
+    plant: str
+    records: dict[str, str]
+    record: str | None
+    runtime_s: float
 
 
 @dataclass(frozen=True)
@@ -21,7 +72,7 @@ class Findings:
     set1_no_payload_stable: bool
     torque_detector_agrees_with_platform: bool
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> FindingsJson:
         return {
             "set0_no_payload_unstable_at": list(self.set0_no_payload_unstable_at),
             "set0_oscillates": self.set0_oscillates,
@@ -58,7 +109,7 @@ class ControlParamsResult:
         return {**self.sets, **self.extra}
 
     @property
-    def agreement(self) -> dict[str, Any] | None:
+    def agreement(self) -> Agreement | None:
         """How often the torque-only verdict agrees with the platform's, over the runs whose platform is known."""
         known = [m.agrees for m in self.runs.values() if m.agrees is not None]
         if not known:
@@ -69,7 +120,7 @@ class ControlParamsResult:
     def measures_platform(self) -> bool:
         return any(m.alpha_rms_deg is not None for m in self.runs.values())
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> ControlParamsJson:
         pose = self.pose
         return {
             "sets": {k: v.to_json() for k, v in self.sets.items()},

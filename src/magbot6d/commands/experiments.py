@@ -102,6 +102,7 @@ def accuracy_command(
     On sim every row (and each identification evaluation's rows) is an independent simulation: --workers and --ray
     spread them, with the same figures on any number of workers. A machine runs its rows one after another."""
     from magbot6d.experiments.accuracy import ROW_TITLES, run_accuracy
+    from magbot6d.experiments.accuracy_results import figure
     from magbot6d.experiments.machine import PLATFORM_SOURCE
 
     folder = _prepare(out_dir, "accuracy", backend, plc, ip)
@@ -134,7 +135,7 @@ def accuracy_command(
         for name, row in metrics["rows"].items():
             table.add_row(
                 ROW_TITLES[name],
-                *(f"{row[k]['mae']:.4f} ± {row[k]['std']:.4f} {row[k]['unit']}" for k in (*arms, "paper")),
+                *(f"{f['mae']:.4f} ± {f['std']:.4f} {f['unit']}" for f in (figure(row, k) for k in (*arms, "paper"))),
             )
         out.print(table)
         for label, arm in arms.items():

@@ -101,7 +101,7 @@ def analyze_accuracy_command(
     groups = {"all rows": result["overall"], **result.get("segments", {})}
     for title, metrics in groups.items():
         samples = metrics["samples"]
-        count = samples["count"] if "count" in samples else 0
+        count = samples.get("count", 0)
         table = Table(title=f"{log}: {title} ({count} rows)", title_justify="left")
         for column in ("axis", "mean abs. error", "std", "max", "paper (single-axis)"):
             table.add_column(column, justify="right")

@@ -20,20 +20,37 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from magbot6d.backends.base import Backend
 from magbot6d.errors import ConfigError
 from magbot6d.experiments.accuracy_arms import Arm, RowProgress, machine_arm, run_arms, simulated_arm, simulated_arms
+from magbot6d.experiments.accuracy_results import (
+    AccuracyHead,
+    AccuracyMetrics,
+    AccuracyRow,
+    AccuracyRun,
+    AccuracySimulation,
+    IdentificationJson,
+    Ordering,
+    RowMetrics,
+    figure,
+    ratio,
+)
 from magbot6d.experiments.hardware_like import (
     FIT_PARAMETERS,
     IDENTIFIED,
     HardwareLikeProfile,
 )
 from magbot6d.experiments.parallel import Execution
-from magbot6d.experiments.tracking import PAPER_MULTI_AXIS, PAPER_SINGLE_AXIS, TRACKING_AXES, record_errors
+from magbot6d.experiments.tracking import (
+    PAPER_MULTI_AXIS,
+    PAPER_SINGLE_AXIS,
+    TRACKING_AXES,
+    ErrorFigure,
+    record_errors,
+)
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import AXES
 from magbot6d.motion.run import RunRecord
@@ -113,7 +130,7 @@ def accuracy_protocol(
     return Protocol(single, motions)
 
 
-def row_metrics(name: str, record: RunRecord) -> dict[str, Any]:
+def row_metrics(name: str, record: RunRecord) -> RowMetrics:
     """The figure of one protocol row: the swept axis (single-axis) or the headline norm (multi-axis)."""
     if name in AXIS_KEY:
         metrics = record_errors(record, "sweep *")
@@ -125,7 +142,7 @@ def row_metrics(name: str, record: RunRecord) -> dict[str, Any]:
     return {"mae": metrics[key]["mae"], "std": metrics[key]["std"], "unit": unit, "axes": metrics}
 
 
-def paper_row(name: str) -> dict[str, Any]:
+def paper_row(name: str) -> ErrorFigure:
     """The paper's hardware figure of a row."""
     if name in AXIS_KEY:
         mae, std = PAPER_SINGLE_AXIS[AXIS_KEY[name]]
@@ -142,7 +159,7 @@ def evaluate(
     progress: RowProgress | None = None,
     keep: dict[str, RunRecord] | None = None,
     execution: Execution | None = None,
-) -> dict[str, dict[str, Any]]:
+) -> dict[str, RowMetrics]:
     """Run every row of ``protocol`` on ``arm`` (a simulation arm's rows on ``execution``'s workers when given);
     returns ``{row: {"mae", "std", "unit", "axes"}}``."""
     records = run_arms((arm,), protocol.all(), plant=plant, progress=progress, execution=execution)[arm.label]
@@ -164,7 +181,7 @@ class Identification:
     evaluations: int
     seconds: float
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> IdentificationJson:
         return {
             "parameters": {
                 name: value / unit
@@ -270,9 +287,9 @@ ORDERING_MARGIN = 1.05
 """A row counts as worse than another when its MAE is at least this factor larger (5 %: no ties by noise)."""
 
 
-def orderings(rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def orderings(rows: dict[str, ErrorFigure]) -> dict[str, Ordering]:
     """The paper's orderings in a result: ``{name: {"ratio": worse / better MAE, "holds": ratio >= margin}}``."""
-    out: dict[str, dict[str, Any]] = {}
+    out: dict[str, Ordering] = {}
     for name, (worse, better) in ORDERINGS.items():
         if worse in rows and better in rows and rows[better]["mae"] > 0.0:
             ratio = float(rows[worse]["mae"] / rows[better]["mae"])
@@ -306,7 +323,7 @@ def run_accuracy(
     backend_name: str = "sim",
     rows: tuple[str, ...] | None = None,
     execution: Execution | None = None,
-) -> dict[str, Any]:
+) -> AccuracyMetrics:
     """The accuracy study on ``backend``; writes each row's records, ``report.md``, plots and ``metrics.json``.
 
     ``backend`` None: the simulation's two arms side by side, the ideal plant and the hardware-like ``profile``
@@ -372,13 +389,13 @@ def run_accuracy(
 
                 records[arm.label] = run_arms((arm,), protocol.all(), plant=plant, progress=report)[arm.label]
     results = {label: {n: row_metrics(n, r) for n, r in arm_records.items()} for label, arm_records in records.items()}
-    table: dict[str, dict[str, Any]] = {}
+    table: dict[str, AccuracyRow] = {}
     for name in protocol.all():
-        row: dict[str, Any] = {arm.label: _brief(results[arm.label][name]) for arm in arms}
-        row["paper"] = paper_row(name)
+        row: AccuracyRow = {arm.label: _brief(results[arm.label][name]) for arm in arms}
+        paper = row["paper"] = paper_row(name)
         for arm in arms:
             if arm.kind != "model":  # the ideal plant is the floor, not a figure to compare with the hardware
-                row[f"{arm.label}_over_paper"] = row[arm.label]["mae"] / row["paper"]["mae"]
+                row[f"{arm.label}_over_paper"] = figure(row, arm.label)["mae"] / paper["mae"]
         table[name] = row
     paths = {}
     for arm in arms:
@@ -393,46 +410,46 @@ def run_accuracy(
         source, note = "measured", "platform pose measured by the backend"
     else:
         source, note = PLATFORM_SOURCE, PLATFORM_SOURCE_NOTE
-    metrics: dict[str, Any] = {
+    head: AccuracyHead = {
         "rows": table,
         "orderings": {
-            "paper": orderings({n: r["paper"] for n, r in table.items()}),
-            **{a.label: orderings({n: r[a.label] for n, r in table.items()}) for a in arms},
+            "paper": orderings({n: figure(r, "paper") for n, r in table.items()}),
+            **{a.label: orderings({n: figure(r, a.label) for n, r in table.items()}) for a in arms},
         },
         "arms": {a.label: {"title": a.title, "kind": a.kind, "setup": a.setup} for a in arms},
     }
+    simulation: AccuracySimulation = {}
     predictions = [a.label for a in arms if a.kind == "prediction"]
     if predictions:
         label = predictions[0]
-        metrics["multi_axis_prediction"] = {
+        simulation["multi_axis_prediction"] = {
             n: {
-                "predicted": table[n][label]["mae"],
-                "measured": table[n]["paper"]["mae"],
-                "ratio": table[n][f"{label}_over_paper"],
-                "unit": table[n]["paper"]["unit"],
+                "predicted": figure(table[n], label)["mae"],
+                "measured": figure(table[n], "paper")["mae"],
+                "ratio": ratio(table[n], f"{label}_over_paper"),
+                "unit": figure(table[n], "paper")["unit"],
             }
             for n in protocol.multi
         }
     if backend is None:
-        metrics["profile"] = profile.to_dict()
-        metrics["identification"] = identification.to_dict() if identification is not None else None
-    metrics.update(
-        {
-            "backend": backend_name,
-            "platform_source": source,
-            "platform_source_note": note,
-            "records": paths,
-            "plant": plant.name,
-            "seed": seed,
-            "param_set": 1 if backend is None else None,
-            "quick": quick,
-        }
-    )
+        simulation["profile"] = profile.to_dict()
+        simulation["identification"] = identification.to_dict() if identification is not None else None
+    run: AccuracyRun = {
+        "backend": backend_name,
+        "platform_source": source,
+        "platform_source_note": note,
+        "records": paths,
+        "plant": plant.name,
+        "seed": seed,
+        "param_set": 1 if backend is None else None,
+        "quick": quick,
+    }
+    metrics: AccuracyMetrics = {**head, **simulation, **run}
     write_report(out_dir, metrics, records, protocol, arms)
     metrics["runtime_s"] = time.perf_counter() - started
     write_json(out_dir / "metrics.json", metrics)
     return metrics
 
 
-def _brief(row: dict[str, Any]) -> dict[str, Any]:
+def _brief(row: RowMetrics) -> ErrorFigure:
     return {"mae": row["mae"], "std": row["std"], "unit": row["unit"]}

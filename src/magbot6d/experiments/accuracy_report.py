@@ -4,14 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from magbot6d.experiments.accuracy_results import AccuracyMetrics, figure, ratio
 from magbot6d.kinematics import AXES
 from magbot6d.motion.run import RunRecord
 
 if TYPE_CHECKING:
     from magbot6d.experiments.accuracy import Protocol
     from magbot6d.experiments.accuracy_arms import Arm
+    from magbot6d.experiments.tracking import ErrorFigure
 
 SIMULATION_SETUP = (
     "Single-axis rows: the swept axis' mean absolute error ± std over the sweeps (mover set velocity 0.5 m/s, "
@@ -24,13 +26,13 @@ SIMULATION_SETUP = (
 )
 
 
-def _fmt(r: dict[str, Any]) -> str:
+def _fmt(r: ErrorFigure) -> str:
     return f"{r['mae']:.4f} ± {r['std']:.4f} {r['unit']}"
 
 
 def write_report(
     out_dir: Path,
-    metrics: dict[str, Any],
+    metrics: AccuracyMetrics,
     records: dict[str, dict[str, RunRecord]],
     protocol: Protocol,
     arms: Sequence[Arm],
@@ -53,9 +55,9 @@ def write_report(
             [
                 ROW_TITLES[name],
                 kind,
-                *(_fmt(row[a.label]) for a in arms),
-                _fmt(row["paper"]),
-                *(f"{row[f'{a.label}_over_paper']:.2f}" for a in compared),
+                *(_fmt(figure(row, a.label)) for a in arms),
+                _fmt(figure(row, "paper")),
+                *(f"{ratio(row, f'{a.label}_over_paper'):.2f}" for a in compared),
                 ", ".join(f"`{f}/{Path(metrics['records'][f]).name}`" for f in folders),
             ]
         )
@@ -114,7 +116,7 @@ def write_report(
     write_markdown(out_dir / "report.md", title, sections)
 
 
-def _profile_text(metrics: dict[str, Any]) -> str:
+def _profile_text(metrics: AccuracyMetrics) -> str:
     from magbot6d.report import markdown_table
 
     prof = metrics["profile"]["readable"]

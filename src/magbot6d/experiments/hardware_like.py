@@ -39,8 +39,8 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,6 +60,33 @@ FloatArray = NDArray[np.float64]
 
 FIT_PARAMETERS = ("mover_lag", "mover_noise", "mover_z_noise", "belt_play")
 """The profile fields identified from the paper's single-axis table (the others are fixed assumptions)."""
+
+
+class ReadableProfile(TypedDict):
+    """A profile's imperfections in readable units (ms, mm, deg)."""
+
+    mover_lag_ms: float
+    mover_noise_mm: float
+    mover_z_noise_mm: float
+    belt_play_deg: float
+    alpha_play_deg: float
+    beta_play_deg: float
+
+
+class HardwareLikeJson(TypedDict):
+    """:meth:`HardwareLikeProfile.to_dict`: every field in SI, then ``readable``."""
+
+    mover_lag: float
+    mover_noise: float
+    mover_z_noise: float
+    belt_play: float
+    alpha_belts: int
+    beta_belts: int
+    belt_stiffness: float
+    play_friction: float
+    noise_correlation: float
+    noise_lever: float
+    readable: ReadableProfile
 
 
 @dataclass(frozen=True)
@@ -120,25 +147,39 @@ class HardwareLikeProfile:
 
     def with_parameters(self, values: Sequence[float]) -> HardwareLikeProfile:
         """A copy with the :data:`FIT_PARAMETERS` set to ``values`` (SI)."""
-        changes: dict[str, Any] = dict(zip(FIT_PARAMETERS, (float(v) for v in values), strict=True))
-        return replace(self, **changes)
+        if len(values) != len(FIT_PARAMETERS):
+            raise ConfigError(
+                f"with_parameters needs {len(FIT_PARAMETERS)} values ({FIT_PARAMETERS}), got {len(values)}"
+            )
+        lag, noise, z_noise, play = (float(v) for v in values)
+        return replace(self, mover_lag=lag, mover_noise=noise, mover_z_noise=z_noise, belt_play=play)
 
     def parameters(self) -> tuple[float, ...]:
         """The :data:`FIT_PARAMETERS` values (SI)."""
         return tuple(float(getattr(self, name)) for name in FIT_PARAMETERS)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> HardwareLikeJson:
         """JSON-ready view, SI plus readable units (ms, mm, deg)."""
-        out: dict[str, Any] = asdict(self)
-        out["readable"] = {
-            "mover_lag_ms": self.mover_lag * 1e3,
-            "mover_noise_mm": self.mover_noise * 1e3,
-            "mover_z_noise_mm": self.mover_z_noise * 1e3,
-            "belt_play_deg": math.degrees(self.belt_play),
-            "alpha_play_deg": math.degrees(self.alpha_play),
-            "beta_play_deg": math.degrees(self.beta_play),
+        return {
+            "mover_lag": self.mover_lag,
+            "mover_noise": self.mover_noise,
+            "mover_z_noise": self.mover_z_noise,
+            "belt_play": self.belt_play,
+            "alpha_belts": self.alpha_belts,
+            "beta_belts": self.beta_belts,
+            "belt_stiffness": self.belt_stiffness,
+            "play_friction": self.play_friction,
+            "noise_correlation": self.noise_correlation,
+            "noise_lever": self.noise_lever,
+            "readable": {
+                "mover_lag_ms": self.mover_lag * 1e3,
+                "mover_noise_mm": self.mover_noise * 1e3,
+                "mover_z_noise_mm": self.mover_z_noise * 1e3,
+                "belt_play_deg": math.degrees(self.belt_play),
+                "alpha_play_deg": math.degrees(self.alpha_play),
+                "beta_play_deg": math.degrees(self.beta_play),
+            },
         }
-        return out
 
 
 IDENTIFIED = HardwareLikeProfile(

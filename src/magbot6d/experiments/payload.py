@@ -77,10 +77,10 @@ from magbot6d.experiments.payload_protocol import grid_positions as grid_positio
 from magbot6d.experiments.payload_report import delta_table as delta_table
 from magbot6d.experiments.payload_report import plot_pca as _plot
 from magbot6d.experiments.payload_report import write_report as _report
+from magbot6d.experiments.payload_results import EstimatorTest, PayloadEstimate
 from magbot6d.experiments.payload_results import Hold as Hold
 from magbot6d.experiments.payload_results import PayloadResult as PayloadResult
 from magbot6d.experiments.payload_results import PayloadSetup as PayloadSetup
-from magbot6d.experiments.payload_results import EstimatorTest, PayloadEstimate
 from magbot6d.geometry import LAB_PLANT, Plant
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from magbot6d.experiments.payload_protocol import BASELINE, ESTIMATE_NOTE, WRENCH_COMPONENTS
 from magbot6d.experiments.payload_analysis import PcaOfDeltas
+from magbot6d.experiments.payload_protocol import BASELINE, ESTIMATE_NOTE, WRENCH_COMPONENTS
 from magbot6d.experiments.payload_results import PayloadJson, PayloadResult
 from magbot6d.files import save_figure
 

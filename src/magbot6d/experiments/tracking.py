@@ -46,7 +46,6 @@ PAPER_MULTI_AXIS = {
 """The paper's multi-axis accuracy on hardware: (mean, std, unit) per motion."""
 
 
-
 @final
 class ErrorStats(TypedDict):
     """One axis' (or norm's) absolute tracking errors over a motion's samples (mm or deg)."""

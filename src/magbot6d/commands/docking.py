@@ -8,10 +8,10 @@ One study implementation runs on either (:mod:`magbot6d.experiments.docking`, ``
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -19,6 +19,14 @@ from magbot6d.commands.app import calibrate_app, err, exit_incomplete, experimen
 from magbot6d.commands.experiments import BackendOption, IpOption, PlantOpt, PlcOption
 from magbot6d.commands.workers import RayOption, WorkersOption, execution
 from magbot6d.files import json_text
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.cell.backend import Backend
+    from magbot6d.cell.station import Station
+    from magbot6d.experiments.docking_cells import DockingCell
+    from magbot6d.experiments.docking_verdicts import Ask
+    from magbot6d.experiments.reconfiguration import ReconfigurationJson
+    from magbot6d.geometry import Plant
 
 OutOption = Annotated[
     Path | None,
@@ -74,7 +82,9 @@ ConfirmFlag = Annotated[
 ]
 
 
-def _prepare(study: str, backend: str, plc: str | None, ip: str | None, plant: str | None, confirm: bool) -> Any:
+def _prepare(
+    study: str, backend: str, plc: str | None, ip: str | None, plant: str | None, confirm: bool
+) -> tuple[Plant, Ask | None]:
     """Check the backend choice; the plant and the operator's question callback (None without ``--confirm``).
 
     ``--confirm`` needs a person on stdin (a terminal): refused here, before anything moves, without one.
@@ -85,7 +95,7 @@ def _prepare(study: str, backend: str, plc: str | None, ip: str | None, plant: s
     from magbot6d.experiments.runner import check_backend
 
     check_backend(backend, study, plc, ip)
-    ask = None
+    ask: Ask | None = None
     if confirm:
         if backend == "sim":
             raise ConfigError(
@@ -97,7 +107,7 @@ def _prepare(study: str, backend: str, plc: str | None, ip: str | None, plant: s
     return experiments._plant(plant), ask
 
 
-def _station(text: str | None, plant: Any, plant_file: str | None = None) -> Any:
+def _station(text: str | None, plant: Plant, plant_file: str | None = None) -> Station:
     """``--station`` where given, else the plant file's ``[station]`` (``calibrate station`` writes it), else the
     default (the simulated lab's)."""
     from magbot6d.experiments.confirm import parse_station
@@ -111,7 +121,9 @@ def _station(text: str | None, plant: Any, plant_file: str | None = None) -> Any
 
 
 @contextmanager
-def _where(backend: str, plant: str | None, plant_obj: Any, plc: str | None, ip: str | None) -> Iterator[Any]:
+def _where(
+    backend: str, plant: str | None, plant_obj: Plant, plc: str | None, ip: str | None
+) -> Iterator[Backend | None]:
     """Where a study runs: None for the simulation (the study builds its scene per trial), else the opened machine
     (closed afterwards)."""
     if backend == "sim":
@@ -125,14 +137,14 @@ def _where(backend: str, plant: str | None, plant_obj: Any, plc: str | None, ip:
         yield opened
 
 
-def _docking_cell(machine: Any, plant_obj: Any) -> Any:
+def _docking_cell(machine: Backend | None, plant_obj: Plant) -> DockingCell:
     """The study's :class:`~magbot6d.experiments.docking.DockingCell`: fresh simulations, or the one machine."""
     from magbot6d.experiments.docking import MachineCell, SimulatedCell
 
     return SimulatedCell(plant_obj) if machine is None else MachineCell(machine, plant_obj)
 
 
-def _rate_text(rate: dict[str, Any]) -> str:
+def _rate_text(rate: Mapping[str, object]) -> str:
     """``3/3`` or, where some trials were not verified, ``not verified (1 of 3)``."""
     if rate["success"] is None:
         return f"not verified ({rate.get('unverified', '?')} of {rate['trials']})"
@@ -145,17 +157,17 @@ def _folder(out_dir: Path | None, name: str) -> Path:
     return resolve_out_dir(out_dir, name)
 
 
-def _record(metrics: dict[str, Any], report: Path, as_json: bool) -> bool:
-    """Put the report's path into ``metrics``; with ``as_json`` print them as one JSON object and return True."""
+def _record(metrics: Mapping[str, object], report: Path, as_json: bool) -> bool:
+    """With ``as_json`` print ``metrics`` and the report's path (``report``, last) as one JSON object and return
+    True."""
     from magbot6d.experiments.runner import clean_json
 
-    metrics["report"] = str(report)
     if as_json:
-        print(json_text(clean_json(metrics)))
+        print(json_text(clean_json({**metrics, "report": str(report)})))
     return as_json
 
 
-def _progress(enabled: bool) -> Any:
+def _progress(enabled: bool) -> Callable[[str], None] | None:
     if not enabled:
         return None
     return lambda line: err.print(line, style="dim")
@@ -369,8 +381,12 @@ def reconfiguration(
             exit_incomplete(fault, report)
         return
     words = {True: "ok", False: "FAILED", None: "not verified"}
-    for key, label in (("drop_off", "drop-off"), ("transport", "transport"), ("pick_up", "pick-up")):
-        step = metrics[key]
+    steps: tuple[tuple[Mapping[str, object], str], ...] = (
+        (metrics["drop_off"], "drop-off"),
+        (metrics["transport"], "transport"),
+        (metrics["pick_up"], "pick-up"),
+    )
+    for step, label in steps:
         success = step.get("success")
         out.print(f"{label:10s} {words[None if success is None else bool(success)]}: {step.get('detail', 'not run')}")
     story = {True: "succeeded", False: "FAILED", None: "not verified"}[metrics["success"]]
@@ -380,14 +396,14 @@ def reconfiguration(
         exit_incomplete(fault, report)
 
 
-def _machine_fault(metrics: dict[str, Any]) -> str | None:
+def _machine_fault(metrics: ReconfigurationJson) -> str | None:
     """Why the machine stopped during the story (a fault, not a verdict on the docking), or None."""
     from magbot6d.experiments.docking_verdicts import VERDICT_FAULT
 
-    for key, label in (("drop_off", "drop-off"), ("pick_up", "pick-up")):
-        if metrics[key].get("verdict_source") == VERDICT_FAULT:
-            return f"the {label} stopped: {metrics[key].get('detail', '')}"
-    detail = str(metrics["transport"].get("detail", ""))
+    for step, label in ((metrics["drop_off"], "drop-off"), (metrics["pick_up"], "pick-up")):
+        if step.get("verdict_source") == VERDICT_FAULT:
+            return f"the {label} stopped: {step.get('detail', '')}"
+    detail = metrics["transport"]["detail"]
     return f"the transport stopped: {detail}" if "the machine stopped" in detail else None
 
 

@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 
@@ -132,6 +132,101 @@ LOOKAHEAD = 500
 """Setpoints kept queued ahead of a machine (0.5 s at 1 ms)."""
 
 
+class ApplicationTrialJson(TypedDict):
+    """:meth:`ApplicationTrial.to_json` (mm, deg, s)."""
+
+    success: bool | None
+    detail: str
+    cycle_time_s: float | None
+    product_final_mm: list[float] | None
+    product_offset_mm_deg: list[float] | None
+    max_tracking_error_mm: float | None
+    delivered_at_s: float | None
+    executed_cycles: int | None
+    wall_cycle_s: float | None
+    verdict_source: str
+
+
+class CycleTimes(TypedDict):
+    """Cycle times over the trials, s (NaN, written as null, where no cycle completed)."""
+
+    median: float
+    max: float
+    min: float
+
+
+class PaperApplication(TypedDict):
+    """The paper's figures of the application."""
+
+    success: int
+    trials: int
+    cycle_time_s: float
+    throughput_per_min: int
+
+
+class CycleLimits(TypedDict):
+    """The movers' limits the cycle was planned with (m/s, m/s^2)."""
+
+    loaded_acceleration_m_s2: float
+    empty_acceleration_m_s2: float
+    velocity_m_s: float
+
+
+class CycleSummary(TypedDict):
+    """:func:`cycle_summary`."""
+
+    cycle_time_s: CycleTimes
+    throughput_per_min: float
+    paper: PaperApplication
+    segments_s: dict[str, float]
+    limits: CycleLimits
+
+
+class WallCycle(TypedDict):
+    """The host's clock around each cycle, s."""
+
+    median: float
+    max: float
+
+
+class ApplicationHead(TypedDict):
+    """Which study ran where, and how many trials succeeded (None: not verified)."""
+
+    experiment: str
+    plant: str
+    seed: int
+    backend: str
+    verdict_source: str
+    success: int | None
+    trials: int
+    trials_requested: int
+    unverified: int
+
+
+class ApplicationTail(TypedDict):
+    """What the cycle time is, each trial, and how the study ended."""
+
+    planned_cycle_s: float
+    cycle_time_source: str
+    cycle_time_note: str
+    wall_cycle_s: WallCycle | None
+    runs: list[ApplicationTrialJson]
+    stopped: str | None
+    wall_time_s: float
+
+
+class MachineOnly(TypedDict, total=False):
+    """What a machine's result adds: where the platform pose came from and what it cannot measure."""
+
+    platform_source: str
+    not_measured: list[str]
+
+
+class ApplicationJson(ApplicationHead, CycleSummary, ApplicationTail, MachineOnly):
+    """:meth:`ApplicationResult.to_json`: ``experiment application``'s ``metrics.json`` and ``--json``, in this key
+    order."""
+
+
 @dataclass
 class ApplicationTrial:
     """One cycle: delivered or not (None: not verified), the cycle time, where the product ended."""
@@ -151,8 +246,19 @@ class ApplicationTrial:
     wall_cycle_s: float | None = None
     verdict_source: str = "none"
 
-    def to_json(self) -> dict[str, Any]:
-        return dict(self.__dict__)
+    def to_json(self) -> ApplicationTrialJson:
+        return {
+            "success": self.success,
+            "detail": self.detail,
+            "cycle_time_s": self.cycle_time_s,
+            "product_final_mm": self.product_final_mm,
+            "product_offset_mm_deg": self.product_offset_mm_deg,
+            "max_tracking_error_mm": self.max_tracking_error_mm,
+            "delivered_at_s": self.delivered_at_s,
+            "executed_cycles": self.executed_cycles,
+            "wall_cycle_s": self.wall_cycle_s,
+            "verdict_source": self.verdict_source,
+        }
 
     as_dict = to_json
 
@@ -283,11 +389,11 @@ class ApplicationResult:
     stopped: str | None = None
     wall_time_s: float = 0.0
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> ApplicationJson:
         cycles = np.array([r.cycle_time_s for r in self.runs if r.cycle_time_s is not None], dtype=float)
         walls = [r.wall_cycle_s for r in self.runs if r.wall_cycle_s is not None]
         unverified = sum(1 for r in self.runs if r.success is None)
-        out: dict[str, Any] = {
+        head: ApplicationHead = {
             "experiment": "application",
             "plant": self.plant,
             "seed": self.seed,
@@ -297,7 +403,8 @@ class ApplicationResult:
             "trials": len(self.runs),
             "trials_requested": self.trials_requested,
             "unverified": unverified,
-            **cycle_summary(cycles, self.trajectory, self.plan),
+        }
+        tail: ApplicationTail = {
             "planned_cycle_s": self.trajectory.duration,
             "cycle_time_source": CYCLE_TIME_SOURCE,
             "cycle_time_note": CYCLE_TIME_NOTE,
@@ -306,16 +413,17 @@ class ApplicationResult:
             "stopped": self.stopped,
             "wall_time_s": self.wall_time_s,
         }
+        machine: MachineOnly = {}
         if not self.truth:
             from magbot6d.experiments.machine import PLATFORM_SOURCE
 
-            out["platform_source"] = PLATFORM_SOURCE
-            out["not_measured"] = [
+            machine["platform_source"] = PLATFORM_SOURCE
+            machine["not_measured"] = [
                 "no platform pose (no motion capture): the tracking error is the set pose against the movers' "
                 "forward kinematics",
                 "no product sensing: its delivery is the operator's word (--confirm) or unknown",
             ]
-        return out
+        return {**head, **cycle_summary(cycles, self.trajectory, self.plan), **tail, **machine}
 
 
 def run_application(
@@ -390,7 +498,7 @@ def run_application(
     )
 
 
-def cycle_summary(cycles: np.ndarray, trajectory: PlatformTrajectory, plan: CyclePlan) -> dict[str, Any]:
+def cycle_summary(cycles: np.ndarray, trajectory: PlatformTrajectory, plan: CyclePlan) -> CycleSummary:
     """The metrics of ``cycles`` (cycle times, s) of ``trajectory``: ``cycle_time_s`` (median, max, min),
     ``throughput_per_min``, ``paper``, ``segments_s`` (planned step durations) and ``limits``."""
     median = float(np.median(cycles)) if cycles.size else math.nan
@@ -451,18 +559,15 @@ def plot_cycle(trajectory: PlatformTrajectory, path: Path, layout: ApplicationLa
     return path
 
 
-def write_application_report(result: ApplicationResult | dict[str, Any], out_dir: Path) -> Path:
+def write_application_report(result: ApplicationResult, out_dir: Path) -> Path:
     """``report.md``, ``cycle.png`` (the planned cycle) and ``metrics.json`` in ``out_dir``."""
     from magbot6d.experiments.docking_report import cell, setup_text
     from magbot6d.experiments.runner import write_json
     from magbot6d.report import markdown_table, write_markdown
 
-    if isinstance(result, dict):
-        metrics, trajectory = result, result.pop("_trajectory", None)
-    else:
-        metrics, trajectory = result.to_json(), result.trajectory
+    metrics, trajectory = result.to_json(), result.trajectory
     out_dir.mkdir(parents=True, exist_ok=True)
-    plot = plot_cycle(trajectory, out_dir / "cycle.png") if trajectory is not None else None
+    plot = plot_cycle(trajectory, out_dir / "cycle.png")
     write_json(out_dir / "metrics.json", metrics)
     truth = metrics["verdict_source"] == "simulation_truth"
     c = metrics["cycle_time_s"]
@@ -480,7 +585,7 @@ def write_application_report(result: ApplicationResult | dict[str, Any], out_dir
         ],
     )
 
-    def listed(values: Any, digits: int = 1) -> str:
+    def listed(values: list[float] | None, digits: int = 1) -> str:
         return "-" if values is None else ", ".join(f"{v:.{digits}f}" for v in values)
 
     rows = [

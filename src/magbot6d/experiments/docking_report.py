@@ -8,7 +8,8 @@ on a machine the z forces (``load.png``) and what it cannot measure.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from numbers import Real
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -94,12 +95,14 @@ def plot_load(records: Sequence[tuple[str, Record]], path: Path) -> Path | None:
     return path
 
 
-def cell(value: Any, digits: int = 2) -> str:
+def cell(value: object, digits: int = 2) -> str:
     """A number (or list of numbers) for a table; ``-`` for None or non-finite."""
     if value is None:
         return "-"
     if isinstance(value, list):
         return ", ".join(cell(v, digits) for v in value)
+    if not isinstance(value, Real):
+        raise TypeError(f"a table cell takes a number, a list of numbers or None, got {value!r}")
     return f"{value:.{digits}f}" if math.isfinite(value) else "-"
 
 
@@ -144,7 +147,7 @@ def trial_rows(kind: str, runs: Sequence[dict[str, Any]], numbered: bool = True)
     return rows
 
 
-def criteria_text(metrics: dict[str, Any]) -> str:
+def criteria_text(metrics: Mapping[str, Any]) -> str:
     """The machine verdicts' criteria in words."""
     c = metrics["criteria"]
     return (
@@ -267,7 +270,7 @@ def _truth_sections(metrics: dict[str, Any], plot: Path | None) -> list[tuple[st
     return sections
 
 
-def setup_text(metrics: dict[str, Any]) -> str:
+def setup_text(metrics: Mapping[str, Any]) -> str:
     """Backend, plant, station and where the verdicts come from."""
     station = metrics.get("station")
     where = (
@@ -289,7 +292,7 @@ def setup_text(metrics: dict[str, Any]) -> str:
     )
 
 
-def not_measured(metrics: dict[str, Any], extra: Sequence[str] = ()) -> str:
+def not_measured(metrics: Mapping[str, Any], extra: Sequence[str] = ()) -> str:
     return "\n".join(f"- {line}" for line in [*metrics.get("not_measured", []), *extra])
 
 

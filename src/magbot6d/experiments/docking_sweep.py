@@ -9,7 +9,7 @@ stations are those the serial loop drew.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,7 +17,9 @@ import numpy as np
 
 from magbot6d.cell.record import Record
 from magbot6d.cell.station import Station
+from magbot6d.experiments.docking_cells import DockingCell
 from magbot6d.experiments.docking_trials import Trial
+from magbot6d.experiments.docking_verdicts import CRITERIA, SuccessCriteria
 from magbot6d.experiments.parallel import Execution, run_tasks
 from magbot6d.geometry import Plant
 
@@ -28,13 +30,13 @@ __all__ = ["DockingTask", "FreshTrials", "docking_task", "run_fresh_trials"]
 class DockingTask:
     """One trial: a drop-off at ``true`` planned for ``believed`` and a pick-up (see :func:`docking_task`)."""
 
-    cell: Any
+    cell: DockingCell
     """The fresh cell (:class:`~magbot6d.experiments.docking.SimulatedCell`; it pickles)."""
     believed: Station
     true: Station
     plant: Plant
     seed: int
-    criteria: Any
+    criteria: SuccessCriteria
     sweep: bool
     """A sweep trial: its pick-up always starts from an informed drop-off (the misplacement's pick-up)."""
     keep_records: bool = False
@@ -51,7 +53,11 @@ def docking_task(task: DockingTask) -> TaskResult:
 
     records: list[tuple[str, Record]] | None = [] if task.keep_records else None
 
-    def trial(**extra: Any) -> tuple[Trial, Trial | None]:
+    def trial(
+        criteria: SuccessCriteria = CRITERIA,
+        records: list[tuple[str, Record]] | None = None,
+        informed_drop_off: bool = False,
+    ) -> tuple[Trial, Trial | None]:
         return cycle(
             task.believed,
             task.true,
@@ -59,7 +65,9 @@ def docking_task(task: DockingTask) -> TaskResult:
             plant=task.plant,
             seed=task.seed,
             insertion=task.insertion,
-            **extra,
+            criteria=criteria,
+            records=records,
+            informed_drop_off=informed_drop_off,
         )
 
     drop, pick = trial(criteria=task.criteria, records=records)
@@ -82,7 +90,7 @@ class FreshTrials:
 
 
 def run_fresh_trials(
-    cell: Any,
+    cell: DockingCell,
     trials: int,
     station: Station,
     plant: Plant,
@@ -90,9 +98,9 @@ def run_fresh_trials(
     placement_noise: tuple[float, float],
     offsets: Mapping[str, Sequence[float]],
     sweep_trials: int,
-    criteria: Any,
+    criteria: SuccessCriteria,
     execution: Execution | None,
-    progress_lines: Any = None,
+    progress_lines: Callable[[str], None] | None = None,
     *,
     error: tuple[float, float, float] = (0.0, 0.0, 0.0),
     insertion: str = "planned",

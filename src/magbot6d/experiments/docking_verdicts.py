@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -100,6 +100,15 @@ class SuccessCriteria:
 CRITERIA = SuccessCriteria()
 
 
+class VerdictJson(TypedDict):
+    """:meth:`Verdict.to_json`."""
+
+    success: bool | None
+    failure: str | None
+    detail: str
+    verdict_source: str
+
+
 @dataclass(frozen=True)
 class Verdict:
     """One judgement of a manoeuvre: success (None: not verified), the failure class, why, and from what."""
@@ -110,7 +119,7 @@ class Verdict:
     source: str
     metrics: dict[str, Any] = field(default_factory=dict)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> VerdictJson:
         return {"success": self.success, "failure": self.failure, "detail": self.detail, "verdict_source": self.source}
 
 

@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NotRequired, TypedDict
 
 import numpy as np
 
@@ -85,7 +85,7 @@ def spots_for(plant: Plant, station: Station) -> tuple[np.ndarray, np.ndarray]:
     return start, far
 
 
-def transport_plan(plant: Plant, station: Station, here: Any) -> tuple[MoverPlan, np.ndarray, np.ndarray]:
+def transport_plan(plant: Plant, station: Station, here: np.ndarray) -> tuple[MoverPlan, np.ndarray, np.ndarray]:
     """The transport as a movers-only plan from mover poses ``here`` (2, 3): out to the far spots and back.
 
     Returns the plan (phases ``transport_out``, ``transport_back``), the start and the far spots.
@@ -102,6 +102,77 @@ def transport_plan(plant: Plant, station: Station, here: Any) -> tuple[MoverPlan
     return plan, start, far
 
 
+TrialJson = dict[str, Any]
+"""A drop-off's or pick-up's JSON: :meth:`~magbot6d.experiments.docking_trials.Trial.to_json`'s own type."""
+
+
+class SpotsVerdict(TypedDict):
+    """The machine's verdict of the transport (its spots reached), where the truth decided."""
+
+    success: bool
+    detail: str
+    verdict_source: str
+
+
+class TransportJson(TypedDict):
+    """:meth:`Transport.to_json` (mm, s)."""
+
+    success: bool
+    detail: str
+    duration_s: float
+    spot_error_mm: float | None
+    return_error_mm: float | None
+    max_following_error_mm: float | None
+    workpiece_sensed: bool
+    workpiece_max_slip_mm: float | None
+    workpiece_final_slip_mm: float | None
+    docked_magbot_max_shift_mm: float | None
+    machine: SpotsVerdict | None
+    executed_s: float
+    agree: NotRequired[bool]
+    """Whether the machine's verdict agrees with the truth (where the truth decided)."""
+
+
+class TransportNotRun(TypedDict):
+    """The transport when the drop-off failed."""
+
+    success: bool
+    detail: str
+
+
+class ReconfigurationCriteria(TypedDict):
+    """The machine verdicts' criteria (m, N, s)."""
+
+    jam_following_error: float
+    load_share_tolerance: float
+    expected_share_N: float
+    settle_s: float
+    load_window_s: float
+
+
+class ReconfigurationJson(TypedDict):
+    """:meth:`ReconfigurationResult.to_json`: ``experiment reconfiguration``'s ``metrics.json`` and ``--json``."""
+
+    experiment: str
+    plant: str
+    seed: int
+    station: dict[str, float]
+    backend: str
+    verdict_source: str
+    machine_verdict_source: str
+    success: bool | None
+    drop_off: TrialJson
+    transport: TransportJson | TransportNotRun
+    pick_up: TrialJson
+    expected_share_N: float
+    criteria: ReconfigurationCriteria
+    workpiece_end_slip_mm: float | None
+    story_time_s: float
+    wall_time_s: float
+    platform_source: NotRequired[str]
+    not_measured: NotRequired[list[str]]
+
+
 @dataclass
 class Transport:
     """The transport step: the spots reached (every backend) and, where known, the workpiece and the MagBot."""
@@ -116,12 +187,25 @@ class Transport:
     workpiece_max_slip_mm: float | None = None
     workpiece_final_slip_mm: float | None = None
     docked_magbot_max_shift_mm: float | None = None
-    machine: dict[str, Any] | None = None
+    machine: SpotsVerdict | None = None
     """The machine's verdict (spots reached) where the truth decided ``success``."""
     executed_s: float = 0.0
 
-    def to_json(self) -> dict[str, Any]:
-        out = dict(self.__dict__)
+    def to_json(self) -> TransportJson:
+        out: TransportJson = {
+            "success": self.success,
+            "detail": self.detail,
+            "duration_s": self.duration_s,
+            "spot_error_mm": self.spot_error_mm,
+            "return_error_mm": self.return_error_mm,
+            "max_following_error_mm": self.max_following_error_mm,
+            "workpiece_sensed": self.workpiece_sensed,
+            "workpiece_max_slip_mm": self.workpiece_max_slip_mm,
+            "workpiece_final_slip_mm": self.workpiece_final_slip_mm,
+            "docked_magbot_max_shift_mm": self.docked_magbot_max_shift_mm,
+            "machine": self.machine,
+            "executed_s": self.executed_s,
+        }
         if self.machine is not None:
             out["agree"] = bool(self.machine["success"]) == bool(self.success)
         return out
@@ -174,7 +258,7 @@ def transport_trial(
     if record.platform_actual is not None:
         shift = float(np.max(np.linalg.norm(record.platform_actual[:, 0, :3] - before[:3], axis=1)))
     backend.docking_trace()
-    machine = {"success": reached, "detail": detail, "verdict_source": "spots"}
+    machine: SpotsVerdict = {"success": reached, "detail": detail, "verdict_source": "spots"}
     if slip >= SLIP_LIMIT:
         truth_detail = f"the workpiece slipped {slip * 1e3:.1f} mm on mover 2"
     elif not reached:
@@ -223,16 +307,16 @@ class ReconfigurationResult:
             return False
         return None if None in steps else True
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> ReconfigurationJson:
         def count(success: bool | None) -> int | None:
             return None if success is None else int(success)
 
-        transport = (
+        transport: TransportJson | TransportNotRun = (
             self.transport.to_json()
             if self.transport is not None
             else {"success": False, "detail": "not run: the drop-off failed"}
         )
-        out: dict[str, Any] = {
+        out: ReconfigurationJson = {
             "experiment": "reconfiguration",
             "plant": self.plant,
             "seed": self.seed,
@@ -441,7 +525,7 @@ def write_reconfiguration_report(result: ReconfigurationResult, out_dir: Path) -
     d, tr, p = metrics["drop_off"], metrics["transport"], metrics["pick_up"]
     words = {True: "ok", False: "FAIL", None: "not verified"}
 
-    def word(step: dict[str, Any]) -> str:
+    def word(step: Mapping[str, object]) -> str:
         if "failure" in step and step.get("success") == 0:
             return str(step.get("failure") or "FAIL")
         return words[None if step.get("success") is None else bool(step.get("success"))]

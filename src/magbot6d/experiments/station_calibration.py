@@ -14,13 +14,39 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NotRequired, TypedDict
 
 from magbot6d.cell.station import Station
 from magbot6d.errors import ConfigError
 from magbot6d.experiments.docking import DockingCell, SimulatedCell, start_pose, station_mm_deg
 from magbot6d.experiments.docking_trials import Trial, drop_off_trial, has_truth, pick_up_trial
 from magbot6d.geometry import LAB_PLANT, Plant
+
+
+class StationError(TypedDict):
+    """Measured minus true station (x, y in mm, yaw in deg)."""
+
+    dx_mm: float
+    dy_mm: float
+    dyaw_deg: float
+
+
+class StationCalibrationJson(TypedDict):
+    """:meth:`StationCalibration.to_json`: what ``calibrate station --json`` prints."""
+
+    experiment: str
+    backend: str
+    success: bool
+    station_believed: dict[str, float]
+    station_measured: dict[str, float] | None
+    station_true: dict[str, float] | None
+    error_vs_truth: StationError | None
+    drop_off: dict[str, Any]
+    """:meth:`~magbot6d.experiments.docking_trials.Trial.to_json`'s own type."""
+    pick_up: dict[str, Any] | None
+    wall_time_s: float
+    written: NotRequired[str | None]
+    """The plant file the command wrote the station into (None: not written); set by the command."""
 
 
 @dataclass
@@ -41,7 +67,7 @@ class StationCalibration:
         """Whether the station was felt and the MagBot is back on the movers (as the verdicts say)."""
         return self.measured is not None and self.pick_up is not None and bool(self.pick_up.success)
 
-    def error(self) -> dict[str, float] | None:
+    def error(self) -> StationError | None:
         """Measured minus true: x, y in mm, yaw in deg (the simulation only)."""
         if self.true is None or self.measured is None:
             return None
@@ -51,7 +77,7 @@ class StationCalibration:
             "dyaw_deg": math.degrees(self.measured.yaw - self.true.yaw),
         }
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> StationCalibrationJson:
         return {
             "experiment": "calibrate_station",
             "backend": self.backend,

@@ -6,7 +6,7 @@ import math
 import re
 from contextlib import closing
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, NotRequired, TypedDict
 
 import typer
 
@@ -14,12 +14,96 @@ from magbot6d.commands.app import cell_app, err, out, user_errors
 from magbot6d.errors import ConfigError
 from magbot6d.files import json_text
 
+if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
+    from magbot6d.cell import Cell, Plan
+    from magbot6d.cell.backend import Backend
+    from magbot6d.geometry import Plant
+    from magbot6d.motion.guard import PlanCheck
+    from magbot6d.planning.planner import CellPlanner
+    from magbot6d.planning.scenario import Scenario
+
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario file (TOML, mm and degrees; docs/cell.md).")]
 OutOption = Annotated[Path, typer.Option("--out", help="Folder for plan.npz, plant.toml and the report.")]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print one JSON object with the figures on stdout.")]
 
 
-def _write_plan(folder: Path, plan: Any, plant: Any) -> dict[str, str]:
+class PlanTimes(TypedDict):
+    """Planning time per task, ms (None without tasks)."""
+
+    median: float | None
+    p99: float | None
+
+
+class PlanFiles(TypedDict):
+    """Where the plan and its plant were written."""
+
+    plan: str
+    plant: str
+
+
+class CellRun(TypedDict, total=False):
+    """What ``cell run`` adds: the backend it ran on, its record, the largest following error (mm)."""
+
+    backend: str
+    record: str
+    max_following_error_mm: float
+
+
+class CellSummary(TypedDict):
+    """What ``cell plan --json`` and ``cell run --json`` print (``metrics.json`` without ``task_outcomes``)."""
+
+    scenario: str
+    tasks: int
+    tasks_done: int
+    refused: list[dict[str, object]]
+    collisions: int
+    """1 when the plan's smallest clearance between two bodies is below the plant's (the guard would refuse)."""
+    guard: dict[str, object]
+    plan_time_ms: PlanTimes
+    makespan_s: float
+    rows: int
+    period_s: float
+    min_clearance_mm: float | None
+    task_outcomes: list[dict[str, object]]
+    plan: str
+    plant: str
+    backend: NotRequired[str]
+    record: NotRequired[str]
+    max_following_error_mm: NotRequired[float]
+
+
+class _Planned(TypedDict):
+    """:func:`_summary`: what the planner and the guard found."""
+
+    tasks: int
+    tasks_done: int
+    refused: list[dict[str, object]]
+    collisions: int
+    guard: dict[str, object]
+    plan_time_ms: PlanTimes
+    makespan_s: float
+    rows: int
+    period_s: float
+    min_clearance_mm: float | None
+    task_outcomes: list[dict[str, object]]
+
+
+class _Scenario(TypedDict):
+    scenario: str
+
+
+def _cell_summary(
+    scenario: Path, planner: CellPlanner, plan: Plan, check: PlanCheck | None, files: PlanFiles
+) -> CellSummary:
+    """The summary in its key order: the scenario, what was planned and checked, the files (a run adds its own)."""
+    head: _Scenario = {"scenario": str(scenario)}
+    run: CellRun = {}
+    return {**head, **_summary(planner, plan, check), **files, **run}
+
+
+def _write_plan(folder: Path, plan: Plan, plant: Plant) -> PlanFiles:
     from magbot6d.config import save_plant
     from magbot6d.files import atomic_path
 
@@ -30,12 +114,14 @@ def _write_plan(folder: Path, plan: Any, plant: Any) -> dict[str, str]:
     return {"plan": str(folder / "plan.npz"), "plant": str(folder / "plant.toml")}
 
 
-def plan_clearance(planner: Any) -> float:
+def plan_clearance(planner: CellPlanner) -> float:
     """The clearance two bodies must keep, m (less a nanometre of round-off)."""
     return float(planner.cell.plant.mover_clearance) - 1e-9
 
 
-def _summary(planner: Any, plan: Any, check: Any) -> dict[str, Any]:
+def _summary(planner: CellPlanner, plan: Plan, check: PlanCheck | None) -> _Planned:
+    if check is None:  # plan_scenario checks with the guard unless told not to
+        raise ValueError("the cell summary needs the guard's check of the plan")
     outcomes = planner.outcomes
     times = sorted(o.plan_ms for o in outcomes)
     return {
@@ -66,14 +152,14 @@ def plan_command(scenario: ScenarioArg, out_dir: OutOption, as_json: JsonOption 
 
     sc = load_scenario(scenario)
     planner, plan, check = plan_scenario(sc)
-    summary = {"scenario": str(scenario), **_summary(planner, plan, check), **_write_plan(out_dir, plan, sc.cell.plant)}
+    summary = _cell_summary(scenario, planner, plan, check, _write_plan(out_dir, plan, sc.cell.plant))
     if as_json:
         typer.echo(json_text(summary))
         return
     _print(summary)
 
 
-def _print(summary: dict[str, Any]) -> None:
+def _print(summary: CellSummary) -> None:
     gap = summary["min_clearance_mm"]
     out.print(
         f"{summary['tasks_done']} of {summary['tasks']} tasks planned, makespan {summary['makespan_s']:.2f} s; "
@@ -111,12 +197,14 @@ def run_command(
             "plan; to run it, give the pick_up task its own movers (movers = [first, second])"
         )
     folder = resolve_out_dir(out_dir, f"cell-{scenario.stem}")
-    summary = {"scenario": str(scenario), **_summary(planner, plan, check), **_write_plan(folder, plan, sc.cell.plant)}
+    summary = _cell_summary(scenario, planner, plan, check, _write_plan(folder, plan, sc.cell.plant))
     with closing(_open(backend, sc, plan, plc, ip, seed, folder)) as machine:
         record = run_plan(plan, machine, sc.cell, lookahead=MACHINE_LOOKAHEAD)
     record.save(folder / "record.npz")
     error = record.following_error()
-    summary.update(backend=backend, record=str(folder / "record.npz"), max_following_error_mm=float(error.max()) * 1e3)
+    summary["backend"] = backend
+    summary["record"] = str(folder / "record.npz")
+    summary["max_following_error_mm"] = float(error.max()) * 1e3
     write_json(folder / "metrics.json", {k: v for k, v in summary.items() if k != "task_outcomes"})
     if as_json:
         typer.echo(json_text(summary))
@@ -125,7 +213,16 @@ def run_command(
     out.print(f"ran on {backend}: largest following error {summary['max_following_error_mm']:.3f} mm")
 
 
-def _open(backend: str, sc: Any, plan: Any, plc: str | None, ip: str | None, seed: int, folder: Path) -> Any:
+class _OpenExtra(TypedDict, total=False):
+    """What :func:`_open` passes to the backend factory beyond the plant: the whole cell (where the factory builds
+    one, its movers where the plan starts them), or the one MagBot's start pose."""
+
+    cell: Cell
+    start_movers: np.ndarray
+    start_pose: tuple[float, ...]
+
+
+def _open(backend: str, sc: Scenario, plan: Plan, plc: str | None, ip: str | None, seed: int, folder: Path) -> Backend:
     """The backend for the scenario's cell; one that drives fewer movers than the cell is refused first."""
     import inspect
 
@@ -133,7 +230,7 @@ def _open(backend: str, sc: Any, plan: Any, plc: str | None, ip: str | None, see
     from magbot6d.config import save_plant
 
     cell = sc.cell
-    extra: dict[str, Any] = {}
+    extra: _OpenExtra = {}
     accepted = inspect.signature(open_backend).parameters
     if "cell" in accepted:  # a factory that builds a whole cell's plant, its movers where the plan starts them
         extra["cell"] = cell

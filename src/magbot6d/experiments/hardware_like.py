@@ -40,7 +40,7 @@ import math
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any, TypedDict
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,6 +52,7 @@ from magbot6d.geometry import LAB_PLANT, Plant
 if TYPE_CHECKING:  # pragma: no cover
     import mujoco
 
+    from magbot6d.backends.sim import SimBackend
     from magbot6d.motion.run import ProgressCallback, RunRecord
     from magbot6d.motion.trajectory import PlatformTrajectory
     from magbot6d.sim import Payload, Simulation
@@ -261,7 +262,7 @@ class HardwareLikeBackend:
     setpoint, not the executed one. Cycles run one at a time through the wrapped backend.
     """
 
-    def __init__(self, inner: Any, profile: HardwareLikeProfile, seed: int = 0) -> None:
+    def __init__(self, inner: SimBackend, profile: HardwareLikeProfile, seed: int = 0) -> None:
         self._inner = inner
         self._profile = profile
         self._rng = np.random.default_rng(seed)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, TypedDict
+from typing import TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -109,6 +109,24 @@ class VerdictJson(TypedDict):
     verdict_source: str
 
 
+class LoadTransfer(TypedDict):
+    """:func:`load_verdict`'s measurements: each mover's mean controller z force at rest before and after, the
+    change, and the change as a fraction of the MagBot's weight share (N; mover 1, mover 2)."""
+
+    z_force_before_N: list[float]
+    z_force_after_N: list[float]
+    z_force_change_N: list[float]
+    load_transfer_fraction: list[float]
+
+
+class FollowingMeasures(TypedDict):
+    """What every machine verdict of a completed manoeuvre measures (N, mm)."""
+
+    expected_share_N: float
+    max_contact_following_error_mm: float
+    max_following_error_mm: float
+
+
 @dataclass(frozen=True)
 class Verdict:
     """One judgement of a manoeuvre: success (None: not verified), the failure class, why, and from what."""
@@ -117,7 +135,8 @@ class Verdict:
     failure: str | None
     detail: str
     source: str
-    metrics: dict[str, Any] = field(default_factory=dict)
+    metrics: Mapping[str, object] = field(default_factory=dict)
+    """What the verdict was made from (JSON: numbers, lists of numbers, words)."""
 
     def to_json(self) -> VerdictJson:
         return {"success": self.success, "failure": self.failure, "detail": self.detail, "verdict_source": self.source}
@@ -179,7 +198,7 @@ def rest_z_force(record: Record, phase: str, window: float = LOAD_WINDOW_S) -> F
 
 def load_verdict(
     kind: str, before: FloatArray, after: FloatArray, share: float, tolerance: float = LOAD_SHARE_TOLERANCE
-) -> tuple[bool, str, dict[str, Any]]:
+) -> tuple[bool, str, LoadTransfer]:
     """Did the load move as ``kind`` (``drop_off``: off the movers, ``pick_up``: onto them) should? Returns
     (success, detail, metrics)."""
     change = np.asarray(before - after if kind == "drop_off" else after - before, dtype=float)
@@ -197,7 +216,7 @@ def load_verdict(
         short = ", ".join(str(i + 1) for i in range(2) if fraction[i] < 1.0 - tolerance)
         what = "the movers still carry the MagBot" if kind == "drop_off" else "the movers did not take the MagBot up"
         detail = f"{what}: z force {verb} by {changes} N ({need}; short on mover {short})"
-    metrics = {
+    metrics: LoadTransfer = {
         "z_force_before_N": before.tolist(),
         "z_force_after_N": after.tolist(),
         "z_force_change_N": change.tolist(),
@@ -221,7 +240,7 @@ def machine_verdict(
     if record is None or stopped is not None:
         return Verdict(False, "jam", f"the machine stopped: {stopped}", VERDICT_FAULT, {"expected_share_N": share})
     errors = phase_following_error(record)
-    measured: dict[str, Any] = {
+    measured: FollowingMeasures = {
         "expected_share_N": share,
         "max_contact_following_error_mm": contact_following_error(errors) * 1e3,
         "max_following_error_mm": max(errors.values(), default=0.0) * 1e3,

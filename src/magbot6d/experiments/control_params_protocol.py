@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,6 +17,9 @@ from magbot6d.cell.record import Record
 from magbot6d.errors import ConfigError
 from magbot6d.experiments.machine import NO_WRENCH_MESSAGE
 from magbot6d.geometry import LAB_PLANT, Plant
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.motion.run import ProgressCallback
 
 FloatArray = NDArray[np.float64]
 
@@ -84,7 +87,7 @@ def hold_run(
     pose: tuple[float, ...] = STUDY_POSE,
     torque_noise: float = 0.0,
     name: str = "hold",
-    progress: Any = None,
+    progress: ProgressCallback | None = None,
 ) -> HoldRun:
     """Hold ``pose`` for ``duration`` s on ``backend``; mover 1's alpha torque and, where known, the platform alpha.
 

@@ -39,7 +39,7 @@ import time
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -83,6 +83,9 @@ from magbot6d.experiments.payload_results import PayloadResult as PayloadResult
 from magbot6d.experiments.payload_results import PayloadSetup as PayloadSetup
 from magbot6d.geometry import LAB_PLANT, Plant
 
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.motion.run import ProgressCallback
+
 
 def measure(
     backend: Backend,
@@ -97,7 +100,7 @@ def measure(
     noise: tuple[float, ...] | None = None,
     label: str = "hold",
     save: Path | None = None,
-    progress: Any = None,
+    progress: ProgressCallback | None = None,
 ) -> Hold:
     """Place ``mass`` at ``position`` (None or mass 0: take the payload off), hold ``pose`` for ``hold`` s; the mean
     wrenches of the hold's last ``hold - settle`` s, with ``noise`` (per component, drawn from ``rng``) added."""

@@ -142,7 +142,7 @@ def test_simulation_failure_terminates_with_a_finite_observation() -> None:
         env.adapter.sim.data.qpos[:] = math.nan
         raise SimulationError("simulation failed at t = 0.001 s: test")
 
-    env.adapter._step = broken
+    env.adapter.sim.step = broken  # type: ignore[method-assign]  # the plant fails inside the execution loop
     obs, _, terminated, truncated, info = env.step(HOLD)
     assert terminated and not truncated and info["termination"] == "simulation_error"
     assert np.isfinite(obs).all() and obs in env.observation_space

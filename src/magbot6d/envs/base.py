@@ -1,15 +1,21 @@
-"""The adapter every environment shares: a :class:`~magbot6d.sim.Simulation` driven at a control period.
+"""The adapter every environment shares: a simulated cell driven at a control period through the one execution loop.
 
 One environment step is one control period (default 10 ms = 10 physics steps of 1 ms). An action is a
 platform-pose *increment* per MagBot, as a fraction of :class:`RateLimits` x period; the change of the
-commanded velocity from step to step is limited (``RateLimits.ramp_time``, the movers' acceleration limit).
-The requested pose (last requested pose + increment) is checked with :func:`magbot6d.workspace.check_pose`
-before any physics runs, and the setpoint then moves from the previous requested pose to the new one at
-constant velocity over the period, with that velocity as feed-forward (``Simulation.set_platform_target``
-at every physics step, setpoint of ``sim.time``).
+requested velocity from step to step is limited (``RateLimits.ramp_time``). The requested pose (last requested
+pose + increment) is checked with :func:`magbot6d.workspace.check_pose` before anything moves (terminate, or clip
+back inside). The movers then follow the requested poses with jerk-limited setpoints
+(:class:`magbot6d.envs.setpoints.SetpointFilter`, ruckig at the movers' limits): one setpoint row per physics
+step, velocity and acceleration fed forward.
 
-Nothing here raises mid-episode: workspace violations and simulation failures come back as a
-:class:`Failure` (a reason and the library's message) for the environment to terminate with.
+The rows of a step are one chunk of :class:`magbot6d.motion.execution.PlanExecution` on the simulation backend
+(:class:`~magbot6d.backends.sim.SimBackend` for one MagBot, :class:`~magbot6d.backends.sim_cell.CellSimBackend`
+for several; the drives' own feed-forward only), the loop through which every motion and study reaches a plant,
+with the one guard (:func:`magbot6d.motion.guard.check_plan`) on every row: the environment steps nothing itself,
+and :meth:`SimAdapter.record` is the episode's :class:`~magbot6d.cell.record.Record`.
+
+Nothing here raises mid-episode: workspace violations, a chunk the guard refuses and simulation failures come
+back as a :class:`Failure` (a reason and the library's message) for the environment to terminate with.
 """
 
 from __future__ import annotations
@@ -23,8 +29,15 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from magbot6d.errors import ConfigError, OutOfWorkspace, SimulationError
+from magbot6d.backends.sim import SimBackend
+from magbot6d.backends.sim_cell import CellSimBackend
+from magbot6d.cell.model import Cell
+from magbot6d.cell.plan import Plan
+from magbot6d.cell.record import Record
+from magbot6d.envs.setpoints import SetpointFilter
+from magbot6d.errors import BackendError, ConfigError, GuardViolation, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
+from magbot6d.motion.execution import PlanExecution
 from magbot6d.rotations import euler_to_quat, wrap_angle
 from magbot6d.sim import SimState, Simulation
 from magbot6d.sim.parts import SHAPES
@@ -59,9 +72,10 @@ class RateLimits:
     yaw: float = math.radians(30.0)
     """Platform gamma rate at |action| = 1, rad/s."""
     ramp_time: float = 0.04
-    """Shortest time from rest to full rate, s: the commanded velocity changes by at most rate x period /
-    ramp_time per step (0.04 s: 10 m/s^2 in x-y, the movers' acceleration limit in the paper). 0 disables the
-    limit: every step then executes the requested increment as it is."""
+    """Shortest time from rest to full rate, s: the requested velocity changes by at most rate x period /
+    ramp_time per step (0.04 s: 10 m/s^2 in x-y). 0 disables the limit: every step then requests the increment as
+    it is. Either way the movers follow the requested pose within their own limits
+    (:class:`~magbot6d.envs.setpoints.SetpointFilter`)."""
 
     def __post_init__(self) -> None:
         for name in ("linear_xy", "linear_z", "tilt", "yaw"):
@@ -91,7 +105,8 @@ class Failure:
     """Why an episode ends early: ``reason`` is a short key, ``detail`` the library's message."""
 
     reason: str
-    """``"out_of_workspace"``, ``"collision"``, ``"simulation_error"``, ``"payload_dropped"``, ..."""
+    """``"out_of_workspace"``, ``"collision"``, ``"guard"`` (the one guard refused the step's setpoint rows; nothing
+    of them moved), ``"simulation_error"``, ``"payload_dropped"``, ..."""
     detail: str
     magbot: int | None = None
     """The MagBot concerned, where one is."""
@@ -290,10 +305,21 @@ class SimAdapter:
         self._bind()
 
     def _bind(self) -> None:
-        """Cache what the per-step path needs (bound methods, index arrays, buffers)."""
+        """Cache what the per-step path needs (the backend and its execution loop, index arrays, buffers)."""
         sim = self.sim
-        self._set_target = sim.set_platform_target
-        self._step = sim.step
+        m = self.magbots
+        self.cell = Cell(self.plant, 2 * m, tuple((2 * b, 2 * b + 1) for b in range(m)), name=self.plant.name)
+        if m == 1:
+            self.backend: SimBackend | CellSimBackend = SimBackend(
+                sim, cycle_period=sim.timestep, wrench_feedforward=False
+            )
+        else:
+            self.backend = CellSimBackend(sim, self.cell, cycle_period=sim.timestep, wrench_feedforward=False)
+        self.execution = PlanExecution(self.backend, self.cell, guard=True, lookahead=self.substeps)
+        self.filter = SetpointFilter(self.plant, m, self.control_period, sim.timestep)
+        self._pairs = self.cell.magbot_array()
+        self._coupled = np.ones((self.substeps, m), dtype=bool)
+        self._row_times = np.arange(self.substeps) * sim.timestep
         self._platform_pose = sim.platform_pose
         self._mover_poses = sim.mover_poses
         model = sim.model
@@ -305,8 +331,13 @@ class SimAdapter:
         self._quat = np.empty(4)
         self._rot = np.empty(3)
         self._inv_period = 1.0 / self.control_period
-        self._frac = [k / self.substeps for k in range(self.substeps)]
-        self._start = [[0.0] * 6 for _ in range(self.magbots)]
+
+    def _restart(self, poses: Sequence[Sequence[float]]) -> None:
+        """After the simulation was reset or restored to rest at ``poses``: the backend takes its state as the
+        executed one, the execution starts a new record, the setpoint filter starts at rest there."""
+        self.backend.resync()
+        self.execution.restart()
+        self.filter.reset(poses)
 
     def __getstate__(self) -> dict[str, Any]:
         state = {
@@ -316,19 +347,26 @@ class SimAdapter:
             or k in ("max_velocity_change", "workspace_mode", "home", "home_state", "command", "velocity")
         }
         state["sim_state"] = self.sim.get_state()
+        state["filter_state"] = self.filter.get_state()
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         sim_state = state.pop("sim_state")
+        filter_state = state.pop("filter_state")
         self.__dict__.update(state)
         self._build(settle=False)
         self.sim.set_state(sim_state)
+        # The copy's record starts here; its first chunk is checked against where the plant is (the guard's start).
+        self.backend.resync()
+        self.execution.restart()
+        self.filter.set_state(filter_state)
 
     # ------------------------------------------------------------------ reset
     def reset(self, start: Sequence[Sequence[float]] | None = None) -> Failure | None:
         """Back to the settled home state (cheap), or settle at ``start`` poses (one per MagBot, ~50 ms)."""
         if start is None:
             self.sim.set_state(self.home_state)
+            self._restart(self.home)
             self.command = [list(p) for p in self.home]
             self.velocity = [[0.0] * 6 for _ in range(self.magbots)]
             return None
@@ -345,6 +383,7 @@ class SimAdapter:
         except OutOfWorkspace as exc:
             raise ConfigError(f"start poses collide: {exc}") from None
         self.sim.reset(poses if self.magbots > 1 else poses[0])
+        self._restart(poses)
         self.command = [list(p) for p in poses]
         self.velocity = [[0.0] * 6 for _ in range(self.magbots)]
         return None
@@ -407,44 +446,44 @@ class SimAdapter:
         return None
 
     def advance(self, poses: Sequence[Sequence[float]]) -> Failure | None:
-        """One control period: ramp every MagBot's setpoint from its last requested pose to ``poses``.
+        """One control period towards the requested ``poses`` (one per MagBot), through the one execution loop.
 
-        Constant velocity over the period, fed forward; ``poses`` become the new requested poses. A failure
-        (the simulation diverged, an intermediate setpoint outside the workspace) comes back, not raised.
+        The movers follow with jerk-limited setpoints (:meth:`rows`); the rows run as one chunk of
+        :class:`~magbot6d.motion.execution.PlanExecution`, the guard checking every one first. ``poses`` become the
+        requested poses (their velocity: the change over the period). A failure (the guard refused the rows, the
+        simulation diverged) comes back, not raised; nothing of a refused chunk moved.
         """
-        start = self._start
-        vel = [[0.0] * 6 for _ in range(self.magbots)]
         inv = self._inv_period
-        for b in range(self.magbots):
-            old, new = self.command[b], poses[b]
-            start[b][:] = old
-            vb = vel[b]
-            for k in range(6):
-                vb[k] = (new[k] - old[k]) * inv
-        period = self.control_period
-        set_target, step = self._set_target, self._step
+        velocity = [[(new[k] - old[k]) * inv for k in range(6)] for old, new in zip(self.command, poses, strict=True)]
         try:
-            for frac in self._frac:
-                t = frac * period
-                for b in range(self.magbots):
-                    s, v = start[b], vel[b]
-                    set_target(
-                        (s[0] + v[0] * t, s[1] + v[1] * t, s[2] + v[2] * t, s[3] + v[3] * t, s[4] + v[4] * t,
-                         s[5] + v[5] * t),
-                        v,
-                        None,
-                        b,
-                    )  # fmt: skip
-                step()
+            self.execution.send(self.rows(poses))
+            self.filter.commit()
+        except GuardViolation as exc:
+            return Failure("guard", str(exc))
         except OutOfWorkspace as exc:
-            return Failure("out_of_workspace", f"intermediate setpoint: {exc}")
-        except SimulationError as exc:
+            return Failure("out_of_workspace", str(exc))
+        except BackendError as exc:
             return Failure("simulation_error", str(exc))
         finally:
             for b in range(self.magbots):
                 self.command[b] = list(poses[b])
-                self.velocity[b] = vel[b]
+                self.velocity[b] = velocity[b]
         return None
+
+    def rows(self, poses: Sequence[Sequence[float]]) -> Plan:
+        """The setpoint rows of the next control period (one per physics step, from ``sim.time`` on) as a plan:
+        the movers following the requested ``poses`` (:meth:`magbot6d.envs.setpoints.SetpointFilter.rows`), every
+        MagBot riding on its movers."""
+        rows = self.filter.rows(poses)
+        time = self.time + self._row_times
+        return Plan(
+            time, rows.position, rows.velocity, rows.acceleration, self._pairs, self._coupled, rows.platform, (),
+            "environment step",
+        )  # fmt: skip
+
+    def record(self) -> Record:
+        """The :class:`~magbot6d.cell.record.Record` of the episode so far: every row executed since the reset."""
+        return self.execution.record({"source": "environment"})
 
     # ------------------------------------------------------------------ readings
     def read_common(self, magbot: int, out: FloatArray) -> tuple[float, ...]:

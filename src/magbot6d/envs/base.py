@@ -477,7 +477,7 @@ class SimAdapter:
         rows = self.filter.rows(poses)
         time = self.time + self._row_times
         return Plan(
-            time, rows.position, rows.velocity, rows.acceleration, self._pairs, self._coupled, rows.platform, (),
+            time, rows.position, rows.velocity, rows.acceleration, self._pairs, self._coupled, None, (),
             "environment step",
         )  # fmt: skip
 

@@ -34,7 +34,7 @@ from magbot6d.errors import ConfigError
 from magbot6d.geometry import Plant
 from magbot6d.kinematics import Kinematics
 from magbot6d.motion.timing import MotionLimits
-from magbot6d.workspace import _mechanism_mask, movers_on_tiles_mask
+from magbot6d.workspace import movers_on_tiles_mask
 
 FloatArray = NDArray[np.float64]
 
@@ -57,8 +57,6 @@ class PeriodRows:
     position: FloatArray
     velocity: FloatArray
     acceleration: FloatArray
-    platform: FloatArray
-    """(n, M, 6) the platform pose the mover rows make (forward kinematics); NaN where they make none."""
     braked: tuple[bool, ...]
     """Per MagBot: its movers brake to rest this period instead of following (they could not stop inside)."""
 
@@ -97,6 +95,9 @@ class SetpointFilter:
         self._max_acceleration = [lim.acceleration * xy, lim.acceleration * xy, lim.yaw_acceleration * yaw] * 2
         self._max_jerk = [lim.jerk * xy, lim.jerk * xy, lim.yaw_jerk * yaw] * 2
         self._plant = plant
+        geometry = plant.platform
+        self._gears = np.array([geometry.gear_ratio_alpha, geometry.gear_ratio_beta])
+        self._tilt_max = np.array([geometry.alpha_max, geometry.beta_max])
         self._otg = Ruckig(6)
         self._inputs = [self._input(ControlInterface.Position) for _ in range(self.magbots)]
         self._brakes = [self._braking() for _ in range(self.magbots)]
@@ -162,10 +163,7 @@ class SetpointFilter:
         for b in range(m):
             for q in range(3):
                 six[q][:, 2 * b : 2 * b + 2, _XYG] = out[b, :n, q].reshape(n, 2, 3)
-        platform = np.empty((n, m, 6))
-        for b in range(m):
-            platform[:, b] = self._kin.forward_batch(out[b, :n, 0].reshape(n, 2, 3), check=False)
-        return PeriodRows(six[0].copy(), six[1].copy(), six[2].copy(), platform, tuple(braked))
+        return PeriodRows(six[0].copy(), six[1].copy(), six[2].copy(), tuple(braked))
 
     def _follow(self, b: int, requested: Sequence[float]) -> None:
         """``self._out[b]``: the period of MagBot ``b``'s trajectory to rest at the requested pose (ruckig)."""
@@ -218,14 +216,19 @@ class SetpointFilter:
         return bool(self._valid(configs).all())
 
     def _valid(self, configs: FloatArray) -> NDArray[np.bool_]:
-        """(N,) whether each (x1, y1, yaw1, x2, y2, yaw2) mover configuration is a valid MagBot pose on the plant."""
+        """(N,) whether each (x1, y1, yaw1, x2, y2, yaw2) mover configuration is a valid MagBot pose on the plant:
+        both movers on the tiles (bounds, holes, the rotation rule), their distance within the mechanism's range
+        (less :data:`DISTANCE_MARGIN`; the z range is this range) and the tilts their yaw offsets make within the
+        mechanism's (the inverse of the kinematics' mover yaw = gamma - tilt / gear ratio)."""
         n = configs.shape[0]
-        pairs = configs.reshape(n, 2, 3)
-        ok = movers_on_tiles_mask(pairs.reshape(2 * n, 3), self._plant).reshape(n, 2).all(axis=1)
+        ok = movers_on_tiles_mask(configs.reshape(2 * n, 3), self._plant).reshape(n, 2).all(axis=1)
         g = self._plant.platform
-        distance = np.hypot(pairs[:, 1, 0] - pairs[:, 0, 0], pairs[:, 1, 1] - pairs[:, 0, 1])
+        dx, dy = configs[:, 3] - configs[:, 0], configs[:, 4] - configs[:, 1]
+        distance = np.hypot(dx, dy)
         ok &= (distance >= g.mover_distance_min + DISTANCE_MARGIN) & (distance <= g.mover_distance_max - DISTANCE_MARGIN)
-        ok &= _mechanism_mask(self._kin.forward_batch(pairs, check=False), g)
+        heading = np.arctan2(dy, dx)
+        offsets = (heading[:, None] - configs[:, [2, 5]] + np.pi) % (2.0 * np.pi) - np.pi
+        ok &= (np.abs(offsets) * self._gears <= self._tilt_max).all(axis=1)
         return ok
 
     def commit(self) -> None:

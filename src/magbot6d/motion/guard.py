@@ -58,6 +58,9 @@ ACTUAL_START_YAW_TOLERANCE = math.radians(0.5)
 """Largest difference between a mover's actual yaw and the first yaw setpoint at the start, rad."""
 
 _ABS_SLACK = 1e-9
+_SHORT = 4096
+"""Plans up to this many rows take the one-array path of the step checks (a copy of the three signals is cheap
+there; a long plan is checked signal by signal, without it)."""
 _MM, _DEG = 1e3, 180.0 / math.pi
 _XYG = [0, 1, 5]
 
@@ -96,9 +99,9 @@ class PlanCheck:
 
 def _first_row(bad: NDArray[np.bool_]) -> tuple[int, int] | None:
     """(row, column) of the first True of an (N, K) mask, row-major, or None."""
-    rows = bad.any(axis=1)
-    if not rows.any():
+    if not bad.any():  # the common case, in one reduction
         return None
+    rows = bad.any(axis=1)
     i = int(np.argmax(rows))
     return i, int(np.argmax(bad[i]))
 
@@ -192,6 +195,8 @@ def _check_steps(
         offset = -1
     if pos.shape[0] < 2 or period <= 0.0:
         return None
+    if pos.shape[0] <= _SHORT and _steps_pass(pos, vel, acc, limits, period):
+        return None
     best: Finding | None = None
     for label, signal, xy_rate, yaw_rate, units in (
         ("position", pos, limits.velocity, limits.yaw_velocity, ("mm", "deg")),
@@ -222,6 +227,23 @@ def _check_steps(
                     (j,),
                 )
     return best
+
+
+def _steps_pass(pos: FloatArray, vel: FloatArray, acc: FloatArray, limits: MotionLimits, period: float) -> bool:
+    """True when every step check of :func:`_check_steps` passes: the same values against the same bounds (the
+    same arithmetic, so exactly the same verdict), with the three signals in one array. A short chunk costs a third
+    of the numpy calls; where it fails, :func:`_check_steps` names the first offending step."""
+    signal = np.stack((pos, vel, acc))
+    delta = np.diff(signal, axis=1)
+    slack = 1.0 + STEP_SLACK
+    xy = np.array([limits.velocity, limits.acceleration, limits.jerk]) * period * slack + _ABS_SLACK
+    yaw = np.array([limits.yaw_velocity, limits.yaw_acceleration, limits.yaw_jerk]) * period * slack + _ABS_SLACK
+    if (np.hypot(delta[..., 0], delta[..., 1]) > xy[:, None, None]).any():
+        return False
+    if (np.abs(delta[..., 5]) > yaw[:, None, None]).any():
+        return False
+    step = delta[0]
+    return not ((np.abs(step[..., 2]) > xy[0]).any() or (np.abs(step[..., 3:5]) > yaw[0]).any())
 
 
 # ---------------------------------------------------------------------------------------------- start

@@ -5,6 +5,9 @@ and raises :class:`~magbot6d.errors.GuardViolation` for the **earliest** offendi
 movers, the limit, the value and the bound (SI, with a message in mm/deg); else it returns a :class:`PlanCheck`
 summary (with the smallest clearance between two bodies and where). Checked, on every row:
 
+A short chunk of one MagBot is first tried by a quick *sufficient* test (:mod:`magbot6d.motion.guard_quick`: the
+same checks or stricter ones, in few numpy calls); where it is not sure, the checks below decide.
+
 1. **every mover**: its footprint on the tiles (bounds and holes), the +-10 deg yaw rule away from full-rotation
    spots, its flight height and tilt within the mover's range; its x-y speed, acceleration and yaw rate and
    acceleration within the limits (round-off slack only, :data:`LIMIT_SLACK`); steps between consecutive rows
@@ -40,7 +43,8 @@ from magbot6d.errors import GuardViolation, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
 from magbot6d.motion.clearance import check_clearance
-from magbot6d.motion.coupling import Finding, check_coupled, fail
+from magbot6d.motion.coupling import COUPLING_TOLERANCE, Finding, check_coupled, fail
+from magbot6d.motion.guard_quick import passes_quickly, steps_pass
 from magbot6d.motion.timing import MotionLimits
 from magbot6d.motion.trajectory import MoverTrajectory, PlatformTrajectory
 from magbot6d.rotations import wrap_angle
@@ -195,8 +199,8 @@ def _check_steps(
         offset = -1
     if pos.shape[0] < 2 or period <= 0.0:
         return None
-    if pos.shape[0] <= _SHORT and _steps_pass(pos, vel, acc, limits, period):
-        return None
+    if pos.shape[0] <= _SHORT and steps_pass(pos, vel, acc, limits, period, STEP_SLACK, _ABS_SLACK):
+        return None  # the common case of a short plan in a third of the numpy calls; the loop below names offences
     best: Finding | None = None
     for label, signal, xy_rate, yaw_rate, units in (
         ("position", pos, limits.velocity, limits.yaw_velocity, ("mm", "deg")),
@@ -227,23 +231,6 @@ def _check_steps(
                     (j,),
                 )
     return best
-
-
-def _steps_pass(pos: FloatArray, vel: FloatArray, acc: FloatArray, limits: MotionLimits, period: float) -> bool:
-    """True when every step check of :func:`_check_steps` passes: the same values against the same bounds (the
-    same arithmetic, so exactly the same verdict), with the three signals in one array. A short chunk costs a third
-    of the numpy calls; where it fails, :func:`_check_steps` names the first offending step."""
-    signal = np.stack((pos, vel, acc))
-    delta = np.diff(signal, axis=1)
-    slack = 1.0 + STEP_SLACK
-    xy = np.array([limits.velocity, limits.acceleration, limits.jerk]) * period * slack + _ABS_SLACK
-    yaw = np.array([limits.yaw_velocity, limits.yaw_acceleration, limits.yaw_jerk]) * period * slack + _ABS_SLACK
-    if (np.hypot(delta[..., 0], delta[..., 1]) > xy[:, None, None]).any():
-        return False
-    if (np.abs(delta[..., 5]) > yaw[:, None, None]).any():
-        return False
-    step = delta[0]
-    return not ((np.abs(step[..., 2]) > xy[0]).any() or (np.abs(step[..., 3:5]) > yaw[0]).any())
 
 
 # ---------------------------------------------------------------------------------------------- start
@@ -374,6 +361,12 @@ def check_plan(
     limits = MotionLimits.from_plant(plant) if limits is None else limits
     dt = plan.period if len(plan) > 1 else float(period or 0.0)
     prev = None if previous is None else tuple(np.asarray(p, dtype=float) for p in previous)
+    quick = start is None and start_actual is None and not plan.repaired
+    if quick and passes_quickly(
+        plan, plant, limits, prev, dt,  # type: ignore[arg-type]
+        limit_slack=LIMIT_SLACK, step_slack=STEP_SLACK, abs_slack=_ABS_SLACK, coupling_tolerance=COUPLING_TOLERANCE,
+    ):  # fmt: skip
+        return PlanCheck(len(plan), 2, 1, plan.duration, dt, None, None, None, plan.derived)
     findings = [  # on a tie (one row breaks several limits) the first here is named: where, then how fast
         _check_movers(plan, plant),
         check_coupled(plan, plant, Kinematics(plant.platform)),

@@ -1,11 +1,13 @@
 """Speed of the RL environments: environment steps per second at the 10 ms control period, one process.
 
-Each environment step is one control period (10 physics steps of 1 ms, the setpoint ramped with
-feed-forward). The actions are a fixed, seeded sequence of moderate random actions (0.3 x uniform) in
+Each environment step is one control period: 10 jerk-limited setpoint rows of 1 ms (velocity and acceleration fed
+forward), checked by the one guard and run through the simulation backend (``motion.execution.PlanExecution``).
+The actions are a fixed, seeded sequence of moderate random actions (0.3 x uniform) in
 ``workspace_mode="clip"``, so episodes run to their time limit; resets are timed apart from the steps.
 Reported: median over repeats of steps per wall second, for PlatformReach, PayloadTransport and the
 PettingZoo parallel environment with 2 MagBots (one step advances both), a split of the reach step into the
-time spent in the Simulation (the ramped setpoints and physics steps) and in the adapter, and reset times.
+backend (rows through the simulation backend, physics included), the guard, the setpoint filter and the adapter
+(the rest), and reset times.
 Target (issue 8): >= 300 steps/s for one environment on one core.
 
     python benchmarks/bench_envs.py             # readable lines with units
@@ -72,40 +74,52 @@ def parallel_steps_per_second(steps: int, magbots: int = 2) -> float:
     return steps / wall
 
 
-def step_breakdown(steps: int) -> tuple[float, float]:
-    """(us per step inside the simulation, us per step elsewhere) for PlatformReach, unwrapped.
+def step_breakdown(steps: int) -> dict[str, float]:
+    """Microseconds per PlatformReach step (unwrapped) in each part of it.
 
-    "Inside the simulation" is ``SimAdapter.advance``: 10 x (``Simulation.set_platform_target`` + ``step``),
-    i.e. what driving the Simulation directly with the same setpoints costs; the rest is the adapter's
-    own work (action scaling, workspace check, observation, reward, info).
+    ``backend``: the step's 10 setpoint rows through the simulation backend, the physics included
+    (``motion.execution.stream`` inside ``PlanExecution.send``); ``guard``: the one guard on those rows
+    (``check_plan``); ``filter``: the jerk-limited setpoints (``SetpointFilter.rows``); ``adapter``: the rest
+    (action, workspace check, the plan's construction, observation, reward, info).
     """
+    import magbot6d.motion.execution as execution
     from magbot6d.envs import PlatformReachEnv
+    from magbot6d.envs.setpoints import SetpointFilter
 
-    env = PlatformReachEnv(workspace_mode="clip")
-    env.reset(seed=0)
-    adapter = env.adapter
-    inner = adapter.advance
-    spent = [0.0]
+    spent = {"backend": 0.0, "guard": 0.0, "filter": 0.0}
 
-    def timed(poses: Any) -> Any:
-        start = time.perf_counter()
-        try:
-            return inner(poses)
-        finally:
-            spent[0] += time.perf_counter() - start
-
-    adapter.advance = timed  # type: ignore[method-assign]
-    actions = _actions(steps)
-    total = 0.0
-    start = time.perf_counter()
-    for a in actions:
-        _, _, terminated, truncated, _ = env.step(a)
-        if terminated or truncated:
-            total += time.perf_counter() - start
-            env.reset()
+    def timed(name: str, inner: Callable[..., Any]) -> Callable[..., Any]:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
             start = time.perf_counter()
-    total += time.perf_counter() - start
-    return 1e6 * spent[0] / steps, 1e6 * (total - spent[0]) / steps
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                spent[name] += time.perf_counter() - start
+
+        return wrapper
+
+    originals = execution.stream, execution.check_plan, SetpointFilter.rows
+    execution.stream = timed("backend", originals[0])  # type: ignore[assignment]
+    execution.check_plan = timed("guard", originals[1])  # type: ignore[assignment]
+    SetpointFilter.rows = timed("filter", originals[2])  # type: ignore[method-assign]
+    try:
+        env = PlatformReachEnv(workspace_mode="clip")
+        env.reset(seed=0)
+        actions = _actions(steps)
+        total = 0.0
+        start = time.perf_counter()
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                total += time.perf_counter() - start
+                env.reset()
+                start = time.perf_counter()
+        total += time.perf_counter() - start
+    finally:
+        execution.stream, execution.check_plan, SetpointFilter.rows = originals  # type: ignore[method-assign]
+    out = {k: 1e6 * v / steps for k, v in spent.items()}
+    out["adapter"] = 1e6 * total / steps - sum(out.values())
+    return out
 
 
 def reset_times(repeats: int) -> dict[str, float]:
@@ -151,8 +165,7 @@ def main() -> None:
     transport = median(lambda: gym_steps_per_second(lambda: gym.make(TRANSPORT_ID, workspace_mode="clip"), n))
     parallel = median(lambda: parallel_steps_per_second(n))
     split = [step_breakdown(n) for _ in range(args.repeats)]
-    sim_us = statistics.median(v[0] for v in split)
-    own_us = statistics.median(v[1] for v in split)
+    part = {k: statistics.median(v[k] for v in split) for k in ("backend", "guard", "filter", "adapter")}
     resets = reset_times(max(3, args.repeats))
     result = {
         "control_period_s": 0.01,
@@ -161,8 +174,11 @@ def main() -> None:
         "reach_steps_per_s": round(reach, 1),
         "transport_steps_per_s": round(transport, 1),
         "parallel_2_magbots_steps_per_s": round(parallel, 1),
-        "reach_simulation_us_per_step": round(sim_us, 1),
-        "reach_adapter_us_per_step": round(own_us, 1),
+        "reach_simulation_us_per_step": round(part["backend"], 1),
+        "reach_guard_us_per_step": round(part["guard"], 1),
+        "reach_filter_us_per_step": round(part["filter"], 1),
+        "reach_adapter_us_per_step": round(part["adapter"], 1),
+        "load_average_1min": round(os.getloadavg()[0], 2),
         "reset_ms": {k: round(v, 2) for k, v in resets.items()},
         "target_steps_per_s": TARGET,
         "meets_target": reach >= TARGET and transport >= TARGET,
@@ -175,8 +191,10 @@ def main() -> None:
     print(f"  PlatformReach-v0          {reach:8.0f} steps/s  ({1e3 / reach:.2f} ms per step)")
     print(f"  PayloadTransport-v0       {transport:8.0f} steps/s  ({1e3 / transport:.2f} ms per step)")
     print(f"  parallel env, 2 MagBots   {parallel:8.0f} steps/s  ({1e3 / parallel:.2f} ms per step, both agents)")
-    print(f"  reach step, in Simulation {sim_us:8.0f} us  (10 x set_platform_target + step)")
-    print(f"  reach step, adapter       {own_us:8.0f} us  (action, workspace check, observation, reward)")
+    print(f"  reach step, backend       {part['backend']:8.0f} us  (10 rows through SimBackend, physics included)")
+    print(f"  reach step, guard         {part['guard']:8.0f} us  (check_plan on the 10 rows)")
+    print(f"  reach step, filter        {part['filter']:8.0f} us  (jerk-limited setpoints, ruckig)")
+    print(f"  reach step, adapter       {part['adapter']:8.0f} us  (action, workspace check, plan, obs., reward)")
     print(
         f"  reset: make {resets['make']:.1f} ms, home {resets['home']:.2f} ms, "
         f"settling at a start pose {resets['start_pose']:.1f} ms"

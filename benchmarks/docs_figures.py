@@ -68,9 +68,11 @@ def _envs(results: Results) -> str:
     lines += [f"| {label} | {data[key]:.0f} | {1e3 / data[key]:.2f} |" for label, key in rows]
     reset = data["reset_ms"]
     split = (
-        f"A reach step splits into {data['reach_simulation_us_per_step']:.0f} us inside the Simulation (10 x "
-        f"`set_platform_target` + `step`) and {data['reach_adapter_us_per_step']:.0f} us in the adapter (action, "
-        f"workspace check, observation, reward, info). Resets: {reset['home']:.1f} ms from the settled home "
+        f"A reach step splits into {data['reach_simulation_us_per_step']:.0f} us in the simulation backend (its 10 "
+        f"setpoint rows, the physics included), {data['reach_guard_us_per_step']:.0f} us in the guard, "
+        f"{data['reach_filter_us_per_step']:.0f} us in the setpoint filter and {data['reach_adapter_us_per_step']:.0f} "
+        f"us in the adapter (action, workspace check, plan, observation, reward, info). "
+        f"Resets: {reset['home']:.1f} ms from the settled home "
         f"snapshot, {reset['start_pose']:.0f} ms when settling at a start pose, {reset['make']:.0f} ms to construct."
     )
     verdict = "met" if data["meets_target"] else "NOT met"

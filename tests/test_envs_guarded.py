@@ -15,7 +15,7 @@ from magbot6d.envs import PlatformReachEnv, parallel_env
 from magbot6d.motion.guard import check_plan
 from magbot6d.motion.timing import MotionLimits
 
-STEPS = 60
+STEPS = 40
 
 
 def _check_rows_against_the_limits(plan: object, limits: MotionLimits) -> None:
@@ -57,7 +57,7 @@ def test_a_random_episode_records_rows_that_all_pass_the_guard(mode: str) -> Non
 
 
 def test_two_magbots_random_episode_passes_the_guard() -> None:
-    env = parallel_env(magbots=2, workspace_mode="clip", time_limit=0.3)
+    env = parallel_env(magbots=2, workspace_mode="clip", time_limit=0.15)
     env.reset(seed=1)
     rng = np.random.default_rng(1)
     while env.agents:

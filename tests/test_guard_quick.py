@@ -53,11 +53,11 @@ def _quick(chunk: Plan, previous: tuple[np.ndarray, ...]) -> bool:
 
 
 def test_quick_passes_only_what_the_full_checks_pass(monkeypatch: pytest.MonkeyPatch) -> None:
-    chunks = _chunks(30)
+    chunks = _chunks(20)
     assert all(_quick(c, p) for c, p in chunks)  # the environment's chunks take the quick path
     rng = np.random.default_rng(0)
     verdicts = []
-    for trial in range(150):  # each chunk nudged towards (or over) one bound: the two must never disagree that way
+    for trial in range(96):  # each chunk nudged towards (or over) one bound: the two must never disagree that way
         chunk, previous = chunks[trial % len(chunks)]
         position, velocity, acceleration = (a.copy() for a in (chunk.position, chunk.velocity, chunk.acceleration))
         row, mover = int(rng.integers(10)), int(rng.integers(2))

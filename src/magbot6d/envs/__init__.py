@@ -1,8 +1,8 @@
 """Gymnasium and PettingZoo environments for 6D-Platform MagBots (needs the ``rl`` extra).
 
 Importing this package registers ``magbot6d/PlatformReach-v0`` and ``magbot6d/PayloadTransport-v0`` with
-Gymnasium; ``parallel_env(...)`` makes the multi-MagBot PettingZoo environment. All are thin adapters over
-:class:`magbot6d.sim.Simulation` (docs/rl.md).
+Gymnasium; ``parallel_env(...)`` makes the multi-MagBot PettingZoo environment. All are thin adapters over a
+simulated cell driven through the one execution loop, the guard on every setpoint row (docs/rl.md).
 """
 
 from magbot6d.envs.base import CONTROL_PERIOD, Failure, RateLimits, SimAdapter

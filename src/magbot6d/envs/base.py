@@ -210,7 +210,7 @@ def body_gap(pose_a: Sequence[float], pose_b: Sequence[float], plant: Plant, hal
 
 
 class SimAdapter:
-    """A Simulation of ``magbots`` MagBots, a settled home state, and the per-step interpolation.
+    """A Simulation of ``magbots`` MagBots, a settled home state, and each step through the one execution loop.
 
     Args:
         plant: the machine.
@@ -274,9 +274,9 @@ class SimAdapter:
         self.max_velocity_change = self.rate_limits.velocity_change(self.control_period)
         self.workspace_mode = workspace_mode
         self._build()
-        # One row per MagBot: the requested pose (end of the last step's setpoint ramp).
+        # One row per MagBot: the requested pose (the setpoints follow it, SetpointFilter).
         self.command: list[list[float]] = [list(p) for p in self.home]
-        # ... and the velocity of that ramp (constant over the step), m/s and rad/s.
+        # ... and its change over the last step per period (the requested velocity), m/s and rad/s.
         self.velocity: list[list[float]] = [[0.0] * 6 for _ in range(magbots)]
 
     # ------------------------------------------------------------------ construction
@@ -475,7 +475,7 @@ class SimAdapter:
         the movers following the requested ``poses`` (:meth:`magbot6d.envs.setpoints.SetpointFilter.rows`), every
         MagBot riding on its movers."""
         rows = self.filter.rows(poses)
-        time = self.time + self._row_times
+        time = np.asarray(self._row_times + self.time, dtype=np.float64)
         return Plan(
             time, rows.position, rows.velocity, rows.acceleration, self._pairs, self._coupled, None, (),
             "environment step",

@@ -260,11 +260,13 @@ class PlatformReachEnv(MagBotEnv):
 
     Action: Box(-1, 1, (6,), float32), the platform-pose increment per step as a fraction of ``rate_limits``
     (x, y, z, alpha, beta, gamma; default +-4 mm, +-2 mm, +-0.1 deg, +-0.3 deg per 10 ms step), reached
-    within ``rate_limits.ramp_time`` (the commanded velocity changes by at most a quarter of the rate per step).
+    within ``rate_limits.ramp_time`` (the requested velocity changes by at most a quarter of the rate per step); the
+    movers follow the requested pose with jerk-limited setpoints within their limits, every row checked by the one
+    guard (:mod:`magbot6d.envs.setpoints`).
 
     Observation: Box of 60 float64 (SI, world frame), ``observation_layout`` names the slices:
     platform pose (0:6, measured), platform command (6:12, the requested pose), command velocity (12:18, of
-    the last step's setpoint ramp), mover poses (18:30, two rows x, y, z, alpha, beta, gamma), mover
+    the requested pose's change per period), mover poses (18:30, two rows x, y, z, alpha, beta, gamma), mover
     velocities (30:42, linear and angular), target pose (42:48), target velocity (48:54, zero unless
     tracking), target - platform (54:60, gamma wrapped).
 

@@ -225,7 +225,8 @@ class SetpointFilter:
         g = self._plant.platform
         dx, dy = configs[:, 3] - configs[:, 0], configs[:, 4] - configs[:, 1]
         distance = np.hypot(dx, dy)
-        ok &= (distance >= g.mover_distance_min + DISTANCE_MARGIN) & (distance <= g.mover_distance_max - DISTANCE_MARGIN)
+        ok &= distance >= g.mover_distance_min + DISTANCE_MARGIN
+        ok &= distance <= g.mover_distance_max - DISTANCE_MARGIN
         heading = np.arctan2(dy, dx)
         offsets = (heading[:, None] - configs[:, [2, 5]] + np.pi) % (2.0 * np.pi) - np.pi
         ok &= (np.abs(offsets) * self._gears <= self._tilt_max).all(axis=1)

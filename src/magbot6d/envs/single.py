@@ -36,8 +36,9 @@ class MagBotEnv(RenderedEnv, gym.Env[FloatArray, ActionArray]):
 
     Episode end:
 
-    - **terminated** when the requested pose leaves the workspace (``workspace_mode="terminate"``), the
-      simulation fails (a mover leaves its following-error limit, NaN), or the task fails (payload dropped);
+    - **terminated** when the requested pose leaves the workspace (``workspace_mode="terminate"``), the one
+      guard refuses the step's setpoint rows (``"guard"``), the simulation fails (a mover leaves its
+      following-error limit, NaN), or the task fails (payload dropped);
       ``info["termination"]`` names the reason, ``info["termination_detail"]`` carries the library's message.
       The failing command is not executed. No exception leaves :meth:`step`.
     - **truncated** after ``time_limit`` seconds.

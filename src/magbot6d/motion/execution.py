@@ -5,8 +5,7 @@ it with the one guard (:func:`magbot6d.motion.guard.check_plan`; the first chunk
 later one joined to the last row sent), streams it into the backend ``lookahead`` setpoints ahead and returns when
 all of it ran; :meth:`~PlanExecution.record` is the :class:`~magbot6d.cell.record.Record` of every executed row. A
 whole plan is one chunk (:func:`magbot6d.motion.run.run_plan`); a closed-loop client sends its rows as they are
-decided. (The learning environments do not use it yet: their action ramps step the velocity setpoint faster than the
-movers' acceleration limit, which the guard refuses; docs/rl.md.)
+decided (the learning environments do: each step's rows are one chunk; docs/rl.md).
 
 :func:`stream` is the loop's inner part: the setpoints of one block into a backend, the states out, the backend
 stopped on any error or Ctrl-C.

@@ -69,9 +69,9 @@ def passes_quickly(
     if plant.tiles.holes:
         return False
     spec, geometry = plant.mover, plant.platform
-    rows = plan.position.tolist(), plan.velocity.tolist(), plan.acceleration.tolist()
+    rows: list[list[list[list[float]]]] = [plan.position.tolist(), plan.velocity.tolist(), plan.acceleration.tolist()]
     if previous is not None:
-        rows = tuple([p.tolist(), *r] for p, r in zip(previous, rows, strict=True))
+        rows = [[p.tolist(), *r] for p, r in zip(previous, rows, strict=True)]
     pos, vel, acc = rows
     first = 0 if previous is None else 1
     hx, hy = 0.5 * spec.size_x, 0.5 * spec.size_y

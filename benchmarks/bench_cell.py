@@ -6,8 +6,10 @@ in a closed loop (two tasks per agent in flight: a new task whenever one of the 
 cell always has work and the queue stays short); each task is planned at its arrival from the state it finds.
 Measured: tasks done, collisions (the one guard on every sample of the final plan), planning time per task
 (median, p99), the makespan against the sequential planner on the same tasks (throughput) and against a lower
-bound (the longest task alone, the busiest agent's tasks alone back to back). The lower bound is attainable only
-where no two tasks interfere; the ``attainable`` runs give every agent one move at once (no platform motions),
+bound: ``makespan_vs_lower_bound`` over the issue's bound, the longest task alone, and ``makespan_vs_busiest_agent``
+over a tighter one, the busiest agent's tasks alone back to back (in a stream one agent does many tasks one after
+another, so the longest task alone cannot be attained there). The lower bound is attainable only where no two
+tasks interfere; the ``attainable`` runs give every agent one move at once (no platform motions),
 planned longest first, five seeds per size, in the benchmark's cells and in sparser ones (8 x 6 tiles).
 
     python benchmarks/bench_cell.py                # readable lines; 2,500 tasks per size (10,000 in all)
@@ -108,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         others = [run_stream(movers, magbots, columns, rows, tasks, args.seed + s).to_json()
                   for s in range(1, args.seeds)]  # fmt: skip
         entry["seeds"] = [_brief(entry), *(_brief(o) for o in others)]
-        for key in ("throughput_vs_sequential", "makespan_vs_lower_bound"):
+        for key in ("throughput_vs_sequential", "makespan_vs_lower_bound", "makespan_vs_busiest_agent"):
             entry[f"{key}_median"] = statistics.median(float(o[key]) for o in [entry, *others])
         if movers == 12:  # the same cell without platform motions: the work spread evenly over the agents
             moves = run_stream(movers, magbots, columns, rows, tasks, args.seed, platform_share=0.0).to_json()
@@ -173,7 +175,8 @@ def _size(text: str) -> tuple[int, int, int, int]:
 def _brief(e: dict[str, Any]) -> dict[str, Any]:
     """The load-independent figures of one stream, and its CPU time per task."""
     keys = ("tasks", "tasks_done", "collisions", "makespan_s", "sequential_makespan_s", "throughput_vs_sequential",
-            "makespan_vs_lower_bound", "min_clearance_mm", "tasks_refused_at_arrival", "plan_cpu_ms")  # fmt: skip
+            "makespan_vs_lower_bound", "makespan_vs_busiest_agent", "min_clearance_mm", "tasks_refused_at_arrival",
+            "plan_cpu_ms")  # fmt: skip
     return {key: e[key] for key in keys}
 
 
@@ -183,8 +186,9 @@ def _line(e: dict[str, Any]) -> str:
         f"K={e['movers']:2d} M={e['magbots']} {e['tiles'][0]}x{e['tiles'][1]}: {e['tasks_done']}/{e['tasks']} done, "
         f"{e['collisions']} collisions, plan {t['median']:.1f} ms median / {t['p99']:.1f} ms p99, makespan "
         f"{e['makespan_s']:.1f} s = {e['throughput_vs_sequential']:.2f} x sequential throughput, "
-        f"{e['makespan_vs_lower_bound']:.2f} x lower bound (median of {len(e['seeds'])} seeds: "
-        f"{e['throughput_vs_sequential_median']:.2f} x, {e['makespan_vs_lower_bound_median']:.2f} x; attainable runs: "
+        f"{e['makespan_vs_lower_bound']:.2f} x the longest task, {e['makespan_vs_busiest_agent']:.2f} x the busiest "
+        f"agent's tasks (median of {len(e['seeds'])} seeds: {e['throughput_vs_sequential_median']:.2f} x, "
+        f"{e['makespan_vs_lower_bound_median']:.2f} x, {e['makespan_vs_busiest_agent_median']:.2f} x; attainable runs: "
         f"{e['attainable']['makespan_vs_lower_bound_median']:.2f} x median)"
     )
 

@@ -125,6 +125,7 @@ def test_cell_bench_prints_the_contract_keys(tmp_path: Path) -> None:
         "makespan_s",
         "throughput_vs_sequential",
         "makespan_vs_lower_bound",
+        "makespan_vs_busiest_agent",
     ):
         assert key in data
     assert set(data["plan_time_ms"]) >= {"median", "p99"}

@@ -100,6 +100,13 @@ def test_a_random_online_stream_is_done_without_a_collision() -> None:
     assert measures["tasks_done"] == measures["tasks"] == 25
     assert measures["throughput_vs_sequential"] > 1.0
     assert measures["makespan_vs_lower_bound"] >= 1.0  # a lower bound is never beaten
+    # the tighter bound: the busiest agent's tasks alone, each its own duration in an empty cell, back to back
+    per_agent: dict[str, float] = {}
+    for o in result.outcomes:
+        per_agent[o.agent or ""] = per_agent.get(o.agent or "", 0.0) + o.alone
+    assert measures["lower_bound_busiest_agent_s"] == pytest.approx(max(per_agent.values()))
+    assert measures["lower_bound_s"] == pytest.approx(max(o.alone for o in result.outcomes))
+    assert 1.0 <= measures["makespan_vs_busiest_agent"] <= measures["makespan_vs_lower_bound"]
     check_plan(result.plan, result.cell)
 
 

@@ -549,6 +549,7 @@ class AdsBackend(AdsTransport):
             actual=actual,
             magbots=self.cell.magbot_array(),
             coupled=coupled,
+            magbot_ids=np.array(self.cell.magbot_ids, dtype=np.intp) if self.cell.magbot_ids else None,
         )
 
 

@@ -28,13 +28,15 @@ def check_setpoints(
     actual: FloatArray | None = None,
     magbots: NDArray[np.intp] | None = None,
     coupled: NDArray[np.bool_] | None = None,
+    magbot_ids: NDArray[np.intp] | None = None,
 ) -> None:
     """The one guard (:func:`magbot6d.motion.guard.check_plan`) on packed records (PLC units: mm, deg), as
     :class:`AdsBackend` runs it on every chunk before it is queued: every row, joined to the ``previous`` record
     queued, and the first row against the movers' ``actual`` pose when the ring is empty. Rows flagged
     :data:`FLAG_DETACHED` are movers without the MagBot (docking): checked as movers alone, not as a MagBot pose.
     ``magbots``: (M, 2) the cell's MagBots (default the one MagBot on movers 0 and 1); ``coupled``: (N, M) which of
-    them ride in each row (default: all but in rows flagged :data:`FLAG_DETACHED`).
+    them ride in each row (default: all but in rows flagged :data:`FLAG_DETACHED`); ``magbot_ids``: which MagBot
+    each row of ``magbots`` is, where other movers pick one up (a plan's ``magbot_ids``; None: each its own).
 
     Raises BackendError naming the row (``setpoint i``), its time and the guard's message; nothing is sent.
     """
@@ -63,7 +65,7 @@ def check_setpoints(
         )
 
     try:
-        plan = Plan(t, pos, vel, acc, pairs, coupled, name="ADS chunk")
+        plan = Plan(t, pos, vel, acc, pairs, coupled, name="ADS chunk", magbot_ids=magbot_ids)
         prev = None
         if previous is not None:
             prev = tuple(np.asarray(previous[key], float) * PLC_TO_SI for key in ("pos", "vel", "acc"))

@@ -7,7 +7,10 @@ the "measured" platform pose is the forward kinematics of the actual movers. No 
 
 It drives the paper's one MagBot on two movers by default, or all K movers of a :class:`~magbot6d.cell.Cell`
 (``cell=``, ``initial_movers=``): each row then carries every mover, and the platform poses are those of the
-cell's M MagBots, (M, 6), from their pairs' forward kinematics.
+cell's M MagBots, (M, 6), from their pairs' forward kinematics. A cell whose MagBot is picked up by other movers
+(a plan's ``magbot_ids``: one MagBot on several rows of ``magbots``) gives every row the pose of the one MagBot it
+names: the forward kinematics of the pair that carries it in that cycle (the block's coupling), held where it was
+left while no pair carries it (dropped at a station).
 """
 
 from __future__ import annotations
@@ -77,6 +80,8 @@ class KinematicBackend:
         self._rng = np.random.default_rng(seed)
         self._measures = bool(measures_platform)
         self._pairs: list[tuple[int, int]] | None = None  # None: the one MagBot, platform pose (6,)
+        self._rows: tuple[int, ...] = ()  # a re-paired cell: the MagBot of each pair (else empty)
+        self._held: list[FloatArray] = []  # a re-paired cell: each MagBot's pose, held while no pair carries it
         if cell is not None:
             from magbot6d.backends.sim_cell import cell_start_poses
 
@@ -84,6 +89,9 @@ class KinematicBackend:
                 raise ConfigError("a KinematicBackend of a cell needs initial_movers: (K, 6) or (K, 3) poses")
             self._pairs = [(int(a), int(b)) for a, b in cell.magbots]
             six = cell_start_poses(cell, initial_movers)
+            if cell.repaired:
+                self._rows = cell.row_magbots()
+                self._held = [self._forward(six, *cell.magbots[r]) for r in cell.home_rows()]
         elif initial_movers is not None:
             raise ConfigError("initial_movers needs the cell they belong to (cell=...); give initial_pose otherwise")
         else:
@@ -138,6 +146,7 @@ class KinematicBackend:
         states: list[BackendState] = []
         while self._queue:
             block = self._queue.popleft()
+            coupled = block.coupled_magbots(len(self._pairs)) if self._rows and self._pairs else None
             for i in range(len(block)):
                 setpoint = np.array(block.position[i])
                 if self._lag:
@@ -151,6 +160,8 @@ class KinematicBackend:
                 if self._yaw_noise:
                     actual[:, 5] += self._rng.normal(0.0, self._yaw_noise, self._movers)
                 self._setpoint, self._actual = setpoint, actual
+                if coupled is not None:
+                    self._carry(actual, coupled[i])
                 self._time = float(block.time[i])
                 states.append(self._state(self._time, actual, setpoint))
                 self.executed += 1
@@ -171,9 +182,18 @@ class KinematicBackend:
         platform: FloatArray | None = None
         if self._measures and self._pairs is None:
             platform = self._forward(actual, 0, 1)
+        elif self._measures and self._rows:
+            platform = np.array([self._held[p] for p in self._rows])
         elif self._measures and self._pairs:
             platform = np.array([self._forward(actual, a, b) for a, b in self._pairs])
         return BackendState(time, actual.copy(), setpoint.copy(), None, platform)
+
+    def _carry(self, actual: FloatArray, coupled: NDArray[np.bool_]) -> None:
+        """A re-paired cell: each MagBot where the pair that carries it in this cycle puts it (else where it is)."""
+        assert self._pairs is not None
+        for r, p in enumerate(self._rows):
+            if coupled[r]:
+                self._held[p] = self._forward(actual, *self._pairs[r])
 
     def _forward(self, actual: FloatArray, a: int, b: int) -> FloatArray:
         """(6,) the platform pose over movers ``a`` and ``b`` by forward kinematics; NaN where it fails."""

@@ -9,7 +9,21 @@ gravity compensation), and the movers that carry no MagBot are free movers of th
 products and tiles.
 
 Column k of a block is mover k of the cell: the columns of MagBot m's pair go to the simulation's MagBot m, the
-others to its free movers in increasing mover order. Per cycle (one setpoint, ``round(cycle_period / timestep)``
+others to its free movers in increasing mover order.
+
+**A MagBot picked up by other movers** (a cell with ``magbot_ids``, :attr:`~magbot6d.cell.Cell.repaired`: a plan in
+which a MagBot left at a station rides on another pair from the pick-up on) is built on its first pair, as above;
+each later pair gets a *carriage* (:func:`magbot6d.sim.carriage.add_carriage`): a dovetail rail on each of its
+movers and two spring-pin welds from the MagBot's rails to their tops, inactive. The pins are the same state
+machine for every pair (:class:`~magbot6d.sim.docking.Latches`): the station's counter pins push the old pair's
+out, and the new pair's snap in once its movers are seated in the rails and the MagBot leaves the forks; nothing is
+teleported, the weld that holds the MagBot is whichever the physics latched. MuJoCo's equality constraints switched
+through ``data.eq_active`` are how the one-MagBot docking scene already models the pin, so a cell of fixed pairs
+builds exactly the scene it built before. The simulation's free movers that pick a MagBot up keep their bare-mover
+controllers (its weight is a disturbance their integrators take up, as a product's is; a cell with stations feeds no
+MagBot inverse dynamics forward anyway, below). The rows of a block's coupling are the cell's pairs; the
+simulation's MagBot on its own movers follows its first pair's row, and every pair's row reports the pose of the
+MagBot it names. Per cycle (one setpoint, ``round(cycle_period / timestep)``
 physics steps) the state is read before the setpoint is applied, as :mod:`magbot6d.backends.sim` explains.
 
 The default cell (:meth:`~magbot6d.cell.Cell.single`) keeps using :class:`~magbot6d.backends.sim.SimBackend`
@@ -18,7 +32,7 @@ The default cell (:meth:`~magbot6d.cell.Cell.single`) keeps using :class:`~magbo
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -31,6 +45,8 @@ from magbot6d.cell.model import Cell
 from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 
 if TYPE_CHECKING:  # pragma: no cover
+    import mujoco
+
     from magbot6d.mechanism.knots import KnotLoadModel
     from magbot6d.sim import Simulation
     from magbot6d.sim.docking import Latches
@@ -77,7 +93,8 @@ def cell_simulation(
     from magbot6d.sim.free_movers import FreeMover
 
     poses = cell_start_poses(cell, start)
-    free = free_mover_indices(cell)
+    home = cell.home_cell()  # a MagBot picked up by other movers is built on its first pair (carriages below)
+    free = free_mover_indices(home)
     products = dict(products or {})
     for k in products:
         if k not in free:
@@ -86,7 +103,7 @@ def cell_simulation(
             )
     kin = Kinematics(cell.plant.platform)
     platforms = []
-    for m, (a, b) in enumerate(cell.magbots):
+    for m, (a, b) in enumerate(home.magbots):
         try:
             platforms.append(tuple(kin.forward(poses[a, _XYG].tolist(), poses[b, _XYG].tolist())))
         except OutOfWorkspace as exc:
@@ -97,10 +114,18 @@ def cell_simulation(
 
         if not cell.magbot_count:
             raise ConfigError("a cell with stations needs a MagBot to dock; add one or drop the stations")
-        edit = docking_scene_edit(cell.plant, cell.stations, magbots=range(cell.magbot_count))
+        edit = docking_scene_edit(
+            cell.plant, cell.stations, magbots=range(home.magbot_count), extra=_carriages_edit(cell)
+        )
+    elif cell.repaired:
+        raise ConfigError(
+            "a MagBot that other movers pick up is left at a docking station first, but the cell has no station: "
+            "give the stations the plan leaves its MagBots at (`magbot6d run --plan PLAN.npz --station X,Y[,YAW]`, "
+            "as `magbot6d cell plan` lists them)"
+        )
     sim = Simulation(
         cell.plant,
-        cell.magbot_count,
+        home.magbot_count,
         param_set,
         timestep,
         seed=seed,
@@ -114,9 +139,46 @@ def cell_simulation(
 
 
 def free_mover_indices(cell: Cell) -> tuple[int, ...]:
-    """The cell's movers that carry no MagBot, in increasing order (the simulation's free movers 0, 1, ...)."""
-    riding = {k for pair in cell.magbots for k in pair}
+    """The cell's movers that carry no MagBot at the start, in increasing order (the simulation's free movers 0,
+    1, ...); in a cell whose MagBot other movers pick up later (:attr:`~magbot6d.cell.Cell.repaired`), those
+    movers are free movers of the simulation until then."""
+    riding = {k for pair in cell.home_cell().magbots for k in pair}
     return tuple(k for k in range(cell.movers) if k not in riding)
+
+
+def mover_prefix(cell: Cell, mover: int) -> str:
+    """The scene prefix of the cell's mover ``mover`` in :func:`cell_simulation` (``magbot{m}/mover{i}/`` for a
+    MagBot's own movers, ``free{j}/`` for the others)."""
+    for m, pair in enumerate(cell.home_cell().magbots):
+        if mover in pair:
+            return f"magbot{m}/mover{pair.index(mover) + 1}/"
+    return f"free{free_mover_indices(cell).index(mover)}/"
+
+
+def carriages(cell: Cell) -> dict[tuple[int, tuple[int, int]], str]:
+    """(physical MagBot, pair) -> scene name of the carriage, for every pair of ``cell.magbots`` that picks up a
+    MagBot built on another pair (:func:`magbot6d.sim.carriage.add_carriage`)."""
+    rows, home = cell.row_magbots(), cell.home_cell().magbots
+    out: dict[tuple[int, tuple[int, int]], str] = {}
+    for r, (p, pair) in enumerate(zip(rows, cell.magbots, strict=True)):
+        if pair != home[p] and (p, pair) not in out:
+            out[(p, pair)] = f"magbot{p}/carry{r}"
+    return out
+
+
+def _carriages_edit(cell: Cell) -> Callable[[mujoco.MjSpec], None] | None:
+    """The scene edit that adds the carriages of :func:`carriages` (None: the cell has none)."""
+    wanted = carriages(cell)
+    if not wanted:
+        return None
+
+    def edit(spec: mujoco.MjSpec) -> None:
+        from magbot6d.sim.carriage import add_carriage
+
+        for (p, (a, b)), name in wanted.items():
+            add_carriage(spec, cell.plant, p, (mover_prefix(cell, a), mover_prefix(cell, b)), name)
+
+    return edit
 
 
 class CellSimBackend(SimulationQueue):
@@ -141,22 +203,35 @@ class CellSimBackend(SimulationQueue):
         self, simulation: Simulation, cell: Cell, *, cycle_period: float = 0.001, wrench_feedforward: bool = True
     ) -> None:
         self._cell = cell
-        self._pairs = [tuple(p) for p in cell.magbots]
+        home = cell.home_cell()
+        self._pairs = [tuple(p) for p in home.magbots]  # the simulation's MagBots on the movers they start on
+        self._rows = cell.row_magbots()  # the simulation's MagBot of each pair of the cell (the plan's rows)
+        self._home_rows = cell.home_rows()  # each simulation MagBot's own pair's row
         self._free = list(free_mover_indices(cell))
-        if simulation.magbots != cell.magbot_count or simulation.free_count != len(self._free):
+        if simulation.magbots != home.magbot_count or simulation.free_count != len(self._free):
             raise ConfigError(
                 f"the simulation has {simulation.magbots} MagBots and {simulation.free_count} free movers, the cell "
-                f"{cell.magbot_count} and {len(self._free)}; build it with cell_simulation(cell, ...)"
+                f"{home.magbot_count} and {len(self._free)}; build it with cell_simulation(cell, ...)"
             )
         self._start_queue(simulation, cycle_period)
         self._wrench_ff = bool(wrench_feedforward)
         self._dynamics: dict[int, KnotLoadModel] = {}
-        self._handovers = [WrenchHandover(simulation, m) for m in range(cell.magbot_count)]
-        self._latches: list[Latches] = []
+        self._handovers = [WrenchHandover(simulation, m) for m in range(home.magbot_count)]
+        self._latches: list[Latches] = []  # the spring pins of each simulation MagBot on each pair that carries it
+        self._row_latches: list[Latches] = []  # the pins of each pair of the cell (rows of one pair share them)
         if cell.stations:
             from magbot6d.sim.docking import Latches
 
-            self._latches = [Latches(simulation, list(cell.stations), magbot=m) for m in range(cell.magbot_count)]
+            stations = list(cell.stations)
+            self._latches = [Latches(simulation, stations, magbot=m) for m in range(home.magbot_count)]
+            shared = {(m, self._pairs[m]): self._latches[m] for m in range(home.magbot_count)}
+            for (m, (a, b)), name in carriages(cell).items():
+                carriers = (mover_prefix(cell, a), mover_prefix(cell, b))
+                shared[(m, (a, b))] = Latches(
+                    simulation, stations, magbot=m, carriers=carriers, welds=(f"{name}_1", f"{name}_2")
+                )
+                self._latches.append(shared[(m, (a, b))])
+            self._row_latches = [shared[(m, cell.magbots[r])] for r, m in enumerate(self._rows)]
             for latches in self._latches:
                 latches.reset_states()
         self._last_setpoint = self._setpoint_now()
@@ -175,16 +250,16 @@ class CellSimBackend(SimulationQueue):
         """(6,) MagBot ``magbot``'s simulated platform pose now (:class:`~magbot6d.cell.capabilities.PlatformTruth`)."""
         if not (isinstance(magbot, int) and 0 <= magbot < self._cell.magbot_count):
             raise ConfigError(f"this cell has MagBots 0..{self._cell.magbot_count - 1}, not {magbot!r}")
-        return np.array(tuple(self._sim.platform_pose(magbot)), dtype=float)
+        return np.array(tuple(self._sim.platform_pose(self._rows[magbot])), dtype=float)
 
     def latched(self, magbot: int = 0) -> tuple[bool, bool]:
         """Whether MagBot ``magbot``'s two spring pins hold it on its movers
         (:class:`~magbot6d.cell.capabilities.DockingTruth`; a cell without stations: always latched)."""
         if not (isinstance(magbot, int) and 0 <= magbot < self._cell.magbot_count):
             raise ConfigError(f"this cell has MagBots 0..{self._cell.magbot_count - 1}, not {magbot!r}")
-        if not self._latches:
+        if not self._row_latches:
             return (True, True)
-        return self._latches[magbot].latched
+        return self._row_latches[magbot].latched
 
     def product_offsets(self) -> FloatArray:
         """(F, 3) each free mover's product relative to its mover's top centre, m (NaN rows without a product)."""
@@ -224,7 +299,8 @@ class CellSimBackend(SimulationQueue):
         sim, sp = self._sim, self._last_setpoint
         for m, (a, b) in enumerate(self._pairs):
             self._handovers[m].switch(None)
-            sim.set_mover_targets(m, sp[a, _XYG].tolist(), sp[b, _XYG].tolist(), coupled=bool(self._last_coupled[m]))
+            own = bool(self._last_coupled[self._home_rows[m]])
+            sim.set_mover_targets(m, sp[a, _XYG].tolist(), sp[b, _XYG].tolist(), coupled=own)
         for j, k in enumerate(self._free):
             sim.set_free_mover_target(j, sp[k, _XYG])
 
@@ -236,7 +312,7 @@ class CellSimBackend(SimulationQueue):
         for m, pair in enumerate(self._pairs):
             poses[list(pair)] = sim.mover_poses(m)
             wrenches[list(pair)] = sim.mover_wrenches(m)
-            platforms[m] = tuple(sim.platform_pose(m))
+            platforms[[r for r, p in enumerate(self._rows) if p == m]] = tuple(sim.platform_pose(m))
         if self._free:
             poses[self._free] = sim.free_mover_poses()
             wrenches[self._free] = sim.free_mover_wrenches()
@@ -264,7 +340,7 @@ class CellSimBackend(SimulationQueue):
                 block.position[:, cols],
                 block.velocity[:, cols],
                 block.acceleration[:, cols],
-                coupled=np.array(coupled[:, m]),
+                coupled=np.array(coupled[:, self._home_rows[m]]),
             )
             out[:, cols] = self._dynamics[m].feedforward(pair)
         return out
@@ -288,7 +364,7 @@ class CellSimBackend(SimulationQueue):
             v = vel[:, _XYG] + acc6[:, _XYG] * dt
             for m, (a, b) in enumerate(self._pairs):
                 sim.set_mover_targets(
-                    m, p[a], p[b], v[[a, b]], acc6[[a, b]], wrench=extras[m], coupled=bool(coupled[m])
+                    m, p[a], p[b], v[[a, b]], acc6[[a, b]], wrench=extras[m], coupled=bool(coupled[self._home_rows[m]])
                 )
             for j, k in enumerate(self._free):
                 sim.set_free_mover_target(j, p[k], v[k], acc6[k], None if free_ff is None else free_ff[j])

@@ -92,6 +92,32 @@ class Cell:
         """M, the number of MagBots."""
         return len(self.magbots)
 
+    @property
+    def repaired(self) -> bool:
+        """Whether a MagBot rides on more than one pair in this cell (``magbot_ids`` names one MagBot twice)."""
+        return len(set(self.magbot_ids)) < len(self.magbot_ids)
+
+    def row_magbots(self) -> tuple[int, ...]:
+        """For each pair of :attr:`magbots`, the physical MagBot it carries: 0, 1, ... in the order of the pairs'
+        first appearance (each its own where the cell names no ``magbot_ids``)."""
+        if not self.magbot_ids:
+            return tuple(range(self.magbot_count))
+        first: dict[int, int] = {}
+        for i in self.magbot_ids:
+            first.setdefault(i, len(first))
+        return tuple(first[i] for i in self.magbot_ids)
+
+    def home_rows(self) -> tuple[int, ...]:
+        """For each physical MagBot (:meth:`row_magbots`), its first pair's index in :attr:`magbots`: the pair it
+        stands on at the start (a backend builds it there; a later pair picks it up)."""
+        rows = self.row_magbots()
+        return tuple(rows.index(p) for p in range(len(set(rows))))
+
+    def home_cell(self) -> Cell:
+        """This cell with each physical MagBot on its first pair only: what a backend builds at the start."""
+        pairs = tuple(self.magbots[r] for r in self.home_rows())
+        return Cell(self.plant, self.movers, pairs, self.stations, self.name)
+
     def magbot_array(self) -> IntArray:
         """(M, 2) mover indices of the MagBots."""
         return np.array(self.magbots, dtype=np.intp).reshape(-1, 2)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 from contextlib import closing
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, NotRequired, TypedDict
 
@@ -22,7 +23,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.geometry import Plant
     from magbot6d.motion.guard import PlanCheck
     from magbot6d.planning.planner import CellPlanner
-    from magbot6d.planning.scenario import Scenario
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario file (TOML, mm and degrees; docs/cell.md).")]
 OutOption = Annotated[Path, typer.Option("--out", help="Folder for plan.npz, plant.toml and the report.")]
@@ -66,6 +66,7 @@ class CellSummary(TypedDict):
     rows: int
     period_s: float
     min_clearance_mm: float | None
+    docking_stations_mm_deg: list[list[float]]
     task_outcomes: list[dict[str, object]]
     plan: str
     plant: str
@@ -87,6 +88,7 @@ class _Planned(TypedDict):
     rows: int
     period_s: float
     min_clearance_mm: float | None
+    docking_stations_mm_deg: list[list[float]]
     task_outcomes: list[dict[str, object]]
 
 
@@ -122,6 +124,8 @@ def plan_clearance(planner: CellPlanner) -> float:
 def _summary(planner: CellPlanner, plan: Plan, check: PlanCheck | None) -> _Planned:
     if check is None:  # plan_scenario checks with the guard unless told not to
         raise ValueError("the cell summary needs the guard's check of the plan")
+    from magbot6d.planning.docking import docking_stations
+
     outcomes = planner.outcomes
     times = sorted(o.plan_ms for o in outcomes)
     return {
@@ -139,6 +143,7 @@ def _summary(planner: CellPlanner, plan: Plan, check: PlanCheck | None) -> _Plan
         "rows": len(plan),
         "period_s": plan.period,
         "min_clearance_mm": None if check.min_clearance is None else check.min_clearance * 1e3,
+        "docking_stations_mm_deg": [[s.x * 1e3, s.y * 1e3, math.degrees(s.yaw)] for s in docking_stations(planner)],
         "task_outcomes": [o.to_json() for o in outcomes],
     }
 
@@ -168,6 +173,8 @@ def _print(summary: CellSummary) -> None:
     )
     for o in summary["refused"]:
         out.print(f"refused: {o['task']}: {o['reason']}")
+    for x, y, yaw in summary["docking_stations_mm_deg"]:
+        out.print(f"a MagBot is left at the docking station {x:g},{y:g},{yaw:g} (`magbot6d run --plan` --station)")
     out.print(f"plan {summary['plan']}, plant {summary['plant']}")
 
 
@@ -190,16 +197,11 @@ def run_command(
 
     sc = load_scenario(scenario)
     planner, plan, check = plan_scenario(sc)
-    if plan.repaired:  # the backends build and drive each MagBot on one pair of movers for a whole run
-        raise ConfigError(
-            f"{scenario}: a MagBot is picked up by other movers than it rode on (the plan's magbot_ids); the "
-            "backends drive each MagBot on one pair for a whole run. `magbot6d cell plan` writes and checks this "
-            "plan; to run it, give the pick_up task its own movers (movers = [first, second])"
-        )
+    cell = run_cell(planner, plan)
     folder = resolve_out_dir(out_dir, f"cell-{scenario.stem}")
     summary = _cell_summary(scenario, planner, plan, check, _write_plan(folder, plan, sc.cell.plant))
-    with closing(_open(backend, sc, plan, plc, ip, seed, folder)) as machine:
-        record = run_plan(plan, machine, sc.cell, lookahead=MACHINE_LOOKAHEAD)
+    with closing(_open(backend, cell, plan, plc, ip, seed, folder)) as machine:
+        record = run_plan(plan, machine, cell, lookahead=MACHINE_LOOKAHEAD)
     record.save(folder / "record.npz")
     error = record.following_error()
     summary["backend"] = backend
@@ -222,14 +224,22 @@ class _OpenExtra(TypedDict, total=False):
     start_pose: tuple[float, ...]
 
 
-def _open(backend: str, sc: Scenario, plan: Plan, plc: str | None, ip: str | None, seed: int, folder: Path) -> Backend:
-    """The backend for the scenario's cell; one that drives fewer movers than the cell is refused first."""
+def run_cell(planner: CellPlanner, plan: Plan) -> Cell:
+    """The cell a scenario's plan runs in: the plan's pairs (a MagBot picked up by other movers is a second pair,
+    the plan's ``magbot_ids``) and the docking stations its MagBots are left at (the backend builds them)."""
+    from magbot6d.planning.docking import docking_stations
+
+    cell = planner.cell.with_magbots(plan.magbots, () if plan.magbot_ids is None else tuple(plan.ids.tolist()))
+    return replace(cell, stations=cell.stations + docking_stations(planner))
+
+
+def _open(backend: str, cell: Cell, plan: Plan, plc: str | None, ip: str | None, seed: int, folder: Path) -> Backend:
+    """The backend for the plan's cell; one that drives fewer movers than the cell is refused first."""
     import inspect
 
     from magbot6d.backends.factory import open_backend
     from magbot6d.config import save_plant
 
-    cell = sc.cell
     extra: _OpenExtra = {}
     accepted = inspect.signature(open_backend).parameters
     if "cell" in accepted:  # a factory that builds a whole cell's plant, its movers where the plan starts them
@@ -306,5 +316,6 @@ def bench_command(
         f"planning median {t['median']:.1f} ms p99 {t['p99']:.1f} ms per task, "
         f"makespan {measures['makespan_s']:.1f} s, "
         f"{measures['throughput_vs_sequential']:.2f} x the sequential throughput, "
-        f"{measures['makespan_vs_lower_bound']:.2f} x the lower bound; {out_dir}"
+        f"{measures['makespan_vs_lower_bound']:.2f} x the lower bound (the longest task), "
+        f"{measures['makespan_vs_busiest_agent']:.2f} x the busiest agent's tasks; {out_dir}"
     )

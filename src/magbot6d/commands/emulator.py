@@ -188,6 +188,13 @@ def _scenario_plant(scenario: Path, model: str, cycle_period: float) -> tuple[An
     start = start_plan.position[0]  # where `cell run` starts the scenario's plan
     if model == "echo":
         return None, start
+    from magbot6d.planning.tasks import DropMagBot
+
+    if any(isinstance(spec, DropMagBot) for _, spec in sc.tasks):
+        raise ConfigError(
+            f"{scenario}: the scenario leaves a MagBot at a docking station, and the simulated cell behind the "
+            "emulated PLC has no stations and spring pins yet; use --model echo (ideal movers), or --backend sim"
+        )
     from magbot6d.backends.sim_cell import cell_simulation
     from magbot6d.backends.sim_plant import SimulatedCellPlant
 

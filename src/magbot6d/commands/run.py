@@ -18,6 +18,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from magbot6d.cell import Plan
     from magbot6d.cell.backend import Backend
+    from magbot6d.cell.station import Station
     from magbot6d.experiments.tracking import ErrorStats
     from magbot6d.geometry import Plant
     from magbot6d.motion.run import ProgressCallback
@@ -104,6 +105,14 @@ def run_command(
         ),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, max=2**32 - 1, help="Simulation seed.")] = 0,
+    station: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--station",
+            help="With --plan: a docking station the plan leaves a MagBot at, X,Y[,YAW] in mm and deg (repeat for "
+            "more; `magbot6d cell plan` lists them); the simulation builds it.",
+        ),
+    ] = None,
     as_json: JsonOption = False,
 ) -> None:
     """Run a motion or a plan file on a backend through the guard; record set and actual values of every cycle.
@@ -117,10 +126,15 @@ def run_command(
 
     if (motion is None) == (plan_file is None):
         raise ConfigError("give a MOTION or --plan PLAN.npz (one of them)")
+    if station and plan_file is None:
+        raise ConfigError("--station is for --plan PLAN.npz (a plan that leaves a MagBot at a docking station)")
     plant_obj = load_plant(plant or "lab")
     metrics: MotionRunMetrics | PlanRunMetrics
     if plan_file is not None:
-        metrics = _run_plan_file(plan_file, backend, plc, ip, plant, plant_obj, out_dir, seed)
+        from magbot6d.commands.view import parse_station
+
+        stations = tuple(parse_station(text) for text in station or ())
+        metrics = _run_plan_file(plan_file, backend, plc, ip, plant, plant_obj, out_dir, seed, stations)
         label = plan_file.name
     else:
         assert motion is not None
@@ -237,7 +251,10 @@ def _run_plan_file(
     plant_obj: Plant,
     out_dir: Path | None,
     seed: int,
+    stations: tuple[Station, ...] = (),
 ) -> PlanRunMetrics:
+    from dataclasses import replace
+
     from magbot6d.backends.factory import open_backend
     from magbot6d.cell import Cell, Plan
     from magbot6d.commands.experiments import plant_path as plant_file
@@ -246,10 +263,10 @@ def _run_plan_file(
     from magbot6d.motion.run import MACHINE_LOOKAHEAD, run_plan
 
     plan = Plan.load(path)
-    cell = Cell.for_plan(plan, plant_obj)
+    cell = replace(Cell.for_plan(plan, plant_obj), stations=stations)
     check_plan(plan, cell)  # before any backend is opened: a bad plan never reaches a machine
     start_pose = _plan_start_pose(plan, plant_obj)
-    paper_cell = cell.movers == 2 and cell.magbots == ((0, 1),)
+    paper_cell = cell.movers == 2 and cell.magbots == ((0, 1),) and not stations
     # Another cell (K movers, M MagBots, e.g. movers alone) opens as that cell: on the simulation its movers
     # start at the plan's first row, on a machine the PLC's mover count must be K and its movers must stand there.
     start_movers = None if paper_cell or backend != "sim" else plan.position[0]

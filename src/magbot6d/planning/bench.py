@@ -118,10 +118,14 @@ class StreamResult:
     makespan: float
     sequential_makespan: float
     lower_bound: float
+    """The issue's lower bound: the longest single task alone (s)."""
     guard_s: float
     arrival_gap: float
     refused_first: int = 0
     """Tasks refused at their arrival (then offered once more at the end of the stream)."""
+    busiest_agent: float = 0.0
+    """A tighter lower bound: the busiest agent's tasks alone, back to back (s); an agent does one task at a time,
+    so no plan ends before it, and where one agent has a chain of tasks it is far above the longest task."""
 
     def to_json(self) -> dict[str, object]:
         times = [o.plan_ms for o in self.attempts]
@@ -152,6 +156,8 @@ class StreamResult:
             if self.makespan > 0 else None,
             "lower_bound_s": self.lower_bound,
             "makespan_vs_lower_bound": self.makespan / self.lower_bound if self.lower_bound > 0 else None,
+            "lower_bound_busiest_agent_s": self.busiest_agent,
+            "makespan_vs_busiest_agent": self.makespan / self.busiest_agent if self.busiest_agent > 0 else None,
             "arrival_gap_s": self.arrival_gap,
             "plan_rows": len(self.plan),
             "plan_period_s": self.plan.period,
@@ -279,9 +285,10 @@ def run_stream(
     per_agent: dict[str, float] = {}
     for o in done:
         per_agent[o.agent or ""] = per_agent.get(o.agent or "", 0.0) + o.alone
-    # arrivals are not part of the bound: in the closed loop they follow the planner's own progress
-    lower = max([o.alone for o in done] + list(per_agent.values()), default=0.0)
+    # arrivals are not part of the bounds: in the closed loop they follow the planner's own progress
+    lower = max([o.alone for o in done], default=0.0)  # the issue's: the longest single task
+    busiest = max(per_agent.values(), default=0.0)  # >= lower: the agent of the longest task does it too
     return StreamResult(
         cell, final, attempts, seq_outcomes, plan, check, None if violation is None else str(violation),
-        online.end_tick * period, seq_makespan, lower, guard_s, gap, refused_first,
+        online.end_tick * period, seq_makespan, lower, guard_s, gap, refused_first, busiest,
     )  # fmt: skip

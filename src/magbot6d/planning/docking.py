@@ -36,6 +36,18 @@ def station_of(planner: CellPlanner, tile: Tile) -> Station:
     return Station((tile[0] + 1) * s, (tile[1] + 0.5) * s, 0.0, Station(0.0, 0.0).z_hold)
 
 
+def docking_stations(planner: CellPlanner) -> tuple[Station, ...]:
+    """The stations at which the planner's done tasks leave a MagBot, in the order of their first drop: the
+    cell a backend must build for the plan (its forks and spring-pin latches, :mod:`magbot6d.sim.docking`)."""
+    from magbot6d.planning.tasks import DropMagBot
+
+    tiles: list[Tile] = []
+    for outcome in planner.outcomes:
+        if outcome.done and isinstance(outcome.task, DropMagBot) and outcome.task.station not in tiles:
+            tiles.append(outcome.task.station)
+    return tuple(station_of(planner, tile) for tile in tiles)
+
+
 def _spots(tile: Tile) -> tuple[Tile, Tile, Tile]:
     """(the MagBot's anchor in front of the station, mover 1's free tile, mover 2's free tile)."""
     c, r = tile

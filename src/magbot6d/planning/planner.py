@@ -263,22 +263,15 @@ class CellPlanner:
         whose goal is on another's way goes after it: priority inheritance on the cheapest corridors; otherwise,
         and to break cycles, the longest first), then :data:`BATCH_ORDERS` - 1 random orders (seeded), each
         planned from the same state; the one with the fewest refusals and the earliest end is kept (random
-        restarts of prioritised planning, after Bennewitz et al. 2002)."""
+        restarts of prioritised planning, after Bennewitz et al. 2002), then hill climbing on the priorities from
+        it (:mod:`magbot6d.planning.batch`)."""
         orders = [self._batch_order(tasks)]
         rng = random.Random(len(tasks))
         for _ in range(BATCH_ORDERS - 1 if len(tasks) > 1 else 0):
             orders.append(rng.sample(orders[0], len(orders[0])))
-        snap, outcomes = self.snapshot(), len(self.outcomes)
-        best: tuple[tuple[int, int], list[int]] | None = None
-        for order in orders:
-            done = [self.submit(tasks[i], now) for i in order]
-            score = (sum(not o.done for o in done), self.end_tick)
-            if best is None or score < best[0]:
-                best = (score, order)
-            self.restore(snap)
-            del self.outcomes[outcomes:]
-        assert best is not None
-        planned = {i: self.submit(tasks[i], now) for i in best[1]}
+        from magbot6d.planning.batch import best_order
+
+        planned = {i: self.submit(tasks[i], now) for i in best_order(self, tasks, now, orders)}
         return [planned[i] for i in range(len(tasks))]
 
     def _batch_order(self, tasks: list[Task]) -> list[int]:

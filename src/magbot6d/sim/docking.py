@@ -60,6 +60,7 @@ __all__ = [
     "PinState",
     "Station",
     "add_dock_parts",
+    "add_mover_rail",
     "add_station",
     "docking_scene_edit",
     "rail_offsets",
@@ -128,38 +129,13 @@ def _yaw_quat(yaw: float) -> list[float]:
 def add_dock_parts(spec: mujoco.MjSpec, plant: Plant, geometry: DockGeometry = DOCK, magbot: int = 0) -> None:
     """Add the dovetail rails (movers) and docking components with saddles (MagBot ``magbot``) to ``spec``."""
     g = geometry
-    half_h = 0.5 * plant.mover.height
-    steel = (0.55, 0.58, 0.62, 1.0)
     green = (0.25, 0.62, 0.35, 1.0)
     for side, inward in ((1, 1.0), (2, -1.0)):
         mover = spec.body(f"magbot{magbot}/mover{side}/mover")
         rail = spec.body(f"magbot{magbot}/rail{side}")
         if mover is None or rail is None:
             raise ConfigError(f"the scene has no MagBot {magbot} (mover{side} / rail{side} bodies missing)")
-        # Mover's rail (T-profile), in the mover frame (centre of the box; top face at +half_h).
-        hl = 0.5 * g.rail_length
-        _box(
-            mover,
-            f"magbot{magbot}/mover{side}/dock_stem",
-            (-hl, -0.5 * g.stem_width, half_h),
-            (hl, 0.5 * g.stem_width, half_h + g.stem_height),
-            MALE_BITS,
-            steel,
-            g,
-            g.dovetail_friction,
-            mass=1e-3,
-        )
-        _box(
-            mover,
-            f"magbot{magbot}/mover{side}/dock_flange",
-            (-hl, -0.5 * g.flange_width, half_h + g.stem_height),
-            (hl, 0.5 * g.flange_width, half_h + g.flange_top),
-            MALE_BITS,
-            steel,
-            g,
-            g.dovetail_friction,
-            mass=1e-3,
-        )
+        add_mover_rail(mover, f"magbot{magbot}/mover{side}", plant, g)
         # The scene's plain rail box is replaced (for contact and looks) by the docking component below.
         for geom in rail.geoms:
             geom.contype, geom.conaffinity = 0, 0
@@ -246,6 +222,38 @@ def add_dock_parts(spec: mujoco.MjSpec, plant: Plant, geometry: DockGeometry = D
                     g.prong_friction,
                     mass=1e-3,
                 )
+
+
+def add_mover_rail(mover: mujoco.MjsBody, prefix: str, plant: Plant, geometry: DockGeometry = DOCK) -> None:
+    """The dovetail rail screwed onto a mover (T-profile along the mover's x, in its frame: the stem on its top
+    face, the flange on the stem), geoms ``{prefix}/dock_stem`` and ``{prefix}/dock_flange``. Symmetric along the
+    rail, so one rail seats in either of a MagBot's two docking components."""
+    g = geometry
+    half_h = 0.5 * plant.mover.height
+    steel = (0.55, 0.58, 0.62, 1.0)
+    hl = 0.5 * g.rail_length
+    _box(
+        mover,
+        f"{prefix}/dock_stem",
+        (-hl, -0.5 * g.stem_width, half_h),
+        (hl, 0.5 * g.stem_width, half_h + g.stem_height),
+        MALE_BITS,
+        steel,
+        g,
+        g.dovetail_friction,
+        mass=1e-3,
+    )
+    _box(
+        mover,
+        f"{prefix}/dock_flange",
+        (-hl, -0.5 * g.flange_width, half_h + g.stem_height),
+        (hl, 0.5 * g.flange_width, half_h + g.flange_top),
+        MALE_BITS,
+        steel,
+        g,
+        g.dovetail_friction,
+        mass=1e-3,
+    )
 
 
 def add_station(
@@ -413,6 +421,10 @@ class Latches:
     geometry: DockGeometry = DOCK
     magbot: int = 0
     events: list[LatchEvent] = field(default_factory=list)
+    carriers: tuple[str, ...] = ()
+    """Scene prefixes of two other movers whose pins are these (the welds of
+    :func:`magbot6d.sim.carriage.add_carriage`, named by ``welds``); empty: the MagBot's own movers and latches."""
+    welds: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         from magbot6d.sim import Simulation
@@ -423,8 +435,16 @@ class Latches:
         site = mujoco.mjtObj.mjOBJ_SITE
         b = self.magbot
         self._rail = [mujoco.mj_name2id(m, site, f"magbot{b}/rail{i}") for i in (1, 2)]
-        self._top = [mujoco.mj_name2id(m, site, f"magbot{b}/mover{i}/top") for i in (1, 2)]
-        self._welds = self.sim.index.magbots[b].welds
+        if self.carriers:
+            self._top = [mujoco.mj_name2id(m, site, f"{prefix}top") for prefix in self.carriers]
+            eq = mujoco.mjtObj.mjOBJ_EQUALITY
+            ids = [mujoco.mj_name2id(m, eq, name) for name in self.welds]
+            if len(ids) != 2 or len(self._top) != 2 or min(ids + self._top) < 0:
+                raise ConfigError(f"the scene has no carriage {self.carriers} / {self.welds} of MagBot {b}")
+            self._welds = (ids[0], ids[1])
+        else:
+            self._top = [mujoco.mj_name2id(m, site, f"magbot{b}/mover{i}/top") for i in (1, 2)]
+            self._welds = self.sim.index.magbots[b].welds
         self._z0 = seat_height(self.sim.plant)
         self._offsets = [rail_offsets(self.sim.plant, s) for s in self.stations]
         self.states = [self._initial(i) for i in range(2)]
@@ -433,6 +453,11 @@ class Latches:
         if self.sim.data.eq_active[self._welds[i]]:
             return PinState.LATCHED
         return PinState.GUIDED if self._in_groove(self.seat_offset(i)) else PinState.FREE
+
+    @property
+    def weld_ids(self) -> tuple[int, int]:
+        """The equality ids of the two pins' welds (``data.eq_active``)."""
+        return (int(self._welds[0]), int(self._welds[1]))
 
     def reset_states(self) -> None:
         """Re-read the states after ``sim.reset`` (which latches both pins) or ``set_state``."""

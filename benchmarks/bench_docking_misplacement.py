@@ -16,7 +16,8 @@ station (``insertion_added_s``, per trial; ``summary`` has its median and maximu
     python benchmarks/bench_docking_misplacement.py --table FILE.json      # the docs' table from a stored result
 
 Points: ``all`` (27: x and y -3..3 mm, yaw -1..1 deg, the 8 corners of the +-3 mm x +-3 mm x +-1 deg box),
-``extremes`` (14: the 8 corners and the 6 axis extremes). Runs alone (minutes: about 10 s per point and trial on 2
+``extremes`` (14: the 8 corners and the 6 axis extremes), ``grid`` (27: every combination of -3, 0, +3 mm in x and y
+and -1, 0, +1 deg, the whole box coarsely). Runs alone (minutes: about 10 s per point and trial on 2
 shared cores; the trials of a point run on the local workers, one per core).
 """
 
@@ -48,6 +49,9 @@ def points(which: str) -> list[tuple[str, float, float, float]]:
     """(group, dx mm, dy mm, dyaw deg) of the sweep."""
     if which == "quick":
         return [("x", 2.0, 0.0, 0.0), ("y", 0.0, 2.0, 0.0), ("yaw", 0.0, 0.0, 0.5), ("combined", 3.0, -3.0, 1.0)]
+    if which == "grid":  # the whole box, coarsely: every combination of -3, 0, +3 mm and -1, 0, +1 deg
+        grid = itertools.product((-3.0, 0.0, 3.0), (-3.0, 0.0, 3.0), (-1.0, 0.0, 1.0))
+        return [("grid", dx, dy, dyaw) for dx, dy, dyaw in grid]
     if which == "extremes":
         out = [("x", v, 0.0, 0.0) for v in (-3.0, 3.0)] + [("y", 0.0, v, 0.0) for v in (-3.0, 3.0)]
         return out + [("yaw", 0.0, 0.0, v) for v in (-1.0, 1.0)] + [("combined", *c) for c in CORNERS]
@@ -116,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
     parser.add_argument("--quick", action="store_true", help="four points only (--points quick)")
-    parser.add_argument("--points", choices=("all", "extremes", "quick"), default="all")
+    parser.add_argument("--points", choices=("all", "extremes", "grid", "quick"), default="all")
     parser.add_argument("--trials", type=int, default=1, help="drop-offs and pick-ups per point")
     parser.add_argument("--noise", action="store_true", help="the study's placement noise on top of each offset")
     parser.add_argument("--seed", type=int, default=0, help="seed of the placement noise and the start poses")

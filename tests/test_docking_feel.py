@@ -349,3 +349,46 @@ def test_calibrate_station_finds_a_misplaced_station_within_0_3_mm_and_0_1_deg()
     error = result.error()
     assert error is not None
     assert abs(error["dx_mm"]) < 0.3 and abs(error["dy_mm"]) < 0.3 and abs(error["dyaw_deg"]) < 0.1
+
+
+def test_a_pick_up_after_a_drop_off_by_feel_looks_for_its_stops_only_near_the_felt_ones() -> None:
+    """For a station just felt the slow zones shrink to the margin around it (the stops are where the drop-off left
+    the MagBot), and a stop not found within that margin is out of reach: a miss, never a search on and on."""
+    from magbot6d.motion.guarded_docking import GuardedPickUp
+    from magbot6d.motion.insertion import FELT_MARGIN
+
+    felt = FAST.for_felt_station()
+    assert felt.search_before == felt.search_beyond == felt.mouth_margin == FELT_MARGIN < FAST.search_before
+    assert (felt.search_speed, felt.force_limit, felt.chunk) == (FAST.search_speed, FAST.force_limit, FAST.chunk)
+    plan, policy = guarded_pick_up_at_the_station(felt)
+    ((near, far, _),) = policy._lead_in_zones()
+    assert far - near == pytest.approx(2 * FELT_MARGIN) and isinstance(policy, GuardedPickUp)
+    assert plan.duration > 0.0
+    # a wall 3 mm beyond the believed stop, which the default search (6.5 mm beyond) seats on (as it does at 2 mm,
+    # test_guarded_drop_off_seats_on_a_stop_2_mm_beyond...): the felt one (2 mm beyond) says out of reach
+    _, missed, backend = _drop(0.003, felt)
+    assert missed.outcome is not None and missed.outcome.kind == "out_of_reach" and backend.largest == 0.0
+    with pytest.raises(ConfigError, match="positive metres"):
+        FAST.for_felt_station(0.0)
+
+
+def guarded_pick_up_at_the_station(parameters: InsertionParameters):  # type: ignore[no-untyped-def]
+    """The guarded pick-up's plan and policy from the movers slid out under the default station's forks."""
+    from magbot6d.motion.docking import slid_out_movers
+    from magbot6d.motion.guarded_docking import guarded_pick_up
+
+    start = slid_out_movers(LAB_PLANT, DEFAULT_STATION)
+    return guarded_pick_up(start, DEFAULT_STATION, LAB_PLANT, insertion=parameters)
+
+
+def test_the_machine_presses_on_its_stops_more_slowly_than_the_simulation() -> None:
+    """With 35 ms of latency the rated press regulation (1500 N s/m) went round a limit cycle on the two stops until
+    the timeout (docs/docking.md); the machine's set regulates the mean force and, slower still, the forks'
+    difference. The simulation (7.5 ms) keeps the rated one for both."""
+    from magbot6d.motion.guarded_docking import INSERTION, MACHINE_INSERTION
+
+    assert INSERTION.latency <= INSERTION.rated_latency < MACHINE_INSERTION.latency
+    assert INSERTION.press_turn_damping == INSERTION.press_damping == InsertionParameters().press_damping
+    assert MACHINE_INSERTION.press_turn_damping > MACHINE_INSERTION.press_damping > INSERTION.press_damping
+    # its loop gain on one stop (a servo's ~23 kN/m x latency / damping) is well below the rated one's
+    assert 23e3 * MACHINE_INSERTION.latency / MACHINE_INSERTION.press_damping < 0.25

@@ -586,11 +586,6 @@ def test_docking_by_feel_on_the_machine_path_is_never_a_false_success(
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="with the machine's 30 ms queued the insertion does not seat at this misplacement (timeout after 9.3 s: "
-    "the lateral give and the pivot about the first stop never settle; docs/docking.md)",
-)
 def test_docking_by_feel_on_the_machine_path_docks_a_misplaced_station(
     machine_path_by_feel: tuple[dict[str, Any], Any],
 ) -> None:
@@ -603,6 +598,11 @@ def test_docking_by_feel_on_the_machine_path_docks_a_misplaced_station(
         assert run["verdict_source"] == "load_transfer" and run["metrics"]["insertion"] == "seated"
         assert run["metrics"]["felt_peak_force_N"] < MACHINE_INSERTION.force_limit
         felt = run["metrics"]["felt_station_mm_deg"]
-        # x only within the saddles' cheek play (the stops do not tell it), y and yaw closely
-        assert abs(felt[0] - 480.0) < 1.0 and abs(felt[1] - 600.0) < 0.3 and abs(felt[2]) < 0.1
+        # drop-off: x only within the saddles' cheek play (the stops do not tell it), y and yaw closely; the pick-up
+        # feels where the released MagBot rests, which is about 0.4 mm behind the stops on the prongs (its rest
+        # pose, docs/docking.md), and x closely (its rails' end stops)
+        y_tolerance = 0.3 if kind == "drop_off" else 1.0
+        assert abs(felt[0] - 480.0) < 1.0 and abs(felt[1] - 600.0) < y_tolerance and abs(felt[2]) < 0.1
+        if kind == "pick_up":
+            assert abs(felt[0] - 480.0) < 0.3
     assert latches.latched == (True, True)  # the simulated pins: the MagBot is back on the movers

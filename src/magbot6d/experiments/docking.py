@@ -186,7 +186,7 @@ def cycle(
             ask=ask,
             records=records,
             insertion=insertion,
-            parameters=cell.insertion_parameters,
+            parameters=cell.insertion_parameters if felt is None else cell.insertion_parameters.for_felt_station(),
         )
         return drop, pick
     finally:

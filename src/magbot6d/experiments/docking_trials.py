@@ -293,6 +293,7 @@ def _run_and_judge(
             "insertion": "guarded" if outcome is None else outcome.kind,
             "felt_peak_force_N": policy.peak_force,
             "guarded_s": None if outcome is None else outcome.guarded_s,
+            "insertion_events_s": dict(policy.events),
             "felt_station_mm_deg": None
             if felt is None
             else [felt.x * 1e3, felt.y * 1e3, math.degrees(felt.yaw), felt.z_hold * 1e3],

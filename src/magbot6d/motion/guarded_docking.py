@@ -14,6 +14,8 @@ its end stop.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -50,22 +52,32 @@ LEAD_IN_START = 0.060
 saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement and a margin)."""
 LEAD_IN_END = 0.043
 """Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
-DROP_SEARCH_FROM = LEAD_IN_START + 0.010
+DROP_SEARCH_FROM = LEAD_IN_START + 0.003
 """Drop-off: the approach runs at travel speed to this far before the believed stop, where the guarded phase
-starts, m (10 mm before any contact the targets' misplacements allow)."""
+starts, m (3 mm before the tips' zone, which already begins before any contact the targets' misplacements allow:
+the first lateral contact measured at a corner of the box came 6-10 mm into it; 10 mm before the zone cost 0.06 s
+of slow travel)."""
 DOCKING = DockingParameters()
 """The manoeuvres' default distances and speeds."""
-INSERTION = InsertionParameters()
-"""The guarded insertion's default speeds, forces and gains (a simulation's: 10 ms decisions, 10 ms queued)."""
-MACHINE_INSERTION = INSERTION.for_host(chunk=0.01, lookahead=0.03)
+INSERTION = InsertionParameters(chunk=0.005, lookahead=0.005, tip_speed=0.045)
+"""The guarded insertion's speeds, forces and gains for a simulation, which executes what is queued when it is read:
+decisions every 5 ms with 5 ms queued (7.5 ms latency, half the 15 ms the defaults are rated for: what runs into a
+contact before a decision acts is halved, and the seat is verified over 8 decisions instead of 4 in the same 40 ms),
+and with that 45 mm/s over the prong tips (30 mm/s at 15 ms). A faster search (20-25 mm/s) with this latency was
+measured and broke the force limit where the second fork meets its stop (docs/docking.md)."""
+MACHINE_INSERTION = replace(
+    InsertionParameters().for_host(chunk=0.01, lookahead=0.03), press_damping=3500.0, press_turn_damping=8000.0
+)
 """The same for a machine over ADS (the PLC emulator too): a decision every 10 ms with 30 ms of setpoints queued
-(the host's decision, the write and the PLC's cycle must all fit in that), so slower in contact."""
+(the host's decision, the write and the PLC's cycle must all fit in that), so slower in contact; and the press on
+the stops regulated more slowly. With the rated 1500 N s/m the two forks' forces went round a limit cycle on the
+stops (0 to 7 N, about 3 Hz, first in turn about the platform's yaw, then, with the turn slowed alone, together)
+until the timeout: 35 ms queued-plus-chunk latency and the tracker's lag are too slow for that loop. 3500 N s/m
+(the rated one over the latencies' ratio) for the mean force and 8000 N s/m for the difference seat it (measured on
+the emulator's simulated plant in simulated time, one setpoint per poll: docs/docking.md)."""
 PROBE_AT = 0.012
 """Station calibration: the probe across happens this far before the believed stop, m (the saddles well over the
 prongs for 3 mm of misplacement, the counter pins not yet near)."""
-PICK_LEAD_IN_MARGIN = 0.004
-"""Pick-up: the groove mouths may be met this much before or after where the believed station has them, m (the
-targets' 3 mm and a margin; a pick-up after a drop-off by feel is planned for the station as felt)."""
 
 
 def _mover_plan(name: str, phases: list[Phase], period: float, settle: float = 0.0) -> MoverPlan:
@@ -127,6 +139,10 @@ class GuardedDropOff(GuardedInsertion):
                 f"no stop felt {p.search_beyond * 1e3:.1f} mm beyond the believed one: the station is out of reach",
             )
             return None
+        zones = (("tips_zone", LEAD_IN_START), ("past_tips", LEAD_IN_END), ("search_zone", p.search_before))
+        for event, before in zones:
+            if togo <= before:
+                self._note(event, self._elapsed)
         lateral = float(local[:, 0].sum())
         along = local[:, 1]
         if self.probe and self._probe_stage != "done" and togo <= PROBE_AT:
@@ -138,7 +154,10 @@ class GuardedDropOff(GuardedInsertion):
             return None
         v_lat = float(np.clip(-self._noise(lateral) / p.lateral_damping, -p.max_lateral_speed, p.max_lateral_speed))
         v_along = 0.5 * float(speeds[0] + speeds[1])
-        omega = float(speeds[1] - speeds[0]) / (2.0 * self.lever)  # mover 2 sits at +x of the station frame
+        turn = 0.5 * float(speeds[1] - speeds[0])
+        if self._felt.all():  # on both stops: the forks' force difference by its own (slower) regulation
+            turn *= p.press_damping / p.press_turn_damping
+        omega = turn / self.lever  # mover 2 sits at +x of the station frame
         v = r @ np.array([v_lat, v_along])
         return np.array([v[0], v[1], omega])
 
@@ -246,7 +265,7 @@ class GuardedPickUp(GuardedInsertion):
 
     def _lead_in_zones(self) -> tuple[tuple[float, float, float], ...]:
         mouth = self.geometry.engagement_length + 0.001  # where the rail's end meets the groove's mouth
-        return ((mouth - PICK_LEAD_IN_MARGIN, mouth + PICK_LEAD_IN_MARGIN, self.p.mouth_speed),)
+        return ((mouth - self.p.mouth_margin, mouth + self.p.mouth_margin, self.p.mouth_speed),)
 
     def _lower(self, piece: tuple[np.ndarray, np.ndarray, np.ndarray], name: str) -> Plan:
         phase = Phase(name, movers_chunk(piece), False)

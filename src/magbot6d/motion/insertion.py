@@ -57,6 +57,12 @@ with bending stress 6 F h / (L t^2) = 62 kPa per N, so 40 N gives 2.5 MPa there 
 concentrations at the roots, print defects and impacts."""
 
 
+FELT_MARGIN = 0.002
+"""How far from where a drop-off by feel left it a pick-up looks for the MagBot's stops and groove mouths, m: the
+drop-off felt the stops within 0.05 mm along and 0.02 deg (docs/docking.md), the released MagBot then settles
+into the saddles' 1 mm cheek play and creeps by micrometres per second on the prongs; twice that play."""
+
+
 @dataclass(frozen=True, slots=True)
 class InsertionParameters:
     """Speeds, forces and gains of the force-guarded insertion (m, s, N, rad).
@@ -93,6 +99,9 @@ class InsertionParameters:
     yaw over half the mover distance (2.75 mm: one fork's stop is that much closer), plus a margin."""
     search_beyond: float = 0.0065
     """No stop felt this far beyond the believed one: the station is out of reach, m."""
+    mouth_margin: float = 0.004
+    """Pick-up: the groove mouths may be met this much before or after where the believed station has them, m (the
+    targets' 3 mm and a margin)."""
     press_force: float = 3.0
     """The force each mover holds on its stop once it felt it, N (force regulation: speed = (this - force) /
     ``press_damping``)."""
@@ -100,6 +109,9 @@ class InsertionParameters:
     """A mover's force along the insertion beyond this, in the search, is its stop, N."""
     press_damping: float = 1500.0
     """Along the insertion, on a stop: N s/m."""
+    press_turn_damping: float = 1500.0
+    """Drop-off, both stops felt: the difference of the two forks' forces regulated with this, N s/m (the platform
+    turns at (difference / this) / mover distance)."""
     press_tolerance: float = 1.5
     """Seated: each mover's force along the insertion within this of ``press_force``, N."""
     deadband: float = 0.8
@@ -133,6 +145,22 @@ class InsertionParameters:
     """The longest decision latency these speeds and gains are made for, s (the defaults' own: tuned on the
     simulation with 10 ms decisions and 10 ms queued)."""
 
+    def for_felt_station(self, margin: float = FELT_MARGIN) -> InsertionParameters:
+        """The same insertion for a station just felt (a pick-up after a drop-off by feel, planned for the station as
+        the movers felt it): the stops and the groove mouths are then where the drop-off left the MagBot, within
+        ``margin`` (m), instead of anywhere in the targets' +-3 mm / +-1 deg, so the slow search and lead-in zones
+        shrink to that (and a stop not found within it is out of reach: a miss, as before)."""
+        if not (margin > 0.0 and math.isfinite(margin)):
+            raise ConfigError(f"margin must be positive metres, got {margin!r}")
+        from dataclasses import replace
+
+        return replace(
+            self,
+            search_before=min(self.search_before, margin),
+            search_beyond=min(self.search_beyond, margin),
+            mouth_margin=min(self.mouth_margin, margin),
+        )
+
     @property
     def latency(self) -> float:
         """What a contact runs in before a decision acts on it, s: the queued setpoints plus half a chunk (the
@@ -142,9 +170,9 @@ class InsertionParameters:
     def for_host(self, chunk: float, lookahead: float) -> InsertionParameters:
         """The same insertion for a host that decides every ``chunk`` s with ``lookahead`` s queued (class
         docstring): beyond :attr:`rated_latency`, contact speeds and the lateral and yaw admittances scaled by the
-        latencies' ratio, the timeout in proportion. The press regulation on a stop keeps its damping: its loop gain
-        (a servo's ~23 kN/m times the latency over the damping: 0.5 at 35 ms) is well below 1 unscaled, and a stiffer
-        one would creep onto a stop too slowly to seat (measured: a timeout). The rated latency stays the same."""
+        latencies' ratio, the timeout in proportion. The press regulation on a stop keeps its damping here (a host
+        that needs it slower says so: :data:`~magbot6d.motion.guarded_docking.MACHINE_INSERTION`). The rated latency
+        stays the same."""
         if not (chunk > 0.0 and lookahead > 0.0 and math.isfinite(chunk + lookahead)):
             raise ConfigError(f"chunk and lookahead must be positive seconds, got {chunk!r} and {lookahead!r}")
         from dataclasses import replace
@@ -275,6 +303,7 @@ class GuardedInsertion:
         self._piece_base = start_row
         self._zero: tuple[FloatArray, FloatArray] | None = None
         self._seated = 0
+        self._elapsed = 0.0
         self.outcome: Outcome | None = None
         self._peak = 0.0
         self._recent_actual = np.zeros((1, 2, 3))
@@ -282,6 +311,12 @@ class GuardedInsertion:
         """Per decision: time into the guarded phase, commanded pose, felt forces, torques, target velocity."""
         self.settle_after = 0.0
         """A dwell the manoeuvre's caller wants at the end of the plan (its settle), s: the replacement keeps it."""
+        self.events: dict[str, float] = {}
+        """When (s into the guarded phase, at the decision) each step of the insertion first happened: ``moving``
+        (the baseline taken, the first piece sent), ``lateral_contact`` (a lateral force beyond the deadband),
+        ``first_stop`` and ``both_stops`` (a mover felt its stop), ``pressing`` (both press with the press force,
+        aligned: the seat verification begins) and the outcome's kind. For the time breakdown
+        (``benchmarks/bench_docking_phases.py``); decisions do not read it."""
 
     @property
     def done(self) -> bool:
@@ -352,6 +387,7 @@ class GuardedInsertion:
         force, torque = force - self._zero[0], torque - self._zero[1]
         self._peak = max(self._peak, float(np.max(np.hypot(force[:, 0], force[:, 1]))))
         elapsed = (n - self.start_row) * self.period
+        self._elapsed = elapsed
         if self._peak > self.p.force_limit:
             self.outcome = Outcome(
                 "force_limit",
@@ -373,15 +409,22 @@ class GuardedInsertion:
         self._recent_actual = np.asarray(recent.actual_position[m - self.chunk_rows : m, :2][:, :, [0, 1, 5]])
         here = self._state_at(sent - 1)[0]
         target = self._decide(force, torque, actual, here)
+        self._note("moving", elapsed)
+        if self._seated > 0:
+            self._note("pressing", elapsed)
         self.trace.append(
             (elapsed, here.copy(), force.copy(), torque.copy(), None if target is None else target.copy())
         )
         if self.outcome is not None:
             self.outcome.peak_force, self.outcome.guarded_s = self._peak, elapsed
+            self._note(self.outcome.kind, elapsed)
             return self._finish(sent) if self.outcome.kind == "seated" else self._back_out(sent)
         if target is None:
             return None
         return self._lower(self._next_piece(sent, target), self.phase_name)
+
+    def _note(self, event: str, elapsed: float) -> None:
+        self.events.setdefault(event, elapsed)
 
     def _schedule(self, togo: float, lateral_force: float) -> float:
         """The insertion speed ``togo`` before the believed stop: slow in the lead-in zones and the search, braking
@@ -409,6 +452,12 @@ class GuardedInsertion:
         regulating its force on the stop to :attr:`InsertionParameters.press_force`."""
         p = self.p
         felt |= (togo <= p.search_before) & (along > p.contact_force)
+        if felt.any():
+            self._note("first_stop", self._elapsed)
+        if felt.all():
+            self._note("both_stops", self._elapsed)
+        if (np.abs(lateral) > p.deadband).any():
+            self._note("lateral_contact", self._elapsed)
         out = np.empty(2)
         for i in range(2):
             if felt[i]:
@@ -459,6 +508,7 @@ def fk_pose(movers: FloatArray, plant: Plant) -> FloatArray:
 
 __all__ = [
     "CONTACT_FORCE_LIMIT",
+    "FELT_MARGIN",
     "GuardedInsertion",
     "InsertionParameters",
     "Outcome",

@@ -315,8 +315,9 @@ class GuardedInsertion:
         """When (s into the guarded phase, at the decision) each step of the insertion first happened: ``moving``
         (the baseline taken, the first piece sent), ``lateral_contact`` (a lateral force beyond the deadband),
         ``first_stop`` and ``both_stops`` (a mover felt its stop), ``pressing`` (both press with the press force,
-        aligned: the seat verification begins) and the outcome's kind. For the time breakdown
-        (``benchmarks/bench_docking_phases.py``); decisions do not read it."""
+        aligned: the seat verification begins), the outcome's kind, and for a drop-off where the platform was
+        commanded into the tips' zone (``tips_zone``), past it (``past_tips``) and into the search (``search_zone``).
+        For the time breakdown (``benchmarks/bench_docking_phases.py``); decisions do not read it."""
 
     @property
     def done(self) -> bool:

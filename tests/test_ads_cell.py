@@ -48,7 +48,7 @@ def test_the_backend_refuses_a_plc_that_drives_another_number_of_movers() -> Non
         open_backend("ads", cell=cell, plc=two.net_id, ip=two.address)
 
 
-def test_a_four_mover_cell_runs_on_the_plc_emulator_with_the_simulated_cell() -> None:
+def test_a_four_mover_cell_runs_on_the_plc_emulator_with_the_simulated_cell(monkeypatch: pytest.MonkeyPatch) -> None:
     plan = side_by_side(
         [
             magbot_move(START, END, LAB_PLANT),
@@ -59,10 +59,14 @@ def test_a_four_mover_cell_runs_on_the_plc_emulator_with_the_simulated_cell() ->
         hold=0.05,
     )
     cell = Cell(plant=LAB_PLANT, movers=4, magbots=((0, 1),))
-    # real time on a shared machine: ADS answers and fresh states may be late by more than a real PLC's
-    config = AdsConfig(movers=4, timeout_ms=2000, watchdog_ms=1000)
+    # open_cell_emulator's emulator with its PLC stepped by the client's reads (the run's logic over real ADS, no
+    # wall clock: a stalled host cannot stop it)
+    config = AdsConfig(movers=4, timeout_ms=2000)
     products = {2: Product(), 3: Product(mass=0.5)}
+    wall_start = PlcEmulator.start
+    monkeypatch.setattr(PlcEmulator, "start", lambda self: wall_start(self, "reads", cycles_per_read=4))
     emulator = open_cell_emulator(cell, plan.position[0], products, lifetime_s=30.0, config=config)
+    assert emulator._thread is None  # no PLC task on the wall clock
     try:
         with AdsBackend(emulator.net_id, emulator.address, config=config, cell=cell) as backend:
             record = run_plan(plan, backend, cell, lookahead=500)

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from contextlib import closing
 from dataclasses import replace
 from pathlib import Path
 
@@ -60,8 +61,11 @@ def _on_ads(
     simulation = _settled(trajectory)
     plant = SimulatedPlant(simulation, **plant_options)  # type: ignore[arg-type]
     config = config or AdsConfig()
+    # the PLC stepped by the client's reads: real ADS, the MuJoCo plant one step a cycle, no wall clock (a
+    # stalled host changes nothing; the plc-emulator command below serves it in real time)
+    emulator = PlcEmulator(config, model=plant, initial_pose=plant.initial_mover_poses(), lifetime_s=60.0)
     with (
-        PlcEmulator(config, model=plant, initial_pose=plant.initial_mover_poses(), lifetime_s=60.0) as emulator,
+        closing(emulator.start("reads", cycles_per_read=4)),
         AdsBackend(emulator.net_id, emulator.address, config=config) as backend,
     ):
         record = run(trajectory, backend, lookahead=500)

@@ -31,7 +31,7 @@ def machine(emulator: PlcEmulator) -> list[str]:
 
 
 def test_accuracy_quick_runs_on_the_emulator(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    emulator = make_emulator()
+    emulator = make_emulator(clock="reads")
     args = ["experiment", "accuracy", *machine(emulator), "--quick", "--json", "--no-progress", "--out", str(tmp_path)]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
@@ -51,7 +51,7 @@ def test_accuracy_quick_runs_on_the_emulator(make_emulator: MakeEmulator, tmp_pa
 
 
 def test_control_params_on_the_emulator_gives_a_verdict(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    emulator = make_emulator(wrench=True)
+    emulator = make_emulator(clock="reads", wrench=True)
     args = ["experiment", "control-params", *machine(emulator), "--set", "1", "--duration", "1.5"]
     result = runner.invoke(app, [*args, "--json", "--no-progress", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
@@ -67,7 +67,7 @@ def test_control_params_on_the_emulator_gives_a_verdict(make_emulator: MakeEmula
 
 
 def test_control_params_without_wrenches_says_so(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    emulator = make_emulator(wrench=False)
+    emulator = make_emulator(clock="reads", wrench=False)
     result = runner.invoke(app, ["experiment", "control-params", *machine(emulator), "--out", str(tmp_path)])
     assert result.exit_code == 2
     assert "exposes no controller wrenches" in result.output

@@ -5,7 +5,9 @@ A drop-off slides the movers out of the MagBot's rails (568 mm apart, the mechan
 those rows as detached (``SetpointBlock.coupled``), and the ADS backend checks them as movers acting alone (every
 other limit applies; the pair check stays on the coupled rows). The emulator runs in real time (a drop-off +
 pick-up trial is ~7 s), so the verdict cases run the same study in simulated time on :class:`ModelBackend` (the
-emulator's plant model behind the Backend protocol, no ADS, no clock); a few real-time emulator runs remain.
+emulator's plant model behind the Backend protocol, no ADS, no clock) and the runs over ADS step the emulated PLC
+by the client's reads (``clock="reads"``: real ADS, no wall clock); one real-time emulator run remains (the
+application's cycle time, which also reports the wall time).
 """
 
 from __future__ import annotations
@@ -26,7 +28,6 @@ from magbot6d.cli import app
 pytest.importorskip("pyads")
 
 from magbot6d.backends.ads import AdsBackend
-from magbot6d.backends.ads_config import AdsConfig
 from magbot6d.backends.plc_emulator import PlcEmulator, mover_poses
 from magbot6d.cell.backend import BackendState, SetpointBlock
 from magbot6d.control.gains import STANDARD_GRAVITY
@@ -171,10 +172,12 @@ MakeEmulator = Callable[..., PlcEmulator]
 def make_emulator() -> Iterator[MakeEmulator]:
     started: list[PlcEmulator] = []
 
-    def make(**kwargs: Any) -> PlcEmulator:
+    def make(clock: str = "reads", **kwargs: Any) -> PlcEmulator:
         kwargs.setdefault("initial_pose", mover_poses(BEGIN))
         kwargs.setdefault("lifetime_s", 40.0)
-        emulator = PlcEmulator(**kwargs).start()
+        if clock == "reads":  # as conftest.make_emulator: the heartbeat timeout counts the client's reads
+            kwargs.setdefault("heartbeat_timeout_s", 30.0)
+        emulator = PlcEmulator(**kwargs).start(clock, cycles_per_read=4)
         started.append(emulator)
         return emulator
 
@@ -300,7 +303,10 @@ def at_rest(emulator: PlcEmulator) -> None:
     from magbot6d.backends.plc_emulator import STATE_STREAMING
 
     count = len(emulator.executed)
-    time.sleep(0.05)
+    if emulator._thread is None:  # clock="reads": run the PLC task 50 cycles by hand, as 50 ms of a real PLC
+        emulator.tick(50)
+    else:
+        time.sleep(0.05)
     assert len(emulator.executed) == count and emulator.state != STATE_STREAMING
 
 
@@ -401,8 +407,17 @@ def test_application_on_the_emulator_reports_the_executed_cycle_time(
     from magbot6d.experiments.application import cycle_trajectory
 
     planned = cycle_trajectory(LAB_PLANT)
-    emulator = make_emulator(initial_pose=mover_poses(ELSEWHERE))  # a transfer to home first
-    args = ["experiment", "application", *machine(emulator), "--trials", "1", "--json", "--out", str(tmp_path)]
+    # the real-time smoke test of a study over ADS: the PLC on the wall clock (wall_cycle_s below). It shares this
+    # process with the client and the study, so the ADS timeout and both watchdogs get room for a host stall (they
+    # are tested in test_ads_backend.py): the lab plant with those three [ads] entries raised.
+    from importlib import resources
+
+    plant = tmp_path / "lab_patient.toml"
+    lab = (resources.files("magbot6d") / "data" / "lab.toml").read_text(encoding="utf-8")
+    plant.write_text(lab + "\n[ads]\ntimeout_ms = 3000\nwatchdog_ms = 2000\n", encoding="utf-8")
+    emulator = make_emulator(clock="wall", initial_pose=mover_poses(ELSEWHERE), heartbeat_timeout_s=2.0)
+    args = ["experiment", "application", *machine(emulator), "--plant", str(plant), "--trials", "1", "--json"]
+    args += ["--out", str(tmp_path / "out")]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     data = one_json(result.stdout)
@@ -415,12 +430,12 @@ def test_application_on_the_emulator_reports_the_executed_cycle_time(
     assert run["executed_cycles"] == len(planned) and run["max_tracking_error_mm"] < 1e-6
     assert run["wall_cycle_s"] >= cycle * 0.95  # the emulator runs in real time
     assert "does not see the product" in run["detail"]
-    assert "product" in (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert "product" in (tmp_path / "out" / "report.md").read_text(encoding="utf-8")
     # what the cycle time is: the executed setpoints times the PLC cycle, said so in the JSON and the report
     assert data["cycle_time_source"] == "executed setpoints x PLC cycle"
     assert run["cycle_time_s"] == pytest.approx((run["executed_cycles"] - 1) * 0.001, abs=1e-12)
     assert "by construction" in data["cycle_time_note"] and "wall_cycle_s" in data["cycle_time_note"]
-    report = " ".join((tmp_path / "report.md").read_text(encoding="utf-8").split())
+    report = " ".join((tmp_path / "out" / "report.md").read_text(encoding="utf-8").split())
     assert "executed setpoints x PLC cycle" in report and "not a timing measured on the mechanism" in report
 
 
@@ -432,9 +447,7 @@ def test_application_cycle_time_counts_the_setpoints_the_plc_executed(make_emula
     planned = cycle_trajectory(LAB_PLANT)
     emulator = make_emulator(initial_pose=mover_poses(planned.start_pose))
     counts: list[int] = []
-    # The emulated PLC shares this process with the client and the study: the client's watchdog gets room for a
-    # host stall (the watchdog itself is tested in test_ads_backend.py); this test counts executed setpoints.
-    with AdsBackend(emulator.net_id, emulator.address, config=AdsConfig(watchdog_ms=1000.0)) as backend:
+    with AdsBackend(emulator.net_id, emulator.address) as backend:
         progress = lambda line: counts.append(len(emulator.executed))  # noqa: E731
         metrics = run_application(2, backend=backend, progress=progress).to_json()
     assert len(counts) == 2 and metrics["stopped"] is None

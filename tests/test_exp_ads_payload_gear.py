@@ -145,7 +145,7 @@ def test_payload_on_the_machine_shows_the_grid(make_emulator: MakeEmulator, tmp_
     from magbot6d.experiments.payload import BASELINE, ManualPlacement, run_payload
 
     model = PayloadStatics()
-    emulator = make_emulator(model=model, wrench=True)
+    emulator = make_emulator(clock="reads", model=model, wrench=True)
     mass = 0.5
     with AdsBackend(emulator.net_id, emulator.address) as backend:
         placement = ManualPlacement(backend, by_hand(model))
@@ -191,7 +191,7 @@ def test_payload_cli_prompts_a_person_and_prints_one_json(
     from magbot6d.experiments import payload
 
     model = PayloadStatics()
-    emulator = make_emulator(model=model, wrench=True)
+    emulator = make_emulator(clock="reads", model=model, wrench=True)
     original = payload.placement_prompt
     hand = by_hand(model)
 
@@ -221,7 +221,7 @@ def test_payload_cli_prompts_a_person_and_prints_one_json(
 def test_payload_without_wrenches_refuses_before_moving(make_emulator: MakeEmulator, tmp_path: Path) -> None:
     from magbot6d.experiments.payload import ManualPlacement, run_payload
 
-    emulator = make_emulator(wrench=False)
+    emulator = make_emulator(clock="reads", wrench=False)
     placed: list[object] = []
     with AdsBackend(emulator.net_id, emulator.address) as backend:
         with pytest.raises(ConfigError, match=r"no controller wrenches.*payload needs both movers"):
@@ -233,7 +233,7 @@ def test_payload_without_wrenches_refuses_before_moving(make_emulator: MakeEmula
 
 
 def test_payload_cli_refuses_without_a_person(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    emulator = make_emulator(model=PayloadStatics())
+    emulator = make_emulator(clock="reads", model=PayloadStatics())
     result = runner.invoke(app, ["experiment", "payload", *machine(emulator), "--out", str(tmp_path)])
     assert result.exit_code == 2
     assert "a person must place the payload" in " ".join(result.output.split())
@@ -268,7 +268,7 @@ def test_payload_machine_options_are_checked(
     from magbot6d.commands import experiments
 
     monkeypatch.setattr(experiments, "_interactive", lambda: True)
-    emulator = make_emulator(model=PayloadStatics())
+    emulator = make_emulator(clock="reads", model=PayloadStatics())
     result = runner.invoke(app, ["experiment", "payload", *machine(emulator), *args, "--out", str(tmp_path)], input="")
     assert result.exit_code == 2 and words in result.output, result.output
     assert emulator.executed == []
@@ -286,7 +286,7 @@ def test_machine_options_are_refused_on_the_simulation(tmp_path: Path) -> None:
 
 
 def test_simulation_options_are_refused_on_the_machine(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    emulator = make_emulator(model=TiltedImu(), imu=True)
+    emulator = make_emulator(clock="reads", model=TiltedImu(), imu=True)
     result = runner.invoke(app, gear_args(emulator, tmp_path, "--hardware-like"))
     assert result.exit_code == 2
     assert "--hardware-like applies to the simulation (--backend sim) only" in " ".join(result.output.split())
@@ -311,7 +311,7 @@ def check_recovered(data: dict, rel: float) -> None:
 
 def test_gear_calibration_reads_the_plc_imu(make_emulator: MakeEmulator, tmp_path: Path) -> None:
     model = TiltedImu()
-    emulator = make_emulator(model=model, imu=True)
+    emulator = make_emulator(clock="reads", model=model, imu=True)
     result = runner.invoke(app, gear_args(emulator, tmp_path, "--imu", "plc"))
     assert result.exit_code == 0, result.output
     data = last_json(result.stdout)
@@ -334,7 +334,7 @@ def test_gear_calibration_with_typed_readings(make_emulator: MakeEmulator, tmp_p
     from magbot6d.experiments.gear_experiment import QUICK_STEP_DEG, sweep_offsets
 
     model = TiltedImu()
-    emulator = make_emulator(model=model, imu=False)  # no IMU on the PLC: a person reads it
+    emulator = make_emulator(clock="reads", model=model, imu=False)  # no IMU on the PLC: a person reads it
     offset = np.degrees(TiltedImu.offset)
     lines = ["one two"]  # not numbers: explained and asked again
     for axis, ratio in (("alpha", TiltedImu.s_a), ("beta", TiltedImu.s_b)):
@@ -352,7 +352,7 @@ def test_gear_calibration_with_typed_readings(make_emulator: MakeEmulator, tmp_p
 
 
 def test_gear_calibration_without_a_plc_imu_says_so_before_moving(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    emulator = make_emulator(model=TiltedImu(), imu=False)
+    emulator = make_emulator(clock="reads", model=TiltedImu(), imu=False)
     result = runner.invoke(app, gear_args(emulator, tmp_path))  # --imu plc is the default
     assert result.exit_code == 2
     assert "no IMU symbol" in result.output and "--imu prompt" in result.output
@@ -360,7 +360,7 @@ def test_gear_calibration_without_a_plc_imu_says_so_before_moving(make_emulator:
 
 
 def test_gear_prompt_end_of_input_levels_the_platform(make_emulator: MakeEmulator, tmp_path: Path) -> None:
-    emulator = make_emulator(model=TiltedImu(), imu=False)
+    emulator = make_emulator(clock="reads", model=TiltedImu(), imu=False)
     result = runner.invoke(app, gear_args(emulator, tmp_path, "--imu", "prompt"), input="0.1 0.2\n")
     assert result.exit_code == 2
     assert "needs a person at the machine" in " ".join(result.output.split())
@@ -405,7 +405,7 @@ def test_an_invalid_imu_mid_sweep_levels_the_movers_and_reports(
     from magbot6d.experiments import gear_experiment
 
     model = FailingImu()
-    emulator = make_emulator(model=model, imu=True)
+    emulator = make_emulator(clock="reads", model=model, imu=True)
     real_average = gear_experiment.average_tilt
     averaged: list[int] = []
     with AdsBackend(emulator.net_id, emulator.address) as backend:
@@ -452,7 +452,7 @@ def test_a_stale_plc_imu_is_refused(make_emulator: MakeEmulator) -> None:
     from magbot6d.errors import BackendError
     from magbot6d.experiments.gear_calibration import average_tilt
 
-    emulator = make_emulator(model=TiltedImu(), imu=True)
+    emulator = make_emulator(clock="reads", model=TiltedImu(), imu=True)
     with AdsBackend(emulator.net_id, emulator.address) as backend:
         mean, std, n = average_tilt(backend, samples=20)
         assert n == 20 and np.all(std > 0.0)  # twenty fresh, noisy samples

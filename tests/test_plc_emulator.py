@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -52,12 +51,20 @@ def emulators() -> Iterator[list[PlcEmulator]]:
         emulator.close()
 
 
-def running(emulators: list[PlcEmulator], **kwargs: object) -> PlcEmulator:
+def running(emulators: list[PlcEmulator], clock: str = "wall", **kwargs: object) -> PlcEmulator:
     kwargs.setdefault("initial_pose", mover_poses(START))
     kwargs.setdefault("lifetime_s", 30.0)
-    emulator = PlcEmulator(**kwargs).start()  # type: ignore[arg-type]
+    if clock == "reads":  # the heartbeat timeout counts the client's reads (a lost heartbeat: test_ads_backend.py)
+        kwargs.setdefault("heartbeat_timeout_s", 30.0)
+    emulator = PlcEmulator(**kwargs).start(clock)  # type: ignore[arg-type]
     emulators.append(emulator)
     return emulator
+
+
+def ticked(emulator: PlcEmulator) -> int:
+    """The PLC state after one more cycle run by hand (an emulator stepped by reads runs none on its own)."""
+    emulator.tick()
+    return emulator.state
 
 
 def until(condition: Callable[[], bool], timeout: float = 3.0) -> bool:
@@ -292,11 +299,10 @@ def test_a_motion_over_ads_on_the_executed_st(emulators: list[PlcEmulator]) -> N
     time). A motion through AdsBackend and real ADS comes back as planned, and the stub driver saw a setpoint in
     every cycle of external setpoint generation and the stop with the last one."""
     pytest.importorskip("blark")
-    emulator = running(emulators, engine="st")
-    # The interpreted ST is slower than real time and shares this process with the client: the client's watchdog
-    # gets room for that (the watchdog itself is tested on the Python twin, test_ads_backend.py).
-    client = replace(emulator.config, watchdog_ms=2000.0)
-    with AdsBackend(emulator.net_id, emulator.address, config=client) as backend:
+    # The interpreted ST is slower than real time: its PLC task steps once per ADS read of the client (no wall
+    # clock; the watchdog and the heartbeat are tested on the Python twin in real time, test_ads_backend.py).
+    emulator = running(emulators, clock="reads", engine="st")
+    with AdsBackend(emulator.net_id, emulator.address, config=emulator.config) as backend:
         # before its first setpoint the PLC reports the movers' own pose as commanded (not zeros): a client plans
         # its first move, and run_plan checks a plan's start, against it
         fresh = backend.current_state()
@@ -307,7 +313,7 @@ def test_a_motion_over_ads_on_the_executed_st(emulators: list[PlcEmulator]) -> N
         assert until(lambda: states.extend(backend.read_states()) or len(states) == len(plan), timeout=30.0)
         recorded = np.array([s.mover_setpoint for s in states])  # type: ignore[attr-defined]
         np.testing.assert_allclose(recorded, plan.position, atol=1e-12)
-        assert until(lambda: emulator.state == STATE_IDLE, timeout=5.0) and emulator.fault == 0
+        assert until(lambda: ticked(emulator) == STATE_IDLE, timeout=5.0) and emulator.fault == 0
     driver = emulator._engine.harness.driver
     assert driver.brakes == []
     for m in driver.movers:
@@ -316,13 +322,13 @@ def test_a_motion_over_ads_on_the_executed_st(emulators: list[PlcEmulator]) -> N
 
 def test_a_stop_over_ads_on_the_executed_st_ramps_with_setpoints(emulators: list[PlcEmulator]) -> None:
     pytest.importorskip("blark")
-    emulator = running(emulators, engine="st")
+    emulator = running(emulators, clock="reads", engine="st")  # stepped by the client's reads, as above
     with AdsBackend(emulator.net_id, emulator.address, config=emulator.config) as backend:
         plan = smooth_move_block(START, DELTA, 1.0)
         backend.write_setpoints(plan)
         assert until(lambda: backend.read_states() is not None and len(emulator.executed) > 150, timeout=30.0)
         backend.stop()
-        assert until(lambda: emulator.state == STATE_SAFE_STOP, timeout=10.0)
+        assert until(lambda: ticked(emulator) == STATE_SAFE_STOP, timeout=10.0)
         assert emulator.fault & FAULT_STOP_REQUEST
     driver = emulator._engine.harness.driver
     assert driver.brakes == []

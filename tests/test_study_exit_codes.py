@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from contextlib import closing
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +41,9 @@ class FailsOnceMoving(EchoModel):
 
 def test_application_stopped_by_a_plant_failure_exits_2_naming_it(tmp_path: Path) -> None:
     home = cycle_trajectory(LAB_PLANT).start_pose
-    with PlcEmulator(initial_pose=mover_poses(home), model=FailsOnceMoving(), lifetime_s=30.0) as emulator:
+    # the PLC stepped by the client's reads (no wall clock: the plant failure, not a host stall, stops the study)
+    emulator = PlcEmulator(initial_pose=mover_poses(home), model=FailsOnceMoving(), lifetime_s=30.0)
+    with closing(emulator.start("reads", cycles_per_read=4)):
         args = ["experiment", "application", "--backend", "ads", "--plc", emulator.net_id, "--ip", emulator.address]
         result = runner.invoke(app, [*args, "--trials", "2", "--out", str(tmp_path), "--json"])
     assert result.exit_code == 2, result.output

@@ -211,7 +211,7 @@ def test_the_machine_mirror_shows_the_movers_and_writes_nothing(make_emulator) -
             self.movers, self.platforms = np.array(movers), np.array(platforms)
 
     pose = np.array([0.50, 0.38, 0.23, 0.05, 0.0, 0.3])
-    emulator = make_emulator(initial_pose=mover_poses(pose))
+    emulator = make_emulator(clock="reads", initial_pose=mover_poses(pose))
     since = time.monotonic()
     mirror = AdsMirror(emulator.net_id, emulator.address, emulator.config)
     viewer = Shown()

@@ -21,6 +21,7 @@ import socket
 import struct
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from pyads import constants
@@ -149,6 +150,8 @@ class EmulatedPlcHandler(AbstractHandler):
         self.memory = memory
         self.muted = False
         self.requests = 0
+        self.before_read: Callable[[], None] | None = None
+        """Called before each read request is answered (a PLC stepped by its client's reads, tests only)."""
 
     def handle_request(self, request: AmsPacket) -> AmsResponseData | None:
         if self.muted:
@@ -156,6 +159,8 @@ class EmulatedPlcHandler(AbstractHandler):
         self.requests += 1
         header = request.ams_header
         command = struct.unpack("<H", header.command_id)[0]
+        if self.before_read is not None and command in (constants.ADSCOMMAND_READ, constants.ADSCOMMAND_READWRITE):
+            self.before_read()
         state = struct.pack("<H", struct.unpack("<H", header.state_flags)[0] | 0x0001)
         with self.memory.lock:
             payload = self._dispatch(command, header.data)

@@ -315,12 +315,34 @@ class PlcEmulator(StreamStateMachine):
             self._engine = StEngine(self)
 
     # ------------------------------------------------------------------ life cycle
-    def start(self) -> PlcEmulator:
+    def start(self, clock: str = "wall", cycles_per_read: int = 1) -> PlcEmulator:
+        """Serve ADS and run the PLC task: ``clock="wall"`` (default) in a thread at the cycle rate, as a PLC;
+        ``clock="reads"`` (for tests of a study's logic over ADS): no thread, ``cycles_per_read`` PLC cycles
+        before each ADS read request is answered, so the emulated time advances only while the client polls and
+        a stalled host can cause neither an underrun nor a lost heartbeat or watchdog (those are tested on the
+        wall clock). A client that keeps more setpoints queued than its polls between two writes cost cycles
+        never starves this PLC."""
+        if clock not in ("wall", "reads"):
+            raise ValueError(f"clock must be 'wall' or 'reads', got {clock!r}")
+        if cycles_per_read < 1:
+            raise ValueError(f"cycles_per_read must be at least 1, got {cycles_per_read}")
         self.server.start()
+        if clock == "reads":
+            self.handler.before_read = lambda: self.tick(cycles_per_read)
+            return self
         self._run = True
         self._thread = threading.Thread(target=self._loop, name="plc-emulator", daemon=True)
         self._thread.start()
         return self
+
+    def tick(self, cycles: int = 1) -> None:
+        """Run ``cycles`` PLC cycles now (unless frozen): the PLC task stepped by hand, for tests."""
+        if self._frozen:
+            return
+        with self.memory.lock:
+            for _ in range(cycles):
+                self._cycle()
+            self._write_status()
 
     def close(self) -> None:
         self._run = False

@@ -47,10 +47,12 @@ MakeEmulator = Callable[..., PlcEmulator]
 def make_emulator() -> Iterator[MakeEmulator]:
     started: list[PlcEmulator] = []
 
-    def make(config: AdsConfig | None = None, **kwargs: object) -> PlcEmulator:
+    def make(config: AdsConfig | None = None, clock: str = "wall", **kwargs: object) -> PlcEmulator:
         kwargs.setdefault("initial_pose", mover_poses(START))
         kwargs.setdefault("lifetime_s", 30.0)
-        emulator = PlcEmulator(config, **kwargs).start()  # type: ignore[arg-type]
+        if clock == "reads":  # the heartbeat timeout counts the client's reads (the lost heartbeat: on the wall clock)
+            kwargs.setdefault("heartbeat_timeout_s", 30.0)
+        emulator = PlcEmulator(config, **kwargs).start(clock, cycles_per_read=4)  # type: ignore[arg-type]
         started.append(emulator)
         return emulator
 
@@ -71,6 +73,18 @@ def connect(emulator: PlcEmulator, backends: list[AdsBackend], config: AdsConfig
     backend = AdsBackend(emulator.net_id, emulator.address, config=config or emulator.config)
     backends.append(backend)
     return backend
+
+
+def patient(config: AdsConfig) -> AdsConfig:
+    """``config`` with room for a host stall in the client's watchdog: for the tests on the wall clock that are not
+    about the watchdog (the emulated PLC shares this process with the client)."""
+    return replace(config, watchdog_ms=1000.0)
+
+
+def ticked(emulator: PlcEmulator, cycles: int = 10) -> int:
+    """The PLC state after ``cycles`` more cycles run by hand (an emulator stepped by reads runs none on its own)."""
+    emulator.tick(cycles)
+    return emulator.state
 
 
 def drain(backend: AdsBackend, count: int, timeout: float = 5.0) -> list[BackendState]:
@@ -108,8 +122,10 @@ def test_motion_streams_end_to_end_and_recorded_setpoints_equal_planned(
     # A ring of 256 setpoints and blocks of different sizes: the stream wraps round the ring several times and
     # the host queue holds what the ring cannot take yet.
     config = AdsConfig(buffer_size=256, log_size=512, max_request_bytes=16384)
-    emulator = make_emulator(config)
-    backend = connect(emulator, backends)
+    # the transport's real-time smoke test: a PLC on the wall clock; the heartbeat and the watchdog, tested below,
+    # get room for a host stall here
+    emulator = make_emulator(config, heartbeat_timeout_s=1.0)
+    backend = connect(emulator, backends, patient(config))
     plan = smooth_move_block(START, DELTA, 1.2)
     n = len(plan)
     states: list[BackendState] = []
@@ -140,7 +156,7 @@ def test_motion_streams_end_to_end_and_recorded_setpoints_equal_planned(
 def test_motion_run_loop_drives_the_ads_backend(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
     run_module = pytest.importorskip("magbot6d.motion.run")
     trajectory_module = pytest.importorskip("magbot6d.motion.trajectory")
-    emulator = make_emulator()
+    emulator = make_emulator(clock="reads")
     backend = connect(emulator, backends)
     plan = smooth_move_block(START, DELTA, 0.5)
     platform = plan.platform
@@ -164,7 +180,7 @@ def test_motion_run_loop_drives_the_ads_backend(make_emulator: MakeEmulator, bac
 
 def test_stream_across_the_udint_wrap(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
     config = AdsConfig(buffer_size=64, log_size=128)
-    emulator = make_emulator(config)
+    emulator = make_emulator(config, clock="reads")
     emulator.preset_counters(2**32 - 100)
     backend = connect(emulator, backends)
     plan = smooth_move_block(START, DELTA * 0.2, 0.3)
@@ -179,7 +195,7 @@ def test_stream_across_the_udint_wrap_with_the_default_ring(
     make_emulator: MakeEmulator, backends: list[AdsBackend]
 ) -> None:
     # 2^32 is not a multiple of 1000 but is of 1024: with a power-of-two ring the slots stay contiguous at the wrap
-    emulator = make_emulator()
+    emulator = make_emulator(clock="reads")
     emulator.preset_counters(2**32 - 300)
     backend = connect(emulator, backends)
     plan = smooth_move_block(START, DELTA * 0.2, 0.6)
@@ -191,7 +207,7 @@ def test_stream_across_the_udint_wrap_with_the_default_ring(
 
 
 def test_fill_level_counts_down(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
-    backend = connect(make_emulator(), backends)
+    backend = connect(make_emulator(heartbeat_timeout_s=1.0), backends, patient(AdsConfig()))
     plan = smooth_move_block(START, DELTA * 0.5, 0.4)
     backend.write_setpoints(plan)
     first = backend.pending()
@@ -437,7 +453,7 @@ def test_stop_ramp_brakes_both_movers_together() -> None:
 def test_a_safe_stop_at_speed_ramps_both_movers_to_rest(
     make_emulator: MakeEmulator, backends: list[AdsBackend]
 ) -> None:
-    emulator = make_emulator()
+    emulator = make_emulator(clock="reads")
     backend = connect(emulator, backends)
     # 190 mm in x: mover 2's footprint stays on the tiles (at 200 mm its corner crossed the far edge, which the
     # guard checked only for the centre before the one guard)
@@ -446,7 +462,7 @@ def test_a_safe_stop_at_speed_ramps_both_movers_to_rest(
     backend.write_setpoints(plan)
     drain(backend, 250)
     backend.stop()
-    assert until(lambda: emulator.state == STATE_SAFE_STOP)
+    assert until(lambda: ticked(emulator) == STATE_SAFE_STOP)
     ramp = emulator.stop_ramps[-1]
     assert len(ramp) > 50  # about 0.1 s of braking, not a step
     last = emulator.executed[-1]
@@ -494,13 +510,13 @@ def test_ctrl_c_during_streaming_requests_safe_stop(make_emulator: MakeEmulator,
 
 
 def test_stop_then_stream_again(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
-    emulator = make_emulator()
+    emulator = make_emulator(clock="reads")
     backend = connect(emulator, backends)
     plan = smooth_move_block(START, DELTA, 1.0)
     backend.write_setpoints(plan)
     drain(backend, 100)
     backend.stop()
-    assert until(lambda: emulator.state == STATE_SAFE_STOP)
+    assert until(lambda: ticked(emulator) == STATE_SAFE_STOP)
     assert backend.pending() == 0
     here = backend.current_state()
     # a real stop would brake; the emulator holds the last pose. Start a new motion from there.
@@ -511,7 +527,7 @@ def test_stop_then_stream_again(make_emulator: MakeEmulator, backends: list[AdsB
     backend.write_setpoints(restart)
     states = drain(backend, len(restart))
     assert len(states) == len(restart)
-    assert until(lambda: emulator.state == STATE_IDLE)
+    assert until(lambda: ticked(emulator) == STATE_IDLE)
 
 
 def test_state_log_overflow_is_reported(make_emulator: MakeEmulator, backends: list[AdsBackend]) -> None:
@@ -668,7 +684,7 @@ def test_wrench_feedforward_goes_out_in_the_acceleration_setpoints(
 
     kffa = (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
     config = replace(AdsConfig(), wrench_feedforward=True, drive_kffa=kffa)
-    emulator = make_emulator(config)
+    emulator = make_emulator(config, clock="reads")
     backend = connect(emulator, backends, config)
     duration = 0.4
     w = math.pi / duration
@@ -709,7 +725,7 @@ def test_prepare_encodes_only_the_rows_with_the_magbot_and_bounds_the_wrench(
 
     kffa = (1.26, 1.26, 1.26, 0.0025, 0.0025, 0.0051)
     config = replace(AdsConfig(), wrench_feedforward=True, drive_kffa=kffa)
-    emulator = make_emulator(config)
+    emulator = make_emulator(config, clock="reads")
     backend = connect(emulator, backends, config)
     plan = plan_setpoints(drop_off(start_pose(DEFAULT_STATION), DEFAULT_STATION))
     prepared = backend.prepare(plan)
@@ -758,7 +774,7 @@ def test_a_failing_plant_model_is_a_driver_fault(make_emulator: MakeEmulator, ba
             return super().execute(position, velocity, acceleration, period)
 
     model = Breaks()
-    emulator = make_emulator(model=model)
+    emulator = make_emulator(model=model, clock="reads")
     backend = connect(emulator, backends)
     model.armed = True
     with pytest.raises(BackendError, match="XPlanar driver reported an error"):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -59,6 +60,12 @@ def running(emulators: list[PlcEmulator], clock: str = "wall", **kwargs: object)
     emulator = PlcEmulator(**kwargs).start(clock)  # type: ignore[arg-type]
     emulators.append(emulator)
     return emulator
+
+
+def st_client(emulator: PlcEmulator) -> AdsConfig:
+    """The client's contract for an interpreted-ST PLC stepped by reads: every ADS read waits for a cycle of the
+    interpreter, so the request timeout (not under test here) gets room for a loaded host."""
+    return replace(emulator.config, timeout_ms=5000)
 
 
 def ticked(emulator: PlcEmulator) -> int:
@@ -301,8 +308,9 @@ def test_a_motion_over_ads_on_the_executed_st(emulators: list[PlcEmulator]) -> N
     pytest.importorskip("blark")
     # The interpreted ST is slower than real time: its PLC task steps once per ADS read of the client (no wall
     # clock; the watchdog and the heartbeat are tested on the Python twin in real time, test_ads_backend.py).
+    # Each read waits for an interpreted cycle, a few ms, far more on a loaded host: the ADS timeout gets room.
     emulator = running(emulators, clock="reads", engine="st")
-    with AdsBackend(emulator.net_id, emulator.address, config=emulator.config) as backend:
+    with AdsBackend(emulator.net_id, emulator.address, config=st_client(emulator)) as backend:
         # before its first setpoint the PLC reports the movers' own pose as commanded (not zeros): a client plans
         # its first move, and run_plan checks a plan's start, against it
         fresh = backend.current_state()
@@ -323,7 +331,7 @@ def test_a_motion_over_ads_on_the_executed_st(emulators: list[PlcEmulator]) -> N
 def test_a_stop_over_ads_on_the_executed_st_ramps_with_setpoints(emulators: list[PlcEmulator]) -> None:
     pytest.importorskip("blark")
     emulator = running(emulators, clock="reads", engine="st")  # stepped by the client's reads, as above
-    with AdsBackend(emulator.net_id, emulator.address, config=emulator.config) as backend:
+    with AdsBackend(emulator.net_id, emulator.address, config=st_client(emulator)) as backend:
         plan = smooth_move_block(START, DELTA, 1.0)
         backend.write_setpoints(plan)
         assert until(lambda: backend.read_states() is not None and len(emulator.executed) > 150, timeout=30.0)

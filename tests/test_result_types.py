@@ -13,6 +13,10 @@ from magbot6d.errors import ConfigError
 from magbot6d.experiments.accuracy_results import AccuracyRow, figure, ratio
 from magbot6d.experiments.application import ApplicationTrial
 from magbot6d.experiments.application_results import ApplicationTrialJson
+from magbot6d.experiments.docking import FAILURES, rate
+from magbot6d.experiments.docking_report import sweep_summary
+from magbot6d.experiments.docking_results import SweepRow, SweepRowJson, TrialJson, counted, sweep_row_json, trial_ran
+from magbot6d.experiments.docking_trials import Trial
 from magbot6d.experiments.hardware_like import IDENTIFIED, HardwareLikeJson, HardwareLikeProfile
 from magbot6d.experiments.reconfiguration import Transport, TransportJson
 
@@ -67,3 +71,41 @@ def test_an_accuracy_row_gives_figures_and_ratios_by_their_kind() -> None:
         figure(row, "hardware_like_over_paper")
     with pytest.raises(TypeError, match="figure"):
         ratio(row, "ideal")
+
+
+def _docking_trial(kind: str, success: bool | None, failure: str | None = None) -> Trial:
+    from magbot6d.experiments.docking_verdicts import Verdict
+
+    machine = Verdict(success, failure, "machine", "load_transfer", {"expected_share_N": 1.5})
+    return Trial(kind, success, failure, "truth", (0.001, 0.0, 0.0), 2.0, {"max_station_force_N": 3.0}, machine=machine)
+
+
+def test_docking_trial_json_is_the_typed_keys_in_order_and_counted_leads_with_success() -> None:
+    trial = _docking_trial("pick_up", False, "jam")
+    out = trial.to_json()
+    assert list(out) == list(TrialJson.__annotations__)
+    assert out["metrics"] == trial.metrics and out["metrics"] is not trial.metrics
+    assert out["peak_contact_force_N"] == 3.0 and out["offset_mm_deg"] == pytest.approx([1.0, 0.0, 0.0])
+    one = counted(out)
+    assert list(one) == ["success", "trials", *[k for k in out if k != "success"]]
+    assert one["trials"] == 1 and {k: v for k, v in one.items() if k != "trials"} == out
+    assert trial_ran(one) and not trial_ran({"success": 0, "trials": 0})
+
+
+def test_docking_rate_counts_each_failure_class_and_a_sweep_row_json_leaves_its_trials_out() -> None:
+    trials = [_docking_trial("drop_off", True), _docking_trial("drop_off", False, "miss")]
+    assert rate(trials) == {"success": 1, "trials": 2, "failures": {"jam": 0, "miss": 1, "fall": 0}, "unverified": 0}
+    assert list(rate(trials)["failures"]) == list(FAILURES)
+    assert rate([*trials, _docking_trial("drop_off", None)])["success"] is None
+    row: SweepRow = {
+        "axis": "x",
+        "offset": 0.001,
+        "offset_display": 1.0,
+        "unit": "mm",
+        "drop_off": trials[1].to_json(),
+        "pick_up": None,
+        "_trials": trials[1:],
+    }
+    out = sweep_row_json(row)
+    assert list(out) == list(SweepRowJson.__annotations__) == [k for k in row if k != "_trials"]
+    assert sweep_summary([row]) == {"x": [{"offset": 1.0, "unit": "mm", "drop_off": [0, 1], "pick_up": [0, 0]}]}

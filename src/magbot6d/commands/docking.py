@@ -11,7 +11,7 @@ import math
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -24,6 +24,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.cell.backend import Backend
     from magbot6d.cell.station import Station
     from magbot6d.experiments.docking_cells import DockingCell
+    from magbot6d.experiments.docking_results import DockingJson
     from magbot6d.experiments.docking_verdicts import Ask
     from magbot6d.experiments.reconfiguration import ReconfigurationJson
     from magbot6d.geometry import Plant
@@ -257,7 +258,7 @@ def docking(
         exit_incomplete(metrics["stopped"], report)
 
 
-def _print_docking(metrics: dict[str, Any], report: Path) -> None:
+def _print_docking(metrics: DockingJson, report: Path) -> None:
     for kind in ("drop_off", "pick_up"):
         r = metrics[kind]
         f = r["failures"]

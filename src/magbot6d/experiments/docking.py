@@ -34,7 +34,6 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -44,6 +43,14 @@ from magbot6d.cell.record import Record
 from magbot6d.cell.station import DEFAULT_STATION, Station
 from magbot6d.errors import ConfigError
 from magbot6d.experiments.docking_cells import DockingCell, MachineCell, SimulatedCell, cell_is_fresh
+from magbot6d.experiments.docking_results import (
+    Agreement,
+    DockingJson,
+    Failures,
+    Rate,
+    SweepRow,
+    sweep_row_json,
+)
 from magbot6d.experiments.docking_trials import (
     LOOKAHEAD,
     TEST_ACCELERATION,
@@ -193,15 +200,19 @@ def cycle(
         cell.done(backend)
 
 
-def rate(trials: Sequence[Trial]) -> dict[str, Any]:
+def rate(trials: Sequence[Trial]) -> Rate:
     """Success count (None while a trial is unverified), trials, failures per class and the unverified count."""
-    failures = {name: sum(1 for t in trials if t.failure == name) for name in FAILURES}
+
+    def failed(name: str) -> int:
+        return sum(1 for t in trials if t.failure == name)
+
+    failures: Failures = {"jam": failed("jam"), "miss": failed("miss"), "fall": failed("fall")}
     unverified = sum(1 for t in trials if t.success is None)
     success = None if unverified else sum(1 for t in trials if t.success)
     return {"success": success, "trials": len(trials), "failures": failures, "unverified": unverified}
 
 
-def agreement_counts(trials: Sequence[Trial]) -> dict[str, int]:
+def agreement_counts(trials: Sequence[Trial]) -> Agreement:
     """How often the machine verdict agreed with the truth: ``compared`` trials, ``agree`` of them."""
     compared = [t.agree for t in trials if t.agree is not None]
     return {"compared": len(compared), "agree": sum(1 for a in compared if a)}
@@ -236,7 +247,7 @@ class DockingResult:
     seed: int
     drops: list[Trial]
     picks: list[Trial]
-    sweep: list[dict[str, Any]]
+    sweep: list[SweepRow]
     criteria: SuccessCriteria
     backend: str
     truth: bool
@@ -259,12 +270,12 @@ class DockingResult:
     believed: Station | None = None
     """Where the plans believed the station (None: ``station``; a machine run with a station error)."""
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> DockingJson:
         from magbot6d.experiments.docking_report import sweep_summary
 
         share = self.expected_share
         noise = self.placement_noise
-        out: dict[str, Any] = {
+        out: DockingJson = {
             "experiment": "docking",
             "plant": self.plant,
             "station": station_mm_deg(self.station),
@@ -304,7 +315,7 @@ class DockingResult:
             if self.truth
             else None,
             "paper": {"drop_off": {"success": 10, "trials": 10}, "pick_up": {"success": 10, "trials": 10}},
-            "sweep": [{k: v for k, v in r.items() if k != "_trials"} for r in self.sweep],
+            "sweep": [sweep_row_json(r) for r in self.sweep],
             "sweep_summary": sweep_summary(self.sweep),
             "criteria": {
                 **{k: float(v) for k, v in asdict(self.criteria).items()},
@@ -416,7 +427,7 @@ def run_docking(
         pick_plan = pick_up(drop_plan.end, station, plant, end_pose=begin, period=backend.cycle_period)
         if insertion == "planned":  # a guarded insertion's rest is planned online, each piece guarded before it is sent
             check_backend_accepts([with_settle(p) for p in (drop_plan, pick_plan)], backend, plant)
-    sweep_rows: list[dict[str, Any]] = []
+    sweep_rows: list[SweepRow] = []
     if cell.fresh and ask is None:  # fresh simulations: independent tasks on the workers; else below, in-process
         from magbot6d.experiments.docking_sweep import run_fresh_trials
 
@@ -501,7 +512,7 @@ def run_docking(
                     criteria=criteria,
                     insertion=insertion,
                 )
-                row = {
+                row: SweepRow = {
                     "axis": axis,
                     "offset": float(value),
                     "offset_display": float(math.degrees(value) if axis == "yaw" else value * 1e3),

@@ -11,32 +11,33 @@ import math
 from collections.abc import Mapping, Sequence
 from numbers import Real
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 from magbot6d.cell.record import Record
 from magbot6d.files import save_figure
 
 if TYPE_CHECKING:
     from magbot6d.experiments.docking import DockingResult
+    from magbot6d.experiments.docking_results import DockingJson, SweepEntry, SweepRow, TrialJson
+    from magbot6d.experiments.docking_verdicts import VerdictJson
 
 
-def sweep_summary(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+def sweep_summary(rows: Sequence[SweepRow]) -> dict[str, list[SweepEntry]]:
     """Per axis and offset of the sweep: [successes, trials] of drop-offs and pick-ups."""
-    out: dict[str, list[dict[str, Any]]] = {}
+    out: dict[str, list[SweepEntry]] = {}
     for row in rows:
         entry = next((e for e in out.setdefault(row["axis"], []) if e["offset"] == row["offset_display"]), None)
         if entry is None:
             entry = {"offset": row["offset_display"], "unit": row["unit"], "drop_off": [0, 0], "pick_up": [0, 0]}
             out[row["axis"]].append(entry)
-        for kind in ("drop_off", "pick_up"):
-            trial = row[kind]
+        for trial, count in ((row["drop_off"], entry["drop_off"]), (row["pick_up"], entry["pick_up"])):
             if trial is not None:
-                entry[kind][1] += 1
-                entry[kind][0] += int(bool(trial["success"]))
+                count[1] += 1
+                count[0] += int(bool(trial["success"]))
     return out
 
 
-def plot_sweep(metrics: dict[str, Any], path: Path) -> Path:
+def plot_sweep(metrics: DockingJson, path: Path) -> Path:
     """Success rate against station misplacement, one panel per axis."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -49,7 +50,8 @@ def plot_sweep(metrics: dict[str, Any], path: Path) -> Path:
     for ax, axis in zip(grid, axes, strict=False):
         rows = sorted(summary[axis], key=lambda e: e["offset"])
         xs = [e["offset"] for e in rows]
-        for kind, style in (("drop_off", "o-"), ("pick_up", "s--")):
+        styles: tuple[tuple[Literal["drop_off", "pick_up"], str], ...] = (("drop_off", "o-"), ("pick_up", "s--"))
+        for kind, style in styles:
             rate = [100.0 * e[kind][0] / e[kind][1] if e[kind][1] else math.nan for e in rows]
             ax.plot(xs, rate, style, label=kind.replace("_", "-"))
         unit = rows[0]["unit"] if rows else ""
@@ -106,7 +108,7 @@ def cell(value: object, digits: int = 2) -> str:
     return f"{value:.{digits}f}" if math.isfinite(value) else "-"
 
 
-def result_word(run: dict[str, Any]) -> str:
+def result_word(run: TrialJson | VerdictJson) -> str:
     if run["success"] is None:
         return "not verified"
     return "ok" if run["success"] else str(run.get("failure") or "FAIL")
@@ -125,7 +127,7 @@ TRIAL_HEADERS = (
 )
 
 
-def trial_rows(kind: str, runs: Sequence[dict[str, Any]], numbered: bool = True) -> list[list[Any]]:
+def trial_rows(kind: str, runs: Sequence[TrialJson], numbered: bool = True) -> list[list[str]]:
     """The machine-verdict table's rows of ``runs`` (trial JSON)."""
     rows = []
     for i, t in enumerate(runs, start=1):
@@ -160,7 +162,7 @@ def criteria_text(metrics: Mapping[str, Any]) -> str:
     )
 
 
-def truth_criteria_text(c: dict[str, Any]) -> str:
+def truth_criteria_text(c: Mapping[str, float]) -> str:
     """The ground truth's criteria in words."""
     from magbot6d.experiments.docking import TEST_ACCELERATION, TEST_SPEED
 
@@ -180,19 +182,20 @@ def truth_criteria_text(c: dict[str, Any]) -> str:
     )
 
 
-def _truth_sections(metrics: dict[str, Any], plot: Path | None) -> list[tuple[str, str]]:
+def _truth_sections(metrics: DockingJson, plot: Path | None) -> list[tuple[str, str]]:
     from magbot6d.report import markdown_table
 
     details = []
     for kind in ("drop_off", "pick_up"):
         for i, t in enumerate(metrics[kind]["runs"], start=1):
             m = t["metrics"]
+            machine = t["machine"]
             details.append(
                 [
                     kind.replace("_", "-"),
                     i,
                     result_word(t),
-                    result_word(t["machine"]) if t.get("machine") else "-",
+                    result_word(machine) if machine else "-",
                     cell(m.get("max_station_force_N"), 1),
                     cell(m.get("max_contact_following_error_mm"), 3),
                     cell(m.get("rest_position_error_mm"), 3),
@@ -216,10 +219,15 @@ def _truth_sections(metrics: dict[str, Any], plot: Path | None) -> list[tuple[st
         ],
         details,
     )
-    agree = metrics.get("agreement") or {}
-    agreement_rows = [
-        [kind.replace("_", "-"), f"{a['agree']}/{a['compared']}"] for kind, a in agree.items() if a is not None
-    ]
+    agree = metrics["agreement"]
+    agreement_rows = (
+        []
+        if agree is None
+        else [
+            [kind.replace("_", "-"), f"{a['agree']}/{a['compared']}"]
+            for kind, a in (("drop_off", agree["drop_off"]), ("pick_up", agree["pick_up"]))
+        ]
+    )
     sections = [
         ("Ground truth criteria", truth_criteria_text(metrics["criteria"])),
         ("Trials", detail_table),
@@ -247,12 +255,12 @@ def _truth_sections(metrics: dict[str, Any], plot: Path | None) -> list[tuple[st
                 r["axis"],
                 f"{r['offset_display']:+.2f} {r['unit']}",
                 kind.replace("_", "-"),
-                r[kind]["failure"],
-                r[kind]["detail"],
+                t["failure"],
+                t["detail"],
             ]
             for r in metrics["sweep"]
-            for kind in ("drop_off", "pick_up")
-            if r[kind] is not None and not r[kind]["success"]
+            for kind, t in (("drop_off", r["drop_off"]), ("pick_up", r["pick_up"]))
+            if t is not None and not t["success"]
         ]
         sections.append(
             (
@@ -296,7 +304,7 @@ def not_measured(metrics: Mapping[str, Any], extra: Sequence[str] = ()) -> str:
     return "\n".join(f"- {line}" for line in [*metrics.get("not_measured", []), *extra])
 
 
-def write_docking_report(result: DockingResult | dict[str, Any], out_dir: Path) -> Path:
+def write_docking_report(result: DockingResult | DockingJson, out_dir: Path) -> Path:
     """``report.md``, ``metrics.json``, ``sweep.png`` (with a sweep) and ``load.png`` (first trial's z forces,
     where the backend reports them) in ``out_dir``."""
     from magbot6d.experiments.runner import write_json

@@ -11,13 +11,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from magbot6d.cell.record import Record
 from magbot6d.cell.station import Station
 from magbot6d.experiments.docking_cells import DockingCell
+from magbot6d.experiments.docking_results import SweepRow
 from magbot6d.experiments.docking_trials import Trial
 from magbot6d.experiments.docking_verdicts import CRITERIA, SuccessCriteria
 from magbot6d.experiments.parallel import Execution, run_tasks
@@ -85,7 +85,7 @@ class FreshTrials:
     drops: list[Trial]
     picks: list[Trial]
     records: list[tuple[str, Record]]
-    sweep_rows: list[dict[str, Any]]
+    sweep_rows: list[SweepRow]
     retried: dict[int, int]
 
 
@@ -159,9 +159,9 @@ def run_fresh_trials(
         records.extend(kept)
         if progress_lines:
             progress_lines(f"trial {k + 1}/{trials}: drop-off {_label(drop)}, pick-up {_label(pick)}")
-    rows: list[dict[str, Any]] = []
+    rows: list[SweepRow] = []
     for (axis, value), (drop, pick, _kept) in zip(where, done.results[trials:], strict=True):
-        row = {
+        row: SweepRow = {
             "axis": axis,
             "offset": value,
             "offset_display": float(math.degrees(value) if axis == "yaw" else value * 1e3),

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import cast
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from magbot6d.cell.capabilities import DockingTruth, PlatformTruth, missing
 from magbot6d.cell.record import Record
 from magbot6d.cell.station import Station
 from magbot6d.errors import BackendError, ConfigError
+from magbot6d.experiments.docking_results import TrialJson, TrialMetrics
 from magbot6d.experiments.docking_verdicts import (
     CONTACT_PHASES,
     CRITERIA,
@@ -73,7 +74,7 @@ class Trial:
     """True station minus believed station: dx, dy (m, world), dyaw (rad); None where unknown (a machine)."""
     duration_s: float = 0.0
     """Planned duration of the manoeuvre with its settle dwells, s."""
-    metrics: dict[str, Any] = field(default_factory=dict)
+    metrics: TrialMetrics = field(default_factory=lambda: TrialMetrics())
     verdict_source: str = VERDICT_NONE
     """Where ``success`` comes from: ``simulation_truth``, or the machine's (``load_transfer``, ``operator``,
     ``none``, ``following_error``, ``backend_fault``)."""
@@ -108,7 +109,7 @@ class Trial:
         """Whether the machine verdict says what the truth says (None without both)."""
         return None if self.machine is None else agreement(self.truth, self.machine)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> TrialJson:
         off = (
             None if self.offset is None else [self.offset[0] * 1e3, self.offset[1] * 1e3, math.degrees(self.offset[2])]
         )
@@ -119,7 +120,7 @@ class Trial:
             "detail": self.detail,
             "duration_s": self.duration_s,
             "executed_s": self.executed_s,
-            "metrics": dict(self.metrics),
+            "metrics": self.metrics.copy(),
             "peak_contact_force_N": self.peak_contact_force,
             "sustained_contact_force_N": self.sustained_contact_force,
             "offset_mm_deg": off,
@@ -209,7 +210,7 @@ def _trial(
     machine: Verdict,
     truth: Verdict | None,
     offset: tuple[float, float, float] | None,
-    metrics: dict[str, Any],
+    metrics: TrialMetrics,
     ran: Sequence[tuple[str, Record]] = (),
     records: list[tuple[str, Record]] | None = None,
 ) -> Trial:
@@ -224,7 +225,8 @@ def _trial(
         shown.detail,
         offset,
         plan.duration,
-        {**machine.metrics, **metrics, **(truth.metrics if truth is not None else {})},
+        # The verdicts' measurements (each verdict's keys are TrialMetrics' own; a Verdict keeps them untyped).
+        cast(TrialMetrics, {**machine.metrics, **metrics, **(truth.metrics if truth is not None else {})}),
         source,
         machine,
         truth,
@@ -234,7 +236,7 @@ def _trial(
 
 def _contact_truth(
     backend: Backend, record: Record | None, criteria: SuccessCriteria
-) -> tuple[str | None, dict[str, Any], tuple[bool, bool]]:
+) -> tuple[str | None, TrialMetrics, tuple[bool, bool]]:
     """The jam the station's forces or the contact-phase following errors show (or None), the trial's contact
     metrics, and whether a counter pin pushed each spring pin out (from the docking truth's trace of the plan)."""
     assert isinstance(backend, DockingTruth)
@@ -242,7 +244,7 @@ def _contact_truth(
     errors = {} if record is None else phase_following_error(record)
     phases = () if record is None else record.plan.phases
     sustained = sustained_station_force(trace, phases, criteria)
-    metrics = {
+    metrics: TrialMetrics = {
         "max_station_force_N": float(trace.station_force.max()) if trace.station_force.size else 0.0,
         "max_sustained_station_force_N": max(sustained.values(), default=0.0),
         "max_contact_following_error_mm": contact_following_error(errors) * 1e3,
@@ -289,7 +291,7 @@ def _run_and_judge(
     if policy is not None:
         outcome = policy.outcome
         felt = None if outcome is None or outcome.station is None else outcome.station
-        extra: dict[str, Any] = {
+        extra: TrialMetrics = {
             "insertion": "guarded" if outcome is None else outcome.kind,
             "felt_peak_force_N": policy.peak_force,
             "guarded_s": None if outcome is None else outcome.guarded_s,

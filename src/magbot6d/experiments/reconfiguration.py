@@ -22,7 +22,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NotRequired, TypedDict
+from typing import NotRequired, TypedDict
 
 import numpy as np
 
@@ -45,6 +45,7 @@ from magbot6d.experiments.docking import (
     start_pose,
     station_mm_deg,
 )
+from magbot6d.experiments.docking_results import CountedTrialJson, NoTrialJson, counted, trial_ran
 from magbot6d.experiments.docking_verdicts import (
     CRITERIA,
     LOAD_SHARE_TOLERANCE,
@@ -102,10 +103,6 @@ def transport_plan(plant: Plant, station: Station, here: np.ndarray) -> tuple[Mo
     return plan, start, far
 
 
-TrialJson = dict[str, Any]
-"""A drop-off's or pick-up's JSON: :meth:`~magbot6d.experiments.docking_trials.Trial.to_json`'s own type."""
-
-
 class SpotsVerdict(TypedDict):
     """The machine's verdict of the transport (its spots reached), where the truth decided."""
 
@@ -161,9 +158,10 @@ class ReconfigurationJson(TypedDict):
     verdict_source: str
     machine_verdict_source: str
     success: bool | None
-    drop_off: TrialJson
+    drop_off: CountedTrialJson
     transport: TransportJson | TransportNotRun
-    pick_up: TrialJson
+    pick_up: CountedTrialJson | NoTrialJson
+    """The pick-up, or ``success`` 0 of ``trials`` 0 where the drop-off failed."""
     expected_share_N: float
     criteria: ReconfigurationCriteria
     workpiece_end_slip_mm: float | None
@@ -308,9 +306,6 @@ class ReconfigurationResult:
         return None if None in steps else True
 
     def to_json(self) -> ReconfigurationJson:
-        def count(success: bool | None) -> int | None:
-            return None if success is None else int(success)
-
         transport: TransportJson | TransportNotRun = (
             self.transport.to_json()
             if self.transport is not None
@@ -325,13 +320,9 @@ class ReconfigurationResult:
             "verdict_source": self.verdict_source,
             "machine_verdict_source": self.machine_verdict_source,
             "success": self.success,
-            "drop_off": {"success": count(self.drop.success), "trials": 1, **self.drop.to_json()},
+            "drop_off": counted(self.drop.to_json()),
             "transport": transport,
-            "pick_up": {
-                "success": 0 if self.pick is None else count(self.pick.success),
-                "trials": 0 if self.pick is None else 1,
-                **({} if self.pick is None else self.pick.to_json()),
-            },
+            "pick_up": {"success": 0, "trials": 0} if self.pick is None else counted(self.pick.to_json()),
             "expected_share_N": self.expected_share,
             "criteria": {
                 "jam_following_error": self.criteria.jam_following_error,
@@ -530,20 +521,23 @@ def write_reconfiguration_report(result: ReconfigurationResult, out_dir: Path) -
             return str(step.get("failure") or "FAIL")
         return words[None if step.get("success") is None else bool(step.get("success"))]
 
+    pick_detail, pick_s = (p["detail"], p["duration_s"]) if trial_ran(p) else ("", 0.0)
     rows = [
-        ["drop-off", word(d), d.get("detail", ""), f"{d.get('duration_s', 0):.2f}"],
+        ["drop-off", word(d), d["detail"], f"{d['duration_s']:.2f}"],
         ["transport (movers alone)", word(tr), tr["detail"], f"{tr.get('duration_s', 0):.2f}"],
-        ["pick-up", word(p) if p.get("trials") else "not run", p.get("detail", ""), f"{p.get('duration_s', 0):.2f}"],
+        ["pick-up", word(p) if p["trials"] else "not run", pick_detail, f"{pick_s:.2f}"],
     ]
-    measures = []
-    for key, value in {**d.get("metrics", {}), **{k: v for k, v in tr.items() if k.endswith("_mm")}}.items():
+    measures: list[list[str]] = []
+    quantities: dict[str, object] = {**d["metrics"], **{k: v for k, v in tr.items() if k.endswith("_mm")}}
+    for key, value in quantities.items():
         measures.append([key, cell(value, 4)])
-    for key, value in p.get("metrics", {}).items():
-        measures.append([f"pick-up {key}", cell(value, 4)])
+    if trial_ran(p):
+        for key, value in p["metrics"].items():
+            measures.append([f"pick-up {key}", cell(value, 4)])
     story = {True: "success", False: "FAILED", None: "not verified"}[metrics["success"]]
     ran = "simulated" if result.truth else "executed on the machine"
     trials = trial_rows("drop_off", [d], numbered=False)
-    if p.get("kind"):
+    if trial_ran(p):
         trials += trial_rows("pick_up", [p], numbered=False)
     sections = [
         ("Setup", setup_text(metrics)),

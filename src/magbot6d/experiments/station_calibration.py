@@ -14,11 +14,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, NotRequired, TypedDict
+from typing import NotRequired, TypedDict
 
 from magbot6d.cell.station import Station
 from magbot6d.errors import ConfigError
 from magbot6d.experiments.docking import DockingCell, SimulatedCell, start_pose, station_mm_deg
+from magbot6d.experiments.docking_results import TrialJson
 from magbot6d.experiments.docking_trials import Trial, drop_off_trial, has_truth, pick_up_trial
 from magbot6d.geometry import LAB_PLANT, Plant
 
@@ -41,9 +42,8 @@ class StationCalibrationJson(TypedDict):
     station_measured: dict[str, float] | None
     station_true: dict[str, float] | None
     error_vs_truth: StationError | None
-    drop_off: dict[str, Any]
-    """:meth:`~magbot6d.experiments.docking_trials.Trial.to_json`'s own type."""
-    pick_up: dict[str, Any] | None
+    drop_off: TrialJson
+    pick_up: TrialJson | None
     wall_time_s: float
     written: NotRequired[str | None]
     """The plant file the command wrote the station into (None: not written); set by the command."""

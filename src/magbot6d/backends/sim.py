@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.backends.base import BackendState, SetpointBlock
+from magbot6d.cell.backend import StateBlock
 from magbot6d.backends.sim_queue import BoolArray, SimulationQueue, WrenchHandover
 from magbot6d.cell.capabilities import TiltReading
 from magbot6d.errors import BackendError, ConfigError
@@ -271,16 +272,16 @@ class SimBackend(SimulationQueue):
                 self._step(self._steps - 1)
         return wrench
 
-    def _run_in_c(self, block: SetpointBlock, states: list[BackendState]) -> int:
-        """Run the leading rows of ``block`` that need no Python between steps in one rollout; how many ran."""
+    def _run_in_c(self, block: SetpointBlock) -> StateBlock | None:
+        """Run the leading rows of ``block`` that need no Python between steps in one rollout; their states."""
         if not self._use_rollout or self._on_step is not None:
-            return 0
+            return None
         from magbot6d.backends.sim_rollout import block_inputs, rows_for_rollout
         from magbot6d.sim.rollout import BlockRollout
 
         rows = rows_for_rollout(self._sim, block, self._feed_forward, self._steps, self._interpolate)
         if rows == 0:
-            return 0
+            return None
         extra = None
         if block.wrench_feedforward is not None and self._feed_forward and self._latched():
             extra = block.wrench_feedforward[:rows]
@@ -291,17 +292,16 @@ class SimBackend(SimulationQueue):
             block_inputs(block, rows, extra, self._feed_forward, self._steps, self._interpolate)
         )
         if out.failed:
-            return 0  # the Python loop replays the block from its start and reports where it failed
+            return None  # the Python loop replays the block from its start and reports where it failed
         if extra is not None:
             self._handover.last = np.array(extra[-1])
-        setpoints = np.array(block.position[:rows])  # one copy for the block: each state holds a view of its row
-        times = block.time[:rows].tolist()
-        states.extend(map(BackendState, times, out.mover_pose, setpoints, out.mover_wrench, out.platform_pose))
+        setpoints = np.array(block.position[:rows])  # one copy for the block (the caller's may change)
+        states = StateBlock(np.array(block.time[:rows]), out.mover_pose, setpoints, out.mover_wrench, out.platform_pose)
         self._last_setpoint = np.array(setpoints[rows - 1])
         self._last_coupled = block.coupled is None or bool(block.coupled[rows - 1])
         self._time = float(block.time[rows - 1])
         self._pending -= rows
-        return rows
+        return states
 
     def _step(self, count: int) -> None:
         """``count`` physics steps, ``on_step`` after each."""

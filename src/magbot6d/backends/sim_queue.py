@@ -12,12 +12,13 @@ exist once.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from magbot6d.cell.backend import BackendState, SetpointBlock
+from magbot6d.cell.backend import BackendState, SetpointBlock, StateBlock
 from magbot6d.errors import BackendError, ConfigError, SimulationError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -110,17 +111,33 @@ class SimulationQueue:
         return self._pending
 
     def read_states(self) -> list[BackendState]:
-        states: list[BackendState] = []
+        return [state for part in self._run_queue() for state in part]
+
+    def read_state_blocks(self) -> list[StateBlock]:
+        """:meth:`read_states` as :class:`~magbot6d.cell.backend.StateBlock` arrays (the rows run inside MuJoCo
+        are never made into one state each; :class:`~magbot6d.cell.backend.StateBlockReader`)."""
+        return [part if isinstance(part, StateBlock) else StateBlock.from_states(part) for part in self._run_queue()]
+
+    def _run_queue(self) -> list[Sequence[BackendState]]:
+        """Execute the queue: per block, the leading rows run inside MuJoCo (a StateBlock) and then the rows run
+        from Python (a list of their states)."""
+        parts: list[Sequence[BackendState]] = []
         try:
             while self._queue:
                 block = self._queue[0]
                 coupling = self._coupling(block)
-                for i in range(self._run_in_c(block, states), len(block)):
+                fast = self._run_in_c(block)
+                if fast is not None:
+                    parts.append(fast)
+                states: list[BackendState] = []
+                for i in range(0 if fast is None else len(fast), len(block)):
                     movers, platform = self._read_actual()
                     wrench = self._execute(block, i, coupling[i])
                     self._executed(block, i, coupling[i])
                     states.append(BackendState(self._time, movers, self._last_setpoint.copy(), wrench, platform))
                     self._pending -= 1
+                if states:
+                    parts.append(states)
                 self._queue.popleft()
         except SimulationError as exc:
             self.stop()
@@ -128,7 +145,7 @@ class SimulationQueue:
         except BaseException:
             self.stop()
             raise
-        return states
+        return parts
 
     def stop(self) -> None:
         """Drop the queue and hold the movers where they are commanded now (zero feed-forward)."""
@@ -167,10 +184,9 @@ class SimulationQueue:
         """(N, M) whether each of the driven MagBots rides on its movers in each row."""
         raise NotImplementedError
 
-    def _run_in_c(self, block: SetpointBlock, states: list[BackendState]) -> int:
-        """Run the leading rows of ``block`` that need no Python between steps; how many ran (their states
-        appended to ``states``)."""
-        return 0
+    def _run_in_c(self, block: SetpointBlock) -> StateBlock | None:
+        """Run the leading rows of ``block`` that need no Python between steps; their states (None: none ran)."""
+        return None
 
     def _read_actual(self) -> tuple[FloatArray, FloatArray | None]:
         """(K, 6) the movers' actual poses and (M, 6) the platforms' (or None) now, before the row is applied."""

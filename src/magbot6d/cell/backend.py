@@ -11,7 +11,10 @@ buffer that Python keeps filled ahead (Python cannot hit a 1 ms deadline every c
 * :meth:`Backend.read_states` returns one :class:`BackendState` per cycle executed since the previous call.
 
 A backend may also offer ``prepare(block) -> SetpointBlock``, which :func:`magbot6d.motion.execution.stream` calls
-once on a whole motion before streaming it (the ADS backend computes its acceleration-encoded feed-forward there).
+once on a whole motion before streaming it (the ADS backend computes its acceleration-encoded feed-forward there),
+and ``read_state_blocks() -> list[StateBlock]`` (:class:`StateBlockReader`): the same executed cycles as
+:meth:`Backend.read_states`, as arrays, so that a loop which records them builds nothing per cycle (the simulation
+backends; :func:`block_reader` says whether a backend's blocks may stand in for its ``read_states``).
 
 Blocks carry K movers: ``(N, K, 6)`` setpoints, one column per mover of the cell (:class:`magbot6d.cell.Cell`).
 A backend drives as many movers as its states report (``len(current_state().mover_pose)``) and refuses a block of
@@ -23,8 +26,9 @@ driver takes them; the MagBot drives only x, y, gamma, so z is the flight height
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, overload, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -153,6 +157,121 @@ class BackendState:
     mover_setpoint: FloatArray
     mover_wrench: FloatArray | None = None
     platform_pose: FloatArray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class StateBlock(Sequence[BackendState]):
+    """The states of n consecutive executed cycles as arrays: a sequence of :class:`BackendState` whose rows are
+    made (as views of these arrays) only where a caller takes one.
+
+    Attributes:
+        time: (n,) time of each cycle, s.
+        mover_pose: (n, K, 6) actual mover poses, m and rad.
+        mover_setpoint: (n, K, 6) the executed setpoints.
+        mover_wrench: (n, K, 6) the controllers' wrenches, or None (not measured in every cycle).
+        platform_pose: (n, 6) or (n, M, 6) platform poses, or None (not known in every cycle).
+    """
+
+    time: FloatArray
+    mover_pose: FloatArray
+    mover_setpoint: FloatArray
+    mover_wrench: FloatArray | None = None
+    platform_pose: FloatArray | None = None
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    @overload
+    def __getitem__(self, index: int) -> BackendState: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> StateBlock: ...
+
+    def __getitem__(self, index: int | slice) -> BackendState | StateBlock:
+        if isinstance(index, slice):
+            return StateBlock(
+                self.time[index],
+                self.mover_pose[index],
+                self.mover_setpoint[index],
+                None if self.mover_wrench is None else self.mover_wrench[index],
+                None if self.platform_pose is None else self.platform_pose[index],
+            )
+        i = range(len(self))[index]  # IndexError as a list's
+        return BackendState(
+            float(self.time[i]),
+            self.mover_pose[i],
+            self.mover_setpoint[i],
+            None if self.mover_wrench is None else self.mover_wrench[i],
+            None if self.platform_pose is None else self.platform_pose[i],
+        )
+
+    def __iter__(self) -> Iterator[BackendState]:
+        return (self[i] for i in range(len(self)))
+
+    @classmethod
+    def from_states(cls, states: Sequence[BackendState]) -> StateBlock:
+        """The block of ``states`` (at least one); a wrench or platform pose missing in any of them is None."""
+        if isinstance(states, StateBlock):
+            return states
+        if not states:
+            raise BackendError("a StateBlock needs at least one state")
+        wrenches = [s.mover_wrench for s in states]
+        platforms = [s.platform_pose for s in states]
+        shapes = {np.shape(p) for p in platforms if p is not None}
+        return cls(
+            np.array([s.time for s in states], dtype=float),
+            np.array([s.mover_pose for s in states], dtype=float),
+            np.array([s.mover_setpoint for s in states], dtype=float),
+            None if any(w is None for w in wrenches) else np.array(wrenches, dtype=float),
+            None if any(p is None for p in platforms) or len(shapes) != 1 else np.array(platforms, dtype=float),
+        )
+
+    @classmethod
+    def concatenate(cls, blocks: Sequence[StateBlock]) -> StateBlock:
+        """``blocks`` (at least one) one after the other."""
+        if len(blocks) == 1:
+            return blocks[0]
+        if not blocks:
+            raise BackendError("StateBlock.concatenate needs at least one block")
+        wrench = None
+        if all(b.mover_wrench is not None for b in blocks):
+            wrench = np.concatenate([b.mover_wrench for b in blocks if b.mover_wrench is not None])
+        platforms = [b.platform_pose for b in blocks if b.platform_pose is not None]
+        platform = None
+        if len(platforms) == len(blocks) and len({p.shape[1:] for p in platforms}) == 1:
+            platform = np.concatenate(platforms)
+        return cls(
+            np.concatenate([b.time for b in blocks]),
+            np.concatenate([b.mover_pose for b in blocks]),
+            np.concatenate([b.mover_setpoint for b in blocks]),
+            wrench,
+            platform,
+        )
+
+
+@runtime_checkable
+class StateBlockReader(Protocol):
+    """A backend that hands back its executed cycles as :class:`StateBlock` arrays (an optional capability)."""
+
+    def read_state_blocks(self) -> list[StateBlock]:
+        """What :meth:`Backend.read_states` would return, as blocks of consecutive cycles (none: an empty list)."""
+        ...
+
+
+def block_reader(backend: object) -> Callable[[], list[StateBlock]] | None:
+    """``backend.read_state_blocks`` where it stands in for ``backend.read_states``, else None.
+
+    Only where the class that defines ``read_state_blocks`` is also where ``read_states`` is defined or below it:
+    a subclass that overrides ``read_states`` alone (a test double injecting a fault, a plant model changing the
+    states) and a wrapper that forwards attributes (:class:`BackendWrapper`) keep their per-cycle path.
+    """
+    mro = type(backend).__mro__
+    blocks = next((c for c in mro if "read_state_blocks" in vars(c)), None)
+    states = next((c for c in mro if "read_states" in vars(c)), None)
+    if blocks is None or states is None or not issubclass(blocks, states):
+        return None
+    reader: Callable[[], list[StateBlock]] = getattr(backend, "read_state_blocks")
+    return reader
 
 
 @runtime_checkable

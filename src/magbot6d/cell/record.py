@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from magbot6d.cell.backend import BackendState
+from magbot6d.cell.backend import BackendState, StateBlock
 from magbot6d.cell.plan import Plan, load_npz, save_npz
 from magbot6d.errors import ConfigError
 from magbot6d.files import json_text
@@ -73,23 +73,34 @@ class Record:
         """The record of ``plan`` from the backend's per-cycle states (one per executed row, in order).
 
         The executed setpoints are the ones the backend reports (on a machine: what the PLC took from its ring),
-        so the record's plan is what ran; fewer states than rows (a stopped run) give a shorter record.
+        so the record's plan is what ran; fewer states than rows (a stopped run) give a shorter record. A
+        :class:`~magbot6d.cell.backend.StateBlock` gives the same record from its arrays (nothing built per row).
         """
         n = len(states)
         if n == 0:
             raise ConfigError(f"plan {plan.name!r}: no cycle was executed, so there is nothing to record")
         rows = slice(0, n)
-        executed = np.array([s.mover_setpoint for s in states], dtype=float)
-        actual = np.array([s.mover_pose for s in states], dtype=float)
-        wrenches = [s.mover_wrench for s in states]
-        wrench = None if any(w is None for w in wrenches) else np.array(wrenches, dtype=float)
-        platforms = [s.platform_pose for s in states]
-        platform_actual = None
         m = plan.magbot_count
-        if m and all(p is not None and np.size(p) == 6 * m for p in platforms):
-            platform_actual = np.array(platforms, dtype=float).reshape(n, m, 6)
+        platform_actual = None
+        if isinstance(states, StateBlock):
+            times = np.array(states.time, dtype=float)
+            executed = np.array(states.mover_setpoint, dtype=float)
+            actual = np.array(states.mover_pose, dtype=float)
+            wrench = None if states.mover_wrench is None else np.array(states.mover_wrench, dtype=float)
+            platform = states.platform_pose
+            if m and platform is not None and platform[0].size == 6 * m:
+                platform_actual = np.array(platform, dtype=float).reshape(n, m, 6)
+        else:
+            times = np.array([s.time for s in states], dtype=float)
+            executed = np.array([s.mover_setpoint for s in states], dtype=float)
+            actual = np.array([s.mover_pose for s in states], dtype=float)
+            wrenches = [s.mover_wrench for s in states]
+            wrench = None if any(w is None for w in wrenches) else np.array(wrenches, dtype=float)
+            platforms = [s.platform_pose for s in states]
+            if m and all(p is not None and np.size(p) == 6 * m for p in platforms):
+                platform_actual = np.array(platforms, dtype=float).reshape(n, m, 6)
         ran = Plan(
-            np.array([s.time for s in states], dtype=float),
+            times,
             executed,
             plan.velocity[rows],
             plan.acceleration[rows],

@@ -14,11 +14,11 @@ stopped on any error or Ctrl-C.
 from __future__ import annotations
 
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from magbot6d.cell.backend import Backend, BackendState, SetpointBlock
+from magbot6d.cell.backend import Backend, BackendState, SetpointBlock, StateBlock, block_reader
 from magbot6d.cell.model import Cell
 from magbot6d.cell.plan import Plan, Segment
 from magbot6d.cell.record import Record
@@ -64,21 +64,23 @@ class PlanExecution:
         self.stall_timeout = float(stall_timeout)
         self.keep = bool(keep)
         self._chunks: list[Plan] = []
-        self._states: list[BackendState] = []
+        self._states: list[Sequence[BackendState]] = []  # per chunk: a StateBlock, or a list where read per cycle
+        self._executed = 0
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._width: int | None = None
 
     @property
     def executed(self) -> int:
         """Rows executed (and kept) so far."""
-        return len(self._states)
+        return self._executed
 
     def restart(self) -> None:
         """Forget what ran: the next chunk is checked against where the plant is again (a new episode)."""
-        self._chunks, self._states, self._last = [], [], None
+        self._chunks, self._states, self._last, self._executed = [], [], None, 0
 
-    def send(self, chunk: Plan, *, progress: ProgressCallback | None = None) -> list[BackendState]:
-        """Check ``chunk``, run it and return the state of each of its executed cycles.
+    def send(self, chunk: Plan, *, progress: ProgressCallback | None = None) -> Sequence[BackendState]:
+        """Check ``chunk``, run it and return the state of each of its executed cycles (a
+        :class:`~magbot6d.cell.backend.StateBlock` where the backend hands its states back as arrays).
 
         Raises:
             GuardViolation: before any of the chunk moves, for its first offending row.
@@ -103,13 +105,14 @@ class PlanExecution:
                 check_plan(chunk, self.cell, limits=self.limits, start=backend.current_state(), period=period)
             else:
                 check_plan(chunk, self.cell, limits=self.limits, previous=self._last, period=period)
-        states = stream(
+        states = stream_states(
             chunk.to_block(), backend, lookahead=self.lookahead, progress=progress, stall_timeout=self.stall_timeout
         )
         self._last = (chunk.position[-1], chunk.velocity[-1], chunk.acceleration[-1])
         if self.keep:
             self._chunks.append(chunk)
-            self._states.extend(states)
+            self._states.append(states)
+            self._executed += len(states)
         return states
 
     def record(self, metadata: dict[str, str] | None = None) -> Record:
@@ -124,7 +127,13 @@ class PlanExecution:
             "lookahead": str(self.lookahead),
             **(metadata or {}),
         }
-        return Record.from_states(plan, self._states, info)
+        parts = [part for part in self._states if len(part)]
+        states: Sequence[BackendState]
+        if parts and all(isinstance(part, StateBlock) for part in parts):
+            states = StateBlock.concatenate([part for part in parts if isinstance(part, StateBlock)])
+        else:
+            states = [state for part in parts for state in part]
+        return Record.from_states(plan, states, info)
 
 
 def _joined(chunks: list[Plan]) -> Plan:
@@ -161,6 +170,25 @@ def stream(
 ) -> list[BackendState]:
     """Stream ``block`` into ``backend``, ``lookahead`` setpoints ahead; the state of every executed cycle.
 
+    As :func:`stream_states`, the states as a list of :class:`BackendState` whatever the backend.
+    """
+    return list(
+        stream_states(block, backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
+    )
+
+
+def stream_states(
+    block: SetpointBlock,
+    backend: Backend,
+    *,
+    lookahead: int = 100,
+    progress: ProgressCallback | None = None,
+    stall_timeout: float = 5.0,
+) -> Sequence[BackendState]:
+    """Stream ``block`` into ``backend``, ``lookahead`` setpoints ahead; the state of every executed cycle, as one
+    :class:`~magbot6d.cell.backend.StateBlock` where the backend hands its cycles back in blocks
+    (:func:`~magbot6d.cell.backend.block_reader`: nothing is then built per cycle), else a list.
+
     The inner part of :class:`PlanExecution`; it checks nothing itself (guard the setpoints first). A backend with a
     ``prepare(block)`` method gets the whole block once before streaming
     (:meth:`magbot6d.backends.ads.AdsBackend.prepare`). On any error or Ctrl-C the backend is stopped before the
@@ -176,30 +204,41 @@ def stream(
         block = prepare(block)
     period = backend.cycle_period
     total = len(block)
+    read_blocks = block_reader(backend)
     states: list[BackendState] = []
+    blocks: list[StateBlock] = []
+    done = 0
     sent = 0
     last_progress = _time.monotonic()
     try:
-        while len(states) < total:
+        while done < total:
             room = lookahead - backend.pending()
             if room > 0 and sent < total:
                 count = min(room, total - sent)
                 backend.write_setpoints(block if count == total else block.slice(sent, sent + count))
                 sent += count
-            new = backend.read_states()
+            if read_blocks is not None:
+                new_blocks = [b for b in read_blocks() if len(b)]
+                blocks += new_blocks
+                new = sum(len(b) for b in new_blocks)
+            else:
+                new_states = backend.read_states()
+                states += new_states
+                new = len(new_states)
             if new:
-                states.extend(new)
+                done += new
                 last_progress = _time.monotonic()
                 if progress is not None:
-                    progress(min(len(states), total), total)
+                    progress(min(done, total), total)
             elif _time.monotonic() - last_progress > stall_timeout:
                 raise BackendError(
-                    f"the backend executed no setpoint for {stall_timeout:.1f} s ({len(states)} of {total} done); "
-                    "run stopped"
+                    f"the backend executed no setpoint for {stall_timeout:.1f} s ({done} of {total} done); run stopped"
                 )
             else:
                 _time.sleep(min(period, 0.001))
     except BaseException:
         backend.stop()
         raise
+    if read_blocks is not None and blocks:
+        return StateBlock.concatenate(blocks)[:total]
     return states[:total]

@@ -57,7 +57,9 @@ def test_block_path_records_bit_identically(lookahead: int) -> None:
 def test_state_block_is_a_sequence_of_states() -> None:
     rng = np.random.default_rng(0)
     states = [
-        BackendState(0.001 * i, rng.normal(size=(2, 6)), rng.normal(size=(2, 6)), rng.normal(size=(2, 6)), rng.normal(size=6))
+        BackendState(
+            0.001 * i, rng.normal(size=(2, 6)), rng.normal(size=(2, 6)), rng.normal(size=(2, 6)), rng.normal(size=6)
+        )
         for i in range(5)
     ]
     block = StateBlock.from_states(states)

@@ -33,8 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from magbot6d.backends.base import BackendState, SetpointBlock
-from magbot6d.cell.backend import StateBlock
 from magbot6d.backends.sim_queue import BoolArray, SimulationQueue, WrenchHandover
+from magbot6d.cell.backend import StateBlock
 from magbot6d.cell.capabilities import TiltReading
 from magbot6d.errors import BackendError, ConfigError
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, overload, runtime_checkable
+from typing import Any, Protocol, cast, overload, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -270,8 +270,7 @@ def block_reader(backend: object) -> Callable[[], list[StateBlock]] | None:
     states = next((c for c in mro if "read_states" in vars(c)), None)
     if blocks is None or states is None or not issubclass(blocks, states):
         return None
-    reader: Callable[[], list[StateBlock]] = getattr(backend, "read_state_blocks")
-    return reader
+    return cast(StateBlockReader, backend).read_state_blocks
 
 
 @runtime_checkable

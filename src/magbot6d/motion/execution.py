@@ -172,9 +172,7 @@ def stream(
 
     As :func:`stream_states`, the states as a list of :class:`BackendState` whatever the backend.
     """
-    return list(
-        stream_states(block, backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout)
-    )
+    return list(stream_states(block, backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout))
 
 
 def stream_states(

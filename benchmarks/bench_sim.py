@@ -15,7 +15,8 @@ in Python per 20 ms knot, once for the whole motion, :meth:`SimBackend.prepare`)
 rate on the same scene, the ceiling of any real-time factor here (``mj_step_rtf``: steps per second x 1 ms). The
 planned motion runs with ``run``'s default 100 setpoints queued ahead (one rollout per 100-row block) and, as
 ``plan_rtf_1_magbot_whole_motion_queued``, with the whole motion queued at once (one rollout for all of it: what is
-left then is the cost per row, the rollout's and Python's reading of each row into a record).
+left then is the cost per row: the rollout's, the guard's and the feed-forward's; the executed cycles reach the record
+as arrays, ``StateBlock``, not one Python object each).
 
     python benchmarks/bench_sim.py            # table
     python benchmarks/bench_sim.py --json     # one JSON object on stdout

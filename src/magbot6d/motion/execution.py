@@ -105,7 +105,7 @@ class PlanExecution:
                 check_plan(chunk, self.cell, limits=self.limits, start=backend.current_state(), period=period)
             else:
                 check_plan(chunk, self.cell, limits=self.limits, previous=self._last, period=period)
-        states = stream_states(
+        states = stream(
             chunk.to_block(), backend, lookahead=self.lookahead, progress=progress, stall_timeout=self.stall_timeout
         )
         self._last = (chunk.position[-1], chunk.velocity[-1], chunk.acceleration[-1])
@@ -161,21 +161,6 @@ def _joined(chunks: list[Plan]) -> Plan:
 
 
 def stream(
-    block: SetpointBlock,
-    backend: Backend,
-    *,
-    lookahead: int = 100,
-    progress: ProgressCallback | None = None,
-    stall_timeout: float = 5.0,
-) -> list[BackendState]:
-    """Stream ``block`` into ``backend``, ``lookahead`` setpoints ahead; the state of every executed cycle.
-
-    As :func:`stream_states`, the states as a list of :class:`BackendState` whatever the backend.
-    """
-    return list(stream_states(block, backend, lookahead=lookahead, progress=progress, stall_timeout=stall_timeout))
-
-
-def stream_states(
     block: SetpointBlock,
     backend: Backend,
     *,

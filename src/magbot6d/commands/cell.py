@@ -7,7 +7,7 @@ import re
 from contextlib import closing
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, NotRequired, TypedDict
+from typing import TYPE_CHECKING, Annotated, TypedDict
 
 import typer
 
@@ -51,10 +51,9 @@ class CellRun(TypedDict, total=False):
     max_following_error_mm: float
 
 
-class CellSummary(TypedDict):
-    """What ``cell plan --json`` and ``cell run --json`` print (``metrics.json`` without ``task_outcomes``)."""
+class _Planned(TypedDict):
+    """:func:`_summary`: what the planner and the guard found."""
 
-    scenario: str
     tasks: int
     tasks_done: int
     refused: list[dict[str, object]]
@@ -68,32 +67,16 @@ class CellSummary(TypedDict):
     min_clearance_mm: float | None
     docking_stations_mm_deg: list[list[float]]
     task_outcomes: list[dict[str, object]]
-    plan: str
-    plant: str
-    backend: NotRequired[str]
-    record: NotRequired[str]
-    max_following_error_mm: NotRequired[float]
-
-
-class _Planned(TypedDict):
-    """:func:`_summary`: what the planner and the guard found."""
-
-    tasks: int
-    tasks_done: int
-    refused: list[dict[str, object]]
-    collisions: int
-    guard: dict[str, object]
-    plan_time_ms: PlanTimes
-    makespan_s: float
-    rows: int
-    period_s: float
-    min_clearance_mm: float | None
-    docking_stations_mm_deg: list[list[float]]
-    task_outcomes: list[dict[str, object]]
 
 
 class _Scenario(TypedDict):
     scenario: str
+
+
+class CellSummary(_Scenario, _Planned, PlanFiles, CellRun):
+    """What ``cell plan --json`` and ``cell run --json`` print (``metrics.json`` without ``task_outcomes``): the
+    scenario, what was planned and checked, the files, and what a run adds (the keys in that order, as
+    :func:`_cell_summary` builds them)."""
 
 
 def _cell_summary(

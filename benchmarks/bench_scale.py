@@ -15,9 +15,16 @@ Vectorised env: steps per second (sub-environment steps, i.e. num_envs per ``ste
 the same seeded moderate random actions in ``workspace_mode="clip"``; resets (autoreset) included in both.
 Target: >= 5,000 steps/s on 2 cores.
 
+GPU path (``--device warp``, the ``gpu`` extra): the same vectorised env with its physics as one MuJoCo Warp batch
+(``ReachVectorEnv(device="warp")``) on a CUDA GPU, steps per second and the device's name; the first step (Warp
+loading or compiling its kernels) is timed apart as ``first_step_s``. ``--device warp-cpu`` runs it on Warp's CPU
+device: a correctness path for machines without a GPU, not a speed figure. Without a CUDA device ``--device warp``
+stops with ``error: ...`` (exit 2) naming the devices Warp found.
+
     python benchmarks/bench_scale.py --json
     python benchmarks/bench_scale.py --docking-only --json                  # the 200-trial docking sweep alone
     python benchmarks/bench_scale.py --docking-only --docking-trials 8 --json  # a quick check of the same
+    python benchmarks/bench_scale.py --device warp --num-envs 1024 --env-steps 102400 --json   # on a GPU machine
 """
 
 from __future__ import annotations
@@ -104,6 +111,36 @@ def env_steps_per_second(num_envs: int, threads: int, steps: int) -> float:
     return rate
 
 
+def warp_env_steps_per_second(num_envs: int, steps: int, device: str) -> dict[str, Any]:
+    """The vector env on MuJoCo Warp: steps per second after the first step, the device, the first step's time."""
+    import numpy as np
+
+    from magbot6d.envs.vector import ReachVectorEnv
+
+    rng = np.random.default_rng(0)
+    vec = ReachVectorEnv(num_envs, device=device, workspace_mode="clip")
+    vec.reset(seed=0)
+    calls = max(1, steps // num_envs)
+    actions = (0.3 * rng.uniform(-1.0, 1.0, (calls + 1, num_envs, 6))).astype(np.float32)
+    start = time.perf_counter()
+    vec.step(actions[0])
+    first = time.perf_counter() - start
+    start = time.perf_counter()
+    for a in actions[1:]:
+        vec.step(a)
+    rate = calls * num_envs / (time.perf_counter() - start)
+    name = getattr(vec, "device_name", device)
+    vec.close()
+    return {
+        "device": device,
+        "device_name": name,
+        "num_envs": num_envs,
+        "steps_per_s": round(rate, 1),
+        "first_step_s": round(first, 2),
+        "speed_figure": device == "warp",
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
@@ -112,7 +149,29 @@ def main() -> None:
     parser.add_argument("--docking-only", action="store_true", help="only the docking sweep (no vector env)")
     parser.add_argument("--env-steps", type=int, default=2000, help="sub-environment steps timed (default 2000)")
     parser.add_argument("--num-envs", type=int, default=8, help="sub-environments of the vector env (default 8)")
+    parser.add_argument(
+        "--device",
+        default="cpu",
+        help="cpu (default: the docking sweep and the CPU vector env), warp (the vector env on MuJoCo Warp, a CUDA "
+        "GPU) or warp-cpu (the same on Warp's CPU device: correctness only, not a speed figure)",
+    )
     args = parser.parse_args()
+    if args.device != "cpu":
+        from magbot6d.errors import ConfigError
+
+        if args.num_envs < 1 or args.env_steps < 1:
+            print("error: --num-envs and --env-steps must be >= 1", file=sys.stderr)
+            sys.exit(2)
+        out_dev: dict[str, Any] = {"cores": len(os.sched_getaffinity(0)), "load_average_1min_start": os.getloadavg()[0]}
+        print(f"vector env on {args.device} (the first step loads or compiles Warp's kernels) ...", file=sys.stderr)
+        try:
+            out_dev["reach_vector_env"] = warp_env_steps_per_second(args.num_envs, args.env_steps, args.device)
+        except ConfigError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            sys.exit(2)
+        out_dev["load_average_1min_end"] = os.getloadavg()[0]
+        print(json.dumps(out_dev) if args.json else "\n".join(f"{k}: {v}" for k, v in out_dev.items()))
+        return
     if args.docking_trials < 0 or (args.docking_only and args.docking_trials == 0):
         parser.error("--docking-trials must be >= 1 with --docking-only (>= 0 otherwise)")
     out: dict[str, Any] = {"cores": len(os.sched_getaffinity(0)), "load_average_1min_start": os.getloadavg()[0]}

@@ -37,10 +37,20 @@ class ReachVectorEnv(VectorEnv[Any, Any, Any]):
     Args:
         num_envs: sub-environments.
         threads: threads stepping the sub-environments (default: one per core, at most ``num_envs``).
+        device: ``"cpu"`` (MuJoCo, this module); ``"warp"`` steps the sub-environments as one MuJoCo Warp batch
+            on a CUDA GPU, ``"warp-cpu"`` the same on the CPU for debugging only
+            (:class:`magbot6d.envs.vector_warp.WarpReachVectorEnv`, the ``gpu`` extra).
         **kwargs: :class:`PlatformReachEnv` arguments (the same for every sub-environment).
     """
 
-    def __init__(self, num_envs: int = 8, threads: int | None = None, **kwargs: Any) -> None:
+    def __new__(cls, *args: Any, device: str = "cpu", **kwargs: Any) -> ReachVectorEnv:
+        if cls is ReachVectorEnv and device != "cpu":  # the GPU path: same API, its own class (then its __init__)
+            from magbot6d.envs.vector_warp import WarpReachVectorEnv
+
+            return super().__new__(WarpReachVectorEnv)
+        return super().__new__(cls)
+
+    def __init__(self, num_envs: int = 8, threads: int | None = None, *, device: str = "cpu", **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ConfigError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if kwargs.get("render_mode") is not None:

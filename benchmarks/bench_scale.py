@@ -25,6 +25,7 @@ stops with ``error: ...`` (exit 2) naming the devices Warp found.
     python benchmarks/bench_scale.py --docking-only --json                  # the 200-trial docking sweep alone
     python benchmarks/bench_scale.py --docking-only --docking-trials 8 --json  # a quick check of the same
     python benchmarks/bench_scale.py --device warp --num-envs 1024 --env-steps 102400 --json   # on a GPU machine
+    python benchmarks/bench_scale.py --device warp-cpu --num-envs 4 --env-steps 80 --agree-steps 50 --json
 """
 
 from __future__ import annotations
@@ -141,6 +142,39 @@ def warp_env_steps_per_second(num_envs: int, steps: int, device: str) -> dict[st
     }
 
 
+def warp_agreement(steps: int, device: str) -> dict[str, Any]:
+    """The largest differences between two worlds on ``device`` and two CPU sub-environments over ``steps`` steps of
+    the same seeded random actions (clip mode): poses in mm and mrad, mover velocities in mm/s, rewards."""
+    import numpy as np
+
+    from magbot6d.envs.vector import ReachVectorEnv
+
+    kwargs: dict[str, Any] = {"workspace_mode": "clip", "time_limit": 5.0}
+    warp, cpu = ReachVectorEnv(2, device=device, **kwargs), ReachVectorEnv(2, threads=1, **kwargs)
+    start, _ = warp.reset(seed=11)
+    cpu.reset(seed=11)
+    rng = np.random.default_rng(1)
+    slices = {
+        "platform_position_mm": (np.r_[0:3], 1e3),
+        "platform_angle_mrad": (np.r_[3:6], 1e3),
+        "mover_position_mm": (np.r_[18:21, 24:27], 1e3),
+        "mover_angle_mrad": (np.r_[21:24, 27:30], 1e3),
+        "mover_linear_velocity_mm_s": (np.r_[30:33, 36:39], 1e3),
+    }
+    worst = dict.fromkeys([*slices, "reward"], 0.0)
+    for _ in range(steps):
+        actions = rng.uniform(-1.0, 1.0, (2, 6)).astype(np.float32)
+        oa, ra, *_ = warp.step(actions)
+        ob, rb, *_ = cpu.step(actions)
+        for key, (index, unit) in slices.items():
+            worst[key] = max(worst[key], float(np.abs(oa[:, index] - ob[:, index]).max()) * unit)
+        worst["reward"] = max(worst["reward"], float(np.abs(ra - rb).max()))
+    moved = float(np.abs(oa[:, 0:3] - start[:, 0:3]).max()) * 1e3
+    warp.close()
+    cpu.close()
+    return {"steps": steps, "platform_moved_mm": round(moved, 1), **{k: float(f"{v:.3g}") for k, v in worst.items()}}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
@@ -155,17 +189,27 @@ def main() -> None:
         help="cpu (default: the docking sweep and the CPU vector env), warp (the vector env on MuJoCo Warp, a CUDA "
         "GPU) or warp-cpu (the same on Warp's CPU device: correctness only, not a speed figure)",
     )
+    parser.add_argument(
+        "--agree-steps",
+        type=int,
+        default=0,
+        help="with --device warp/warp-cpu: also compare two worlds with two CPU sub-environments over this many "
+        "steps (largest differences; default 0: skip)",
+    )
     args = parser.parse_args()
     if args.device != "cpu":
         from magbot6d.errors import ConfigError
 
-        if args.num_envs < 1 or args.env_steps < 1:
-            print("error: --num-envs and --env-steps must be >= 1", file=sys.stderr)
+        if args.num_envs < 1 or args.env_steps < 1 or args.agree_steps < 0:
+            print("error: --num-envs and --env-steps must be >= 1, --agree-steps >= 0", file=sys.stderr)
             sys.exit(2)
         out_dev: dict[str, Any] = {"cores": len(os.sched_getaffinity(0)), "load_average_1min_start": os.getloadavg()[0]}
         print(f"vector env on {args.device} (the first step loads or compiles Warp's kernels) ...", file=sys.stderr)
         try:
             out_dev["reach_vector_env"] = warp_env_steps_per_second(args.num_envs, args.env_steps, args.device)
+            if args.agree_steps:
+                print(f"agreement with the CPU path over {args.agree_steps} steps ...", file=sys.stderr)
+                out_dev["agreement_with_cpu_path"] = warp_agreement(args.agree_steps, args.device)
         except ConfigError as exc:
             print(f"error: {exc}", file=sys.stderr)
             sys.exit(2)

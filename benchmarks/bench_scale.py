@@ -126,18 +126,34 @@ def warp_env_steps_per_second(num_envs: int, steps: int, device: str) -> dict[st
     start = time.perf_counter()
     vec.step(actions[0])
     first = time.perf_counter() - start
-    start = time.perf_counter()
+    # CPU time of the batched physics (the device steps and transfers) against the whole step: the rest is the
+    # per-sub-environment Python (request, setpoint filter, guard, inputs, observation, reward), which stays on a GPU.
+    batch = vec._batch  # type: ignore[attr-defined]
+    physics = [0.0]
+    step_batch = batch.step
+
+    def timed(*args: Any) -> Any:
+        begin = time.process_time()
+        try:
+            return step_batch(*args)
+        finally:
+            physics[0] += time.process_time() - begin
+
+    batch.step = timed
+    start, cpu_start = time.perf_counter(), time.process_time()
     for a in actions[1:]:
         vec.step(a)
-    rate = calls * num_envs / (time.perf_counter() - start)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     name = getattr(vec, "device_name", device)
     vec.close()
     return {
         "device": device,
         "device_name": name,
         "num_envs": num_envs,
-        "steps_per_s": round(rate, 1),
+        "steps_per_s": round(calls * num_envs / wall, 1),
         "first_step_s": round(first, 2),
+        "physics_cpu_s_per_step_call": round(physics[0] / calls, 4),
+        "python_cpu_ms_per_sub_env_step": round((cpu - physics[0]) / (calls * num_envs) * 1e3, 3),
         "speed_figure": device == "warp",
     }
 

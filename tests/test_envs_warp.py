@@ -143,3 +143,28 @@ def test_a_refused_chunk_ends_only_that_worlds_episode_and_nothing_of_it_moves()
     assert vec.envs[1].adapter.time == times[1] and np.array_equal(vec.envs[1].adapter.sim.data.qpos, before[1])
     assert vec.envs[0].adapter.time > times[0] and not np.array_equal(vec.envs[0].adapter.sim.data.qpos, before[0])
     vec.close()
+
+
+@pytest.mark.slow
+def test_a_world_failing_on_the_device_ends_its_episode_with_the_reason_and_stays_where_it_was() -> None:
+    """The device checks after every step: a PID integral at its bound (bounds lowered below the settled
+    integrals here) and a controller error beyond its divergence limit (limits scaled down) end the episodes with
+    ``simulation_error`` naming the cause; the simulations keep the state before the failed step."""
+    _warp_or_skip()
+    vec = ReachVectorEnv(2, device="warp-cpu", reset_noise=0.0)
+    vec.reset(seed=0)
+    batch = vec._batch  # type: ignore[attr-defined]
+    bound = batch._bound.numpy().copy()  # (on Warp's CPU device .numpy() is a view)
+    batch._bound.assign(np.full_like(bound, 1e-12))
+    times = [env.adapter.time for env in vec.envs]
+    _, _, terminated, _, info = vec.step(np.zeros((2, 6), dtype=np.float32))
+    assert list(terminated) == [True, True] and list(info["termination"]) == ["simulation_error"] * 2
+    assert "PID integral reached its bound" in info["termination_detail"][0]
+    assert [env.adapter.time for env in vec.envs] == times
+    batch._bound.assign(bound)
+    batch._scale.assign(batch._scale.numpy().copy() * 1e6)  # limits of a micrometre: the settled error exceeds them
+    vec.step(np.zeros((2, 6), dtype=np.float32))  # the autoreset
+    _, _, terminated, _, info = vec.step(np.zeros((2, 6), dtype=np.float32))
+    assert list(terminated) == [True, True]
+    assert "left its setpoint" in info["termination_detail"][1]
+    vec.close()

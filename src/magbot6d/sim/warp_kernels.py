@@ -25,13 +25,14 @@ def check_worlds(
     w = wp.tid()
     if failed[w] != 0:
         return
+    # One cause per world, the most basic first: a non-finite state, then the divergence guard, then an integral.
     kind = wp.int32(0)
-    for u in range(scale.shape[0]):
-        if not (wp.abs(length[w, u]) * scale[u] < 1.0):
-            kind = wp.int32(1)
     for j in range(adr.shape[0]):
         if wp.abs(act[w, adr[j]]) >= bound[j]:
             kind = wp.int32(2)
+    for u in range(scale.shape[0]):
+        if not (wp.abs(length[w, u]) * scale[u] < 1.0):
+            kind = wp.int32(1)
     for q in range(qpos.shape[1]):
         if not wp.isfinite(qpos[w, q]):
             kind = wp.int32(3)

@@ -27,7 +27,10 @@ from __future__ import annotations
 
 from typing import Any
 
+import mujoco
 import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from magbot6d.backends.sim import SimBackend
@@ -69,14 +72,12 @@ class WarpReachVectorEnv(ReachVectorEnv):
             raise ConfigError(f"threads applies to device='cpu' only; device={device!r} steps every world at once")
         warp_device(device)  # the clear errors first, before any environment is built
         self.device = device
-        self.metadata = {"autoreset_mode": _autoreset()}
+        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
         self.envs = [PlatformReachEnv(**kwargs) for _ in range(num_envs)]
         self._obs_shape: tuple[int, ...] = tuple(self.envs[0].observation_space.shape or ())
         self.num_envs = num_envs
         self.single_observation_space = self.envs[0].observation_space
         self.single_action_space = self.envs[0].action_space
-        from gymnasium.vector.utils import batch_space
-
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._pool = None
@@ -159,8 +160,6 @@ class WarpReachVectorEnv(ReachVectorEnv):
 
     # ------------------------------------------------------------------ one world
     def _batch_controls(self) -> int:
-        import mujoco
-
         return int(mujoco.mj_stateSize(self.envs[0].adapter.sim.model, CONTROL_SPEC))
 
     def _checked_rows(self, i: int, pose: list[float]) -> tuple[Plan | None, Failure | None]:
@@ -198,8 +197,6 @@ class WarpReachVectorEnv(ReachVectorEnv):
 
     def _hold(self, i: int, steps: int) -> FloatArray:
         """Inputs that leave a world's setpoints as they are (a world that does not move this step)."""
-        import mujoco
-
         sim = self.envs[i].adapter.sim
         row = np.empty(self._batch_controls())
         mujoco.mj_getState(sim.model, sim.data, row, CONTROL_SPEC)
@@ -226,9 +223,3 @@ class WarpReachVectorEnv(ReachVectorEnv):
         old = adapter.command[0]
         adapter.velocity[0] = [(new - was) * adapter._inv_period for was, new in zip(old, pose, strict=True)]
         adapter.command[0] = list(pose)
-
-
-def _autoreset() -> Any:
-    from gymnasium.vector import AutoresetMode
-
-    return AutoresetMode.NEXT_STEP

@@ -198,6 +198,35 @@ def test_view_prints_its_url_first_and_serves_the_page_on_localhost(
     assert served and b"<html" in served[0].lower()
 
 
+_URL_BEFORE_MUJOCO = """
+import os, sys
+class _Blocked:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] == 'mujoco':
+            raise ImportError('MuJoCo imported before the URL was printed: ' + name)
+        return None
+sys.meta_path.insert(0, _Blocked())
+from magbot6d.geometry import LAB_PLANT
+from magbot6d.view.app import explore_session
+def announce(url):
+    print(url, flush=True)
+    os._exit(0)  # the URL is out; what comes after it (MuJoCo, the scene) is not this test's
+explore_session(LAB_PLANT, port=0, announce=announce)
+"""
+
+
+def test_the_url_is_printed_before_mujoco_is_imported() -> None:
+    """The browser starts loading viser's client when the URL is out; MuJoCo (a quarter of a second to import)
+    and the scene are built after it, while the page loads."""
+    import subprocess
+
+    result = subprocess.run(
+        [sys.executable, "-c", _URL_BEFORE_MUJOCO], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("http://127.0.0.1:"), result.stdout + result.stderr
+
+
 def test_the_machine_mirror_shows_the_movers_and_writes_nothing(make_emulator) -> None:  # type: ignore[no-untyped-def]
     from magbot6d.backends.plc_emulator import mover_poses
     from magbot6d.view.live import LiveMirror

@@ -52,6 +52,17 @@ def settle(page: Any, ms: int = 400) -> None:
     page.wait_for_timeout(ms)  # the renderer draws on its next animation frames
 
 
+PAGE_TIMEOUT_MS = 30000
+"""How long the page may take to show what the server sent (generous: a loaded 2-core machine is slow)."""
+
+
+def wait_for_error_text(page: Any, error: str) -> None:
+    """Wait until the page shows ``error`` word for word (the server's newest message, not an earlier one)."""
+    from playwright.sync_api import expect
+
+    expect(page.get_by_text("error: ").first).to_have_text(" ".join(error.split()), timeout=PAGE_TIMEOUT_MS)
+
+
 @pytest.fixture(scope="module")
 def explore_page(browser: Any) -> Iterator[tuple[Any, Any]]:
     """One explore session of the lab plant and its page, for the explore tests (each says where it starts)."""
@@ -111,12 +122,12 @@ def test_explore_a_dragged_slider_moves_the_movers_to_the_ik_and_leaving_the_wor
         (box,) = viewer.scene.geoms_of(viewer.scene.index.magbots[0].movers[k].body)
         position, _ = viewer.drawing.geom_pose(box)
         assert position[:2] == pytest.approx((mover.x, mover.y), abs=1e-6)  # float32 on the wire
-    text = page.get_by_text("mover1: x =").inner_text()
-    assert f"x = {m1.x * MM:.3f} mm" in text
-    assert (
-        page.get_by_text(f"magbot6d ik {pose[0]:g}").count()
-        + page.locator(f'input[value^="magbot6d ik {pose[0]:g}"]').count()
-        >= 1
+    from playwright.sync_api import expect
+
+    # the page shows what the server sent when it has drawn it: wait for it, as a person would look
+    expect(page.get_by_text("mover1: x =")).to_contain_text(f"x = {m1.x * MM:.3f} mm", timeout=PAGE_TIMEOUT_MS)
+    expect(page.locator('input[value^="magbot6d ik"]').first).to_have_value(
+        "magbot6d ik " + " ".join(f"{v:g}" for v in pose), timeout=PAGE_TIMEOUT_MS
     )
 
     # Leave the workspace by typing a z above the mechanism's range: the page shows the CLI's message.
@@ -133,16 +144,11 @@ def test_explore_a_dragged_slider_moves_the_movers_to_the_ik_and_leaving_the_wor
     assert cli.exit_code == 2
     assert " ".join(error.split()) == " ".join(cli.output.split())  # the words the CLI prints
     assert "platform z" in error and "above the maximum" in error
-    page.get_by_text("outside the workspace").wait_for(timeout=10000)
-    shown = " ".join(page.get_by_text("error: ").first.inner_text().split())
-    assert shown == " ".join(panel.state.error.split())
+    page.get_by_text("outside the workspace").wait_for(timeout=PAGE_TIMEOUT_MS)
+    wait_for_error_text(page, error)
     np.testing.assert_allclose(viewer.movers, movers)  # nothing moved to an unreachable pose
 
 
-# In the slow set (make test-all): it failed 2 of 6 full `-n 2` runs of the default set on the quiet machine and never
-# alone (6 runs, 2 of them beside CPU hogs); the cause is not found. The slider test above keeps the browser's
-# explore mode in the default set.
-@pytest.mark.slow
 def test_explore_dragging_the_handle_on_the_platform_moves_the_movers_to_the_ik_and_too_high_shows_the_guard(
     explore_page: tuple[Any, Any],
 ) -> None:
@@ -155,7 +161,8 @@ def test_explore_dragging_the_handle_on_the_platform_moves_the_movers_to_the_ik_
     viewer, panel = session.viewer, session.explore
     assert panel is not None
     start_explore_at(panel, default_pose(viewer, 0))
-    settle(page)  # the page draws the handle where the sliders put it
+    # drag_handle rests the mouse on the arrow until the page shows it hovered: the handle is drawn where the
+    # sliders put it and a press there grabs it (a fixed pause here was too short on a loaded machine)
     camera = next(iter(viewer.server.get_clients().values())).camera
     start = panel.state.pose_mm_deg
     np.testing.assert_allclose(panel.handle.position, np.array(start[:3]) / MM)  # the handle is on the platform
@@ -171,7 +178,7 @@ def test_explore_dragging_the_handle_on_the_platform_moves_the_movers_to_the_ik_
     )
     wait_for(lambda: abs(viewer.movers[0, 0] - m1.x) < 1e-9, what="the movers to move")
     np.testing.assert_allclose(viewer.movers[:, [0, 1, 5]], [tuple(m1), tuple(m2)], atol=1e-9)
-    assert page.get_by_text(f"x = {m1.x * MM:.3f} mm").count() == 1  # the page lists the IK's mover poses
+    page.get_by_text(f"x = {m1.x * MM:.3f} mm").wait_for(timeout=PAGE_TIMEOUT_MS)  # the page lists the IK's poses
 
     # Drag the z arrow up past the mechanism's top: the guard's message; the MagBot stops at a reachable pose.
     rise = (LAB_PLANT.platform.z_max * MM + 20.0 - pose[2]) / MM
@@ -179,9 +186,9 @@ def test_explore_dragging_the_handle_on_the_platform_moves_the_movers_to_the_ik_
     wait_for(lambda: panel.state.error is not None, what="the guard's verdict on the dragged z")
     wait_for(lambda: panel.pose_of_handle() == panel.state.pose_mm_deg, what="the drag's last pose")
     assert panel.state.error is not None and "above the maximum" in panel.state.error
-    page.get_by_text("outside the workspace").wait_for(timeout=10000)
-    shown = " ".join(page.get_by_text("error: ").first.inner_text().split())
-    assert shown == " ".join(panel.state.error.split())
+    page.get_by_text("outside the workspace").wait_for(timeout=PAGE_TIMEOUT_MS)
+    # the drag went through several poses above the top: the page shows the last one's message, when it is in
+    wait_for_error_text(page, panel.state.error)
     platform = viewer.platforms[0]  # what is drawn: the last pose the guard let through, on its IK's movers
     assert pose[2] / MM < platform[2] <= LAB_PLANT.platform.z_max
     m1, m2 = check_pose(tuple(platform), LAB_PLANT)

@@ -15,9 +15,15 @@ from magbot6d.geometry import LAB_PLANT  # noqa: E402
 from magbot6d.view import shapes  # noqa: E402
 
 
-def _closed_and_outward(vertices: np.ndarray, faces: np.ndarray) -> float:
-    """Assert every edge is shared by exactly two faces in opposite directions; returns the signed volume."""
-    directed = [(int(f[i]), int(f[(i + 1) % 3])) for f in faces for i in range(3)]
+def _closed_and_outward(vertices: np.ndarray, faces: np.ndarray, weld: bool = False) -> float:
+    """Assert every edge is shared by exactly two faces in opposite directions; returns the signed volume.
+
+    ``weld``: vertices at the same place count as one (a box has its own four on each face, for flat normals)."""
+    welded = faces
+    if weld:
+        _, same = np.unique(vertices, axis=0, return_inverse=True)
+        welded = same.ravel()[faces]
+    directed = [(int(f[i]), int(f[(i + 1) % 3])) for f in welded for i in range(3)]
     assert len(set(directed)) == len(directed), "an edge is used twice in the same direction"
     assert all((b, a) in set(directed) for a, b in directed), "the surface has a hole"
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
@@ -27,8 +33,16 @@ def _closed_and_outward(vertices: np.ndarray, faces: np.ndarray) -> float:
 def test_the_box_is_the_cube_of_half_size_one() -> None:
     vertices, faces = shapes.box()
     assert len(faces) == 12
-    assert _closed_and_outward(vertices, faces) == pytest.approx(8.0)
+    assert _closed_and_outward(vertices, faces, weld=True) == pytest.approx(8.0)
     assert set(np.abs(vertices).ravel()) == {1.0}
+    # each face's own vertices: the per-vertex normals the browser computes are the faces' normals
+    for triangle in faces:
+        a, b, c = vertices[triangle]
+        normal = np.cross(b - a, c - a)
+        assert np.count_nonzero(normal) == 1  # along an axis
+        axis = int(np.flatnonzero(normal)[0])
+        assert np.all(vertices[triangle, axis] == np.sign(normal[axis]))  # on the face it faces out of
+    assert len(vertices) == 24
 
 
 @pytest.mark.parametrize("radius, half", [(0.01, 0.05), (0.004, 0.0)])

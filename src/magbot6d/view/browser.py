@@ -159,9 +159,45 @@ def screen_point(page: Any, camera: Any, point: Any) -> tuple[float, float]:
     )
 
 
+def _lit_up(page: Any, x: float, y: float) -> bool:
+    """Whether the transform control's hover colour (drei's ``#ffff40``, drawn as about (229, 226, 127)) shows in
+    the 24 x 24 pixels around ``(x, y)``: the arrow under the mouse lights up when a press there would grab it."""
+    import io
+
+    import imageio.v2 as imageio
+    import numpy as np
+
+    data = page.screenshot(clip={"x": x - 12.0, "y": y - 12.0, "width": 24.0, "height": 24.0}, timeout=30000)
+    rgb = np.asarray(imageio.imread(io.BytesIO(data)))[..., :3].astype(int)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    return bool(((r > 190) & (g > 190) & (b < 170) & (r - b > 50)).sum() >= 3)
+
+
+def hover_until_lit(page: Any, x: float, y: float, timeout: float = 30.0) -> None:
+    """Rest the mouse on a transform control's arrow at ``(x, y)`` until the page shows it hovered.
+
+    The press must land on the arrow as the page draws it now: after the server moved the handle, a loaded
+    machine may take a while to draw it there, and the page tests what is under the mouse only when the mouse
+    moves, so the mouse moves by a pixel and back while it waits."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    step = 0
+    while True:
+        page.mouse.move(x + (step % 2), y)
+        if _lit_up(page, x, y):
+            page.mouse.move(x, y)
+            return
+        if time.monotonic() > deadline:
+            raise AssertionError(f"the handle's arrow did not light up under the mouse at ({x:.0f}, {y:.0f}) px")
+        step += 1
+        page.wait_for_timeout(100)
+
+
 def drag_handle(page: Any, camera: Any, handle: Any, axis: int, distance: float, scale: float) -> None:
     """Drag a transform control's arrow along world ``axis`` (0 x, 1 y, 2 z) by ``distance`` m with the mouse:
-    press on the arrow (at 3/4 of its length ``scale``), move in steps as a person would, release."""
+    rest on the arrow (at 3/4 of its length ``scale``) until the page shows it hovered, press, move in steps as a
+    person would, release."""
     import numpy as np
 
     from magbot6d.rotations import quat_to_matrix
@@ -171,7 +207,7 @@ def drag_handle(page: Any, camera: Any, handle: Any, axis: int, distance: float,
     grab = origin + 0.75 * scale * direction
     start = screen_point(page, camera, grab)
     end = screen_point(page, camera, grab + distance * direction)
-    page.mouse.move(*start)
+    hover_until_lit(page, *start)
     page.mouse.down()
     for f in (0.25, 0.5, 0.75, 1.0):
         page.mouse.move(start[0] + f * (end[0] - start[0]), start[1] + f * (end[1] - start[1]))

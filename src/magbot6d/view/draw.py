@@ -30,6 +30,11 @@ WARNING_RGB = (230, 40, 40)
 GHOST_RGB = (90, 200, 255)
 """Colour of the set-pose ghost."""
 GHOST_OPACITY = 0.35
+MATERIAL = "toon5"
+"""viser's toon material (three.js ``MeshToonMaterial``: diffuse light in 5 steps) instead of its physically based
+``standard``: in software WebGL (a browser without a GPU) it costs a quarter less CPU a frame, and one shader
+program serves every batch (the standard material compiled a second, flat-shaded one for the boxes, which delayed
+the first frame). On these flat-coloured parts the two look alike (docs/view.md)."""
 
 
 def _rgb(rgba: tuple[float, float, float, float]) -> tuple[int, int, int]:
@@ -145,7 +150,7 @@ class SceneDrawing:
             batched_scales=scales,
             batched_colors=colours,
             opacity=GHOST_OPACITY if self.ghost else None,
-            flat_shading=first.kind == mujoco.mjtGeom.mjGEOM_BOX,
+            material=MATERIAL,
             cast_shadow=False,
             receive_shadow=False,
             lod="off",
@@ -162,17 +167,32 @@ class SceneDrawing:
         sx, sy, sz = geom.size
         if geom.kind == mujoco.mjtGeom.mjGEOM_BOX:
             scene.add_box(
-                name, color=colour, dimensions=(2 * sx, 2 * sy, 2 * sz), opacity=opacity, position=position, wxyz=quat
+                name,
+                color=colour,
+                dimensions=(2 * sx, 2 * sy, 2 * sz),
+                opacity=opacity,
+                material=MATERIAL,
+                position=position,
+                wxyz=quat,
             )
         elif geom.kind == mujoco.mjtGeom.mjGEOM_MESH and geom.mesh is not None:
             scene.add_mesh_simple(
-                name, geom.mesh[0], geom.mesh[1], color=colour, opacity=opacity, position=position, wxyz=quat
+                name,
+                geom.mesh[0],
+                geom.mesh[1],
+                color=colour,
+                opacity=opacity,
+                material=MATERIAL,
+                position=position,
+                wxyz=quat,
             )
         else:
             vertices, faces, scaled = _unit_mesh(geom.kind, geom)
             if scaled:
                 vertices = vertices * np.asarray(_scales(geom.kind, geom))
-            scene.add_mesh_simple(name, vertices, faces, color=colour, opacity=opacity, position=position, wxyz=quat)
+            scene.add_mesh_simple(
+                name, vertices, faces, color=colour, opacity=opacity, material=MATERIAL, position=position, wxyz=quat
+            )
 
     # ------------------------------------------------------------------ updating
     def update(self) -> None:

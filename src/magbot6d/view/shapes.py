@@ -23,10 +23,12 @@ RINGS = 4
 
 
 def box() -> tuple[FloatArray, Faces]:
-    """The box of half-sizes 1 (scale it by MuJoCo's size): 8 vertices, 12 triangles."""
-    vertices = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+    """The box of half-sizes 1 (scale it by MuJoCo's size): 12 triangles on 24 vertices, four per face, so the
+    normals the browser computes per vertex are the faces' own (flat faces, sharp edges, whatever the material)."""
+    corners = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
     quads = ((0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3))
-    faces = [(a, b, c) for a, b, c, d in quads] + [(a, c, d) for a, b, c, d in quads]
+    vertices = corners[np.array(quads).ravel()]
+    faces = [(4 * q, 4 * q + 1, 4 * q + 2) for q in range(6)] + [(4 * q, 4 * q + 2, 4 * q + 3) for q in range(6)]
     return vertices, np.array(faces, dtype=np.int32)
 
 

@@ -12,14 +12,17 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 import viser
 from numpy.typing import NDArray
 
 from magbot6d.cell import Cell
-from magbot6d.view.draw import WARNING_RGB, SceneDrawing
-from magbot6d.view.scene import CellScene, parked_movers
+
+if TYPE_CHECKING:  # pragma: no cover
+    from magbot6d.view.draw import SceneDrawing
+    from magbot6d.view.scene import CellScene
 
 FloatArray = NDArray[np.float64]
 
@@ -55,6 +58,11 @@ class Viewer:
         self.port = int(self.server.get_port())
         if announce is not None:
             announce(self.url)
+        # MuJoCo (a quarter of a second to import) and the scene are needed only after the URL is out: the
+        # browser loads viser's client meanwhile
+        from magbot6d.view.draw import SceneDrawing
+        from magbot6d.view.scene import CellScene, parked_movers
+
         self.cell = cell
         self.scene = CellScene(cell)
         self._lock = threading.Lock()
@@ -97,6 +105,9 @@ class Viewer:
     ) -> None:
         """Pose the scene: (K, 6) mover poses and (M, 6) platform poses (m, rad); the ghost at the set poses when
         given (else hidden); MagBots listed in ``warn`` are painted in the warning colour."""
+        from magbot6d.view.draw import WARNING_RGB, SceneDrawing
+        from magbot6d.view.scene import CellScene
+
         with self._lock:
             self.movers = np.array(movers, dtype=float).reshape(self.cell.movers, 6)
             self.platforms = np.array(platforms, dtype=float).reshape(self.cell.magbot_count, 6)

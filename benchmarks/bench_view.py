@@ -22,7 +22,8 @@ wrapping ``draw*`` of the WebGL contexts): a *drawn frame* is an animation frame
   in the browser beforehand and sent to the URL as soon as the command prints it, has drawn the whole scene:
   ``first_frame_s`` is the end of the first drawn frame with as many triangles as any frame in the next
   seconds (the page's clock, the same wall clock as the benchmark's), and it counts only once a screenshot of
-  the canvas shows the scene (not blank, the MagBot's blue). Target <= 3 s. Its parts are given beside it: the
+  the canvas shows the scene (not blank, the MagBot's blue; taken every 50 ms once the page has drawn, not back
+  to back: each costs the browser a composite and a read-back). Target <= 3 s. Its parts are given beside it: the
   URL printed, the page loaded, the websocket open, the first scene message.
 * **machine mirror**: ``view --backend ads`` against the PLC emulator over ADS: scene updates/s the read-only
   mirror pushes (server side) and the number of PLC writes it made (must be 0). Target >= 30/s.
@@ -266,9 +267,13 @@ def bench_first_frame(browser: Browser, idle_s: float) -> dict[str, Any]:
         browser0 = browser.cpu_seconds()
         page.goto(url, wait_until="load")
         t_load = time.time() - t0
-        while True:  # the scene is on the canvas: checked on a screenshot
+        while True:  # the scene is on the canvas: checked on a screenshot once the page has drawn a frame
+            # A screenshot makes the browser composite and read back the page (tens of ms of CPU in software), so
+            # the loop waits for the page's own frame log (cheap to read) and does not shoot back to back: it
+            # would slow down the start it measures.
+            page.wait_for_timeout(50)
             try:
-                if _is_scene(_screenshot(page)):
+                if _gl(page)["log"] and _is_scene(_screenshot(page)):
                     break
             except Exception:  # the canvas is not there yet
                 pass

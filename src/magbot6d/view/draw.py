@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Final
 
 import mujoco
 import numpy as np
@@ -30,7 +31,7 @@ WARNING_RGB = (230, 40, 40)
 GHOST_RGB = (90, 200, 255)
 """Colour of the set-pose ghost."""
 GHOST_OPACITY = 0.35
-MATERIAL = "toon5"
+MATERIAL: Final = "toon5"
 """viser's toon material (three.js ``MeshToonMaterial``: diffuse light in 5 steps) instead of its physically based
 ``standard``: in software WebGL (a browser without a GPU) it costs a quarter less CPU a frame, and one shader
 program serves every batch (the standard material compiled a second, flat-shaded one for the boxes, which delayed

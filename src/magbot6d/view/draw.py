@@ -33,9 +33,10 @@ GHOST_RGB = (90, 200, 255)
 GHOST_OPACITY = 0.35
 MATERIAL: Final = "toon5"
 """viser's toon material (three.js ``MeshToonMaterial``: diffuse light in 5 steps) instead of its physically based
-``standard``: in software WebGL (a browser without a GPU) it costs a quarter less CPU a frame, and one shader
-program serves every batch (the standard material compiled a second, flat-shaded one for the boxes, which delayed
-the first frame). On these flat-coloured parts the two look alike (docs/view.md)."""
+``standard``: in software WebGL (a browser without a GPU) it costs about a fifth less CPU a frame, and every batch
+shares one shader program (flat shading, which the boxes had, is a program of its own in three.js; the boxes' own
+vertices on each face give them flat normals instead). On these flat-coloured parts the two look alike
+(docs/view.md)."""
 
 
 def _rgb(rgba: tuple[float, float, float, float]) -> tuple[int, int, int]:

@@ -33,6 +33,7 @@ import time
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from magbot6d.geometry import Plant
     from magbot6d.sim import Simulation
 
 RADIUS = 0.080
@@ -53,11 +54,9 @@ def circle_setpoint(t: float, x0: float, y0: float) -> tuple[tuple[float, ...], 
 
 def make_simulation(magbots: int) -> tuple[Simulation, list[tuple[float, float]]]:
     """The lab plant for one MagBot, an 8 x 4 tile layout for more."""
-    from magbot6d.geometry import LAB_PLANT, Plant, TileLayout
     from magbot6d.sim import Simulation
 
-    plant = LAB_PLANT if magbots == 1 else Plant(tiles=TileLayout(columns=8, rows=4), name="bench")
-    sim = Simulation(plant=plant, magbots=magbots, timestep=0.001)
+    sim = Simulation(plant=bench_plant(magbots), magbots=magbots, timestep=0.001)
     centres = [(p.x - RADIUS, p.y) for p in sim.default_poses()]
     start = [circle_setpoint(0.0, x0, y0)[0] for x0, y0 in centres]
     sim.reset(start if magbots > 1 else start[0])
@@ -112,6 +111,65 @@ def plan_rtf(rollout: bool, wrench_feedforward: bool, seconds: float, lookahead:
     return len(record.time) * backend.cycle_period / wall
 
 
+def bench_plant(magbots: int) -> Plant:
+    """The plant of :func:`make_simulation`: the lab plant for one MagBot, 8 x 4 tiles for more."""
+    from magbot6d.geometry import LAB_PLANT, Plant, TileLayout
+
+    return LAB_PLANT if magbots == 1 else Plant(tiles=TileLayout(columns=8, rows=4), name="bench")
+
+
+def mj_step_rate_magbots(magbots: int, seconds: float) -> float:
+    """Raw mj_step calls per second on the scene of ``magbots`` MagBots (as :func:`mj_step_rate`)."""
+    import mujoco
+
+    sim, _ = make_simulation(magbots)
+    steps = round(seconds / sim.timestep)
+    start = time.perf_counter()
+    mujoco.mj_step(sim.model, sim.data, steps)
+    return steps / (time.perf_counter() - start)
+
+
+def rollout_rtf_magbots(magbots: int, seconds: float, lookahead: int = 100) -> float:
+    """Simulated seconds per wall second of ``magbots`` MagBots each following a planned ``circle_sine_z`` around
+    its own default pose, every ``lookahead``-row block of all of them in one ``mujoco.rollout`` call.
+
+    Timed: each MagBot's setpoints (IK) and wrench feed-forward for the whole motion, then per block the MuJoCo
+    inputs of every MagBot (:meth:`BlockRollout.controls`) and the guarded rollout (:meth:`BlockRollout.run_controls`).
+    Not in it: the plan's guard and the record (the cell backend has no rollout path: this is the physics and the
+    setpoints of several MagBots inside MuJoCo, the part the one-MagBot planned motion shares with it)."""
+    from magbot6d.backends.sim_rollout import block_inputs
+    from magbot6d.motion.feedforward import wrench_feedforward
+    from magbot6d.motion.motions import circle_sine_z
+    from magbot6d.sim import Simulation
+    from magbot6d.sim.dynamics import load_model
+    from magbot6d.sim.rollout import BlockRollout
+
+    plant = bench_plant(magbots)
+    sim = Simulation(plant=plant, magbots=magbots, timestep=0.001)
+    turns = max(0.05, seconds / (2.0 * math.pi))
+    trajs = [circle_sine_z(plant, centre=(p.x - RADIUS, p.y), turns=turns) for p in sim.default_poses()]
+    sim.reset([t.start_pose for t in trajs] if magbots > 1 else trajs[0].start_pose)
+    runners = [BlockRollout(sim, m) for m in range(magbots)]
+    models = [load_model(sim, m) for m in range(magbots)]
+    start = time.perf_counter()
+    blocks = [wrench_feedforward(t.to_setpoints(plant), model) for t, model in zip(trajs, models, strict=True)]
+    for m, block in enumerate(blocks):
+        assert block.wrench_feedforward is not None
+        sim.hand_over_feedforward(m, block.wrench_feedforward[0])  # bumpless, as the backend starts it
+    rows = min(len(b) for b in blocks)
+    for k in range(0, rows, lookahead):
+        control = None
+        for runner, block in zip(runners, blocks, strict=True):
+            part = block.slice(k, min(k + lookahead, rows))
+            inputs = block_inputs(part, len(part), part.wrench_feedforward, True, 1, False)
+            control = runner.controls(inputs, control)
+        assert control is not None
+        if not runners[0].run_controls(control):
+            raise RuntimeError(f"the {magbots}-MagBot rollout diverged at row {k}")
+    wall = time.perf_counter() - start
+    return rows * sim.timestep / wall
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
@@ -141,6 +199,16 @@ def main() -> None:
         for name, fast, ff, lookahead in modes:
             runs[name].append(plan_rtf(fast, ff, args.seconds, lookahead))
             ratios[name].append(runs[name][-1] / (rates[-1] * 0.001))
+    # Several MagBots in one rollout per block, beside mj_step on the same scene (interleaved per repeat).
+    counts = sorted({1, 2, *(n for n in args.magbots if n <= 2)})
+    many: dict[str, list[float]] = {str(n): [] for n in counts}
+    many_over: dict[str, list[float]] = {str(n): [] for n in counts}
+    many_mj: dict[str, list[float]] = {str(n): [] for n in counts}
+    for _ in range(args.repeats):
+        for n in counts:
+            many_mj[str(n)].append(mj_step_rate_magbots(n, args.seconds) * 0.001)
+            many[str(n)].append(rollout_rtf_magbots(n, args.seconds))
+            many_over[str(n)].append(many[str(n)][-1] / many_mj[str(n)][-1])
     rate = statistics.median(rates)
     plan = {name: statistics.median(v) for name, v in runs.items() if not name.startswith("whole:")}
     whole = {name[6:]: statistics.median(v) for name, v in runs.items() if name.startswith("whole:")}
@@ -162,6 +230,11 @@ def main() -> None:
                     "rollout_speedup_no_wrench_ff": round(
                         plan["rollout_no_wrench_ff"] / plan["python_loop_no_wrench_ff"], 2
                     ),
+                    "rollout_rtf_magbots": {k: round(statistics.median(v), 2) for k, v in many.items()},
+                    "rollout_rtf_over_mj_step_magbots": {
+                        k: round(statistics.median(v), 3) for k, v in many_over.items()
+                    },
+                    "mj_step_rtf_magbots": {k: round(statistics.median(v), 2) for k, v in many_mj.items()},
                     "load_average_1min": round(os.getloadavg()[0], 2),
                 }
             )
@@ -178,6 +251,12 @@ def main() -> None:
     print("the same with the whole motion queued at once (run(..., lookahead=len(motion))):")
     for name, value in whole.items():
         print(f"  {name:<28} RTF {value:6.1f}  ({over_whole[name]:.2f} x mj_step)")
+    print("MagBots each following a planned motion, every 100-row block of all of them in one rollout:")
+    for n in many:
+        print(
+            f"  {n} MagBot(s)  RTF {statistics.median(many[n]):6.1f}  "
+            f"({statistics.median(many_over[n]):.2f} x mj_step, RTF {statistics.median(many_mj[n]):.1f})"
+        )
     print(f"load average (1 min) {os.getloadavg()[0]:.2f}")
 
 

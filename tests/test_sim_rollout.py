@@ -65,7 +65,7 @@ def test_rows_off_the_checks_are_left_to_the_python_loop() -> None:
     traj = circle_sine_z(turns=0.02)
     block = traj.to_setpoints()
     n = len(block)
-    assert rows_for_rollout(sim, block, True) == n - 1  # the last row always runs in Python
+    assert rows_for_rollout(sim, block, True) == n  # all of it: its last cycle steps the simulation's own data
     position = block.position.copy()
     position[40, 0, 0] = -0.01  # off the tiles
     bad = SetpointBlock(block.time, position, block.velocity, block.acceleration)
@@ -92,6 +92,28 @@ def test_a_diverging_block_fails_at_the_same_instant_either_way() -> None:
             backend.read_states()
         messages.append(str(err.value))
     assert messages[0] == messages[1] and "t = 0.02" in messages[0]
+
+
+def test_a_block_diverging_in_its_last_cycle_is_replayed_from_its_start() -> None:
+    """The last cycle steps the simulation's own data after the rollout: where it diverges, the simulation goes back
+    to the block's start and the Python loop replays the block, so the error and the state it leaves are the same."""
+    traj = circle_sine_z(turns=0.02)
+    block = traj.to_setpoints().slice(0, 30)
+    position = block.position.copy()
+    position[-1, :, 1] += 0.06  # only the last row jumps beyond the following-error limit
+    jump = SetpointBlock(block.time, position, block.velocity, block.acceleration)
+    messages, states = [], []
+    for rollout in (False, True):
+        sim = sim_module.Simulation()
+        sim.reset(traj.start_pose)
+        backend = SimBackend(sim, rollout=rollout, wrench_feedforward=False)
+        backend.write_setpoints(jump)
+        with pytest.raises(BackendError) as err:
+            backend.read_states()
+        messages.append(str(err.value))
+        states.append(sim.get_state().physics)
+    assert messages[0] == messages[1] and "t = 0.0300" in messages[0]
+    assert np.abs(states[0] - states[1]).max() <= TOL
 
 
 def test_the_whole_motion_feed_forward_matches_the_per_block_one() -> None:

@@ -288,8 +288,9 @@ class SimBackend(SimulationQueue):
         self._handover.switch(None if extra is None else extra[0])  # as the first row would; constant presence after
         if self._block_rollout is None:
             self._block_rollout = BlockRollout(self._sim, self._magbot)
+        whole = rows == len(block)  # then its last cycle steps the simulation's own data, as the Python loop would
         out = self._block_rollout.run(
-            block_inputs(block, rows, extra, self._feed_forward, self._steps, self._interpolate)
+            block_inputs(block, rows, extra, self._feed_forward, self._steps, self._interpolate), tail=whole
         )
         if out.failed:
             return None  # the Python loop replays the block from its start and reports where it failed

@@ -6,8 +6,9 @@ hook such as a docking station's latch state machine) the rows run instead throu
 :class:`magbot6d.sim.rollout.BlockRollout`, one ``mujoco.rollout`` call for the block, and give the same
 :class:`~magbot6d.cell.backend.BackendState` per row. What still runs in Python:
 
-- a block's last row (so the simulation's derived quantities, e.g. the last step's actuator forces, are exactly
-  those the Python loop leaves);
+- nothing else where every row of the block passes: its last cycle is stepped on the simulation's own data
+  (``BlockRollout.run(..., tail=True)``), so the simulation's derived quantities, e.g. the last step's actuator
+  forces, are exactly those the Python loop leaves;
 - from the first row that does not clearly pass the checks ``set_mover_targets`` makes per row (finite values,
   the tiles, the mechanism's mover distance and yaw offsets; a margin of 1e-9 of the scalar check's own slack):
   that row and the rest of the block, where the scalar check raises exactly as before;
@@ -39,10 +40,12 @@ def rows_for_rollout(
     steps: int = 1,
     interpolate: bool = False,
 ) -> int:
-    """How many leading rows of ``block`` pass the per-row checks clearly (never the last row)."""
-    n = len(block) - 1
+    """How many leading rows of ``block`` pass the per-row checks clearly (all of them: ``len(block)``)."""
+    n = len(block)
     if n < MIN_ROWS:
         return 0
+    if not (feed_forward and interpolate and steps > 1) and _all_clear(sim, block, feed_forward):
+        return n
     pos = block.position[:n][:, :, [0, 1, 5]]
     ok = np.isfinite(pos).all(axis=(1, 2))
     coupled = block.is_coupled()[:n]
@@ -60,6 +63,34 @@ def rows_for_rollout(
     bad = np.flatnonzero(~ok)
     rows = int(bad[0]) if bad.size else n
     return rows if rows >= MIN_ROWS else 0
+
+
+def _all_clear(sim: SimulationBase, block: SetpointBlock, feed_forward: bool) -> bool:
+    """Whether every row of ``block`` passes the checks of :func:`_clear` (and is finite): the same conditions on
+    the whole block at once, as extremes (NaN fails every comparison); False sends the block to the per-row test,
+    which finds the first row that does not pass."""
+    position = block.position
+    if not np.isfinite(position).all():
+        return False
+    if feed_forward:
+        ff = block.wrench_feedforward
+        if not (np.isfinite(block.velocity).all() and np.isfinite(block.acceleration).all()):
+            return False
+        if ff is not None and not np.isfinite(ff).all():
+            return False
+    x, y = position[:, :, 0], position[:, :, 1]
+    width, depth = sim._width, sim._depth
+    if not (x.min() >= _MARGIN and x.max() <= width - _MARGIN and y.min() >= _MARGIN and y.max() <= depth - _MARGIN):
+        return False
+    if block.coupled is not None and not bool(np.all(block.coupled)):
+        return False  # detached rows skip the mechanism's checks: the per-row test knows which
+    dx, dy = x[:, 1] - x[:, 0], y[:, 1] - y[:, 0]
+    distance = np.hypot(dx, dy)
+    if not (distance.min() >= sim._d_min + _MARGIN and distance.max() <= sim._d_max - _MARGIN):
+        return False
+    heading = np.arctan2(dy, dx)
+    offset = np.abs((position[:, :, 5] - heading[:, None] + np.pi) % (2.0 * np.pi) - np.pi)
+    return bool((offset.max(axis=0) <= np.asarray(sim._yaw_offset_max) - _MARGIN).all())
 
 
 def _clear(sim: SimulationBase, pos: FloatArray, coupled: NDArray[np.bool_]) -> NDArray[np.bool_]:

@@ -46,6 +46,8 @@ CONTROL_SPEC = int(
 """What Python sets between steps, as MuJoCo's state bits (their order in a control vector: ctrl, eq_active,
 mocap_pos, mocap_quat)."""
 _FULL = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+_OWN_INPUTS = 16
+"""Control inputs per mover that a block writes (:meth:`BlockRollout._controls`)."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,9 @@ class BlockOutputs:
     failed: bool = False
 
 
+_FAILED = BlockOutputs(np.empty((0, 2, 6)), np.empty((0, 6)), np.empty((0, 2, 6)), failed=True)
+
+
 class BlockRollout:
     """Run blocks of one MagBot's mover setpoints on a :class:`~magbot6d.sim.Simulation` with ``mujoco.rollout``.
 
@@ -115,6 +120,9 @@ class BlockRollout:
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self._n_guard = len(guarded)
+        self._guarded = np.array(guarded, dtype=int)
+        self._pid = np.array(pid, dtype=int)
+        self._platform = int(sim._platform_body[b])
         self._guard_scale = np.asarray(sim._guard_scale)[guarded]
         self._n_pid = len(pid)
         nu, neq, nmocap = m.nu, m.neq, m.nmocap
@@ -123,9 +131,22 @@ class BlockRollout:
         mocap_quat0 = mocap_pos0 + 3 * nmocap
         self._mocap_pos = [mocap_pos0 + 3 * sim._mocap[b][i] for i in range(2)]
         self._mocap_quat = [mocap_quat0 + 4 * sim._mocap[b][i] for i in range(2)]
-        self._ctrl = {
-            axis: [getattr(sim, f"_ctrl_{axis}")[b][i] for i in range(2)] for axis in ("x", "y", "z", "g", "a", "b")
-        }
+        ctrl = {axis: [int(getattr(sim, f"_ctrl_{axis}")[b][i]) for i in range(2)] for axis in "xyzgab"}
+        # This MagBot's inputs in a control vector, per mover in the order _controls fills them: mocap x, y, z,
+        # quaternion w, x, y, z, then the PID inputs x vel, x ff, y vel, y ff, gamma vel, gamma ff, z ff, alpha ff,
+        # beta ff (the velocity and feed-forward inputs of an actuator sit 1 and 2 after its address).
+        columns = [
+            [
+                *(self._mocap_pos[i] + k for k in range(3)),
+                *(self._mocap_quat[i] + k for k in range(4)),
+                *(ctrl[axis][i] + k for axis in "xyg" for k in (1, 2)),
+                *(ctrl[axis][i] + 2 for axis in "zab"),
+            ]
+            for i in range(2)
+        ]
+        self._own_columns = np.array(columns, dtype=int).ravel()
+        if len(set(self._own_columns.tolist())) != self._own_columns.size:
+            raise ValueError("the MagBot's control inputs overlap")
         # Filter nodes: (mover, wrench column, qpos address, joint id) of each node spring.
         self._nodes: list[tuple[int, int, int, int]] = []
         for i in range(2):
@@ -134,9 +155,12 @@ class BlockRollout:
                     joint = int(m.dof_jntid[dof])
                     self._nodes.append((i, 3 + k, int(m.jnt_qposadr[joint]), joint))
         self._mover_qpos = [sim._mover_qpos[b][i] for i in range(2)]
+        self._mover_position = np.array([adr + k for adr in self._mover_qpos for k in range(3)], dtype=int)
+        self._mover_quat = np.array([adr + k for adr in self._mover_qpos for k in range(3, 7)], dtype=int)
         self._qpos0 = 1  # qpos starts after time in a FULLPHYSICS state vector
         self._state0 = np.empty(mujoco.mj_stateSize(m, _FULL))
         self._integration = np.empty(mujoco.mj_stateSize(m, _STATE_SPEC))
+        self._start = np.empty_like(self._integration)
         self._base_control = np.empty(self._ncontrol)
         # One rollout object for every block (no thread pool: the calling thread steps), called without the
         # wrapper's per-call shape inference (the arrays are made here with exactly the shapes it needs).
@@ -144,8 +168,13 @@ class BlockRollout:
         self._nstate = mujoco.mj_stateSize(m, _FULL)
 
     # ------------------------------------------------------------------ one block
-    def run(self, inputs: BlockInputs) -> BlockOutputs:
-        """Execute ``inputs`` (checked by the caller: finite, on the tiles, within the mechanism) in one rollout."""
+    def run(self, inputs: BlockInputs, tail: bool = False) -> BlockOutputs:
+        """Execute ``inputs`` (checked by the caller: finite, on the tiles, within the mechanism) in one rollout.
+
+        ``tail``: the block's last cycle runs on the simulation's own ``MjData`` (``mj_step`` from the rollout's
+        end), so that what MuJoCo derives inside a step (actuator forces, body frames) is what the Python loop
+        leaves after that cycle; its outputs are read from that data. False: every cycle in the rollout (what a
+        step derives stays stale: the caller steps on in Python)."""
         sim, b, m = self._sim, self._b, self.model
         steps = int(inputs.steps)
         n = inputs.position.shape[0]
@@ -154,37 +183,74 @@ class BlockRollout:
         state0 = self._state0
         d0 = sim.data
         mujoco.mj_getState(sim.model, d0, state0, _FULL)
-        mujoco.mj_getState(sim.model, d0, self._integration, _STATE_SPEC)
-        start_setpoints = sim._setpoints[b].copy()
-        state, sensors = self._rollout(state0, control, d0.qacc_warmstart)
-        first = sensors[::steps]  # every cycle's first physics step
-        guard = np.abs(sensors[:, : self._n_guard])
-        guard *= self._guard_scale
-        warned = bool(self.data.warning.number.any())
-        if warned or not bool(guard.max() < 1.0):
-            return BlockOutputs(np.empty((0, 2, 6)), np.empty((0, 6)), np.empty((0, 2, 6)), failed=True)
+        start = self._start
+        mujoco.mj_getState(sim.model, d0, start, _STATE_SPEC)
+        inner = n - 1 if tail else n  # cycles inside the rollout
+        state, sensors = self._rollout(state0, control[: inner * steps], d0.qacc_warmstart)
+        if self.data.warning.number.any() or not self._guard_ok(sensors):
+            return _FAILED
         # The state each cycle starts from: the initial one, then the state after each cycle's last step.
         qpos = np.empty((n, m.nq))
         q0 = self._qpos0
         qpos[0] = state0[q0 : q0 + m.nq]
-        qpos[1:] = state[steps - 1 : -1 : steps, q0 : q0 + m.nq]
-        # Setpoints at the start of each cycle: the previous cycle's last (extrapolated) setpoint.
-        last = sp[steps - 1 :: steps]
-        reference = np.empty((n, 2, 3))
-        reference[0] = start_setpoints
-        reference[1:] = last[:-1]
-        movers, platform = self._poses(qpos, first, reference)
-        wrench = self._wrenches(first, qpos)
-        # Continue the simulation where the rollout ended: its integration state and the setpoint caches.
+        qpos[1:] = state[steps - 1 :: steps, q0 : q0 + m.nq][: n - 1]
+        # Continue the simulation where the rollout ended: its integration state.
         final = self._integration
         mujoco.mj_getState(m, self.data, final, _STATE_SPEC)
         mujoco.mj_setState(sim.model, d0, final, _STATE_SPEC)
+        if tail:
+            last_row = self._step_tail(control[inner * steps :])
+            if last_row is None:  # the simulation is back at the block's start
+                mujoco.mj_setState(sim.model, d0, start, _STATE_SPEC)
+                d0.warning.number[:] = 0
+                return _FAILED
+            first = np.concatenate([sensors[::steps], last_row[None]])
+        else:
+            first = sensors[::steps]  # every cycle's first physics step
+        # Setpoints at the start of each cycle: the previous cycle's last (extrapolated) setpoint.
+        last = sp[steps - 1 :: steps]
+        reference = np.empty((n, 2, 3))
+        reference[0] = sim._setpoints[b]
+        reference[1:] = last[:-1]
+        movers, platform = self._poses(qpos, first, reference)
+        wrench = self._wrenches(first, qpos)
+        # The setpoint caches, as set_mover_targets leaves them after the block's last physics step.
         end = last[-1]
         sim._setpoints[b] = end
         for i in range(2):
             sim._gamma_set[b][i] = float(end[i, 2])
         sim._set_velocity[b] = 0.0 if sv is None else sv[-1]
         return BlockOutputs(movers, platform, wrench)
+
+    def _guard_ok(self, sensors: FloatArray) -> bool:
+        """Every following error of the (nstep, nsensordata) sensors within the divergence limits (NaN fails)."""
+        guard = np.abs(sensors[:, : self._n_guard])
+        guard *= self._guard_scale
+        return bool(guard.max() < 1.0)
+
+    def _step_tail(self, control: FloatArray) -> FloatArray | None:
+        """Step the simulation's own data through the (steps, ncontrol) inputs of one cycle, guarded as
+        :meth:`~magbot6d.sim.Simulation.step` guards a step; the cycle's first step as one sensor row of the
+        recording model (following errors, PID forces, platform frame), or None where a step warned or diverged."""
+        sim = self._sim
+        d0, m0 = sim.data, sim.model
+        row = np.empty(self.model.nsensordata)
+        g, p = self._n_guard, self._n_pid
+        for k in range(control.shape[0]):
+            mujoco.mj_setState(m0, d0, control[k], CONTROL_SPEC)
+            mujoco.mj_step(m0, d0)
+            if k == 0:  # what the step computed at its start, where the rollout's sensors read it
+                row[:g] = d0.actuator_length[self._guarded]
+                row[g : g + p] = d0.actuator_force[self._pid]
+                row[g + p : g + p + 3] = d0.xpos[self._platform]
+                row[g + p + 3 : g + p + 7] = d0.xquat[self._platform]
+            if d0.warning.number.any():
+                return None
+            lengths = np.abs(d0.actuator_length[self._guarded])
+            lengths *= self._guard_scale
+            if not bool(lengths.max() < 1.0):
+                return None
+        return row
 
     def _rollout(self, state0: FloatArray, control: FloatArray, warmstart: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(nstep, nstate) states and (nstep, nsensordata) sensors of one rollout from ``state0`` (model parameters
@@ -234,6 +300,21 @@ class BlockRollout:
         mujoco.mj_setState(sim.model, sim.data, final, _STATE_SPEC)
         return True
 
+    def controls(self, inputs: BlockInputs, base: FloatArray | None = None) -> FloatArray:
+        """(N * steps, ncontrol) the :data:`CONTROL_SPEC` inputs of every physics step of ``inputs`` for this
+        MagBot (for :meth:`run_controls`): its movers' inputs as ``set_mover_targets`` writes them, every other
+        input as the simulation holds it now, or, given ``base`` (another MagBot's :meth:`controls` of the same
+        steps), as ``base`` has it: several MagBots of one simulation in one rollout."""
+        sp, sv = self._substep_setpoints(inputs)
+        control = self._controls(inputs, sp, sv)
+        if base is None:
+            return control
+        if base.shape != control.shape:
+            raise ValueError(f"base must be {control.shape} controls, got {base.shape}")
+        out = np.array(base, dtype=float)
+        out[:, self._own_columns] = control[:, self._own_columns]
+        return out
+
     # ------------------------------------------------------------------ inputs
     def _sync_parameters(self) -> None:
         """Copy what a simulation edits in its model after compiling (the alpha/beta parameter sets)."""
@@ -264,61 +345,61 @@ class BlockRollout:
 
     def _controls(self, inputs: BlockInputs, sp: FloatArray, sv: FloatArray | None) -> FloatArray:
         """(N * steps, ncontrol) MuJoCo inputs of every physics step, as ``_write_setpoints`` writes them, for the
-        block's (N * steps, 2, 3) setpoints and velocities of every step (:meth:`_substep_setpoints`)."""
+        block's (N * steps, 2, 3) setpoints and velocities of every step (:meth:`_substep_setpoints`).
+
+        Both movers at once: every input is the same arithmetic in the same order as the scalar loop's, on
+        (N * steps, 2) arrays, written into this MagBot's columns in one scatter; the other inputs stay as the
+        simulation holds them now."""
         sim, b = self._sim, self._b
         mujoco.mj_getState(sim.model, sim.data, self._base_control, CONTROL_SPEC)
         steps = int(inputs.steps)
         total = sp.shape[0]
         control = np.repeat(self._base_control[None], total, axis=0)
-        acc = None if inputs.acceleration is None else np.repeat(inputs.acceleration, steps, axis=0)
-        wrench = None if inputs.wrench is None else np.repeat(inputs.wrench, steps, axis=0)
-        weight = sim.index.mover_weight_ff
-        z_centre = sim._z_centre
-        # math.cos/sin per value: the scalar loop's libm results exactly (NumPy's vector routines may differ in
-        # the last bit). Both movers' yaws at once, (total, 2).
-        gammas = sp[:, :, 2].ravel()
-        halves = 0.5 * gammas
-        cos_all = np.fromiter(map(math.cos, gammas), float, 2 * total).reshape(total, 2)
-        sin_all = np.fromiter(map(math.sin, gammas), float, 2 * total).reshape(total, 2)
-        cos_half = np.fromiter(map(math.cos, halves), float, 2 * total).reshape(total, 2)
-        sin_half = np.fromiter(map(math.sin, halves), float, 2 * total).reshape(total, 2)
-        for i in range(2):
-            x, y = sp[:, i, 0], sp[:, i, 1]
-            c, s, ch, sh = cos_all[:, i], sin_all[:, i], cos_half[:, i], sin_half[:, i]
-            p0, q0 = self._mocap_pos[i], self._mocap_quat[i]
-            control[:, p0], control[:, p0 + 1], control[:, p0 + 2] = x, y, z_centre
-            control[:, q0], control[:, q0 + 1], control[:, q0 + 2], control[:, q0 + 3] = ch, 0.0, 0.0, sh
-            zero = np.zeros(total)
-            vx, vy, vg = (zero, zero, zero) if sv is None else (sv[:, i, 0], sv[:, i, 1], sv[:, i, 2])
-            ax, ay, ag = (zero, zero, zero) if acc is None else (acc[:, i, 0], acc[:, i, 1], acc[:, i, 5])
-            vfx, vfy = c * vx + s * vy, c * vy - s * vx
-            afx, afy = c * ax + s * ay, c * ay - s * ax
-            kxa, kxv, kya, kyv, kga, kgv = sim._kff[b][i]
-            cx, cy, cz = self._ctrl["x"][i], self._ctrl["y"][i], self._ctrl["z"][i]
-            cg, ca, cb = self._ctrl["g"][i], self._ctrl["a"][i], self._ctrl["b"][i]
-            control[:, cx + 1] = vfx
-            control[:, cx + 2] = kxa * afx + kxv * vfx
-            control[:, cy + 1] = vfy
-            control[:, cy + 2] = kya * afy + kyv * vfy
-            control[:, cg + 1] = vg
-            control[:, cg + 2] = kga * ag + kgv * vg
-            control[:, cz + 2] = weight
-            if wrench is None:
-                control[:, ca + 2] = 0.0
-                control[:, cb + 2] = 0.0
-            else:
-                w = wrench[:, i]
-                control[:, cx + 2] += w[:, 0]
-                control[:, cy + 2] += w[:, 1]
-                control[:, cz + 2] += w[:, 2]
-                control[:, ca + 2] = w[:, 3]
-                control[:, cb + 2] = w[:, 4]
-                control[:, cg + 2] += w[:, 5]
-            if acc is not None:
-                kza, kaa, kba = sim._kff_zab[b][i]
-                control[:, cz + 2] += kza * acc[:, i, 2]
-                control[:, ca + 2] += kaa * acc[:, i, 3]
-                control[:, cb + 2] += kba * acc[:, i, 4]
+        acc = inputs.acceleration
+        wrench = inputs.wrench
+        if steps > 1:
+            acc = None if acc is None else np.repeat(acc, steps, axis=0)
+            wrench = None if wrench is None else np.repeat(wrench, steps, axis=0)
+        # math.cos/sin: the scalar loop's libm results exactly; (2, total) -> (total, 2).
+        gammas = np.ascontiguousarray(sp[:, :, 2].T)
+        cos_t, sin_t = _exact_cos_sin(gammas)
+        cos_half, sin_half = _exact_cos_sin(0.5 * gammas)
+        c, s = cos_t.T, sin_t.T
+        own = np.empty((total, 2, _OWN_INPUTS))
+        own[..., 0] = sp[:, :, 0]
+        own[..., 1] = sp[:, :, 1]
+        own[..., 2] = sim._z_centre
+        own[..., 3] = cos_half.T
+        own[..., 4:6] = 0.0
+        own[..., 6] = sin_half.T
+        zero = np.zeros((total, 2))
+        vx, vy, vg = (zero, zero, zero) if sv is None else (sv[:, :, 0], sv[:, :, 1], sv[:, :, 2])
+        ax, ay, ag = (zero, zero, zero) if acc is None else (acc[:, :, 0], acc[:, :, 1], acc[:, :, 5])
+        vfx, vfy = c * vx + s * vy, c * vy - s * vx
+        afx, afy = c * ax + s * ay, c * ay - s * ax
+        kff = np.array(sim._kff[b], dtype=float)  # (2, 6): kxa, kxv, kya, kyv, kga, kgv per mover
+        own[..., 7] = vfx
+        own[..., 8] = kff[:, 0] * afx + kff[:, 1] * vfx
+        own[..., 9] = vfy
+        own[..., 10] = kff[:, 2] * afy + kff[:, 3] * vfy
+        own[..., 11] = vg
+        own[..., 12] = kff[:, 4] * ag + kff[:, 5] * vg
+        own[..., 13] = sim.index.mover_weight_ff
+        if wrench is None:
+            own[..., 14:16] = 0.0
+        else:
+            own[..., 8] += wrench[:, :, 0]
+            own[..., 10] += wrench[:, :, 1]
+            own[..., 13] += wrench[:, :, 2]
+            own[..., 14] = wrench[:, :, 3]
+            own[..., 15] = wrench[:, :, 4]
+            own[..., 12] += wrench[:, :, 5]
+        if acc is not None:
+            kzab = np.array(sim._kff_zab[b], dtype=float)  # (2, 3): z, alpha, beta Kffa per mover
+            own[..., 13] += kzab[:, 0] * acc[:, :, 2]
+            own[..., 14] += kzab[:, 1] * acc[:, :, 3]
+            own[..., 15] += kzab[:, 2] * acc[:, :, 4]
+        control[:, self._own_columns] = own.reshape(total, 2 * _OWN_INPUTS)
         return control
 
     # ------------------------------------------------------------------ readings
@@ -334,14 +415,12 @@ class BlockRollout:
         quats = np.empty((3, n, 4))
         references = np.empty((3, n))
         movers = np.empty((n, 2, 6))
-        for i, adr in enumerate(self._mover_qpos):
-            movers[:, i, 0] = qpos[:, adr]
-            movers[:, i, 1] = qpos[:, adr + 1]
-            movers[:, i, 2] = qpos[:, adr + 2] - half
-            quats[i] = qpos[:, adr + 3 : adr + 7]
-            references[i] = reference[:, i, 2]
+        movers[:, :, :3] = qpos[:, self._mover_position].reshape(n, 2, 3)
+        movers[:, :, 2] -= half
+        quats[:2] = np.swapaxes(qpos[:, self._mover_quat].reshape(n, 2, 4), 0, 1)
+        references[:2] = reference[:, :, 2].T
         quats[2] = sensors[:, start + 3 : start + 7]
-        references[2] = heading + 2.0 * np.pi * np.round((g1 - heading) / (2.0 * np.pi))
+        references[2] = heading + 2.0 * np.pi * np.rint((g1 - heading) / (2.0 * np.pi))
         euler = _quat_euler(quats.reshape(3 * n, 4), references.reshape(3 * n)).reshape(3, n, 3)
         movers[:, 0, 3:] = euler[0]
         movers[:, 1, 3:] = euler[1]
@@ -359,10 +438,34 @@ class BlockRollout:
         return force
 
 
+def _exact_cos_sin(angles: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Cosines and sines of ``angles`` as ``math.cos``/``math.sin`` give them: the scalar loop's libm results
+    exactly (NumPy's vector routines may differ in the last bit). Evaluated once per run of equal consecutive
+    values (a yaw held over a block is one value), so most blocks cost a few calls instead of one per step."""
+    flat = np.ascontiguousarray(angles, dtype=float).ravel()
+    if flat.size == 0:
+        return np.empty(angles.shape), np.empty(angles.shape)
+    bits = flat.view(np.int64)  # runs of bit-identical values (0.0 and -0.0 have different sines)
+    if bool((bits == bits[0]).all()):  # one value held throughout (a yaw that does not turn)
+        value = float(flat[0])
+        return np.full(angles.shape, math.cos(value)), np.full(angles.shape, math.sin(value))
+    change = np.empty(flat.size, dtype=bool)
+    change[0] = True
+    np.not_equal(bits[1:], bits[:-1], out=change[1:])
+    starts = np.flatnonzero(change)
+    values = flat[starts].tolist()
+    cos = np.fromiter(map(math.cos, values), float, len(values))
+    sin = np.fromiter(map(math.sin, values), float, len(values))
+    if len(values) == flat.size:
+        return cos.reshape(angles.shape), sin.reshape(angles.shape)
+    counts = np.diff(np.append(starts, flat.size))
+    return np.repeat(cos, counts).reshape(angles.shape), np.repeat(sin, counts).reshape(angles.shape)
+
+
 def _quat_euler(quat: FloatArray, gamma_reference: FloatArray) -> FloatArray:
     """(N, 3) alpha, beta, gamma of (N, 4) quaternions (w, x, y, z), gamma unwrapped nearest the references
     (:func:`magbot6d.rotations.quat_to_euler`, vectorised)."""
-    q = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    q = quat / np.sqrt(np.add.reduce(quat * quat, axis=1, keepdims=True))  # np.linalg.norm's arithmetic
     w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     r20 = 2 * (x * z - w * y)
     r21 = 2 * (y * z + w * x)
@@ -370,8 +473,8 @@ def _quat_euler(quat: FloatArray, gamma_reference: FloatArray) -> FloatArray:
     r10 = 2 * (x * y + w * z)
     r00 = 1 - 2 * (y * y + z * z)
     out = np.empty((q.shape[0], 3))
-    out[:, 1] = np.arcsin(np.clip(-r20, -1.0, 1.0))
+    out[:, 1] = np.arcsin(np.minimum(np.maximum(-r20, -1.0), 1.0))  # np.clip's values, without its overhead
     out[:, 0] = np.arctan2(r21, r22)
     gamma = np.arctan2(r10, r00)
-    out[:, 2] = gamma + 2.0 * np.pi * np.round((gamma_reference - gamma) / (2.0 * np.pi))
+    out[:, 2] = gamma + 2.0 * np.pi * np.rint((gamma_reference - gamma) / (2.0 * np.pi))
     return out

@@ -24,6 +24,7 @@ def scaling(results: Results) -> str:
         f"{over['rollout_no_wrench_ff']:.2f}x MuJoCo's own `mj_step` rate on the scene "
         f"({sim['mj_step_per_s']:,.0f} steps/s) |\n"
         f"{_whole_motion_row(sim)}"
+        f"{_magbots_row(sim)}"
         f"| vector reach env, {n} envs on 2 threads, against one env | {envs[vector_key]:.0f} vs "
         f"{envs['one_env']:.0f} steps/s ({scale['reach_vector_speedup']:.2f}x) |\n\n"
         f"{_targets(sim, scale['reach_env_steps_per_s'][vector_key])} "
@@ -44,6 +45,24 @@ def _whole_motion_row(sim: dict[str, Any]) -> str:
         f"{over['rollout_no_wrench_ff']:.2f}x `mj_step`) |\n"
         f"| MuJoCo's own `mj_step` on the scene as a real-time factor (the ceiling of every figure above) "
         f"| RTF {sim['mj_step_rtf']:.2f} |\n"
+    )
+
+
+def _magbots_row(sim: dict[str, Any]) -> str:
+    """One and two MagBots each following a planned motion, every 100-row block of all of them in one rollout,
+    beside ``mj_step`` on their own scene (results from before these keys existed give no row)."""
+    rtf = sim.get("rollout_rtf_magbots")
+    over = sim.get("rollout_rtf_over_mj_step_magbots")
+    ceiling = sim.get("mj_step_rtf_magbots")
+    if not rtf or not over or not ceiling:
+        return ""
+    parts = [
+        f"{n} MagBot{'s' if n != '1' else ''}: RTF {rtf[n]:.2f} ({over[n]:.2f}x `mj_step`, RTF {ceiling[n]:.2f})"
+        for n in rtf
+    ]
+    return (
+        "| MagBots each on a planned motion, every 100-row block of all of them in one rollout (setpoints, wrench "
+        f"feed-forward and physics; no guard or record) | {'; '.join(parts)} |\n"
     )
 
 

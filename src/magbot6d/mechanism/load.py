@@ -27,6 +27,7 @@ torque about the mover's centre (its top face carries the rail) in the mover fra
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -56,6 +57,13 @@ def default_gains(plant: Plant, param_set: int = 1) -> tuple[MoverGains, MoverGa
     return gains, gains
 
 
+@functools.lru_cache(maxsize=32)
+def _chain(plant: Plant, payloads: tuple[Payload, ...], shapes: PartShapes) -> Chain:
+    """The MagBot's bodies as a :class:`Chain`, built once per description (the models only read it): a sweep
+    builds a load model per simulation, each the same chain."""
+    return Chain(magbot_bodies(plant, shapes, payloads))
+
+
 class MagBotLoad(KnotLoadModel):
     """The load model of one MagBot (see the module docstring); a :class:`~magbot6d.motion.feedforward.LoadModel`.
 
@@ -79,7 +87,7 @@ class MagBotLoad(KnotLoadModel):
     ) -> None:
         gains = default_gains(plant, param_set) if gains is None else gains
         super().__init__(plant, gains)
-        self.chain = Chain(magbot_bodies(plant, shapes, payloads))
+        self.chain = _chain(plant, tuple(payloads), shapes)
         self._shapes = shapes
         # At a pose on the mechanism's bound (z = z_min, the mover distance at its maximum) a difference step
         # reaches just beyond it, where the FK clamps the links level: the knots themselves are checked with a

@@ -35,7 +35,7 @@ from magbot6d.motion.chunks import PlanPolicy, stream_with_policy
 from magbot6d.motion.execution import PlanExecution, ProgressCallback
 from magbot6d.motion.guard import check_plan, check_trajectory
 from magbot6d.motion.timing import MotionLimits
-from magbot6d.motion.trajectory import PlatformTrajectory, Segment
+from magbot6d.motion.trajectory import PlatformTrajectory, Segment, mover_setpoints
 
 FloatArray = NDArray[np.float64]
 
@@ -513,8 +513,12 @@ def run_record(
             f"runs a {period * 1e3:.4g} ms cycle; resample it with trajectory.resample({period})"
         )
     if guard:  # the trajectory's guard knows the other MagBots on the plant, which the plan does not carry
-        check_trajectory(trajectory, plant, other_magbots, limits=limits, start=backend.current_state())
-    plan = trajectory_to_plan(trajectory, plant)
+        movers = check_trajectory(trajectory, plant, other_magbots, limits=limits, start=backend.current_state())
+        # the guard's inverse kinematics of the trajectory is the plan's (trajectory.to_setpoints would repeat it)
+        block = mover_setpoints(movers, np.array(trajectory.time), plant, platform=np.array(trajectory.pose))
+        plan = Plan.from_block(block, phases=trajectory.segments, name=trajectory.name)
+    else:
+        plan = trajectory_to_plan(trajectory, plant)
     return run_plan(
         plan, backend, plant, lookahead=lookahead, progress=progress, guard=False, stall_timeout=stall_timeout
     )

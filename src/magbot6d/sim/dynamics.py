@@ -261,25 +261,25 @@ def _matches(model: mujoco.MjModel, index: SceneIndex, magbot: int, fast: KnotLo
         return False
     if not np.allclose(model.opt.gravity, [0.0, 0.0, -STANDARD_GRAVITY], rtol=0.0, atol=1e-12):
         return False
+    # Every body at once (the same tests as one body after the other: tree, frames, masses, centres, inertias).
+    idx = np.array(ids)
+    parents = np.array([0 if p < 0 else ids[p] for p in chain.parent])
+    if not np.array_equal(model.body_parentid[idx], parents):
+        return False
+    placed = [k for k, body in enumerate(chain.bodies) if body.parent is not None and body.pos is not None]
+    if placed and not np.all(
+        np.isclose(model.body_pos[idx[placed]], [chain.bodies[k].pos for k in placed], rtol=1e-5, atol=1e-12)
+    ):
+        return False
+    masses = chain.mass
+    if not np.all(np.abs(model.body_mass[idx] - masses) <= 1e-12 * np.maximum(1.0, masses)):
+        return False
+    if not np.all(np.isclose(model.body_ipos[idx], chain.local_com, rtol=0.0, atol=1e-12)):
+        return False
     rot = np.zeros(9)
-    for i, body, props in zip(ids, chain.bodies, chain.mass_properties, strict=True):
+    inertia = np.empty((len(ids), 3, 3))
+    for k, i in enumerate(ids):
         mujoco.mju_quat2Mat(rot, model.body_iquat[i])
         r = rot.reshape(3, 3)
-        inertia = r @ np.diag(model.body_inertia[i]) @ r.T
-        parent = chain.parent[chain.names.index(body.name)]
-        expected_parent = 0 if parent < 0 else ids[parent]
-        if int(model.body_parentid[i]) != expected_parent:
-            return False
-        if (
-            body.parent is not None
-            and body.pos is not None
-            and not np.allclose(model.body_pos[i], body.pos, atol=1e-12)
-        ):
-            return False
-        if not (
-            abs(model.body_mass[i] - props.mass) <= 1e-12 * max(1.0, props.mass)
-            and np.allclose(model.body_ipos[i], props.com, rtol=0.0, atol=1e-12)
-            and np.allclose(inertia, props.inertia, rtol=1e-9, atol=1e-15)
-        ):
-            return False
-    return True
+        inertia[k] = r @ np.diag(model.body_inertia[i]) @ r.T
+    return bool(np.all(np.isclose(inertia, chain.local_inertia, rtol=1e-9, atol=1e-15)))

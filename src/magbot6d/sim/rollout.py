@@ -32,6 +32,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from magbot6d.rotations import matrix_to_euler, unwrap_near
 from magbot6d.sim.base import FloatArray, SimulationBase
 from magbot6d.sim.stepping import _STATE_SPEC
 
@@ -213,6 +214,8 @@ class BlockRollout:
         reference[0] = sim._setpoints[b]
         reference[1:] = last[:-1]
         movers, platform = self._poses(qpos, first, reference)
+        if tail:  # the last cycle's platform as Readouts.platform_pose reads it there (its frame, not the quaternion)
+            platform[-1] = self._platform_reading(reference[-1])
         wrench = self._wrenches(first, qpos)
         # The setpoint caches, as set_mover_targets leaves them after the block's last physics step.
         end = last[-1]
@@ -221,6 +224,16 @@ class BlockRollout:
             sim._gamma_set[b][i] = float(end[i, 2])
         sim._set_velocity[b] = 0.0 if sv is None else sv[-1]
         return BlockOutputs(movers, platform, wrench)
+
+    def _platform_reading(self, setpoints: FloatArray) -> FloatArray:
+        """(6,) the platform pose from the simulation's body frame (computed by the step that just ran, at its
+        start), gamma unwrapped as :meth:`~magbot6d.sim.Simulation.platform_pose` does for the (2, 3) mover
+        ``setpoints`` of that instant: the same numbers the Python loop records."""
+        d0, body = self._sim.data, self._platform
+        heading = math.atan2(setpoints[1, 1] - setpoints[0, 1], setpoints[1, 0] - setpoints[0, 0])
+        alpha, beta, gamma = matrix_to_euler(d0.xmat[body].reshape(3, 3), unwrap_near(heading, setpoints[0, 2]))
+        x, y, z = (float(v) for v in d0.xpos[body])
+        return np.array([x, y, z, alpha, beta, gamma])
 
     def _guard_ok(self, sensors: FloatArray) -> bool:
         """Every following error of the (nstep, nsensordata) sensors within the divergence limits (NaN fails)."""

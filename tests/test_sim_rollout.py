@@ -136,3 +136,40 @@ def test_the_whole_motion_feed_forward_matches_the_per_block_one() -> None:
     assert np.abs(whole).max() > 1.0  # the MagBot's weight share at least: a real feed-forward is compared
     assert np.abs(whole - per_block).max() < 1e-3 * np.abs(whole).max()
     assert SimBackend(sim, on_step=lambda: None).prepare(block) is block
+
+
+def test_controls_of_two_magbots_are_what_set_mover_targets_writes() -> None:
+    """``BlockRollout.controls`` of MagBot 1 on top of MagBot 0's: every row is the control vector the scalar path
+    leaves after ``set_mover_targets`` of both MagBots with that row's setpoints (bit for bit)."""
+    import mujoco
+
+    from magbot6d.geometry import Plant, TileLayout
+    from magbot6d.sim.rollout import CONTROL_SPEC, BlockInputs, BlockRollout
+
+    sim = sim_module.Simulation(plant=Plant(tiles=TileLayout(columns=8, rows=4), name="two"), magbots=2)
+    rng = np.random.default_rng(3)
+    rows = 4
+    inputs = []
+    for m in range(2):
+        base = np.asarray(sim.get_state().setpoints)[m]  # (2, 3) where the MagBot stands
+        position = base[None] + rng.normal(0.0, 1e-3, (rows, 2, 3))
+        velocity = rng.normal(0.0, 0.1, (rows, 2, 3))
+        acceleration = rng.normal(0.0, 1.0, (rows, 2, 6))
+        wrench = rng.normal(0.0, 2.0, (rows, 2, 6))
+        inputs.append(BlockInputs(position, velocity, acceleration, wrench))
+    control = BlockRollout(sim, 0).controls(inputs[0])
+    control = BlockRollout(sim, 1).controls(inputs[1], control)
+    expected = np.empty(mujoco.mj_stateSize(sim.model, CONTROL_SPEC))
+    for k in range(rows):
+        for m, part in enumerate(inputs):
+            assert part.velocity is not None and part.acceleration is not None and part.wrench is not None
+            sim.set_mover_targets(
+                m,
+                part.position[k, 0],
+                part.position[k, 1],
+                part.velocity[k],
+                part.acceleration[k],
+                wrench=part.wrench[k],
+            )
+        mujoco.mj_getState(sim.model, sim.data, expected, CONTROL_SPEC)
+        assert np.array_equal(control[k], expected), k

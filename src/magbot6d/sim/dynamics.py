@@ -266,9 +266,9 @@ def _matches(model: mujoco.MjModel, index: SceneIndex, magbot: int, fast: KnotLo
     parents = np.array([0 if p < 0 else ids[p] for p in chain.parent])
     if not np.array_equal(model.body_parentid[idx], parents):
         return False
-    placed = [k for k, body in enumerate(chain.bodies) if body.parent is not None and body.pos is not None]
+    placed = [(k, body.pos) for k, body in enumerate(chain.bodies) if body.parent is not None and body.pos is not None]
     if placed and not np.all(
-        np.isclose(model.body_pos[idx[placed]], [chain.bodies[k].pos for k in placed], rtol=1e-5, atol=1e-12)
+        np.isclose(model.body_pos[idx[[k for k, _ in placed]]], np.array([pos for _, pos in placed]), atol=1e-12)
     ):
         return False
     masses = chain.mass

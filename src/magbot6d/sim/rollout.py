@@ -199,23 +199,25 @@ class BlockRollout:
         final = self._integration
         mujoco.mj_getState(m, self.data, final, _STATE_SPEC)
         mujoco.mj_setState(sim.model, d0, final, _STATE_SPEC)
+        last = sp[steps - 1 :: steps]  # each cycle's last (extrapolated) setpoint
+        tail_platform = None
         if tail:
-            last_row = self._step_tail(control[inner * steps :])
-            if last_row is None:  # the simulation is back at the block's start
+            stepped = self._step_tail(control[inner * steps :], last[-2])
+            if stepped is None:  # the simulation is back at the block's start
                 mujoco.mj_setState(sim.model, d0, start, _STATE_SPEC)
                 d0.warning.number[:] = 0
                 return _FAILED
+            last_row, tail_platform = stepped
             first = np.concatenate([sensors[::steps], last_row[None]])
         else:
             first = sensors[::steps]  # every cycle's first physics step
         # Setpoints at the start of each cycle: the previous cycle's last (extrapolated) setpoint.
-        last = sp[steps - 1 :: steps]
         reference = np.empty((n, 2, 3))
         reference[0] = sim._setpoints[b]
         reference[1:] = last[:-1]
         movers, platform = self._poses(qpos, first, reference)
-        if tail:  # the last cycle's platform as Readouts.platform_pose reads it there (its frame, not the quaternion)
-            platform[-1] = self._platform_reading(reference[-1])
+        if tail_platform is not None:  # the last cycle's platform as the Python loop reads it (its frame)
+            platform[-1] = tail_platform
         wrench = self._wrenches(first, qpos)
         # The setpoint caches, as set_mover_targets leaves them after the block's last physics step.
         end = last[-1]
@@ -241,13 +243,16 @@ class BlockRollout:
         guard *= self._guard_scale
         return bool(guard.max() < 1.0)
 
-    def _step_tail(self, control: FloatArray) -> FloatArray | None:
+    def _step_tail(self, control: FloatArray, setpoints: FloatArray) -> tuple[FloatArray, FloatArray] | None:
         """Step the simulation's own data through the (steps, ncontrol) inputs of one cycle, guarded as
-        :meth:`~magbot6d.sim.Simulation.step` guards a step; the cycle's first step as one sensor row of the
-        recording model (following errors, PID forces, platform frame), or None where a step warned or diverged."""
+        :meth:`~magbot6d.sim.Simulation.step` guards a step. Returns the cycle's first step as one sensor row of
+        the recording model (following errors, PID forces, platform frame) and the platform pose as the Python loop
+        reads it then (:meth:`_platform_reading`, ``setpoints`` the (2, 3) mover setpoints of that instant), or
+        None where a step warned or diverged."""
         sim = self._sim
         d0, m0 = sim.data, sim.model
         row = np.empty(self.model.nsensordata)
+        platform = np.empty(6)
         g, p = self._n_guard, self._n_pid
         for k in range(control.shape[0]):
             mujoco.mj_setState(m0, d0, control[k], CONTROL_SPEC)
@@ -257,13 +262,14 @@ class BlockRollout:
                 row[g : g + p] = d0.actuator_force[self._pid]
                 row[g + p : g + p + 3] = d0.xpos[self._platform]
                 row[g + p + 3 : g + p + 7] = d0.xquat[self._platform]
+                platform = self._platform_reading(setpoints)
             if d0.warning.number.any():
                 return None
             lengths = np.abs(d0.actuator_length[self._guarded])
             lengths *= self._guard_scale
             if not bool(lengths.max() < 1.0):
                 return None
-        return row
+        return row, platform
 
     def _rollout(self, state0: FloatArray, control: FloatArray, warmstart: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(nstep, nstate) states and (nstep, nsensordata) sensors of one rollout from ``state0`` (model parameters

@@ -27,14 +27,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import mujoco
 import mujoco.rollout
 import numpy as np
 
+from magbot6d.errors import SimulationError
 from magbot6d.rotations import matrix_to_euler, unwrap_near
 from magbot6d.sim.base import FloatArray, SimulationBase
-from magbot6d.sim.stepping import _STATE_SPEC
+from magbot6d.sim.stepping import _STATE_SPEC, Stepping
 
 __all__ = ["CONTROL_SPEC", "BlockInputs", "BlockOutputs", "BlockRollout"]
 
@@ -244,31 +246,29 @@ class BlockRollout:
         return bool(guard.max() < 1.0)
 
     def _step_tail(self, control: FloatArray, setpoints: FloatArray) -> tuple[FloatArray, FloatArray] | None:
-        """Step the simulation's own data through the (steps, ncontrol) inputs of one cycle, guarded as
-        :meth:`~magbot6d.sim.Simulation.step` guards a step. Returns the cycle's first step as one sensor row of
-        the recording model (following errors, PID forces, platform frame) and the platform pose as the Python loop
-        reads it then (:meth:`_platform_reading`, ``setpoints`` the (2, 3) mover setpoints of that instant), or
-        None where a step warned or diverged."""
+        """Step the simulation through the (steps, ncontrol) inputs of one cycle with its own
+        :meth:`~magbot6d.sim.Simulation.step` (and its divergence guard). Returns the cycle's first step as one
+        sensor row of the recording model (following errors, PID forces, platform frame) and the platform pose as
+        the Python loop reads it then (:meth:`_platform_reading`, ``setpoints`` the (2, 3) mover setpoints of that
+        instant), or None where a step failed (SimulationError)."""
         sim = self._sim
         d0, m0 = sim.data, sim.model
         row = np.empty(self.model.nsensordata)
         platform = np.empty(6)
         g, p = self._n_guard, self._n_pid
+        stepping = cast(Stepping, sim)
         for k in range(control.shape[0]):
             mujoco.mj_setState(m0, d0, control[k], CONTROL_SPEC)
-            mujoco.mj_step(m0, d0)
+            try:
+                stepping.step(1)  # mj_step and the simulation's own divergence guard
+            except SimulationError:
+                return None
             if k == 0:  # what the step computed at its start, where the rollout's sensors read it
                 row[:g] = d0.actuator_length[self._guarded]
                 row[g : g + p] = d0.actuator_force[self._pid]
                 row[g + p : g + p + 3] = d0.xpos[self._platform]
                 row[g + p + 3 : g + p + 7] = d0.xquat[self._platform]
                 platform = self._platform_reading(setpoints)
-            if d0.warning.number.any():
-                return None
-            lengths = np.abs(d0.actuator_length[self._guarded])
-            lengths *= self._guard_scale
-            if not bool(lengths.max() < 1.0):
-                return None
         return row, platform
 
     def _rollout(self, state0: FloatArray, control: FloatArray, warmstart: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -16,7 +16,10 @@ rate on the same scene, the ceiling of any real-time factor here (``mj_step_rtf`
 planned motion runs with ``run``'s default 100 setpoints queued ahead (one rollout per 100-row block) and, as
 ``plan_rtf_1_magbot_whole_motion_queued``, with the whole motion queued at once (one rollout for all of it: what is
 left then is the cost per row: the rollout's, the guard's and the feed-forward's; the executed cycles reach the record
-as arrays, ``StateBlock``, not one Python object each).
+as arrays, ``StateBlock``, not one Python object each). ``rollout_rtf_magbots``: one and two MagBots (two on 8 x 4
+tiles) each following a planned ``circle_sine_z`` around its own default pose, every 100-row block of all of them in
+one rollout (their setpoints, wrench feed-forward and physics; no guard or record: the cell backend has no rollout
+path), with ``rollout_rtf_over_mj_step_magbots`` against ``mj_step`` on the same scene (``mj_step_rtf_magbots``).
 
     python benchmarks/bench_sim.py            # table
     python benchmarks/bench_sim.py --json     # one JSON object on stdout

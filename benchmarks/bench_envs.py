@@ -8,7 +8,8 @@ Reported: median over repeats of steps per wall second, for PlatformReach, Paylo
 PettingZoo parallel environment with 2 MagBots (one step advances both), a split of the reach step into the
 backend (rows through the simulation backend, physics included), the guard, the setpoint filter and the adapter
 (the rest), and reset times.
-Target (issue 8): >= 300 steps/s for one environment on one core.
+Target (issue 8): >= 300 steps/s for one environment on one core. Compare figures only side by side (the same
+run, or interleaved runs of two checkouts) on a shared machine: its load moves every figure.
 
     python benchmarks/bench_envs.py             # readable lines with units
     python benchmarks/bench_envs.py --json      # one JSON object on stdout
@@ -78,10 +79,12 @@ def step_breakdown(steps: int) -> dict[str, float]:
     """Microseconds per PlatformReach step (unwrapped) in each part of it.
 
     ``backend``: the step's 10 setpoint rows through the simulation backend, the physics included
-    (``motion.execution.stream`` inside ``PlanExecution.send``); ``guard``: the one guard on those rows
+    (``backends.sim_batch.run_blocks`` in ``envs.batch.advance_all``, or ``motion.execution.stream`` where a chunk
+    takes the usual loop); ``guard``: the one guard on those rows
     (``check_plan``); ``filter``: the jerk-limited setpoints (``SetpointFilter.rows``); ``adapter``: the rest
     (action, workspace check, the plan's construction, observation, reward, info).
     """
+    import magbot6d.envs.batch as batch
     import magbot6d.motion.execution as execution
     from magbot6d.envs import PlatformReachEnv
     from magbot6d.envs.setpoints import SetpointFilter
@@ -98,10 +101,11 @@ def step_breakdown(steps: int) -> dict[str, float]:
 
         return wrapper
 
-    originals = execution.stream, execution.check_plan, SetpointFilter.rows
+    originals = execution.stream, execution.check_plan, SetpointFilter.rows, batch.run_blocks
     execution.stream = timed("backend", originals[0])  # type: ignore[assignment]
     execution.check_plan = timed("guard", originals[1])  # type: ignore[assignment]
     SetpointFilter.rows = timed("filter", originals[2])  # type: ignore[method-assign]
+    batch.run_blocks = timed("backend", originals[3])  # type: ignore[assignment]
     try:
         env = PlatformReachEnv(workspace_mode="clip")
         env.reset(seed=0)
@@ -116,7 +120,7 @@ def step_breakdown(steps: int) -> dict[str, float]:
                 start = time.perf_counter()
         total += time.perf_counter() - start
     finally:
-        execution.stream, execution.check_plan, SetpointFilter.rows = originals  # type: ignore[method-assign]
+        execution.stream, execution.check_plan, SetpointFilter.rows, batch.run_blocks = originals  # type: ignore[method-assign]
     out = {k: 1e6 * v / steps for k, v in spent.items()}
     out["adapter"] = 1e6 * total / steps - sum(out.values())
     return out

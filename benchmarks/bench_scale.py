@@ -12,8 +12,10 @@ Ray local >= 1.6x faster than workers 1 on 2 cores (``speedup_over_workers_1``),
 
 Vectorised env: steps per second (sub-environment steps, i.e. num_envs per ``step`` call) of
 :class:`magbot6d.envs.vector.ReachVectorEnv` against one :class:`~magbot6d.envs.reach.PlatformReachEnv`, with
-the same seeded moderate random actions in ``workspace_mode="clip"``; resets (autoreset) included in both.
-Target: >= 5,000 steps/s on 2 cores.
+the same seeded moderate random actions in ``workspace_mode="clip"``; resets (autoreset) included in both; medians
+of ``--repeats``; for ``--num-envs`` and every ``--env-sizes`` count (``reach_vector_speedup_by_envs``: over one
+env). ``reach_vector_ceiling_steps_per_s``: cores x MuJoCo's own mj_step rate on the scene / 10, what the vector
+env would give if nothing but the physics cost anything. Target: >= 5,000 steps/s on 2 cores.
 
 GPU path (``--device warp``, the ``gpu`` extra): the same vectorised env with its physics as one MuJoCo Warp batch
 (``ReachVectorEnv(device="warp")``) on a CUDA GPU, steps per second and the device's name; the first step (Warp
@@ -33,6 +35,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 import time
 from typing import Any
@@ -191,6 +194,26 @@ def warp_agreement(steps: int, device: str) -> dict[str, Any]:
     return {"steps": steps, "platform_moved_mm": round(moved, 1), **{k: float(f"{v:.3g}") for k, v in worst.items()}}
 
 
+def mj_step_ceiling(seconds: float = 1.0) -> float:
+    """Environment steps per second the cores could give if MuJoCo were all an env step cost: ``cores x mj_step
+    rate / 10`` (10 physics steps of 1 ms per step), mj_step timed on the reach env's own scene here."""
+    import mujoco
+
+    from magbot6d.envs.reach import PlatformReachEnv
+
+    env = PlatformReachEnv()
+    env.reset(seed=0)
+    model, data = env.adapter.sim.model, env.adapter.sim.data
+    count = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for _ in range(100):
+            mujoco.mj_step(model, data)
+        count += 100
+    rate = count / (time.perf_counter() - start)
+    return len(os.sched_getaffinity(0)) * rate / 10.0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", action="store_true", help="print one JSON object and nothing else")
@@ -212,6 +235,12 @@ def main() -> None:
         help="with --device warp/warp-cpu: also compare two worlds with two CPU sub-environments over this many "
         "steps (largest differences; default 0: skip)",
     )
+    parser.add_argument(
+        "--env-sizes",
+        default="1,8,32",
+        help="comma-separated sub-environment counts also timed on 2 threads (default 1,8,32; '' to skip)",
+    )
+    parser.add_argument("--repeats", type=int, default=3, help="repeats of each env timing; the median (default 3)")
     args = parser.parse_args()
     if args.device != "cpu":
         from magbot6d.errors import ConfigError
@@ -236,13 +265,28 @@ def main() -> None:
         parser.error("--docking-trials must be >= 1 with --docking-only (>= 0 otherwise)")
     out: dict[str, Any] = {"cores": len(os.sched_getaffinity(0)), "load_average_1min_start": os.getloadavg()[0]}
     if not args.docking_only:
-        single = env_steps_per_second(0, 1, args.env_steps)
-        vector = env_steps_per_second(args.num_envs, 2, args.env_steps)
-        out["reach_env_steps_per_s"] = {
-            "one_env": round(single, 1),
-            f"vector_{args.num_envs}_envs_2_threads": round(vector, 1),
-        }
+        try:
+            sizes = sorted({int(v) for v in args.env_sizes.split(",") if v.strip()} - {args.num_envs})
+        except ValueError:
+            parser.error(f"--env-sizes takes whole numbers separated by commas, got {args.env_sizes!r}")
+        if any(v < 1 for v in sizes) or args.repeats < 1:
+            parser.error("--env-sizes must be >= 1 and --repeats >= 1")
+
+        def median(num_envs: int, threads: int) -> float:
+            runs = [env_steps_per_second(num_envs, threads, args.env_steps) for _ in range(args.repeats)]
+            return statistics.median(runs)
+
+        single = median(0, 1)
+        vector = median(args.num_envs, 2)
+        rates = {"one_env": round(single, 1), f"vector_{args.num_envs}_envs_2_threads": round(vector, 1)}
+        for size in sizes:
+            rates[f"vector_{size}_envs_2_threads"] = round(median(size, 2), 1)
+        out["reach_env_steps_per_s"] = rates
         out["reach_vector_speedup"] = round(vector / single, 2)
+        out["reach_vector_speedup_by_envs"] = {
+            key.split("_")[1]: round(value / single, 2) for key, value in rates.items() if key.startswith("vector_")
+        }
+        out["reach_vector_ceiling_steps_per_s"] = round(mj_step_ceiling(), 1)
     if args.docking_trials > 0:
         runs: dict[str, tuple[float, Any]] = {}
         modes = [("workers_1", 1, None), ("workers_2", 2, None)] + ([] if args.no_ray else [("ray_local", 2, "local")])

@@ -26,9 +26,27 @@ def scaling(results: Results) -> str:
         f"{_whole_motion_row(sim)}"
         f"{_magbots_row(sim)}"
         f"| vector reach env, {n} envs on 2 threads, against one env | {envs[vector_key]:.0f} vs "
-        f"{envs['one_env']:.0f} steps/s ({scale['reach_vector_speedup']:.2f}x) |\n\n"
+        f"{envs['one_env']:.0f} steps/s ({scale['reach_vector_speedup']:.2f}x) |\n"
+        f"{_vector_sizes_row(scale)}\n"
         f"{_targets(sim, scale['reach_env_steps_per_s'][vector_key])} "
         f"({stamp(results['sim'], results['scale_envs'])})\n\n"
+    )
+
+
+def _vector_sizes_row(scale: dict[str, Any]) -> str:
+    """The vector env by number of sub-environments, beside the ceiling MuJoCo sets (results of bench_scale.py from
+    before these keys existed give no row)."""
+    by_envs = scale.get("reach_vector_speedup_by_envs")
+    ceiling = scale.get("reach_vector_ceiling_steps_per_s")
+    if not by_envs or ceiling is None:
+        return ""
+    envs = scale["reach_env_steps_per_s"]
+    sizes = sorted(by_envs, key=int)
+    rates = " / ".join(f"{envs[f'vector_{k}_envs_2_threads']:.0f}" for k in sizes)
+    gains = " / ".join(f"{by_envs[k]:.2f}x" for k in sizes)
+    return (
+        f"| vector reach env on 2 threads, {' / '.join(sizes)} envs | {rates} steps/s ({gains} one env); the "
+        f"ceiling if the physics were all a step cost (cores x `mj_step` rate / 10): {ceiling:,.0f} steps/s |\n"
     )
 
 

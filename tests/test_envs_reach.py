@@ -143,6 +143,7 @@ def test_simulation_failure_terminates_with_a_finite_observation() -> None:
         raise SimulationError("simulation failed at t = 0.001 s: test")
 
     env.adapter.sim.step = broken  # type: ignore[method-assign]  # the plant fails inside the execution loop
+    env.adapter.backend._use_rollout = False  # (the rows run from Python, where the broken step is)
     obs, _, terminated, truncated, info = env.step(HOLD)
     assert terminated and not truncated and info["termination"] == "simulation_error"
     assert np.isfinite(obs).all() and obs in env.observation_space

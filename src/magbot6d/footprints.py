@@ -131,6 +131,8 @@ def _on_rotation_spot(x: FloatArray, y: FloatArray, lay: _Layout) -> BoolArray:
 def _yaw_ok(x: FloatArray, y: FloatArray, g: FloatArray, spec: MoverSpec, lay: _Layout) -> BoolArray:
     wrapped = (g + np.pi) % (2.0 * np.pi) - np.pi
     small = np.abs(wrapped) <= spec.yaw_max_anywhere + _TOLERANCE
+    if small.all():  # the common case: no mover needs a rotation spot (the spot test is most of the cost)
+        return np.asarray(small, dtype=bool)
     return np.asarray(small | _on_rotation_spot(x, y, lay), dtype=bool)
 
 

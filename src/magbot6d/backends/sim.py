@@ -41,7 +41,7 @@ from magbot6d.errors import BackendError, ConfigError
 if TYPE_CHECKING:  # pragma: no cover
     from magbot6d.mechanism.knots import KnotLoadModel
     from magbot6d.sim import Payload, Simulation
-    from magbot6d.sim.rollout import BlockRollout
+    from magbot6d.sim.rollout import BlockRollout, StartedBlock
 
 FloatArray = NDArray[np.float64]
 
@@ -274,13 +274,43 @@ class SimBackend(SimulationQueue):
 
     def _run_in_c(self, block: SetpointBlock) -> StateBlock | None:
         """Run the leading rows of ``block`` that need no Python between steps in one rollout; their states."""
+        begun = self._begin_in_c(block, whole=False)
+        if begun is None:
+            return None
+        begun.step()
+        states = self._end_in_c(block, begun)
+        if states is not None:
+            self._pending -= len(states)
+        return states
+
+    def start_block(self, block: SetpointBlock) -> StartedBlock | None:
+        """``block`` (nothing queued) ready to run wholly inside MuJoCo, its last cycle too, for a caller that steps
+        several simulations' blocks at once (:func:`magbot6d.backends.sim_batch.run_blocks`): step the returned
+        :class:`~magbot6d.sim.rollout.StartedBlock`, then :meth:`finish_block`. What MuJoCo derives inside a step
+        (actuator forces, so :meth:`current_state`'s wrench, and body frames) is then that of an earlier step until
+        the next one: for a caller that reads positions, velocities and kinematics only (the learning environments).
+        None: the block needs Python (a row not clearly inside, a hook, a queue): run it the usual way."""
+        if self._closed or self._pending:
+            return None
+        self._check_block(block)
+        return self._begin_in_c(self._prepare(block), whole=True)
+
+    def finish_block(self, block: SetpointBlock, started: StartedBlock) -> StateBlock | None:
+        """The states of ``block`` after ``started`` (:meth:`start_block`) stepped; None: MuJoCo warned or the
+        simulation diverged, nothing of it counts (run the block the usual way: its Python replay reports where)."""
+        return self._end_in_c(block, started)  # its time, setpoints and coupling (what _prepare leaves as they are)
+
+    def _begin_in_c(self, block: SetpointBlock, whole: bool) -> StartedBlock | None:
+        """The leading rows of ``block`` that need no Python between steps prepared for one rollout (``whole``: all
+        its rows, every cycle inside the rollout, or none; else a whole block's last cycle steps the simulation's
+        own data, as the Python loop would); None where there are none."""
         if not self._use_rollout or self._on_step is not None:
             return None
         from magbot6d.backends.sim_rollout import block_inputs, rows_for_rollout
         from magbot6d.sim.rollout import BlockRollout
 
         rows = rows_for_rollout(self._sim, block, self._feed_forward, self._steps, self._interpolate)
-        if rows == 0:
+        if rows == 0 or (whole and rows < len(block)):
             return None
         extra = None
         if block.wrench_feedforward is not None and self._feed_forward and self._latched():
@@ -288,20 +318,25 @@ class SimBackend(SimulationQueue):
         self._handover.switch(None if extra is None else extra[0])  # as the first row would; constant presence after
         if self._block_rollout is None:
             self._block_rollout = BlockRollout(self._sim, self._magbot)
-        whole = rows == len(block)  # then its last cycle steps the simulation's own data, as the Python loop would
-        out = self._block_rollout.run(
-            block_inputs(block, rows, extra, self._feed_forward, self._steps, self._interpolate), tail=whole
+        tail = not whole and rows == len(block)
+        return self._block_rollout.begin(
+            block_inputs(block, rows, extra, self._feed_forward, self._steps, self._interpolate), tail=tail
         )
+
+    def _end_in_c(self, block: SetpointBlock, started: StartedBlock) -> StateBlock | None:
+        assert self._block_rollout is not None
+        out = self._block_rollout.end(started)
         if out.failed:
             return None  # the Python loop replays the block from its start and reports where it failed
-        if extra is not None:
-            self._handover.last = np.array(extra[-1])
+        rows = started.inputs.position.shape[0]
+        wrench = started.inputs.wrench
+        if wrench is not None:
+            self._handover.last = np.array(wrench[-1])
         setpoints = np.array(block.position[:rows])  # one copy for the block (the caller's may change)
         states = StateBlock(np.array(block.time[:rows]), out.mover_pose, setpoints, out.mover_wrench, out.platform_pose)
         self._last_setpoint = np.array(setpoints[rows - 1])
         self._last_coupled = block.coupled is None or bool(block.coupled[rows - 1])
         self._time = float(block.time[rows - 1])
-        self._pending -= rows
         return states
 
     def _step(self, count: int) -> None:

@@ -34,8 +34,10 @@ from magbot6d.backends.sim_cell import CellSimBackend
 from magbot6d.cell.model import Cell
 from magbot6d.cell.plan import Plan
 from magbot6d.cell.record import Record
-from magbot6d.envs.setpoints import SetpointFilter
-from magbot6d.errors import BackendError, ConfigError, GuardViolation, OutOfWorkspace
+from magbot6d.envs.batch import advance_all
+from magbot6d.envs.failure import Failure
+from magbot6d.envs.setpoints import PeriodRows, SetpointFilter
+from magbot6d.errors import ConfigError, OutOfWorkspace
 from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.motion.execution import PlanExecution
 from magbot6d.rotations import euler_to_quat, wrap_angle
@@ -98,18 +100,6 @@ class RateLimits:
         if self.ramp_time == 0.0:
             return (math.inf,) * 6
         return tuple(r * period / self.ramp_time for r in self.rates())
-
-
-@dataclass(frozen=True, slots=True)
-class Failure:
-    """Why an episode ends early: ``reason`` is a short key, ``detail`` the library's message."""
-
-    reason: str
-    """``"out_of_workspace"``, ``"collision"``, ``"guard"`` (the one guard refused the step's setpoint rows; nothing
-    of them moved), ``"simulation_error"``, ``"payload_dropped"``, ..."""
-    detail: str
-    magbot: int | None = None
-    """The MagBot concerned, where one is."""
 
 
 def check_episode_settings(
@@ -453,28 +443,25 @@ class SimAdapter:
         requested poses (their velocity: the change over the period). A failure (the guard refused the rows, the
         simulation diverged) comes back, not raised; nothing of a refused chunk moved.
         """
+        return advance_all([self], [poses])[0]
+
+    def requested(self, poses: Sequence[Sequence[float]]) -> None:
+        """``poses`` (one per MagBot) are the requested poses now, their velocity the change over the period
+        (after a step, whether its rows ran or not)."""
         inv = self._inv_period
-        velocity = [[(new[k] - old[k]) * inv for k in range(6)] for old, new in zip(self.command, poses, strict=True)]
-        try:
-            self.execution.send(self.rows(poses))
-            self.filter.commit()
-        except GuardViolation as exc:
-            return Failure("guard", str(exc))
-        except OutOfWorkspace as exc:
-            return Failure("out_of_workspace", str(exc))
-        except BackendError as exc:
-            return Failure("simulation_error", str(exc))
-        finally:
-            for b in range(self.magbots):
-                self.command[b] = list(poses[b])
-                self.velocity[b] = velocity[b]
-        return None
+        for b in range(self.magbots):
+            old, new = self.command[b], poses[b]
+            self.velocity[b] = [(new[k] - old[k]) * inv for k in range(6)]
+            self.command[b] = list(new)
 
     def rows(self, poses: Sequence[Sequence[float]]) -> Plan:
         """The setpoint rows of the next control period (one per physics step, from ``sim.time`` on) as a plan:
         the movers following the requested ``poses`` (:meth:`magbot6d.envs.setpoints.SetpointFilter.rows`), every
         MagBot riding on its movers."""
-        rows = self.filter.rows(poses)
+        return self.chunk(self.filter.rows(poses))
+
+    def chunk(self, rows: PeriodRows) -> Plan:
+        """The setpoint rows of the next control period (:meth:`rows`) as a plan, from ``sim.time`` on."""
         time = np.asarray(self._row_times + self.time, dtype=np.float64)
         return Plan(
             time, rows.position, rows.velocity, rows.acceleration, self._pairs, self._coupled, None, (),

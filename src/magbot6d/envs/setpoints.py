@@ -25,12 +25,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 from numpy.typing import NDArray
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
 
-from magbot6d.errors import ConfigError
+from magbot6d.errors import ConfigError, OutOfWorkspace
 from magbot6d.geometry import Plant
 from magbot6d.kinematics import Kinematics
 from magbot6d.motion.timing import MotionLimits
@@ -149,18 +150,18 @@ class SetpointFilter:
         setpoints to rest at the limits, which the previous period's check showed to end inside. Raises
         :class:`~magbot6d.errors.OutOfWorkspace` for a requested pose outside the mechanism.
         """
-        n, m = self.rows_per_period, self.magbots
+        out = rows_many([self], [requested])[0]
+        if isinstance(out, OutOfWorkspace):
+            raise out
+        return out
+
+    def _period_rows(self, braked: Sequence[bool]) -> PeriodRows:
+        """The rows of ``self._out`` (the period of every MagBot, followed or braked) as (n, 2M, 6) setpoints."""
+        n = self.rows_per_period
         out = self._out
-        braked = []
-        for b in range(m):
-            self._follow(b, requested[b])
-            stop = not self._stops_inside(b)
-            if stop:
-                self._brake(b)
-            braked.append(stop)
         self._next[:] = out[:, n]
         six = self._six
-        for b in range(m):
+        for b in range(self.magbots):
             for q in range(3):
                 six[q][:, 2 * b : 2 * b + 2, _XYG] = out[b, :n, q].reshape(n, 2, 3)
         return PeriodRows(six[0].copy(), six[1].copy(), six[2].copy(), tuple(braked))
@@ -194,11 +195,12 @@ class SetpointFilter:
         out[0] = self._state[b]
         out[1:] = [at(t) for t in self._times]
 
-    def _stops_inside(self, b: int) -> bool:
-        """Whether MagBot ``b``'s movers along ``self._out[b]`` stay inside the workspace and can brake to rest
-        inside from where it ends: every row, the configuration at its end, and the braking trajectory from there at
-        the instants each axis turns (ruckig's position extrema) and at rest pass the plant's checks (the same
-        masks the guard uses: tiles and the rotation rule, the mechanism's mover distance and limits)."""
+    def _stop_configs(self, b: int) -> FloatArray | None:
+        """The mover configurations that decide whether MagBot ``b``'s movers along ``self._out[b]`` stay inside the
+        workspace and can brake to rest inside from where it ends: every row, the configuration at its end, and the
+        braking trajectory from there at the instants each axis turns (ruckig's position extrema) and at rest; they
+        must all pass :meth:`_valid` (the same masks the guard uses: tiles and the rotation rule, the mechanism's
+        mover distance and limits). None: ruckig found no braking trajectory (not inside)."""
         inp = self._stop
         end = self._out[b, -1]
         inp.current_position = end[0].tolist()
@@ -206,14 +208,13 @@ class SetpointFilter:
         inp.current_acceleration = end[2].tolist()
         traj = self._trajectory
         if self._otg.calculate(inp, traj) not in (Result.Working, Result.Finished):
-            return False
+            return None
         duration = traj.duration
         times = {duration * k / BRAKE_SAMPLES for k in range(1, BRAKE_SAMPLES + 1)}
         for bound in traj.position_extrema:
             times.update((bound.t_min, bound.t_max))
         at = traj.at_time
-        configs = np.concatenate([self._out[b, :, 0], np.array([at(t)[0] for t in times])])
-        return bool(self._valid(configs).all())
+        return np.concatenate([self._out[b, :, 0], np.array([at(t)[0] for t in times])])
 
     def _valid(self, configs: FloatArray) -> NDArray[np.bool_]:
         """(N,) whether each (x1, y1, yaw1, x2, y2, yaw2) mover configuration is a valid MagBot pose on the plant:
@@ -243,3 +244,42 @@ class SetpointFilter:
     def set_state(self, state: FloatArray) -> None:
         self._state[:] = state
         self._next[:] = state
+
+
+def rows_many(
+    filters: Sequence[SetpointFilter], requested: Sequence[Sequence[Sequence[float]]]
+) -> list[PeriodRows | OutOfWorkspace]:
+    """:meth:`SetpointFilter.rows` of several filters (a vectorised environment's sub-environments), with the
+    workspace test of every MagBot's configurations in one :meth:`SetpointFilter._valid` call where the filters
+    share a plant: per filter, its rows, or the :class:`~magbot6d.errors.OutOfWorkspace` a requested pose outside
+    the mechanism raised (that filter is then unchanged)."""
+    out: list[PeriodRows | OutOfWorkspace] = []
+    pending: list[tuple[int, int, FloatArray | None]] = []  # (filter, MagBot, configurations to test)
+    for i, (f, poses) in enumerate(zip(filters, requested, strict=True)):
+        try:
+            for b in range(f.magbots):
+                f._follow(b, poses[b])
+                pending.append((i, b, f._stop_configs(b)))
+        except OutOfWorkspace as exc:
+            pending = [p for p in pending if p[0] != i]
+            out.append(exc)
+            continue
+        out.append(PeriodRows(np.empty(0), np.empty(0), np.empty(0), ()))  # a placeholder, replaced below
+    tested = [c for _, _, c in pending if c is not None]
+    same = all(f._plant is filters[0]._plant for f in filters)
+    if same and tested:
+        flags = filters[0]._valid(np.concatenate(tested))
+        sizes = np.cumsum([0] + [c.shape[0] for c in tested])
+        inside = iter(bool(flags[a:z].all()) for a, z in pairwise(sizes))
+        verdicts = [False if c is None else next(inside) for _, _, c in pending]
+    else:
+        verdicts = [c is not None and bool(filters[i]._valid(c).all()) for i, _, c in pending]
+    braked: dict[int, list[bool]] = {}
+    for (i, b, _), ok in zip(pending, verdicts, strict=True):
+        if not ok:
+            filters[i]._brake(b)
+        braked.setdefault(i, []).append(not ok)
+    for i, f in enumerate(filters):
+        if not isinstance(out[i], OutOfWorkspace):
+            out[i] = f._period_rows(braked.get(i, []))
+    return out

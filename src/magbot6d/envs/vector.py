@@ -1,11 +1,13 @@
 """A vectorised PlatformReach: ``num_envs`` reach environments stepped together (``gymnasium.vector.VectorEnv``).
 
 Each sub-environment is a :class:`~magbot6d.envs.reach.PlatformReachEnv` and behaves exactly like one on its own
-(the same observations, rewards and infos for the same seeds and actions): its step's setpoint rows go through
-the one execution loop on its own simulation backend (:class:`magbot6d.motion.execution.PlanExecution`, the guard
-on every row), which runs them inside MuJoCo (``mujoco.rollout``, the GIL released). What is parallel is that
-loop: the sub-environments' steps run on ``threads`` threads, so their physics runs at once in C while the Python
-parts take turns.
+(the same observations, rewards and infos for the same seeds and actions): its step's setpoint rows are one chunk
+of its own :class:`magbot6d.motion.execution.PlanExecution` on its own simulation backend. A step of the vector env
+is :func:`magbot6d.envs.batch.advance_all` over the sub-environments: one guard pass over all their chunks
+(vectorised, the full checks wherever the quick test is not sure; a refused chunk ends only its own episode, with
+``info["termination"] == "guard"``, and nothing of it moves), then the physics of every passed chunk at once,
+each a whole-block ``mujoco.rollout`` of its own simulation, on ``threads`` threads (the GIL released in C). The
+Python parts (actions, setpoint filter, observations, rewards) run one sub-environment after the other.
 
 Autoreset: ``NEXT_STEP`` (Gymnasium's default): the step after an episode ended resets that sub-environment
 (reward 0, not terminated or truncated) and returns its first observation.
@@ -23,6 +25,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from magbot6d.envs.base import Failure
+from magbot6d.envs.batch import advance_all
 from magbot6d.envs.reach import PlatformReachEnv
 from magbot6d.errors import ConfigError
 
@@ -68,6 +71,7 @@ class ReachVectorEnv(VectorEnv[Any, Any, Any]):
         self.single_action_space = self.envs[0].action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
+        self._threads = count
         self._pool = ThreadPoolExecutor(max_workers=count) if count > 1 else None
         self._needs_reset = np.zeros(num_envs, dtype=bool)
 
@@ -102,11 +106,11 @@ class ReachVectorEnv(VectorEnv[Any, Any, Any]):
             act = np.where(np.isfinite(acts[i]), np.clip(acts[i], -1.0, 1.0), 0.0)
             pose, failure, clipped = env.adapter.request(0, act)
             pending.append((i, act, pose, clipped, failure))
-        moving = [(self.envs[i].adapter, pose) for i, _, pose, _, failure in pending if failure is None]
-        if self._pool is None:
-            results = [adapter.advance([pose]) for adapter, pose in moving]
-        else:
-            results = list(self._pool.map(lambda job: job[0].advance([job[1]]), moving))
+        moving = [i for i, _, _, _, failure in pending if failure is None]
+        poses = {i: pose for i, _, pose, _, _ in pending}
+        results = advance_all(
+            [self.envs[i].adapter for i in moving], [[poses[i]] for i in moving], self._pool, self._threads
+        )
         outcome = iter(results)
         for i, act, _, clipped, failure in pending:
             env = self.envs[i]

@@ -22,8 +22,10 @@ from magbot6d.cell.backend import Backend, BackendState, SetpointBlock, StateBlo
 from magbot6d.cell.model import Cell
 from magbot6d.cell.plan import Plan, Segment
 from magbot6d.cell.record import Record
-from magbot6d.errors import BackendError, ConfigError
-from magbot6d.motion.guard import check_plan
+from magbot6d.errors import BackendError, ConfigError, GuardViolation
+from magbot6d.motion.coupling import COUPLING_TOLERANCE
+from magbot6d.motion.guard import _ABS_SLACK, LIMIT_SLACK, STEP_SLACK, check_plan
+from magbot6d.motion.guard_quick import pass_quickly_batch
 from magbot6d.motion.timing import MotionLimits
 
 ProgressCallback = Callable[[int, int], None]
@@ -86,6 +88,28 @@ class PlanExecution:
             GuardViolation: before any of the chunk moves, for its first offending row.
             BackendError: the backend refused setpoints or stopped executing them; the backend is stopped.
         """
+        self.check(chunk)
+        states = stream(
+            chunk.to_block(), self.backend, lookahead=self.lookahead, progress=progress,
+            stall_timeout=self.stall_timeout,
+        )  # fmt: skip
+        self.ran(chunk, states)
+        return states
+
+    @property
+    def previous(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(position, velocity, acceleration), each (K, 6), of the last row sent; None: the next chunk is checked
+        against where the plant is (the first one, or after :meth:`restart`)."""
+        return self._last
+
+    def check(self, chunk: Plan) -> None:
+        """:meth:`send`'s check: ``chunk`` fits the backend and passes the one guard (the first chunk from where the
+        plant is, every later one joined to the last row sent). A caller that runs several executions' chunks at
+        once (:mod:`magbot6d.envs.batch`) calls it, or checks the chunk as exactly, before it moves.
+
+        Raises:
+            GuardViolation: for the chunk's first offending row.
+        """
         backend = self.backend
         period = backend.cycle_period
         if len(chunk) > 1 and abs(chunk.period - period) > 1e-9 * period:
@@ -105,15 +129,14 @@ class PlanExecution:
                 check_plan(chunk, self.cell, limits=self.limits, start=backend.current_state(), period=period)
             else:
                 check_plan(chunk, self.cell, limits=self.limits, previous=self._last, period=period)
-        states = stream(
-            chunk.to_block(), backend, lookahead=self.lookahead, progress=progress, stall_timeout=self.stall_timeout
-        )
+
+    def ran(self, chunk: Plan, states: Sequence[BackendState]) -> None:
+        """:meth:`send`'s bookkeeping after ``chunk`` (checked by :meth:`check`) ran with ``states``."""
         self._last = (chunk.position[-1], chunk.velocity[-1], chunk.acceleration[-1])
         if self.keep:
             self._chunks.append(chunk)
             self._states.append(states)
             self._executed += len(states)
-        return states
 
     def record(self, metadata: dict[str, str] | None = None) -> Record:
         """The record of every row executed since the start (or :meth:`restart`)."""
@@ -134,6 +157,80 @@ class PlanExecution:
         else:
             states = [state for part in parts for state in part]
         return Record.from_states(plan, states, info)
+
+
+BATCH_QUICK_MIN = 4
+"""Fewer chunks than this take the guard's own per-chunk quick test (its plain-float arithmetic is faster than the
+vectorised test's fixed cost of some seventy NumPy calls on a chunk or two)."""
+
+
+def check_chunks(executions: Sequence[PlanExecution], chunks: Sequence[Plan]) -> list[GuardViolation | None]:
+    """The one guard on one chunk of each of several executions (a vectorised environment's step), before any of
+    them moves: a quick sufficient test over all the chunks at once (vectorised:
+    :func:`magbot6d.motion.guard_quick.pass_quickly_batch`), and :meth:`PlanExecution.check` (the full checks,
+    which decide and name the first violation) for every chunk it is not sure of, and for a first chunk (checked
+    against where its plant is). Per execution: None (its chunk may run) or the guard's refusal (nothing of it may
+    move). Raises what :meth:`PlanExecution.check` raises besides a refusal (ConfigError: a chunk that does not fit
+    its backend)."""
+    quick = np.zeros(len(chunks), dtype=bool)
+    candidates = [
+        i
+        for i, (ex, chunk) in enumerate(zip(executions, chunks, strict=True))
+        if ex.guard and ex.previous is not None and _quick_shape(ex, chunk, executions[0])
+    ]
+    if len(candidates) >= BATCH_QUICK_MIN:
+        first = executions[candidates[0]]
+        period = min(chunks[i].period for i in candidates)  # the shortest: the strictest step bounds
+        lengths = {len(chunks[i]) for i in candidates}
+        if len(lengths) == 1 and len(chunks[candidates[0]]) > 1:
+            previous = np.array([[np.asarray(a) for a in executions[i].previous or ()] for i in candidates])
+            assert first.limits is not None
+            quick[candidates] = pass_quickly_batch(
+                np.array([chunks[i].position for i in candidates]),
+                np.array([chunks[i].velocity for i in candidates]),
+                np.array([chunks[i].acceleration for i in candidates]),
+                previous,
+                first.cell.plant,
+                first.limits,
+                period,
+                limit_slack=LIMIT_SLACK,
+                step_slack=STEP_SLACK,
+                abs_slack=_ABS_SLACK,
+                coupling_tolerance=COUPLING_TOLERANCE,
+            )
+    out: list[GuardViolation | None] = []
+    for i, (ex, chunk) in enumerate(zip(executions, chunks, strict=True)):
+        if quick[i]:
+            out.append(None)
+            continue
+        try:
+            ex.check(chunk)
+        except GuardViolation as exc:
+            out.append(exc)
+        else:
+            out.append(None)
+    return out
+
+
+def _quick_shape(ex: PlanExecution, chunk: Plan, reference: PlanExecution) -> bool:
+    """Whether ``chunk`` of ``ex`` is one the batched quick test may pass: one MagBot on movers 0 and 1 riding in
+    every row, no platform column, the cell's own MagBot, the plant, limits and cycle of the first execution, rows
+    spaced by the backend's cycle."""
+    period = ex.backend.cycle_period
+    return (
+        chunk.mover_count == 2
+        and chunk.platform is None
+        and chunk.magbots.shape == (1, 2)
+        and tuple(chunk.magbots[0]) == (0, 1)
+        and tuple(ex.cell.magbots) == ((0, 1),)
+        and ex.cell.movers == 2
+        and not chunk.repaired
+        and bool(chunk.coupled.all())
+        and ex.cell.plant is reference.cell.plant
+        and ex.limits == reference.limits
+        and period == reference.backend.cycle_period
+        and (len(chunk) < 2 or abs(chunk.period - period) <= 1e-9 * period)
+    )
 
 
 def _joined(chunks: list[Plan]) -> Plan:

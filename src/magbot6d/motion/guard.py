@@ -5,8 +5,9 @@ and raises :class:`~magbot6d.errors.GuardViolation` for the **earliest** offendi
 movers, the limit, the value and the bound (SI, with a message in mm/deg); else it returns a :class:`PlanCheck`
 summary (with the smallest clearance between two bodies and where). Checked, on every row:
 
-A short chunk of one MagBot is first tried by a quick *sufficient* test (:mod:`magbot6d.motion.guard_quick`: the
-same checks or stricter ones, in few numpy calls); where it is not sure, the checks below decide.
+A short chunk of one MagBot, or of several each on its own pair of movers, is first tried by a quick *sufficient* test
+(:mod:`magbot6d.motion.guard_quick`: the same checks or stricter ones, in few numpy calls); where it is not sure, the
+checks below decide.
 
 1. **every mover**: its footprint on the tiles (bounds and holes), the +-10 deg yaw rule away from full-rotation
    spots, its flight height and tilt within the mover's range; its x-y speed, acceleration and yaw rate and
@@ -44,7 +45,7 @@ from magbot6d.geometry import LAB_PLANT, Plant
 from magbot6d.kinematics import Kinematics
 from magbot6d.motion.clearance import check_clearance
 from magbot6d.motion.coupling import COUPLING_TOLERANCE, Finding, check_coupled, fail
-from magbot6d.motion.guard_quick import passes_quickly, steps_pass
+from magbot6d.motion.guard_quick import passes_quickly, passes_quickly_cell, steps_pass
 from magbot6d.motion.timing import MotionLimits
 from magbot6d.motion.trajectory import MoverTrajectory, PlatformTrajectory
 from magbot6d.rotations import wrap_angle
@@ -362,11 +363,15 @@ def check_plan(
     dt = plan.period if len(plan) > 1 else float(period or 0.0)
     prev = None if previous is None else tuple(np.asarray(p, dtype=float) for p in previous)
     quick = start is None and start_actual is None and not plan.repaired
-    if quick and passes_quickly(
-        plan, plant, limits, prev, dt,  # type: ignore[arg-type]
-        limit_slack=LIMIT_SLACK, step_slack=STEP_SLACK, abs_slack=_ABS_SLACK, coupling_tolerance=COUPLING_TOLERANCE,
+    if quick and any(
+        test(
+            plan, plant, limits, prev, dt,  # type: ignore[arg-type]
+            limit_slack=LIMIT_SLACK, step_slack=STEP_SLACK, abs_slack=_ABS_SLACK, coupling_tolerance=COUPLING_TOLERANCE,
+        )
+        for test in (passes_quickly, passes_quickly_cell)
     ):  # fmt: skip
-        return PlanCheck(len(plan), 2, 1, plan.duration, dt, None, None, None, plan.derived)
+        m, k = plan.magbot_count, plan.mover_count
+        return PlanCheck(len(plan), k, m, plan.duration, dt, None, None, None, plan.derived)
     findings = [  # on a tie (one row breaks several limits) the first here is named: where, then how fast
         _check_movers(plan, plant),
         check_coupled(plan, plant, Kinematics(plant.platform)),

@@ -38,7 +38,7 @@ from magbot6d.rotations import matrix_to_euler, unwrap_near
 from magbot6d.sim.base import FloatArray, SimulationBase
 from magbot6d.sim.stepping import _STATE_SPEC, Stepping
 
-__all__ = ["CONTROL_SPEC", "BlockInputs", "BlockOutputs", "BlockRollout"]
+__all__ = ["CONTROL_SPEC", "BlockInputs", "BlockOutputs", "BlockRollout", "StartedBlock"]
 
 CONTROL_SPEC = int(
     mujoco.mjtState.mjSTATE_CTRL
@@ -72,6 +72,42 @@ class BlockInputs:
     wrench: FloatArray | None
     steps: int = 1
     interpolate: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class StartedBlock:
+    """A block :meth:`BlockRollout.begin` prepared: its MuJoCo inputs and the arrays its rollout fills."""
+
+    rollout: BlockRollout
+    inputs: BlockInputs
+    tail: bool
+    """Whether the block's last cycle is left to :meth:`BlockRollout.end` (stepped on the simulation's own data)."""
+    setpoints: FloatArray
+    """(N * steps, 2, 3) the setpoint of every physics step."""
+    velocities: FloatArray | None
+    control: FloatArray
+    """(N * steps, ncontrol) the MuJoCo inputs of every physics step."""
+    warmstart: FloatArray
+    state: FloatArray
+    """(1, nstep, nstate) the rollout's states, filled by :meth:`step`."""
+    sensors: FloatArray
+
+    def step(self) -> None:
+        """Roll the block out in MuJoCo from the simulation's state at :meth:`BlockRollout.begin`."""
+        r = self.rollout
+        nstep = self.state.shape[1]
+        r._pool.rollout(
+            [r.model],
+            [r.data],
+            r._state0.reshape(1, -1),
+            np.ascontiguousarray(self.control[:nstep]).reshape(1, nstep, -1),
+            control_spec=CONTROL_SPEC,
+            initial_warmstart=self.warmstart,
+            skip_checks=True,
+            nstep=nstep,
+            state=self.state,
+            sensordata=self.sensors,
+        )
 
 
 @dataclass(frozen=True)
@@ -178,18 +214,39 @@ class BlockRollout:
         end), so that what MuJoCo derives inside a step (actuator forces, body frames) is what the Python loop
         leaves after that cycle; its outputs are read from that data. False: every cycle in the rollout (what a
         step derives stays stale: the caller steps on in Python)."""
-        sim, b, m = self._sim, self._b, self.model
+        started = self.begin(inputs, tail)
+        started.step()
+        return self.end(started)
+
+    def begin(self, inputs: BlockInputs, tail: bool = False) -> StartedBlock:
+        """:meth:`run`'s first part: the block's MuJoCo inputs and its start. :meth:`StartedBlock.step` then rolls it
+        out (MuJoCo's C, the GIL released: the blocks of several simulations may step at once on threads,
+        :mod:`magbot6d.backends.sim_batch`), and :meth:`end` reads it and continues the simulation from there."""
+        sim = self._sim
         steps = int(inputs.steps)
         n = inputs.position.shape[0]
         sp, sv = self._substep_setpoints(inputs)
         control = self._controls(inputs, sp, sv)
-        state0 = self._state0
         d0 = sim.data
-        mujoco.mj_getState(sim.model, d0, state0, _FULL)
-        start = self._start
-        mujoco.mj_getState(sim.model, d0, start, _STATE_SPEC)
+        mujoco.mj_getState(sim.model, d0, self._state0, _FULL)
+        mujoco.mj_getState(sim.model, d0, self._start, _STATE_SPEC)
+        self._sync_parameters()
+        nstep = (n - 1 if tail else n) * steps  # physics steps inside the rollout
+        return StartedBlock(
+            self, inputs, tail, sp, sv, control, np.array(d0.qacc_warmstart, dtype=float).reshape(1, -1),
+            np.empty((1, nstep, self._nstate)), np.empty((1, nstep, self.model.nsensordata)),
+        )  # fmt: skip
+
+    def end(self, started: StartedBlock) -> BlockOutputs:
+        """:meth:`run`'s last part, after ``started`` (:meth:`begin`) stepped: its outputs, or its failure."""
+        sim, b, m = self._sim, self._b, self.model
+        inputs, tail, control = started.inputs, started.tail, started.control
+        sp, sv = started.setpoints, started.velocities
+        steps = int(inputs.steps)
+        n = inputs.position.shape[0]
+        state0, start, d0 = self._state0, self._start, sim.data
         inner = n - 1 if tail else n  # cycles inside the rollout
-        state, sensors = self._rollout(state0, control[: inner * steps], d0.qacc_warmstart)
+        state, sensors = started.state[0], started.sensors[0]
         if self.data.warning.number.any() or not self._guard_ok(sensors):
             return _FAILED
         # The state each cycle starts from: the initial one, then the state after each cycle's last step.

@@ -102,6 +102,25 @@ def random_task(
     return MoveMover(agent.movers[0], goal)
 
 
+def one_per_agent(planner: CellPlanner, rng: random.Random, tasks: int, platform_share: float) -> list[Task]:
+    """Random tasks for ``tasks`` random agents (one each, at most all), their goals apart (:func:`random_task`)."""
+    batch: list[Task] = []
+    for agent in rng.sample(planner.agents, min(tasks, len(planner.agents))):
+        batch.append(random_task(planner, rng, agent, batch, platform_share))
+    return batch
+
+
+def random_batch(
+    movers: int, magbots: int, columns: int, rows: int, seed: int
+) -> tuple[Cell, dict[int, Tile], dict[int, Tile], list[Task]]:
+    """The cell and the one move per agent that ``run_stream(..., tasks=agents, seed, arrival_gap=0.0,
+    platform_share=0.0)`` plans: for :func:`magbot6d.planning.certificate.certify` without planning it."""
+    cell, movers_at, magbots_at = random_cell(movers, magbots, columns, rows, seed)
+    planner = CellPlanner(cell, movers_at, magbots_at)
+    batch = one_per_agent(planner, random.Random(seed + 1), len(planner.agents), 0.0)
+    return cell, movers_at, magbots_at, batch
+
+
 @dataclass
 class StreamResult:
     """The measures of one stream (see :meth:`to_json`)."""
@@ -203,9 +222,7 @@ def run_stream(
     rng = random.Random(seed + 1)
     stream: list[tuple[Task, float]] = []
     if gap == 0.0:  # all at once: one task per agent at most, planned longest first
-        batch: list[Task] = []
-        for agent in rng.sample(online.agents, min(tasks, len(online.agents))):
-            batch.append(random_task(online, rng, agent, batch, platform_share))
+        batch = one_per_agent(online, rng, tasks, platform_share)
         stream = [(task, 0.0) for task in batch]
         online.submit_many(batch, 0.0)
     # a task refused when it was planned (no route through the cell as it was then) waits and is offered again,

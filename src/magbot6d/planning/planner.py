@@ -39,7 +39,7 @@ ASIDE_TARGETS = 8
 """Parking spots tried per agent asked to move aside (nearest first)."""
 ASIDE_DEPTH = 2
 """How deep an agent asked to move aside may itself ask others to (bounded: no livelock)."""
-BATCH_ORDERS = 8
+BATCH_ORDERS = 16
 """Orders of priorities tried for tasks that arrive together (:meth:`CellPlanner.submit_many`)."""
 PARKED_COST = 4
 """Cost of a tile held by a parked agent on the corridor that moving aside clears (free tiles cost 1)."""

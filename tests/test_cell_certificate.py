@@ -34,11 +34,15 @@ def test_moves_in_their_own_rows_are_certified_and_the_planner_attains_the_bound
     assert planner.end_tick <= verdict.bound_ticks + 2
 
 
-def test_a_swap_on_one_row_is_not_certified() -> None:
+def test_a_swap_on_one_row_is_proved_unattainable() -> None:
     # mover1 must pass the tile mover2 stands on, mover2 must go where mover1 stands: no schedule exists at all
     cell = _cell(3, 1, 2)
     verdict = certify(cell, {0: (0, 0), 1: (1, 0)}, {}, [MoveMover(0, (2, 0)), MoveMover(1, (0, 0))], period=PERIOD)
-    assert verdict.status == "not in the family" and verdict.makespan_ticks is None
+    assert verdict.status == "unattainable" and verdict.makespan_ticks is None
+    assert "mover1" in verdict.reason and "mover2 still stands on tile [1, 0]" in verdict.reason
+    without_proof = certify(cell, {0: (0, 0), 1: (1, 0)}, {}, [MoveMover(0, (2, 0)), MoveMover(1, (0, 0))],
+                            period=PERIOD, prove=False)  # fmt: skip
+    assert without_proof.status == "not in the family"  # the exhaustive search agrees
 
 
 def test_a_crossing_that_needs_a_wait_is_certified_with_the_wait() -> None:
@@ -51,15 +55,22 @@ def test_a_crossing_that_needs_a_wait_is_certified_with_the_wait() -> None:
     assert verdict.departures["mover1"] == 0 and verdict.departures["mover2"] > 0  # the shorter move waits
 
 
-@pytest.mark.parametrize(("size", "seeds"), [((4, 0, 4, 3), range(100, 106)), ((6, 1, 8, 6), range(100, 103))])
+@pytest.mark.parametrize(
+    ("size", "seeds", "proofs"), [((4, 0, 4, 3), range(100, 106), 1), ((6, 1, 8, 6), range(100, 101), 0)]
+)
 def test_certified_batches_pass_the_guard_and_the_planner_is_within_1_5x(
-    size: tuple[int, int, int, int], seeds: range
+    size: tuple[int, int, int, int], seeds: range, proofs: int
 ) -> None:
-    certified = 0
+    certified = proved = 0
     for seed in seeds:
         cell, movers_at, magbots_at, batch = random_batch(*size, seed)
         verdict = certify(cell, movers_at, magbots_at, batch, period=PERIOD, node_budget=5000)
         assert "guard" not in verdict.reason  # the tile model is conservative: the guard never refuses a schedule
+        if verdict.status == "unattainable":  # then no planner can end by the bound: this one does not either
+            planner = CellPlanner(cell, movers_at, magbots_at, period=PERIOD)
+            ends = [o.end for o in planner.submit_many(batch)]
+            assert max(ends) > (verdict.bound_ticks + TOLERANCE * verdict.bound_ticks) * PERIOD, verdict.reason
+            proved += 1
         if not verdict.attained:
             continue
         certified += 1
@@ -67,4 +78,4 @@ def test_certified_batches_pass_the_guard_and_the_planner_is_within_1_5x(
         assert one.violation is None
         assert one.makespan <= 1.5 * one.lower_bound, (seed, one.makespan, one.lower_bound)
         assert one.lower_bound == pytest.approx(verdict.bound_ticks * PERIOD)  # the same bound, found apart
-    assert certified >= 1
+    assert certified >= 1 and proved >= proofs

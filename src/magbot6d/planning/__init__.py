@@ -13,7 +13,8 @@ MuJoCo-free. The layers, bottom up:
 * :mod:`~magbot6d.planning.platform`, :mod:`~magbot6d.planning.docking` -- a MagBot's platform motions, its
   drop-off at a station and pick-up;
 * :mod:`~magbot6d.planning.scenario` -- scenario files (TOML); :mod:`~magbot6d.planning.bench` -- random
-  streams of tasks and their measures.
+  streams of tasks and their measures; :mod:`~magbot6d.planning.certificate` -- whether a batch's lower bound is
+  attainable, decided apart from the planner.
 """
 
 from magbot6d.planning.planner import CellPlanner, TaskOutcome

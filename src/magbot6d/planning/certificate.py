@@ -13,7 +13,9 @@ windows, the corner while waiting, the goal for good). Backtracking with forward
 choices first) either finds a schedule -- which is then built as one plan and checked by the one guard on every
 sample (:func:`magbot6d.motion.guard.check_plan`): the certificate that the bound is attained -- or exhausts the
 family ("not in the family": the bound may still be attainable by routes outside it, a detour within an agent's
-slack, or delays off the grid; nothing is claimed), or runs out of its node budget ("unknown").
+slack, or delays off the grid; nothing is claimed), or runs out of its node budget ("unknown"). Before the search,
+a proof of the contrary is tried (:func:`_proof`): an agent with too little slack for anything but its fastest
+routes, each of them blocked by another agent whatever the others do ("unattainable").
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from dataclasses import dataclass, field
 from magbot6d.cell import Cell
 from magbot6d.errors import GuardViolation
 from magbot6d.motion.guard import check_plan
-from magbot6d.planning.grid import Tile
+from magbot6d.planning.grid import DIRECTIONS, Tile
 from magbot6d.planning.planner import Agent, CellPlanner
 from magbot6d.planning.reservations import FOREVER
 from magbot6d.planning.sipp import Route, Run
@@ -53,7 +55,8 @@ class Option:
 
 @dataclass(frozen=True)
 class Verdict:
-    """``status``: "attained" (a schedule found and passed by the guard), "not in the family" or "unknown"."""
+    """``status``: "attained" (a schedule found and passed by the guard), "unattainable" (proved, ``reason``),
+    "not in the family" or "unknown"."""
 
     status: str
     bound_ticks: int
@@ -124,6 +127,84 @@ def _conflict(a: Option, b: Option) -> bool:
     return False
 
 
+def _detour_cost(planner: CellPlanner) -> int | None:
+    """Ticks any route other than the fastest ones takes at least over them: min over ``a, b >= 1`` of
+    ``t(a) + t(b) - t(a + b)`` (such a route splits an axis into two or more runs, or runs out and back; with run
+    times subadditive and growing that costs at least this); None where the run times are not so."""
+    t = planner.search.ticks
+    n = len(planner.search.profiles)
+    if any(t(a) + t(b) < t(a + b) for a in range(1, n) for b in range(1, n - a + 1)):
+        return None  # pragma: no cover - time-optimal runs are subadditive
+    if any(t(a + 1) < t(a) for a in range(1, n)):
+        return None  # pragma: no cover
+    return min((t(a) + t(b) - t(a + b) for a in range(1, n) for b in range(1, n - a + 1)), default=None)
+
+
+def _proof(planner: CellPlanner, agents: list[Agent], goals: dict[str, Tile], target: int) -> str | None:
+    """A reason why no schedule of the moves ends by ``target`` ticks, or None (none found: nothing claimed).
+
+    An agent X whose slack ``s`` is below :func:`_detour_cost` must take one of its fastest routes, delayed by at
+    most ``s`` in all; such a route is impossible where another agent Y still stands on a tile of it when X would
+    get there (X enters at ``lo + s`` at the latest, Y leaves its start no sooner than its quickest first run lets
+    it) or where Y already parks on a tile of it when X would leave it (X leaves at ``hi`` at the earliest, Y holds
+    its goal from no later than its final run into it, started in time to end by ``target``). All routes of X
+    impossible: the bound is not attainable."""
+    search, grid = planner.search, planner.grid
+    detour = _detour_cost(planner)
+    if detour is None:
+        return None  # pragma: no cover
+    moving = {a.name for a in agents if a.anchor != goals[a.name]}
+    leaves: dict[tuple[str, Tile], int] = {}  # (Y, one of its start tiles) -> the earliest tick it can leave it
+    parks: dict[tuple[str, Tile], int] = {}  # (Y, one of its goal tiles) -> the latest tick it holds it from
+    for y in planner.agents:
+        start_tiles = grid.covered(y.anchor, y.shape)
+        goal = goals.get(y.name, y.anchor)
+        for tile in start_tiles:
+            leaves[(y.name, tile)] = FOREVER if y.name not in moving else min(
+                (hi for d in DIRECTIONS for h in range(1, len(search.profiles) + 1)
+                 if grid.fits((y.anchor[0] + d[0] * h, y.anchor[1] + d[1] * h), y.shape)
+                 for t, _, hi in search.windows(y.shape, y.anchor, d, h) if t == tile),
+                default=FOREVER,
+            )  # fmt: skip
+        for tile in grid.covered(goal, y.shape):
+            if y.name not in moving:
+                parks[(y.name, tile)] = 0
+                continue
+            latest = -1
+            for d in DIRECTIONS:
+                for h in range(1, len(search.profiles) + 1):
+                    before = (goal[0] - d[0] * h, goal[1] - d[1] * h)
+                    if not grid.fits(before, y.shape):
+                        break
+                    for t, lo, _ in search.windows(y.shape, before, d, h):
+                        if t == tile:
+                            latest = max(latest, target - search.ticks(h) + lo)
+            parks[(y.name, tile)] = latest
+    for x in agents:
+        if x.name not in moving:
+            continue
+        slack = target - search.heuristic(x.anchor, goals[x.name])
+        if slack >= detour:
+            continue
+        reasons = []
+        for option in _options(planner, x, goals[x.name], search.heuristic(x.anchor, goals[x.name])):
+            why = None
+            for (y, tile), leave in leaves.items():
+                if y != x.name and tile in option.holds and min(lo for lo, _ in option.holds[tile]) + slack < leave:
+                    why = f"{y} still stands on tile {list(tile)}"
+                    break
+            for (y, tile), park in parks.items():
+                leave_x = max((hi for _, hi in option.holds.get(tile, ()) if hi < FOREVER), default=-1)
+                if why is None and y != x.name and leave_x > park:
+                    why = f"{y} already parks on tile {list(tile)}"
+            if why is None:
+                break
+            reasons.append(why)
+        else:
+            return f"{x.name} (slack {slack} ticks) cannot take any of its fastest routes: " + "; ".join(reasons)
+    return None
+
+
 def certify(
     cell: Cell,
     movers_at: dict[int, Tile],
@@ -133,10 +214,11 @@ def certify(
     period: float = 0.01,
     node_budget: int = NODE_BUDGET,
     tolerance: float = TOLERANCE,
+    prove: bool = True,
 ) -> Verdict:
     """Search the family (module docstring) for a schedule of ``tasks`` (moves, at most one per agent, all at
     time 0 from the given start tiles) that ends with the longest of them alone (within ``tolerance`` of it); build
-    it and run the guard."""
+    it and run the guard. ``prove``: try the proof of the contrary first (:func:`_proof`)."""
     planner = CellPlanner(cell, movers_at, magbots_at, period=period)
     goals: dict[str, Tile] = {}
     for task in tasks:
@@ -149,6 +231,9 @@ def certify(
     agents = [a for a in planner.agents if a.name in goals]
     bound = max((planner.search.heuristic(a.anchor, goals[a.name]) for a in agents), default=0)
     target = bound + math.floor(tolerance * bound)
+    proof = _proof(planner, agents, goals, target) if prove else None
+    if proof is not None:
+        return Verdict("unattainable", bound, None, 0, proof)
     domains: list[list[Option]] = [_options(planner, a, goals[a.name], target) for a in agents]
     # the agents that never stand on a tile another one holds in some choice need no search
     tiles_of = [set().union(*(o.holds for o in d)) for d in domains]

@@ -189,14 +189,14 @@ def _proof(planner: CellPlanner, agents: list[Agent], goals: dict[str, Tile], ta
         reasons = []
         for option in _options(planner, x, goals[x.name], search.heuristic(x.anchor, goals[x.name])):
             why = None
-            for (y, tile), leave in leaves.items():
-                if y != x.name and tile in option.holds and min(lo for lo, _ in option.holds[tile]) + slack < leave:
-                    why = f"{y} still stands on tile {list(tile)}"
+            for (other, tile), leave in leaves.items():
+                if other != x.name and tile in option.holds and min(lo for lo, _ in option.holds[tile]) + slack < leave:
+                    why = f"{other} still stands on tile {list(tile)}"
                     break
-            for (y, tile), park in parks.items():
+            for (other, tile), park in parks.items():
                 leave_x = max((hi for _, hi in option.holds.get(tile, ()) if hi < FOREVER), default=-1)
-                if why is None and y != x.name and leave_x > park:
-                    why = f"{y} already parks on tile {list(tile)}"
+                if why is None and other != x.name and leave_x > park:
+                    why = f"{other} already parks on tile {list(tile)}"
             if why is None:
                 break
             reasons.append(why)

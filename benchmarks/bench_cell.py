@@ -195,8 +195,11 @@ def main(argv: list[str] | None = None) -> int:
     targets["attainable_makespan_le_1_5x_sparse"] = all(
         (r["certified"]["makespan_vs_lower_bound_median"] or 0.0) <= 1.5 for r in sparse
     )
+    # how many batches the 1.5 x targets above were judged on, per size (0: no verdict for that size)
+    certified = {_key(r): len(r["certified"]["seeds"]) for r in [*(e["attainable"] for e in sizes), *sparse]}
     report = {
         "benchmark": "bench_cell",
+        "attainable_certified_batches": certified,
         "attainable_sparse": sparse,
         "tasks": total,
         "tasks_done": sum(int(e["tasks_done"]) for e in sizes),
@@ -214,6 +217,10 @@ def main(argv: list[str] | None = None) -> int:
             print(_line(e))
         print(f"{report['tasks_done']} of {total} tasks done, {report['collisions']} collisions; targets {targets}")
     return 0
+
+
+def _key(r: dict[str, Any]) -> str:
+    return f"{r['movers']}:{r['magbots']}:{r['tiles'][0]}x{r['tiles'][1]}"
 
 
 def _size(text: str) -> tuple[int, int, int, int]:

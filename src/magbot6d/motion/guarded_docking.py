@@ -52,14 +52,16 @@ LEAD_IN_START = 0.060
 saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement and a margin)."""
 LEAD_IN_END = 0.043
 """Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
-DROP_SEARCH_FROM = LEAD_IN_START + 0.003
+DROP_SEARCH_FROM = LEAD_IN_START
 """Drop-off: the approach runs at travel speed to this far before the believed stop, where the guarded phase
 starts, m (3 mm before the tips' zone, which already begins before any contact the targets' misplacements allow:
 the first lateral contact measured at a corner of the box came 6-10 mm into it; 10 mm before the zone cost 0.06 s
 of slow travel)."""
 DOCKING = DockingParameters()
 """The manoeuvres' default distances and speeds."""
-INSERTION = InsertionParameters(chunk=0.005, lookahead=0.005, tip_speed=0.045)
+INSERTION = InsertionParameters(
+    chunk=0.005, lookahead=0.005, tip_speed=0.045, seek_speed=0.025, press_damping=750.0, press_turn_damping=750.0
+)
 """The guarded insertion's speeds, forces and gains for a simulation, which executes what is queued when it is read:
 decisions every 5 ms with 5 ms queued (7.5 ms latency, half the 15 ms the defaults are rated for: what runs into a
 contact before a decision acts is halved, and the seat is verified over 8 decisions instead of 4 in the same 40 ms),
@@ -75,6 +77,9 @@ stops (0 to 7 N, about 3 Hz, first in turn about the platform's yaw, then, with 
 until the timeout: 35 ms queued-plus-chunk latency and the tracker's lag are too slow for that loop. 3500 N s/m
 (the rated one over the latencies' ratio) for the mean force and 8000 N s/m for the difference seat it (measured on
 the emulator's simulated plant in simulated time, one setpoint per poll: docs/docking.md)."""
+RELEASE_DWELL_MIN = 0.02
+"""Drop-off by feel: the shortest release dwell, s, where the movers measured both pins let go long enough before
+(:meth:`GuardedDropOff._release_dwell`)."""
 PROBE_AT = 0.012
 """Station calibration: the probe across happens this far before the believed stop, m (the saddles well over the
 prongs for 3 mm of misplacement, the counter pins not yet near)."""
@@ -147,7 +152,7 @@ class GuardedDropOff(GuardedInsertion):
         along = local[:, 1]
         if self.probe and self._probe_stage != "done" and togo <= PROBE_AT:
             return self._probe_step(lateral, actual, r)
-        speeds = self._along(np.array([togo, togo]), along, np.array([lateral, lateral]), self._felt)
+        speeds = self._along(np.array([togo, togo]), along, np.array([lateral, lateral]), self._felt, self.released)
         pressing = bool(self._felt.all()) and bool((np.abs(along - p.press_force) < p.press_tolerance).all())
         if self._count_seated(pressing, abs(lateral) < p.aligned_force):
             self.outcome = Outcome("seated", "both forks' stops felt")
@@ -208,6 +213,7 @@ class GuardedDropOff(GuardedInsertion):
         # off the stops to where the planned insertion ends (insert_short before them): no press while sliding out
         back = platform_phase("insert", pressed, dock_pose(felt, d), self.plant, fine, self.period)
         held = np.array(back.movers.position[-1])
+        release = Phase("release", dwell(held, self._release_dwell(len(back.movers.position)), self.period), False)
         out = g.engagement_length + d.slide_margin
         axis = rot(felt.yaw)[:, 0]
         slid = held.copy()
@@ -220,7 +226,7 @@ class GuardedDropOff(GuardedInsertion):
             "drop_off",
             [
                 back,
-                Phase("release", dwell(held, d.release_dwell, self.period), False),
+                release,
                 mover_phase("slide_out", held, slid, fine, self.period),
                 mover_phase("retreat", slid, away, travel, self.period),
             ],
@@ -228,6 +234,18 @@ class GuardedDropOff(GuardedInsertion):
             self.settle_after,
         )
         return _join(lead, as_plan(rest, self.plant))
+
+    def _release_dwell(self, back_rows: int) -> float:
+        """The release dwell left, s: the planned manoeuvre waits :attr:`DockingParameters.release_dwell` at the hold
+        pose for the pins to let go and the MagBot to settle on the prongs; here both movers measured the MagBot's
+        weight leave them (:attr:`released_at`) while they searched and pressed, so only what is left of that wait
+        (after the back-off off the stops, ``back_rows``) remains, at least :data:`RELEASE_DWELL_MIN`. Without that
+        measurement (a backend whose z forces do not show it), the whole dwell."""
+        full = self.docking.release_dwell
+        if self.released_at is None:
+            return full
+        waited = self._elapsed - self.released_at + (back_rows + len(self._piece[0])) * self.period
+        return max(RELEASE_DWELL_MIN, full - waited)
 
     def _back_out(self, sent: int) -> Plan:
         stop = self._at_rest_piece(sent)

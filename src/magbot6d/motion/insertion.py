@@ -82,7 +82,7 @@ class InsertionParameters:
     """Setpoints kept queued ahead of the plant while the insertion decides, s (what a decision comes after)."""
     baseline: float = 0.06
     """Hold at the start of the guarded phase over which the forces at rest are taken as the zero, s."""
-    travel_speed: float = 0.15
+    travel_speed: float = 0.25
     """Insertion speed away from the lead-ins and the stop, m/s (the planned insertion's)."""
     tip_speed: float = 0.03
     """Drop-off: insertion speed where the prong tips' chamfers may meet the saddles, m/s: a saddle cheek that meets
@@ -94,6 +94,26 @@ class InsertionParameters:
     """Insertion speed near the believed stop, m/s (what runs into a stop before the jerk-limited tracker has reversed,
     about 20 ms, is what the servo turns into force: 20 mm/s gave 15-20 N on a mover that turns the MagBot about the
     other fork's stop, and a force-limit stop at a corner of the targets' box)."""
+    seek_speed: float = 0.017
+    """Drop-off: insertion speed in the search until this mover's spring pin has let go (its z force dropped by
+    :attr:`release_drop`), m/s. The station's counter pin pushes the pin out 0.3-1 mm before the stop, and the
+    MagBot then rests on the prongs (its saddle roofs are 0.2 mm above them, the dovetail has 0.8 mm of play), so
+    the mover's z force drops by the MagBot's weight share (5.3 N) within a cycle: from there on the mover slows to
+    :attr:`search_speed`, which is what meets the stop. The default equals :attr:`search_speed` (no two-speed
+    search); :data:`~magbot6d.motion.guarded_docking.INSERTION` sets its own."""
+    release_before: float = 0.0015
+    """Drop-off, a two-speed search: the seek speed is reached this far before the search zone (:attr:`search_before`)
+    already, m: a spring pin lets go up to 1 mm before its stop (the counter pin's travel), and the stops come no
+    closer than the search zone's margin allows (0.75 mm into it), so a pin that lets go before the zone does so at
+    the seek speed and the mover still slows in time."""
+    release_drop: float = 3.5
+    """A mover's z force this far below its rest value (the baseline hold), for :attr:`release_time`, means its
+    spring pin let go, N (two thirds of the MagBot's 5.3 N weight share, which leaves within a cycle and stays off;
+    the z force at rest scatters by hundredths of a newton in the simulation and by 0.3 N per cycle on the emulator,
+    a chunk's mean far less; a prong edge bumping a saddle while the platform brakes gave transients of 2.9 N over
+    10 ms)."""
+    release_time: float = 0.01
+    """How long a mover's z force must stay :attr:`release_drop` low to count as its pin let go, s."""
     search_before: float = 0.0065
     """The search (slow, pressing) begins this far before the believed stop, m: the targets' 3 mm, plus 1 deg of
     yaw over half the mover distance (2.75 mm: one fork's stop is that much closer), plus a margin."""
@@ -131,7 +151,7 @@ class InsertionParameters:
     limit: what the station loads is the movers' force plus the MagBot's inertia)."""
     max_lateral_speed: float = 0.04
     max_yaw_rate: float = math.radians(6.0)
-    acceleration: float = 2.0
+    acceleration: float = 3.0
     """The velocity tracker's acceleration limit, m/s^2 (and rad/s^2 x 10): the controllers feel what they accelerate
     beyond their own feed-forward (about 2 kg per mover with the MagBot on, 4 N at this), which is not contact."""
     jerk: float = 120.0
@@ -184,6 +204,7 @@ class InsertionParameters:
             tip_speed=self.tip_speed * k,
             mouth_speed=self.mouth_speed * k,
             search_speed=self.search_speed * k,
+            seek_speed=self.seek_speed * k,
             lateral_damping=self.lateral_damping / k,
             yaw_damping=self.yaw_damping / k,
             max_lateral_speed=self.max_lateral_speed * k,
@@ -245,6 +266,12 @@ def rot(yaw: float) -> FloatArray:
     return np.array([[c, -s], [s, c]])
 
 
+def chunk_lift(record: Record, rows: slice) -> FloatArray:
+    """Mean controller z force (2,) of each mover over ``rows``, N (what it carries of the MagBot, and more)."""
+    assert record.wrench is not None
+    return np.asarray(record.wrench[rows, :2, 2].mean(axis=0), dtype=float)
+
+
 def chunk_forces(record: Record, rows: slice) -> tuple[FloatArray, FloatArray]:
     """Mean controller force (2, 2: world x, y per mover) and yaw torque (2,) of each mover over ``rows``."""
     assert record.wrench is not None
@@ -302,6 +329,15 @@ class GuardedInsertion:
         self._piece = (np.repeat(self.start[None], hold, 0), np.zeros((hold, dofs)), np.zeros((hold, dofs)))
         self._piece_base = start_row
         self._zero: tuple[FloatArray, FloatArray] | None = None
+        self._zero_lift = np.zeros(2)
+        self._lift = np.zeros(2)
+        self._low = np.zeros(2, dtype=int)
+        self.release_chunks = max(1, math.ceil(parameters.release_time / (self.chunk_rows * period) - 1e-9))
+        self.released = np.zeros(2, dtype=bool)
+        """Whether each mover's z force dropped by :attr:`InsertionParameters.release_drop` below its rest value (its
+        spring pin let go: the MagBot's weight share left it)."""
+        self.released_at: float | None = None
+        """When both movers had let go of the MagBot's weight, s into the guarded phase (None: not both yet)."""
         self._seated = 0
         self._elapsed = 0.0
         self.outcome: Outcome | None = None
@@ -383,9 +419,11 @@ class GuardedInsertion:
             if lo < 0:
                 raise ValueError("the loop's history does not reach back to the start of the guarded phase")
             self._zero = chunk_forces(recent, slice(lo, lo + self.baseline_rows))
+            self._zero_lift = chunk_lift(recent, slice(lo, lo + self.baseline_rows))
         m = len(recent)
         force, torque = chunk_forces(recent, slice(m - self.chunk_rows, m))
         force, torque = force - self._zero[0], torque - self._zero[1]
+        self._lift = chunk_lift(recent, slice(m - self.chunk_rows, m)) - self._zero_lift
         self._peak = max(self._peak, float(np.max(np.hypot(force[:, 0], force[:, 1]))))
         elapsed = (n - self.start_row) * self.period
         self._elapsed = elapsed
@@ -427,10 +465,14 @@ class GuardedInsertion:
     def _note(self, event: str, elapsed: float) -> None:
         self.events.setdefault(event, elapsed)
 
-    def _schedule(self, togo: float, lateral_force: float) -> float:
+    def _schedule(self, togo: float, lateral_force: float, released: bool | None = None) -> float:
         """The insertion speed ``togo`` before the believed stop: slow in the lead-in zones and the search, braking
-        towards them in time (at a fraction of the tracker's acceleration), and slowed further by lateral force."""
+        towards them in time (at a fraction of the tracker's acceleration), and slowed further by lateral force.
+        ``released`` (a two-speed search): True, the mover's spring pin let go (its stop is near: the search speed,
+        wherever it is); False, not yet (the seek speed, from :attr:`InsertionParameters.release_before` before the
+        search zone); None, no pin to feel (the search speed in the search zone)."""
         p = self.p
+        search = max(p.search_speed, p.seek_speed) if released is False else p.search_speed
         brake = 0.4 * p.acceleration
         speed = p.travel_speed
         for near, far, slow in self._lead_in_zones():
@@ -438,21 +480,39 @@ class GuardedInsertion:
                 speed = min(speed, slow)
             elif togo > far:
                 speed = min(speed, slow + math.sqrt(2.0 * brake * (togo - far)))
-        if togo <= p.search_before:
-            speed = min(speed, p.search_speed)
+        zone = p.search_before + (p.release_before if search > p.search_speed else 0.0)
+        if togo <= zone or released is True:
+            speed = min(speed, search)
         else:
-            speed = min(speed, p.search_speed + math.sqrt(2.0 * brake * (togo - p.search_before)))
+            speed = min(speed, search + math.sqrt(2.0 * brake * (togo - zone)))
         return speed * float(np.clip(1.0 - lateral_force / p.slow_force, 0.0, 1.0))
 
     def _lead_in_zones(self) -> tuple[tuple[float, float, float], ...]:
         """(nearest, farthest distance before the believed stop, speed) of each zone where a lead-in may be met."""
         return ()
 
-    def _along(self, togo: FloatArray, along: FloatArray, lateral: FloatArray, felt: NDArray[np.bool_]) -> FloatArray:
+    def _along(
+        self,
+        togo: FloatArray,
+        along: FloatArray,
+        lateral: FloatArray,
+        felt: NDArray[np.bool_],
+        released: NDArray[np.bool_] | None = None,
+    ) -> FloatArray:
         """Each mover's speed along the insertion: scheduled until it felt its stop (``felt`` is updated), then
-        regulating its force on the stop to :attr:`InsertionParameters.press_force`."""
+        regulating its force on the stop to :attr:`InsertionParameters.press_force`. ``released``: per mover, whether
+        its pin let go (updated here from the z forces; None: no pins to feel, a one-speed search: a pick-up)."""
         p = self.p
         felt |= (togo <= p.search_before) & (along > p.contact_force)
+        if released is not None:  # a pin lets go only near its stop: a z force transient farther out is not one
+            near = togo <= p.search_before + p.release_before
+            self._low = np.where(near & (self._lift < -p.release_drop), self._low + 1, 0)
+            released |= self._low >= self.release_chunks
+            if released.any():
+                self._note("pin_released", self._elapsed)
+            if released.all() and self.released_at is None:
+                self.released_at = self._elapsed
+                self._note("both_released", self._elapsed)
         if felt.any():
             self._note("first_stop", self._elapsed)
         if felt.all():
@@ -464,7 +524,8 @@ class GuardedInsertion:
             if felt[i]:
                 out[i] = (p.press_force - along[i]) / p.press_damping
             else:
-                out[i] = self._schedule(float(togo[i]), abs(float(lateral[i])))
+                let_go = None if released is None else bool(released[i])
+                out[i] = self._schedule(float(togo[i]), abs(float(lateral[i])), let_go)
         return np.clip(out, -p.search_speed, p.travel_speed)
 
     def _noise(self, value: FloatArray | float) -> FloatArray:

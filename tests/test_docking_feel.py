@@ -29,13 +29,28 @@ from magbot6d.motion.run import run_plan
 
 class WallBackend(KinematicBackend):
     """An ideal plant whose movers push on a stop: each mover's controller y force is ``stiffness`` times how far
-    the platform (FK of the setpoints) stands beyond ``wall_y``, half each; 0.05 N of noise."""
+    the platform (FK of the setpoints) stands beyond ``wall_y``, half each; 0.05 N of noise. With ``release_before``
+    the spring pins let go that far before the wall: each mover's z force (5.34 N, the MagBot's share) drops to 0
+    from there on (the MagBot rests on the prongs); ``bump`` = (y, N): a z force dip of that size for 10 ms where
+    the platform passes y (a prong edge bumping a saddle), which is not a release."""
 
-    def __init__(self, start: np.ndarray, wall_y: float, stiffness: float = 3.0e4) -> None:
+    def __init__(
+        self,
+        start: np.ndarray,
+        wall_y: float,
+        stiffness: float = 3.0e4,
+        release_before: float | None = None,
+        bump: tuple[float, float] | None = None,
+    ) -> None:
         super().__init__(LAB_PLANT, initial_pose=start)
         self.wall_y, self.stiffness = wall_y, stiffness
+        self.release_before, self.bump = release_before, bump
         self._noise_rng = np.random.default_rng(1)
         self.largest = 0.0
+        self.released_y: float | None = None
+        self._bump_rows = 0
+        self.speed_at_contact: float | None = None
+        self._last_y: float | None = None
 
     def read_states(self) -> list[BackendState]:
         from magbot6d.motion.run import platform_from_movers
@@ -46,9 +61,23 @@ class WallBackend(KinematicBackend):
         poses = platform_from_movers(np.array([s.mover_setpoint for s in states]), LAB_PLANT)
         out = []
         for state, pose in zip(states, poses, strict=True):
+            y = float(pose[1])
             wrench = np.zeros((2, 6))
             wrench[:, 2] = 5.34
-            push = max(0.0, float(pose[1]) - self.wall_y) * self.stiffness * 0.5
+            if self.release_before is not None and (
+                self.released_y is not None or y > self.wall_y - self.release_before
+            ):
+                self.released_y = y if self.released_y is None else self.released_y
+                wrench[:, 2] = 0.0
+            if self.bump is not None and self._last_y is not None and self._last_y < self.bump[0] <= y:
+                self._bump_rows = 10
+            if self._bump_rows > 0:
+                wrench[:, 2] -= self.bump[1] if self.bump is not None else 0.0
+                self._bump_rows -= 1
+            if self.speed_at_contact is None and self._last_y is not None and y > self.wall_y:
+                self.speed_at_contact = (y - self._last_y) / self.cycle_period
+            self._last_y = y
+            push = max(0.0, y - self.wall_y) * self.stiffness * 0.5
             wrench[:, 1] = push + self._noise_rng.normal(0.0, 0.05, 2)
             self.largest = max(self.largest, push)
             out.append(replace(state, mover_wrench=wrench))
@@ -60,11 +89,14 @@ FAST = InsertionParameters(chunk=0.02, lookahead=0.02)
 same."""
 
 
-def _drop(wall_offset: float, parameters: InsertionParameters = FAST):  # type: ignore[no-untyped-def]
-    """A guarded drop-off at the default station against a wall ``wall_offset`` beyond the believed stop."""
+def _drop(  # type: ignore[no-untyped-def]
+    wall_offset: float, parameters: InsertionParameters = FAST, release_before: float | None = 0.001, bump=None
+):
+    """A guarded drop-off at the default station against a wall ``wall_offset`` beyond the believed stop, the pins
+    letting go ``release_before`` before it (None: never)."""
     start = pre_dock_pose(DEFAULT_STATION)
     plan, policy = guarded_drop_off(start, DEFAULT_STATION, LAB_PLANT, insertion=parameters)
-    backend = WallBackend(start, DEFAULT_STATION.y + wall_offset)
+    backend = WallBackend(start, DEFAULT_STATION.y + wall_offset, release_before=release_before, bump=bump)
     chunk = policy.chunk_rows
     record = run_plan(
         as_plan(plan, LAB_PLANT),
@@ -164,6 +196,7 @@ def test_a_slower_host_gets_slower_contact_speeds_and_stiffer_admittances() -> N
         assert getattr(slow, speed) * slow.latency == pytest.approx(getattr(base, speed) * base.rated_latency)
     for damping in ("lateral_damping", "yaw_damping"):
         assert getattr(slow, damping) / slow.latency == pytest.approx(getattr(base, damping) / base.rated_latency)
+    assert slow.seek_speed * slow.latency == pytest.approx(base.seek_speed * base.rated_latency)
     assert slow.press_damping == base.press_damping  # its loop gain stays below 1 (for_host's docstring)
     assert slow.travel_speed == base.travel_speed and slow.force_limit == base.force_limit
     assert slow.timeout == pytest.approx(base.timeout * slow.latency / base.rated_latency)
@@ -219,6 +252,33 @@ def test_guarded_drop_off_stops_at_its_force_limit_on_a_stiff_stop() -> None:
     # beyond the limit by at most what two chunks of latency add at the search speed (2 x 20 ms x 10 mm/s on the
     # wall's 15 N/mm per mover: the chunk that saw it, and the one already queued): why the insertion stops at 60 %
     assert 3.0 < backend.largest < 3.0 + 2 * FAST.chunk * FAST.search_speed * 0.5 * backend.stiffness
+
+
+def test_the_search_seeks_fast_until_the_pins_let_go_then_meets_the_stop_at_the_search_speed() -> None:
+    """The pins let go 1 mm before the wall (the movers' z forces drop by the MagBot's share): from the seek speed
+    the insertion slows to the search speed before the wall, and of the release dwell (the planned drop-off's wait
+    for the pins at the hold pose) only what is left after the measured release remains. A z force dip far before
+    the search (a bump) is not a release; a plant whose pins never let go meets the wall at the seek speed, still
+    seats, and waits the whole dwell."""
+    from magbot6d.motion.guarded_docking import DOCKING
+
+    def dwell(record) -> float:  # type: ignore[no-untyped-def]
+        rows = record.plan.phase("release")
+        return (rows.stop - rows.start) * record.plan.period
+
+    assert FAST.seek_speed > FAST.search_speed
+    felt, policy, backend = _drop(0.002, bump=(DEFAULT_STATION.y - 0.02, 5.0))
+    assert policy.outcome is not None and policy.outcome.kind == "seated", policy.outcome
+    events = policy.events
+    assert events["search_zone"] < events["both_released"] <= events["first_stop"]
+    assert backend.speed_at_contact is not None and backend.speed_at_contact <= FAST.search_speed * 1.01
+    assert policy.released_at == events["both_released"]
+    assert dwell(felt) < DOCKING.release_dwell - 0.1
+    never, policy, wall = _drop(0.002, release_before=None)
+    assert policy.outcome is not None and policy.outcome.kind == "seated" and policy.released_at is None
+    assert wall.speed_at_contact is not None and wall.speed_at_contact > 1.2 * FAST.search_speed
+    assert wall.largest < FAST.force_limit
+    assert dwell(never) == pytest.approx(DOCKING.release_dwell, abs=2e-3)
 
 
 def test_station_in_the_plant_file_is_written_in_place_and_read_back(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -282,17 +342,44 @@ def test_calibrate_station_write_needs_a_plant_file_and_moves_nothing_without_it
 
 
 # ---------------------------------------------------------------------------------------------- simulation
-def _sim_drop(true: Station, insertion: str):  # type: ignore[no-untyped-def]
-    """A drop-off from the pre-dock pose (no settle dwells: the manoeuvre only) at a station truly at ``true``."""
+def _until_released(plan: Plan) -> Plan:
+    """``plan`` up to the end of its release dwell (the MagBot let go in the station; the slide-out and retreat that
+    follow are the planned manoeuvre's, the same for every insertion)."""
+    end = next(seg.stop for seg in plan.phases if seg.name == "release")
+    rows = slice(0, end)
+    return Plan(
+        plan.time[rows],
+        plan.position[rows],
+        plan.velocity[rows],
+        plan.acceleration[rows],
+        plan.magbots,
+        plan.coupled[rows],
+        None if plan.platform is None else plan.platform[rows],
+        tuple(seg._replace(stop=min(seg.stop, end)) for seg in plan.phases if seg.start < end),
+        plan.name,
+        magbot_ids=plan.magbot_ids,
+    )
+
+
+def _sim_drop(true: Station, insertion: str, until_released: bool = False):  # type: ignore[no-untyped-def]
+    """A drop-off from the pre-dock pose (no settle dwells: the manoeuvre only) at a station truly at ``true``;
+    ``until_released`` (guarded): only up to the end of the release dwell."""
     from magbot6d.backends.sim_scenes import docking_backend
     from magbot6d.experiments.docking_trials import run_manoeuvre
     from magbot6d.motion.docking import drop_off
+    from magbot6d.motion.guarded_docking import GuardedDropOff
+
+    class UntilReleased(GuardedDropOff):
+        def _finish(self, sent: int) -> Plan:
+            return _until_released(super()._finish(sent))
 
     begin = pre_dock_pose(DEFAULT_STATION)
     backend = docking_backend(true, begin)
     try:
         if insertion == "guarded":
             plan, policy = guarded_drop_off(begin, DEFAULT_STATION, LAB_PLANT)
+            if until_released:
+                policy.__class__ = UntilReleased
         else:
             plan, policy = drop_off(begin, DEFAULT_STATION, LAB_PLANT), None
         _, stopped = run_manoeuvre(plan, backend, LAB_PLANT, policy=policy)
@@ -303,9 +390,10 @@ def _sim_drop(true: Station, insertion: str):  # type: ignore[no-untyped-def]
 
 def test_a_drop_off_at_a_station_2_mm_further_docks_by_feel() -> None:
     """Today's plan misses this station (the counter pins are out of reach, ``test_..._planned_misses`` in the slow
-    set); the guarded insertion finds the stops, the pins let go, and nothing pushed hard."""
+    set); the guarded insertion finds the stops, the pins let go, and nothing pushed hard. (Up to the release: the
+    slide-out after it is the planned manoeuvre's, run by the study's tests.)"""
     true = DEFAULT_STATION.offset(0.0, 0.002, 0.0)
-    policy, stopped, latched, trace, _ = _sim_drop(true, "guarded")
+    policy, stopped, latched, trace, _ = _sim_drop(true, "guarded", until_released=True)
     assert stopped is None
     assert policy.outcome is not None and policy.outcome.kind == "seated", policy.outcome
     assert latched == (False, False)  # both spring pins pushed out: the MagBot is in the station
@@ -384,11 +472,12 @@ def guarded_pick_up_at_the_station(parameters: InsertionParameters):  # type: ig
 def test_the_machine_presses_on_its_stops_more_slowly_than_the_simulation() -> None:
     """With 35 ms of latency the rated press regulation (1500 N s/m) went round a limit cycle on the two stops until
     the timeout (docs/docking.md); the machine's set regulates the mean force and, slower still, the forks'
-    difference. The simulation (7.5 ms) keeps the rated one for both."""
+    difference. The simulation (7.5 ms) regulates both faster than the rated one."""
     from magbot6d.motion.guarded_docking import INSERTION, MACHINE_INSERTION
 
     assert INSERTION.latency <= INSERTION.rated_latency < MACHINE_INSERTION.latency
-    assert INSERTION.press_turn_damping == INSERTION.press_damping == InsertionParameters().press_damping
+    # the simulation's 7.5 ms (half the rated latency) regulates twice as fast as the rated one, both the same
+    assert INSERTION.press_turn_damping == INSERTION.press_damping == 0.5 * InsertionParameters().press_damping
     assert MACHINE_INSERTION.press_turn_damping > MACHINE_INSERTION.press_damping > INSERTION.press_damping
     # its loop gain on one stop (a servo's ~23 kN/m x latency / damping) is well below the rated one's
     assert 23e3 * MACHINE_INSERTION.latency / MACHINE_INSERTION.press_damping < 0.25

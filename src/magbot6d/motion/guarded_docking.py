@@ -52,7 +52,7 @@ LEAD_IN_START = 0.060
 saddle's front meets the prong tip 55 mm before the hold pose; 3 mm misplacement and a margin)."""
 LEAD_IN_END = 0.043
 """Drop-off: past this (before the stop) every cheek rides on its prong's side, m."""
-DROP_SEARCH_FROM = LEAD_IN_START
+DROP_SEARCH_FROM = LEAD_IN_START + 0.003
 """Drop-off: the approach runs at travel speed to this far before the believed stop, where the guarded phase
 starts, m (3 mm before the tips' zone, which already begins before any contact the targets' misplacements allow:
 the first lateral contact measured at a corner of the box came 6-10 mm into it; 10 mm before the zone cost 0.06 s
@@ -60,7 +60,7 @@ of slow travel)."""
 DOCKING = DockingParameters()
 """The manoeuvres' default distances and speeds."""
 INSERTION = InsertionParameters(
-    chunk=0.005, lookahead=0.005, tip_speed=0.045, seek_speed=0.025, press_damping=750.0, press_turn_damping=750.0
+    chunk=0.005, lookahead=0.005, tip_speed=0.045, seek_speed=0.02, press_damping=750.0, press_turn_damping=750.0
 )
 """The guarded insertion's speeds, forces and gains for a simulation, which executes what is queued when it is read:
 decisions every 5 ms with 5 ms queued (7.5 ms latency, half the 15 ms the defaults are rated for: what runs into a

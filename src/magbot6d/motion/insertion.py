@@ -94,7 +94,7 @@ class InsertionParameters:
     """Insertion speed near the believed stop, m/s (what runs into a stop before the jerk-limited tracker has reversed,
     about 20 ms, is what the servo turns into force: 20 mm/s gave 15-20 N on a mover that turns the MagBot about the
     other fork's stop, and a force-limit stop at a corner of the targets' box)."""
-    seek_speed: float = 0.017
+    seek_speed: float = 0.0133
     """Drop-off: insertion speed in the search until this mover's spring pin has let go (its z force dropped by
     :attr:`release_drop`), m/s. The station's counter pin pushes the pin out 0.3-1 mm before the stop, and the
     MagBot then rests on the prongs (its saddle roofs are 0.2 mm above them, the dovetail has 0.8 mm of play), so

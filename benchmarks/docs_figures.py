@@ -103,6 +103,14 @@ SOURCES: dict[str, tuple[str, ...]] = {
         "--points",
         "extremes",
     ),
+    "docking_felt_grid": (
+        "benchmarks/bench_docking_misplacement.py",
+        "--json",
+        "--insertion",
+        "guarded",
+        "--points",
+        "grid",
+    ),
     "calibrate_station_a": ("magbot6d", "calibrate", "station", "--station-error=2,-1.5,0.6", "--json"),
     "calibrate_station_b": ("magbot6d", "calibrate", "station", "--station-error=1.5,2,-0.8", "--json"),
     "application": ("magbot6d", "experiment", "application", "--json", "--quiet", "--out", "{tmp}/application"),
@@ -131,6 +139,7 @@ REGIONS: dict[str, tuple[tuple[str, ...], Callable[[Results], str]]] = {
     "docking_misplacement": (("docking_misplacement_planned", *GUARDED), docking.misplacement),
     "docking_felt": (GUARDED, docking.felt),
     "docking_felt_extremes": (("docking_felt_extremes",), docking.felt_extremes),
+    "docking_felt_grid": (("docking_felt_grid",), docking.felt_grid),
     "calibration": (("calibrate_station_a", "calibrate_station_b"), docking.calibration),
 }
 """Region name -> (the sources it is written from, how)."""

@@ -320,11 +320,20 @@ NOMINAL = (480.0, 600.0, 0.0)
 
 
 def felt_extremes(results: Results) -> str:
-    """The guarded insertion as it is now at the extremes of the +-3 mm / +-1 deg box: the benchmark's own table
+    """The guarded insertion at the extremes of the +-3 mm / +-1 deg box: the benchmark's own table
     (``bench_docking_misplacement.py --table``) and its summary."""
+    return _felt_table(results["docking_felt_extremes"])
+
+
+def felt_grid(results: Results) -> str:
+    """The guarded insertion over the whole +-3 mm / +-1 deg box, coarsely (every combination of -3, 0, +3 mm and
+    -1, 0, +1 deg): the benchmark's own table and its summary."""
+    return _felt_table(results["docking_felt_grid"])
+
+
+def _felt_table(saved: Saved) -> str:
     from bench_docking_misplacement import table
 
-    saved = results["docking_felt_extremes"]
     summary = saved["result"]["summary"]
 
     def part(kind: str) -> str:

@@ -151,7 +151,7 @@ class InsertionParameters:
     limit: what the station loads is the movers' force plus the MagBot's inertia)."""
     max_lateral_speed: float = 0.04
     max_yaw_rate: float = math.radians(6.0)
-    acceleration: float = 3.0
+    acceleration: float = 2.0
     """The velocity tracker's acceleration limit, m/s^2 (and rad/s^2 x 10): the controllers feel what they accelerate
     beyond their own feed-forward (about 2 kg per mover with the MagBot on, 4 N at this), which is not contact."""
     jerk: float = 120.0

@@ -38,7 +38,7 @@ from magbot6d.backends.sim_rollout import block_inputs
 from magbot6d.cell.plan import Plan
 from magbot6d.envs.base import Failure
 from magbot6d.envs.reach import PlatformReachEnv
-from magbot6d.envs.vector import ReachVectorEnv, _finish, _seeds
+from magbot6d.envs.vector import ReachVectorEnv, _finish
 from magbot6d.errors import ConfigError, GuardViolation, OutOfWorkspace
 from magbot6d.motion.guard import check_plan
 from magbot6d.sim.rollout import CONTROL_SPEC, BlockRollout
@@ -96,15 +96,9 @@ class WarpReachVectorEnv(ReachVectorEnv):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[FloatArray, dict[str, Any]]:
-        seeds = _seeds(seed, self.num_envs)
-        obs = np.empty((self.num_envs, *self._obs_shape))
-        infos: dict[str, Any] = {}
-        for i, env in enumerate(self.envs):
-            obs[i], info = env.reset(seed=seeds[i], options=options)
-            infos = self._add_info(infos, info, i)
-            self._last[i] = None
-        self._needs_reset[:] = False
-        return obs, infos
+        out = super().reset(seed=seed, options=options)
+        self._last = [None] * self.num_envs  # fresh episodes: no executed row to continue the guard from
+        return out
 
     def step(self, actions: Any) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         n = self.num_envs

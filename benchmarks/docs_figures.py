@@ -111,6 +111,17 @@ SOURCES: dict[str, tuple[str, ...]] = {
         "--points",
         "grid",
     ),
+    "docking_felt_ten": (  # two hours of one core: measured as --part K/14 side by side, merged
+        "benchmarks/bench_docking_misplacement.py",
+        "--json",
+        "--insertion",
+        "guarded",
+        "--points",
+        "extremes",
+        "--trials",
+        "10",
+        "--noise",
+    ),
     "calibrate_station_a": ("magbot6d", "calibrate", "station", "--station-error=2,-1.5,0.6", "--json"),
     "calibrate_station_b": ("magbot6d", "calibrate", "station", "--station-error=1.5,2,-0.8", "--json"),
     "application": ("magbot6d", "experiment", "application", "--json", "--quiet", "--out", "{tmp}/application"),
@@ -140,6 +151,7 @@ REGIONS: dict[str, tuple[tuple[str, ...], Callable[[Results], str]]] = {
     "docking_felt": (GUARDED, docking.felt),
     "docking_felt_extremes": (("docking_felt_extremes",), docking.felt_extremes),
     "docking_felt_grid": (("docking_felt_grid",), docking.felt_grid),
+    "docking_felt_ten": (("docking_felt_ten",), docking.felt_ten),
     "calibration": (("calibrate_station_a", "calibrate_station_b"), docking.calibration),
 }
 """Region name -> (the sources it is written from, how)."""

@@ -331,6 +331,12 @@ def felt_grid(results: Results) -> str:
     return _felt_table(results["docking_felt_grid"])
 
 
+def felt_ten(results: Results) -> str:
+    """Ten trials at each extreme of the +-3 mm / +-1 deg box, each its own seed and placement noise: the
+    benchmark's own table and its summary."""
+    return _felt_table(results["docking_felt_ten"])
+
+
 def _felt_table(saved: Saved) -> str:
     from bench_docking_misplacement import table
 

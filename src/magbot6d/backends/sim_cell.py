@@ -48,7 +48,9 @@ if TYPE_CHECKING:  # pragma: no cover
     import mujoco
 
     from magbot6d.mechanism.knots import KnotLoadModel
+    from magbot6d.cell.backend import StateBlock
     from magbot6d.sim import Simulation
+    from magbot6d.sim.cell_rollout import CellRollout
     from magbot6d.sim.docking import Latches
     from magbot6d.sim.free_movers import Product
 
@@ -190,6 +192,9 @@ class CellSimBackend(SimulationQueue):
         cycle_period: seconds per setpoint; a whole number of physics steps.
         wrench_feedforward: feed each latched MagBot's inverse dynamics forward (as ``SimBackend``); blocks that
             carry their own ``wrench_feedforward`` use theirs.
+        rollout: run a block's rows inside MuJoCo, all movers in one ``mujoco.rollout``
+            (:class:`~magbot6d.sim.cell_rollout.CellRollout`; same records), where no latch can decide between steps:
+            in a cell without stations; False: every physics step from Python.
 
     A cell with stations (:func:`cell_simulation` builds them into the scene) has every MagBot's spring pins as
     :class:`~magbot6d.sim.docking.Latches`, stepped after every physics step, as
@@ -200,9 +205,17 @@ class CellSimBackend(SimulationQueue):
     _stopped = "the simulated cell stopped"
 
     def __init__(
-        self, simulation: Simulation, cell: Cell, *, cycle_period: float = 0.001, wrench_feedforward: bool = True
+        self,
+        simulation: Simulation,
+        cell: Cell,
+        *,
+        cycle_period: float = 0.001,
+        wrench_feedforward: bool = True,
+        rollout: bool = True,
     ) -> None:
         self._cell = cell
+        self._use_rollout = bool(rollout)
+        self._cell_rollout: CellRollout | None = None
         home = cell.home_cell()
         self._pairs = [tuple(p) for p in home.magbots]  # the simulation's MagBots on the movers they start on
         self._rows = cell.row_magbots()  # the simulation's MagBot of each pair of the cell (the plan's rows)
@@ -378,6 +391,81 @@ class CellSimBackend(SimulationQueue):
                     wrench[self._free] = sim.free_mover_wrenches()
         return wrench
 
+    def _run_in_c(self, block: SetpointBlock) -> StateBlock | None:
+        """The leading rows of ``block`` that need no Python between steps in one rollout of every mover, but its
+        last row (stepped in Python, so what MuJoCo derives inside a step is fresh after the block); their states.
+        Only in a cell without stations: the latches decide after every physics step."""
+        if not self._use_rollout or self._latches:
+            return None
+        from magbot6d.backends.sim_rollout import MIN_ROWS, block_inputs, free_rows_for_rollout, rows_for_rollout
+        from magbot6d.cell.backend import StateBlock
+        from magbot6d.sim.cell_rollout import CellRollout
+        from magbot6d.sim.rollout_inputs import BlockInputs
+
+        sim, steps, ff = self._sim, self._steps, block.wrench_feedforward
+        coupled = block.coupled_magbots(self._cell.magbot_count)
+        pairs = [self._pair_block(block, m, coupled) for m in range(len(self._pairs))]
+        rows = min([len(block) - 1, *(rows_for_rollout(sim, pair, True, steps, True) for pair in pairs)])
+        if self._free:
+            rows = min(rows, free_rows_for_rollout(sim, block, self._free, steps))
+        if rows < MIN_ROWS:
+            return None
+        magbots = []
+        for m, pair in enumerate(pairs):
+            extra = pair.wrench_feedforward[:rows] if pair.wrench_feedforward is not None and self._latched(m) else None
+            self._handovers[m].switch(None if extra is None else extra[0])  # as the first row would
+            magbots.append(block_inputs(pair, rows, extra, True, steps, True))
+        free = [
+            BlockInputs(
+                np.ascontiguousarray(block.position[:rows, [k]][:, :, _XYG]),
+                np.ascontiguousarray(block.velocity[:rows, [k]][:, :, _XYG]),
+                np.ascontiguousarray(block.acceleration[:rows, [k]]),
+                None if ff is None else np.ascontiguousarray(ff[:rows, [k]]),
+                steps,
+                True,
+            )
+            for k in self._free
+        ]
+        if self._cell_rollout is None:
+            self._cell_rollout = CellRollout(sim)
+        out = self._cell_rollout.run(magbots, free)
+        if out is None:
+            return None  # the Python loop replays the rows and reports where they failed
+        for m, inputs in enumerate(magbots):
+            if inputs.wrench is not None:
+                self._handovers[m].last = np.array(inputs.wrench[-1])
+        k = self._cell.movers
+        poses, wrenches = np.empty((rows, k, 6)), np.empty((rows, k, 6))
+        platforms = np.empty((rows, self._cell.magbot_count, 6))
+        for m, pair in enumerate(self._pairs):
+            poses[:, list(pair)] = out.magbot_movers[:, m]
+            wrenches[:, list(pair)] = out.magbot_wrenches[:, m]
+            platforms[:, [r for r, p in enumerate(self._rows) if p == m]] = out.platforms[:, m, None]
+        if self._free:
+            poses[:, self._free] = out.free_movers
+            wrenches[:, self._free] = out.free_wrenches
+        setpoints = np.array(block.position[:rows])
+        self._last_setpoint = np.array(setpoints[rows - 1])
+        self._last_coupled = np.array(self._coupling(block)[rows - 1])
+        self._time = float(block.time[rows - 1])
+        self._pending -= rows
+        return StateBlock(
+            np.array(block.time[:rows]), poses, setpoints, wrenches, platforms if self._pairs else None
+        )
+
+    def _pair_block(self, block: SetpointBlock, m: int, coupled: NDArray[np.bool_]) -> SetpointBlock:
+        """The columns of simulation MagBot ``m``'s own pair, with its coupling."""
+        cols = list(self._pairs[m])
+        ff = block.wrench_feedforward
+        return SetpointBlock(
+            block.time,
+            block.position[:, cols],
+            block.velocity[:, cols],
+            block.acceleration[:, cols],
+            wrench_feedforward=None if ff is None else ff[:, cols],
+            coupled=np.array(coupled[:, self._home_rows[m]]),
+        )
+
     def _setpoint_now(self) -> FloatArray:
         sim = self._sim
         six = np.zeros((self._cell.movers, 6))
@@ -400,6 +488,7 @@ def open_cell_sim(
     param_set: int = 1,
     perturbation: float = 0.0,
     wrench_feedforward: bool = True,
+    rollout: bool = True,
 ) -> CellSimBackend:
     """A :class:`CellSimBackend` of a fresh simulation of ``cell`` (:func:`cell_simulation`).
 
@@ -410,4 +499,4 @@ def open_cell_sim(
         cell, start, products, param_set=param_set, seed=seed, timestep=cycle_period, perturbation=perturbation
     )
     feed = wrench_feedforward and not cell.stations
-    return CellSimBackend(sim, cell, cycle_period=cycle_period, wrench_feedforward=feed)
+    return CellSimBackend(sim, cell, cycle_period=cycle_period, wrench_feedforward=feed, rollout=rollout)

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from magbot6d.cell.backend import SetpointBlock
 from magbot6d.sim.base import SimulationBase
-from magbot6d.sim.rollout import BlockInputs
+from magbot6d.sim.rollout_inputs import BlockInputs
 
 FloatArray = NDArray[np.float64]
 
@@ -108,6 +108,27 @@ def _clear(sim: SimulationBase, pos: FloatArray, coupled: NDArray[np.bool_]) -> 
             mech &= offset <= sim._yaw_offset_max[k] - _MARGIN
     out: NDArray[np.bool_] = ok & np.isfinite(pos).all(axis=(1, 2)) & (mech | ~coupled)
     return out
+
+
+def free_rows_for_rollout(sim: SimulationBase, block: SetpointBlock, columns: list[int], steps: int) -> int:
+    """How many leading rows of ``block`` pass the checks ``set_free_mover_target`` makes per physics step for the
+    free movers in ``columns`` (finite, clearly on the tiles; the setpoint extrapolated inside a cycle too)."""
+    n = len(block)
+    pos = block.position[:n, columns][:, :, [0, 1, 5]]
+    vel = block.velocity[:n, columns][:, :, [0, 1, 5]]
+    acc = block.acceleration[:n, columns]
+    ok = np.isfinite(pos).all(axis=(1, 2)) & np.isfinite(vel).all(axis=(1, 2)) & np.isfinite(acc).all(axis=(1, 2))
+    if block.wrench_feedforward is not None:
+        ok &= np.isfinite(block.wrench_feedforward[:n, columns]).all(axis=(1, 2))
+    with np.errstate(invalid="ignore"):
+        for k in range(steps):
+            dt = k * sim.timestep
+            p = pos + vel * dt + 0.5 * acc[:, :, [0, 1, 5]] * dt * dt
+            x, y = p[:, :, 0], p[:, :, 1]
+            on = (x >= _MARGIN) & (x <= sim._width - _MARGIN) & (y >= _MARGIN) & (y <= sim._depth - _MARGIN)
+            ok &= on.all(axis=1) & np.isfinite(p).all(axis=(1, 2))
+    bad = np.flatnonzero(~ok)
+    return int(bad[0]) if bad.size else n
 
 
 def block_inputs(

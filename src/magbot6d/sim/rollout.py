@@ -36,42 +36,12 @@ import numpy as np
 from magbot6d.errors import SimulationError
 from magbot6d.rotations import matrix_to_euler, unwrap_near
 from magbot6d.sim.base import FloatArray, SimulationBase
+from magbot6d.sim.rollout_inputs import CONTROL_SPEC, BlockInputs, MagBotInputs, substep_setpoints
 from magbot6d.sim.stepping import _STATE_SPEC, Stepping
 
 __all__ = ["CONTROL_SPEC", "BlockInputs", "BlockOutputs", "BlockRollout", "StartedBlock"]
 
-CONTROL_SPEC = int(
-    mujoco.mjtState.mjSTATE_CTRL
-    | mujoco.mjtState.mjSTATE_EQ_ACTIVE
-    | mujoco.mjtState.mjSTATE_MOCAP_POS
-    | mujoco.mjtState.mjSTATE_MOCAP_QUAT
-)
-"""What Python sets between steps, as MuJoCo's state bits (their order in a control vector: ctrl, eq_active,
-mocap_pos, mocap_quat)."""
 _FULL = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
-_OWN_INPUTS = 16
-"""Control inputs per mover that a block writes (:meth:`BlockRollout._controls`)."""
-
-
-@dataclass(frozen=True)
-class BlockInputs:
-    """One MagBot's mover setpoints for a block of cycles (what ``set_mover_targets`` receives per cycle).
-
-    Attributes:
-        position: (N, 2, 3) mover x, y, gamma, m and rad.
-        velocity: (N, 2, 3) their rates (world frame), or None (no feed-forward: zero).
-        acceleration: (N, 2, 6) all six axes' acceleration setpoints, or None.
-        wrench: (N, 2, 6) extra feed-forward per mover, or None.
-        steps: physics steps per cycle.
-        interpolate: extrapolate the setpoint inside a cycle along its velocity and acceleration.
-    """
-
-    position: FloatArray
-    velocity: FloatArray | None
-    acceleration: FloatArray | None
-    wrench: FloatArray | None
-    steps: int = 1
-    interpolate: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,28 +134,9 @@ class BlockRollout:
         self._platform = int(sim._platform_body[b])
         self._guard_scale = np.asarray(sim._guard_scale)[guarded]
         self._n_pid = len(pid)
-        nu, neq, nmocap = m.nu, m.neq, m.nmocap
-        self._ncontrol = mujoco.mj_stateSize(m, CONTROL_SPEC)
-        mocap_pos0 = nu + neq
-        mocap_quat0 = mocap_pos0 + 3 * nmocap
-        self._mocap_pos = [mocap_pos0 + 3 * sim._mocap[b][i] for i in range(2)]
-        self._mocap_quat = [mocap_quat0 + 4 * sim._mocap[b][i] for i in range(2)]
-        ctrl = {axis: [int(getattr(sim, f"_ctrl_{axis}")[b][i]) for i in range(2)] for axis in "xyzgab"}
-        # This MagBot's inputs in a control vector, per mover in the order _controls fills them: mocap x, y, z,
-        # quaternion w, x, y, z, then the PID inputs x vel, x ff, y vel, y ff, gamma vel, gamma ff, z ff, alpha ff,
-        # beta ff (the velocity and feed-forward inputs of an actuator sit 1 and 2 after its address).
-        columns = [
-            [
-                *(self._mocap_pos[i] + k for k in range(3)),
-                *(self._mocap_quat[i] + k for k in range(4)),
-                *(ctrl[axis][i] + k for axis in "xyg" for k in (1, 2)),
-                *(ctrl[axis][i] + 2 for axis in "zab"),
-            ]
-            for i in range(2)
-        ]
-        self._own_columns = np.array(columns, dtype=int).ravel()
-        if len(set(self._own_columns.tolist())) != self._own_columns.size:
-            raise ValueError("the MagBot's control inputs overlap")
+        self._inputs = MagBotInputs(sim, b)
+        self._ncontrol = self._inputs.ncontrol
+        self._own_columns = self._inputs.columns
         # Filter nodes: (mover, wrench column, qpos address, joint id) of each node spring.
         self._nodes: list[tuple[int, int, int, int]] = []
         for i in range(2):
@@ -200,7 +151,6 @@ class BlockRollout:
         self._state0 = np.empty(mujoco.mj_stateSize(m, _FULL))
         self._integration = np.empty(mujoco.mj_stateSize(m, _STATE_SPEC))
         self._start = np.empty_like(self._integration)
-        self._base_control = np.empty(self._ncontrol)
         # One rollout object for every block (no thread pool: the calling thread steps), called without the
         # wrapper's per-call shape inference (the arrays are made here with exactly the shapes it needs).
         self._pool = mujoco.rollout.Rollout(nthread=0)
@@ -225,8 +175,8 @@ class BlockRollout:
         sim = self._sim
         steps = int(inputs.steps)
         n = inputs.position.shape[0]
-        sp, sv = self._substep_setpoints(inputs)
-        control = self._controls(inputs, sp, sv)
+        sp, sv = substep_setpoints(inputs, sim.timestep)
+        control = self._inputs.controls(inputs, sp, sv)
         d0 = sim.data
         mujoco.mj_getState(sim.model, d0, self._state0, _FULL)
         mujoco.mj_getState(sim.model, d0, self._start, _STATE_SPEC)
@@ -381,15 +331,8 @@ class BlockRollout:
         MagBot (for :meth:`run_controls`): its movers' inputs as ``set_mover_targets`` writes them, every other
         input as the simulation holds it now, or, given ``base`` (another MagBot's :meth:`controls` of the same
         steps), as ``base`` has it: several MagBots of one simulation in one rollout."""
-        sp, sv = self._substep_setpoints(inputs)
-        control = self._controls(inputs, sp, sv)
-        if base is None:
-            return control
-        if base.shape != control.shape:
-            raise ValueError(f"base must be {control.shape} controls, got {base.shape}")
-        out = np.array(base, dtype=float)
-        out[:, self._own_columns] = control[:, self._own_columns]
-        return out
+        sp, sv = substep_setpoints(inputs, self._sim.timestep)
+        return self._inputs.controls(inputs, sp, sv, None if base is None else np.array(base, dtype=float))
 
     # ------------------------------------------------------------------ inputs
     def _sync_parameters(self) -> None:
@@ -398,85 +341,6 @@ class BlockRollout:
         dst.actuator_gainprm[:] = src.actuator_gainprm
         dst.actuator_biasprm[:] = src.actuator_biasprm
         dst.jnt_stiffness[:] = src.jnt_stiffness
-
-    def _substep_setpoints(self, inputs: BlockInputs) -> tuple[FloatArray, FloatArray | None]:
-        """(N * steps, 2, 3) setpoints and velocities of every physics step (extrapolated inside a cycle)."""
-        pos = inputs.position
-        steps = int(inputs.steps)
-        if steps == 1 or not inputs.interpolate or inputs.velocity is None:
-            sp = np.repeat(pos, steps, axis=0)
-            vel = None if inputs.velocity is None else np.repeat(inputs.velocity, steps, axis=0)
-            return sp, vel
-        assert inputs.acceleration is not None
-        vel0, acc = inputs.velocity, inputs.acceleration[:, :, [0, 1, 5]]
-        sp = np.empty((pos.shape[0], steps, 2, 3))
-        sv = np.empty_like(sp)
-        dt_step = float(self._sim.timestep)
-        sp[:, 0], sv[:, 0] = pos, vel0
-        for k in range(1, steps):
-            dt = k * dt_step
-            sp[:, k] = pos + vel0 * dt + 0.5 * acc * dt * dt
-            sv[:, k] = vel0 + acc * dt
-        return sp.reshape(-1, 2, 3), sv.reshape(-1, 2, 3)
-
-    def _controls(self, inputs: BlockInputs, sp: FloatArray, sv: FloatArray | None) -> FloatArray:
-        """(N * steps, ncontrol) MuJoCo inputs of every physics step, as ``_write_setpoints`` writes them, for the
-        block's (N * steps, 2, 3) setpoints and velocities of every step (:meth:`_substep_setpoints`).
-
-        Both movers at once: every input is the same arithmetic in the same order as the scalar loop's, on
-        (N * steps, 2) arrays, written into this MagBot's columns in one scatter; the other inputs stay as the
-        simulation holds them now."""
-        sim, b = self._sim, self._b
-        mujoco.mj_getState(sim.model, sim.data, self._base_control, CONTROL_SPEC)
-        steps = int(inputs.steps)
-        total = sp.shape[0]
-        control = np.repeat(self._base_control[None], total, axis=0)
-        acc = inputs.acceleration
-        wrench = inputs.wrench
-        if steps > 1:
-            acc = None if acc is None else np.repeat(acc, steps, axis=0)
-            wrench = None if wrench is None else np.repeat(wrench, steps, axis=0)
-        # math.cos/sin: the scalar loop's libm results exactly; (2, total) -> (total, 2).
-        gammas = np.ascontiguousarray(sp[:, :, 2].T)
-        cos_t, sin_t = _exact_cos_sin(gammas)
-        cos_half, sin_half = _exact_cos_sin(0.5 * gammas)
-        c, s = cos_t.T, sin_t.T
-        own = np.empty((total, 2, _OWN_INPUTS))
-        own[..., 0] = sp[:, :, 0]
-        own[..., 1] = sp[:, :, 1]
-        own[..., 2] = sim._z_centre
-        own[..., 3] = cos_half.T
-        own[..., 4:6] = 0.0
-        own[..., 6] = sin_half.T
-        zero = np.zeros((total, 2))
-        vx, vy, vg = (zero, zero, zero) if sv is None else (sv[:, :, 0], sv[:, :, 1], sv[:, :, 2])
-        ax, ay, ag = (zero, zero, zero) if acc is None else (acc[:, :, 0], acc[:, :, 1], acc[:, :, 5])
-        vfx, vfy = c * vx + s * vy, c * vy - s * vx
-        afx, afy = c * ax + s * ay, c * ay - s * ax
-        kff = np.array(sim._kff[b], dtype=float)  # (2, 6): kxa, kxv, kya, kyv, kga, kgv per mover
-        own[..., 7] = vfx
-        own[..., 8] = kff[:, 0] * afx + kff[:, 1] * vfx
-        own[..., 9] = vfy
-        own[..., 10] = kff[:, 2] * afy + kff[:, 3] * vfy
-        own[..., 11] = vg
-        own[..., 12] = kff[:, 4] * ag + kff[:, 5] * vg
-        own[..., 13] = sim.index.mover_weight_ff
-        if wrench is None:
-            own[..., 14:16] = 0.0
-        else:
-            own[..., 8] += wrench[:, :, 0]
-            own[..., 10] += wrench[:, :, 1]
-            own[..., 13] += wrench[:, :, 2]
-            own[..., 14] = wrench[:, :, 3]
-            own[..., 15] = wrench[:, :, 4]
-            own[..., 12] += wrench[:, :, 5]
-        if acc is not None:
-            kzab = np.array(sim._kff_zab[b], dtype=float)  # (2, 3): z, alpha, beta Kffa per mover
-            own[..., 13] += kzab[:, 0] * acc[:, :, 2]
-            own[..., 14] += kzab[:, 1] * acc[:, :, 3]
-            own[..., 15] += kzab[:, 2] * acc[:, :, 4]
-        control[:, self._own_columns] = own.reshape(total, 2 * _OWN_INPUTS)
-        return control
 
     # ------------------------------------------------------------------ readings
     def _poses(self, qpos: FloatArray, sensors: FloatArray, reference: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -512,30 +376,6 @@ class BlockRollout:
             spring = -float(m.jnt_stiffness[joint]) * (qpos[:, adr] - float(m.qpos_spring[adr]))
             force[:, i, column] -= spring
         return force
-
-
-def _exact_cos_sin(angles: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Cosines and sines of ``angles`` as ``math.cos``/``math.sin`` give them: the scalar loop's libm results
-    exactly (NumPy's vector routines may differ in the last bit). Evaluated once per run of equal consecutive
-    values (a yaw held over a block is one value), so most blocks cost a few calls instead of one per step."""
-    flat = np.ascontiguousarray(angles, dtype=float).ravel()
-    if flat.size == 0:
-        return np.empty(angles.shape), np.empty(angles.shape)
-    bits = flat.view(np.int64)  # runs of bit-identical values (0.0 and -0.0 have different sines)
-    if bool((bits == bits[0]).all()):  # one value held throughout (a yaw that does not turn)
-        value = float(flat[0])
-        return np.full(angles.shape, math.cos(value)), np.full(angles.shape, math.sin(value))
-    change = np.empty(flat.size, dtype=bool)
-    change[0] = True
-    np.not_equal(bits[1:], bits[:-1], out=change[1:])
-    starts = np.flatnonzero(change)
-    values = flat[starts].tolist()
-    cos = np.fromiter(map(math.cos, values), float, len(values))
-    sin = np.fromiter(map(math.sin, values), float, len(values))
-    if len(values) == flat.size:
-        return cos.reshape(angles.shape), sin.reshape(angles.shape)
-    counts = np.diff(np.append(starts, flat.size))
-    return np.repeat(cos, counts).reshape(angles.shape), np.repeat(sin, counts).reshape(angles.shape)
 
 
 def _quat_euler(quat: FloatArray, gamma_reference: FloatArray) -> FloatArray:

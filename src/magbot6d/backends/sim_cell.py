@@ -47,8 +47,8 @@ from magbot6d.errors import BackendError, ConfigError, OutOfWorkspace
 if TYPE_CHECKING:  # pragma: no cover
     import mujoco
 
-    from magbot6d.mechanism.knots import KnotLoadModel
     from magbot6d.cell.backend import StateBlock
+    from magbot6d.mechanism.knots import KnotLoadModel
     from magbot6d.sim import Simulation
     from magbot6d.sim.cell_rollout import CellRollout
     from magbot6d.sim.docking import Latches
@@ -404,17 +404,17 @@ class CellSimBackend(SimulationQueue):
 
         sim, steps, ff = self._sim, self._steps, block.wrench_feedforward
         coupled = block.coupled_magbots(self._cell.magbot_count)
-        pairs = [self._pair_block(block, m, coupled) for m in range(len(self._pairs))]
-        rows = min([len(block) - 1, *(rows_for_rollout(sim, pair, True, steps, True) for pair in pairs)])
+        blocks = [self._pair_block(block, m, coupled) for m in range(len(self._pairs))]
+        rows = min([len(block) - 1, *(rows_for_rollout(sim, own, True, steps, True) for own in blocks)])
         if self._free:
             rows = min(rows, free_rows_for_rollout(sim, block, self._free, steps))
         if rows < MIN_ROWS:
             return None
         magbots = []
-        for m, pair in enumerate(pairs):
-            extra = pair.wrench_feedforward[:rows] if pair.wrench_feedforward is not None and self._latched(m) else None
+        for m, own in enumerate(blocks):
+            extra = own.wrench_feedforward[:rows] if own.wrench_feedforward is not None and self._latched(m) else None
             self._handovers[m].switch(None if extra is None else extra[0])  # as the first row would
-            magbots.append(block_inputs(pair, rows, extra, True, steps, True))
+            magbots.append(block_inputs(own, rows, extra, True, steps, True))
         free = [
             BlockInputs(
                 np.ascontiguousarray(block.position[:rows, [k]][:, :, _XYG]),
@@ -449,9 +449,7 @@ class CellSimBackend(SimulationQueue):
         self._last_coupled = np.array(self._coupling(block)[rows - 1])
         self._time = float(block.time[rows - 1])
         self._pending -= rows
-        return StateBlock(
-            np.array(block.time[:rows]), poses, setpoints, wrenches, platforms if self._pairs else None
-        )
+        return StateBlock(np.array(block.time[:rows]), poses, setpoints, wrenches, platforms if self._pairs else None)
 
     def _pair_block(self, block: SetpointBlock, m: int, coupled: NDArray[np.bool_]) -> SetpointBlock:
         """The columns of simulation MagBot ``m``'s own pair, with its coupling."""

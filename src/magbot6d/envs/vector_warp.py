@@ -41,7 +41,7 @@ from magbot6d.envs.reach import PlatformReachEnv
 from magbot6d.envs.vector import ReachVectorEnv, _finish
 from magbot6d.errors import ConfigError, GuardViolation, OutOfWorkspace
 from magbot6d.motion.guard import check_plan
-from magbot6d.sim.rollout import CONTROL_SPEC, BlockRollout
+from magbot6d.sim.rollout_inputs import CONTROL_SPEC, MagBotInputs, substep_setpoints
 from magbot6d.sim.warp_batch import WarpBatch, warp_device
 
 FloatArray = NDArray[np.float64]
@@ -83,7 +83,7 @@ class WarpReachVectorEnv(ReachVectorEnv):
         self._pool = None
         self._needs_reset = np.zeros(num_envs, dtype=bool)
         self._batch = WarpBatch([env.adapter.sim for env in self.envs], device)
-        self._inputs = [BlockRollout(env.adapter.sim) for env in self.envs]
+        self._inputs = [MagBotInputs(env.adapter.sim, 0) for env in self.envs]
         self._last: list[_Last | None] = [None] * num_envs
         self._setpoint_ends: list[tuple[FloatArray, FloatArray | None]] = [(np.zeros((2, 3)), None)] * num_envs
 
@@ -184,10 +184,9 @@ class WarpReachVectorEnv(ReachVectorEnv):
         assert isinstance(backend, SimBackend)  # one MagBot per reach environment
         block = plan.to_block()
         inputs = block_inputs(block, len(block), None, backend._feed_forward, backend._steps, backend._interpolate)
-        rollout = self._inputs[i]
-        sp, sv = rollout._substep_setpoints(inputs)
+        sp, sv = substep_setpoints(inputs, self.envs[i].adapter.sim.timestep)
         self._setpoint_ends[i] = (sp[-1].copy(), None if sv is None else sv[-1].copy())
-        return rollout._controls(inputs, sp, sv)
+        return self._inputs[i].controls(inputs, sp, sv)
 
     def _hold(self, i: int, steps: int) -> FloatArray:
         """Inputs that leave a world's setpoints as they are (a world that does not move this step)."""

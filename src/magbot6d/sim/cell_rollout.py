@@ -62,9 +62,10 @@ class CellRollout:
         guarded = [int(a) for a in np.flatnonzero(sim._guard_scale)]
         forces = [int(a) for b in range(sim.magbots) for a in np.asarray(sim._pid_actuators[b]).ravel()]
         forces += [int(a) for index in sim._free for a in np.asarray(index.mover.actuators).ravel()]
-        for kind, ids in ((mujoco.mjtSensor.mjSENS_ACTUATORPOS, guarded), (mujoco.mjtSensor.mjSENS_ACTUATORFRC, forces)):
-            for a in ids:
-                spec.add_sensor(type=kind, objtype=act, objname=mujoco.mj_id2name(m, act, a))
+        for a in guarded:
+            spec.add_sensor(type=mujoco.mjtSensor.mjSENS_ACTUATORPOS, objtype=act, objname=mujoco.mj_id2name(m, act, a))
+        for a in forces:
+            spec.add_sensor(type=mujoco.mjtSensor.mjSENS_ACTUATORFRC, objtype=act, objname=mujoco.mj_id2name(m, act, a))
         for b in range(sim.magbots):
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, sim._platform_body[b])
             spec.add_sensor(type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=body, objname=name)
@@ -103,7 +104,8 @@ class CellRollout:
         steps = int((magbots or free)[0].steps)
         subs = [substep_setpoints(inputs, sim.timestep) for inputs in (*magbots, *free)]
         control: FloatArray | None = None
-        for writer, inputs, (sp, sv) in zip((*self._magbots, *self._free), (*magbots, *free), subs, strict=True):
+        writers: list[MagBotInputs | FreeMoverInputs] = [*self._magbots, *self._free]
+        for writer, inputs, (sp, sv) in zip(writers, (*magbots, *free), subs, strict=True):
             control = writer.controls(inputs, sp, sv, control)
         assert control is not None
         nstep = control.shape[0]
@@ -127,7 +129,8 @@ class CellRollout:
         first = sensors[0, ::steps]  # every cycle's first physics step
         # Each cycle's setpoint references (the previous cycle's last setpoint), then the simulation's caches.
         lasts = [sp[steps - 1 :: steps] for sp, _ in subs]
-        previous = [sim._setpoints[b] for b in range(sim.magbots)] + [sim._free_setpoints[j][None] for j in range(len(free))]
+        previous = [sim._setpoints[b] for b in range(sim.magbots)]
+        previous += [sim._free_setpoints[j][None] for j in range(len(free))]
         references = np.concatenate(
             [np.concatenate([before[None], last[:-1]]) for before, last in zip(previous, lasts, strict=True)], axis=1
         )  # (N, movers, 3)
@@ -135,7 +138,7 @@ class CellRollout:
         final = np.empty(mujoco.mj_stateSize(m, _STATE_SPEC))
         mujoco.mj_getState(m, self.data, final, _STATE_SPEC)
         mujoco.mj_setState(sim.model, sim.data, final, _STATE_SPEC)
-        for b, ((sp, sv), last) in enumerate(zip(subs[: len(magbots)], lasts, strict=False)):
+        for b, ((_, sv), last) in enumerate(zip(subs[: len(magbots)], lasts, strict=False)):
             sim._setpoints[b] = last[-1]
             for i in range(2):
                 sim._gamma_set[b][i] = float(last[-1][i, 2])

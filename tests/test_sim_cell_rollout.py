@@ -70,3 +70,44 @@ def test_the_cell_rollout_records_what_the_python_loop_records(monkeypatch: pyte
     np.testing.assert_array_equal(fast_offsets, slow_offsets)
     for name in ("mover_pose", "mover_setpoint", "mover_wrench", "platform_pose"):
         np.testing.assert_array_equal(getattr(fast_end, name), getattr(slow_end, name), err_msg=name)
+
+
+@pytest.mark.slow
+def test_a_drop_off_runs_partly_in_c_with_the_records_and_latch_events_of_the_python_loop(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The drop-off of tests/test_sim_cell_docking.py (two free movers held): the rows far from the station and
+    from the rails run in C, the latch state machine decides the rest from Python; same records, same events."""
+    from magbot6d.cell.station import DEFAULT_STATION
+    from test_sim_cell_docking import _four_mover_drop_off
+
+    runs = []
+    for rollout in (True, False):
+        rows: list[int] = []
+        run = CellRollout.run
+
+        def counted(self, magbots, free, rows=rows, run=run):  # type: ignore[no-untyped-def]
+            out = run(self, magbots, free)
+            rows.append(0 if out is None else out.platforms.shape[0])
+            return out
+
+        monkeypatch.setattr(CellRollout, "run", counted)
+        _, four = _four_mover_drop_off()
+        cell = Cell(plant=LAB_PLANT, movers=4, magbots=((0, 1),), stations=(DEFAULT_STATION,))
+        backend = open_cell_sim(cell, four.position[0], rollout=rollout)
+        record = run_plan(four, backend, cell)
+        monkeypatch.undo()
+        events = [event for latches in backend._latches for event in latches.events]
+        runs.append((record, events, backend.current_state(), sum(rows), len(four)))
+        backend.close()
+    (fast, fast_events, fast_end, in_c, n), (slow, slow_events, slow_end, in_python, _) = runs
+    assert in_python == 0 and 0.1 * n < in_c < 0.9 * n  # both paths ran
+    assert [e.event for e in fast_events] == ["released", "released", "disengaged", "disengaged"]
+    assert fast_events == slow_events
+    np.testing.assert_array_equal(fast.actual_position, slow.actual_position)
+    assert fast.wrench is not None and slow.wrench is not None
+    np.testing.assert_array_equal(fast.wrench, slow.wrench)
+    assert fast.platform_actual is not None and slow.platform_actual is not None
+    np.testing.assert_allclose(fast.platform_actual, slow.platform_actual, rtol=0.0, atol=1e-12)
+    for name in ("mover_pose", "mover_setpoint", "mover_wrench", "platform_pose"):
+        np.testing.assert_array_equal(getattr(fast_end, name), getattr(slow_end, name), err_msg=name)

@@ -231,12 +231,14 @@ class CellSimBackend(SimulationQueue):
         self._dynamics: dict[int, KnotLoadModel] = {}
         self._handovers = [WrenchHandover(simulation, m) for m in range(home.magbot_count)]
         self._latches: list[Latches] = []  # the spring pins of each simulation MagBot on each pair that carries it
+        self._carriers: list[tuple[int, int]] = []  # the cell's movers whose tops latch each of them
         self._row_latches: list[Latches] = []  # the pins of each pair of the cell (rows of one pair share them)
         if cell.stations:
             from magbot6d.sim.docking import Latches
 
             stations = list(cell.stations)
             self._latches = [Latches(simulation, stations, magbot=m) for m in range(home.magbot_count)]
+            self._carriers = [(a, b) for a, b in self._pairs]
             shared = {(m, self._pairs[m]): self._latches[m] for m in range(home.magbot_count)}
             for (m, (a, b)), name in carriages(cell).items():
                 carriers = (mover_prefix(cell, a), mover_prefix(cell, b))
@@ -244,6 +246,7 @@ class CellSimBackend(SimulationQueue):
                     simulation, stations, magbot=m, carriers=carriers, welds=(f"{name}_1", f"{name}_2")
                 )
                 self._latches.append(shared[(m, (a, b))])
+                self._carriers.append((a, b))
             self._row_latches = [shared[(m, cell.magbots[r])] for r, m in enumerate(self._rows)]
             for latches in self._latches:
                 latches.reset_states()
@@ -394,8 +397,9 @@ class CellSimBackend(SimulationQueue):
     def _run_in_c(self, block: SetpointBlock) -> StateBlock | None:
         """The leading rows of ``block`` that need no Python between steps in one rollout of every mover, but its
         last row (stepped in Python, so what MuJoCo derives inside a step is fresh after the block); their states.
-        Only in a cell without stations: the latches decide after every physics step."""
-        if not self._use_rollout or self._latches:
+        In a cell with stations, only the rows in which no spring pin can change state
+        (:func:`~magbot6d.backends.sim_cell_latches.rows_without_latch_decisions`)."""
+        if not self._use_rollout:
             return None
         from magbot6d.backends.sim_rollout import MIN_ROWS, block_inputs, free_rows_for_rollout, rows_for_rollout
         from magbot6d.cell.backend import StateBlock
@@ -408,6 +412,10 @@ class CellSimBackend(SimulationQueue):
         rows = min([len(block) - 1, *(rows_for_rollout(sim, own, True, steps, True) for own in blocks)])
         if self._free:
             rows = min(rows, free_rows_for_rollout(sim, block, self._free, steps))
+        if self._latches and rows >= MIN_ROWS:
+            from magbot6d.backends.sim_cell_latches import rows_without_latch_decisions
+
+            rows = min(rows, rows_without_latch_decisions(self._latches, self._carriers, block.position[:rows]))
         if rows < MIN_ROWS:
             return None
         magbots = []

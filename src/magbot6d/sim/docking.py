@@ -459,6 +459,10 @@ class Latches:
         """The equality ids of the two pins' welds (``data.eq_active``)."""
         return (int(self._welds[0]), int(self._welds[1]))
 
+    def rail_xy(self, i: int) -> FloatArray:
+        """(2,) world x, y of side ``i``'s rail origin (the frames of the last step)."""
+        return np.array(self.sim.data.site_xpos[self._rail[i], :2])
+
     def reset_states(self) -> None:
         """Re-read the states after ``sim.reset`` (which latches both pins) or ``set_state``."""
         self.events.clear()

@@ -89,7 +89,12 @@ def _targets(sim: dict[str, Any], vector: float) -> str:
     (the rollout, default backend), the vector env >= 5,000 steps/s on 2 cores."""
     checks = [
         ("RTF >= 30 for one MagBot's planned motion", sim["plan_rtf_1_magbot"]["rollout"] >= 30.0),
-        (">= 0.8x `mj_step`", sim["plan_rtf_over_mj_step"]["rollout"] >= 0.8),
+        (">= 0.8x `mj_step` in 100-row blocks", sim["plan_rtf_over_mj_step"]["rollout"] >= 0.8),
+    ]
+    whole = sim.get("plan_rtf_over_mj_step_whole_motion_queued")
+    if whole is not None:  # results from before the whole-motion figure have no such key
+        checks.append((">= 0.8x `mj_step` with the whole motion queued", whole["rollout"] >= 0.8))
+    checks += [
         ("the vector env >= 5,000 steps/s", vector >= 5000.0),
     ]
     met = [name for name, ok in checks if ok]

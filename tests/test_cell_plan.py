@@ -354,3 +354,18 @@ def test_from_block_and_to_block_keep_the_setpoints() -> None:
     shifted = plan.shifted(10.0)
     assert shifted.time[0] == 10.0 and shifted.period == pytest.approx(plan.period)
     np.testing.assert_array_equal(shifted.position, plan.position)
+
+
+def test_rows_is_the_window_of_every_array_with_its_phases_counted_from_its_first_row() -> None:
+    plan = _plan()  # phases approach 0:20, work 20:50
+    window = plan.rows(15, 30)
+    a = _arrays()
+    assert len(window) == 15 and window.name == plan.name
+    for key in ("time", "position", "velocity", "acceleration", "coupled", "platform"):
+        np.testing.assert_array_equal(getattr(window, key), a[key][15:30], err_msg=key)
+    np.testing.assert_array_equal(window.magbots, plan.magbots)
+    assert window.phases == (Segment("approach", 0, 5), Segment("work", 5, 15))
+    assert plan.rows(25, 50).phases == (Segment("work", 0, 25),)  # a phase wholly before the window is left out
+    for start, stop in ((-1, 10), (10, 10), (40, 51)):
+        with pytest.raises(ConfigError, match="must lie within its 50 rows"):
+            plan.rows(start, stop)

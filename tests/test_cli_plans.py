@@ -169,16 +169,7 @@ def test_check_reports_a_bad_file_clearly(tmp_path: Path) -> None:
 
 def test_run_plan_executes_a_plan_file_on_the_simulation(tmp_path: Path) -> None:
     whole = trajectory_to_plan(multi_axis_motion("tilt_cos_sin", LAB_PLANT), LAB_PLANT)
-    rows = slice(0, 1500)  # its first 1.5 s: a plan file need not end at rest
-    plan = Plan(
-        whole.time[rows],
-        whole.position[rows],
-        whole.velocity[rows],
-        whole.acceleration[rows],
-        whole.magbots,
-        whole.coupled[rows],
-        None if whole.platform is None else whole.platform[rows],
-    )
+    plan = whole.rows(0, 1500)  # its first 1.5 s: a plan file need not end at rest
     path = plan.save(tmp_path / "tilt.npz")
     out = tmp_path / "out"
     result = runner.invoke(app, ["run", "--plan", str(path), "--out", str(out), "--json"])

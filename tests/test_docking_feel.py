@@ -345,20 +345,7 @@ def test_calibrate_station_write_needs_a_plant_file_and_moves_nothing_without_it
 def _until_released(plan: Plan) -> Plan:
     """``plan`` up to the end of its release dwell (the MagBot let go in the station; the slide-out and retreat that
     follow are the planned manoeuvre's, the same for every insertion)."""
-    end = next(seg.stop for seg in plan.phases if seg.name == "release")
-    rows = slice(0, end)
-    return Plan(
-        plan.time[rows],
-        plan.position[rows],
-        plan.velocity[rows],
-        plan.acceleration[rows],
-        plan.magbots,
-        plan.coupled[rows],
-        None if plan.platform is None else plan.platform[rows],
-        tuple(seg._replace(stop=min(seg.stop, end)) for seg in plan.phases if seg.start < end),
-        plan.name,
-        magbot_ids=plan.magbot_ids,
-    )
+    return plan.rows(0, next(seg.stop for seg in plan.phases if seg.name == "release"))
 
 
 def _sim_drop(true: Station, insertion: str, until_released: bool = False):  # type: ignore[no-untyped-def]

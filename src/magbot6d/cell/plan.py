@@ -274,6 +274,32 @@ class Plan:
             self.magbot_ids,
         )
 
+    def rows(self, start: int, stop: int) -> Plan:
+        """Rows ``start:stop`` of this plan: the same movers, MagBots and name, its phases cut to the window and
+        counted from its first row (a phase wholly outside it left out)."""
+        n = len(self)
+        if not 0 <= start < stop <= n:
+            raise ConfigError(f"plan rows {start}:{stop} must lie within its {n} rows, first before last")
+        window = slice(start, stop)
+        phases = tuple(
+            seg._replace(start=max(seg.start, start) - start, stop=min(seg.stop, stop) - start)
+            for seg in self.phases
+            if seg.start < stop and seg.stop > start
+        )
+        return Plan(
+            self.time[window],
+            self.position[window],
+            self.velocity[window],
+            self.acceleration[window],
+            self.magbots,
+            self.coupled[window],
+            None if self.platform is None else self.platform[window],
+            phases,
+            self.name,
+            self.derived,
+            self.magbot_ids,
+        )
+
     # ------------------------------------------------------------------ files
     def arrays(self) -> dict[str, NDArray]:
         """The NPZ arrays of this plan (see the module docstring)."""

@@ -34,6 +34,14 @@ FloatArray = NDArray[np.float64]
 __all__ = ["ReachVectorEnv"]
 
 
+def _check_arguments(num_envs: object, kwargs: dict[str, Any]) -> None:
+    """The arguments every device's vector env refuses: a bad count, a render mode."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+        raise ConfigError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    if kwargs.get("render_mode") is not None:
+        raise ConfigError("ReachVectorEnv does not render; render one PlatformReachEnv instead")
+
+
 class ReachVectorEnv(VectorEnv[Any, Any, Any]):
     """``num_envs`` :class:`PlatformReachEnv` with their physics stepped together.
 
@@ -54,15 +62,18 @@ class ReachVectorEnv(VectorEnv[Any, Any, Any]):
         return super().__new__(cls)
 
     def __init__(self, num_envs: int = 8, threads: int | None = None, *, device: str = "cpu", **kwargs: Any) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ConfigError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if kwargs.get("render_mode") is not None:
-            raise ConfigError("ReachVectorEnv does not render; render one PlatformReachEnv instead")
+        _check_arguments(num_envs, kwargs)
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
         count = min(num_envs, cores) if threads is None else int(threads)
         if count < 1:
             raise ConfigError(f"threads must be at least 1, got {threads!r}")
+        self._make_envs(num_envs, kwargs)
+        self._threads = count
+        self._pool = ThreadPoolExecutor(max_workers=count) if count > 1 else None
+        self._needs_reset = np.zeros(num_envs, dtype=bool)
 
+    def _make_envs(self, num_envs: int, kwargs: dict[str, Any]) -> None:
+        """The sub-environments and the batched spaces (every device's)."""
         self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
         self.envs = [PlatformReachEnv(**kwargs) for _ in range(num_envs)]
         self._obs_shape: tuple[int, ...] = tuple(self.envs[0].observation_space.shape or ())
@@ -71,9 +82,6 @@ class ReachVectorEnv(VectorEnv[Any, Any, Any]):
         self.single_action_space = self.envs[0].action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self._threads = count
-        self._pool = ThreadPoolExecutor(max_workers=count) if count > 1 else None
-        self._needs_reset = np.zeros(num_envs, dtype=bool)
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(

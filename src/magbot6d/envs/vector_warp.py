@@ -29,16 +29,13 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from gymnasium.vector import AutoresetMode
-from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from magbot6d.backends.sim import SimBackend
 from magbot6d.backends.sim_rollout import block_inputs
 from magbot6d.cell.plan import Plan
 from magbot6d.envs.base import Failure
-from magbot6d.envs.reach import PlatformReachEnv
-from magbot6d.envs.vector import ReachVectorEnv, _finish
+from magbot6d.envs.vector import ReachVectorEnv, _check_arguments, _finish
 from magbot6d.errors import ConfigError, GuardViolation, OutOfWorkspace
 from magbot6d.motion.guard import check_plan
 from magbot6d.sim.rollout_inputs import CONTROL_SPEC, MagBotInputs, substep_setpoints
@@ -64,22 +61,12 @@ class WarpReachVectorEnv(ReachVectorEnv):
     """
 
     def __init__(self, num_envs: int = 8, threads: int | None = None, *, device: str = "warp", **kwargs: Any) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ConfigError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if kwargs.get("render_mode") is not None:
-            raise ConfigError("ReachVectorEnv does not render; render one PlatformReachEnv instead")
+        _check_arguments(num_envs, kwargs)
         if threads is not None:
             raise ConfigError(f"threads applies to device='cpu' only; device={device!r} steps every world at once")
         warp_device(device)  # the clear errors first, before any environment is built
         self.device = device
-        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
-        self.envs = [PlatformReachEnv(**kwargs) for _ in range(num_envs)]
-        self._obs_shape: tuple[int, ...] = tuple(self.envs[0].observation_space.shape or ())
-        self.num_envs = num_envs
-        self.single_observation_space = self.envs[0].observation_space
-        self.single_action_space = self.envs[0].action_space
-        self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._make_envs(num_envs, kwargs)
         self._pool = None
         self._needs_reset = np.zeros(num_envs, dtype=bool)
         self._batch = WarpBatch([env.adapter.sim for env in self.envs], device)

@@ -495,6 +495,9 @@ def test_ctrl_c_during_streaming_requests_safe_stop(make_emulator: MakeEmulator,
     backend = connect(emulator, backends)
     plan = smooth_move_block(START, DELTA, 1.0)
     backend.write_setpoints(plan)
+    # Ctrl-C is Python's KeyboardInterrupt: make sure of that here, whatever a library loaded by an earlier test in
+    # this worker process did to the SIGINT handler (the test failed once in a full run with "did not raise").
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:
@@ -504,6 +507,7 @@ def test_ctrl_c_during_streaming_requests_safe_stop(make_emulator: MakeEmulator,
                 backend.read_states()
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     assert emulator.read_u32("command") == CMD_STOP
     assert until(lambda: emulator.state == STATE_SAFE_STOP)
     assert len(emulator.executed) < len(plan)

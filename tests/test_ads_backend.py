@@ -495,8 +495,9 @@ def test_ctrl_c_during_streaming_requests_safe_stop(make_emulator: MakeEmulator,
     backend = connect(emulator, backends)
     plan = smooth_move_block(START, DELTA, 1.0)
     backend.write_setpoints(plan)
-    # Ctrl-C is Python's KeyboardInterrupt: make sure of that here, whatever a library loaded by an earlier test in
-    # this worker process did to the SIGINT handler (the test failed once in a full run with "did not raise").
+    # Ctrl-C is Python's KeyboardInterrupt: make sure of that here, whatever an earlier test in this worker process
+    # left as the SIGINT handler. The test failed once in a full run with "did not raise"; the cause was not found
+    # (a probe of the handler after every test of a later full run saw it never change), so this is a precaution.
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()

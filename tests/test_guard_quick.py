@@ -15,14 +15,9 @@ from magbot6d.motion import guard
 from magbot6d.motion.guard_quick import pass_quickly_batch, passes_quickly, passes_quickly_cell
 
 
-def _chunks(count: int) -> list[tuple[Plan, tuple[np.ndarray, ...]]]:
-    """Real environment chunks (10 rows) with the row before each, from a random episode."""
-    env = PlatformReachEnv(workspace_mode="clip", time_limit=count * 0.01)
-    env.reset(seed=5)
-    rng = np.random.default_rng(5)
-    for _ in range(count):
-        env.step(rng.uniform(-1.0, 1.0, 6).astype(np.float32))
-    plan = env.adapter.record().plan
+def _ten_row_chunks(plan: Plan) -> list[tuple[Plan, tuple[np.ndarray, ...]]]:
+    """The executed ``plan`` cut into 10-row chunks as an environment sends them (no platform column, no phases),
+    each with the row before it."""
     out = []
     for start in range(10, len(plan) - 10, 10):
         rows = slice(start, start + 10)
@@ -30,9 +25,18 @@ def _chunks(count: int) -> list[tuple[Plan, tuple[np.ndarray, ...]]]:
             plan.time[rows], plan.position[rows], plan.velocity[rows], plan.acceleration[rows], plan.magbots,
             plan.coupled[rows],
         )  # fmt: skip
-        previous = (plan.position[start - 1], plan.velocity[start - 1], plan.acceleration[start - 1])
-        out.append((chunk, previous))
+        out.append((chunk, (plan.position[start - 1], plan.velocity[start - 1], plan.acceleration[start - 1])))
     return out
+
+
+def _chunks(count: int) -> list[tuple[Plan, tuple[np.ndarray, ...]]]:
+    """Real environment chunks (10 rows) with the row before each, from a random episode."""
+    env = PlatformReachEnv(workspace_mode="clip", time_limit=count * 0.01)
+    env.reset(seed=5)
+    rng = np.random.default_rng(5)
+    for _ in range(count):
+        env.step(rng.uniform(-1.0, 1.0, 6).astype(np.float32))
+    return _ten_row_chunks(env.adapter.record().plan)
 
 
 def _full_passes(
@@ -128,16 +132,7 @@ def _cell_chunks(count: int) -> tuple[list[Chunk], Cell]:
     for _ in range(count):
         env.step({a: rng.uniform(-1.0, 1.0, 6).astype(np.float32) for a in env.possible_agents})
     adapter = env.adapter
-    plan = adapter.record().plan
-    out = []
-    for start in range(10, len(plan) - 10, 10):
-        rows = slice(start, start + 10)
-        chunk = Plan(
-            plan.time[rows], plan.position[rows], plan.velocity[rows], plan.acceleration[rows], plan.magbots,
-            plan.coupled[rows],
-        )  # fmt: skip
-        out.append((chunk, (plan.position[start - 1], plan.velocity[start - 1], plan.acceleration[start - 1])))
-    return out, adapter.cell
+    return _ten_row_chunks(adapter.record().plan), adapter.cell
 
 
 def test_quick_cell_test_passes_only_what_the_full_checks_pass(monkeypatch: pytest.MonkeyPatch) -> None:

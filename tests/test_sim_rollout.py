@@ -19,6 +19,7 @@ from magbot6d.cell.backend import SetpointBlock  # noqa: E402
 from magbot6d.errors import BackendError  # noqa: E402
 from magbot6d.motion.motions import circle_sine_z  # noqa: E402
 from magbot6d.motion.run import run  # noqa: E402
+from magbot6d.motion.trajectory import PlatformTrajectory  # noqa: E402
 
 TOL = 1e-12
 FIELDS = ("mover_actual", "mover_set", "mover_wrench", "platform_actual", "platform_set")
@@ -75,22 +76,29 @@ def test_rows_off_the_checks_are_left_to_the_python_loop() -> None:
     assert rows_for_rollout(sim, SetpointBlock(block.time, far, block.velocity, block.acceleration), True) == 30
 
 
+def _failing_both_ways(traj: PlatformTrajectory, block: SetpointBlock) -> tuple[list[str], list[np.ndarray]]:
+    """``block`` from ``traj``'s start through the Python loop, then through the rollout: each run's error message
+    (it must fail) and the physics state it leaves."""
+    messages, states = [], []
+    for rollout in (False, True):
+        sim = sim_module.Simulation()
+        sim.reset(traj.start_pose)
+        backend = SimBackend(sim, rollout=rollout, wrench_feedforward=False)
+        backend.write_setpoints(block)
+        with pytest.raises(BackendError) as err:
+            backend.read_states()
+        messages.append(str(err.value))
+        states.append(sim.get_state().physics)
+    return messages, states
+
+
 def test_a_diverging_block_fails_at_the_same_instant_either_way() -> None:
     """A setpoint jump: the rollout's divergence is replayed in Python, which names the first failing instant."""
     traj = circle_sine_z(turns=0.02)
     block = traj.to_setpoints()
     position = block.position.copy()
     position[20:, :, 1] += 0.06  # 60 mm jump of both movers along y: beyond the 50 mm following-error limit
-    jump = SetpointBlock(block.time, position, block.velocity, block.acceleration)
-    messages = []
-    for rollout in (False, True):
-        sim = sim_module.Simulation()
-        sim.reset(traj.start_pose)
-        backend = SimBackend(sim, rollout=rollout, wrench_feedforward=False)
-        backend.write_setpoints(jump)
-        with pytest.raises(BackendError) as err:
-            backend.read_states()
-        messages.append(str(err.value))
+    messages, _ = _failing_both_ways(traj, SetpointBlock(block.time, position, block.velocity, block.acceleration))
     assert messages[0] == messages[1] and "t = 0.02" in messages[0]
 
 
@@ -101,17 +109,7 @@ def test_a_block_diverging_in_its_last_cycle_is_replayed_from_its_start() -> Non
     block = traj.to_setpoints().slice(0, 30)
     position = block.position.copy()
     position[-1, :, 1] += 0.06  # only the last row jumps beyond the following-error limit
-    jump = SetpointBlock(block.time, position, block.velocity, block.acceleration)
-    messages, states = [], []
-    for rollout in (False, True):
-        sim = sim_module.Simulation()
-        sim.reset(traj.start_pose)
-        backend = SimBackend(sim, rollout=rollout, wrench_feedforward=False)
-        backend.write_setpoints(jump)
-        with pytest.raises(BackendError) as err:
-            backend.read_states()
-        messages.append(str(err.value))
-        states.append(sim.get_state().physics)
+    messages, states = _failing_both_ways(traj, SetpointBlock(block.time, position, block.velocity, block.acceleration))
     assert messages[0] == messages[1] and "t = 0.0300" in messages[0]
     assert np.abs(states[0] - states[1]).max() <= TOL
 
